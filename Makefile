@@ -1,0 +1,66 @@
+# Lenscope: `make setup` then `make test`. See README.md.
+PYTHON ?= python3.11
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+PY     := $(BIN)/python
+SEED   ?= 0
+PRESET ?= preview
+DENSITY ?= dense
+OUT    ?= out
+SEEDS  ?= 0-3
+
+.PHONY: setup test test-fast scene farm pipeline-check addon bench bench-cameras bench-scene \
+        bench-render bench-shards bench-tuples bench-train clean help
+
+help:
+	@echo "make setup                 create $(VENV) and install lenscope with every extra"
+	@echo "make test                  run the whole test suite"
+	@echo "make scene SEED=n [PRESET=preview|final] [DENSITY=sparse|dense]"
+	@echo "make farm SEEDS=0-99 [PRESET=...]"
+	@echo "make pipeline-check        the paper's reproducibility check at a CPU-sized preset"
+	@echo "make addon                 build the Blender extension zip into dist/"
+	@echo "make bench                 every benchmark; numbers go to docs/performance.md"
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+
+setup: $(PY)
+	$(PY) -m pip install --upgrade "pip>=24"
+	$(PY) -m pip install -e ".[render,train,farm,dev]"
+	# uniception and projectaria-tools declare GPU/notebook stacks (torchvision, rerun-sdk) that do not
+	# install beside the pinned CPU torch and numpy<2; the parts Lenscope uses need none of them.
+	$(PY) -m pip install --no-deps "uniception==0.1.7" "projectaria-tools==2.3.0"
+	$(PY) -c "import bpy, torch, OpenEXR, trimesh, embreex, lenscope; print('lenscope setup ok: bpy', bpy.app.version_string, 'torch', torch.__version__)"
+
+test:
+	$(BIN)/pytest -q tests
+
+scene:
+	$(BIN)/lenscope scene --seed $(SEED) --preset $(PRESET) --density $(DENSITY) --out $(OUT)
+
+farm:
+	$(BIN)/lenscope farm --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)
+
+pipeline-check:
+	$(BIN)/pytest -q tests/test_pipeline_check.py
+
+addon:
+	$(PY) -m lenscope.blender_addon.build --out dist
+
+bench: bench-cameras bench-scene bench-render bench-shards bench-tuples bench-train
+
+bench-cameras:
+	$(PY) benchmarks/bench_cameras.py
+bench-scene:
+	$(PY) benchmarks/bench_scene.py
+bench-render:
+	$(PY) benchmarks/bench_render.py
+bench-shards:
+	$(PY) benchmarks/bench_shards.py
+bench-tuples:
+	$(PY) benchmarks/bench_tuples.py
+bench-train:
+	$(PY) benchmarks/bench_train.py
+
+clean:
+	rm -rf out dist build *.egg-info .pytest_cache

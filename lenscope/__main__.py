@@ -1,0 +1,5 @@
+import sys
+
+from lenscope.cli import main
+
+sys.exit(main())

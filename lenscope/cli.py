@@ -1,0 +1,80 @@
+"""The ``lenscope`` command line: one entry point, subcommands provided by the subpackages.
+
+Each subcommand lives in a module that defines ``add_arguments(parser)`` and ``run(args) -> int``.
+Those modules import their heavy dependencies (bpy, torch, ray) inside ``run`` so that
+``lenscope --help`` and the trainer's commands work on a machine without Blender.
+A :class:`lenscope.errors.UserError` is printed as one line ``lenscope <cmd>: error: ...`` with
+exit code 2, never as a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from lenscope import __version__
+from lenscope.errors import UserError
+
+#: subcommand -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "scene": ("lenscope.generator.cli_scene", "generate, render and shard one seeded scene"),
+    "verify": ("lenscope.generator.cli_verify", "regenerate a scene and compare it with its manifest"),
+    "farm": ("lenscope.generator.cli_farm", "build and render many scenes (process pool or Ray)"),
+    "shard": ("lenscope.shards.cli", "write, list, verify and inspect shards"),
+    "stats": ("lenscope.train.cli_stats", "plot the as-fed distributions of a sampling log"),
+    "preview": ("lenscope.train.cli_preview", "a contact sheet of sampled tuples from a shard"),
+    "train": ("lenscope.train.cli_train", "fine-tune the reconstruction network from a config file"),
+    "interpolate": ("lenscope.train.cli_interpolate", "interpolate the weights of two checkpoints"),
+    "infer": ("lenscope.train.cli_infer", "reconstruct pointmaps and poses from images"),
+    "eval": ("lenscope.train.cli_eval", "pose and pointmap metrics of predictions against ground truth"),
+}
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; with ``only`` set, only that subcommand's module is imported."""
+    parser = argparse.ArgumentParser(prog="lenscope", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"lenscope {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_, description=help_)
+        if only is None or name == only:
+            try:
+                importlib.import_module(module).add_arguments(p)
+            except ModuleNotFoundError as exc:
+                if only is not None:
+                    raise
+                p.description = f"{help_} (unavailable: {exc})"
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the process exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    only = first if first in COMMANDS else None
+    if only is None:
+        # `lenscope`, `lenscope --help`: list the commands without importing any of them.
+        parser = argparse.ArgumentParser(prog="lenscope", description=__doc__.splitlines()[0])
+        parser.add_argument("--version", action="version", version=f"lenscope {__version__}")
+        sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+        for name, (_, help_) in COMMANDS.items():
+            sub.add_parser(name, help=help_)
+        args = parser.parse_args(argv)
+        parser.print_help()
+        return 0 if args.command is None and not argv else 2
+    parser = build_parser(only)
+    args = parser.parse_args(argv)
+    module = importlib.import_module(COMMANDS[only][0])
+    try:
+        return int(module.run(args) or 0)
+    except UserError as exc:
+        print(f"lenscope {only}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"lenscope {only}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
