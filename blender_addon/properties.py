@@ -1,0 +1,41 @@
+"""The per-scene settings behind the panel (``scene.lenscope``)."""
+
+from __future__ import annotations
+
+import bpy
+
+
+class LenscopeSettings(bpy.types.PropertyGroup):
+    """What the Lenscope panel edits; stored in the .blend with the scene."""
+
+    seed: bpy.props.IntProperty(name="Seed", default=0, min=0, description="Scene seed (a non-negative integer)")
+    density: bpy.props.EnumProperty(name="Density", default="dense", items=[
+        ("sparse", "Sparse", "Few pieces per room, like the paper's first generation"),
+        ("dense", "Dense", "Furnished rooms, the second generation")])
+    rooms: bpy.props.IntProperty(name="Rooms", default=0, min=0, max=6,
+                                 description="Number of rooms (0: drawn from the seed)")
+    preset: bpy.props.EnumProperty(name="Preset", default="preview", items=[
+        ("test", "Test", "64x32 at 4 samples"),
+        ("preview", "Preview", "768x384 at 16 samples, denoised"),
+        ("final", "Final", "3072x1536 at 128 samples")])
+    texture_library: bpy.props.StringProperty(name="Textures", subtype="DIR_PATH", default="",
+                                              description="CC0 texture library (overrides the preferences)")
+    show_covisibility: bpy.props.BoolProperty(name="Covisibility overlay", default=True,
+                                              description="Draw lines between poses with c >= 0.40")
+    scene_dir: bpy.props.StringProperty(name="Scene folder", subtype="DIR_PATH", default="",
+                                        description="Folder of the generated scene (set by Generate)")
+    render_progress: bpy.props.FloatProperty(name="Render progress", default=0.0, min=0.0, max=1.0,
+                                             subtype="FACTOR")
+    status: bpy.props.StringProperty(name="Status", default="")
+
+
+def register() -> None:
+    bpy.utils.register_class(LenscopeSettings)
+    bpy.types.Scene.lenscope = bpy.props.PointerProperty(type=LenscopeSettings)
+
+
+def unregister() -> None:
+    if hasattr(bpy.types.Scene, "lenscope"):
+        del bpy.types.Scene.lenscope
+    if LenscopeSettings.is_registered:
+        bpy.utils.unregister_class(LenscopeSettings)

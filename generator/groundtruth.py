@@ -1,0 +1,115 @@
+"""Exact per-pixel ground truth of a panorama by ray casting the scene mesh at pixel centres.
+
+For each pixel the unit ray of the camera model (OpenCV camera frame, pixel centres, see
+docs/conventions.md) is rotated into the world and cast from the optical centre with Embree
+(``trimesh.ray.ray_pyembree``, package embreex). Embree finds the first triangle in float32; the
+distance to that triangle's plane is then recomputed in float64, so depth does not carry Embree's
+single-precision error. There is no pixel filter: every value belongs to the ray through the pixel
+centre.
+
+- depth: radial distance along the unit ray (``|X_c|``), metres, float32; 0 where invalid;
+- rays: unit rays in the camera frame, float32, (H, W, 3);
+- mask: True where the first hit is a solid face (``face_solid``); glass, emitters, open portals
+  and misses are False.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import trimesh
+from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+#: rays per Embree call (bounds the temporary memory of one call)
+CHUNK = 1 << 20
+
+
+class RayCaster:
+    """A scene mesh prepared once for many first-hit ray queries (Embree BVH, float64 distances)."""
+
+    def __init__(self, mesh: Any) -> None:
+        self.vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+        self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        self.face_solid = np.asarray(mesh.face_solid, dtype=bool)
+        if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
+            raise ValueError(f"mesh.vertices: expected (V, 3), got {self.vertices.shape}")
+        if self.faces.ndim != 2 or self.faces.shape[1] != 3:
+            raise ValueError(f"mesh.faces: expected (F, 3), got {self.faces.shape}")
+        if self.face_solid.shape != (len(self.faces),):
+            raise ValueError(f"mesh.face_solid: expected ({len(self.faces)},), got {self.face_solid.shape}")
+        tm = trimesh.Trimesh(self.vertices, self.faces, process=False, validate=False)
+        self._intersector = RayMeshIntersector(tm)
+        tri = self.vertices[self.faces]
+        self._v0 = tri[:, 0]
+        self._normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+
+    def first_hit(self, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """First triangle hit by each ray and the float64 distance to it (``inf`` on a miss).
+
+        Args:
+            origins: (N, 3) world points, metres.
+            directions: (N, 3) world unit directions.
+
+        Returns:
+            (tri (N,) int64, -1 on a miss; t (N,) float64 distance along the unit direction).
+        """
+        origins = np.asarray(origins, dtype=np.float64)
+        directions = np.asarray(directions, dtype=np.float64)
+        if origins.shape != directions.shape or origins.ndim != 2 or origins.shape[1] != 3:
+            raise ValueError(f"origins/directions: expected matching (N, 3), got {origins.shape}, {directions.shape}")
+        n = len(origins)
+        tri = np.empty(n, dtype=np.int64)
+        for s in range(0, n, CHUNK):
+            tri[s : s + CHUNK] = self._intersector.intersects_first(origins[s : s + CHUNK], directions[s : s + CHUNK])
+        t = np.full(n, np.inf)
+        hit = tri >= 0
+        nrm = self._normal[tri[hit]]
+        denom = np.einsum("ij,ij->i", nrm, directions[hit])
+        num = np.einsum("ij,ij->i", nrm, self._v0[tri[hit]] - origins[hit])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            th = num / denom
+        # a ray grazing its triangle's plane has no stable plane distance: keep it as a miss
+        good = np.isfinite(th) & (th > 0)
+        t[np.flatnonzero(hit)[good]] = th[good]
+        tri[np.flatnonzero(hit)[~good]] = -1
+        return tri, t
+
+
+def camera_rays(camera: Any) -> np.ndarray:
+    """(H, W, 3) float64 unit rays at pixel centres in the OpenCV camera frame, from the camera model."""
+    rays, valid = camera.ray_grid()
+    rays = np.asarray(rays, dtype=np.float64)
+    if rays.shape != (camera.height, camera.width, 3):
+        raise ValueError(f"camera.ray_grid: expected ({camera.height}, {camera.width}, 3), got {rays.shape}")
+    return rays
+
+
+def exact_groundtruth(
+    mesh: Any, c2w: np.ndarray, camera: Any, *, caster: RayCaster | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact depth, rays and validity mask of one panorama.
+
+    Args:
+        mesh: SceneMesh (vertices (V,3) world metres, faces (F,3), face_solid (F,)).
+        c2w: (4, 4) camera-to-world pose, OpenCV camera axes, world frame.
+        camera: a camera model with ``width``, ``height`` and ``ray_grid()`` (normally Equirectangular).
+        caster: a RayCaster of ``mesh`` to reuse across poses (built here when None).
+
+    Returns:
+        depth (H, W) float32 radial metres (0 where invalid), rays (H, W, 3) float32 unit camera-frame
+        rays, mask (H, W) bool.
+    """
+    c2w = np.asarray(c2w, dtype=np.float64)
+    if c2w.shape != (4, 4):
+        raise ValueError(f"c2w: expected (4, 4), got {c2w.shape}")
+    caster = caster if caster is not None else RayCaster(mesh)
+    rays = camera_rays(camera)
+    h, w = rays.shape[:2]
+    dirs = rays.reshape(-1, 3) @ c2w[:3, :3].T
+    origins = np.broadcast_to(c2w[:3, 3], dirs.shape)
+    tri, t = caster.first_hit(origins, dirs)
+    mask = tri >= 0
+    mask[mask] = caster.face_solid[tri[mask]]
+    depth = np.where(mask, t, 0.0).astype(np.float32)
+    return depth.reshape(h, w), rays.astype(np.float32), mask.reshape(h, w)

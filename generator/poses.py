@@ -1,0 +1,248 @@
+"""Panorama poses in the free space of a scene: where the optical centres go, and their orientation.
+
+A pose is a camera-to-world 4x4 matrix (OpenCV camera axes, world frame of the scene, metres;
+docs/conventions.md). Every pose is gravity-aligned: its rotation is a yaw about world +Z applied to
+the horizontal OpenCV camera ``R0 = [[0, 0, 1], [-1, 0, 0], [0, -1, 0]]`` (looking along world +X).
+
+Placement is rejection sampling, all of it deterministic for a given ``rng``:
+
+1. draw a room with probability proportional to its floor area, a point uniformly in its rectangle
+   shrunk by the clearance, a height above its floor uniformly in ``heights``, and a yaw;
+2. reject the point if it lies inside the bounding box of any furniture object grown by the
+   clearance (so cameras are never inside or under furniture), or if the **exact** distance from the
+   point to the nearest triangle of the scene mesh (all surfaces, glass included) is below the
+   clearance; the distance is exact: triangles whose bounding box comes within the clearance are
+   gathered and measured with ``trimesh.triangles.closest_point``;
+3. reject it if it is closer than ``min_spacing`` to an accepted optical centre.
+
+The number of poses is ``round(per_m2 * free floor area)`` clipped to ``[min_count, max_count]``;
+free floor area is the rooms' area minus the footprints of furniture standing on the floor.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import trimesh
+
+from lenscope.errors import UserError
+
+#: the horizontal OpenCV camera looking along world +X (camera x = -Y, y = -Z, z = +X)
+R_HORIZONTAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class PoseConfig:
+    """How many panorama poses a scene gets and where they may go."""
+
+    per_m2: float = 1.0  #: poses per square metre of free floor area
+    min_count: int = 8  #: fewest poses per scene (placement fails below this)
+    max_count: int = 96  #: most poses per scene
+    height_min: float = 1.0  #: lowest optical centre above the room's floor, metres
+    height_max: float = 1.8  #: highest optical centre above the room's floor, metres
+    clearance: float = 0.3  #: least distance from the optical centre to any surface, metres
+    min_spacing: float = 0.5  #: least distance between two optical centres, metres
+    attempts_per_pose: int = 400  #: candidate draws per requested pose before giving up
+    batch: int = 256  #: candidates drawn per batch (does not change the result's distribution)
+
+    def __post_init__(self) -> None:
+        if self.per_m2 <= 0:
+            raise ValueError(f"per_m2: must be positive, got {self.per_m2}")
+        if not 1 <= self.min_count <= self.max_count:
+            raise ValueError(f"min_count/max_count: need 1 <= min <= max, got {self.min_count}, {self.max_count}")
+        if not 0 <= self.height_min <= self.height_max:
+            raise ValueError(f"height_min/height_max: need 0 <= min <= max, got {self.height_min}, {self.height_max}")
+        if self.clearance < 0 or self.min_spacing < 0:
+            raise ValueError("clearance and min_spacing: must be non-negative")
+        if self.attempts_per_pose < 1 or self.batch < 1:
+            raise ValueError("attempts_per_pose and batch: must be at least 1")
+
+    def to_dict(self) -> dict:
+        """JSON-safe record."""
+        return asdict(self)
+
+
+#: pose counts per render preset: the tiny test preset and the CPU preview keep few poses
+PRESET_POSES: dict[str, PoseConfig] = {
+    "test": PoseConfig(min_count=2, max_count=3),
+    "preview": PoseConfig(min_count=4, max_count=8),
+    "final": PoseConfig(),
+}
+
+
+def pose_config_for(preset_name: str) -> PoseConfig:
+    """The default pose configuration of a render preset (``final`` for unknown names)."""
+    return PRESET_POSES.get(preset_name, PoseConfig())
+
+
+def spec_dict(spec: Any) -> dict:
+    """The SceneSpec as a plain dict (accepts a dict, a SceneSpec with to_dict()/to_json())."""
+    if isinstance(spec, dict):
+        return spec
+    if hasattr(spec, "to_dict"):
+        return spec.to_dict()
+    if hasattr(spec, "to_json"):
+        return json.loads(spec.to_json())
+    raise TypeError(f"spec: expected a SceneSpec or dict, got {type(spec).__name__}")
+
+
+def yaw_rotation(yaw: float) -> np.ndarray:
+    """Camera-to-world rotation of a gravity-aligned camera with yaw ``yaw`` (radians) about world +Z."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ R_HORIZONTAL
+
+
+def _furniture_boxes(mesh: Any) -> np.ndarray:
+    """(M, 2, 3) world bounding boxes (min, max) of the furniture objects ("obj<id>_..." rows)."""
+    objects = mesh.objects if not isinstance(mesh.objects, str) else json.loads(mesh.objects)
+    boxes = []
+    faces = np.asarray(mesh.faces)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    for o in objects:
+        if not str(o["name"]).startswith("obj") or o["face_count"] == 0:
+            continue
+        f = faces[o["face_start"] : o["face_start"] + o["face_count"]]
+        v = vertices[f.reshape(-1)]
+        boxes.append((v.min(axis=0), v.max(axis=0)))
+    return np.array(boxes, dtype=np.float64).reshape(-1, 2, 3)
+
+
+def free_floor_area(spec: Any, mesh: Any) -> float:
+    """Floor area of all rooms minus the footprints of furniture standing on a floor, m^2."""
+    rooms = spec_dict(spec)["rooms"]
+    area = sum((r["rect"][2] - r["rect"][0]) * (r["rect"][3] - r["rect"][1]) for r in rooms)
+    floor_z = min(r["floor_z"] for r in rooms) if rooms else 0.0
+    for lo, hi in _furniture_boxes(mesh):
+        if lo[2] < floor_z + 0.05 and hi[2] - lo[2] > 0.05:  # stands on the floor; rugs do not count
+            area -= (hi[0] - lo[0]) * (hi[1] - lo[1])
+    return max(float(area), 0.0)
+
+
+def pose_count(spec: Any, mesh: Any, config: PoseConfig) -> int:
+    """How many poses the scene gets under ``config``."""
+    n = int(round(config.per_m2 * free_floor_area(spec, mesh)))
+    return int(np.clip(n, config.min_count, config.max_count))
+
+
+class Clearance:
+    """Exact distance from points to the nearest triangle of a mesh, below a cut-off."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
+        self.triangles = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
+        self.lo = self.triangles.min(axis=1)
+        self.hi = self.triangles.max(axis=1)
+
+    def nearest(self, point: np.ndarray, cutoff: float) -> float:
+        """Distance from ``point`` (3,) to the mesh, or ``inf`` when no triangle is within ``cutoff``."""
+        near = np.all((self.lo - cutoff <= point) & (point <= self.hi + cutoff), axis=1)
+        if not near.any():
+            return float("inf")
+        tris = self.triangles[near]
+        closest = trimesh.triangles.closest_point(tris, np.repeat(point[None], len(tris), axis=0))
+        return float(np.min(np.linalg.norm(closest - point, axis=1)))
+
+
+def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generator) -> np.ndarray:
+    """Place panorama poses in the free space of a scene.
+
+    Args:
+        spec: the SceneSpec (its rooms: rect, floor_z, height, world metres).
+        mesh: the SceneMesh (vertices, faces, objects) of the same spec.
+        config: counts, heights, clearance and spacing.
+        rng: the only source of randomness (same state, same poses bit for bit).
+
+    Returns:
+        (K, 4, 4) float64 camera-to-world matrices, OpenCV camera axes, world frame.
+
+    Raises:
+        UserError: fewer than ``config.min_count`` poses fit in the scene's free space.
+    """
+    rooms = spec_dict(spec)["rooms"]
+    if not rooms:
+        raise UserError("poses: the scene has no rooms")
+    want = pose_count(spec, mesh, config)
+    rects = np.array([r["rect"] for r in rooms], dtype=np.float64)
+    floors = np.array([r["floor_z"] for r in rooms], dtype=np.float64)
+    ceilings = floors + np.array([r["height"] for r in rooms], dtype=np.float64)
+    area = (rects[:, 2] - rects[:, 0]) * (rects[:, 3] - rects[:, 1])
+    prob = area / area.sum()
+    boxes = _furniture_boxes(mesh)
+    clearance = Clearance(mesh.vertices, mesh.faces)
+    c = config.clearance
+
+    centres: list[np.ndarray] = []
+    yaws: list[float] = []
+    drawn = 0
+    budget = config.attempts_per_pose * want
+    while len(centres) < want and drawn < budget:
+        n = config.batch
+        drawn += n
+        room = rng.choice(len(rooms), size=n, p=prob)
+        u = rng.random((n, 3))
+        yaw = rng.random(n) * 2.0 * np.pi
+        lo = rects[room, :2] + c
+        hi = rects[room, 2:] - c
+        xy = lo + u[:, :2] * (hi - lo)
+        z = floors[room] + config.height_min + u[:, 2] * (config.height_max - config.height_min)
+        ok = np.all(hi > lo, axis=1) & (z <= ceilings[room] - c)
+        pts = np.column_stack([xy, z])
+        if len(boxes):
+            inside = np.all((pts[:, None, :] >= boxes[None, :, 0] - c) & (pts[:, None, :] <= boxes[None, :, 1] + c), axis=2)
+            ok &= ~inside.any(axis=1)
+        for i in np.flatnonzero(ok):
+            if len(centres) >= want:
+                break
+            p = pts[i]
+            if centres and np.min(np.linalg.norm(np.asarray(centres) - p, axis=1)) < config.min_spacing:
+                continue
+            if clearance.nearest(p, c) < c:
+                continue
+            centres.append(p)
+            yaws.append(float(yaw[i]))
+    if len(centres) < config.min_count:
+        raise UserError(
+            f"poses: only {len(centres)} of at least {config.min_count} poses fit in the free space "
+            f"(clearance {c} m, spacing {config.min_spacing} m)"
+        )
+    out = np.zeros((len(centres), 4, 4), dtype=np.float64)
+    for k, (p, y) in enumerate(zip(centres, yaws)):
+        out[k, :3, :3] = yaw_rotation(y)
+        out[k, :3, 3] = p
+        out[k, 3, 3] = 1.0
+    return out
+
+
+def pose_rooms(spec: Any, c2w: np.ndarray) -> list[int]:
+    """The id of the room whose rectangle holds each pose's optical centre (-1 if none)."""
+    rooms = spec_dict(spec)["rooms"]
+    out = []
+    for t in np.asarray(c2w)[:, :3, 3]:
+        rid = -1
+        for r in rooms:
+            x0, y0, x1, y1 = r["rect"]
+            if x0 <= t[0] <= x1 and y0 <= t[1] <= y1 and r["floor_z"] <= t[2] <= r["floor_z"] + r["height"]:
+                rid = int(r["id"])
+                break
+        out.append(rid)
+    return out
+
+
+def poses_record(spec: Any, c2w: np.ndarray, camera: Any) -> dict:
+    """The poses.json document: ``{"camera": camera.to_dict(), "poses": [{"index", "room", "c2w"}]}``."""
+    rooms = pose_rooms(spec, c2w)
+    return {
+        "camera": camera.to_dict(),
+        "poses": [
+            {"index": k, "room": rooms[k], "c2w": [[float(x) for x in row] for row in np.asarray(m)]}
+            for k, m in enumerate(c2w)
+        ],
+    }
+
+
+def load_poses(record: dict) -> np.ndarray:
+    """(K, 4, 4) float64 camera-to-world matrices from a poses.json document."""
+    return np.array([p["c2w"] for p in record["poses"]], dtype=np.float64).reshape(-1, 4, 4)
