@@ -221,12 +221,12 @@ def newton2d(xp, fun, tu, tv, x0, y0, iters: int, clamp=None):
     """
     tu_d, tv_d = xp.detach(tu), xp.detach(tv)
     x, y = xp.detach(x0), xp.detach(y0)
-    stop = 4.0 * xp.eps(x)
+    stop = 4.0 * xp.eps(x) * (1.0 + xp.max(xp.abs(tu_d) + xp.abs(tv_d)))
 
     def step(x, y, tu, tv):
         fu, fv, a, b, c, d = fun(x, y)
         det = a * d - b * c
-        det = xp.where(xp.abs(det) > 1e-30, det, 1e-30)
+        det = xp.where(xp.abs(det) > xp.tiny(det), det, xp.tiny(det))
         ru, rv = tu - fu, tv - fv
         return x + (d * ru - b * rv) / det, y + (a * rv - c * ru) / det, ru, rv
 
@@ -234,7 +234,7 @@ def newton2d(xp, fun, tu, tv, x0, y0, iters: int, clamp=None):
         x, y, ru, rv = step(x, y, tu_d, tv_d)
         if clamp is not None:
             x, y = clamp(x, y)
-        if xp.max(xp.abs(ru) + xp.abs(rv)) <= stop * (1.0 + xp.max(xp.abs(tu_d) + xp.abs(tv_d))):
+        if xp.max(xp.abs(ru) + xp.abs(rv)) <= stop:
             break
     x, y, _, _ = step(x, y, tu, tv)
     if clamp is not None:
@@ -332,7 +332,7 @@ class FisheyeModel(IntrinsicModel):
 
     ``theta_max = min(max_fov_deg / 2, theta_limit)`` where ``theta_limit`` is the largest angle up to
     which the model's radial map (tangential terms aside) is defined and strictly increasing, found on
-    a dense grid of angles (every 0.01 deg) at construction.
+    a grid of angles (0.18 deg, refined to 0.0004 deg around the first failure) on first use.
     """
 
     # One class-level hook: the radial map m(theta) and whether the model is defined there (numpy).
@@ -344,12 +344,19 @@ class FisheyeModel(IntrinsicModel):
         """Largest invertible off-axis angle (radians) of this parameter set."""
         cached = self.__dict__.get("_theta_limit")
         if cached is None:
-            grid = np.linspace(0.0, np.pi, 18001)
-            m, ok = self._radial_numpy(grid)
-            inc = np.concatenate([[True], np.diff(m) > 0])
-            cached = first_failure(grid, ok & inc & np.isfinite(m))
+            cached = self._scan_limit(0.0, np.pi, 1025)
+            if cached < np.pi:  # refine between the last good and the first bad coarse sample
+                step = np.pi / 1024
+                cached = self._scan_limit(cached, min(cached + 2 * step, np.pi), 513)
             object.__setattr__(self, "_theta_limit", cached)
         return cached
+
+    def _scan_limit(self, lo: float, hi: float, n: int) -> float:
+        """Last angle of ``linspace(lo, hi, n)`` before the radial map fails or stops increasing."""
+        grid = np.linspace(lo, hi, n)
+        m, ok = self._radial_numpy(grid)
+        inc = np.concatenate([[True], np.diff(m) > 0])
+        return first_failure(grid, ok & inc & np.isfinite(m))
 
     @property
     def theta_max(self) -> float:

@@ -58,7 +58,7 @@ def undistort_radtan(xp, xd, yd, k1, k2, p1, p2, k3, fold_r2: float):
         rmax2 = fold_r2 * (1.0 - 1e-9)
 
         def clamp(x, y):
-            s = xp.sqrt(xp.minimum(1.0, rmax2 / xp.maximum(x * x + y * y, 1e-300)))
+            s = xp.sqrt(rmax2 / xp.maximum(x * x + y * y, rmax2))
             return x * s, y * s
 
     x, y, res = newton2d(xp, fun, xd, yd, xd, yd, NEWTON_ITERS, clamp)
@@ -87,7 +87,11 @@ class OpenCV(IntrinsicModel):
     @property
     def fold_r2(self) -> float:
         """Squared undistorted radius (normalised units) of the radial fold (inf if none)."""
-        return radial_fold_r2(self.k1, self.k2, self.k3)
+        cached = self.__dict__.get("_fold_r2")
+        if cached is None:
+            cached = radial_fold_r2(self.k1, self.k2, self.k3)
+            object.__setattr__(self, "_fold_r2", cached)
+        return cached
 
     def _coeffs(self):
         return self.k1, self.k2, self.p1, self.p2, self.k3

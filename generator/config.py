@@ -92,6 +92,7 @@ class SceneConfig:
     sun_elevation_deg: tuple[float, float] = (8.0, 65.0)  #: sun elevation range, degrees
     sun_strength: tuple[float, float] = (0.3, 1.0)  #: Nishita sun strength range
     sky_strength: tuple[float, float] = (0.05, 0.3)  #: sky strength range (multiplier of the sky texture)
+    texture_probability: float = 0.6  #: chance that a texturable material uses a set of the CC0 library (if one is given)
     max_attempts: int = 200  #: floor-plan draws tried before giving up on a config
     densities: dict = field(default_factory=lambda: dict(DEFAULT_DENSITIES))  #: preset name -> FurnishingDensity
 
@@ -217,11 +218,14 @@ class SceneConfig:
         _check_range("sun_strength", self.sun_strength, 0.0, 100.0)
         _check_range("sky_strength", self.sky_strength, 0.0, 100.0)
         for name in ("portal_probability", "extra_door_probability", "leaf_probability",
-                     "closed_leaf_probability", "window_probability", "lamp_on_probability"):
+                     "closed_leaf_probability", "window_probability", "lamp_on_probability",
+                     "texture_probability"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
                 raise UserError(f"{name}: expected a probability in [0, 1], got {v!r}")
-        for name in ("door_clearance", "path_width", "skirting_depth", "ceiling_light_area"):
+        if not isinstance(self.ceiling_light_area, (int, float)) or not 1.0 <= self.ceiling_light_area <= 100.0:
+            raise UserError(f"ceiling_light_area: expected 1-100 m^2, got {self.ceiling_light_area!r}")
+        for name in ("door_clearance", "path_width", "skirting_depth"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0.0 < v < 5.0:
                 raise UserError(f"{name}: expected a positive length below 5, got {v!r}")

@@ -68,8 +68,8 @@ def luminance(rgb) -> float:
 def _blackbody_cached(temperature_k: float) -> tuple[float, float, float]:
     import colour
 
-    sd = colour.sd_blackbody(temperature_k, colour.SpectralShape(360, 830, 5))
     cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    sd = colour.sd_blackbody(temperature_k, cmfs.shape)
     xyz = colour.sd_to_XYZ(sd, cmfs=cmfs, method="Integration")
     rgb = np.asarray(colour.XYZ_to_sRGB(xyz / max(xyz[1], 1e-30), apply_cctf_encoding=False), dtype=np.float64)
     rgb = np.clip(rgb, 0.0, None)

@@ -38,9 +38,9 @@ R_HORIZONTAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 class PoseConfig:
     """How many panorama poses a scene gets and where they may go."""
 
-    per_m2: float = 1.0  #: poses per square metre of free floor area
-    min_count: int = 8  #: fewest poses per scene (placement fails below this)
-    max_count: int = 96  #: most poses per scene
+    per_m2: float = 1.5  #: poses per square metre of free floor area (dense scenes average ~74, as in the paper)
+    min_count: int = 4  #: fewest poses per scene (placement fails below this)
+    max_count: int = 160  #: most poses per scene
     height_min: float = 1.0  #: lowest optical centre above the room's floor, metres
     height_max: float = 1.8  #: highest optical centre above the room's floor, metres
     clearance: float = 0.3  #: least distance from the optical centre to any surface, metres

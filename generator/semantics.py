@@ -15,7 +15,7 @@ CLASSES: tuple[str, ...] = (
     "towel", "shower_curtain", "box", "whiteboard", "person", "night_stand", "toilet", "sink", "lamp",
     "bathtub", "bag", "otherstructure", "otherfurniture", "otherprop",
     # 41+: classes the generator adds
-    "skirting", "frame", "plant", "monitor", "appliance", "glass",
+    "skirting", "frame", "plant", "monitor", "appliance", "glass", "shower",
 )
 
 #: Other spellings accepted by :func:`semantic_id`.
@@ -27,7 +27,8 @@ ALIASES: dict[str, str] = {
     "book": "books", "bath": "bathtub", "tub": "bathtub", "screen": "monitor", "light": "lamp",
     "door_frame": "frame", "window_frame": "frame", "curtains": "curtain", "vase": "otherprop",
     "oven": "appliance", "stove": "appliance", "microwave": "appliance", "washing_machine": "appliance",
-    "counter_top": "counter", "kitchen_counter": "counter", "other": "otherprop",
+    "counter_top": "counter", "decor": "otherprop", "decoration": "otherprop", "board": "whiteboard",
+    "shower_cabin": "shower", "kitchen_counter": "counter", "other": "otherprop",
 }
 
 _IDS: dict[str, int] = {name: i for i, name in enumerate(CLASSES)}

@@ -107,6 +107,10 @@ class FurnitureType:
         """Size (x, y, z) of the local bounding box of all parts, metres (centred in x, y; z from 0)."""
         return _measured_footprint(self.name, params_key(params))
 
+    def placement_for(self, params: dict) -> str:
+        """Placement of this instance (a category with variants, e.g. tv, may differ from ``placement``)."""
+        return self.placement
+
     def surfaces(self, params: dict) -> list[Surface]:
         """Tops where small objects can stand ([] if none)."""
         return []
@@ -114,6 +118,11 @@ class FurnitureType:
     def light(self, params: dict) -> dict | None:
         """For lamps: {"kind", "position" (local emitter centre), "power_w", "size"}; else None."""
         return None
+
+    def chair_slots(self, params: dict, *, offset: float = 0.3) -> list[tuple[float, float, float]]:
+        """Where chairs go around a table or desk: local (x, y, yaw_deg), a chair's front facing the
+        table, its centre ``offset`` metres out from the edge; [] for categories without seats."""
+        return []
 
     def __repr__(self) -> str:
         return f"<FurnitureType {self.name}>"

@@ -1,0 +1,210 @@
+"""Shard benchmarks (`make bench-shards`): EXR compression, covisibility, write/read throughput, decode.
+
+Runs on ONE core (the process pins itself with sched_setaffinity). Test data: real renders under
+out/scenes/*/ when there are any, else synthetic 3072x1536 panoramas (ray-cast depth of a furnished
+two-room space, Lambert-shaded HDR RGB with sensor noise; lenscope.shards.synthetic).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _perf import machine, table, write_section
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _best(fn, repeat: int = 3) -> float:
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def _scene_dirs(work: Path, width: int, height: int, n_poses: int) -> tuple[list[Path], str]:
+    real = sorted(p for p in (ROOT / "out" / "scenes").glob("*") if (p / "poses.json").exists()
+                  and (p / "renders").exists()) if (ROOT / "out" / "scenes").exists() else []
+    if real:
+        return real[:2], f"real renders: {', '.join(p.name for p in real[:2])}"
+    from lenscope.shards.synthetic import make_scene_dir
+
+    t = time.perf_counter()
+    d = make_scene_dir(work, "bench", width=width, height=height, n_poses=n_poses, seed=11, two_rooms=True)
+    print(f"synthetic scene {width}x{height} x {n_poses} poses in {time.perf_counter() - t:.1f} s", flush=True)
+    return [d], f"synthetic {width}x{height} panoramas (lenscope.shards.synthetic, {n_poses} poses)"
+
+
+def exr_table(scene_dir: Path) -> tuple[str, list[list]]:
+    from lenscope.shards.exr import encode_exr, read_exr
+
+    r = sorted((scene_dir / "renders").iterdir())[0]
+    rgb = {k: v.astype(np.float16) for k, v in read_exr(r / "rgb.exr", ["R", "G", "B"]).items()}
+    depth = {"Z": read_exr(r / "depth.exr", ["Z"])["Z"].astype(np.float32)}
+    rows = []
+    for name, ch in (("rgb half", rgb), ("depth float32", depth)):
+        raw = sum(v.nbytes for v in ch.values())
+        for comp in ("none", "zip", "piz", "zstd", "htj2k"):
+            enc_s = _best(lambda: encode_exr(ch, comp), 2)
+            data = encode_exr(ch, comp)
+            dec_s = _best(lambda: read_exr(data), 3)
+            back = read_exr(data)
+            lossless = all(np.array_equal(back[k], ch[k]) for k in ch)
+            rows.append([name, comp, f"{len(data) / 1e6:.2f}", f"{raw / len(data):.2f}", f"{enc_s * 1e3:.0f}",
+                         f"{dec_s * 1e3:.0f}", "yes" if lossless else "NO"])
+            print(rows[-1], flush=True)
+    return table(["image", "compression", "MB", "ratio", "encode ms", "decode ms", "lossless"], rows), rows
+
+
+def covisibility_timing() -> list[list]:
+    from lenscope.shards.covisibility import offline_covisibility
+    from lenscope.shards.synthetic import _free_centres, rooms_mesh
+
+    mesh = rooms_mesh(8.0, 4.0, 2.6, wall_x=4.0, door=1.2, furniture=True)
+    rows = []
+    for k in (25, 100, 200):
+        rng = np.random.default_rng(k)
+        centres = _free_centres(rng, k, 8.0, 4.0, 4.0, [])
+        offline_covisibility(*mesh, centres[:4])
+        s = _best(lambda: offline_covisibility(*mesh, centres), 3)
+        rows.append([k, 96, f"{k * (k - 1) * 96 + k * 96:,}", f"{s:.3f}"])
+        print(rows[-1], flush=True)
+    return rows
+
+
+def raw_copy_write(src: Path, dst: Path) -> None:
+    with open(src, "rb") as f, open(dst, "wb") as g:
+        while block := f.read(1 << 22):
+            g.write(block)
+        g.flush()
+        os.fsync(g.fileno())
+
+
+def raw_read(path: Path) -> int:
+    n = 0
+    with open(path, "rb") as f:
+        while block := f.read(1 << 22):
+            n += len(block)
+    return n
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--width", type=int, default=3072)
+    ap.add_argument("--height", type=int, default=1536)
+    ap.add_argument("--poses", type=int, default=4)
+    ap.add_argument("--no-write-docs", action="store_true")
+    args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    from lenscope.shards import format as fmt
+    from lenscope.shards.reader import ShardReader
+    from lenscope.shards.writer import write_shard
+
+    with tempfile.TemporaryDirectory(prefix="bench-shards-") as tmp:
+        work = Path(tmp)
+        dirs, source = _scene_dirs(work, args.width, args.height, args.poses)
+        exr_md, _ = exr_table(dirs[0])
+        cov_rows = covisibility_timing()
+
+        shard = work / "bench.tar"
+        write_s = _best(lambda: write_shard(dirs, shard), 2)
+        size = shard.stat().st_size
+        raw_w = _best(lambda: raw_copy_write(shard, work / "copy.tar"), 3)
+        raw_read(shard)
+        raw_r = _best(lambda: raw_read(shard), 5)
+
+        reader = ShardReader(shard, cache_bytes=0)
+        scenes = reader.scenes()
+        members = reader.members()
+
+        def verified_read():
+            for s in scenes:
+                ms = reader.members(s)
+                for e in ms:  # member by member, as a reader of chosen poses does
+                    reader.fetch_bytes([e])
+
+        ver_r = _best(verified_read, 5)
+        k_total = sum(len(reader.metadata(s)["poses"]) for s in scenes)
+
+        def decode_all():
+            for s in scenes:
+                k = len(reader.metadata(s)["poses"])
+                for p in range(k):
+                    reader.read(s, [p], ("rgb", "depth", "mask"))
+
+        dec_all = _best(decode_all, 2)
+        per_mod = {}
+        for m in ("rgb", "depth", "mask"):
+            ts = []
+            for p in range(len(reader.metadata(scenes[0])["poses"])):
+                t = time.perf_counter()
+                reader.read(scenes[0], [p], (m,))
+                ts.append(time.perf_counter() - t)
+            per_mod[m] = statistics.median(ts)
+        low_ts = {}
+        for lv in (1, 2):
+            k = len(reader.metadata(scenes[0])["poses"])
+            t = time.perf_counter()
+            reader.read(scenes[0], list(range(k)), ("rgb", "depth", "mask"), level=lv)
+            low_ts[lv] = (time.perf_counter() - t) / k
+
+        by = {}
+        for e in members:
+            key = (e["kind"], e["level"])
+            by[key] = by.get(key, 0) + e["length"]
+        w, h = reader.metadata(scenes[0])["width"], reader.metadata(scenes[0])["height"]
+
+    mb = size / 1e6
+    bytes0 = sum(by.get((k, 0), 0) for k in ("rgb", "depth", "mask"))
+    thr = [
+        ["write_shard (decode source EXRs, levels, encode, hash, fsync)", f"{mb / write_s:.0f}", f"{mb / raw_w:.0f}", f"{raw_w / write_s:.2f}"],
+        ["verified read (range read + tar header + sha256 per member)", f"{mb / ver_r:.0f}", f"{mb / raw_r:.0f}", f"{raw_r / ver_r:.2f}"],
+        ["read + decode rgb/depth/mask (level 0)", f"{bytes0 / 1e6 / dec_all:.0f}", f"{mb / raw_r:.0f}",
+         f"{(bytes0 / dec_all) / (size / raw_r):.2f}"],
+    ]
+    poses_md = table(["member", "bytes per pose"], [
+        [f"{k} level {lv} (1/{fmt.LEVEL_FACTORS[lv]})", f"{v / k_total / 1e6:.3f} MB"] for (k, lv), v in sorted(by.items()) if k in fmt.MODALITIES
+    ] + [["whole shard / poses", f"{size / k_total / 1e6:.3f} MB"]])
+    body = f"""Machine: {machine()}; one core (sched_setaffinity). Data: {source}.
+
+### EXR compression ({w}x{h}, one pose; best of 2-3, one core)
+{exr_md}
+
+Chosen: RGB `{fmt.EXR_COMPRESSION['rgb']}`, depth `{fmt.EXR_COMPRESSION['depth']}` (shards/format.py `EXR_COMPRESSION`):
+for RGB the fastest decode at a size within ~10% of the smallest; for float32 depth `zip` is several
+times smaller than `zstd` at about the same decode time (smooth depth suits its predictor).
+
+### Offline covisibility (one core, Embree, two-room furnished scene)
+{table(["poses K", "directions", "rays", "seconds"], cov_rows)}
+
+### Throughput ({mb:.1f} MB shard, {k_total} poses; page cache warm)
+{table(["path", "MB/s", "raw MB/s (same bytes)", "ratio"], thr)}
+
+Raw write: copy of the same bytes with fsync; raw read: sequential 4 MiB reads of the same file.
+
+### Decode per pose (one core, level 0, {w}x{h})
+{table(["modality", "ms"], [[m, f"{v * 1e3:.0f}"] for m, v in per_mod.items()] + [["rgb + depth + mask", f"{sum(per_mod.values()) * 1e3:.0f}"]])}
+
+Low levels (rgb + depth + mask per pose): level 1 {low_ts[1] * 1e3:.1f} ms, level 2 {low_ts[2] * 1e3:.1f} ms.
+
+### Bytes per pose
+{poses_md}
+"""
+    print(body)
+    if not args.no_write_docs:
+        write_section("shards", "Shards (bench_shards.py)", body)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,209 @@
+"""Build ``scene.blend`` from a SceneSpec and its SceneMesh: objects, materials, lights, world, exposure.
+
+One Blender mesh object per SceneMesh object-table row (world-space vertices, the object at the
+identity), per-face material slots from ``face_material``, the per-corner ``uv`` as the ``UVMap`` layer.
+Collections: ``Lenscope`` with children ``architecture``, ``furniture`` and ``lights``. The exposure
+rule (``lenscope.generator.exposure``) renders a tiny probe panorama and sets Cycles' film exposure.
+The file is saved under a temporary name and renamed into place.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from lenscope.errors import UserError
+from lenscope.generator.blender.lights import make_light, make_world
+from lenscope.generator.blender.materials import make_material
+from lenscope.generator.blender.render import apply_settings, ensure_camera, render_equirect, select_device
+from lenscope.generator.exposure import exposure_scale, luminance
+from lenscope.generator.presets import RenderSettings
+
+MESH_FIELDS = ("vertices", "faces", "uv", "face_object", "face_material", "face_semantic", "face_solid", "objects")
+#: Tiny probe render of the exposure rule (CPU, fixed seed: the same file gives the same exposure).
+PROBE = RenderSettings(width=32, height=16, samples=8, max_bounces=6, diffuse_bounces=3, glossy_bounces=2,
+                       transmission_bounces=4, device="CPU", persistent_data=True, threads=0)
+#: OpenCV camera-to-world rotation of a gravity-aligned camera looking along world +X.
+R_LOOK_X = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def mesh_arrays(mesh) -> dict:
+    """The SceneMesh fields as numpy arrays / a list of object dicts (a SceneMesh, a dict or a mesh.npz path)."""
+    if isinstance(mesh, (str, os.PathLike)):
+        with np.load(mesh, allow_pickle=False) as z:
+            src = {k: z[k] for k in z.files}
+    elif isinstance(mesh, dict):
+        src = mesh
+    else:
+        src = {k: getattr(mesh, k) for k in MESH_FIELDS if hasattr(mesh, k)}
+    missing = [k for k in ("vertices", "faces", "face_material", "objects") if k not in src]
+    if missing:
+        raise ValueError(f"mesh: missing fields {missing}")
+    out = dict(src)
+    objs = src["objects"]
+    if isinstance(objs, np.ndarray):
+        objs = objs.item() if objs.ndim == 0 else objs.tolist()
+    if isinstance(objs, (str, bytes)):
+        objs = json.loads(objs)
+    out["objects"] = list(objs)
+    out["vertices"] = np.asarray(src["vertices"], dtype=np.float64)
+    out["faces"] = np.asarray(src["faces"], dtype=np.int64)
+    out["face_material"] = np.asarray(src["face_material"], dtype=np.int64)
+    if src.get("uv") is not None:
+        out["uv"] = np.asarray(src["uv"], dtype=np.float32)
+    return out
+
+
+def _collections(scene):
+    root = bpy.data.collections.new("Lenscope")
+    scene.collection.children.link(root)
+    subs = {}
+    for name in ("architecture", "furniture", "lights"):
+        c = bpy.data.collections.new(name)
+        root.children.link(c)
+        subs[name] = c
+    return root, subs
+
+
+def _mesh_object(row: dict, m: dict, materials: dict[int, bpy.types.Material]) -> bpy.types.Object:
+    s, n = int(row["face_start"]), int(row["face_count"])
+    f = m["faces"][s:s + n]
+    used, inv = np.unique(f, return_inverse=True)
+    verts = m["vertices"][used]
+    me = bpy.data.meshes.new(row["name"])
+    me.vertices.add(len(verts))
+    me.vertices.foreach_set("co", verts.astype(np.float32).ravel())
+    me.loops.add(3 * n)
+    me.loops.foreach_set("vertex_index", inv.reshape(-1).astype(np.int32))
+    me.polygons.add(n)
+    me.polygons.foreach_set("loop_start", np.arange(0, 3 * n, 3, dtype=np.int32))
+    fm = m["face_material"][s:s + n]
+    ids = sorted(int(i) for i in np.unique(fm))
+    for mid in ids:
+        if mid not in materials:
+            raise UserError(f"mesh object {row['name']!r}: face material {mid} is not in the spec's materials")
+        me.materials.append(materials[mid])
+    me.polygons.foreach_set("material_index", np.searchsorted(ids, fm).astype(np.int32))
+    if m.get("uv") is not None:
+        uvl = me.uv_layers.new(name="UVMap")
+        uvl.data.foreach_set("uv", m["uv"][s:s + n].reshape(-1).astype(np.float32))
+    me.update(calc_edges=True)
+    obj = bpy.data.objects.new(row["name"], me)
+    obj["lenscope_category"] = str(row.get("category", ""))
+    obj["lenscope_semantic"] = str(row.get("semantic", ""))
+    return obj
+
+
+def _free_point(scene, p: np.ndarray, clearance: float) -> bool:
+    """True when rays in the 6 axis directions from ``p`` hit nothing closer than ``clearance``."""
+    from mathutils import Vector
+
+    dg = bpy.context.evaluated_depsgraph_get()
+    for d in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)):
+        hit, loc, *_ = scene.ray_cast(dg, Vector(p.tolist()), Vector(d))
+        if hit and (Vector(loc) - Vector(p.tolist())).length < clearance:
+            return False
+    return True
+
+
+def probe_poses(scene, spec: dict, vertices: np.ndarray, k: int = 2) -> list[np.ndarray]:
+    """Up to ``k`` free camera poses (OpenCV c2w) for the exposure probe: points in the largest rooms."""
+    cands = []
+    rooms = sorted(spec.get("rooms", []), key=lambda r: (-(r["rect"][2] - r["rect"][0]) * (r["rect"][3] - r["rect"][1]), r["id"]))
+    for r in rooms:
+        x0, y0, x1, y1 = r["rect"]
+        z = float(r.get("floor_z", 0.0)) + min(1.5, 0.55 * float(r.get("height", 2.7)))
+        for fx, fy in ((0.5, 0.5), (0.3, 0.3), (0.7, 0.7), (0.3, 0.7), (0.7, 0.3)):
+            cands.append(np.array([x0 + fx * (x1 - x0), y0 + fy * (y1 - y0), z]))
+    if not cands:
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        cands.append((lo + hi) / 2.0)
+    out, used_rooms = [], set()
+    for i, p in enumerate(cands):
+        room = i // 5 if rooms else 0
+        if room in used_rooms or not _free_point(scene, p, 0.3):
+            continue
+        c2w = np.eye(4)
+        c2w[:3, :3], c2w[:3, 3] = R_LOOK_X, p
+        out.append(c2w)
+        used_rooms.add(room)
+        if len(out) == k:
+            break
+    if not out:  # no free point found: use the first candidate anyway
+        c2w = np.eye(4)
+        c2w[:3, :3], c2w[:3, 3] = R_LOOK_X, cands[0]
+        out.append(c2w)
+    return out
+
+
+def apply_exposure_rule(scene, spec: dict, vertices: np.ndarray) -> dict:
+    """Probe-render the scene and set ``scene.cycles.film_exposure`` so the median luminance is the key."""
+    apply_settings(scene, PROBE)
+    select_device(scene, "CPU")
+    scene.cycles.film_exposure = 1.0
+    poses = probe_poses(scene, spec, vertices)
+    lum = np.concatenate([luminance(render_equirect(scene, c2w)[0]).ravel() for c2w in poses])
+    median = float(np.median(lum))
+    scale = exposure_scale(median)
+    scene.cycles.film_exposure = scale
+    scene["lenscope_exposure"] = scale
+    scene["lenscope_probe_c2w"] = [float(x) for x in poses[0].ravel()]
+    return {"probe_median": round(median, 8), "exposure": scale}
+
+
+def build_blend(spec: dict, mesh, out_path: str | os.PathLike, *, texture_root: str | os.PathLike | None = None,
+                exposure: bool = True) -> dict:
+    """Build the Blender scene of ``spec`` + ``mesh`` and save it atomically to ``out_path``.
+
+    Returns a summary: counts of objects, materials and lights, faces, the exposure and seconds.
+    """
+    t0 = time.perf_counter()
+    spec = spec.data if hasattr(spec, "data") else spec  # a SceneSpec or its JSON dict
+    out_path = Path(out_path)
+    m = mesh_arrays(mesh)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.context.preferences.filepaths.save_version = 0
+    scene = bpy.context.scene
+    scene.name = "Lenscope"
+    root, cols = _collections(scene)
+    materials = {int(rec["id"]): make_material(rec, str(texture_root) if texture_root else None)
+                 for rec in spec.get("materials", [])}
+    n_obj = 0
+    for row in m["objects"]:
+        if int(row["face_count"]) == 0:
+            continue
+        obj = _mesh_object(row, m, materials)
+        (cols["furniture"] if str(row["name"]).startswith("obj") else cols["architecture"]).objects.link(obj)
+        n_obj += 1
+    for rec in spec.get("lights", []):
+        make_light(rec, cols["lights"])
+    make_world(scene, spec.get("environment"), cols["lights"])
+    scene["lenscope_seed"] = int(spec.get("seed", -1))
+    scene["lenscope_generator_version"] = str(spec.get("generator_version", ""))
+    scene["lenscope_schema"] = str(spec.get("schema", ""))
+    ensure_camera(scene)
+    summary = {"objects": n_obj, "materials": len(materials), "lights": len(cols["lights"].objects),
+               "faces": int(len(m["faces"]))}
+    t_build = time.perf_counter() - t0
+    if exposure:
+        summary.update(apply_exposure_rule(scene, spec, m["vertices"]))
+    else:
+        scene["lenscope_exposure"] = 1.0
+        summary["exposure"] = 1.0
+    apply_settings(scene, RenderSettings())  # the file opens with the default render settings
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_path.with_name(f".{out_path.stem}.tmp-{os.getpid()}.blend")
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), check_existing=False, compress=True, copy=True)
+        os.replace(tmp, out_path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    summary["seconds_build"] = round(t_build, 3)
+    summary["seconds_total"] = round(time.perf_counter() - t0, 3)
+    return summary

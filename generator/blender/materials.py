@@ -1,0 +1,351 @@
+"""Blender node graphs for the material families of ``lenscope.generator.materials``.
+
+``make_material(record, texture_root=None)`` turns one spec material record
+``{"id", "family", "params", "texture"}`` into a ``bpy.types.Material``: a Principled BSDF fed by
+procedural textures (noise, voronoi, wave, brick, checker), or by the image maps of a CC0 texture set
+when the record names one and a library root is given. Coordinates: 3D noise-like patterns use object
+coordinates (objects sit at the identity, so these are world metres, seamless); 2D layouts (planks,
+tiles, wallpaper) use the ``UVMap`` layer (architecture UVs are metres).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import bpy
+
+from lenscope.generator.materials import check_family
+
+
+class _G:
+    """A small helper around one material's node tree (create, set, link)."""
+
+    def __init__(self, mat: bpy.types.Material):
+        self.nt = mat.node_tree
+        self.nt.nodes.clear()
+        self.out = self.nt.nodes.new("ShaderNodeOutputMaterial")
+        self.bsdf = self.nt.nodes.new("ShaderNodeBsdfPrincipled")
+        self.link(self.bsdf.outputs[0], self.out.inputs["Surface"])
+        self._coords = None
+
+    def node(self, kind: str, **inputs):
+        n = self.nt.nodes.new(kind)
+        for k, v in inputs.items():
+            self.set(n.inputs[k], v)
+        return n
+
+    def link(self, a, b):
+        self.nt.links.new(a, b)
+
+    def set(self, socket, value):
+        if hasattr(value, "is_output") or isinstance(value, bpy.types.NodeSocket):
+            self.link(value, socket)
+        elif isinstance(value, (list, tuple)) and len(value) == 3 and socket.type == "RGBA":
+            socket.default_value = (*value, 1.0)
+        else:
+            socket.default_value = value
+
+    def coords(self, space: str = "Object"):
+        if self._coords is None:
+            self._coords = self.node("ShaderNodeTexCoord")
+        return self._coords.outputs[space]
+
+    def uv(self):
+        uvn = self.node("ShaderNodeUVMap")
+        uvn.uv_map = "UVMap"
+        return uvn.outputs[0]
+
+    def mapping(self, vector, scale=(1.0, 1.0, 1.0), rotation=(0.0, 0.0, 0.0)):
+        m = self.node("ShaderNodeMapping")
+        self.link(vector, m.inputs["Vector"])
+        m.inputs["Scale"].default_value = scale
+        m.inputs["Rotation"].default_value = rotation
+        return m.outputs[0]
+
+    def noise(self, vector, scale, detail=4.0, distortion=0.0, roughness=0.5):
+        n = self.node("ShaderNodeTexNoise", Scale=scale, Detail=detail, Distortion=distortion, Roughness=roughness)
+        self.link(vector, n.inputs["Vector"])
+        return n.outputs[0]
+
+    def ramp(self, fac, c0, c1, p0=0.0, p1=1.0, constant=False):
+        r = self.nt.nodes.new("ShaderNodeValToRGB")
+        if constant:
+            r.color_ramp.interpolation = "CONSTANT"
+        e = r.color_ramp.elements
+        e[0].position, e[0].color = p0, (*c0, 1.0)
+        e[1].position, e[1].color = p1, (*c1, 1.0)
+        self.link(fac, r.inputs[0])
+        return r.outputs[0]
+
+    def maprange(self, value, from_min, from_max, to_min, to_max):
+        m = self.node("ShaderNodeMapRange")
+        self.link(value, m.inputs[0])
+        for i, v in zip(range(1, 5), (from_min, from_max, to_min, to_max)):
+            m.inputs[i].default_value = v
+        return m.outputs[0]
+
+    def bump(self, height, strength, distance=0.01):
+        b = self.node("ShaderNodeBump", Strength=float(strength), Distance=distance)
+        self.link(height, b.inputs["Height"])
+        self.link(b.outputs[0], self.bsdf.inputs["Normal"])
+
+    def principled(self, **inputs):
+        for k, v in inputs.items():
+            self.set(self.bsdf.inputs[k], v)
+
+
+def _dark(c, f):
+    return [min(1.0, max(0.0, x * f)) for x in c]
+
+
+# ----------------------------------------------------------------------------------------------
+# per-family graphs: each takes (g, params) and wires the Principled BSDF
+# ----------------------------------------------------------------------------------------------
+def _plaster(g, p):
+    n = g.noise(g.coords(), p["noise_scale"], detail=6.0)
+    g.principled(**{"Base Color": g.ramp(n, _dark(p["base_color"], 0.94), p["base_color"], 0.3, 0.7),
+                    "Roughness": p["roughness"]})
+    g.bump(n, p["bump"] * 0.3, 0.002)
+
+
+def _wood_grain(g, p, vector=None):
+    vec = g.mapping(vector if vector is not None else g.coords(),
+                    scale=(p["grain_scale"] / p["grain_stretch"], p["grain_scale"], p["grain_scale"]))
+    w = g.node("ShaderNodeTexWave", Scale=1.0, Distortion=p["distortion"], Detail=3.0)
+    w.wave_type, w.bands_direction = "RINGS", "X"
+    g.link(vec, w.inputs["Vector"])
+    return g.ramp(w.outputs[1], p["grain_color"], p["base_color"], 0.15, 0.85), w.outputs[1]
+
+
+def _wood(g, p):
+    col, fac = _wood_grain(g, p)
+    g.principled(**{"Base Color": col, "Roughness": p["roughness"], "Coat Weight": p["coat"]})
+    g.bump(fac, p["bump"] * 0.2, 0.001)
+
+
+def _wood_painted(g, p):
+    w = g.node("ShaderNodeTexWave", Scale=p["grain_scale"], Distortion=4.0, Detail=2.0)
+    g.link(g.coords(), w.inputs["Vector"])
+    g.principled(**{"Base Color": p["base_color"], "Roughness": p["roughness"]})
+    g.bump(w.outputs[1], p["bump"], 0.001)
+
+
+def _parquet(g, p):
+    col, _ = _wood_grain(g, p)
+    brick = g.node("ShaderNodeTexBrick", Color1=(1.0, 1.0, 1.0), Color2=(1.0 - p["variation"],) * 3,
+                   Mortar=(0.0, 0.0, 0.0), Scale=1.0, **{"Mortar Size": p["gap_width"], "Brick Width": p["plank_length"],
+                                                       "Row Height": p["plank_width"], "Bias": 0.0})
+    brick.offset, brick.offset_frequency = p["offset"], 1
+    g.link(g.uv(), brick.inputs["Vector"])
+    mul = g.node("ShaderNodeMix", **{"Factor": 1.0})
+    mul.data_type, mul.blend_type = "RGBA", "MULTIPLY"
+    g.link(col, mul.inputs[6])
+    g.link(brick.outputs[0], mul.inputs[7])
+    g.principled(**{"Base Color": mul.outputs[2], "Roughness": p["roughness"], "Coat Weight": p["coat"]})
+    g.bump(brick.outputs[1], -0.5, 0.001)
+
+
+def _tiles(g, p):
+    s = p["tile_size"]
+    brick = g.node("ShaderNodeTexBrick", Color1=p["base_color"], Color2=p["color2"], Mortar=p["grout_color"],
+                   Scale=1.0, **{"Mortar Size": p["grout_width"], "Brick Width": s * p["aspect"],
+                                 "Row Height": s, "Bias": 0.0, "Mortar Smooth": 0.1})
+    brick.offset, brick.offset_frequency = p["offset"], 1
+    g.link(g.uv(), brick.inputs["Vector"])
+    g.principled(**{"Base Color": brick.outputs[0],
+                    "Roughness": g.maprange(brick.outputs[1], 0.0, 1.0, p["roughness"], 0.9)})
+    g.bump(brick.outputs[1], -0.6, 0.002)
+
+
+def _marble(g, p):
+    n = g.noise(g.coords(), p["vein_scale"], detail=8.0, distortion=1.5)
+    w = g.node("ShaderNodeTexWave", Scale=p["vein_scale"] * 0.5, Distortion=12.0, Detail=6.0)
+    w.wave_profile = "SIN"
+    g.link(n.node.outputs[1], w.inputs["Vector"])
+    sharp = p["vein_sharpness"]
+    g.principled(**{"Base Color": g.ramp(w.outputs[1], p["vein_color"], p["base_color"], 0.0, 1.0 - 0.9 * sharp),
+                    "Roughness": p["roughness"]})
+
+
+def _concrete(g, p):
+    n = g.noise(g.coords(), p["noise_scale"], detail=8.0, roughness=0.6)
+    v = g.node("ShaderNodeTexVoronoi", Scale=p["noise_scale"] * 20.0)
+    g.link(g.coords(), v.inputs["Vector"])
+    g.principled(**{"Base Color": g.ramp(n, p["color2"], p["base_color"], 0.3, 0.7), "Roughness": p["roughness"]})
+    g.bump(v.outputs[0], p["bump"] * 0.3, 0.002)
+
+
+def _weave(g, p, scale):
+    vec = g.coords()
+    a = g.node("ShaderNodeTexWave", Scale=scale, Distortion=0.5)
+    a.bands_direction = "X"
+    b = g.node("ShaderNodeTexWave", Scale=scale, Distortion=0.5)
+    b.bands_direction = "Y"
+    g.link(vec, a.inputs["Vector"])
+    g.link(vec, b.inputs["Vector"])
+    m = g.node("ShaderNodeMath")
+    m.operation = "MAXIMUM"
+    g.link(a.outputs[1], m.inputs[0])
+    g.link(b.outputs[1], m.inputs[1])
+    return m.outputs[0]
+
+
+def _fabric(g, p):
+    w = _weave(g, p, p["weave_scale"])
+    g.principled(**{"Base Color": g.ramp(w, _dark(p["base_color"], 0.8), p["base_color"]), "Roughness": p["roughness"],
+                    "Sheen Weight": p["sheen"]})
+    g.bump(w, p["bump"], 0.0005)
+
+
+def _velvet(g, p):
+    g.principled(**{"Base Color": p["base_color"], "Roughness": p["roughness"], "Sheen Weight": p["sheen"],
+                    "Sheen Roughness": p["sheen_roughness"], "Sheen Tint": (1.0, 1.0, 1.0)})
+
+
+def _leather(g, p):
+    v = g.node("ShaderNodeTexVoronoi", Scale=p["grain_scale"])
+    g.link(g.coords(), v.inputs["Vector"])
+    g.principled(**{"Base Color": p["base_color"], "Roughness": p["roughness"], "Coat Weight": p["coat"]})
+    g.bump(v.outputs[0], p["bump"], 0.0005)
+
+
+def _carpet(g, p):
+    n = g.noise(g.coords(), p["noise_scale"], detail=3.0)
+    g.principled(**{"Base Color": g.ramp(n, p["color2"], p["base_color"], 0.3, 0.7), "Roughness": p["roughness"],
+                    "Sheen Weight": p["sheen"]})
+    g.bump(n, p["bump"], 0.001)
+
+
+def _metal_brushed(g, p):
+    vec = g.mapping(g.coords(), scale=(1.0, p["brush_scale"], p["brush_scale"]))
+    n = g.noise(vec, 1.0, detail=2.0)
+    g.principled(**{"Base Color": p["base_color"], "Metallic": 1.0, "Anisotropic": p["anisotropic"],
+                    "Roughness": g.maprange(n, 0.0, 1.0, p["roughness"] * 0.8, p["roughness"] * 1.2)})
+
+
+def _plain(g, p):
+    inputs = {"Base Color": p["base_color"], "Roughness": p["roughness"], "Metallic": float(p.get("metallic", 0.0))}
+    if "coat" in p:
+        inputs["Coat Weight"] = p["coat"]
+    if "subsurface" in p:
+        inputs["Subsurface Weight"] = p["subsurface"]
+    g.principled(**inputs)
+    if p.get("bump", 0.0) > 0.0:
+        g.bump(g.noise(g.coords(), 60.0, detail=2.0), p["bump"], 0.0005)
+
+
+def _paper(g, p):
+    n = g.noise(g.coords(), p["noise_scale"], detail=2.0)
+    g.principled(**{"Base Color": g.ramp(n, _dark(p["base_color"], 0.95), p["base_color"]), "Roughness": p["roughness"]})
+
+
+def _plant_leaf(g, p):
+    n = g.noise(g.coords(), p["vein_scale"], detail=3.0)
+    g.principled(**{"Base Color": g.ramp(n, p["color2"], p["base_color"], 0.3, 0.7), "Roughness": p["roughness"],
+                    "Subsurface Weight": p["subsurface"]})
+
+
+def _glass(g, p):
+    g.principled(**{"Base Color": p["base_color"], "Roughness": p["roughness"], "IOR": p["ior"],
+                    "Transmission Weight": p["transmission"]})
+
+
+def _wallpaper(g, p):
+    uv = g.uv()
+    kind, s = p["pattern"], p["pattern_scale"]
+    if kind == "stripes":
+        w = g.node("ShaderNodeTexWave", Scale=s, Distortion=0.0)
+        w.bands_direction = "X"
+        g.link(uv, w.inputs["Vector"])
+        fac = w.outputs[1]
+    elif kind == "checker":
+        c = g.node("ShaderNodeTexChecker", Scale=s)
+        g.link(uv, c.inputs["Vector"])
+        fac = c.outputs[1]
+    elif kind == "dots":
+        v = g.node("ShaderNodeTexVoronoi", Scale=s, Randomness=0.0)
+        g.link(uv, v.inputs["Vector"])
+        fac = g.maprange(v.outputs[0], 0.2, 0.25, 1.0, 0.0)
+    elif kind == "damask":
+        n = g.noise(uv, s * 0.5, detail=2.0, distortion=2.0)
+        v = g.node("ShaderNodeTexVoronoi", Scale=s)
+        v.feature = "DISTANCE_TO_EDGE"
+        g.link(n.node.outputs[1], v.inputs["Vector"])
+        fac = g.maprange(v.outputs[0], 0.0, 0.08, 1.0, 0.0)
+    else:
+        fac = g.noise(uv, s, detail=3.0)
+    c = p["contrast"]
+    g.principled(**{"Base Color": g.ramp(fac, p["base_color"], [a + (b - a) * c for a, b in zip(p["base_color"], p["color2"])]),
+                    "Roughness": p["roughness"]})
+
+
+def _screen(g, p):
+    g.principled(**{"Base Color": p["base_color"], "Roughness": p["roughness"], "Emission Color": p["emission_color"],
+                    "Emission Strength": p["emission_strength"]})
+
+
+def _emission(g, p):
+    g.nt.nodes.remove(g.bsdf)
+    e = g.node("ShaderNodeEmission", Color=p["color"], Strength=p["strength"])
+    g.link(e.outputs[0], g.out.inputs["Surface"])
+
+
+GRAPHS = {
+    "painted_plaster": _plaster, "wood_oak": _wood, "wood_walnut": _wood, "wood_painted": _wood_painted,
+    "parquet": _parquet, "tiles": _tiles, "marble": _marble, "concrete": _concrete, "fabric": _fabric,
+    "velvet": _velvet, "leather": _leather, "carpet": _carpet, "metal_brushed": _metal_brushed,
+    "metal_chrome": _plain, "metal_painted": _plain, "plastic": _plain, "glass": _glass, "ceramic": _plain,
+    "wallpaper": _wallpaper, "rubber": _plain, "paper": _paper, "plant_leaf": _plant_leaf, "screen": _screen,
+    "emission": _emission,
+}
+
+
+def _image(g, root: Path, rel: str, colour: bool, vector):
+    img = bpy.data.images.load(str(root / rel), check_existing=True)
+    img.colorspace_settings.name = "sRGB" if colour else "Non-Color"
+    if img.packed_file is None:
+        img.pack()
+    n = g.node("ShaderNodeTexImage")
+    n.image = img
+    g.link(vector, n.inputs["Vector"])
+    return n
+
+
+def _textured(g, p, tex: dict, root: Path):
+    """Image-texture graph of a CC0 set: UV in metres scaled to one repeat per ``scale_m``."""
+    s = 1.0 / float(tex.get("scale_m", 1.0))
+    import math
+
+    vec = g.mapping(g.uv(), scale=(s, s, 1.0), rotation=(0.0, 0.0, math.radians(tex.get("rotation_deg", 0.0))))
+    maps = tex["maps"]
+    col = _image(g, root, maps["color"], True, vec)
+    inputs = {"Base Color": col.outputs[0], "Roughness": p.get("roughness", 0.5),
+              "Metallic": float(p.get("metallic", 0.0))}
+    if "roughness" in maps:
+        inputs["Roughness"] = _image(g, root, maps["roughness"], False, vec).outputs[0]
+    if "metalness" in maps:
+        inputs["Metallic"] = _image(g, root, maps["metalness"], False, vec).outputs[0]
+    g.principled(**inputs)
+    if "normal" in maps:
+        nm = g.node("ShaderNodeNormalMap", Strength=1.0)
+        nm.uv_map = "UVMap"
+        g.link(_image(g, root, maps["normal"], False, vec).outputs[0], nm.inputs["Color"])
+        g.link(nm.outputs[0], g.bsdf.inputs["Normal"])
+
+
+def make_material(record: dict, texture_root: str | None = None) -> bpy.types.Material:
+    """Create the Blender material of one spec material record; named ``mat<id>_<family>``."""
+    family = check_family(record["family"])
+    mat = bpy.data.materials.new(f"mat{int(record['id'])}_{family}")
+    mat.use_nodes = True
+    g = _G(mat)
+    tex = record.get("texture")
+    if tex and texture_root is not None:
+        _textured(g, record["params"], tex, Path(texture_root))
+    else:
+        GRAPHS[family](g, record["params"])
+    mat["lenscope_family"] = family
+    mat["lenscope_id"] = int(record["id"])
+    bc = record["params"].get("base_color", record["params"].get("color", [0.8, 0.8, 0.8]))
+    mat.diffuse_color = (*bc[:3], 1.0)  # viewport colour
+    return mat

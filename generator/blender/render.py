@@ -1,0 +1,250 @@
+"""Cycles equirectangular panoramas of a built scene (``scene.blend``), one per camera pose.
+
+Poses are camera-to-world 4x4 matrices with **OpenCV camera axes** (x right, y down, z forward) in the
+world frame (Z up, metres). Blender cameras look along their local -Z with +Y up, so the Blender camera
+matrix is ``c2w @ diag(1, -1, -1, 1)``; Blender's equirectangular camera then renders exactly the
+mapping of docs/conventions.md (centre column along OpenCV +z, right = +x, top row = up), which
+``tests/generator/test_render_convention.py`` checks.
+
+Outputs per pose ``out_dir/<name>/``: ``rgb.exr`` (scene-linear Rec.709, half float, channels R, G, B)
+and, when asked, ``cycles_depth.exr`` (Cycles' own radial depth pass, float32 channel Z, metres;
+filtered at depth edges and 1e10 for the sky: tests only, exact depth comes from ray casts).
+Each file is written atomically.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from lenscope.atomic import write_bytes
+from lenscope.errors import UserError
+from lenscope.generator.exposure import tonemap_srgb
+from lenscope.generator.presets import RenderSettings
+from lenscope.shards.exr import write_exr
+
+#: GPU backends in order of preference for device="auto".
+GPU_ORDER = ("OPTIX", "CUDA", "HIP", "METAL", "ONEAPI")
+#: OpenCV camera axes -> Blender camera axes (flip y and z).
+CV_TO_BLENDER = np.diag([1.0, -1.0, -1.0, 1.0])
+CAMERA_NAME = "LenscopeCamera"
+HALF_MAX = 65504.0
+
+
+def open_blend(blend_path: str | os.PathLike) -> bpy.types.Scene:
+    """Open a .blend file (replacing the current session's data) and return its scene."""
+    path = Path(blend_path)
+    if not path.is_file():
+        raise UserError(f"{path}: no such .blend file")
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    return bpy.context.scene
+
+
+def select_device(scene: bpy.types.Scene, device: str) -> str:
+    """Point Cycles at ``device`` (auto: the first available of OPTIX, CUDA, HIP, METAL, ONEAPI, else CPU).
+
+    Returns the backend used ("CPU", "OPTIX", ...). A named GPU backend that is not available is a UserError.
+    """
+    wanted = GPU_ORDER if device == "auto" else (() if device == "CPU" else (device,))
+    prefs = None
+    addon = bpy.context.preferences.addons.get("cycles")
+    if addon is not None:
+        prefs = addon.preferences
+    for backend in wanted:
+        if prefs is None:
+            break
+        try:
+            prefs.compute_device_type = backend
+            devices = prefs.get_devices_for_type(backend)
+        except (TypeError, ValueError, AttributeError):
+            continue
+        gpus = [d for d in devices if d.type == backend]
+        if gpus:
+            for d in devices:
+                d.use = d.type == backend
+            scene.cycles.device = "GPU"
+            return backend
+    if device not in ("auto", "CPU"):
+        raise UserError(f"device: {device} is not available in this Blender (try --device auto or CPU)")
+    scene.cycles.device = "CPU"
+    return "CPU"
+
+
+def apply_settings(scene: bpy.types.Scene, settings: RenderSettings) -> None:
+    """Apply RenderSettings to Cycles (size, samples, sampling seed, light paths, filter, output)."""
+    r, c = scene.render, scene.cycles
+    r.engine = "CYCLES"
+    r.resolution_x, r.resolution_y, r.resolution_percentage = settings.width, settings.height, 100
+    r.use_persistent_data = bool(settings.persistent_data)
+    r.film_transparent = False
+    if settings.threads > 0:
+        r.threads_mode, r.threads = "FIXED", int(settings.threads)
+    else:
+        r.threads_mode = "AUTO"
+    c.samples = int(settings.samples)
+    c.use_adaptive_sampling = bool(settings.adaptive)
+    c.adaptive_threshold = float(settings.adaptive_threshold)
+    c.use_denoising = bool(settings.denoise)
+    if settings.denoise:
+        c.denoiser = "OPENIMAGEDENOISE"
+    c.max_bounces = int(settings.max_bounces)
+    c.diffuse_bounces = int(settings.diffuse_bounces)
+    c.glossy_bounces = int(settings.glossy_bounces)
+    c.transmission_bounces = int(settings.transmission_bounces)
+    c.sample_clamp_direct = 0.0
+    c.sample_clamp_indirect = float(settings.clamp_indirect)
+    c.seed = int(settings.seed)
+    c.use_animated_seed = False
+    c.filter_width = float(settings.pixel_filter_width)
+    vs = scene.view_settings
+    vs.view_transform, vs.look, vs.exposure, vs.gamma = "Standard", "None", 0.0, 1.0
+    im = r.image_settings
+    im.media_type = "MULTI_LAYER_IMAGE"
+    im.file_format = "OPEN_EXR_MULTILAYER"
+    im.color_depth = "32"
+    im.exr_codec = "NONE"
+
+
+def ensure_camera(scene: bpy.types.Scene) -> bpy.types.Object:
+    """The scene's equirectangular camera (full sphere), created on first use."""
+    cam = bpy.data.objects.get(CAMERA_NAME)
+    if cam is None:
+        data = bpy.data.cameras.new(CAMERA_NAME)
+        cam = bpy.data.objects.new(CAMERA_NAME, data)
+        scene.collection.objects.link(cam)
+    d = cam.data
+    d.type = "PANO"
+    d.panorama_type = "EQUIRECTANGULAR"
+    d.latitude_min, d.latitude_max = -np.pi / 2, np.pi / 2
+    d.longitude_min, d.longitude_max = -np.pi, np.pi
+    d.clip_start, d.clip_end = 1e-3, 1e4
+    d.shift_x = d.shift_y = 0.0
+    scene.camera = cam
+    return cam
+
+
+def blender_camera_matrix(c2w: np.ndarray) -> np.ndarray:
+    """OpenCV camera-to-world (4, 4) -> Blender camera object matrix_world (4, 4)."""
+    c2w = np.asarray(c2w, dtype=np.float64)
+    if c2w.shape != (4, 4):
+        raise ValueError(f"c2w: expected (4, 4), got {c2w.shape}")
+    return c2w @ CV_TO_BLENDER
+
+
+def read_multilayer(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """All channels of a Blender multilayer EXR (Blender 5 writes one part per pass): name -> (H, W)."""
+    import OpenEXR
+
+    f = OpenEXR.File(str(path), separate_channels=True)
+    out: dict[str, np.ndarray] = {}
+    for part in f.parts:
+        for name, ch in part.channels.items():
+            out[name] = np.asarray(ch.pixels)
+    return out
+
+
+def render_equirect(scene: bpy.types.Scene, c2w: np.ndarray, *, depth: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+    """Render the current scene from ``c2w`` (OpenCV): float32 RGB (H, W, 3) top row first, and Z (H, W) or None."""
+    cam = ensure_camera(scene)
+    cam.matrix_world = Matrix(blender_camera_matrix(c2w).tolist())
+    scene.view_layers[0].use_pass_z = bool(depth)
+    with tempfile.TemporaryDirectory(prefix="lenscope-render-") as tmp:
+        scene.render.filepath = os.path.join(tmp, "frame")
+        scene.render.use_file_extension = True
+        bpy.ops.render.render(write_still=True)
+        files = sorted(Path(tmp).glob("*.exr"))
+        if not files:
+            raise RuntimeError("Cycles wrote no image")
+        ch = read_multilayer(files[0])
+    def find(suffix):
+        names = [k for k in ch if k.endswith(suffix)]
+        if not names:
+            raise RuntimeError(f"render result lacks {suffix} (channels: {sorted(ch)})")
+        return ch[sorted(names)[0]].astype(np.float32)
+    rgb = np.stack([find("Combined.R"), find("Combined.G"), find("Combined.B")], axis=-1)
+    z = find("Depth.Z") if depth else None
+    return rgb, z
+
+
+def write_rgb_exr(path: str | os.PathLike, rgb: np.ndarray) -> None:
+    """Write scene-linear RGB (H, W, 3) as a half-float EXR (R, G, B), clipped to the half range."""
+    h = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=HALF_MAX), 0.0, HALF_MAX).astype(np.float16)
+    write_exr(path, {"R": h[..., 0], "G": h[..., 1], "B": h[..., 2]})
+
+
+def render_panoramas(blend_path: str | os.PathLike, poses: np.ndarray, out_dir: str | os.PathLike,
+                     settings: RenderSettings, *, names: Sequence[str] | None = None,
+                     progress: Callable[[int, int], None] | None = None, cycles_depth: bool = False,
+                     info: dict | None = None) -> list[Path]:
+    """Render one equirectangular panorama per pose into ``out_dir/<name>/rgb.exr``; returns those paths.
+
+    ``poses`` are (N, 4, 4) OpenCV camera-to-world matrices; ``names`` default to ``pose_0000``, ...
+    ``info`` (if given) receives the device used, the Blender version and seconds per pose.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+        raise ValueError(f"poses: expected (N, 4, 4), got {poses.shape}")
+    n = poses.shape[0]
+    names = [f"pose_{i:04d}" for i in range(n)] if names is None else [str(s) for s in names]
+    if len(names) != n:
+        raise ValueError(f"names: expected {n} names, got {len(names)}")
+    scene = open_blend(blend_path)
+    apply_settings(scene, settings)
+    device = select_device(scene, settings.device)
+    out_dir = Path(out_dir)
+    paths, seconds = [], []
+    for i, (c2w, name) in enumerate(zip(poses, names)):
+        t0 = time.perf_counter()
+        rgb, z = render_equirect(scene, c2w, depth=cycles_depth)
+        pose_dir = out_dir / name
+        pose_dir.mkdir(parents=True, exist_ok=True)
+        write_rgb_exr(pose_dir / "rgb.exr", rgb)
+        if cycles_depth:
+            write_exr(pose_dir / "cycles_depth.exr", {"Z": np.ascontiguousarray(z, dtype=np.float32)})
+        paths.append(pose_dir / "rgb.exr")
+        seconds.append(round(time.perf_counter() - t0, 4))
+        if progress is not None:
+            progress(i + 1, n)
+    if info is not None:
+        info.update({"device": device, "blender_version": bpy.app.version_string, "seconds_per_pose": seconds,
+                     "exposure": float(scene.cycles.film_exposure)})
+    return paths
+
+
+def default_preview_pose(scene: bpy.types.Scene) -> np.ndarray:
+    """The probe pose stored by build_blend (a free point in the largest room), else the identity."""
+    stored = scene.get("lenscope_probe_c2w")
+    if stored is None:
+        return np.eye(4)
+    return np.asarray(list(stored), dtype=np.float64).reshape(4, 4)
+
+
+def render_preview(blend_path: str | os.PathLike, c2w: np.ndarray | None, out_png: str | os.PathLike,
+                   width: int = 256, height: int = 128, samples: int = 16, *, device: str = "CPU",
+                   threads: int = 0) -> np.ndarray:
+    """Render a small equirectangular preview and write it as a tone-mapped sRGB PNG.
+
+    ``c2w`` None uses the scene's probe pose. The film exposure of the scene (the exposure rule) is
+    applied by Cycles; the PNG is clip + sRGB transfer. Returns the scene-linear RGB (H, W, 3).
+    """
+    from PIL import Image
+    import io
+
+    scene = open_blend(blend_path)
+    settings = RenderSettings(width=width, height=height, samples=samples, denoise=samples >= 8,
+                              device=device, threads=threads, persistent_data=False)
+    apply_settings(scene, settings)
+    select_device(scene, device)
+    pose = default_preview_pose(scene) if c2w is None else np.asarray(c2w, dtype=np.float64)
+    rgb, _ = render_equirect(scene, pose)
+    buf = io.BytesIO()
+    Image.fromarray(tonemap_srgb(rgb)).save(buf, format="PNG")
+    write_bytes(out_png, buf.getvalue())
+    return rgb

@@ -1,0 +1,163 @@
+"""`lenscope verify --seed n`: regenerate a scene in a temporary directory and compare it with the one
+on disk, category by category.
+
+- The files on disk must hash to their manifest (a tampered or damaged output fails here).
+- spec, meshes, poses, depth, rays, masks and covisibility must be bit-identical to the regenerated ones.
+- RGB (and the preview) must be bit-identical when the device and the Blender version are the same;
+  across devices or versions the PSNR of every panorama must be at least 75 dB (peak: the reference
+  panorama's maximum, so the figure is scale-free for HDR images).
+- scene.blend and plan.png are reported, not required (Blender and matplotlib embed build details).
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lenscope.atomic import sha256_file
+
+#: minimum PSNR (dB) of RGB across devices or Blender versions (the paper's figure)
+MIN_PSNR_DB = 75.0
+#: category -> glob patterns of scene-relative paths; order is the report's
+CATEGORIES: dict[str, tuple[str, ...]] = {
+    "spec": ("scene.json",),
+    "meshes": ("mesh.npz",),
+    "poses": ("poses.json",),
+    "depth": ("renders/*/depth.exr",),
+    "rays": ("renders/*/rays.exr",),
+    "masks": ("renders/*/mask.png",),
+    "covisibility": ("covisibility.npy",),
+    "rgb": ("renders/*/rgb.exr",),
+    "preview": ("preview.png",),
+    "plan": ("plan.png",),
+    "blend": ("scene.blend",),
+}
+EXACT = ("spec", "meshes", "poses", "depth", "rays", "masks", "covisibility")
+IMAGES = ("rgb", "preview")
+INFO = ("plan", "blend")
+
+
+@dataclass
+class Row:
+    category: str
+    files: int
+    identical: int
+    status: str  #: PASS, FAIL or INFO
+    detail: str = ""
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    """PSNR in dB of ``b`` against the reference ``a`` with the peak set to ``max(a)`` (inf if equal)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    mse = float(np.mean((a - b) ** 2))
+    if mse == 0.0:
+        return float("inf")
+    peak = max(float(np.max(np.abs(a))), 1e-12)
+    return 10.0 * np.log10(peak * peak / mse)
+
+
+def _image(path: Path) -> np.ndarray:
+    if path.suffix == ".exr":
+        from lenscope.shards.exr import read_exr
+
+        ch = read_exr(path)
+        return np.stack([ch[c] for c in ("R", "G", "B")], axis=-1)
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGB"))
+
+
+def compare_scenes(original: Path, regenerated: Path, same_renderer: bool) -> list[Row]:
+    """Compare two scene directories (both with manifests) category by category."""
+    from lenscope.generator.manifest import load_manifest
+
+    ref = load_manifest(original)["outputs"]
+    new = load_manifest(regenerated)["outputs"]
+    rows = []
+    for cat, patterns in CATEGORIES.items():
+        rels = sorted({r for r in set(ref) | set(new) if any(fnmatch.fnmatch(r, p) for p in patterns)})
+        same = 0
+        missing = []
+        worst = float("inf")
+        for rel in rels:
+            a, b = original / rel, regenerated / rel
+            if not a.is_file() or not b.is_file():
+                missing.append(rel)
+                continue
+            if sha256_file(a) == sha256_file(b):
+                same += 1
+            elif cat in IMAGES and not same_renderer:
+                worst = min(worst, psnr(_image(a), _image(b)))
+        n = len(rels)
+        if missing:
+            rows.append(Row(cat, n, same, "FAIL", f"missing: {', '.join(missing[:3])}"))
+        elif cat in INFO:
+            rows.append(Row(cat, n, same, "INFO", "not required to be bit-identical"))
+        elif cat in IMAGES and not same_renderer:
+            ok = same == n or worst >= MIN_PSNR_DB
+            rows.append(Row(cat, n, same, "PASS" if ok else "FAIL",
+                            f"min PSNR {worst:.1f} dB (need {MIN_PSNR_DB:.0f}, other device/Blender)"))
+        else:
+            rows.append(Row(cat, n, same, "PASS" if same == n else "FAIL",
+                            "bit-identical" if same == n else f"{n - same} file(s) differ"))
+    return rows
+
+
+def verify_scene(seed: int, out: str | Path = "out", *, workdir: str | Path | None = None,
+                 show: bool = False) -> list[Row]:
+    """Regenerate scene ``seed`` of ``out`` from its manifest's settings and compare; returns the rows.
+
+    The regenerated scene goes to a temporary directory, or to ``workdir`` (kept, and resumable: a
+    second verify against the same ``workdir`` reuses what verifies there).
+    """
+    from lenscope.generator.config import SceneConfig
+    from lenscope.generator.manifest import check_outputs, load_manifest
+    from lenscope.generator.pipeline import SceneJob, run_scene
+    from lenscope.generator.poses import PoseConfig
+    from lenscope.generator.presets import RenderSettings
+    from lenscope.generator.seeding import check_seed
+
+    seed = check_seed(seed)
+    original = Path(out) / "scenes" / str(seed)
+    man = load_manifest(original)
+    bad = check_outputs(original)
+    rows = [Row("receipts", len(man["outputs"]), len(man["outputs"]) - len(bad), "FAIL" if bad else "PASS",
+                "; ".join(bad[:3]) if bad else "every output hashes to manifest.json")]
+    with tempfile.TemporaryDirectory(prefix="lenscope-verify-") as tmp:
+        tmp = str(workdir) if workdir is not None else tmp
+        job = SceneJob(seed=seed, density=man["density"], preset=man["preset"],
+                       settings=RenderSettings(**man["settings"]), poses=PoseConfig(**man["poses_config"]),
+                       config=SceneConfig.from_dict(man["scene_config"]), out=Path(tmp))
+        run_scene(job, [s for s in ("spec", "mesh", "poses", "plan", "blend", "groundtruth", "render",
+                                    "preview", "covisibility", "manifest")], show=show)
+        new = load_manifest(job.scene_dir)
+        same_renderer = new["device"] == man["device"] and new["blender_version"] == man["blender_version"]
+        rows += compare_scenes(original, job.scene_dir, same_renderer)
+    return rows
+
+
+def format_rows(rows: list[Row]) -> str:
+    out = [f"{'category':<14}{'files':>6}{'same':>6}  {'status':<6}detail"]
+    out += [f"{r.category:<14}{r.files:>6}{r.identical:>6}  {r.status:<6}{r.detail}" for r in rows]
+    return "\n".join(out)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seed", type=int, required=True, help="scene seed")
+    parser.add_argument("--out", default="out", help="output root holding scenes/SEED (default out)")
+    parser.add_argument("--workdir", default=None, help="regenerate into this folder (kept) instead of a temporary one")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    rows = verify_scene(args.seed, args.out, workdir=args.workdir, show=not args.quiet)
+    print(format_rows(rows))
+    failed = [r.category for r in rows if r.status == "FAIL"]
+    print("verify: FAIL (" + ", ".join(failed) + ")" if failed else "verify: PASS")
+    return 1 if failed else 0

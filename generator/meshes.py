@@ -1,0 +1,513 @@
+"""SceneMesh: every triangle of a scene with its object, material, semantic class and solidity.
+
+World frame (Z up, metres). ``build_meshes(spec)`` is a pure function of the spec (numpy only, bit
+for bit the same vertices for the same spec). Architecture per room: floor and ceiling (extended
+half a wall thickness under/over the walls), four wall faces extended half a wall thickness past
+every corner (so rooms are closed for ray casting), holes for openings, reveals through the wall,
+skirting boards, door casings and thresholds, window frames, sill boards and glass panes (6 mm
+boxes, ``face_solid`` False), door leaves at their opening angle. Furniture: the library's parts
+transformed by the object's yaw and position, one object-table row per spec object.
+
+UVs are per triangle corner, box-projected (the two axes other than the face normal's dominant
+one), 1 UV unit = 1 m: world coordinates for architecture, object-local coordinates for furniture
+(textures move with the object). xatlas is not used: box projection is deterministic, seam-free on
+the box-like parts that make up most pieces, and costs nothing.
+
+``mesh.npz`` is a ZIP_STORED archive written with fixed timestamps (``np.savez`` stamps the current
+time), so its bytes are identical for the same spec.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lenscope.atomic import atomic_path, dumps_json
+from lenscope.errors import IntegrityError, UserError
+
+from .semantics import semantic_id
+
+ARRAYS = ("vertices", "faces", "uv", "face_object", "face_material", "face_semantic", "face_solid")
+GLASS_THICKNESS = 0.006
+LEAF_THICKNESS = 0.04
+CASING_WIDTH = 0.06
+CASING_DEPTH = 0.015
+WINDOW_FRAME = 0.05
+WINDOW_FRAME_DEPTH = 0.06
+THRESHOLD_HEIGHT = 0.008
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+# ------------------------------------------------------------------------------------------------
+# SceneMesh
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class SceneMesh:
+    """Triangles of a scene with per-face attributes and the object table (see docs/architecture.md)."""
+
+    vertices: np.ndarray  #: (V, 3) float64 world positions, metres
+    faces: np.ndarray  #: (F, 3) int32 vertex indices
+    uv: np.ndarray  #: (F, 3, 2) float32 per-corner UVs, 1 unit = 1 m
+    face_object: np.ndarray  #: (F,) int32 row of ``objects``
+    face_material: np.ndarray  #: (F,) int32 spec material id
+    face_semantic: np.ndarray  #: (F,) int16 class id (generator/semantics.py)
+    face_solid: np.ndarray  #: (F,) bool, False for glass and emitters
+    objects: list = field(default_factory=list)  #: [{"name", "category", "semantic", "face_start", "face_count", "material_ids"}]
+
+    def __post_init__(self) -> None:
+        f = len(self.faces)
+        if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
+            raise ValueError(f"vertices: expected (V, 3), got {self.vertices.shape}")
+        if self.faces.ndim != 2 or self.faces.shape[1] != 3:
+            raise ValueError(f"faces: expected (F, 3), got {self.faces.shape}")
+        if self.uv.shape != (f, 3, 2):
+            raise ValueError(f"uv: expected ({f}, 3, 2), got {self.uv.shape}")
+        for name in ("face_object", "face_material", "face_semantic", "face_solid"):
+            if getattr(self, name).shape != (f,):
+                raise ValueError(f"{name}: expected ({f},), got {getattr(self, name).shape}")
+
+    @property
+    def n_faces(self) -> int:
+        return int(len(self.faces))
+
+    def object_index(self, name: str) -> int:
+        """Row of the object called ``name`` (KeyError if absent)."""
+        for i, o in enumerate(self.objects):
+            if o["name"] == name:
+                return i
+        raise KeyError(name)
+
+    def object_faces(self, name: str) -> slice:
+        """Face range of the object called ``name``."""
+        o = self.objects[self.object_index(name)]
+        return slice(o["face_start"], o["face_start"] + o["face_count"])
+
+    def submesh(self, name: str):
+        """A trimesh of one object (for inspection and tests)."""
+        import trimesh
+
+        sl = self.object_faces(name)
+        return trimesh.Trimesh(self.vertices, self.faces[sl], process=False).copy(include_cache=False)
+
+    def to_trimesh(self, solid_only: bool = False):
+        """All faces (or the solid ones) as one trimesh.Trimesh (unprocessed: face order kept)."""
+        import trimesh
+
+        faces = self.faces[self.face_solid] if solid_only else self.faces
+        return trimesh.Trimesh(self.vertices, faces, process=False)
+
+    # -- I/O ------------------------------------------------------------------------------------------
+    def to_bytes(self) -> bytes:
+        """The ``mesh.npz`` bytes: a stored (uncompressed) zip with fixed timestamps, deterministic."""
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED) as zf:
+            arrays = {name: getattr(self, name) for name in ARRAYS}
+            arrays["objects"] = np.array(dumps_json(self.objects))
+            for name in (*ARRAYS, "objects"):
+                member = io.BytesIO()
+                np.lib.format.write_array(member, np.ascontiguousarray(arrays[name]), allow_pickle=False)
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_TIME)
+                info.compress_type = zipfile.ZIP_STORED
+                info.external_attr = 0o644 << 16
+                info.create_system = 3
+                zf.writestr(info, member.getvalue())
+        return buf.getvalue()
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write ``mesh.npz`` atomically."""
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as f:
+                f.write(self.to_bytes())
+                f.flush()
+                os.fsync(f.fileno())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "SceneMesh":
+        """Read a ``mesh.npz`` written by :meth:`save` (IntegrityError if members are missing)."""
+        path = Path(path)
+        if not path.is_file():
+            raise UserError(f"{path}: mesh file not found")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                missing = [n for n in (*ARRAYS, "objects") if n not in z.files]
+                if missing:
+                    raise IntegrityError(f"{path}: missing arrays {missing}")
+                arrays = {n: z[n] for n in ARRAYS}
+                objects = json.loads(z["objects"].item())
+        except (OSError, ValueError, zipfile.BadZipFile) as exc:
+            raise IntegrityError(f"{path}: not a readable mesh.npz ({exc})") from None
+        return cls(objects=objects, **arrays)
+
+
+# ------------------------------------------------------------------------------------------------
+# assembling
+# ------------------------------------------------------------------------------------------------
+def box_uv(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Per-corner box-projection UVs (F, 3, 2) in metres of ``vertices`` (any frame)."""
+    tri = vertices[faces]  # (F, 3, 3)
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    dom = np.argmax(np.abs(n), axis=1)
+    uv = np.empty((len(faces), 3, 2), dtype=np.float64)
+    for axis, (a, b) in enumerate(((1, 2), (0, 2), (0, 1))):
+        m = dom == axis
+        uv[m, :, 0] = tri[m][:, :, a]
+        uv[m, :, 1] = tri[m][:, :, b]
+    return uv.astype(np.float32)
+
+
+class _Builder:
+    """Accumulates triangles object by object."""
+
+    def __init__(self) -> None:
+        self.v: list[np.ndarray] = []
+        self.f: list[np.ndarray] = []
+        self.uv: list[np.ndarray] = []
+        self.obj: list[np.ndarray] = []
+        self.mat: list[np.ndarray] = []
+        self.sem: list[np.ndarray] = []
+        self.solid: list[np.ndarray] = []
+        self.objects: list[dict] = []
+        self.nv = 0
+        self.nf = 0
+        self._cur: dict | None = None
+
+    def begin(self, name: str, category: str, semantic: str) -> None:
+        self._cur = {"name": name, "category": category, "semantic": semantic, "face_start": self.nf,
+                     "face_count": 0, "material_ids": set()}
+
+    def add(self, vertices: np.ndarray, faces: np.ndarray, material: int, semantic: int, solid: bool,
+            uv_vertices: np.ndarray | None = None) -> None:
+        """Add triangles to the current object (``uv_vertices``: the frame UVs are projected in)."""
+        if len(faces) == 0:
+            return
+        vertices = np.asarray(vertices, dtype=np.float64)
+        faces = np.asarray(faces, dtype=np.int64)
+        uvv = vertices if uv_vertices is None else np.asarray(uv_vertices, dtype=np.float64)
+        self.uv.append(box_uv(uvv, faces))
+        self.v.append(vertices)
+        self.f.append((faces + self.nv).astype(np.int32))
+        k = len(faces)
+        row = len(self.objects)
+        self.obj.append(np.full(k, row, np.int32))
+        self.mat.append(np.full(k, material, np.int32))
+        self.sem.append(np.full(k, semantic, np.int16))
+        self.solid.append(np.full(k, bool(solid), bool))
+        self.nv += len(vertices)
+        self.nf += k
+        self._cur["face_count"] += k
+        self._cur["material_ids"].add(int(material))
+
+    def end(self) -> None:
+        cur = self._cur
+        self._cur = None
+        if cur["face_count"] == 0:
+            return
+        cur["material_ids"] = sorted(cur["material_ids"])
+        self.objects.append(cur)
+
+    def mesh(self) -> SceneMesh:
+        if not self.f:
+            raise ValueError("spec: nothing to build")
+        return SceneMesh(vertices=np.concatenate(self.v), faces=np.concatenate(self.f), uv=np.concatenate(self.uv),
+                         face_object=np.concatenate(self.obj), face_material=np.concatenate(self.mat),
+                         face_semantic=np.concatenate(self.sem), face_solid=np.concatenate(self.solid),
+                         objects=self.objects)
+
+
+# ------------------------------------------------------------------------------------------------
+# primitives (world frame)
+# ------------------------------------------------------------------------------------------------
+_BOX_FACES = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
+                       [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]], dtype=np.int64)
+
+
+def box_mesh(x0: float, x1: float, y0: float, y1: float, z0: float, z1: float) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned box with outward-facing triangles: (vertices (8, 3), faces (12, 3))."""
+    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
+                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], dtype=np.float64)
+    return v, _BOX_FACES.copy()
+
+
+def _wall_box(axis: str, a0: float, a1: float, c0: float, c1: float, z0: float, z1: float):
+    """Box given along-wall extent [a0, a1], across extent [c0, c1] (world x or y by ``axis``)."""
+    c0, c1 = min(c0, c1), max(c0, c1)
+    if axis == "x":  # wall line x = const: across is x, along is y
+        return box_mesh(c0, c1, a0, a1, z0, z1)
+    return box_mesh(a0, a1, c0, c1, z0, z1)
+
+
+def quad(p0, p1, p2, p3) -> tuple[np.ndarray, np.ndarray]:
+    """Two triangles of the quad p0 p1 p2 p3 (counter-clockwise seen from the front)."""
+    return np.array([p0, p1, p2, p3], dtype=np.float64), np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int64)
+
+
+def wall_face(axis: str, coord: float, inward: int, lo: float, hi: float, z0: float, z1: float,
+              holes: list[tuple[float, float, float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """A vertical wall face in the plane ``axis = coord`` spanning [lo, hi] x [z0, z1], facing
+    ``inward``, with rectangular holes (a0, a1, h0, h1). Triangulated on the grid of all hole edges
+    (no T-junctions inside the face)."""
+    us = sorted({lo, hi, *[min(max(h[0], lo), hi) for h in holes], *[min(max(h[1], lo), hi) for h in holes]})
+    vs = sorted({z0, z1, *[min(max(h[2], z0), z1) for h in holes], *[min(max(h[3], z0), z1) for h in holes]})
+    us, vs = np.array(us), np.array(vs)
+    nu, nv = len(us), len(vs)
+    uu, vv = np.meshgrid(us, vs, indexing="ij")
+    if axis == "y":
+        verts = np.stack([uu.ravel(), np.full(uu.size, coord), vv.ravel()], axis=1)
+    else:
+        verts = np.stack([np.full(uu.size, coord), uu.ravel(), vv.ravel()], axis=1)
+    faces = []
+    for i in range(nu - 1):
+        for j in range(nv - 1):
+            cu, cv = (us[i] + us[i + 1]) / 2, (vs[j] + vs[j + 1]) / 2
+            if any(h[0] < cu < h[1] and h[2] < cv < h[3] for h in holes):
+                continue
+            a, b, c, d = i * nv + j, (i + 1) * nv + j, (i + 1) * nv + j + 1, i * nv + j + 1
+            faces += [[a, b, c], [a, c, d]]
+    faces = np.array(faces, dtype=np.int64).reshape(-1, 3)
+    # orient towards the room: normal of (b - a) x (c - a) for the grid is along +normal of the plane
+    normal_sign = 1 if axis == "x" else -1  # (u, z) grid: x-plane -> +x normal; y-plane -> -y normal
+    if normal_sign != inward:
+        faces = faces[:, ::-1].copy()
+    return verts, faces
+
+
+def _rot_z(yaw_deg: float) -> np.ndarray:
+    th = math.radians(yaw_deg)
+    c, s = math.cos(th), math.sin(th)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+# ------------------------------------------------------------------------------------------------
+# architecture
+# ------------------------------------------------------------------------------------------------
+def _room_openings(spec: dict, room: dict, axis: str, face: float) -> list[dict]:
+    t = spec["building"]["wall_thickness"]
+    out = []
+    for o in spec["openings"]:
+        if room["id"] in o["rooms"] and o["axis"] == axis and abs(abs(o["coord"] - face) - t / 2) < 1e-4:
+            out.append(o)
+    return sorted(out, key=lambda o: o["id"])
+
+
+def _build_room(b: _Builder, spec: dict, room: dict) -> None:
+    from .layout import room_walls
+
+    t = spec["building"]["wall_thickness"]
+    h = t / 2
+    x0, y0, x1, y1 = room["rect"]
+    z0 = room["floor_z"]
+    z1 = z0 + room["height"]
+    mats = room["materials"]
+    sem_floor, sem_wall, sem_ceil, sem_skirt = (semantic_id(n) for n in ("floor", "wall", "ceiling", "skirting"))
+
+    b.begin(f"room{room['id']}_floor", "floor", "floor")
+    v, f = quad((x0 - h, y0 - h, z0), (x1 + h, y0 - h, z0), (x1 + h, y1 + h, z0), (x0 - h, y1 + h, z0))
+    b.add(v, f, mats["floor"], sem_floor, True)
+    b.end()
+
+    b.begin(f"room{room['id']}_ceiling", "ceiling", "ceiling")
+    v, f = quad((x0 - h, y0 - h, z1), (x0 - h, y1 + h, z1), (x1 + h, y1 + h, z1), (x1 + h, y0 - h, z1))
+    b.add(v, f, mats["ceiling"], sem_ceil, True)
+    b.end()
+
+    b.begin(f"room{room['id']}_walls", "walls", "wall")
+    for axis, coord, lo, hi, inward in room_walls(room):
+        holes = [(o["from"], o["to"], z0 + o["sill"], z0 + o["top"]) for o in _room_openings(spec, room, axis, coord)]
+        v, f = wall_face(axis, coord, inward, lo - h, hi + h, z0, z1, holes)
+        b.add(v, f, mats["wall"], sem_wall, True)
+    b.end()
+
+    sk_h = spec["building"]["skirting_height"]
+    sk_d = spec["building"]["skirting_depth"]
+    if sk_h > 0:
+        b.begin(f"room{room['id']}_skirting", "skirting", "skirting")
+        for axis, coord, lo, hi, inward in room_walls(room):
+            if axis == "x":  # east/west boards stop at the south/north boards
+                lo, hi = lo + sk_d, hi - sk_d
+            cuts = []
+            for o in _room_openings(spec, room, axis, coord):
+                if o["kind"] == "window" or o["sill"] > sk_h:
+                    continue
+                pad = CASING_WIDTH if o["kind"] == "door" else 0.0
+                cuts.append((o["from"] - pad, o["to"] + pad))
+            segs = _subtract(lo, hi, cuts)
+            for a0, a1 in segs:
+                if a1 - a0 < 0.01:
+                    continue
+                v, f = _wall_box(axis, a0, a1, coord, coord + inward * sk_d, z0, z0 + sk_h)
+                b.add(v, f, mats["skirting"], sem_skirt, True)
+        b.end()
+
+
+def _subtract(lo: float, hi: float, cuts: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    segs = [(lo, hi)]
+    for c0, c1 in sorted(cuts):
+        nxt = []
+        for a, bb in segs:
+            if c1 <= a or c0 >= bb:
+                nxt.append((a, bb))
+                continue
+            if c0 > a:
+                nxt.append((a, c0))
+            if c1 < bb:
+                nxt.append((c1, bb))
+        segs = nxt
+    return segs
+
+
+def _build_opening(b: _Builder, spec: dict, o: dict) -> None:
+    t = spec["building"]["wall_thickness"]
+    rooms = spec["rooms"]
+    axis, c, a0, a1 = o["axis"], o["coord"], o["from"], o["to"]
+    fz = rooms[o["rooms"][0]]["floor_z"]
+    s0, s1 = fz + o["sill"], fz + o["top"]
+    m = o["materials"]
+    frame_mat = m["frame"]
+    sem_frame = semantic_id("frame") if o["kind"] != "portal" else semantic_id("wall")
+    cA, cB = c - t / 2, c + t / 2
+
+    def P(along: float, across: float, z: float) -> tuple[float, float, float]:
+        return (across, along, z) if axis == "x" else (along, across, z)
+
+    b.begin(f"opening{o['id']}_frame", "frame", "frame" if o["kind"] != "portal" else "wall")
+    # reveals: the faces of the hole through the wall, facing into the hole
+    v, f = quad(P(a0, cA, s0), P(a0, cB, s0), P(a0, cB, s1), P(a0, cA, s1))  # start jamb
+    b.add(v, f if axis == "y" else f[:, ::-1], frame_mat, sem_frame, True)
+    v, f = quad(P(a1, cA, s0), P(a1, cA, s1), P(a1, cB, s1), P(a1, cB, s0))  # end jamb
+    b.add(v, f if axis == "y" else f[:, ::-1], frame_mat, sem_frame, True)
+    v, f = quad(P(a0, cA, s1), P(a0, cB, s1), P(a1, cB, s1), P(a1, cA, s1))  # head
+    b.add(v, f if axis == "x" else f[:, ::-1], frame_mat, sem_frame, True)
+    if o["kind"] == "window":
+        v, f = quad(P(a0, cA, s0), P(a1, cA, s0), P(a1, cB, s0), P(a0, cB, s0))  # sill of the hole
+        b.add(v, f if axis == "x" else f[:, ::-1], frame_mat, sem_frame, True)
+    else:
+        v, f = _wall_box(axis, a0, a1, cA, cB, s0, s0 + THRESHOLD_HEIGHT)
+        b.add(v, f, frame_mat, sem_frame, True)
+    if o["kind"] == "door":  # casings on both faces
+        for face, sgn in ((cA, -1), (cB, 1)):
+            out = face + sgn * CASING_DEPTH
+            for v, f in (_wall_box(axis, a0 - CASING_WIDTH, a0, face, out, s0, s1 + CASING_WIDTH),
+                         _wall_box(axis, a1, a1 + CASING_WIDTH, face, out, s0, s1 + CASING_WIDTH),
+                         _wall_box(axis, a0, a1, face, out, s1, s1 + CASING_WIDTH)):
+                b.add(v, f, frame_mat, sem_frame, True)
+    if o["kind"] == "window":
+        fw, fd = WINDOW_FRAME, WINDOW_FRAME_DEPTH
+        bars = [(a0, a1, s0, s0 + fw), (a0, a1, s1 - fw, s1), (a0, a0 + fw, s0 + fw, s1 - fw),
+                (a1 - fw, a1, s0 + fw, s1 - fw)]
+        panes_u = [(a0 + fw, a1 - fw)]
+        if a1 - a0 > 1.2:  # a mullion
+            mid = (a0 + a1) / 2
+            bars.append((mid - fw / 2, mid + fw / 2, s0 + fw, s1 - fw))
+            panes_u = [(a0 + fw, mid - fw / 2), (mid + fw / 2, a1 - fw)]
+        for u0, u1, z0, z1 in bars:
+            v, f = _wall_box(axis, u0, u1, c - fd / 2, c + fd / 2, z0, z1)
+            b.add(v, f, frame_mat, sem_frame, True)
+        # interior sill board on the room side
+        room = rooms[o["rooms"][0]]
+        from .layout import opening_side
+
+        side = opening_side(o, room)
+        face = c + side * t / 2
+        v, f = _wall_box(axis, a0 - 0.05, a1 + 0.05, c + side * fd / 2, face + side * 0.04, s0 - 0.005, s0 + 0.02)
+        b.add(v, f, frame_mat, sem_frame, True)
+        b.end()
+        b.begin(f"opening{o['id']}_glass", "glass", "window")
+        for u0, u1 in panes_u:
+            v, f = _wall_box(axis, u0, u1, c - GLASS_THICKNESS / 2, c + GLASS_THICKNESS / 2, s0 + fw, s1 - fw)
+            b.add(v, f, m["glass"], semantic_id("window"), False)
+        b.end()
+        return
+    b.end()
+    leaf = o.get("leaf")
+    if o["kind"] == "door" and leaf:
+        b.begin(f"opening{o['id']}_leaf", "door_leaf", "door")
+        v, f = door_leaf_mesh(o, t, fz)
+        b.add(v, f, m["leaf"], semantic_id("door"), True)
+        b.end()
+
+
+def door_leaf_mesh(o: dict, t: float, floor_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The door leaf of opening ``o`` as a box rotated ``open_deg`` about its hinge (world)."""
+    leaf = o["leaf"]
+    gap = 0.005
+    a0, a1 = o["from"] + gap, o["to"] - gap
+    w = a1 - a0
+    s = int(leaf["swing"])
+    across = o["coord"] + s * t / 2  # the leaf closes flush with the wall face on the swing side
+    if leaf["hinge"] == "start":
+        hinge, L = np.array([a0, across]), np.array([1.0, 0.0])
+    else:
+        hinge, L = np.array([a1, across]), np.array([-1.0, 0.0])
+    N = np.array([0.0, float(s)])
+    th = math.radians(leaf["open_deg"])
+    Lr = math.cos(th) * L + math.sin(th) * N
+    T = -N
+    # rotate T in the same sense as L -> Lr (the rotation that takes L to N by +90 degrees)
+    cross = L[0] * N[1] - L[1] * N[0]
+    rot = np.array([[math.cos(th), -cross * math.sin(th)], [cross * math.sin(th), math.cos(th)]])
+    Tr = rot @ T
+    corners2 = [hinge, hinge + w * Lr, hinge + w * Lr + LEAF_THICKNESS * Tr, hinge + LEAF_THICKNESS * Tr]
+    z0, z1 = floor_z + THRESHOLD_HEIGHT + gap, floor_z + o["top"] - gap
+    pts = []
+    for z in (z0, z1):
+        for q in corners2:
+            along, acr = float(q[0]), float(q[1])
+            pts.append((acr, along, z) if o["axis"] == "x" else (along, acr, z))
+    v = np.array(pts, dtype=np.float64)
+    f = _BOX_FACES.copy()
+    # make the winding outward whatever the handedness of (L, T)
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    centre = v.mean(axis=0)
+    flip = np.einsum("ij,ij->i", n, tri.mean(axis=1) - centre) < 0
+    f[flip] = f[flip][:, ::-1]
+    return v, f
+
+
+# ------------------------------------------------------------------------------------------------
+# furniture
+# ------------------------------------------------------------------------------------------------
+def _build_object(b: _Builder, spec: dict, ob: dict, registry: dict, solid_family) -> None:
+    t = registry[ob["category"]]
+    parts = t.build(ob["params"])
+    R = _rot_z(ob["yaw_deg"])
+    pos = np.asarray(ob["position"], dtype=np.float64)
+    sem = semantic_id(t.semantic) if t.semantic else semantic_id("otherfurniture")
+    b.begin(f"obj{ob['id']}_{ob['category']}", ob["category"], t.semantic or "otherfurniture")
+    for part in parts:
+        local = np.asarray(part.mesh.vertices, dtype=np.float64)
+        faces = np.asarray(part.mesh.faces, dtype=np.int64)
+        world = local @ R.T + pos
+        mat = int(ob["materials"][part.slot])
+        solid = bool(part.solid) and not bool(part.emitter) and solid_family(mat)
+        b.add(world, faces, mat, sem, solid, uv_vertices=local)
+    b.end()
+
+
+def build_meshes(spec, *, registry: dict | None = None) -> SceneMesh:
+    """All triangles of ``spec`` (a SceneSpec or its dict): architecture first, then furniture."""
+    data = spec.data if hasattr(spec, "data") else spec
+    if registry is None:
+        from .furniture import REGISTRY as registry  # noqa: N811
+    from .materials import is_solid
+
+    families = [m["family"] for m in data["materials"]]
+
+    def solid_family(mid: int) -> bool:
+        return is_solid(families[mid])
+
+    b = _Builder()
+    for room in data["rooms"]:
+        _build_room(b, data, room)
+    for o in data["openings"]:
+        _build_opening(b, data, o)
+    for ob in data["objects"]:
+        _build_object(b, data, ob, registry, solid_family)
+    return b.mesh()

@@ -1,0 +1,555 @@
+"""One seed to one finished scene directory: spec, meshes, poses, Blender build, renders, exact ground
+truth, preview, covisibility, manifest and shard (`lenscope scene`, `make scene SEED=n`).
+
+Layout of ``<out>/scenes/<seed>/`` is docs/architecture.md's; the shard goes to
+``<out>/shards/scene-<seed>.tar``.
+
+Resumability: every output is written atomically (temporary name, then rename) and each step leaves a
+receipt in ``.receipts/`` (see :mod:`lenscope.generator.manifest`). A step whose receipt matches its
+current inputs and whose outputs still hash to the receipt is skipped; anything else is redone. A run
+that is killed leaves finished files and receipts behind and the next run carries on from there.
+
+Bad input (a negative seed, an unknown preset, density or device, a bad config file) raises
+UserError before anything is written. If a step fails with a UserError (a configuration that cannot be
+satisfied) and the scene directory was created by this run, it is removed, so no partial scene is left.
+
+Blender work (build, render, preview) runs in a fresh process each time: ``python -m
+lenscope.generator.blender.worker JOB.json``; its log goes to ``.logs/<step>.log``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lenscope import __version__
+from lenscope.atomic import write_bytes, write_json, write_text
+from lenscope.errors import UserError
+from lenscope.generator.manifest import Receipts, Timer, step_key, write_manifest
+from lenscope.generator.poses import PoseConfig, load_poses, place_poses, pose_config_for, poses_record
+from lenscope.generator.presets import DEVICES, RenderSettings, preset as get_preset
+
+DENSITIES = ("sparse", "dense")
+#: the steps, in order; ``steps=`` of make_scene takes a subset
+STEPS: tuple[str, ...] = (
+    "spec", "mesh", "poses", "plan", "blend", "groundtruth", "render", "preview", "covisibility",
+    "manifest", "shard",
+)
+#: size and samples of preview.png (never larger than the render itself)
+PREVIEW_WIDTH = 512
+PREVIEW_SAMPLES = 16
+WORKER = "lenscope.generator.blender.worker"
+
+
+@dataclass(frozen=True)
+class SceneJob:
+    """Everything that determines one scene's outputs (validated by :func:`make_job`)."""
+
+    seed: int  #: scene seed (non-negative)
+    density: str  #: "sparse" or "dense"
+    preset: str  #: render preset name (test, preview, final)
+    settings: RenderSettings  #: render settings (preset with the chosen device)
+    poses: PoseConfig  #: pose placement
+    config: Any  #: SceneConfig of the generator
+    out: Path  #: output root (scenes/ and shards/ below it)
+    texture_root: str | None = None  #: optional CC0 texture library
+
+    @property
+    def scene_dir(self) -> Path:
+        return self.out / "scenes" / str(self.seed)
+
+    @property
+    def shard_path(self) -> Path:
+        return self.out / "shards" / f"scene-{self.seed}.tar"
+
+    def meta(self) -> dict:
+        """The manifest's record of how this scene was made (no timings: it is reproducible)."""
+        return {
+            "generator_version": __version__,
+            "seed": self.seed,
+            "density": self.density,
+            "preset": self.preset,
+            "settings": self.settings.to_dict(),
+            "poses_config": self.poses.to_dict(),
+            "scene_config": self.config.to_dict(),
+        }
+
+
+def make_job(
+    seed: Any,
+    *,
+    density: str = "dense",
+    preset: str = "preview",
+    out: str | os.PathLike = "out",
+    device: str = "auto",
+    config: Any = None,
+    settings: RenderSettings | None = None,
+    poses: PoseConfig | None = None,
+) -> SceneJob:
+    """Validate the user's choices into a SceneJob; UserError names the first bad one."""
+    from lenscope.generator.config import SceneConfig
+    from lenscope.generator.seeding import check_seed
+
+    seed = check_seed(seed)
+    if density not in DENSITIES:
+        raise UserError(f"density: unknown {density!r}, expected one of {', '.join(DENSITIES)}")
+    base = settings if settings is not None else get_preset(preset)
+    if device not in DEVICES:
+        raise UserError(f"device: unknown {device!r}, expected one of {', '.join(DEVICES)}")
+    if isinstance(config, (str, os.PathLike)):
+        config = SceneConfig.from_file(config)
+    config = (config or SceneConfig()).replace(density=density)
+    return SceneJob(seed=seed, density=density, preset=preset, settings=base.replace(device=device),
+                    poses=poses or pose_config_for(preset), config=config, out=Path(out))
+
+
+# ---------------------------------------------------------------------------------------- helpers
+def blender_version() -> str:
+    """Blender's version string, asked of a fresh process (bpy is imported only in generator/blender)."""
+    try:
+        r = subprocess.run([sys.executable, "-c", "import bpy; print(bpy.app.version_string)"],
+                           capture_output=True, text=True, timeout=300)
+        return r.stdout.strip().splitlines()[-1] if r.returncode == 0 and r.stdout.strip() else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def run_worker(job: dict, scene_dir: Path, name: str, on_line: Callable[[str], None] | None = None) -> str:
+    """Run one Blender worker job in a fresh process; its output goes to ``.logs/<name>.log``.
+
+    Returns the log text; raises RuntimeError with the log's tail when the worker fails.
+    """
+    work = scene_dir / ".work"
+    logs = scene_dir / ".logs"
+    work.mkdir(parents=True, exist_ok=True)
+    logs.mkdir(parents=True, exist_ok=True)
+    job_path = work / f"{name}.json"
+    write_json(job_path, job)
+    log_path = logs / f"{name}.log"
+    lines: list[str] = []
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen([sys.executable, "-m", WORKER, str(job_path)], stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, bufsize=1)
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            log.write(line)
+            log.flush()
+            lines.append(line)
+            if on_line is not None:
+                on_line(line.rstrip("\n"))
+        rc = proc.wait()
+    if rc != 0:
+        tail = "".join(lines[-20:])
+        raise RuntimeError(f"blender worker {name!r} failed with exit code {rc} (log {log_path}):\n{tail}")
+    return "".join(lines)
+
+
+def pose_name(k: int) -> str:
+    return f"{k:04d}"
+
+
+def npy_bytes(arr: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.ascontiguousarray(arr), version=(1, 0), allow_pickle=False)
+    return buf.getvalue()
+
+
+def mask_png_bytes(mask: np.ndarray) -> bytes:
+    """An (H, W) bool mask as an 8-bit greyscale 0/255 PNG (deterministic bytes)."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.where(mask, 255, 0).astype(np.uint8), mode="L").save(buf, format="PNG", compress_level=6)
+    return buf.getvalue()
+
+
+def camera_for(settings: RenderSettings):
+    """The Equirectangular camera model of the panoramas."""
+    from lenscope.camera_models.equirectangular import Equirectangular
+
+    return Equirectangular(width=settings.width, height=settings.height)
+
+
+# ------------------------------------------------------------------------------------------ state
+@dataclass
+class StepResult:
+    step: str
+    status: str  #: "done" (ran), "skipped" (verified) or "partial" (some of its units ran)
+    seconds: float
+    units: int = 1  #: work units (poses for render/groundtruth)
+    ran: int = 0  #: units that ran
+
+
+@dataclass
+class Scene:
+    """A scene directory being built: the job, its receipts and lazily loaded inputs."""
+
+    job: SceneJob
+    receipts: Receipts = field(init=False)
+    _cache: dict = field(default_factory=dict, init=False)
+
+    def __post_init__(self) -> None:
+        self.receipts = Receipts(self.job.scene_dir)
+
+    @property
+    def dir(self) -> Path:
+        return self.job.scene_dir
+
+    def sha(self, rel: str) -> str:
+        s = self.receipts.sha(rel)
+        if s is None:
+            raise UserError(f"{self.dir / rel}: missing (run the earlier steps first)")
+        return s
+
+    def spec(self) -> dict:
+        if "spec" not in self._cache:
+            self._cache["spec"] = json.loads((self.dir / "scene.json").read_text())
+        return self._cache["spec"]
+
+    def mesh(self):
+        if "mesh" not in self._cache:
+            from lenscope.generator.meshes import SceneMesh
+
+            self._cache["mesh"] = SceneMesh.load(self.dir / "mesh.npz")
+        return self._cache["mesh"]
+
+    def caster(self):
+        if "caster" not in self._cache:
+            from lenscope.generator.groundtruth import RayCaster
+
+            self._cache["caster"] = RayCaster(self.mesh())
+        return self._cache["caster"]
+
+    def c2w(self) -> np.ndarray:
+        return load_poses(json.loads((self.dir / "poses.json").read_text()))
+
+
+# ------------------------------------------------------------------------------------------ steps
+def _single(scene: Scene, step: str, key_inputs: dict, outputs: list[str], fn: Callable[[], dict | None]) -> StepResult:
+    key = step_key(key_inputs)
+    if scene.receipts.done(step, key):
+        return StepResult(step, "skipped", 0.0)
+    with Timer() as t:
+        extra = fn() or {}
+    scene.receipts.write(step, key, outputs, t.seconds, **extra)
+    return StepResult(step, "done", t.seconds, 1, 1)
+
+
+def step_spec(scene: Scene) -> StepResult:
+    from lenscope.generator.spec import generate_spec
+
+    job = scene.job
+
+    def run() -> None:
+        spec = generate_spec(job.seed, job.config)
+        write_text(scene.dir / "scene.json", spec.to_json())
+        scene._cache.pop("spec", None)
+
+    return _single(scene, "spec", {"seed": job.seed, "config": job.config.to_dict(), "version": __version__},
+                   ["scene.json"], run)
+
+
+def step_mesh(scene: Scene) -> StepResult:
+    from lenscope.generator.meshes import build_meshes
+    from lenscope.generator.spec import SceneSpec
+
+    def run() -> None:
+        spec = SceneSpec.from_json((scene.dir / "scene.json").read_text())
+        mesh = build_meshes(spec)
+        mesh.save(scene.dir / "mesh.npz")
+        scene._cache.pop("mesh", None)
+        scene._cache.pop("caster", None)
+
+    return _single(scene, "mesh", {"scene.json": scene.sha("scene.json")}, ["mesh.npz"], run)
+
+
+def step_poses(scene: Scene) -> StepResult:
+    from lenscope.generator.seeding import stage_rng
+
+    job = scene.job
+    camera = camera_for(job.settings)
+
+    def run() -> dict:
+        c2w = place_poses(scene.spec(), scene.mesh(), job.poses, stage_rng(job.seed, "poses"))
+        write_json(scene.dir / "poses.json", poses_record(scene.spec(), c2w, camera))
+        return {"count": int(len(c2w))}
+
+    inputs = {"scene.json": scene.sha("scene.json"), "mesh.npz": scene.sha("mesh.npz"),
+              "poses": job.poses.to_dict(), "camera": camera.to_dict()}
+    return _single(scene, "poses", inputs, ["poses.json"], run)
+
+
+def step_plan(scene: Scene) -> StepResult:
+    from lenscope.generator.plan import save_plan
+
+    def run() -> None:
+        save_plan(scene.spec(), scene.dir / "plan.png", poses=scene.c2w())
+
+    inputs = {"scene.json": scene.sha("scene.json"), "poses.json": scene.sha("poses.json")}
+    return _single(scene, "plan", inputs, ["plan.png"], run)
+
+
+def step_blend(scene: Scene) -> StepResult:
+    job = scene.job
+
+    def run() -> None:
+        run_worker({"kind": "build", "spec": str(scene.dir / "scene.json"), "mesh": str(scene.dir / "mesh.npz"),
+                    "out": str(scene.dir / "scene.blend"), "texture_root": job.texture_root}, scene.dir, "blend")
+
+    inputs = {"scene.json": scene.sha("scene.json"), "mesh.npz": scene.sha("mesh.npz"),
+              "texture_root": job.texture_root}
+    return _single(scene, "blend", inputs, ["scene.blend"], run)
+
+
+def _pose_keys(scene: Scene, kind: str, indices: Sequence[int]) -> dict[int, str]:
+    c2w = scene.c2w()
+    job = scene.job
+    if kind == "groundtruth":
+        base = {"mesh.npz": scene.sha("mesh.npz"), "camera": camera_for(job.settings).to_dict()}
+    else:
+        base = {"scene.blend": scene.sha("scene.blend"), "settings": job.settings.to_dict()}
+    return {k: step_key({**base, "c2w": c2w[k].tolist()}) for k in indices}
+
+
+def pose_indices(scene: Scene, block: Sequence[int] | None = None) -> list[int]:
+    n = len(scene.c2w())
+    return list(range(n)) if block is None else [k for k in block if 0 <= k < n]
+
+
+def step_groundtruth(scene: Scene, block: Sequence[int] | None = None, progress: Any = None) -> StepResult:
+    """Exact depth, rays and mask of every pose (or of ``block``), in this process."""
+    from lenscope.generator.groundtruth import exact_groundtruth
+    from lenscope.shards.exr import write_exr
+
+    indices = pose_indices(scene, block)
+    keys = _pose_keys(scene, "groundtruth", indices)
+    todo = [k for k in indices if not scene.receipts.done(f"groundtruth-{pose_name(k)}", keys[k])]
+    camera = camera_for(scene.job.settings)
+    c2w = scene.c2w()
+    with Timer() as t:
+        for k in todo:
+            with Timer() as tk:
+                depth, rays, mask = exact_groundtruth(scene.mesh(), c2w[k], camera, caster=scene.caster())
+                d = scene.dir / "renders" / pose_name(k)
+                write_exr(d / "depth.exr", {"Z": depth}, "zip")
+                write_exr(d / "rays.exr", {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]}, "zip")
+                write_bytes(d / "mask.png", mask_png_bytes(mask))
+            rel = f"renders/{pose_name(k)}"
+            scene.receipts.write(f"groundtruth-{pose_name(k)}", keys[k],
+                                 [f"{rel}/depth.exr", f"{rel}/rays.exr", f"{rel}/mask.png"], tk.seconds)
+            if progress is not None:
+                progress(1)
+    status = "skipped" if not todo else ("done" if len(todo) == len(indices) else "partial")
+    return StepResult("groundtruth", status, t.seconds, len(indices), len(todo))
+
+
+def step_render(scene: Scene, block: Sequence[int] | None = None, progress: Any = None,
+                on_pose: Callable[[int], None] | None = None) -> StepResult:
+    """Cycles RGB of every pose (or of ``block``) in one fresh Blender process (persistent data).
+
+    Each pose's receipt is written as soon as the worker reports it finished, so a killed render
+    keeps the poses it completed.
+    """
+    indices = pose_indices(scene, block)
+    keys = _pose_keys(scene, "render", indices)
+    todo = [k for k in indices if not scene.receipts.done(f"render-{pose_name(k)}", keys[k])]
+    if not todo:
+        return StepResult("render", "skipped", 0.0, len(indices), 0)
+    c2w = scene.c2w()
+    names = [pose_name(k) for k in todo]
+    receipted: set[int] = set()
+    last = [0.0]
+
+    def finish(i: int, seconds: float) -> None:
+        k = todo[i]
+        if k in receipted:
+            return
+        rel = f"renders/{pose_name(k)}/rgb.exr"
+        scene.receipts.write(f"render-{pose_name(k)}", keys[k], [rel], seconds)
+        receipted.add(k)
+        if progress is not None:
+            progress(1)
+        if on_pose is not None:
+            on_pose(k)
+
+    with Timer() as t:
+        import time
+
+        last[0] = time.perf_counter()
+
+        def on_line(line: str) -> None:
+            if line.startswith("progress "):
+                done = int(line.split()[1].split("/")[0])
+                now = time.perf_counter()
+                for i in range(len(receipted), min(done, len(todo))):
+                    finish(i, now - last[0])
+                last[0] = now
+
+        result = scene.dir / ".work" / f"render-{names[0]}-{names[-1]}.result.json"
+        job = {"kind": "render", "blend": str(scene.dir / "scene.blend"), "poses": c2w[todo].tolist(),
+               "names": names, "out_dir": str(scene.dir / "renders"), "settings": scene.job.settings.to_dict(),
+               "result": str(result)}
+        run_worker(job, scene.dir, f"render-{names[0]}-{names[-1]}", on_line)
+        for i in range(len(todo)):
+            finish(i, 0.0)
+    info = json.loads(result.read_text())
+    write_json(scene.dir / ".work" / "renderer.json",
+               {"device": info.get("device", scene.job.settings.device),
+                "blender_version": info.get("blender_version", "unknown")})
+    return StepResult("render", "done" if len(todo) == len(indices) else "partial", t.seconds,
+                      len(indices), len(todo))
+
+
+def step_preview(scene: Scene) -> StepResult:
+    job = scene.job
+    width = min(PREVIEW_WIDTH, job.settings.width)
+    samples = min(PREVIEW_SAMPLES, job.settings.samples)
+    c2w = scene.c2w()[0]
+
+    def run() -> None:
+        run_worker({"kind": "preview", "blend": str(scene.dir / "scene.blend"), "c2w": c2w.tolist(),
+                    "out": str(scene.dir / "preview.png"), "width": width, "height": width // 2,
+                    "samples": samples, "device": job.settings.device}, scene.dir, "preview")
+
+    inputs = {"scene.blend": scene.sha("scene.blend"), "c2w": c2w.tolist(), "width": width, "samples": samples,
+              "settings": job.settings.to_dict()}
+    return _single(scene, "preview", inputs, ["preview.png"], run)
+
+
+def step_covisibility(scene: Scene) -> StepResult:
+    from lenscope.shards.covisibility import offline_covisibility
+
+    def run() -> None:
+        m = scene.mesh()
+        cov = offline_covisibility(m.vertices, m.faces, m.face_solid, scene.c2w()[:, :3, 3])
+        write_bytes(scene.dir / "covisibility.npy", npy_bytes(cov.astype(np.float32)))
+
+    inputs = {"mesh.npz": scene.sha("mesh.npz"), "poses.json": scene.sha("poses.json")}
+    return _single(scene, "covisibility", inputs, ["covisibility.npy"], run)
+
+
+def manifest_meta(scene: Scene) -> dict:
+    """Versions, device and settings recorded in manifest.json."""
+    import trimesh
+
+    renderer = scene.dir / ".work" / "renderer.json"
+    if renderer.exists():
+        info = json.loads(renderer.read_text())
+    else:
+        info = {"device": scene.job.settings.device, "blender_version": blender_version()}
+    return {
+        **scene.job.meta(),
+        "blender_version": info["blender_version"],
+        "device": info["device"],
+        "versions": {"lenscope": __version__, "blender": info["blender_version"],
+                     "python": platform.python_version(), "numpy": np.__version__, "trimesh": trimesh.__version__},
+        "platform": f"{platform.system()} {platform.machine()}",
+    }
+
+
+def step_manifest(scene: Scene) -> StepResult:
+    with Timer() as t:
+        path = scene.dir / "manifest.json"
+        before = path.read_bytes() if path.exists() else None
+        write_manifest(scene.dir, manifest_meta(scene))
+    changed = before != path.read_bytes()
+    return StepResult("manifest", "done" if changed else "skipped", t.seconds, 1, int(changed))
+
+
+def step_shard(scene: Scene) -> StepResult:
+    from lenscope.shards.writer import write_shard
+
+    shard = scene.job.shard_path
+    rel = os.path.relpath(shard, scene.dir)
+
+    def run() -> None:
+        write_shard([scene.dir], shard)
+
+    return _single(scene, "shard", {"manifest.json": scene.sha("manifest.json")}, [rel, rel + ".index.json"], run)
+
+
+STEP_FUNCS: dict[str, Callable[..., StepResult]] = {
+    "spec": step_spec, "mesh": step_mesh, "poses": step_poses, "plan": step_plan, "blend": step_blend,
+    "groundtruth": step_groundtruth, "render": step_render, "preview": step_preview,
+    "covisibility": step_covisibility, "manifest": step_manifest, "shard": step_shard,
+}
+
+
+def check_steps(steps: Sequence[str] | None) -> tuple[str, ...]:
+    if steps is None:
+        return STEPS
+    bad = [s for s in steps if s not in STEPS]
+    if bad:
+        raise UserError(f"steps: unknown {bad}, expected some of {', '.join(STEPS)}")
+    return tuple(s for s in STEPS if s in steps)
+
+
+def run_scene(job: SceneJob, steps: Sequence[str] | None = None, *, show: bool = True) -> list[StepResult]:
+    """Run ``steps`` (default all) of ``job`` in order; returns what each step did."""
+    from tqdm import tqdm
+
+    steps = check_steps(steps)
+    created = not job.scene_dir.exists()
+    job.scene_dir.mkdir(parents=True, exist_ok=True)
+    scene = Scene(job)
+    results: list[StepResult] = []
+    bar = tqdm(total=len(steps), desc=f"scene {job.seed}", unit="step", disable=not show, leave=True)
+    try:
+        for name in steps:
+            bar.set_postfix_str(name)
+            if name in ("groundtruth", "render"):
+                n = len(scene.c2w())
+                with tqdm(total=n, desc=f"  {name}", unit="pose", disable=not show, leave=False) as pbar:
+                    res = STEP_FUNCS[name](scene, progress=pbar.update)
+            else:
+                res = STEP_FUNCS[name](scene)
+            results.append(res)
+            bar.update(1)
+    except UserError:
+        if created:
+            shutil.rmtree(job.scene_dir, ignore_errors=True)
+        raise
+    finally:
+        bar.close()
+    return results
+
+
+def summary_table(results: list[StepResult]) -> str:
+    """A plain-text table of the steps: status, units run, seconds."""
+    rows = [f"{'step':<14}{'status':<9}{'ran':>9}{'seconds':>10}"]
+    for r in results:
+        rows.append(f"{r.step:<14}{r.status:<9}{f'{r.ran}/{r.units}':>9}{r.seconds:>10.2f}")
+    rows.append(f"{'total':<14}{'':<9}{'':>9}{sum(r.seconds for r in results):>10.2f}")
+    return "\n".join(rows)
+
+
+def make_scene(
+    seed: int,
+    *,
+    density: str = "dense",
+    preset: str = "preview",
+    out: str | os.PathLike = "out",
+    device: str = "auto",
+    config: Any = None,
+    steps: Sequence[str] | None = None,
+    show: bool = False,
+) -> Path:
+    """Generate, render and shard one scene into ``<out>/scenes/<seed>/``; returns that directory.
+
+    Idempotent: a finished scene is verified step by step and nothing that verifies is redone.
+    Raises UserError (nothing written) for a bad seed, density, preset, device or config.
+    """
+    job = make_job(seed, density=density, preset=preset, out=out, device=device, config=config)
+    run_scene(job, steps, show=show)
+    return job.scene_dir

@@ -1,0 +1,599 @@
+"""Furniture placement: the rules a person furnishing a room would follow.
+
+World frame, metres, yaw in degrees about +Z (an object's local +Y is its front). Per room:
+
+1. keep-out zones: a clearance box in front of every door and portal on both sides (deep enough for
+   the door leaf's swing), L-shaped walkable paths (``path_width``) joining the room's doors, and the
+   space in front of windows between sill and top;
+2. the room type's essential pieces first (bed, toilet, desk, ...), each followed by its group
+   (nightstands beside a bed, chairs around a table, a chair at a desk, a coffee table before a sofa);
+3. more floor pieces drawn from the room's categories until the density preset's floor fill is met:
+   "wall" pieces stand with their back to a wall facing the room, "corner" pieces in a corner,
+   "free" pieces in the open floor;
+4. wall-hung pieces (pictures, TV, cabinets, curtains at windows), ceiling pieces, and small objects
+   on the furniture's surfaces (books, plants, lamps).
+
+Every candidate is checked as an oriented box (the furniture footprint, which bounds its parts)
+against the room's interior, the keep-outs and every placed object whose height range overlaps,
+so objects never interpenetrate; an on-surface object may touch its parent only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from shapely import affinity
+from shapely.geometry import LineString, Polygon, box
+from shapely.ops import unary_union
+
+from lenscope.errors import UserError
+
+from .config import SceneConfig
+from .layout import opening_side, room_walls
+
+TRIES = 24  #: position draws per piece before giving up on it
+FLAT = 0.03  #: objects lower than this (rugs) may lie on walkable paths
+GAP = 0.02  #: minimum free gap between neighbouring pieces, metres
+
+#: Essential pieces per room type (the first existing name of each alternative list), in order.
+ESSENTIALS: dict[str, list[tuple[str, ...]]] = {
+    "living_room": [("sofa",), ("coffee_table",), ("tv_stand", "tv_cabinet"), ("armchair",), ("bookshelf", "shelf")],
+    "kitchen": [("kitchen_counter", "counter"), ("fridge", "refrigerator"), ("dining_table",)],
+    "bedroom": [("bed",), ("wardrobe",), ("dresser",)],
+    "bathroom": [("toilet",), ("sink", "washbasin", "vanity"), ("bathtub", "shower")],
+    "office": [("office_desk", "desk"), ("bookshelf", "shelf"), ("filing_cabinet", "cabinet")],
+    "corridor": [("sideboard", "cabinet", "shoe_cabinet"), ("coat_rack",)],
+    "meeting_room": [("meeting_table",), ("whiteboard",), ("sideboard", "cabinet")],
+}
+
+#: Companion pieces placed with an anchor: anchor -> [(companion alternatives, arrangement)].
+GROUPS: dict[str, list[tuple[tuple[str, ...], str]]] = {
+    "bed": [(("nightstand",), "beside")],
+    "dining_table": [(("dining_chair", "chair"), "around")],
+    "meeting_table": [(("office_chair", "chair"), "around")],
+    "desk": [(("office_chair", "chair"), "front")],
+    "office_desk": [(("office_chair", "chair"), "front")],
+    "sofa": [(("coffee_table",), "front")],
+}
+
+
+@dataclass
+class Placed:
+    """A placed object and its world footprint."""
+
+    obj: dict  #: the spec record (id, category, room, position, yaw_deg, params, parent)
+    poly: Polygon  #: oriented footprint box, world XY
+    z0: float  #: bottom, world metres
+    z1: float  #: top, world metres
+    size: tuple[float, float, float]  #: footprint (sx, sy, sz)
+
+
+@dataclass
+class RoomState:
+    """What is known about one room while it is being furnished."""
+
+    room: dict
+    inner: Polygon  #: where floor pieces may stand (interior minus skirting and wall gap)
+    hung: Polygon  #: where wall-hung pieces may be (interior minus wall gap)
+    keepout: list  #: (polygon, z0, z1, kind) zones no piece may enter ("door", "path", "window")
+    windows: list  #: window openings of this room
+    placed: list = field(default_factory=list)
+
+
+# ------------------------------------------------------------------------------------------------
+# geometry helpers
+# ------------------------------------------------------------------------------------------------
+def footprint_polygon(center_xy, size_xy, yaw_deg: float) -> Polygon:
+    """Oriented footprint rectangle of an object (size in its local x, y) in world XY."""
+    sx, sy = size_xy
+    p = box(-sx / 2, -sy / 2, sx / 2, sy / 2)
+    p = affinity.rotate(p, yaw_deg, origin=(0, 0), use_radians=False)
+    return affinity.translate(p, float(center_xy[0]), float(center_xy[1]))
+
+
+def local_to_world_xy(center_xy, yaw_deg: float, local_xy) -> tuple[float, float]:
+    """A point in an object's local XY -> world XY."""
+    th = math.radians(yaw_deg)
+    c, s = math.cos(th), math.sin(th)
+    x, y = local_xy
+    return (center_xy[0] + c * x - s * y, center_xy[1] + s * x + c * y)
+
+
+def front_dir(yaw_deg: float) -> tuple[float, float]:
+    """World direction of an object's local +Y (its front)."""
+    th = math.radians(yaw_deg)
+    return (-math.sin(th), math.cos(th))
+
+
+def wall_yaw(axis: str, inward: int) -> float:
+    """Yaw that turns an object's front away from a wall into the room."""
+    if axis == "y":
+        return 0.0 if inward > 0 else 180.0
+    return 270.0 if inward > 0 else 90.0
+
+
+def _norm_yaw(y: float) -> float:
+    y = float(y) % 360.0
+    return 0.0 if abs(y - 360.0) < 1e-9 else y
+
+
+# ------------------------------------------------------------------------------------------------
+# room state
+# ------------------------------------------------------------------------------------------------
+def room_state(room: dict, openings: list[dict], building: dict, config: SceneConfig,
+               rng: np.random.Generator) -> RoomState:
+    """Interior polygons and keep-out zones of ``room``."""
+    x0, y0, x1, y1 = room["rect"]
+    inset = building["skirting_depth"] + config.wall_gap
+    inner = box(x0 + inset, y0 + inset, x1 - inset, y1 - inset)
+    hung = box(x0 + config.wall_gap, y0 + config.wall_gap, x1 - config.wall_gap, y1 - config.wall_gap)
+    t = building["wall_thickness"]
+    interior = box(x0, y0, x1, y1)
+    keepout = []
+    doors = []
+    windows = []
+    for o in openings:
+        if room["id"] not in o["rooms"]:
+            continue
+        side = opening_side(o, room)
+        face = o["coord"] + side * t / 2  # the wall face on this room's side
+        if o["kind"] == "window":
+            depth = 0.35
+            zone = _zone(o["axis"], face, side, o["from"] - 0.05, o["to"] + 0.05, depth)
+            keepout.append((zone.intersection(interior), o["sill"] - 0.05, o["top"] + 0.1, "window"))
+            windows.append(o)
+            continue
+        depth = config.door_clearance
+        leaf = o.get("leaf")
+        pad0 = pad1 = 0.1
+        if leaf and leaf["swing"] == side:
+            w = o["to"] - o["from"]
+            depth = max(depth, w + 0.1)
+            # a leaf opened past 90 degrees reaches behind its hinge
+            back = max(0.0, -w * math.cos(math.radians(leaf["open_deg"]))) + 0.1
+            if leaf["hinge"] == "start":
+                pad0 = max(pad0, back)
+            else:
+                pad1 = max(pad1, back)
+        zone = _zone(o["axis"], face, side, o["from"] - pad0, o["to"] + pad1, depth)
+        keepout.append((zone.intersection(interior), -1.0, 99.0, "door"))
+        mid = (o["from"] + o["to"]) / 2
+        inside = face + side * min(depth, 0.5)
+        doors.append((o["axis"], mid, inside))
+    # walkable paths: join every door to the first one with an L-shaped corridor
+    half = config.path_width / 2
+    for k in range(1, len(doors)):
+        a, b = _door_point(doors[0]), _door_point(doors[k])
+        corner = (a[0], b[1]) if rng.uniform() < 0.5 else (b[0], a[1])
+        line = LineString([a, corner, b])
+        zone = line.buffer(half, cap_style="square", join_style="mitre").intersection(interior)
+        keepout.append((zone, -1.0, 99.0, "path"))
+    if len(doors) == 1:  # a single door: keep a stretch of floor in front of it free as well
+        a = _door_point(doors[0])
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        line = LineString([a, (cx, a[1]) if doors[0][0] == "y" else (a[0], cy)])
+        if line.length > 1e-6:
+            zone = line.buffer(half, cap_style="square").intersection(interior)
+            keepout.append((zone, -1.0, 99.0, "path"))
+    return RoomState(room=room, inner=inner, hung=hung, keepout=keepout, windows=windows)
+
+
+def _zone(axis: str, face: float, side: int, lo: float, hi: float, depth: float) -> Polygon:
+    a, b = sorted((face, face + side * depth))
+    return box(a, lo, b, hi) if axis == "x" else box(lo, a, hi, b)
+
+
+def _door_point(door) -> tuple[float, float]:
+    axis, mid, inside = door
+    return (inside, mid) if axis == "x" else (mid, inside)
+
+
+def _fits(state: RoomState, poly: Polygon, z0: float, z1: float, *, region: Polygon, parent: int | None = None,
+          flat: bool = False, ignore_windows: bool = False) -> bool:
+    if z1 > state.room["floor_z"] + state.room["height"] - 0.02:
+        return False
+    if not region.buffer(1e-9).contains(poly):
+        return False
+    for zone, kz0, kz1, kind in state.keepout:
+        if (flat and kind == "path") or (ignore_windows and kind == "window"):
+            continue
+        if z0 < kz1 and z1 > kz0 and zone.intersects(poly) and zone.intersection(poly).area > 1e-9:
+            return False
+    grown = poly.buffer(GAP, join_style="mitre")
+    for p in state.placed:
+        if parent is not None and p.obj["id"] == parent:
+            continue
+        if p.obj.get("parent") is not None and p.obj["parent"] == parent and parent is not None:
+            # siblings on the same parent: 2D overlap only matters where heights overlap
+            pass
+        if z0 < p.z1 + 1e-9 and z1 > p.z0 - 1e-9 and p.poly.intersects(grown) and p.poly.intersection(grown).area > 1e-12:
+            return False
+    return True
+
+
+# ------------------------------------------------------------------------------------------------
+# placing single pieces
+# ------------------------------------------------------------------------------------------------
+class _Furnisher:
+    def __init__(self, state: RoomState, rng: np.random.Generator, registry: dict, config: SceneConfig,
+                 building: dict, next_id: int):
+        self.s, self.rng, self.reg, self.cfg, self.b = state, rng, registry, config, building
+        self.next_id = next_id
+        self.counts: dict[str, int] = {}
+
+    # -- bookkeeping --------------------------------------------------------------------------
+    def _add(self, cat: str, params: dict, size, xy, z: float, yaw: float, parent: int | None = None) -> Placed:
+        yaw = _norm_yaw(yaw)
+        obj = {"id": self.next_id, "category": cat, "room": self.s.room["id"],
+               "position": [float(xy[0]), float(xy[1]), float(z)], "yaw_deg": yaw, "params": params,
+               "materials": {}, "parent": parent}
+        self.next_id += 1
+        p = Placed(obj=obj, poly=footprint_polygon(xy, size[:2], yaw), z0=z, z1=z + size[2], size=tuple(size))
+        self.s.placed.append(p)
+        self.counts[cat] = self.counts.get(cat, 0) + 1
+        return p
+
+    def _sample(self, cat: str) -> tuple[dict, tuple[float, float, float]]:
+        t = self.reg[cat]
+        params = t.sample_params(self.rng, room_type=self.s.room["type"])
+        return params, tuple(float(v) for v in t.footprint(params))
+
+    # -- single pieces by placement kind --------------------------------------------------------
+    def place(self, cat: str, params=None, size=None) -> Placed | None:
+        t = self.reg[cat]
+        if params is None:
+            params, size = self._sample(cat)
+        kind = t.placement
+        for _ in range(6 if kind == "wall" else TRIES):
+            cand = {"wall": self._cand_wall, "corner": self._cand_corner, "free": self._cand_free,
+                    "wall_hung": self._cand_hung, "ceiling": self._cand_ceiling,
+                    "on_surface": self._cand_surface}[kind](cat, params, size)
+            if cand is None:
+                continue
+            xy, z, yaw, parent = cand
+            poly = footprint_polygon(xy, size[:2], yaw)
+            region = self.s.hung if kind in ("wall_hung", "ceiling") else self.s.inner
+            if kind == "on_surface":
+                region = self.s.hung
+            flat = size[2] < FLAT
+            if _fits(self.s, poly, z, z + size[2], region=region, parent=parent, flat=flat,
+                     ignore_windows=("curtain" in cat)):
+                return self._add(cat, params, size, xy, z, yaw, parent)
+        return None
+
+    def _floor_z(self) -> float:
+        return float(self.s.room["floor_z"])
+
+    def _free_intervals(self, size, inset: float, z0: float) -> list[tuple[tuple, float, float]]:
+        """Per wall, the along-wall intervals where a piece of ``size`` backed against it is unblocked."""
+        sx, sy, sz = size
+        out = []
+        for wall in room_walls(self.s.room):
+            axis, coord, lo, hi, inward = wall
+            c0, c1 = sorted((coord + inward * inset, coord + inward * (inset + sy)))
+            band = box(c0, lo, c1, hi) if axis == "x" else box(lo, c0, hi, c1)
+            blocked = []
+            shapes = [(zone, kz0, kz1, kind) for zone, kz0, kz1, kind in self.s.keepout]
+            shapes += [(p.poly.buffer(GAP, join_style="mitre"), p.z0, p.z1, "obj") for p in self.s.placed]
+            for shape, kz0, kz1, kind in shapes:
+                if not (z0 < kz1 and z0 + sz > kz0) or shape.is_empty or not shape.intersects(band):
+                    continue
+                inter = shape.intersection(band)
+                if inter.area <= 1e-9:
+                    continue
+                bx0, by0, bx1, by1 = inter.bounds
+                blocked.append((by0, by1) if axis == "x" else (bx0, bx1))
+            for a, b in _subtract_intervals(lo + inset, hi - inset, blocked):
+                if b - a >= sx + 1e-6:
+                    out.append((wall, a, b))
+        return out
+
+    def _cand_wall(self, cat, params, size, wall=None, along=None):
+        sx, sy, _ = size
+        inset = self.b["skirting_depth"] + self.cfg.wall_gap + 1e-4
+        if wall is None:
+            cands = self._free_intervals(size, inset, self._floor_z())
+            if not cands:
+                return None
+            lengths = np.array([b - a - sx + 0.05 for _w, a, b in cands])
+            wall, a, b = cands[int(self.rng.choice(len(cands), p=lengths / lengths.sum()))]
+            u = self.rng.uniform()
+            if u < 0.25:
+                along = a + sx / 2 + 1e-4
+            elif u < 0.5:
+                along = b - sx / 2 - 1e-4
+            else:
+                along = float(self.rng.uniform(a + sx / 2, b - sx / 2))
+        axis, coord, lo, hi, inward = wall
+        if hi - lo < sx + 2 * inset:
+            return None
+        s = float(self.rng.uniform(lo + inset + sx / 2, hi - inset - sx / 2)) if along is None else along
+        d = coord + inward * (inset + sy / 2)
+        xy = (s, d) if axis == "y" else (d, s)
+        return xy, self._floor_z(), wall_yaw(axis, inward), None
+
+    def _cand_corner(self, cat, params, size):
+        sx, sy, _ = size
+        walls = room_walls(self.s.room)
+        k = int(self.rng.integers(4))
+        axis, coord, lo, hi, inward = walls[k]
+        inset = self.b["skirting_depth"] + self.cfg.wall_gap + 1e-4
+        s = lo + inset + sx / 2 if self.rng.uniform() < 0.5 else hi - inset - sx / 2
+        d = coord + inward * (inset + sy / 2)
+        xy = (s, d) if axis == "y" else (d, s)
+        return xy, self._floor_z(), wall_yaw(axis, inward), None
+
+    def _cand_free(self, cat, params, size):
+        x0, y0, x1, y1 = self.s.room["rect"]
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        spread = 0.3 if size[0] * size[1] > 0.8 else 0.45
+        x = cx + float(self.rng.normal(0, spread * (x1 - x0) / 2))
+        y = cy + float(self.rng.normal(0, spread * (y1 - y0) / 2))
+        yaw = 90.0 * int(self.rng.integers(4))
+        if size[0] * size[1] < 0.8 and self.rng.uniform() < 0.4:
+            yaw += float(self.rng.uniform(-30, 30))
+        return (x, y), self._floor_z(), yaw, None
+
+    def _cand_hung(self, cat, params, size):
+        sx, sy, sz = size
+        room = self.s.room
+        walls = room_walls(room)
+        if "curtain" in cat and self.s.windows:
+            return self._cand_curtain(size)
+        axis, coord, lo, hi, inward = walls[int(self.rng.integers(4))]
+        inset = self.cfg.wall_gap + 1e-4
+        if hi - lo < sx + 2 * inset:
+            return None
+        s = float(self.rng.uniform(lo + inset + sx / 2, hi - inset - sx / 2))
+        d = coord + inward * (inset + sy / 2)
+        z = params.get("mount_z")
+        if z is None:
+            z = 1.5 - sz / 2 if sz < 1.2 else 0.9
+        z = float(min(max(z, self.b["skirting_height"] + 0.05), room["height"] - 0.05 - sz))
+        xy = (s, d) if axis == "y" else (d, s)
+        return xy, self._floor_z() + z, wall_yaw(axis, inward), None
+
+    def _cand_curtain(self, size):
+        sx, sy, sz = size
+        room = self.s.room
+        w = self.s.windows[int(self.rng.integers(len(self.s.windows)))]
+        t = self.b["wall_thickness"]
+        side = opening_side(w, room)
+        face = w["coord"] + side * t / 2
+        inset = self.cfg.wall_gap + 0.04 + 1e-4  # clear of the window sill board
+        s = (w["from"] + w["to"]) / 2
+        d = face + side * (inset + sy / 2)
+        top = min(w["top"] + 0.25, room["height"] - 0.03)
+        z = max(top - sz, 0.01)
+        inward = side
+        xy = (s, d) if w["axis"] == "y" else (d, s)
+        return xy, self._floor_z() + z, wall_yaw(w["axis"], inward), None
+
+    def _cand_ceiling(self, cat, params, size):
+        room = self.s.room
+        x0, y0, x1, y1 = room["rect"]
+        anchors = [p for p in self.s.placed if p.obj["category"] in ("dining_table", "meeting_table", "coffee_table")]
+        if anchors and self.rng.uniform() < 0.7:
+            c = anchors[int(self.rng.integers(len(anchors)))].obj["position"]
+            x, y = c[0], c[1]
+        else:
+            x = (x0 + x1) / 2 + float(self.rng.uniform(-0.15, 0.15)) * (x1 - x0)
+            y = (y0 + y1) / 2 + float(self.rng.uniform(-0.15, 0.15)) * (y1 - y0)
+        z = room["floor_z"] + room["height"] - size[2] - 0.021
+        return (x, y), z, 90.0 * int(self.rng.integers(4)), None
+
+    def _cand_surface(self, cat, params, size):
+        hosts = []
+        for p in self.s.placed:
+            if p.obj.get("parent") is not None:
+                continue
+            t = self.reg[p.obj["category"]]
+            for surf in t.surfaces(p.obj["params"]):
+                hosts.append((p, surf, t))
+        if not hosts:
+            return None
+        p, surf, t = hosts[int(self.rng.integers(len(hosts)))]
+        x0, y0, x1, y1 = surf.rect
+        # clearance below the next surface of the same host above this one
+        above = [s2.z for s2 in t.surfaces(p.obj["params"]) if s2.z > surf.z + 1e-6
+                 and s2.rect[0] < x1 and s2.rect[2] > x0 and s2.rect[1] < y1 and s2.rect[3] > y0]
+        clear = (min(above) - surf.z - 0.04) if above else 9.0
+        if size[2] > clear:
+            return None
+        yaw_local = 90.0 * int(self.rng.integers(4)) + float(self.rng.uniform(-20, 20))
+        local = footprint_polygon((0, 0), size[:2], yaw_local)
+        bx0, by0, bx1, by1 = local.bounds
+        if (x1 - x0) < (bx1 - bx0) or (y1 - y0) < (by1 - by0):
+            return None
+        lx = float(self.rng.uniform(x0 - bx0, x1 - bx1))
+        ly = float(self.rng.uniform(y0 - by0, y1 - by1))
+        pos = p.obj["position"]
+        wx, wy = local_to_world_xy(pos, p.obj["yaw_deg"], (lx, ly))
+        return (wx, wy), pos[2] + surf.z, p.obj["yaw_deg"] + yaw_local, p.obj["id"]
+
+    # -- groups -----------------------------------------------------------------------------------
+    def place_group(self, anchor: Placed) -> None:
+        for alts, arrangement in GROUPS.get(anchor.obj["category"], []):
+            cat = _first(alts, self.reg, self.s.room["type"], any_room=True)
+            if cat is None:
+                continue
+            if arrangement == "beside":
+                self._beside(anchor, cat)
+            elif arrangement == "around":
+                self._around(anchor, cat)
+            elif arrangement == "front":
+                self._front(anchor, cat)
+
+    def _try_at(self, cat, params, size, xy, z, yaw, parent=None) -> Placed | None:
+        poly = footprint_polygon(xy, size[:2], yaw)
+        if _fits(self.s, poly, z, z + size[2], region=self.s.inner, parent=parent, flat=size[2] < FLAT):
+            return self._add(cat, params, size, xy, z, yaw, parent)
+        return None
+
+    def _beside(self, anchor: Placed, cat: str) -> None:
+        params, size = self._sample(cat)
+        a = anchor.obj
+        c, yaw = a["position"], a["yaw_deg"]
+        for sign in (-1, 1):
+            lx = sign * (anchor.size[0] / 2 + GAP + 0.01 + size[0] / 2)
+            ly = -anchor.size[1] / 2 + size[1] / 2  # backs aligned
+            xy = local_to_world_xy(c, yaw, (lx, ly))
+            self._try_at(cat, params, size, xy, c[2], yaw)
+
+    def _around(self, anchor: Placed, cat: str) -> None:
+        params, size = self._sample(cat)
+        a = anchor.obj
+        c, yaw = a["position"], a["yaw_deg"]
+        w, d = anchor.size[0], anchor.size[1]
+        off = GAP + 0.03
+        n = max(1, int((w + 0.1) // max(size[0] + 0.12, 0.55)))
+        slots = []
+        for k in range(n):
+            lx = -w / 2 + w * (k + 0.5) / n
+            slots.append(((lx, d / 2 + off + size[1] / 2), yaw + 180.0))
+            slots.append(((lx, -d / 2 - off - size[1] / 2), yaw))
+        if d > size[0] + 0.1:
+            slots.append(((w / 2 + off + size[1] / 2, 0.0), yaw + 90.0))
+            slots.append(((-w / 2 - off - size[1] / 2, 0.0), yaw - 90.0))
+        for local, cyaw in slots:
+            self._try_at(cat, params, size, local_to_world_xy(c, yaw, local), c[2], cyaw)
+
+    def _front(self, anchor: Placed, cat: str) -> None:
+        params, size = self._sample(cat)
+        a = anchor.obj
+        c, yaw = a["position"], a["yaw_deg"]
+        if cat == "coffee_table":
+            ly = anchor.size[1] / 2 + 0.4 + size[1] / 2
+            self._try_at(cat, params, size, local_to_world_xy(c, yaw, (0.0, ly)), c[2], yaw)
+            return
+        for ly in (anchor.size[1] / 2 + GAP + 0.05 + size[1] / 2, anchor.size[1] / 2 + 0.25 + size[1] / 2):
+            if self._try_at(cat, params, size, local_to_world_xy(c, yaw, (0.0, ly)), c[2], yaw + 180.0):
+                return
+
+
+def _subtract_intervals(lo: float, hi: float, cuts) -> list[tuple[float, float]]:
+    segs = [(lo, hi)]
+    for c0, c1 in sorted(cuts):
+        nxt = []
+        for a, b in segs:
+            if c1 <= a or c0 >= b:
+                nxt.append((a, b))
+                continue
+            if c0 > a:
+                nxt.append((a, c0))
+            if c1 < b:
+                nxt.append((c1, b))
+        segs = nxt
+    return segs
+
+
+def _first(alts: tuple[str, ...], registry: dict, room_type: str, *, any_room: bool = False) -> str | None:
+    for name in alts:
+        t = registry.get(name)
+        if t is not None and (any_room or room_type in t.rooms):
+            return name
+    return None
+
+
+# ------------------------------------------------------------------------------------------------
+# rooms
+# ------------------------------------------------------------------------------------------------
+def furnish_room(rng: np.random.Generator, room: dict, openings: list[dict], building: dict,
+                 config: SceneConfig, registry: dict, next_id: int) -> list[dict]:
+    """Place the furniture of one room; returns the object records (ids from ``next_id`` on)."""
+    state = room_state(room, openings, building, config, rng)
+    f = _Furnisher(state, rng, registry, config, building, next_id)
+    dens = config.furnishing
+    rtype = room["type"]
+    area = (room["rect"][2] - room["rect"][0]) * (room["rect"][3] - room["rect"][1])
+    target = float(rng.uniform(*dens.floor_fill)) * area
+    max_pieces = max(1, int(round(dens.max_pieces_per_m2 * area)))
+    floor_kinds = ("wall", "corner", "free")
+
+    def covered() -> float:
+        return sum(p.poly.area for p in state.placed if p.obj["parent"] is None and p.z0 < 1.0)
+
+    def n_floor() -> int:
+        return sum(1 for p in state.placed if p.obj["parent"] is None and p.z0 < 1.0)
+
+    essentials = ESSENTIALS.get(rtype, [])
+    if config.density == "sparse":
+        essentials = essentials[:2]
+    for alts in essentials:
+        cat = _first(alts, registry, rtype)
+        if cat is None or registry[cat].placement not in floor_kinds + ("wall_hung",):
+            continue
+        if n_floor() >= max_pieces or (config.density == "sparse" and covered() >= target and n_floor() > 0):
+            break
+        p = f.place(cat) or f.place(cat)  # a second draw of params when the first does not fit
+        if p is not None and dens.groups:
+            f.place_group(p)
+    pool = [name for name, t in registry.items() if rtype in t.rooms and t.placement in floor_kinds]
+    failures = 0
+    while covered() < target and n_floor() < max_pieces and pool and failures < 12:
+        cat = pool[int(rng.integers(len(pool)))]
+        t = registry[cat]
+        params, size = f._sample(cat)
+        limit = 1 if size[0] * size[1] > 0.5 else 2
+        if f.counts.get(cat, 0) >= limit:
+            failures += 1
+            continue
+        p = f.place(cat, params, size)
+        if p is None:
+            failures += 1
+            continue
+        if dens.groups:
+            f.place_group(p)
+    hung = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "wall_hung"]
+    for _ in range(int(rng.integers(dens.wall_hung[0], dens.wall_hung[1] + 1)) if hung else 0):
+        cat = hung[int(rng.integers(len(hung)))]
+        if f.counts.get(cat, 0) < 2:
+            f.place(cat)
+    ceil = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "ceiling"]
+    if ceil and config.density == "dense" and rng.uniform() < 0.6:
+        f.place(ceil[int(rng.integers(len(ceil)))])
+    small = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "on_surface"]
+    n_small = int(rng.integers(dens.small_objects[0], dens.small_objects[1] + 1)) if small else 0
+    for _ in range(n_small):
+        f.place(small[int(rng.integers(len(small)))])
+    return [p.obj for p in state.placed]
+
+
+def check_satisfiable(config: SceneConfig, registry: dict) -> None:
+    """Raise UserError when a room type's largest allowed room cannot hold its essential furniture."""
+    rng = np.random.Generator(np.random.PCG64(0))  # fixed: this is a check, not a draw of the scene
+    for rtype in config.room_types:
+        lo, hi, amin, amax = map(float, config.room_sizes[rtype])
+        usable = hi - 0.1
+        short = min(hi, amax / hi if hi > 0 else hi) - 0.1
+        for alts in ESSENTIALS.get(rtype, [])[:1]:
+            cat = _first(alts, registry, rtype)
+            if cat is None:
+                continue
+            t = registry[cat]
+            best = None
+            for _ in range(8):
+                sx, sy, _sz = t.footprint(t.sample_params(rng, room_type=rtype))
+                a, b = sorted((sx, sy))
+                best = (a, b) if best is None or b < best[1] else best
+            a, b = best
+            if b > usable or a > short or a * b > amax * 0.6:
+                raise UserError(f"room_sizes.{rtype}: rooms of at most {hi} m x {short + 0.1:.2f} m are too small "
+                                f"for a {cat} of {b:.2f} m x {a:.2f} m")
+
+
+def furnish(seed_rngs, plan: dict, config: SceneConfig, registry: dict) -> list[dict]:
+    """Furnish every room of ``plan``; ``seed_rngs(room_id)`` gives each room's Generator."""
+    objects: list[dict] = []
+    for room in plan["rooms"]:
+        objects += furnish_room(seed_rngs(room["id"]), room, plan["openings"], plan["building"], config,
+                                registry, len(objects))
+    return objects
+
+
+def keepout_union(room: dict, openings: list[dict], building: dict, config: SceneConfig, kinds=("door",)):
+    """Union of the room's keep-out zones of the given kinds (door clearance by default)."""
+    state = room_state(room, openings, building, config, np.random.Generator(np.random.PCG64(0)))
+    return unary_union([z for z, _a, _b, k in state.keepout if k in kinds])

@@ -1,0 +1,258 @@
+"""The Lenscope shard format, version 1: member names, codecs, the tar layout and the index.
+
+The normative description is ``docs/shard_format.md``; this module is its one implementation, shared by
+the writer, the reader and the verifier.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import tarfile
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from lenscope.atomic import dumps_json, sha256_bytes
+from lenscope.errors import IntegrityError
+from lenscope.shards.exr import encode_exr, read_exr
+
+FORMAT = "lenscope.shard"
+#: the shard format version written by this code; readers refuse others
+VERSION = 1
+#: name of the index member (the last member of the tar; webdataset skips ``__*__`` names)
+INDEX_MEMBER = "__index__"
+#: suffix of the sidecar index next to a shard
+SIDECAR_SUFFIX = ".index.json"
+#: low-resolution levels: level -> downsampling factor
+LEVEL_FACTORS: dict[int, int] = {0: 1, 1: 4, 2: 8}
+#: per-pose modalities a reader can ask for
+MODALITIES = ("rgb", "depth", "mask", "rays")
+#: EXR compression per image modality, chosen by measurement (docs/performance.md, bench_shards)
+EXR_COMPRESSION = {"rgb": "zstd", "depth": "zip", "rays": "zip"}
+#: how each modality is reduced to a low-resolution level (documented in docs/shard_format.md)
+REDUCTIONS = {"rgb": "area-mean", "depth": "min-valid", "mask": "any", "rays": "mean-normalised"}
+
+_KEY_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+_BLOCK = 512
+
+
+def check_scene_key(key: str) -> str:
+    """A scene key names a webdataset sample: 1-64 characters of ``[A-Za-z0-9_-]`` (no dots)."""
+    if not _KEY_RE.match(key):
+        raise ValueError(f"scene key: {key!r} must be 1-64 characters of [A-Za-z0-9_-]")
+    return key
+
+
+def member_name(scene: str, kind: str, pose: int | None = None, level: int = 0) -> str:
+    """The tar member name of one member: ``<scene>.<kind>.<ext>`` or ``<scene>.<pppp>[.l<n>].<kind>.<ext>``."""
+    ext = {"meta": "json", "covisibility": "npy", "floorplan": "npy", "rgb": "exr", "depth": "exr",
+           "rays": "exr", "mask": "png"}[kind]
+    if pose is None:
+        return f"{scene}.{kind}.{ext}"
+    lvl = "" if level == 0 else f".l{level}"
+    return f"{scene}.{pose:04d}{lvl}.{kind}.{ext}"
+
+
+# ----------------------------------------------------------------------------------------- codecs
+def encode_json(obj: object) -> bytes:
+    """Canonical JSON (sorted keys) as UTF-8 bytes."""
+    return dumps_json(obj).encode("utf-8")
+
+
+def encode_npy(arr: np.ndarray) -> bytes:
+    """The bytes of a ``.npy`` file (format 1.0, no pickles)."""
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.ascontiguousarray(arr), version=(1, 0), allow_pickle=False)
+    return buf.getvalue()
+
+
+def decode_npy(data: bytes) -> np.ndarray:
+    return np.lib.format.read_array(io.BytesIO(data), allow_pickle=False)
+
+
+def _png_chunk(tag: bytes, body: bytes) -> bytes:
+    return len(body).to_bytes(4, "big") + tag + body + zlib.crc32(tag + body).to_bytes(4, "big")
+
+
+def encode_mask_png(mask: np.ndarray) -> bytes:
+    """A boolean ``(H, W)`` mask as a 1-bit greyscale PNG (filter 0, zlib level 9): standard and compact."""
+    if mask.ndim != 2 or mask.dtype != bool:
+        raise ValueError(f"mask: expected (H, W) bool, got {mask.shape} {mask.dtype}")
+    h, w = mask.shape
+    rows = np.packbits(mask, axis=1)
+    raw = np.concatenate([np.zeros((h, 1), np.uint8), rows], axis=1).tobytes()
+    ihdr = w.to_bytes(4, "big") + h.to_bytes(4, "big") + bytes([1, 0, 0, 0, 0])
+    return b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", ihdr) + _png_chunk(b"IDAT", zlib.compress(raw, 9)) + _png_chunk(b"IEND", b"")
+
+
+def decode_mask_png(data: bytes) -> np.ndarray:
+    """Decode a PNG written by :func:`encode_mask_png` into an ``(H, W)`` bool array."""
+    data = bytes(data)
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError("not a PNG")
+    pos, ihdr, idat = 8, None, []
+    while pos < len(data):
+        n = int.from_bytes(data[pos:pos + 4], "big")
+        tag, body = data[pos + 4:pos + 8], data[pos + 8:pos + 8 + n]
+        pos += 12 + n
+        if tag == b"IHDR":
+            ihdr = body
+        elif tag == b"IDAT":
+            idat.append(body)
+        elif tag == b"IEND":
+            break
+    if ihdr is None or ihdr[8:13] != bytes([1, 0, 0, 0, 0]):
+        raise ValueError("not a 1-bit greyscale non-interlaced PNG")
+    w, h = int.from_bytes(ihdr[0:4], "big"), int.from_bytes(ihdr[4:8], "big")
+    rows = np.frombuffer(zlib.decompress(b"".join(idat)), np.uint8).reshape(h, -1)
+    if np.any(rows[:, 0] != 0):
+        raise ValueError("unsupported PNG row filter")
+    return np.unpackbits(rows[:, 1:], axis=1, count=w).astype(bool)
+
+
+@dataclass(frozen=True)
+class Encoded:
+    """One member's bytes and its self-description (codec, decoded shape and dtype)."""
+
+    data: bytes
+    codec: str
+    shape: list[int] | None
+    dtype: str | None
+    extra: dict
+
+
+def encode_member(kind: str, value) -> Encoded:
+    """Encode one member's value with the codec of its kind."""
+    if kind == "meta":
+        return Encoded(encode_json(value), "json", None, None, {})
+    if kind in ("covisibility", "floorplan"):
+        arr = np.ascontiguousarray(value, dtype=np.float32)
+        return Encoded(encode_npy(arr), "npy", list(arr.shape), "float32", {})
+    if kind == "mask":
+        return Encoded(encode_mask_png(value), "png1", list(value.shape), "bool", {})
+    if kind in ("rgb", "depth", "rays"):
+        dtype = np.float16 if kind == "rgb" else np.float32
+        names = {"rgb": ("R", "G", "B"), "depth": ("Z",), "rays": ("X", "Y", "Z")}[kind]
+        arr = np.asarray(value, dtype=dtype)
+        channels = {names[0]: arr} if kind == "depth" else {c: arr[..., i] for i, c in enumerate(names)}
+        comp = EXR_COMPRESSION[kind]
+        return Encoded(encode_exr(channels, comp), "exr", list(arr.shape), np.dtype(dtype).name,
+                       {"compression": comp, "channels": list(names)})
+    raise ValueError(f"kind: unknown member kind {kind!r}")
+
+
+def decode_member(entry: dict, data: bytes):
+    """Decode a member's bytes as its index entry describes; checks the decoded shape and dtype.
+
+    Raises ``ValueError`` when the bytes do not decode to what the entry says (the caller names the
+    shard and member).
+    """
+    codec = entry["codec"]
+    if codec == "json":
+        import json
+
+        return json.loads(bytes(data).decode("utf-8"))
+    if codec == "npy":
+        arr = decode_npy(data)
+    elif codec == "png1":
+        arr = decode_mask_png(data)
+    elif codec == "exr":
+        try:
+            ch = read_exr(data, entry["channels"])
+        except IntegrityError as exc:
+            raise ValueError(str(exc)) from None
+        names = entry["channels"]
+        arr = ch[names[0]] if len(names) == 1 else np.stack([ch[c] for c in names], axis=-1)
+    else:
+        raise ValueError(f"unknown codec {codec!r}")
+    if list(arr.shape) != entry["shape"] or arr.dtype.name != entry["dtype"]:
+        raise ValueError(f"decoded {arr.dtype.name}{list(arr.shape)}, index says {entry['dtype']}{entry['shape']}")
+    return arr
+
+
+# -------------------------------------------------------------------------------- low-res levels
+def _blocks(arr: np.ndarray, f: int) -> np.ndarray:
+    h, w = arr.shape[:2]
+    return arr.reshape(h // f, f, w // f, f, *arr.shape[2:])
+
+
+def reduce_rgb(rgb: np.ndarray, f: int) -> np.ndarray:
+    """Area average of ``f x f`` blocks (float32 accumulation)."""
+    return _blocks(rgb.astype(np.float32), f).mean(axis=(1, 3))
+
+
+def reduce_depth_mask(depth: np.ndarray, mask: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray]:
+    """Depth: the minimum over the valid children (never a blend across a depth edge), 0 where none is
+    valid; mask: any child valid."""
+    d = np.where(mask, depth.astype(np.float32), np.inf)
+    dmin = _blocks(d, f).min(axis=(1, 3))
+    m = np.isfinite(dmin)
+    return np.where(m, dmin, 0.0).astype(np.float32), m
+
+
+def reduce_rays(rays: np.ndarray, f: int) -> np.ndarray:
+    """Mean of the children's unit rays, renormalised (only for non-analytic rays)."""
+    r = _blocks(rays.astype(np.float64), f).mean(axis=(1, 3))
+    return (r / np.maximum(np.linalg.norm(r, axis=-1, keepdims=True), 1e-12)).astype(np.float32)
+
+
+# ------------------------------------------------------------------------------------------- tar
+def tar_header(name: str, size: int) -> bytes:
+    """A deterministic ustar header: mode 0644, uid/gid 0, no user names, mtime 0."""
+    info = tarfile.TarInfo(name)
+    info.size = size
+    info.mtime = 0
+    info.mode = 0o644
+    info.uid = info.gid = 0
+    info.uname = info.gname = ""
+    info.type = tarfile.REGTYPE
+    return info.tobuf(format=tarfile.USTAR_FORMAT, encoding="utf-8", errors="strict")
+
+
+def padded(n: int) -> int:
+    """``n`` rounded up to whole 512-byte tar blocks."""
+    return (n + _BLOCK - 1) // _BLOCK * _BLOCK
+
+
+TAR_END = b"\0" * (2 * _BLOCK)
+
+
+def parse_header(block: bytes) -> tuple[str, int] | None:
+    """(name, size) of a valid ustar header block, or None."""
+    if len(block) != _BLOCK or block[257:262] != b"ustar":
+        return None
+    try:
+        info = tarfile.TarInfo.frombuf(block, "utf-8", "strict")
+    except tarfile.HeaderError:
+        return None
+    return info.name, info.size
+
+
+# ----------------------------------------------------------------------------------------- index
+def index_digest(index: dict) -> str:
+    """sha256 of the canonical JSON of the index without its ``index_sha256`` field."""
+    body = {k: v for k, v in index.items() if k != "index_sha256"}
+    return sha256_bytes(encode_json(body))
+
+
+def encode_index(index: dict) -> bytes:
+    """The index bytes with its self-digest filled in."""
+    index = dict(index)
+    index["index_sha256"] = index_digest(index)
+    return encode_json(index)
+
+
+def check_index(index: object, label: str) -> dict:
+    """Validate a decoded index (format, version, self-digest); raises IntegrityError naming ``label``."""
+    if not isinstance(index, dict) or index.get("format") != FORMAT:
+        raise IntegrityError(f"{label}: member {INDEX_MEMBER}: not a {FORMAT} index")
+    if index.get("version") != VERSION:
+        raise IntegrityError(
+            f"{label}: member {INDEX_MEMBER}: unknown shard format version {index.get('version')!r} "
+            f"(this reader knows version {VERSION})"
+        )
+    if index.get("index_sha256") != index_digest(index):
+        raise IntegrityError(f"{label}: member {INDEX_MEMBER}: index checksum mismatch")
+    return index

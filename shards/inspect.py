@@ -1,0 +1,150 @@
+"""A human look at a shard: a summary table (rich) and a contact sheet PNG (matplotlib)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from lenscope.shards.reader import ShardReader
+
+#: pose-graph edges drawn on the contact sheet (the paper's walk threshold)
+GRAPH_THRESHOLD = 0.40
+
+
+def tonemap(rgb: np.ndarray, exposure: float = 1.0) -> np.ndarray:
+    """Scene-linear RGB to display sRGB in [0, 1] for previews (Reinhard, then the sRGB curve)."""
+    x = np.clip(rgb * exposure, 0, None)
+    x = x / (1.0 + x)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055).clip(0, 1)
+
+
+def summary(reader: ShardReader) -> list[dict]:
+    """One row per scene: poses, resolution, bytes per modality, covisibility statistics."""
+    rows = []
+    for scene in reader.scenes():
+        meta = reader.metadata(scene)
+        cov = reader.covisibility(scene)
+        by_kind: dict[str, int] = {}
+        for e in reader.members(scene):
+            by_kind[e["kind"]] = by_kind.get(e["kind"], 0) + e["length"]
+        off = cov[~np.eye(len(cov), dtype=bool)]
+        rows.append({
+            "scene": scene, "seed": meta.get("seed"), "poses": len(meta["poses"]),
+            "size": f"{meta['width']}x{meta['height']}", "rays": "analytic" if meta["rays"]["analytic"] else "stored",
+            "bytes": by_kind, "cov_mean": float(off.mean()) if off.size else 1.0,
+            "edges": int((off >= GRAPH_THRESHOLD).sum() // 2),
+        })
+    return rows
+
+
+def print_summary(reader: ShardReader, console=None) -> list[dict]:
+    """Print the summary table of a shard; returns its rows."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console()
+    rows = summary(reader)
+    t = Table(title=f"{reader.name}  ({reader.size / 1e6:.2f} MB, format v{reader.index['version']})")
+    for col in ("scene", "seed", "poses", "size", "rays", "MB rgb/depth/mask", "c mean", f"edges c>={GRAPH_THRESHOLD}"):
+        t.add_column(col)
+    for r in rows:
+        b = r["bytes"]
+        mb = "/".join(f"{b.get(k, 0) / 1e6:.2f}" for k in ("rgb", "depth", "mask"))
+        t.add_row(r["scene"], str(r["seed"]), str(r["poses"]), r["size"], r["rays"], mb, f"{r['cov_mean']:.2f}", str(r["edges"]))
+    console.print(t)
+    return rows
+
+
+def contact_sheet(reader: ShardReader, scene: str, png: str | os.PathLike, max_poses: int = 4) -> Path:
+    """Write a contact sheet of ``scene``: RGB, depth and mask of up to ``max_poses`` poses, the
+    covisibility heat map and the pose graph (c >= 0.40) over the floor plan."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lenscope.atomic import atomic_path
+
+    meta = reader.metadata(scene)
+    k_count = len(meta["poses"])
+    poses = list(range(min(k_count, max_poses)))
+    level = 1 if meta["width"] >= 512 else 0
+    views = reader.read(scene, poses, ("rgb", "depth", "mask"), level=level)
+    cov = reader.covisibility(scene)
+    c2w = reader.poses(scene)
+    n = len(poses)
+    fig = plt.figure(figsize=(4 * n + 8, 7), dpi=100)
+    grid = fig.add_gridspec(3, n + 2)
+    for j, p in enumerate(poses):
+        d = views["depth"][j]
+        vmax = float(np.percentile(d[views["mask"][j]], 99)) if views["mask"][j].any() else 1.0
+        for row, (img, kw, title) in enumerate([
+            (tonemap(views["rgb"][j]), {}, f"pose {p} rgb"),
+            (np.ma.masked_where(~views["mask"][j], d), {"cmap": "turbo", "vmin": 0, "vmax": vmax}, "depth (m)"),
+            (views["mask"][j], {"cmap": "gray", "vmin": 0, "vmax": 1}, "mask"),
+        ]):
+            ax = fig.add_subplot(grid[row, j])
+            im = ax.imshow(img, **kw)
+            ax.set_title(title, fontsize=9)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if row == 1:
+                fig.colorbar(im, ax=ax, fraction=0.03)
+    ax = fig.add_subplot(grid[:, n])
+    im = ax.imshow(cov, cmap="viridis", vmin=0, vmax=1)
+    ax.set_title("offline covisibility c_kl")
+    ax.set_xlabel("pose l")
+    ax.set_ylabel("pose k")
+    fig.colorbar(im, ax=ax, fraction=0.046)
+    ax = fig.add_subplot(grid[:, n + 1])
+    plan = reader.floorplan(scene)
+    if plan is not None and len(plan):
+        from matplotlib.collections import LineCollection
+
+        ax.add_collection(LineCollection(plan, colors="0.3", linewidths=0.8))
+    else:
+        for room in (meta.get("spec") or {}).get("rooms", []):
+            x0, y0, x1, y1 = room["rect"]
+            ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="0.3", lw=0.8)
+    xy = c2w[:, :2, 3]
+    for k in range(k_count):
+        for m in range(k + 1, k_count):
+            if cov[k, m] >= GRAPH_THRESHOLD:
+                ax.plot(xy[[k, m], 0], xy[[k, m], 1], color=plt.cm.viridis(float(cov[k, m])), lw=0.5 + 2 * float(cov[k, m]))
+    ax.scatter(xy[:, 0], xy[:, 1], s=18, color="crimson", zorder=3)
+    for k in range(k_count):
+        ax.annotate(str(k), xy[k], fontsize=7, xytext=(3, 3), textcoords="offset points")
+    ax.set_aspect("equal")
+    ax.autoscale()
+    ax.set_title(f"pose graph c >= {GRAPH_THRESHOLD:.2f} over the floor plan")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    fig.suptitle(f"{reader.name} / {scene}: {k_count} poses, {meta['width']}x{meta['height']}, seed {meta.get('seed')}")
+    fig.tight_layout()
+    png = Path(png)
+    with atomic_path(png) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+    return png
+
+
+def inspect_shard(path: str | os.PathLike, png: str | os.PathLike | None = None, scene: str | None = None,
+                  console=None) -> list[dict]:
+    """Print the shard's summary table and, with ``png``, write the contact sheet of ``scene`` (default:
+    the first scene). Returns the summary rows."""
+    reader = ShardReader(path)
+    rows = print_summary(reader, console)
+    if png is not None:
+        scenes = reader.scenes()
+        if scene is None:
+            scene = scenes[0]
+        elif scene not in scenes:
+            from lenscope.errors import UserError
+
+            raise UserError(f"--scene: {scene!r} is not in {reader.name} (has {', '.join(scenes)})")
+        contact_sheet(reader, scene, png)
+    return rows
+
+

@@ -1,0 +1,407 @@
+"""Random-access reading of shards from a local path or an fsspec URL, verified on every read.
+
+``ShardReader`` finds the shard's index (the sidecar ``<shard>.index.json`` when there is one, otherwise
+the ``__index__`` member at the end of the tar), then fetches only the byte ranges of the members asked
+for. Every member's sha256 is checked before it is decoded, and the decoded shape and dtype are checked
+against the index: a corrupt array is never returned. Decoded arrays go to a byte-bounded LRU cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import posixpath
+import threading
+from collections import OrderedDict
+from collections.abc import Sequence
+
+import fsspec
+import numpy as np
+
+from lenscope.errors import IntegrityError
+from lenscope.shards import format as fmt
+
+log = logging.getLogger(__name__)
+
+#: default size of the decoded-array cache (bytes)
+CACHE_BYTES = 1 << 30
+#: members closer than this (bytes) are fetched in one range read
+COALESCE_GAP = 64 << 10
+_TAIL_FIRST = 256 << 10
+_TAIL_MAX = 256 << 20
+
+
+class SkippedScene(IntegrityError):
+    """Raised by a reader with ``on_corrupt="skip"`` for a scene it found corrupt and now skips."""
+
+
+class LRUCache:
+    """A thread-safe byte-bounded LRU cache of read-only numpy arrays."""
+
+    def __init__(self, capacity_bytes: int):
+        if capacity_bytes < 0:
+            raise ValueError(f"cache_bytes: must be >= 0, got {capacity_bytes}")
+        self.capacity = int(capacity_bytes)
+        self.size = 0
+        self._items: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: tuple) -> np.ndarray | None:
+        with self._lock:
+            arr = self._items.get(key)
+            if arr is not None:
+                self._items.move_to_end(key)
+            return arr
+
+    def put(self, key: tuple, arr: np.ndarray) -> None:
+        if arr.nbytes > self.capacity:
+            return
+        arr.flags.writeable = False
+        with self._lock:
+            old = self._items.pop(key, None)
+            if old is not None:
+                self.size -= old.nbytes
+            self._items[key] = arr
+            self.size += arr.nbytes
+            while self.size > self.capacity:
+                _, dropped = self._items.popitem(last=False)
+                self.size -= dropped.nbytes
+
+    def clear(self) -> None:
+        with self._lock:
+            self._items.clear()
+            self.size = 0
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+
+class ShardReader:
+    """Read scenes of one shard (local path or fsspec URL such as ``s3://``, ``https://``, ``memory://``).
+
+    ``cache_bytes`` bounds the decoded-array cache. ``on_corrupt="raise"`` raises
+    :class:`lenscope.errors.IntegrityError` naming the shard and member at the first problem;
+    ``"skip"`` logs a warning and drops the scene instead: it no longer appears in :meth:`scenes`, and
+    the call that found the problem raises :class:`SkippedScene` (an IntegrityError) once, so a caller
+    can draw another scene. Safe to share between threads; pickles without its open file.
+    """
+
+    def __init__(self, path_or_url: str | os.PathLike, cache_bytes: int = CACHE_BYTES, on_corrupt: str = "raise"):
+        if on_corrupt not in ("raise", "skip"):
+            raise ValueError(f"on_corrupt: expected 'raise' or 'skip', got {on_corrupt!r}")
+        self.url = os.fspath(path_or_url)
+        self.name = posixpath.basename(self.url.rstrip("/"))
+        self.on_corrupt = on_corrupt
+        self.cache = LRUCache(cache_bytes)
+        self._lock = threading.RLock()
+        self._fh = None
+        self._pid = None
+        self._bad: dict[str, str] = {}
+        self._meta: dict[str, dict] = {}
+        self._checked_all = False
+        #: range reads issued and bytes fetched (for benchmarks and cache diagnostics)
+        self.range_reads = 0
+        self.bytes_read = 0
+        self._load_index()
+
+    # ------------------------------------------------------------------------------- raw bytes
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_fh"] = state["_pid"] = None
+        state["_lock"] = None
+        state["cache"] = LRUCache(self.cache.capacity)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._lock = threading.RLock()
+
+    def _file(self):
+        if self._fh is None or self._pid != os.getpid():
+            self._fh = fsspec.open(self.url, "rb").open()
+            self._pid = os.getpid()
+        return self._fh
+
+    def _size(self) -> int:
+        fs, path = fsspec.core.url_to_fs(self.url)
+        return int(fs.size(path))
+
+    def read_range(self, offset: int, length: int) -> bytes:
+        """``length`` bytes at ``offset`` (fewer if the file ends before)."""
+        with self._lock:
+            f = self._file()
+            f.seek(offset)
+            data = f.read(length)
+            self.range_reads += 1
+            self.bytes_read += len(data)
+            return data
+
+    def close(self) -> None:
+        with self._lock:
+            if self._fh is not None:
+                self._fh.close()
+            self._fh = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ----------------------------------------------------------------------------------- index
+    def _fail(self, member: str, why: str, scene: str | None = None):
+        msg = f"{self.url}: member {member}: {why}"
+        if self.on_corrupt == "skip" and scene is not None:
+            if scene not in self._bad:
+                log.warning("skipping scene %s: %s", scene, msg)
+                self._bad[scene] = msg
+            raise SkippedScene(msg)
+        raise IntegrityError(msg)
+
+    def _find_tail_index(self, size: int) -> bytes:
+        """The ``__index__`` member's bytes, found by scanning the tar's tail for its header."""
+        window = _TAIL_FIRST
+        while True:
+            start = max(0, size - window)
+            start -= start % 512
+            tail = self.read_range(start, size - start)
+            for pos in range(len(tail) - 512 * 3, -1, -512):
+                hdr = fmt.parse_header(tail[pos:pos + 512])
+                if hdr and hdr[0] == fmt.INDEX_MEMBER:
+                    data = tail[pos + 512:pos + 512 + hdr[1]]
+                    if len(data) == hdr[1]:
+                        return data
+                    break
+            if start == 0 or window >= _TAIL_MAX:
+                raise IntegrityError(f"{self.url}: member {fmt.INDEX_MEMBER}: not found (truncated or not a shard)")
+            window *= 4
+
+    def _load_index(self) -> None:
+        import json
+
+        try:
+            size = self._size()
+        except FileNotFoundError:
+            raise IntegrityError(f"{self.url}: no such shard") from None
+        sidecar = self.url + fmt.SIDECAR_SUFFIX
+        raw = None
+        try:
+            with fsspec.open(sidecar, "rb") as f:
+                raw = f.read()
+            self.index_source = "sidecar"
+        except (FileNotFoundError, OSError):
+            pass
+        if raw is None:
+            raw = self._find_tail_index(size)
+            self.index_source = "member"
+        try:
+            index = json.loads(raw.decode("utf-8"))
+        except ValueError:
+            raise IntegrityError(f"{self.url}: member {fmt.INDEX_MEMBER}: not valid JSON") from None
+        self.index = fmt.check_index(index, self.url)
+        self.size = size
+        self._by_key: dict[tuple, dict] = {}
+        self._scene_members: dict[str, list[dict]] = {s: [] for s in self.index["scenes"]}
+        for e in self.index["members"]:
+            self._by_key[(e["scene"], e["kind"], e["pose"], e["level"])] = e
+            self._scene_members[e["scene"]].append(e)
+        expected = self.index["shard_bytes"]
+        if size > expected:
+            # e.g. re-packed with record padding: the per-member header and sha256 checks still apply
+            log.warning("%s: %d bytes, index says %d", self.url, size, expected)
+        elif size < expected:
+            cut = [e for e in self.index["members"] if e["offset"] + e["length"] > size]
+            member = cut[0]["name"] if cut else fmt.INDEX_MEMBER
+            msg = f"{self.url}: member {member}: shard is {size} bytes, index says {expected} (truncated)"
+            if self.on_corrupt == "raise" or not cut:
+                raise IntegrityError(msg)
+            for e in cut:
+                if e["scene"] not in self._bad:
+                    log.warning("skipping scene %s: %s", e["scene"], msg)
+                    self._bad[e["scene"]] = msg
+        if self.index_source == "sidecar" and size >= self.index["index_offset"] + len(raw):
+            # the sidecar must describe this very shard: its copy of the index must be identical
+            off = self.index["index_offset"]
+            if self.read_range(off, len(raw)) != raw:
+                raise IntegrityError(f"{self.url}: member {fmt.INDEX_MEMBER}: differs from the sidecar {sidecar}")
+
+    # ----------------------------------------------------------------------------- members
+    def _entry(self, scene: str, kind: str, pose: int | None = None, level: int = 0) -> dict:
+        e = self._by_key.get((scene, kind, pose, level))
+        if e is None:
+            self._fail(fmt.member_name(scene, kind, pose, level), "missing from the index", scene)
+        return e
+
+    def _check_scene(self, scene: str) -> None:
+        if scene not in self._scene_members:
+            raise KeyError(f"{self.url}: no scene {scene!r} (has {len(self._scene_members)} scenes)")
+        if scene in self._bad:
+            raise SkippedScene(self._bad[scene])
+
+    def fetch_bytes(self, entries: list[dict]) -> list[memoryview]:
+        """The verified bytes of index ``entries`` (coalesced range reads; tar header, length and sha256
+        checked), in the order given."""
+        order = sorted(range(len(entries)), key=lambda i: entries[i]["offset"])
+        out: list = [None] * len(entries)
+        groups: list[list[int]] = []
+        for i in order:
+            prev = entries[groups[-1][-1]] if groups else None
+            if prev is not None and entries[i]["offset"] - (prev["offset"] + prev["length"]) <= COALESCE_GAP:
+                groups[-1].append(i)
+            else:
+                groups.append([i])
+        for g in groups:
+            # each range starts at the member's tar header, so that a member that is not where the index
+            # says (removed, moved, renamed) is named as missing rather than as corrupt
+            start = entries[g[0]]["offset"] - 512
+            end = max(entries[i]["offset"] + entries[i]["length"] for i in g)
+            blob = memoryview(self.read_range(start, end - start))
+            for i in g:
+                e = entries[i]
+                lo = e["offset"] - start
+                head = fmt.parse_header(bytes(blob[lo - 512:lo]))
+                if head != (e["name"], e["length"]):
+                    found = "no tar header" if head is None else f"the tar header there is {head[0]!r}"
+                    self._fail(e["name"], f"missing from the shard at offset {e['offset']} ({found})", e["scene"])
+                data = blob[lo:lo + e["length"]]
+                if len(data) != e["length"]:
+                    self._fail(e["name"], f"truncated ({len(data)} of {e['length']} bytes)", e["scene"])
+                if hashlib.sha256(data).hexdigest() != e["sha256"]:
+                    self._fail(e["name"], "sha256 mismatch (corrupt bytes)", e["scene"])
+                out[i] = data
+        return out
+
+    def _fetch(self, entries: list[dict]) -> list:
+        """Decoded values of ``entries`` (verified bytes, then decoded shape and dtype checked)."""
+        out = []
+        for e, data in zip(entries, self.fetch_bytes(entries)):
+            try:
+                out.append(fmt.decode_member(e, data))
+            except Exception as exc:  # noqa: BLE001 - a verified member that fails to decode is corrupt
+                self._fail(e["name"], f"does not decode ({exc})", e["scene"])
+        return out
+
+    # ------------------------------------------------------------------------------- public API
+    def scenes(self) -> list[str]:
+        """Scene keys in shard order (without skipped scenes). With ``on_corrupt="skip"`` the small
+        members (metadata, covisibility) of every scene are verified first."""
+        if self.on_corrupt == "skip" and not self._checked_all:
+            for s in self.index["scenes"]:
+                if s not in self._bad:
+                    try:
+                        self.metadata(s)
+                        self.covisibility(s)
+                    except SkippedScene:
+                        pass
+            self._checked_all = True
+        return [s for s in self.index["scenes"] if s not in self._bad]
+
+    def metadata(self, scene: str) -> dict:
+        """The scene's metadata record (seed, versions, settings, poses, camera, provenance, ...)."""
+        self._check_scene(scene)
+        if scene not in self._meta:
+            meta = self._fetch([self._entry(scene, "meta")])[0]
+            if not isinstance(meta, dict) or meta.get("version") != fmt.VERSION or meta.get("scene") != scene:
+                self._fail(fmt.member_name(scene, "meta"), f"unknown version or scene ({meta.get('version')!r})", scene)
+            self._meta[scene] = meta
+        return self._meta[scene]
+
+    def camera(self, scene: str) -> dict:
+        """The panorama camera record (``Equirectangular.to_dict()``) of the scene's renders."""
+        return self.metadata(scene)["camera"]
+
+    def poses(self, scene: str) -> np.ndarray:
+        """Camera-to-world poses ``(K, 4, 4)`` float64 (world frame, metres)."""
+        return np.array([p["c2w"] for p in self.metadata(scene)["poses"]], dtype=np.float64)
+
+    def covisibility(self, scene: str) -> np.ndarray:
+        """The ``(K, K)`` float32 offline covisibility matrix."""
+        self._check_scene(scene)
+        arr = self.cache.get((scene, "covisibility"))
+        if arr is None:
+            arr = self._fetch([self._entry(scene, "covisibility")])[0]
+            self.cache.put((scene, "covisibility"), arr)
+        return arr.copy()
+
+    def floorplan(self, scene: str) -> np.ndarray | None:
+        """Segments ``(M, 2, 2)`` (x, y metres) of a horizontal cut through the scene mesh, if stored."""
+        self._check_scene(scene)
+        e = self._by_key.get((scene, "floorplan", None, 0))
+        return None if e is None else self._fetch([e])[0]
+
+    def _analytic_rays(self, scene: str, level: int) -> np.ndarray:
+        key = (scene, "rays-analytic", level)
+        arr = self.cache.get(key)
+        if arr is None:
+            from lenscope.camera_models import camera_from_dict
+
+            meta = self.metadata(scene)
+            lv = meta["levels"][level]
+            cam = camera_from_dict(meta["camera"])
+            if (lv["width"], lv["height"]) != (cam.width, cam.height):
+                cam = cam.resized(lv["width"], lv["height"])
+            arr = np.asarray(cam.ray_grid()[0], dtype=np.float32)
+            self.cache.put(key, arr)
+        return arr
+
+    def read(
+        self,
+        scene: str,
+        poses: Sequence[int],
+        modalities: Sequence[str] = ("rgb", "depth", "mask"),
+        level: int = 0,
+    ) -> dict[str, np.ndarray]:
+        """Stacked arrays of ``poses`` (positions in the scene's pose list) at ``level`` (0 full, 1 = 1/4,
+        2 = 1/8): ``rgb (N,H,W,3) float32`` scene-linear, ``depth (N,H,W) float32`` metres (radial),
+        ``mask (N,H,W) bool``, ``rays (N,H,W,3) float32`` unit, OpenCV camera frame."""
+        self._check_scene(scene)
+        if level not in fmt.LEVEL_FACTORS:
+            raise ValueError(f"level: expected one of {sorted(fmt.LEVEL_FACTORS)}, got {level!r}")
+        bad = [m for m in modalities if m not in fmt.MODALITIES]
+        if bad:
+            raise ValueError(f"modalities: unknown {bad}, expected a subset of {fmt.MODALITIES}")
+        meta = self.metadata(scene)
+        k_count = len(meta["poses"])
+        poses = [int(p) for p in poses]
+        if any(p < 0 or p >= k_count for p in poses):
+            raise ValueError(f"poses: indices must be in [0, {k_count}), got {poses}")
+        analytic = meta["rays"]["analytic"]
+        have: dict[tuple, np.ndarray] = {}
+        want: list[tuple] = []
+        for m in modalities:
+            if m == "rays" and analytic:
+                continue
+            for p in poses:
+                key = (scene, m, p, level)
+                if key in have or key in want:
+                    continue
+                hit = self.cache.get(key)
+                if hit is None:
+                    want.append(key)
+                else:
+                    have[key] = hit
+        if want:
+            values = self._fetch([self._entry(*k) for k in want])
+            for k, v in zip(want, values):
+                self.cache.put(k, v)
+                have[k] = v
+        out: dict[str, np.ndarray] = {}
+        for m in modalities:
+            if m == "rays" and analytic:
+                grid = self._analytic_rays(scene, level)
+                out[m] = np.repeat(grid[None], len(poses), axis=0)
+                continue
+            stacked = np.stack([have[(scene, m, p, level)] for p in poses])
+            out[m] = stacked.astype(np.float32) if m in ("rgb", "rays") else stacked
+        return out
+
+    def members(self, scene: str | None = None) -> list[dict]:
+        """Index entries (of one scene, or of all)."""
+        return list(self.index["members"] if scene is None else self._scene_members[scene])
+
+    def verify_members(self, scene: str) -> None:
+        """Fetch and verify every member of ``scene`` (raises or skips as ``on_corrupt`` says)."""
+        self._check_scene(scene)
+        for e in self._scene_members[scene]:
+            self._fetch([e])

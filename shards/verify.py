@@ -1,0 +1,142 @@
+"""Full verification of a shard: checksums of every member, the tar layout, and the geometry.
+
+Geometry checks: rays are unit length; depth is finite and > 0 where the mask is set and 0 elsewhere;
+pose rotations are orthonormal with determinant +1 and the last row is ``[0, 0, 0, 1]``; the
+covisibility matrix is ``(K, K)``, symmetric, in ``[0, 1]`` with ones on the diagonal; every level has
+the shape its factor gives.
+"""
+
+from __future__ import annotations
+
+import os
+import tarfile
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import fsspec
+import numpy as np
+
+from lenscope.errors import IntegrityError
+from lenscope.shards import format as fmt
+from lenscope.shards.reader import ShardReader
+
+RAY_NORM_TOL = 1e-4
+ROTATION_TOL = 1e-5
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One failed check: where (shard, scene, member) and what."""
+
+    shard: str
+    scene: str | None
+    member: str | None
+    message: str
+
+    def __str__(self) -> str:
+        where = ": ".join(x for x in (self.shard, self.scene, self.member) if x)
+        return f"{where}: {self.message}"
+
+
+def check_pose(c2w: np.ndarray) -> str | None:
+    """Why a camera-to-world matrix is not a rigid pose, or None."""
+    c2w = np.asarray(c2w, dtype=np.float64)
+    if c2w.shape != (4, 4) or not np.all(np.isfinite(c2w)):
+        return "not a finite 4x4 matrix"
+    r = c2w[:3, :3]
+    if np.abs(r.T @ r - np.eye(3)).max() > ROTATION_TOL:
+        return "rotation not orthonormal"
+    if abs(np.linalg.det(r) - 1.0) > ROTATION_TOL:
+        return "rotation determinant is not +1"
+    if np.abs(c2w[3] - [0, 0, 0, 1]).max() > 0:
+        return "last row is not [0, 0, 0, 1]"
+    return None
+
+
+def check_covisibility(cov: np.ndarray, k_count: int) -> str | None:
+    """Why an offline covisibility matrix is invalid, or None."""
+    if cov.shape != (k_count, k_count):
+        return f"shape {cov.shape}, expected ({k_count}, {k_count})"
+    if not np.all(np.isfinite(cov)) or cov.min() < 0 or cov.max() > 1:
+        return "values outside [0, 1]"
+    if not np.array_equal(cov, cov.T):
+        return f"not symmetric (max |c - c^T| = {np.abs(cov - cov.T).max():.3g})"
+    if not np.all(np.diag(cov) == 1):
+        return "diagonal is not 1"
+    return None
+
+
+def check_view(depth: np.ndarray, mask: np.ndarray, rays: np.ndarray | None) -> list[str]:
+    """Why one view's depth, mask and rays are inconsistent (empty if fine)."""
+    out = []
+    if not np.all(np.isfinite(depth[mask])) or np.any(depth[mask] <= 0):
+        out.append("depth not finite and > 0 where the mask is set")
+    if np.any(depth[~mask] != 0):
+        out.append("depth not 0 where the mask is clear")
+    if rays is not None:
+        err = np.abs(np.linalg.norm(rays.astype(np.float64), axis=-1) - 1.0).max()
+        if not err <= RAY_NORM_TOL:
+            out.append(f"rays not unit length (max error {err:.3g})")
+    return out
+
+
+def _check_tar_layout(reader: ShardReader) -> list[Problem]:
+    """The tar headers (read with Python's tarfile) must list exactly the index's members, in place."""
+    probs = []
+    expected = {e["name"]: (e["offset"], e["length"]) for e in reader.members()}
+    seen = {}
+    try:
+        with fsspec.open(reader.url, "rb") as f, tarfile.open(fileobj=f, mode="r:") as tf:
+            for ti in tf:
+                seen[ti.name] = (ti.offset_data, ti.size)
+    except (tarfile.TarError, OSError, EOFError) as exc:
+        return [Problem(reader.url, None, None, f"tar structure unreadable ({exc})")]
+    for name, where in expected.items():
+        if seen.get(name) != where:
+            probs.append(Problem(reader.url, None, name, f"tar header {seen.get(name)} differs from the index {where}"))
+    extra = sorted(set(seen) - set(expected) - {fmt.INDEX_MEMBER})
+    for name in extra:
+        probs.append(Problem(reader.url, None, name, "member not in the index"))
+    return probs
+
+
+def verify_shard(path: str | os.PathLike, geometry: bool = True,
+                 progress: Callable[[], None] | None = None) -> list[Problem]:
+    """Every problem found in the shard at ``path`` (empty when it verifies). ``progress`` is called
+    once per pose."""
+    url = os.fspath(path)
+    try:
+        reader = ShardReader(url, cache_bytes=0)
+    except IntegrityError as exc:
+        return [Problem(url, None, None, str(exc))]
+    probs = _check_tar_layout(reader)
+    for scene in reader.scenes():
+        try:
+            meta = reader.metadata(scene)
+            cov = reader.covisibility(scene)
+            reader.verify_members(scene)
+        except IntegrityError as exc:
+            probs.append(Problem(url, scene, None, str(exc)))
+            continue
+        if not geometry:
+            continue
+        k_count = len(meta["poses"])
+        why = check_covisibility(cov, k_count)
+        if why:
+            probs.append(Problem(url, scene, fmt.member_name(scene, "covisibility"), why))
+        for i, p in enumerate(meta["poses"]):
+            why = check_pose(np.asarray(p["c2w"]))
+            if why:
+                probs.append(Problem(url, scene, fmt.member_name(scene, "meta"), f"poses[{i}]: {why}"))
+        for p in range(k_count):
+            for lv in sorted(fmt.LEVEL_FACTORS):
+                got = reader.read(scene, [p], ("depth", "mask", "rays"), level=lv)
+                info = meta["levels"][lv]
+                if got["depth"].shape[1:] != (info["height"], info["width"]):
+                    probs.append(Problem(url, scene, fmt.member_name(scene, "depth", p, lv),
+                                         f"shape {got['depth'].shape[1:]}, level {lv} needs {(info['height'], info['width'])}"))
+                for why in check_view(got["depth"][0], got["mask"][0], got["rays"][0]):
+                    probs.append(Problem(url, scene, fmt.member_name(scene, "depth", p, lv), why))
+            if progress:
+                progress()
+    return probs

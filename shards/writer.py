@@ -1,0 +1,326 @@
+"""Pack rendered scene directories into a shard (format: docs/shard_format.md).
+
+A scene directory (docs/architecture.md) holds ``poses.json``, ``renders/<iiii>/{rgb,depth,rays}.exr``
+and ``mask.png``, ``covisibility.npy`` and optionally ``scene.json``, ``manifest.json`` and ``mesh.npz``.
+The writer streams one pose at a time, so memory stays at a few poses whatever the scene size; it is
+atomic (the shard and its sidecar index appear under their final names only when complete) and
+deterministic (same inputs and software versions, same bytes).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import re
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import lenscope
+from lenscope.atomic import atomic_path, write_bytes
+from lenscope.errors import UserError
+from lenscope.shards import format as fmt
+from lenscope.shards.exr import read_exr
+
+log = logging.getLogger(__name__)
+
+#: largest deviation (per component) between a stored ray and the analytic model to call it analytic
+RAY_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class ShardInfo:
+    """What the writer produced: path, sha256 of the whole file, its size and its scene keys."""
+
+    path: Path
+    sha256: str
+    bytes: int
+    scenes: list[str] = field(default_factory=list)
+
+
+def scene_key(scene_dir: str | os.PathLike) -> str:
+    """The scene key of a scene directory: its name, with characters outside ``[A-Za-z0-9_-]`` -> ``_``."""
+    name = Path(scene_dir).resolve().name
+    return fmt.check_scene_key(re.sub(r"[^A-Za-z0-9_-]", "_", name)[:64] or "scene")
+
+
+def _load_json(path: Path, required: bool) -> dict | None:
+    if not path.exists():
+        if required:
+            raise UserError(f"{path}: missing (needed to write a shard)")
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise UserError(f"{path}: not readable JSON ({exc})") from None
+
+
+def _camera_model(record: dict, where: Path):
+    from lenscope.camera_models import camera_from_dict
+
+    try:
+        return camera_from_dict(record)
+    except Exception as exc:  # noqa: BLE001 - any malformed record is a user error here
+        raise UserError(f"{where}: field 'camera': not a camera record ({exc})") from None
+
+
+def _is_equirectangular(cam) -> bool:
+    return type(cam).__name__ == "Equirectangular"
+
+
+def _read_mask(path: Path, shape: tuple[int, int]) -> np.ndarray:
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            arr = np.asarray(im)
+    except FileNotFoundError:
+        raise UserError(f"{path}: missing") from None
+    except OSError as exc:
+        raise UserError(f"{path}: not a readable PNG ({exc})") from None
+    if arr.ndim == 3:
+        arr = arr[..., 0]
+    if arr.shape != shape:
+        raise UserError(f"{path}: shape {arr.shape}, expected {shape}")
+    return arr > 127 if arr.dtype == np.uint8 else arr > 0.5
+
+
+def _read_image(path: Path, channels: list[str], shape: tuple[int, int]) -> np.ndarray:
+    if not path.exists():
+        raise UserError(f"{path}: missing")
+    ch = read_exr(path, channels)
+    for c in channels:
+        if ch[c].shape != shape:
+            raise UserError(f"{path}: channel {c} has shape {ch[c].shape}, expected {shape}")
+    return ch[channels[0]] if len(channels) == 1 else np.stack([ch[c] for c in channels], axis=-1)
+
+
+def _floorplan(mesh_path: Path, height: float) -> np.ndarray | None:
+    """Line segments ``(M, 2, 2)`` (x, y metres) of a horizontal cut through the scene mesh."""
+    if not mesh_path.exists():
+        return None
+    import trimesh
+
+    from lenscope.shards.covisibility import load_scene_mesh
+
+    vertices, faces, _ = load_scene_mesh(mesh_path)
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    seg = trimesh.intersections.mesh_plane(mesh, plane_normal=[0, 0, 1], plane_origin=[0, 0, height])
+    return np.round(np.asarray(seg, dtype=np.float64)[:, :, :2], 3).astype(np.float32).reshape(-1, 2, 2)
+
+
+class _TarStream:
+    """Sequential deterministic tar writer that records each member's data offset and hashes all bytes."""
+
+    def __init__(self, f):
+        self.f = f
+        self.pos = 0
+        self.sha = hashlib.sha256()
+
+    def _write(self, data: bytes) -> None:
+        self.f.write(data)
+        self.sha.update(data)
+        self.pos += len(data)
+
+    def add(self, name: str, data: bytes) -> int:
+        if len(name) > 100:
+            raise UserError(f"member name {name!r}: longer than 100 characters")
+        self._write(fmt.tar_header(name, len(data)))
+        offset = self.pos
+        self._write(data)
+        self._write(b"\0" * (fmt.padded(len(data)) - len(data)))
+        return offset
+
+    def close(self) -> None:
+        self._write(fmt.TAR_END)
+
+
+class _SceneWriter:
+    """Writes the members of one scene and collects their index entries."""
+
+    def __init__(self, tar: _TarStream, key: str):
+        self.tar, self.key, self.entries = tar, key, []
+
+    def add(self, kind: str, value, pose: int | None = None, level: int = 0) -> None:
+        self.add_encoded(kind, fmt.encode_member(kind, value), pose, level)
+
+    def add_encoded(self, kind: str, enc: fmt.Encoded, pose: int | None, level: int, data: bytes | None = None) -> None:
+        data = enc.data if data is None else data
+        name = fmt.member_name(self.key, kind, pose, level)
+        offset = self.tar.add(name, data)
+        entry = {"name": name, "scene": self.key, "kind": kind, "pose": pose, "level": level,
+                 "offset": offset, "length": len(data), "codec": enc.codec,
+                 "sha256": hashlib.sha256(data).hexdigest(), "shape": enc.shape, "dtype": enc.dtype}
+        entry.update(enc.extra)
+        self.entries.append(entry)
+
+
+def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[[], None] | None) -> list[dict]:
+    poses_doc = _load_json(scene_dir / "poses.json", required=True)
+    spec = _load_json(scene_dir / "scene.json", required=False) or {}
+    manifest = _load_json(scene_dir / "manifest.json", required=False) or {}
+    if not isinstance(poses_doc.get("poses"), list) or not poses_doc["poses"] or "camera" not in poses_doc:
+        raise UserError(f"{scene_dir / 'poses.json'}: needs fields 'camera' and a non-empty 'poses' list")
+    cam = _camera_model(poses_doc["camera"], scene_dir / "poses.json")
+    width, height = int(cam.width), int(cam.height)
+    if width % 8 or height % 8:
+        raise UserError(f"{scene_dir / 'poses.json'}: camera {width}x{height}: width and height must be multiples of 8")
+    poses = []
+    for i, p in enumerate(poses_doc["poses"]):
+        c2w = np.asarray(p.get("c2w"), dtype=np.float64)
+        if c2w.shape != (4, 4) or not np.all(np.isfinite(c2w)):
+            raise UserError(f"{scene_dir / 'poses.json'}: poses[{i}].c2w must be a finite 4x4 matrix")
+        poses.append({"index": int(p.get("index", i)), "room": p.get("room"), "c2w": c2w.tolist()})
+    k_count = len(poses)
+
+    cov_path = scene_dir / "covisibility.npy"
+    if cov_path.exists():
+        cov = np.load(cov_path, allow_pickle=False).astype(np.float32)
+    elif (scene_dir / "mesh.npz").exists():
+        from lenscope.shards.covisibility import load_scene_mesh, offline_covisibility
+
+        centres = np.array([p["c2w"] for p in poses])[:, :3, 3]
+        cov = offline_covisibility(*load_scene_mesh(scene_dir / "mesh.npz"), centres, seed=int(spec.get("seed", 0)))
+    else:
+        raise UserError(f"{cov_path}: missing (and no mesh.npz to compute it from)")
+    if cov.shape != (k_count, k_count):
+        raise UserError(f"{cov_path}: shape {cov.shape}, expected ({k_count}, {k_count}) for {k_count} poses")
+
+    render_dirs = [scene_dir / "renders" / f"{p['index']:04d}" for p in poses]
+    # Rays: analytic when every stored ray grid equals the camera model's (or none is stored).
+    analytic_grid = cam.ray_grid()[0].astype(np.float64) if _is_equirectangular(cam) else None
+    max_err = 0.0
+    analytic = analytic_grid is not None
+    if analytic:
+        for d in render_dirs:
+            if (d / "rays.exr").exists():
+                rays = _read_image(d / "rays.exr", ["X", "Y", "Z"], (height, width))
+                max_err = max(max_err, float(np.abs(rays.astype(np.float64) - analytic_grid).max()))
+                if max_err > RAY_TOLERANCE:
+                    analytic = False
+                    break
+    if not analytic:
+        missing = [str(d / "rays.exr") for d in render_dirs if not (d / "rays.exr").exists()]
+        if missing:
+            raise UserError(f"{missing[0]}: missing (rays are not analytic for this camera)")
+
+    levels = [{"level": lv, "factor": f, "width": width // f, "height": height // f}
+              for lv, f in sorted(fmt.LEVEL_FACTORS.items())]
+    centre_z = float(np.mean([p["c2w"][2][3] for p in poses]))
+    plan = _floorplan(scene_dir / "mesh.npz", centre_z)
+    meta = {
+        "format": fmt.FORMAT, "version": fmt.VERSION, "scene": key, "source": scene_dir.name,
+        "seed": spec.get("seed", manifest.get("seed")),
+        "generator_version": spec.get("generator_version"),
+        "versions": manifest.get("versions"), "settings": manifest.get("settings"),
+        "device": manifest.get("device"),
+        "provenance": spec.get("provenance", manifest.get("provenance", [])),
+        "camera": poses_doc["camera"], "width": width, "height": height,
+        "poses": poses,
+        "rays": {"analytic": analytic, "max_abs_error": max_err if analytic else None},
+        "levels": levels, "reductions": fmt.REDUCTIONS,
+        "floorplan": None if plan is None else {"z": round(centre_z, 6), "segments": int(plan.shape[0])},
+        "writer": {"lenscope": lenscope.__version__, "exr_compression": fmt.EXR_COMPRESSION},
+        "spec": spec, "scene_manifest": manifest,
+    }
+    sw = _SceneWriter(tar, key)
+    sw.add("meta", meta)
+    sw.add("covisibility", cov)
+    if plan is not None:
+        sw.add("floorplan", plan)
+
+    full_members: list[tuple] = []
+    low: dict[int, list[tuple]] = {lv: [] for lv in fmt.LEVEL_FACTORS if lv}
+    # Low levels come first in the tar (small, read together by the online check); level 0 after.
+    # One pass over the renders keeps each pose's level-0 arrays only until they are encoded.
+
+    with tempfile.TemporaryDirectory(prefix="lenscope-shard-") as tmp:
+        spool = Path(tmp)
+        for p, d in enumerate(render_dirs):
+            rgb = _read_image(d / "rgb.exr", ["R", "G", "B"], (height, width)).astype(np.float16)
+            depth = _read_image(d / "depth.exr", ["Z"], (height, width)).astype(np.float32)
+            mask = _read_mask(d / "mask.png", (height, width))
+            rays = None if analytic else _read_image(d / "rays.exr", ["X", "Y", "Z"], (height, width))
+            for lv, f in fmt.LEVEL_FACTORS.items():
+                if lv == 0:
+                    continue
+                dl, ml = fmt.reduce_depth_mask(depth, mask, f)
+                low[lv].append((p, fmt.reduce_rgb(rgb, f).astype(np.float16), dl, ml,
+                                None if rays is None else fmt.reduce_rays(rays, f)))
+            # spool level 0 encoded members so that the tar order can put the low levels first
+            for kind, value in (("rgb", rgb), ("depth", depth), ("mask", mask), ("rays", rays)):
+                if value is None:
+                    continue
+                enc = fmt.encode_member(kind, value)
+                path = spool / f"{p:06d}.{kind}"
+                path.write_bytes(enc.data)
+                # keep the description, drop the bytes from memory until they are copied into the tar
+                full_members.append((p, kind, path, fmt.Encoded(b"", enc.codec, enc.shape, enc.dtype, enc.extra)))
+            if progress:
+                progress()
+        for lv in sorted(low, reverse=True):
+            for p, rgb_l, d_l, m_l, r_l in low[lv]:
+                sw.add("rgb", rgb_l, p, lv)
+                sw.add("depth", d_l, p, lv)
+                sw.add("mask", m_l, p, lv)
+                if r_l is not None:
+                    sw.add("rays", r_l, p, lv)
+        for p, kind, path, enc in full_members:
+            sw.add_encoded(kind, enc, p, 0, data=path.read_bytes())
+    return sw.entries
+
+
+def _finish_index(tar: _TarStream, scenes: list[str], members: list[dict]) -> bytes:
+    """Index bytes whose ``shard_bytes`` field equals the final size (fixed point over its digit count)."""
+    index_offset = tar.pos + 512
+    index = {"format": fmt.FORMAT, "version": fmt.VERSION, "scenes": scenes, "members": members,
+             "index_offset": index_offset, "shard_bytes": 0}
+    for _ in range(4):
+        data = fmt.encode_index(index)
+        total = index_offset + fmt.padded(len(data)) + len(fmt.TAR_END)
+        if total == index["shard_bytes"]:
+            return data
+        index["shard_bytes"] = total
+    return fmt.encode_index(index)
+
+
+def write_shard(
+    scene_dirs: Sequence[str | os.PathLike],
+    out_path: str | os.PathLike,
+    progress: Callable[[], None] | None = None,
+) -> ShardInfo:
+    """Write the scenes of ``scene_dirs`` (in the given order) into one shard at ``out_path``.
+
+    Also writes the sidecar index ``<out_path>.index.json``. Returns the shard's :class:`ShardInfo`.
+    ``progress`` is called once per pose written. Raises :class:`UserError` naming the file at fault.
+    """
+    out_path = Path(out_path)
+    dirs = [Path(d) for d in scene_dirs]
+    if not dirs:
+        raise ValueError("scene_dirs: at least one scene directory is needed")
+    keys = [scene_key(d) for d in dirs]
+    dupes = sorted({k for k in keys if keys.count(k) > 1})
+    if dupes:
+        raise UserError(f"scene_dirs: scene key {dupes[0]!r} appears twice (directory names must differ)")
+    for d in dirs:
+        if not d.is_dir():
+            raise UserError(f"{d}: not a scene directory")
+    members: list[dict] = []
+    with atomic_path(out_path) as tmp:
+        with open(tmp, "wb") as f:
+            tar = _TarStream(f)
+            for d, key in zip(dirs, keys):
+                members += _write_scene(tar, d, key, progress)
+            index_bytes = _finish_index(tar, keys, members)
+            tar.add(fmt.INDEX_MEMBER, index_bytes)
+            tar.close()
+            f.flush()
+            os.fsync(f.fileno())
+        write_bytes(str(out_path) + fmt.SIDECAR_SUFFIX, index_bytes)
+    log.info("wrote %s (%d scenes, %d bytes)", out_path, len(keys), tar.pos)
+    return ShardInfo(out_path, tar.sha.hexdigest(), tar.pos, keys)

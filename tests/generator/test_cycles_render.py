@@ -1,0 +1,164 @@
+"""Cycles rendering (real bpy in fresh worker processes): depth pass vs exact ray casts, determinism,
+the exposure rule, device reporting and worker errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from lenscope.generator.blender.boxroom import box_room, equirect_rays, look_pose, save_inputs
+from lenscope.generator.blender.worker import run_in_subprocess
+from lenscope.generator.presets import RenderSettings
+from lenscope.shards.exr import read_exr
+
+W, H = 128, 64
+
+
+def _build(tmp_path, name, spec, mesh, exposure=True):
+    d = tmp_path / name
+    spec_path, mesh_path = save_inputs(d, spec, mesh)
+    res = run_in_subprocess({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(d / "scene.blend"),
+                             "exposure": exposure}, d, timeout=300)
+    return d / "scene.blend", res
+
+
+def _exact_depth(mesh, c2w, shift_u=0.0):
+    """Radial depth at the conventions' pixel centres (optionally shifted by ``shift_u`` px) by trimesh."""
+    tm = trimesh.Trimesh(mesh["vertices"], mesh["faces"], process=False)
+    u, v = np.meshgrid(np.arange(W) + shift_u, np.arange(H))
+    lon, lat = 2 * np.pi * ((u + 0.5) / W - 0.5), np.pi * (0.5 - (v + 0.5) / H)
+    rays = np.stack([np.cos(lat) * np.sin(lon), -np.sin(lat), np.cos(lat) * np.cos(lon)], -1)
+    dirs = (rays @ c2w[:3, :3].T).reshape(-1, 3)
+    loc, idx, _ = tm.ray.intersects_location(np.repeat(c2w[None, :3, 3], len(dirs), 0), dirs, multiple_hits=False)
+    depth = np.zeros(len(dirs))
+    depth[idx] = np.linalg.norm(loc - c2w[:3, 3], axis=1)
+    return depth.reshape(H, W)
+
+
+def test_cycles_depth_matches_exact_radial_depth(tmp_path):
+    spec, mesh = box_room(furniture_box=True)
+    blend, _ = _build(tmp_path, "room", spec, mesh, exposure=False)
+    c2w = look_pose([0.3, 0.2, 1.1], 200.0)  # the furniture box is in view: real depth edges
+    settings = RenderSettings(width=W, height=H, samples=4, device="CPU")
+    run_in_subprocess({"kind": "render", "blend": str(blend), "poses": [c2w.tolist()], "names": ["p"],
+                       "out_dir": str(tmp_path / "r"), "settings": settings.to_dict(), "cycles_depth": True},
+                      tmp_path, timeout=300)
+    z = read_exr(tmp_path / "r" / "p" / "cycles_depth.exr")["Z"]
+    assert z.dtype == np.float32 and z.shape == (H, W)
+    exact = _exact_depth(mesh, c2w)
+    assert (exact > 0).all()
+    # away from depth edges: no jump over 5 cm within the 5x5 support of the 1.5 px pixel filter
+    jump = np.zeros_like(exact)
+    for dv in range(-2, 3):
+        for du in range(-2, 3):
+            nb = np.roll(np.pad(exact, ((2, 2), (0, 0)), mode="edge"), (dv, du), (0, 1))[2:-2]
+            jump = np.maximum(jump, np.abs(nb - exact))
+    smooth = jump < 0.05
+    assert 0.5 < smooth.mean() < 1.0  # the box makes real edges
+    err = np.abs(z.astype(np.float64) - exact)
+    assert err[smooth].max() < 1e-3, err[smooth].max()
+    assert err[~smooth].max() > 0.05  # at edges the pass is blended: why ground truth is ray-cast
+    # the comparison is sharp enough to see a half-pixel convention slip
+    shifted = np.abs(z - _exact_depth(mesh, c2w, shift_u=0.5))
+    assert np.percentile(shifted[smooth], 90) > 2e-3
+
+
+DETERMINISM = r"""
+import hashlib, json, sys
+import numpy as np
+from lenscope.generator.blender.render import open_blend, apply_settings, select_device, render_equirect
+from lenscope.generator.presets import RenderSettings
+scene = open_blend(sys.argv[1])
+apply_settings(scene, RenderSettings(width=64, height=32, samples=4, device="CPU", threads=int(sys.argv[2])))
+select_device(scene, "CPU")
+c2w = np.asarray(json.loads(sys.argv[3]))
+a, _ = render_equirect(scene, c2w)
+b, _ = render_equirect(scene, c2w)
+assert a.dtype == np.float32 and a.shape == (32, 64, 3)
+print("RESULT", json.dumps({"same": bool(np.array_equal(a, b)), "sha": hashlib.sha256(a.tobytes()).hexdigest(),
+                            "mean": float(a.mean())}))
+"""
+
+
+def test_cpu_render_is_bit_reproducible(tmp_path):
+    spec, mesh = box_room(furniture_box=True, seed=3)
+    blend, _ = _build(tmp_path, "room", spec, mesh, exposure=False)
+    c2w = json.dumps(look_pose([0.5, 0.5, 1.4], 10.0).tolist())
+    out = []
+    for threads in (1, 2):
+        p = subprocess.run([sys.executable, "-c", DETERMINISM, str(blend), str(threads), c2w], capture_output=True,
+                           text=True, timeout=300)
+        assert p.returncode == 0, p.stderr[-2000:]
+        out.append(json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")][-1][7:]))
+    assert out[0]["same"] and out[1]["same"]  # twice in one process (persistent data)
+    assert out[0]["sha"] == out[1]["sha"]  # across processes and thread counts
+    assert out[0]["mean"] > 0.0
+
+
+def _preview_luminance(tmp_path, blend, c2w, name):
+    from PIL import Image
+
+    png = tmp_path / f"{name}.png"
+    run_in_subprocess({"kind": "preview", "blend": str(blend), "c2w": None if c2w is None else c2w.tolist(),
+                       "out": str(png), "width": 64, "height": 32, "samples": 8, "device": "CPU"},
+                      tmp_path / name, timeout=300)
+    srgb = np.asarray(Image.open(png).convert("RGB"), dtype=np.float64) / 255.0
+    lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+    return lin @ np.array([0.2126, 0.7152, 0.0722])
+
+
+def test_exposure_rule_normalises_light_levels(tmp_path):
+    """The same room lit 100x brighter previews at nearly the same level; neither black nor blown out."""
+    spec, mesh = box_room(furniture_box=True, seed=1)
+    bright = json.loads(json.dumps(spec))
+    for light in bright["lights"]:
+        light["power_w"] *= 100.0
+    bright["environment"]["sky_strength"] *= 100.0
+    pose = look_pose([1.5, 1.2, 1.3], 135.0)  # not the probe pose
+    meds = []
+    for name, s in (("dim", spec), ("bright", bright)):
+        blend, res = _build(tmp_path, name, s, mesh)
+        lum = _preview_luminance(tmp_path, blend, pose, name)
+        meds.append(float(np.median(lum)))
+        assert 0.04 < meds[-1] < 0.6, (name, meds[-1])
+        assert (lum > 0.99).mean() < 0.1
+        assert res["exposure"] > 0.0
+    assert abs(np.log(meds[0] / meds[1])) < np.log(1.5)
+
+
+def test_generated_scene_preview_is_well_exposed(tmp_path):
+    from lenscope.generator.config import SceneConfig
+    from lenscope.generator.meshes import build_meshes
+    from lenscope.generator.spec import generate_spec
+
+    spec = generate_spec(2, SceneConfig().replace(density="sparse"))
+    mesh = build_meshes(spec)
+    d = tmp_path / "s2"
+    d.mkdir()
+    (d / "scene.json").write_text(json.dumps(spec.data))
+    mesh.save(d / "mesh.npz")
+    res = run_in_subprocess({"kind": "build", "spec": str(d / "scene.json"), "mesh": str(d / "mesh.npz"),
+                             "out": str(d / "scene.blend")}, d, timeout=300)
+    assert res["exposure"] != 1.0
+    lum = _preview_luminance(tmp_path, d / "scene.blend", None, "preview")
+    assert 0.03 < float(np.median(lum)) < 0.6
+    assert (lum > 0.99).mean() < 0.15
+
+
+def test_unavailable_gpu_backend_and_bad_jobs_fail_with_one_line(tmp_path):
+    spec, mesh = box_room()
+    blend, _ = _build(tmp_path, "room", spec, mesh, exposure=False)
+    settings = RenderSettings(width=16, height=8, samples=1, device="auto")
+    info = run_in_subprocess({"kind": "render", "blend": str(blend), "poses": [np.eye(4).tolist()],
+                              "out_dir": str(tmp_path / "r"), "settings": settings.to_dict()}, tmp_path, timeout=300)
+    assert info["device"] in ("CPU", "OPTIX", "CUDA", "HIP", "METAL", "ONEAPI")
+    assert info["blender_version"].startswith("5.")
+    with pytest.raises(RuntimeError, match="no such .blend file"):
+        run_in_subprocess({"kind": "render", "blend": str(tmp_path / "missing.blend"), "poses": [np.eye(4).tolist()],
+                           "out_dir": str(tmp_path / "r2"), "settings": settings.to_dict()}, tmp_path / "bad", timeout=300)
+    with pytest.raises(RuntimeError, match="unknown 'paint'"):
+        run_in_subprocess({"kind": "paint"}, tmp_path / "bad2", timeout=300)
+    assert not (tmp_path / "r2").exists()

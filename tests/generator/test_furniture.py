@@ -1,0 +1,251 @@
+"""Furniture library: every category, many seeds, real trimesh meshes."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from lenscope.errors import UserError
+from lenscope.generator.furniture import FAMILIES, PLACEMENTS, REGISTRY, ROOM_TYPES, Part, Surface, for_room, get
+
+SEEDS = range(10)
+NAMES = list(REGISTRY)
+# hard limits from the brief on top of each category's own budget
+GLOBAL_TRIANGLE_LIMIT = {"chair": 2000, "plant": 5000}
+
+
+def _samples(name):
+    t = REGISTRY[name]
+    out = []
+    for s in SEEDS:
+        room = t.rooms[s % len(t.rooms)]
+        out.append((room, t.sample_params(np.random.default_rng(1000 + s), room_type=room)))
+    return out
+
+
+def _union(parts: list[Part]) -> trimesh.Trimesh:
+    return trimesh.util.concatenate([p.mesh for p in parts])
+
+
+def test_registry_shape():
+    assert len(REGISTRY) >= 22
+    assert NAMES == sorted(NAMES)
+    for name, t in REGISTRY.items():
+        assert t.name == name
+        assert t.placement in PLACEMENTS
+        assert t.rooms and set(t.rooms) <= set(ROOM_TYPES), name
+        assert isinstance(t.semantic, str) and t.semantic
+        for slot, fams in t.slots.items():
+            assert fams and set(fams) <= set(FAMILIES), (name, slot, fams)
+    for room in ROOM_TYPES:
+        assert len(for_room(room)) >= 3, room
+    assert get("sofa") is REGISTRY["sofa"]
+
+
+def test_names_match_the_semantic_classes_and_material_families():
+    from lenscope.generator.materials import FAMILIES as MATERIAL_FAMILIES
+    from lenscope.generator.semantics import CLASSES, semantic_id
+
+    for name, t in REGISTRY.items():
+        assert t.semantic in CLASSES, (name, t.semantic)  # canonical names, not aliases
+        assert semantic_id(t.semantic) > 0
+        for fams in t.slots.values():
+            assert set(fams) <= set(MATERIAL_FAMILIES), (name, fams)
+
+
+def test_unknown_category_raises_user_error():
+    with pytest.raises(UserError, match="unknown_thing"):
+        get("unknown_thing")
+
+
+def test_bad_params_raise_value_error():
+    with pytest.raises(ValueError, match="room_type"):
+        get("sofa").sample_params(np.random.default_rng(0), room_type="ballroom")
+    p = get("sofa").sample_params(np.random.default_rng(0), room_type="living_room")
+    del p["seat_height"]
+    with pytest.raises(ValueError, match="seat_height"):
+        get("sofa").build(p)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_category_invariants(name):
+    t = REGISTRY[name]
+    extents, counts = set(), set()
+    for room, p in _samples(name):
+        # params: JSON-safe and reproducible from the same generator state
+        assert json.loads(json.dumps(p)) == p
+        assert t.sample_params(np.random.default_rng(1000 + list(SEEDS)[0]), room_type=t.rooms[0]) == \
+            t.sample_params(np.random.default_rng(1000 + list(SEEDS)[0]), room_type=t.rooms[0])
+        a, b = t.build(p), t.build(json.loads(json.dumps(p)))
+        assert [q.name for q in a] == [q.name for q in b]
+        for qa, qb in zip(a, b):
+            assert qa.mesh.vertices.tobytes() == qb.mesh.vertices.tobytes()
+            assert qa.mesh.faces.tobytes() == qb.mesh.faces.tobytes()
+        names = [q.name for q in a]
+        assert len(set(names)) == len(names), names
+        for q in a:
+            assert q.slot in t.slots, (name, q.slot)
+            v = q.mesh.vertices
+            assert len(q.mesh.faces) > 0 and np.isfinite(v).all(), (name, q.name)
+            assert q.mesh.is_winding_consistent and q.mesh.volume > 0, (name, q.name)
+            if q.emitter:
+                assert not q.solid
+        # footprint: exactly the bounds of the built meshes, centred in x, y, from z = 0
+        v = np.vstack([q.mesh.vertices for q in a])
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        fp = np.array(t.footprint(p))
+        np.testing.assert_allclose(hi - lo, fp, atol=1e-6, err_msg=f"{name} {p}")
+        np.testing.assert_allclose(lo[:2], -hi[:2], atol=1e-6)
+        assert abs(lo[2]) < 1e-6
+        tris = sum(len(q.mesh.faces) for q in a)
+        assert tris <= t.max_triangles, (name, tris)
+        assert tris <= GLOBAL_TRIANGLE_LIMIT.get(name, 4000), (name, tris)
+        extents.add(tuple(np.round(fp, 4)))
+        counts.add(len(v))
+        _check_surfaces(t, p, a, fp)
+        _check_light(t, p, a, lo, hi)
+        assert t.placement_for(p) in PLACEMENTS
+    # shape varies with the params
+    assert len(extents) >= 5, (name, extents)
+
+
+def _check_surfaces(t, p, parts, fp):
+    """Each Surface lies on top of real geometry: a ray cast down from just above it hits at its z."""
+    surfaces = t.surfaces(p)
+    if not surfaces:
+        return
+    mesh = _union(parts)
+    for s in surfaces:
+        assert isinstance(s, Surface)
+        x0, y0, x1, y1 = s.rect
+        assert x0 < x1 and y0 < y1
+        assert -fp[0] / 2 - 1e-9 <= x0 and x1 <= fp[0] / 2 + 1e-9
+        assert -fp[1] / 2 - 1e-9 <= y0 and y1 <= fp[1] / 2 + 1e-9
+        assert 0.0 < s.z <= fp[2] + 1e-9
+        xs, ys = np.linspace(x0 + 1e-3, x1 - 1e-3, 3), np.linspace(y0 + 1e-3, y1 - 1e-3, 3)
+        origins = np.array([[x, y, s.z + 0.01] for x in xs for y in ys])
+        dirs = np.tile([0.0, 0.0, -1.0], (len(origins), 1))
+        locs, idx, _ = mesh.ray.intersects_location(origins, dirs, multiple_hits=False)
+        assert len(idx) == len(origins), (t.name, s)
+        np.testing.assert_allclose(locs[:, 2], s.z, atol=1e-4, err_msg=f"{t.name} surface {s}")
+
+
+def _check_light(t, p, parts, lo, hi):
+    light = t.light(p)
+    emitters = [q for q in parts if q.emitter]
+    if t.semantic != "lamp":  # every lamp emits, nothing else does
+        assert light is None and not emitters
+        return
+    assert emitters, t.name
+    assert light["kind"] in ("point", "area", "spot")
+    assert light["power_w"] > 0 and 2000 <= light["temperature_k"] <= 6500
+    pos = np.array(light["position"])
+    assert ((pos >= lo - 1e-6) & (pos <= hi + 1e-6)).all(), (t.name, pos)
+    json.dumps(light)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_shape_varies_with_single_params(name):
+    """Changing a style parameter changes the geometry (not only the bounding box)."""
+    t = REGISTRY[name]
+    fingerprints = set()
+    for _, p in _samples(name):
+        parts = t.build(p)
+        fingerprints.add((len(parts), sum(len(q.mesh.vertices) for q in parts)))
+    assert len(fingerprints) >= 2 or name in ("vase", "tv", "picture_frame", "rug", "fridge", "whiteboard"), name
+
+
+REALISTIC = {  # (axis, lo, hi) of the footprint, metres
+    "sofa": [(0, 1.6, 2.6)], "wardrobe": [(2, 1.8, 2.4)], "dining_table": [(2, 0.72, 0.77)],
+    "bed": [(1, 2.0, 2.25), (0, 0.9, 2.1)], "desk": [(2, 0.72, 1.3)], "kitchen_counter": [(1, 0.6, 0.66)],
+    "chair": [(2, 0.75, 1.25)], "toilet": [(2, 0.4, 1.25)], "fridge": [(2, 0.8, 2.0)],
+}
+
+
+@pytest.mark.parametrize("name", sorted(REALISTIC))
+def test_realistic_dimensions(name):
+    t = REGISTRY[name]
+    for _, p in _samples(name):
+        fp = t.footprint(p)
+        for axis, lo, hi in REALISTIC[name]:
+            assert lo <= fp[axis] <= hi, (name, axis, fp)
+    if name == "sofa":
+        for _, p in _samples(name):
+            assert 0.42 <= p["seat_height"] <= 0.48
+
+
+def test_book_layout_and_plants_depend_only_on_params():
+    shelf, plant = get("bookshelf"), get("plant")
+    p = shelf.sample_params(np.random.default_rng(3), room_type="office")
+    q = dict(p, books_seed=p["books_seed"] + 1)
+    va = np.vstack([m.mesh.vertices for m in shelf.build(p)])
+    vb = np.vstack([m.mesh.vertices for m in shelf.build(q)])
+    assert va.shape != vb.shape or not np.array_equal(va, vb)
+    p = plant.sample_params(np.random.default_rng(3), room_type="living_room")
+    q = dict(p, leaf_seed=p["leaf_seed"] + 1)
+    la = [m for m in plant.build(p) if m.name == "leaves"][0].mesh.vertices
+    lb = [m for m in plant.build(q) if m.name == "leaves"][0].mesh.vertices
+    assert not np.array_equal(la, lb)
+
+
+def test_curtains_fit_window():
+    c = get("curtains")
+    p = c.fit(c.sample_params(np.random.default_rng(0), room_type="bedroom"), width=1.83, height=2.2, mount_z=0.05)
+    np.testing.assert_allclose(c.footprint(p)[0::2], (1.83, 2.2), atol=1e-6)
+    v = np.vstack([m.mesh.vertices for m in c.build(p)])
+    np.testing.assert_allclose(v.max(0)[0::2] - v.min(0)[0::2], (1.83, 2.2), atol=1e-6)
+
+
+_HASH_SCRIPT = """
+import hashlib, numpy as np
+from lenscope.generator.furniture import REGISTRY
+h = hashlib.sha256()
+for name, t in REGISTRY.items():
+    for s in range(3):
+        p = t.sample_params(np.random.default_rng(s), room_type=t.rooms[s % len(t.rooms)])
+        for part in t.build(p):
+            h.update(part.name.encode()); h.update(part.mesh.vertices.tobytes()); h.update(part.mesh.faces.tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_bit_identical_across_processes_and_hash_seeds():
+    outs = []
+    for seed in ("0", "12345"):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        r = subprocess.run([sys.executable, "-c", _HASH_SCRIPT], env=env, capture_output=True, text=True, check=True)
+        outs.append(r.stdout.strip())
+    assert outs[0] == outs[1] and len(outs[0]) == 64
+    # and equal to this process's build
+    h = hashlib.sha256()
+    for name, t in REGISTRY.items():
+        for s in range(3):
+            p = t.sample_params(np.random.default_rng(s), room_type=t.rooms[s % len(t.rooms)])
+            for part in t.build(p):
+                h.update(part.name.encode())
+                h.update(part.mesh.vertices.tobytes())
+                h.update(part.mesh.faces.tobytes())
+    assert h.hexdigest() == outs[0]
+
+
+@pytest.mark.parametrize("name", ["dining_table", "meeting_table", "desk", "coffee_table"])
+def test_chair_slots_face_the_table_from_outside(name):
+    t = REGISTRY[name]
+    n_total = 0
+    for _, p in _samples(name):
+        w, d, _ = t.footprint(p)
+        for x, y, yaw in t.chair_slots(p):
+            front = np.array([-np.sin(np.radians(yaw)), np.cos(np.radians(yaw))])
+            assert abs(x) > w / 2 or abs(y) > d / 2, (name, x, y)  # outside the top
+            ahead = np.array([x, y]) + front * 0.32  # one step forward is over the top
+            assert abs(ahead[0]) < w / 2 and abs(ahead[1]) < d / 2, (name, x, y, yaw)
+            n_total += 1
+    assert n_total >= len(SEEDS)
+    assert REGISTRY["sofa"].chair_slots({}) == []

@@ -1,0 +1,277 @@
+"""Layout invariants on many seeds and both densities, without Blender.
+
+Walls closed (ray casts from inside every room always hit the scene), every room reachable through
+doors, openings in shared / exterior walls, furniture inside its room, no interpenetration (on the
+built meshes), doors not blocked and walkable paths between them, floor areas, object counts and
+lights in their ranges.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from scipy import ndimage
+from shapely.geometry import MultiPoint, box
+
+from lenscope.generator.config import SceneConfig
+from lenscope.generator.meshes import build_meshes
+from lenscope.generator.spec import generate_spec
+
+SEEDS = range(14)
+DENSITIES = ("sparse", "dense")
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    out = {}
+    for density in DENSITIES:
+        cfg = SceneConfig(density=density)
+        for seed in SEEDS:
+            spec = generate_spec(seed, cfg)
+            out[(seed, density)] = (spec, build_meshes(spec))
+    return out
+
+
+def _object_vertices(mesh, row: int) -> np.ndarray:
+    o = mesh.objects[row]
+    faces = mesh.faces[o["face_start"]:o["face_start"] + o["face_count"]]
+    return mesh.vertices[np.unique(faces)]
+
+
+def _furniture_rows(mesh) -> dict[int, int]:
+    """spec object id -> object-table row."""
+    return {int(o["name"].split("_", 1)[0][3:]): i for i, o in enumerate(mesh.objects) if o["name"].startswith("obj")}
+
+
+def test_rooms_tile_the_footprint_with_realistic_sizes(scenes):
+    cfg = SceneConfig()
+    counts = set()
+    for (seed, density), (spec, _mesh) in scenes.items():
+        rooms = spec.rooms
+        counts.add(len(rooms))
+        assert 1 <= len(rooms) <= 6
+        t = spec.building["wall_thickness"]
+        assert cfg.wall_thickness[0] <= t <= cfg.wall_thickness[1]
+        fp = spec.building["footprint"]
+        cell_area = 0.0
+        for r in rooms:
+            x0, y0, x1, y1 = r["rect"]
+            lo, hi, amin, amax = cfg.room_sizes[r["type"]]
+            w, h = x1 - x0, y1 - y0
+            assert lo - 1e-6 <= min(w, h) and max(w, h) <= hi + 1e-6, (seed, r)
+            assert amin * 0.85 <= w * h <= amax * 1.15, (seed, r)
+            assert cfg.ceiling_height[0] <= r["height"] <= cfg.ceiling_height[1]
+            cell_area += (w + t) * (h + t)
+            for other in rooms:
+                if other["id"] != r["id"]:
+                    assert box(*r["rect"]).intersection(box(*other["rect"])).area < 1e-9
+        assert cell_area == pytest.approx((fp[2] - fp[0]) * (fp[3] - fp[1]), rel=1e-6)
+    assert len(counts) >= 4, f"room counts barely vary: {counts}"
+
+
+def test_every_room_reachable_through_openings(scenes):
+    for (seed, _d), (spec, _mesh) in scenes.items():
+        n = len(spec.rooms)
+        adj = {i: set() for i in range(n)}
+        for o in spec.openings:
+            a, b = o["rooms"]
+            if o["kind"] in ("door", "portal"):
+                assert a >= 0 and b >= 0
+                adj[a].add(b)
+                adj[b].add(a)
+        seen, todo = {0}, [0]
+        while todo:
+            for j in adj[todo.pop()]:
+                if j not in seen:
+                    seen.add(j)
+                    todo.append(j)
+        assert seen == set(range(n)), f"seed {seed}: rooms {set(range(n)) - seen} unreachable"
+
+
+def test_openings_lie_in_shared_or_exterior_walls(scenes):
+    for (seed, _d), (spec, _mesh) in scenes.items():
+        t = spec.building["wall_thickness"]
+        fp = spec.building["footprint"]
+        for o in spec.openings:
+            ax = 0 if o["axis"] == "x" else 1
+            for rid in o["rooms"]:
+                if rid < 0:
+                    continue
+                r = spec.rooms[rid]["rect"]
+                faces = (r[ax] - t / 2, r[ax + 2] + t / 2)
+                assert min(abs(o["coord"] - f) for f in faces) < 1e-5, (seed, o)
+                lo, hi = (r[1], r[3]) if ax == 0 else (r[0], r[2])
+                assert lo - 1e-6 <= o["from"] < o["to"] <= hi + 1e-6, (seed, o)
+            if o["kind"] == "window":
+                assert o["rooms"][1] == -1
+                assert any(abs(o["coord"] - fp[k]) < 1e-6 for k in ((0, 2) if ax == 0 else (1, 3)))
+                assert 0 < o["sill"] < o["top"] < spec.rooms[o["rooms"][0]]["height"]
+            else:
+                assert o["sill"] == 0.0 and o["top"] < spec.rooms[o["rooms"][0]]["height"] - 0.1
+
+
+def test_walls_closed_for_ray_casting(scenes):
+    """From inside every room, every ray hits the scene; what lies beyond a window is seen only
+    through glass (the first hit outside the building is never a solid face)."""
+    rng = np.random.default_rng(0)
+    dirs = rng.normal(size=(1500, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    for (seed, density), (spec, mesh) in scenes.items():
+        if density != "dense":
+            continue
+        tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+        t = spec.building["wall_thickness"]
+        fp = np.array(spec.building["footprint"])
+        for r in spec.rooms:
+            x0, y0, x1, y1 = r["rect"]
+            for z in (0.25, 1.4, r["height"] - 0.2):
+                origin = np.array([(x0 + x1) / 2, (y0 + y1) / 2, z])
+                origins = np.repeat(origin[None], len(dirs), axis=0)
+                tri = tm.ray.intersects_first(origins, dirs)
+                assert (tri >= 0).all(), f"seed {seed} room {r['id']}: {(tri < 0).sum()} rays escape"
+                locs, idx_ray, idx_tri = tm.ray.intersects_location(origins, dirs, multiple_hits=False)
+                outside = ((locs[:, 0] < fp[0] - t) | (locs[:, 0] > fp[2] + t) | (locs[:, 1] < fp[1] - t)
+                           | (locs[:, 1] > fp[3] + t))
+                assert not outside.any(), f"seed {seed}: first hits outside the building"
+
+
+def test_furniture_inside_its_room(scenes):
+    for (seed, _d), (spec, mesh) in scenes.items():
+        rows = _furniture_rows(mesh)
+        assert sorted(rows) == [o["id"] for o in spec.objects]
+        for ob in spec.objects:
+            r = spec.rooms[ob["room"]]
+            v = _object_vertices(mesh, rows[ob["id"]])
+            x0, y0, x1, y1 = r["rect"]
+            eps = 1e-6
+            assert (v[:, 0] >= x0 - eps).all() and (v[:, 0] <= x1 + eps).all(), (seed, ob["category"])
+            assert (v[:, 1] >= y0 - eps).all() and (v[:, 1] <= y1 + eps).all(), (seed, ob["category"])
+            assert (v[:, 2] >= r["floor_z"] - eps).all() and (v[:, 2] <= r["floor_z"] + r["height"] + eps).all()
+
+
+def test_no_interpenetration_on_meshes(scenes):
+    """Pairs of objects whose height ranges overlap have disjoint plan hulls (parent/child exempt);
+    no furniture reaches into a door leaf."""
+    for (seed, _d), (spec, mesh) in scenes.items():
+        rows = _furniture_rows(mesh)
+        info = []
+        for ob in spec.objects:
+            v = _object_vertices(mesh, rows[ob["id"]])
+            info.append((ob, MultiPoint(v[:, :2]).convex_hull, v[:, 2].min(), v[:, 2].max()))
+        leaves = [i for i, o in enumerate(mesh.objects) if o["category"] == "door_leaf"]
+        for row in leaves:
+            v = _object_vertices(mesh, row)
+            info.append(({"id": -1 - row, "parent": None, "room": -1, "category": "door_leaf"},
+                         MultiPoint(v[:, :2]).convex_hull, v[:, 2].min(), v[:, 2].max()))
+        for i in range(len(info)):
+            a, ha, za0, za1 = info[i]
+            for j in range(i + 1, len(info)):
+                b, hb, zb0, zb1 = info[j]
+                if a.get("parent") == b["id"] or b.get("parent") == a["id"]:
+                    continue
+                if min(za1, zb1) - max(za0, zb0) <= 1e-6:
+                    continue
+                overlap = ha.intersection(hb).area
+                assert overlap < 1e-6, f"seed {seed}: {a['category']} {a['id']} and {b['category']} {b['id']} overlap"
+
+
+def test_doors_clear_and_paths_walkable(scenes):
+    """The 0.9 m in front of every door is free of floor furniture, and all doors of a room are joined
+    by free floor wide enough for a person (0.4 m)."""
+    cfg = SceneConfig()
+    res = 0.05
+    radius = 0.2
+    for (seed, _d), (spec, mesh) in scenes.items():
+        rows = _furniture_rows(mesh)
+        t = spec.building["wall_thickness"]
+        blockers = []
+        for ob in spec.objects:
+            v = _object_vertices(mesh, rows[ob["id"]])
+            if v[:, 2].min() < 1.0 and v[:, 2].max() - v[:, 2].min() >= 0.03:  # rugs do not block
+                blockers.append(MultiPoint(v[:, :2]).convex_hull)
+        fp = spec.building["footprint"]
+        nx, ny = int(np.ceil((fp[2] - fp[0]) / res)), int(np.ceil((fp[3] - fp[1]) / res))
+        xs = fp[0] + (np.arange(nx) + 0.5) * res
+        ys = fp[1] + (np.arange(ny) + 0.5) * res
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        free = np.zeros((nx, ny), bool)
+        for r in spec.rooms:
+            x0, y0, x1, y1 = r["rect"]
+            free |= (X > x0) & (X < x1) & (Y > y0) & (Y < y1)
+        doors = [o for o in spec.openings if o["kind"] != "window"]
+        for o in doors:
+            a0, a1 = o["from"], o["to"]
+            c0, c1 = o["coord"] - t / 2 - 0.01, o["coord"] + t / 2 + 0.01
+            if o["axis"] == "x":
+                free |= (X > c0) & (X < c1) & (Y > a0) & (Y < a1)
+                zone = box(o["coord"] - t / 2 - cfg.door_clearance, a0, o["coord"] + t / 2 + cfg.door_clearance, a1)
+            else:
+                free |= (Y > c0) & (Y < c1) & (X > a0) & (X < a1)
+                zone = box(a0, o["coord"] - t / 2 - cfg.door_clearance, a1, o["coord"] + t / 2 + cfg.door_clearance)
+            for hull in blockers:
+                assert hull.intersection(zone).area < 1e-6, f"seed {seed}: opening {o['id']} blocked"
+        occ = np.zeros_like(free)
+        for hull in blockers:
+            x0, y0, x1, y1 = hull.bounds
+            m = (X >= x0) & (X <= x1) & (Y >= y0) & (Y <= y1)
+            if m.any():
+                from shapely import contains_xy
+
+                occ |= m & contains_xy(hull, X, Y)
+        walk = free & ~occ
+        k = int(np.ceil(radius / res))
+        disk = np.hypot(*np.mgrid[-k:k + 1, -k:k + 1]) * res <= radius
+        walk = ndimage.binary_erosion(walk, structure=disk)
+        labels, _ = ndimage.label(walk)
+        ids = set()
+        for o in doors:
+            mid = (o["from"] + o["to"]) / 2
+            px, py = (o["coord"], mid) if o["axis"] == "x" else (mid, o["coord"])
+            i, j = int((px - fp[0]) / res), int((py - fp[1]) / res)
+            ids.add(int(labels[i, j]))
+        if doors:
+            assert 0 not in ids and len(ids) == 1, f"seed {seed}: doors not joined by walkable floor ({ids})"
+
+
+def test_object_counts_and_fill_by_density(scenes):
+    per = {d: [] for d in DENSITIES}
+    fill = {d: [] for d in DENSITIES}
+    for (seed, density), (spec, _mesh) in scenes.items():
+        per[density].append(len(spec.objects))
+        from lenscope.generator.furniture import REGISTRY
+
+        for r in spec.rooms:
+            x0, y0, x1, y1 = r["rect"]
+            area = (x1 - x0) * (y1 - y0)
+            cover = 0.0
+            for ob in spec.objects:
+                if ob["room"] == r["id"] and ob["parent"] is None and ob["position"][2] < 0.5:
+                    sx, sy, _ = REGISTRY[ob["category"]].footprint(ob["params"])
+                    cover += sx * sy
+            fill[density].append(cover / area)
+    assert np.mean(per["dense"]) > 2.5 * np.mean(per["sparse"])
+    assert max(per["sparse"]) <= 40 and max(per["dense"]) <= 200
+    assert np.median(fill["dense"]) > 0.12 and max(fill["dense"]) < 0.75
+    assert np.median(fill["sparse"]) < np.median(fill["dense"])
+    assert np.mean(per["dense"]) >= 25
+
+
+def test_lights_in_rooms_with_plausible_power(scenes):
+    cfg = SceneConfig()
+    for (seed, _d), (spec, _mesh) in scenes.items():
+        for r in spec.rooms:
+            x0, y0, x1, y1 = r["rect"]
+            area_lights = [li for li in spec.lights if li["kind"] == "area" and li["room"] == r["id"]]
+            assert area_lights, f"seed {seed}: room {r['id']} has no ceiling light"
+            total = sum(li["power_w"] for li in area_lights)
+            lo, hi = cfg.light_power_density
+            assert lo - 1e-3 <= total / ((x1 - x0) * (y1 - y0)) <= hi + 1e-3
+            for li in area_lights:
+                x, y, z = li["position"]
+                assert x0 < x < x1 and y0 < y < y1 and r["height"] - 0.05 < z < r["height"]
+        for li in spec.lights:
+            assert 2700 <= li["temperature_k"] <= 6500
+            assert abs(np.dot(li["color"], [0.2126, 0.7152, 0.0722]) - 1.0) < 1e-3
+        env = spec.data["environment"]
+        assert env["kind"] == "sky" and cfg.sun_elevation_deg[0] <= env["sun_elevation_deg"] <= cfg.sun_elevation_deg[1]

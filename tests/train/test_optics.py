@@ -1,0 +1,96 @@
+"""Optics layer: sRGB encoding, exposure, MTF, lateral CA, cos^4 vignetting, sensor noise."""
+
+import colour
+import numpy as np
+
+from lenscope.camera_models import Pinhole
+from lenscope.train import optics as op
+
+
+def test_srgb_matches_colour_science():
+    x = np.linspace(0.0, 1.0, 1001).astype(np.float32)
+    ref = colour.cctf_encoding(x.astype(np.float64), function="sRGB")
+    np.testing.assert_allclose(op.srgb_encode(x), ref, atol=2e-6)
+
+
+def test_display_srgb_exposure_and_clip():
+    rgb = np.array([[[0.1, 0.2, 0.4], [2.0, 3.0, 10.0]]], dtype=np.float32)
+    a = op.to_display_srgb(rgb, exposure_ev=1.0)
+    b = op.to_display_srgb(rgb * 2.0)
+    np.testing.assert_allclose(a, b, atol=1e-7)
+    assert a.dtype == np.float32 and a.max() <= 1.0 and a.min() >= 0.0
+    np.testing.assert_array_equal(a[0, 1], 1.0)
+
+
+def test_auto_exposure_reaches_the_key():
+    rgb = np.full((8, 8, 3), 0.05, np.float32)
+    ev = op.auto_exposure_ev(rgb, None, 0.18)
+    np.testing.assert_allclose(0.05 * 2**ev, 0.18, rtol=1e-5)
+
+
+def test_mtf_softens_and_identity_at_one():
+    rng = np.random.default_rng(0)
+    img = rng.random((64, 64, 3)).astype(np.float32)
+    assert op.mtf(img, 1.0) is img
+    soft = op.mtf(img, 0.4)
+    assert soft.shape == img.shape
+    hf = lambda x: np.abs(np.diff(x, axis=1)).mean()  # noqa: E731
+    assert hf(soft) < 0.6 * hf(img)
+
+
+def test_lateral_ca_moves_red_out_and_blue_in():
+    img = np.zeros((101, 101, 3), np.float32)
+    img[50, 90, :] = 1.0  # a point 40 px right of the centre
+    out = op.lateral_ca(img, 0.05)
+    col = lambda ch: float((out[50, :, ch] * np.arange(101)).sum() / out[50, :, ch].sum())  # noqa: E731
+    assert col(0) > 91.0 and col(2) < 89.0 and abs(col(1) - 90.0) < 1e-6
+
+
+def test_vignetting_is_cos4_of_the_off_axis_angle():
+    cam = Pinhole.from_fov(90.0, 64, 48)
+    rays, _ = cam.ray_grid()
+    img = np.ones((48, 64, 3), np.float32)
+    out = op.vignetting(img, rays, 1.0)
+    np.testing.assert_allclose(out[..., 0], rays[..., 2] ** 4, rtol=1e-5)
+    half = op.vignetting(img, rays, 0.5)
+    np.testing.assert_allclose(half[..., 0], 0.5 + 0.5 * rays[..., 2] ** 4, rtol=1e-5)
+
+
+def test_sensor_noise_variance():
+    rng = np.random.default_rng(2)
+    x = np.full((400, 400, 3), 0.3, np.float32)
+    y = op.sensor_noise(x, 1e-2, 1e-4, rng)
+    np.testing.assert_allclose(y.var(), 1e-2 * 0.3 + 1e-4, rtol=0.03)
+    np.testing.assert_allclose(y.mean(), 0.3, atol=1e-3)
+
+
+def test_apply_optics_deterministic_logged_and_in_range():
+    cam = Pinhole.from_fov(80.0, 48, 36)
+    rays, _ = cam.ray_grid()
+    rgb = np.random.default_rng(3).random((36, 48, 3)).astype(np.float32) * 2
+    mask = np.ones((36, 48), bool)
+    a, ra = op.apply_optics(rgb, rays, mask, np.random.default_rng(5))
+    b, rb = op.apply_optics(rgb, rays, mask, np.random.default_rng(5))
+    c, _ = op.apply_optics(rgb, rays, mask, np.random.default_rng(6))
+    np.testing.assert_array_equal(a, b)
+    assert ra == rb and set(ra) == {"mtf", "ca", "vignette", "ev", "shot", "read"}
+    assert not np.array_equal(a, c)
+    assert a.min() >= 0.0 and a.max() <= 1.0 and a.dtype == np.float32
+    assert 0.35 <= ra["mtf"] <= 1.0
+
+
+def test_mtf_share_is_half():
+    cam = Pinhole.from_fov(80.0, 16, 12)
+    rays, _ = cam.ray_grid()
+    rgb = np.full((12, 16, 3), 0.2, np.float32)
+    rng = np.random.default_rng(7)
+    n = sum(op.apply_optics(rgb, rays, np.ones((12, 16), bool), rng)[1]["mtf"] < 1.0 for _ in range(600))
+    assert 0.44 < n / 600 < 0.56
+
+
+def test_panorama_gets_no_vignetting():
+    cam = Pinhole.from_fov(80.0, 16, 12)
+    rays, _ = cam.ray_grid()
+    _, rec = op.apply_optics(np.ones((12, 16, 3), np.float32), rays, np.ones((12, 16), bool),
+                             np.random.default_rng(0), is_pano=True)
+    assert rec["vignette"] == 0.0

@@ -1,0 +1,151 @@
+"""Resampling a panorama through any camera: maps, wrap, poles, depth exactness, supersampling, torch."""
+
+import numpy as np
+import pytest
+import torch
+
+from lenscope.camera_models import EUCM, Equirectangular, Fisheye624, OpenCV, Pinhole, SphericalCrop
+from lenscope.camera_models.manifold import sample_camera
+from lenscope.camera_models.rotations import look_at, roll_tilt_matrix
+from lenscope.train import resample as rs
+
+from tuple_scenes import cast, render_panorama
+
+
+def _cameras():
+    return [
+        Pinhole.from_fov(80.0, 160, 120),
+        OpenCV.from_fov(100.0, 160, 120, k1=-0.05, k2=0.01),
+        Fisheye624.from_fov(190.0, 128, 128),
+        EUCM.from_fov(170.0, 128, 128, alpha=0.6, beta=1.0),
+        SphericalCrop.from_fov(200.0, 200, 100),
+        Equirectangular(width=192, height=96),
+    ]
+
+
+@pytest.mark.parametrize("cam", _cameras(), ids=lambda c: type(c).__name__)
+def test_coarse_maps_match_exact(cam):
+    W, H = 1024, 512
+    R = roll_tilt_matrix(7.0, 9.0, -90.0)
+    mu, mv, va = rs.equirect_maps(cam, R, W, H, step=8, tol_px=0.05)
+    eu, ev, eva = rs.equirect_maps(cam, R, W, H, exact=True)
+    np.testing.assert_array_equal(va, eva)
+    du = np.abs(mu - eu)
+    du = np.minimum(du, W - du)
+    err = np.hypot(du, mv - ev)[va]
+    assert err.max() <= 0.06, err.max()
+
+
+def test_coarse_maps_with_random_manifold_draws():
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        d = sample_camera(rng, long_side=96)
+        R = look_at(rng.normal(size=3))
+        mu, mv, va = rs.equirect_maps(d.camera, R, 768, 384, step=8, tol_px=0.1)
+        eu, ev, eva = rs.equirect_maps(d.camera, R, 768, 384, exact=True)
+        assert (va != eva).mean() < 1e-3
+        du = np.minimum(np.abs(mu - eu), 768 - np.abs(mu - eu))
+        assert np.hypot(du, mv - ev)[va & eva].max() <= 0.11
+
+
+def test_fast_ray_grid_matches_camera():
+    for cam in _cameras():
+        rays, valid = rs.fast_ray_grid(cam, step=8, tol_ray=1e-4)
+        ref, rvalid = cam.ray_grid()
+        np.testing.assert_array_equal(valid, rvalid)
+        assert np.abs(rays[valid] - ref[valid]).max() < 2e-4
+
+
+def test_longitude_wrap_blends_across_the_seam():
+    H, W = 64, 128
+    rgb = np.full((H, W, 3), 0.5, np.float32)
+    rgb[:, 0] = 1.0
+    rgb[:, -1] = 0.0
+    pano = rs.prepare_panorama(rgb, np.ones((H, W), np.float32))
+    cam = Pinhole.from_fov(20.0, 9, 9)  # odd width: the centre column looks exactly along -z (the seam)
+    R = look_at(np.array([0.0, 0.0, -1.0]), up=np.array([0.0, -1.0, 0.0]))
+    out = rs.resample(pano, cam, R, exact=True)
+    assert abs(out["rgb"][4, 4, 0] - 0.5) < 0.02  # the mean of the last and the first column
+    assert out["mask"].all()
+
+
+def test_poles_are_smooth():
+    # Panorama colour = a smooth function of the ray direction: any view must reproduce it, also at the pole.
+    H, W = 256, 512
+    rays, _ = Equirectangular(width=W, height=H).ray_grid()
+    rgb = (0.5 + 0.5 * rays).astype(np.float32)
+    pano = rs.prepare_panorama(rgb, np.ones((H, W), np.float32))
+    cam = Pinhole.from_fov(60.0, 64, 64)
+    R = look_at(np.array([0.0, -1.0, 1e-9]), up=np.array([0.0, 0.0, 1.0]))  # straight up (-y in the panorama frame)
+    out = rs.resample(pano, cam, R)
+    cr, _ = cam.ray_grid()
+    ref = 0.5 + 0.5 * (cr @ R.T)
+    assert np.abs(out["rgb"] - ref).max() < 0.01
+
+
+def test_depth_is_exact_radial_distance():
+    c2w = np.eye(4)
+    c2w[:3, :3] = look_at(np.array([1.0, 0.2, 0.0]))
+    c2w[:3, 3] = [0.3, -0.2, 1.4]
+    rgb, depth, mask = render_panorama(c2w, 1024)
+    pano = rs.prepare_panorama(rgb, depth, mask)
+    cam = Fisheye624.from_fov(180.0, 96, 96)
+    Rv = look_at(np.array([0.2, 1.0, -0.3]))  # view camera-to-world
+    out = rs.resample(pano, cam, c2w[:3, :3].T @ Rv, with_rays=True)
+    m = out["mask"]
+    dirs = out["rays"][m] @ Rv.T
+    t, *_ = cast(np.broadcast_to(c2w[:3, 3], dirs.shape), dirs.astype(np.float64))
+    rel = np.abs(out["depth"][m] - t) / t
+    assert np.mean(rel < 0.01) > 0.97  # nearest lookup: exact except at depth edges
+    assert set(np.unique(out["depth"][m])) <= set(np.unique(depth))  # never blended
+    _, valid = cam.ray_grid()
+    assert not m[~valid].any() and np.all(out["rgb"][~valid] == 0)
+
+
+def test_supersampling_rgb_is_the_box_mean_and_depth_is_valid_aware():
+    c2w = np.eye(4)
+    c2w[:3, 3] = [0.0, 0.0, 1.2]
+    c2w[:3, :3] = look_at(np.array([1.0, 0.0, 0.0]))
+    rgb, depth, mask = render_panorama(c2w, 512)
+    pano = rs.prepare_panorama(rgb, depth, mask)
+    cam = Pinhole.from_fov(90.0, 48, 40)
+    R = np.eye(3)
+    hi = rs.resample(pano, cam.resized(96, 80), R, exact=True)
+    lo = rs.resample(pano, cam, R, supersample=2, exact=True)
+    box = hi["rgb"].reshape(40, 2, 48, 2, 3).mean((1, 3))
+    np.testing.assert_allclose(lo["rgb"], box, atol=1e-5)
+    s = hi["depth"].reshape(40, 2, 48, 2)
+    m = lo["mask"]
+    smax = s.max((1, 3))
+    smin = np.where(s > 0, s, np.inf).min((1, 3))
+    assert np.all(lo["depth"][m] <= smax[m] + 1e-6) and np.all(lo["depth"][m] >= smin[m] - 1e-6)
+    assert np.all(smax[m] <= 1.05 * smin[m] + 1e-6)  # no pixel straddling a depth edge is kept
+
+
+def test_bad_arguments():
+    pano = rs.prepare_panorama(np.zeros((8, 16, 3), np.float32))
+    with pytest.raises(ValueError, match="supersample"):
+        rs.resample(pano, Pinhole.from_fov(60.0, 8, 8), np.eye(3), supersample=3)
+    with pytest.raises(ValueError, match="W = 2H"):
+        rs.prepare_panorama(np.zeros((8, 8, 3), np.float32))
+    with pytest.raises(ValueError, match="R must be"):
+        rs.equirect_maps(Pinhole.from_fov(60.0, 8, 8), np.eye(4), 16, 8)
+
+
+def test_torch_path_matches_numpy():
+    c2w = np.eye(4)
+    c2w[:3, 3] = [0.2, 0.1, 1.3]
+    rgb, depth, mask = render_panorama(c2w, 512)
+    pano = rs.prepare_panorama(rgb, depth, mask)
+    pt = rs.panorama_to_torch(pano, "cpu")
+    for cam in (Pinhole.from_fov(80.0, 64, 48), Fisheye624.from_fov(200.0, 64, 64), Equirectangular(width=96, height=48)):
+        R = roll_tilt_matrix(5.0, 8.0, 30.0)
+        for ss in (1, 2):
+            a = rs.resample(pano, cam, R, supersample=ss, exact=True)
+            b = rs.resample_torch(pt, cam, torch.as_tensor(R), supersample=ss)
+            assert b["rgb"].dtype == torch.float32
+            np.testing.assert_array_equal(a["mask"].shape, b["mask"].shape)
+            assert np.abs(b["rgb"].numpy() - a["rgb"]).max() < 0.03
+            assert (b["mask"].numpy() == a["mask"]).mean() > 0.98
+            both = a["mask"] & b["mask"].numpy()
+            assert np.mean(np.isclose(a["depth"][both], b["depth"].numpy()[both], rtol=1e-4)) > 0.97

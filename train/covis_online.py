@@ -1,0 +1,112 @@
+"""Online covisibility of sampled views (paper, Eq. 1) and the connectivity test of a tuple.
+
+A valid pixel p of view i, with world point ``X = R_i d_i(p) r_i(p) + t_i``, is covisible in view j
+when ``Y = R_j^T (X - t_j)`` projects through j's camera model (in front of j, inside its valid
+area), the nearest pixel q* of that projection is a valid pixel of j whose ray is within 3.6 degrees
+of ``Y / |Y|``, and ``| |Y| - d_j(q*) | <= 0.10 m + 0.05 d_j(q*)`` (not occluded).
+
+Nearest ray: the paper's ``q* = argmax_q <Y/|Y|, r_j(q)>`` is found by projecting Y and rounding to
+the nearest pixel centre. The projected point is the exact continuous maximiser (its ray *is*
+Y/|Y|), so the rounded pixel's ray is within half a pixel diagonal of it: it is the argmax up to the
+pixel pitch (about 1 degree at 96 px for a 90 degree view, less than the 3.6 degree gate), and
+exactly the argmax wherever the model's pixel pitch is locally uniform.
+
+``cov(i -> j)`` is the share of the valid pixels of i that pass; ``c_ij`` is the mean of both
+directions; a tuple is kept when the graph with edges ``c_ij > 0.25`` is connected.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+ANGLE_DEG = 3.6
+ABS_TOL = 0.10
+REL_TOL = 0.05
+EDGE = 0.25
+
+
+@dataclass
+class CheckView:
+    """A low-resolution view for the check: camera, rays (h, w, 3), depth (h, w), mask, pose."""
+
+    camera: Any
+    rays: np.ndarray
+    depth: np.ndarray
+    mask: np.ndarray
+    R: np.ndarray  #: camera-to-world rotation (3, 3)
+    t: np.ndarray  #: optical centre (3,), metres
+
+
+def directional_covisibility(vi: CheckView, vj: CheckView, angle_deg: float = ANGLE_DEG,
+                             abs_tol: float = ABS_TOL, rel_tol: float = REL_TOL) -> float:
+    """cov(i -> j): the share of the valid pixels of i whose points are seen unoccluded by j."""
+    m = vi.mask
+    n = int(m.sum())
+    if n == 0:
+        return 0.0
+    P = vi.rays[m].astype(np.float64) * vi.depth[m, None].astype(np.float64)
+    X = P @ vi.R.T + vi.t
+    Y = (X - vj.t) @ vj.R  # R_j^T (X - t_j), row form
+    ny = np.linalg.norm(Y, axis=-1)
+    pix, ok = vj.camera.project(Y)
+    ok = np.asarray(ok, dtype=bool) & (ny > 1e-9)
+    pix = np.asarray(pix, dtype=np.float64)
+    ok &= np.isfinite(pix).all(-1) & (np.abs(pix) < 1e7).all(-1)
+    pix = np.where(ok[:, None], pix, 0.0)
+    h, w = vj.mask.shape
+    qu = np.rint(pix[:, 0]).astype(np.int64)
+    qv = np.rint(pix[:, 1]).astype(np.int64)
+    ok &= (qu >= 0) & (qu < w) & (qv >= 0) & (qv < h)
+    qu = np.where(ok, qu, 0)
+    qv = np.where(ok, qv, 0)
+    ok &= vj.mask[qv, qu]
+    rq = vj.rays[qv, qu].astype(np.float64)
+    cos = np.einsum("ij,ij->i", rq, Y) / np.maximum(ny, 1e-12)
+    ok &= cos >= math.cos(math.radians(angle_deg))
+    dq = vj.depth[qv, qu].astype(np.float64)
+    ok &= np.abs(ny - dq) <= abs_tol + rel_tol * dq
+    return float(ok.sum()) / n
+
+
+def covisibility_matrix(views: list[CheckView], **kw) -> np.ndarray:
+    """(K, K) symmetric c_ij = (cov(i->j) + cov(j->i)) / 2, 1 on the diagonal, float64."""
+    K = len(views)
+    d = np.eye(K)
+    for i in range(K):
+        for j in range(K):
+            if i != j:
+                d[i, j] = directional_covisibility(views[i], views[j], **kw)
+    c = 0.5 * (d + d.T)
+    np.fill_diagonal(c, 1.0)
+    return c
+
+
+def components(c: np.ndarray, threshold: float = EDGE) -> list[list[int]]:
+    """Connected components of the graph with edges ``c_ij > threshold``, largest first
+    (ties: the one holding the smallest index first)."""
+    K = c.shape[0]
+    seen = np.zeros(K, dtype=bool)
+    comps = []
+    for s in range(K):
+        if seen[s]:
+            continue
+        stack, comp = [s], []
+        seen[s] = True
+        while stack:
+            a = stack.pop()
+            comp.append(a)
+            for b in np.nonzero((c[a] > threshold) & ~seen)[0]:
+                seen[b] = True
+                stack.append(int(b))
+        comps.append(sorted(comp))
+    comps.sort(key=lambda x: (-len(x), x[0]))
+    return comps
+
+
+def is_connected(c: np.ndarray, threshold: float = EDGE) -> bool:
+    """True when the graph with edges ``c_ij > threshold`` is connected."""
+    return len(components(c, threshold)) == 1

@@ -1,0 +1,173 @@
+"""Inference on a tuple of real images (paper, Section 3.4).
+
+All N images are resized anisotropically (no crop) to the bucket whose log aspect is closest to
+the mean of the tuple's a_i, where ``a_i = log(W_i / H_i)`` of the native shape, or ``log 2`` for an
+image the detector (Appendix C) flags as a full panorama; ``pi_i`` is the detector's flag. One
+forward pass gives metric pointmaps in the first view's frame and camera-to-world poses (OpenCV
+axes). :func:`write_outputs` writes one PLY point cloud per view and ``poses.json``::
+
+    {"format": "lenscope-poses/1",
+     "tuples": [{"id", "bucket": [h, w], "scale",
+                 "views": [{"image", "c2w" (4x4, metres), "is_pano", "aspect", "ply",
+                            "detector": {"rho_seam", "rho_pole", "eta"}}]}]}
+
+``lenscope eval`` reads that file (ground truth in the same schema; only ``id`` and ``c2w`` are used).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from lenscope.atomic import write_bytes, write_json
+from lenscope.errors import UserError
+from lenscope.train.detector import PanoDetection, detect_panorama
+from lenscope.train.model import LenscopeMapAnything, ModelConfig, build_model, load_checkpoint_by_name, model_config
+from lenscope.train.model import quat_to_rotmat
+
+POSES_FORMAT = "lenscope-poses/1"
+#: (h, w) of the ten aspect buckets at 518 px (sides multiples of 14; w/h from 0.49 to 3.08)
+BUCKETS: tuple[tuple[int, int], ...] = (
+    (518, 252), (518, 294), (518, 336), (518, 392), (518, 518),
+    (392, 518), (336, 518), (294, 518), (252, 518), (168, 518),
+)
+_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
+_STD = np.array([0.229, 0.224, 0.225], np.float32)
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """An 8- or 16-bit image file as display RGB float32 (H, W, 3) in [0, 1]."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise UserError(f"{path}: cannot read image")
+    if img.ndim == 2:
+        img = np.repeat(img[..., None], 3, axis=-1)
+    img = cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2RGB)
+    scale = float(np.iinfo(img.dtype).max) if np.issubdtype(img.dtype, np.integer) else 1.0
+    return np.clip(img.astype(np.float32) / scale, 0.0, 1.0)
+
+
+def native_aspect(img: np.ndarray, detection: PanoDetection) -> float:
+    """a_i: log(W/H) of the native shape, log 2 for a detected full panorama."""
+    h, w = img.shape[:2]
+    return math.log(2.0) if detection.is_pano else math.log(w / h)
+
+
+def choose_bucket(aspects, buckets=BUCKETS, scale: float = 1.0, patch: int = 14) -> tuple[int, int]:
+    """The bucket whose log aspect log(w/h) is closest to the mean of ``aspects``; with ``scale`` < 1
+    both sides are scaled and rounded to multiples of ``patch`` (for small CPU runs)."""
+    mean = float(np.mean(aspects))
+    h, w = min(buckets, key=lambda b: abs(math.log(b[1] / b[0]) - mean))
+    if scale != 1.0:
+        h, w = (max(int(round(s * scale / patch)), 1) * patch for s in (h, w))
+    return h, w
+
+
+def prepare(images: list[np.ndarray], bucket: tuple[int, int] | None = None, bucket_scale: float = 1.0) -> dict:
+    """Detector, a_i, bucket and the normalised (1, N, 3, h, w) tensor of a tuple of display images."""
+    if not images:
+        raise ValueError("images must hold at least one image")
+    dets = [detect_panorama(im) for im in images]
+    aspects = [native_aspect(im, d) for im, d in zip(images, dets)]
+    h, w = bucket or choose_bucket(aspects, scale=bucket_scale)
+    resized = [cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA) for im in images]
+    img = np.stack([(r - _MEAN) / _STD for r in resized]).transpose(0, 3, 1, 2)
+    return {"img": torch.from_numpy(np.ascontiguousarray(img)).float()[None],
+            "aspect": torch.tensor([aspects], dtype=torch.float32),
+            "is_pano": torch.tensor([[d.is_pano for d in dets]]),
+            "detections": dets, "bucket": (h, w), "rgb": np.stack(resized)}
+
+
+def load_inference_model(checkpoint: str | Path, preset: str | None = None, device: str = "cpu") -> LenscopeMapAnything:
+    """A network from a ``lenscope train`` checkpoint (its model config is inside) or, with ``preset``,
+    from any state dict matched by name (e.g. the public MapAnything weights)."""
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise UserError(f"{path}: checkpoint not found")
+    obj = torch.load(path, map_location="cpu", weights_only=False) if path.suffix != ".safetensors" else None
+    if isinstance(obj, dict) and "model_config" in obj and preset is None:
+        model = build_model(ModelConfig.from_dict(obj["model_config"]), seed=0)
+        model.load_state_dict(obj["model"])
+    else:
+        if preset is None:
+            raise UserError(f"{path}: no model config inside; pass --preset")
+        model = build_model(model_config(preset), seed=0)
+        report = load_checkpoint_by_name(model, path)
+        if report.missing:
+            print(f"lenscope infer: {report.summary()}")
+    return model.to(device).eval()
+
+
+@torch.no_grad()
+def reconstruct(model: torch.nn.Module, images: list[np.ndarray], bucket=None, bucket_scale: float = 1.0,
+                device: str = "cpu") -> dict:
+    """One forward pass: metric points (N, h, w, 3) in view 0's frame, colours, validity, c2w (N, 4, 4)."""
+    inp = prepare(images, bucket, bucket_scale)
+    dev = torch.device(device)
+    use_amp = dev.type == "cuda"
+    with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=use_amp):
+        out = model(inp["img"].to(dev), inp["aspect"].to(dev), inp["is_pano"].to(dev))
+    scale = out["scale"][0].float()
+    c2w = torch.eye(4).repeat(len(images), 1, 1)
+    c2w[:, :3, :3] = quat_to_rotmat(out["quat"][0].float()).cpu()
+    c2w[:, :3, 3] = (out["trans"][0].float() * scale).cpu()
+    valid = (torch.sigmoid(out["mask_logit"][0].float()) > 0.5).cpu().numpy()
+    return {"points": out["metric_world_points"][0].float().cpu().numpy(), "rgb": inp["rgb"], "valid": valid,
+            "conf": out["conf"][0].float().cpu().numpy(), "c2w": c2w.numpy(), "scale": float(scale),
+            "detections": inp["detections"], "aspect": inp["aspect"][0].tolist(), "bucket": inp["bucket"]}
+
+
+def ply_bytes(points: np.ndarray, rgb: np.ndarray) -> bytes:
+    """A binary PLY point cloud (trimesh) of (M, 3) points with (M, 3) colours in [0, 1]."""
+    import trimesh
+
+    colours = np.concatenate([np.clip(rgb * 255 + 0.5, 0, 255).astype(np.uint8),
+                              np.full((len(rgb), 1), 255, np.uint8)], axis=1)
+    return trimesh.PointCloud(vertices=points.astype(np.float64), colors=colours).export(file_type="ply")
+
+
+def write_outputs(result: dict, out_dir: str | Path, names: list[str], tuple_id: str = "tuple_000") -> Path:
+    """Write ``view_<i>.ply`` (valid pixels) and ``poses.json`` into ``out_dir``; returns the JSON path."""
+    out = Path(out_dir)
+    views = []
+    for i, name in enumerate(names):
+        m = result["valid"][i]
+        ply = f"view_{i:03d}.ply"
+        write_bytes(out / ply, ply_bytes(result["points"][i][m], result["rgb"][i][m]))
+        d = result["detections"][i]
+        views.append({"image": str(name), "c2w": result["c2w"][i].tolist(), "is_pano": bool(d.is_pano),
+                      "aspect": float(result["aspect"][i]), "ply": ply,
+                      "detector": {"rho_seam": d.rho_seam, "rho_pole": d.rho_pole, "eta": d.eta}})
+    doc = {"format": POSES_FORMAT, "tuples": [{"id": tuple_id, "bucket": list(result["bucket"]),
+                                               "scale": result["scale"], "views": views}]}
+    path = out / "poses.json"
+    write_json(path, doc)
+    return path
+
+
+def read_poses(path: str | Path) -> dict[str, np.ndarray]:
+    """``{tuple id: (N, 4, 4) c2w}`` from a poses JSON file."""
+    import json
+
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: file not found")
+    try:
+        doc = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{path}: invalid JSON: {exc}") from exc
+    if doc.get("format") != POSES_FORMAT:
+        raise UserError(f"{path}: format must be {POSES_FORMAT!r}, got {doc.get('format')!r}")
+    out = {}
+    for t in doc.get("tuples", []):
+        try:
+            out[str(t["id"])] = np.array([v["c2w"] for v in t["views"]], dtype=np.float64)
+        except (KeyError, TypeError) as exc:
+            raise UserError(f"{path}: tuple {t.get('id')!r}: missing field {exc}") from exc
+        if out[str(t["id"])].shape[1:] != (4, 4):
+            raise UserError(f"{path}: tuple {t['id']!r}: c2w must be 4x4")
+    return out

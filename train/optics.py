@@ -1,0 +1,145 @@
+"""The optics layer: camera-like degradations on a scene-linear view, then display sRGB.
+
+Decoupled from geometry (paper, Appendix B): the view's rays and depth are untouched; only its
+pixels change. The steps, in the order a camera applies them:
+
+1. modulation-transfer randomisation on half of the views: shrink by a factor log-uniform in
+   [0.35, 1] (area filter) and enlarge back (bilinear), so sharpness stops telling the FoV;
+2. lateral chromatic aberration: the red and blue planes scaled about the image centre by
+   ``1 + ca`` and ``1 - ca`` with ``ca`` uniform in [0, 0.004];
+3. cos^4 vignetting: ``1 - s + s cos^4(theta)`` with ``theta`` the angle of the pixel's ray to the
+   optical axis (clipped at 80 degrees), strength ``s`` uniform in [0, 0.5] (0 for full panoramas);
+4. exposure: scene-linear times ``2^ev`` with ``ev`` auto-exposing the mean luminance to 0.18 plus
+   a uniform offset in [-1.5, 1];
+5. sensor noise, Poisson-Gaussian on the exposed signal: variance ``a x + b``, ``a`` log-uniform in
+   [1e-4, 1e-2], ``b`` log-uniform in [1e-6, 1e-4];
+6. clip to [0, 1] and the sRGB transfer function (IEC 61966-2-1).
+
+Every random value is returned in a JSON-safe record so the sampling log shows what each view got.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+#: Rec.709 luminance weights of scene-linear RGB.
+LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class OpticsConfig:
+    """Parameters of the optics layer (the defaults are the paper's and this project's choices)."""
+
+    mtf_prob: float = 0.5  #: share of views that get the modulation-transfer randomisation
+    mtf_range: tuple[float, float] = (0.35, 1.0)  #: log-uniform shrink factor range
+    ca_max: float = 0.004  #: largest relative scale of red/blue against green
+    vignette_max: float = 0.5  #: largest cos^4 vignetting strength
+    ev_offset: tuple[float, float] = (-1.5, 1.0)  #: uniform exposure offset around auto-exposure, stops
+    key: float = 0.18  #: auto-exposure target of the mean luminance
+    shot: tuple[float, float] = (1e-4, 1e-2)  #: log-uniform Poisson gain range
+    read: tuple[float, float] = (1e-6, 1e-4)  #: log-uniform read-noise variance range
+    enabled: bool = True  #: False: exposure + sRGB only (no degradations, fixed ev offset 0)
+
+
+def srgb_encode(x: np.ndarray) -> np.ndarray:
+    """Linear [0, 1] -> sRGB-encoded [0, 1] (IEC 61966-2-1 piecewise curve), float32."""
+    x = np.clip(x, 0.0, 1.0).astype(np.float32)
+    lo = x * 12.92
+    hi = 1.055 * np.power(np.maximum(x, 0.0031308), 1.0 / 2.4, dtype=np.float32) - 0.055
+    out = np.where(x <= 0.0031308, lo, hi)
+    return np.where(x >= 1.0, np.float32(1.0), out).astype(np.float32)
+
+
+def to_display_srgb(rgb: np.ndarray, exposure_ev: float = 0.0) -> np.ndarray:
+    """Scene-linear Rec.709 RGB -> display sRGB in [0, 1]: times ``2^exposure_ev``, clip, encode.
+
+    The one conversion the project uses (previews included), docs/conventions.md.
+    """
+    if rgb.shape[-1] != 3:
+        raise ValueError(f"rgb must end in 3 channels, got {rgb.shape}")
+    return srgb_encode(np.asarray(rgb, dtype=np.float32) * np.float32(2.0**exposure_ev))
+
+
+def auto_exposure_ev(rgb: np.ndarray, mask: np.ndarray | None = None, key: float = 0.18) -> float:
+    """Stops that bring the mean luminance of ``rgb`` (over ``mask``) to ``key``."""
+    lum = rgb.reshape(-1, 3) @ LUMA
+    if mask is not None and mask.any():
+        lum = lum[mask.reshape(-1)]
+    mean = float(np.mean(lum)) if lum.size else 0.0
+    return float(math.log2(key / mean)) if mean > 1e-8 else 0.0
+
+
+def _loguniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+
+
+def mtf(rgb: np.ndarray, factor: float) -> np.ndarray:
+    """Shrink by ``factor`` (area) and enlarge back (bilinear): a softer modulation transfer."""
+    H, W = rgb.shape[:2]
+    if factor >= 0.999:
+        return rgb
+    w, h = max(1, round(W * factor)), max(1, round(H * factor))
+    small = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
+    return cv2.resize(small, (W, H), interpolation=cv2.INTER_LINEAR)
+
+
+def lateral_ca(rgb: np.ndarray, ca: float) -> np.ndarray:
+    """Scale red by ``1 + ca`` and blue by ``1 - ca`` about the image centre (lateral CA)."""
+    if ca <= 0:
+        return rgb
+    H, W = rgb.shape[:2]
+    c = ((W - 1) / 2.0, (H - 1) / 2.0)
+    out = rgb.copy()
+    for ch, s in ((0, 1.0 + ca), (2, 1.0 - ca)):
+        m = cv2.getRotationMatrix2D(c, 0.0, s)
+        out[..., ch] = cv2.warpAffine(np.ascontiguousarray(rgb[..., ch]), m, (W, H),
+                                      flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    return out
+
+
+def vignetting(rgb: np.ndarray, rays: np.ndarray, strength: float) -> np.ndarray:
+    """Multiply by ``1 - s + s cos^4(theta)``, theta = angle of the ray to +z, clipped at 80 deg."""
+    if strength <= 0:
+        return rgb
+    cos = np.clip(rays[..., 2], math.cos(math.radians(80.0)), 1.0).astype(np.float32)
+    c2 = cos * cos
+    gain = (1.0 - strength) + strength * c2 * c2
+    return rgb * gain[..., None]
+
+
+def sensor_noise(x: np.ndarray, shot: float, read: float, rng: np.random.Generator) -> np.ndarray:
+    """Poisson-Gaussian noise (variance ``shot * x + read``) on exposed linear values."""
+    sigma = np.sqrt(np.maximum(x, 0.0) * np.float32(shot) + np.float32(read)).astype(np.float32)
+    return x + sigma * rng.standard_normal(x.shape, dtype=np.float32)
+
+
+def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.random.Generator,
+                 config: OpticsConfig = OpticsConfig(), is_pano: bool = False) -> tuple[np.ndarray, dict]:
+    """Scene-linear view (H, W, 3) -> display sRGB (H, W, 3) float32 in [0, 1], and its record.
+
+    ``rays`` (H, W, 3) are the view's unit rays (camera frame) for the vignetting; ``mask`` (H, W)
+    selects the pixels the auto-exposure meters. All random values come from ``rng``.
+    """
+    if rgb.shape[:2] != rays.shape[:2] or rgb.shape[:2] != mask.shape:
+        raise ValueError(f"rgb {rgb.shape}, rays {rays.shape} and mask {mask.shape} differ in size")
+    x = np.ascontiguousarray(rgb, dtype=np.float32)
+    ev0 = auto_exposure_ev(x, mask, config.key)
+    if not config.enabled:
+        return to_display_srgb(x, ev0), {"ev": ev0}
+    rec: dict = {}
+    rec["mtf"] = _loguniform(rng, *config.mtf_range) if rng.random() < config.mtf_prob else 1.0
+    rec["ca"] = float(rng.uniform(0.0, config.ca_max))
+    rec["vignette"] = 0.0 if is_pano else float(rng.uniform(0.0, config.vignette_max))
+    rec["ev"] = ev0 + float(rng.uniform(*config.ev_offset))
+    rec["shot"] = _loguniform(rng, *config.shot)
+    rec["read"] = _loguniform(rng, *config.read)
+    x = mtf(x, rec["mtf"])
+    x = lateral_ca(x, rec["ca"])
+    x = vignetting(x, rays, rec["vignette"])
+    x = x * np.float32(2.0 ** rec["ev"])
+    x = sensor_noise(x, rec["shot"], rec["read"], rng)
+    return srgb_encode(x), rec

@@ -1,0 +1,288 @@
+"""The tuple stream: a deterministic, resumable torch ``IterableDataset`` of BATCH.md batches.
+
+Batches are numbered per epoch: global batch ``g`` belongs to DDP rank ``g % world_size`` and each
+rank gets exactly ``steps_per_epoch`` of them (no rank runs out first, so no end-of-epoch hang).
+Inside a rank, DataLoader worker ``w`` of ``n`` builds the rank's batches ``w, w + n, ...``; the
+DataLoader hands them out round-robin, i.e. in order. Everything random in batch ``g`` comes from
+``counter_rng(fingerprint, seed, epoch, "batch", g)`` (tuple size K and bucket) and
+``counter_rng(fingerprint, seed, epoch, "tuple", g, j)`` (tuple j), so the stream is a pure
+function of (dataset fingerprint, seed, epoch, index) for any number of workers and ranks.
+
+Scenes: an epoch visits the scenes in a permutation drawn from ``(fingerprint, seed, epoch)``;
+batch g uses ``scenes_per_batch`` consecutive scenes of it, so a worker keeps to a few scenes at a
+time and the reader's and the panorama cache's byte-bounded LRUs hit.
+
+Tuple sizes: the first epoch uses K = 4 only, then a cosine ramp over ``ramp_epochs`` epochs moves
+the distribution to the target shares (K = 2..8: 0.08, 0.12, 0.15, 0.18, 0.18, 0.15, 0.14); a
+batch holds ``floor(image_budget / K)`` tuples; the bucket is drawn per batch.
+
+Resume: ``state_dict()`` is ``{fingerprint, seed, epoch, cursor}`` with ``cursor`` the number of
+this rank's batches of the epoch already consumed (kept up to date by :class:`StreamLoader`);
+``load_state_dict`` continues with exactly the batches that would have followed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Iterator, Sequence
+
+import numpy as np
+
+from lenscope.train import buckets as bk
+from lenscope.train.rng import counter_rng
+from lenscope.train.tuples import PanoramaCache, TupleConfig, make_tuple
+
+K_VALUES = (2, 3, 4, 5, 6, 7, 8)
+K_TARGET = (0.08, 0.12, 0.15, 0.18, 0.18, 0.15, 0.14)
+
+try:  # torch is a training dependency; the stream is a torch dataset when it is installed
+    from torch.utils.data import IterableDataset as _Base
+except ImportError:  # pragma: no cover - torch missing
+    _Base = object
+
+
+@dataclass(frozen=True)
+class StreamConfig:
+    """Parameters of the stream (defaults: the paper's Appendix B)."""
+
+    seed: int = 0  #: stream seed (with the dataset fingerprint, epoch and index: every draw)
+    steps_per_epoch: int = 416  #: batches per rank and epoch
+    image_budget: int = 48  #: images per batch: floor(image_budget / K) tuples
+    k_first: int = 4  #: the only tuple size of the first epoch
+    k_target: tuple[float, ...] = K_TARGET  #: target shares of K = 2..8
+    ramp_epochs: int = 15  #: cosine ramp length (epochs) from K = 4 to the target shares
+    scenes_per_batch: int = 2  #: scenes one batch draws its tuples from
+    bucket_long_side: int = 518  #: long side of the ten buckets (multiple of 14)
+    cache_bytes: int = 1 << 30  #: per worker: decoded panorama cache (and the reader's)
+    tuple: TupleConfig = field(default_factory=TupleConfig)  #: one tuple's parameters
+
+
+def k_probabilities(epoch: int, config: StreamConfig = StreamConfig()) -> np.ndarray:
+    """Shares of K = 2..8 in ``epoch``: K = 4 only in epoch 0, cosine ramp to the target after."""
+    one = np.array([1.0 if k == config.k_first else 0.0 for k in K_VALUES])
+    target = np.asarray(config.k_target, dtype=np.float64)
+    if len(target) != len(K_VALUES) or abs(target.sum() - 1.0) > 1e-6:
+        raise ValueError(f"k_target must have {len(K_VALUES)} shares summing to 1, got {config.k_target}")
+    if epoch <= 0:
+        return one
+    a = 0.5 * (1.0 - math.cos(math.pi * min(epoch, config.ramp_epochs) / config.ramp_epochs))
+    p = (1.0 - a) * one + a * target
+    return p / p.sum()
+
+
+def _fingerprint_of_readers(readers: Sequence[Any]) -> str:
+    from lenscope.shards import format as fmt
+
+    h = hashlib.sha256()
+    for r in readers:
+        h.update(fmt.index_digest(r.index).encode())
+        h.update(b"\n")
+    return h.hexdigest()
+
+
+def dist_rank_world() -> tuple[int, int]:
+    """(rank, world size) of torch.distributed when it is initialised, else (0, 1)."""
+    try:
+        import torch.distributed as dist
+
+        if dist.is_available() and dist.is_initialized():
+            return dist.get_rank(), dist.get_world_size()
+    except ImportError:  # pragma: no cover
+        pass
+    return 0, 1
+
+
+class TupleStream(_Base):
+    """Batches of tuples from shards (paths or URLs) or a dataset manifest (``*.json``).
+
+    ``rank``/``world_size`` default to torch.distributed's when it is initialised.
+    """
+
+    def __init__(self, sources: str | os.PathLike | Sequence[str | os.PathLike], config: StreamConfig = StreamConfig(),
+                 rank: int | None = None, world_size: int | None = None, epoch: int = 0):
+        from lenscope.shards.reader import ShardReader
+
+        if isinstance(sources, (str, os.PathLike)) and os.fspath(sources).endswith(".json"):
+            from lenscope.shards.manifest import open_dataset
+
+            ds = open_dataset(sources)
+            self.readers = ds.readers(cache_bytes=config.cache_bytes)
+            self.fingerprint = ds.fingerprint
+        else:
+            srcs = [sources] if isinstance(sources, (str, os.PathLike)) else list(sources)
+            if not srcs:
+                raise ValueError("sources: at least one shard is needed")
+            self.readers = [ShardReader(s, cache_bytes=config.cache_bytes) for s in srcs]
+            self.fingerprint = _fingerprint_of_readers(self.readers)
+        self.scenes = [(i, s) for i, r in enumerate(self.readers) for s in r.scenes()]
+        if not self.scenes:
+            raise ValueError("sources: the shards hold no scenes")
+        r0, w0 = dist_rank_world()
+        self.rank = r0 if rank is None else int(rank)
+        self.world_size = w0 if world_size is None else int(world_size)
+        if not 0 <= self.rank < self.world_size:
+            raise ValueError(f"rank must be in [0, world_size), got {self.rank} of {self.world_size}")
+        self.config = config
+        self.epoch = int(epoch)
+        self.cursor = 0
+        self.buckets = bk.buckets(config.bucket_long_side)
+        self._cache: PanoramaCache | None = None
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict:
+        """``{"fingerprint", "seed", "epoch", "cursor"}``: where this rank's stream stands."""
+        return {"fingerprint": self.fingerprint, "seed": self.config.seed, "epoch": self.epoch, "cursor": self.cursor}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from ``state`` (same dataset and seed, else ValueError naming the field)."""
+        for k in ("fingerprint", "seed", "epoch", "cursor"):
+            if k not in state:
+                raise ValueError(f"state_dict: missing field {k!r}")
+        if state["fingerprint"] != self.fingerprint:
+            raise ValueError(f"state_dict: fingerprint {state['fingerprint']!r} is not this dataset's {self.fingerprint!r}")
+        if int(state["seed"]) != self.config.seed:
+            raise ValueError(f"state_dict: seed {state['seed']} differs from the stream's {self.config.seed}")
+        self.epoch = int(state["epoch"])
+        self.cursor = int(state["cursor"])
+
+    def set_epoch(self, epoch: int) -> None:
+        """Start ``epoch`` from its first batch."""
+        self.epoch = int(epoch)
+        self.cursor = 0
+
+    def __len__(self) -> int:
+        return self.config.steps_per_epoch
+
+    # ------------------------------------------------------------------ batches
+    def scene_order(self, epoch: int) -> np.ndarray:
+        """The epoch's permutation of the scene list."""
+        return counter_rng(self.fingerprint, self.config.seed, epoch, "scenes").permutation(len(self.scenes))
+
+    def make_batch(self, epoch: int, g: int, order: np.ndarray | None = None) -> dict:
+        """Global batch ``g`` of ``epoch`` (a pure function of fingerprint, seed, epoch and g)."""
+        import torch
+
+        cfg = self.config
+        if self._cache is None:
+            self._cache = PanoramaCache(cfg.cache_bytes)
+        order = self.scene_order(epoch) if order is None else order
+        brng = counter_rng(self.fingerprint, cfg.seed, epoch, "batch", g)
+        K = int(K_VALUES[int(brng.choice(len(K_VALUES), p=k_probabilities(epoch, cfg)))])
+        bucket = self.buckets[int(brng.integers(len(self.buckets)))]
+        B = max(1, cfg.image_budget // K)
+        S = len(self.scenes)
+        spb = max(1, min(cfg.scenes_per_batch, S))
+        batch_scenes = [self.scenes[int(order[(g * spb + j) % S])] for j in range(spb)]
+        tuples, metas = [], []
+        for j in range(B):
+            trng = counter_rng(self.fingerprint, cfg.seed, epoch, "tuple", g, j)
+            ri, scene = batch_scenes[int(trng.integers(spb))]
+            views, rec = make_tuple(self.readers[ri], scene, trng, cfg.tuple, K=K, bucket=bucket, cache=self._cache)
+            rec["index"] = [epoch, g, j]
+            tuples.append(views)
+            metas.append({"scene": scene, "poses": rec["poses"], "mode": rec["mode"],
+                          "views": [v["camera"] for v in views], "index": [epoch, g, j], "record": rec})
+        return collate(tuples, metas, torch)
+
+    def _local_positions(self) -> list[int]:
+        positions = list(range(self.cursor, self.config.steps_per_epoch))
+        try:
+            from torch.utils.data import get_worker_info
+
+            info = get_worker_info()
+        except ImportError:  # pragma: no cover
+            info = None
+        if info is not None:
+            positions = positions[info.id::info.num_workers]
+        return positions
+
+    def __iter__(self) -> Iterator[dict]:
+        epoch = self.epoch
+        order = self.scene_order(epoch)
+        for local in self._local_positions():
+            batch = self.make_batch(epoch, local * self.world_size + self.rank, order)
+            for m in batch["meta"]:
+                m["position"] = local
+            yield batch
+
+
+def collate(tuples: list[list[dict]], metas: list[dict], torch: Any) -> dict:
+    """Stack B tuples of K views (all in one bucket) into the BATCH.md dict of CPU tensors."""
+    def stack(key, dtype=None):
+        a = np.stack([np.stack([v[key] for v in t]) for t in tuples])
+        return torch.from_numpy(a if dtype is None else a.astype(dtype))
+
+    return {
+        "img": stack("img", np.float32),
+        "aspect": torch.tensor([[v["aspect"] for v in t] for t in tuples], dtype=torch.float32),
+        "is_pano": torch.tensor([[v["is_pano"] for v in t] for t in tuples], dtype=torch.bool),
+        "rays": stack("rays", np.float32),
+        "depth": stack("depth", np.float32),
+        "mask": stack("mask", np.bool_),
+        "weights": stack("weights", np.float32),
+        "cam_R": stack("cam_R", np.float32),
+        "cam_quat": stack("cam_quat", np.float32),
+        "cam_t": stack("cam_t", np.float32),
+        "scale": torch.tensor([m["record"]["scale"] for m in metas], dtype=torch.float32),
+        "meta": metas,
+    }
+
+
+def batch_digest(batch: dict) -> str:
+    """sha256 of every tensor of a batch (key order fixed) and of its meta indices."""
+    h = hashlib.sha256()
+    for k in ("img", "aspect", "is_pano", "rays", "depth", "mask", "weights", "cam_R", "cam_quat", "cam_t", "scale"):
+        t = batch[k].contiguous()
+        h.update(k.encode())
+        h.update(str(tuple(t.shape)).encode())
+        h.update(t.numpy().tobytes())
+    for m in batch["meta"]:
+        h.update(repr((m["scene"], m["poses"], m["mode"], m["index"])).encode())
+    return h.hexdigest()
+
+
+class StreamLoader:
+    """A DataLoader over a :class:`TupleStream` that keeps the stream's cursor and writes the log.
+
+    Iterating yields the rest of the current epoch, then moves the stream to the next epoch.
+    ``state_dict()`` / ``load_state_dict()`` pass through to the stream, so a checkpoint taken
+    after any batch resumes with exactly the following batches.
+    """
+
+    def __init__(self, stream: TupleStream, num_workers: int = 0, log_path: str | os.PathLike | None = None,
+                 prefetch_factor: int = 2):
+        self.stream = stream
+        self.num_workers = int(num_workers)
+        self.prefetch_factor = prefetch_factor
+        self.log = None
+        if log_path is not None:
+            from lenscope.train.sampling_log import SamplingLog
+
+            self.log = SamplingLog(log_path)
+
+    def state_dict(self) -> dict:
+        return self.stream.state_dict()
+
+    def load_state_dict(self, state: dict) -> None:
+        self.stream.load_state_dict(state)
+
+    def __len__(self) -> int:
+        return self.stream.config.steps_per_epoch - self.stream.cursor
+
+    def __iter__(self) -> Iterator[dict]:
+        from torch.utils.data import DataLoader
+
+        kw: dict = {"batch_size": None, "num_workers": self.num_workers}
+        if self.num_workers > 0:
+            kw["prefetch_factor"] = self.prefetch_factor
+        loader = DataLoader(self.stream, **kw)
+        for batch in loader:
+            self.stream.cursor = int(batch["meta"][0]["position"]) + 1
+            if self.log is not None:
+                self.log.write([m["record"] for m in batch["meta"]])
+            yield batch
+        if self.stream.cursor >= self.stream.config.steps_per_epoch:
+            self.stream.set_epoch(self.stream.epoch + 1)

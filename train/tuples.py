@@ -1,0 +1,349 @@
+"""One training tuple end to end: the paper's Algorithm 1 on one scene of a shard.
+
+``make_tuple(reader, scene, rng, config, K=4, bucket=(h, w))`` plans a connected walk (aimed or
+native), draws a camera per pose from the manifold, renders the views at 96 px from the
+low-resolution levels (2x supersampled), checks the online covisibility graph (Eq. 1) and repairs
+disconnected views (0.5, 0.8 and 1.0 of the remaining way, i.e. 0.5, 0.9 and 1.0 of the whole way,
+the paper's appendix), redraws once when that fails and falls back to unaugmented full panoramas
+after that; then renders the kept views at the target resolution with 2x supersampling, applies
+the optics layer and resizes everything into the bucket. Everything random comes from ``rng``.
+
+The per-view output contract (docs/tuples.md, .notes/BATCH.md): ``img`` (3, h, w) normalised,
+``aspect``, ``is_pano``, ``rays`` (h, w, 3), ``depth`` (h, w), ``mask`` (h, w), ``weights``
+(h, w), ``cam_R`` (3, 3), ``cam_quat`` (4,), ``cam_t`` (3,) in the first view's frame, ``camera``
+(the native camera record); the tuple's ``scale`` and sampling-log ``record`` come with them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from lenscope.camera_models import Equirectangular, camera_from_dict
+from lenscope.camera_models.manifold import (
+    CameraDraw, ManifoldConfig, camera_rotation, sample_camera, with_resolution,
+)
+from lenscope.camera_models.rotations import look_at, matrix_to_quaternion
+from lenscope.train import buckets as bk
+from lenscope.train.covis_online import CheckView
+from lenscope.train.optics import OpticsConfig, apply_optics
+from lenscope.train.plan import (
+    TAU_FALLBACK, Plan, aim, connected_walk, gaze_direction, pick_surface_point, plan_tuple,
+)
+from lenscope.train.repair import repair
+from lenscope.train.resample import Panorama, prepare_panorama, resample
+
+IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
+IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class TupleConfig:
+    """Parameters of one tuple (defaults: the paper's Appendix B)."""
+
+    long_side: int = 518  #: long side (px) of the final native views
+    check_long_side: int = 96  #: long side (px) of the covisibility-check views
+    check_level: int = 1  #: shard level the check renders from (1 = 1/4 resolution)
+    final_level: int = 0  #: shard level the final views render from
+    supersample: int = 2  #: supersampling factor of check and final renders (1 or 2)
+    p_aimed: float = 0.55  #: probability of the aimed plan mode
+    p_converge: float = 0.90  #: aimed: probability of converging on the common point
+    edge: float = 0.25  #: online covisibility edge threshold of the connectivity test
+    repair_fractions: tuple[float, ...] = (0.5, 0.8, 1.0)  #: repair steps, of the remaining way
+    redraws: int = 1  #: full redraws of a rejected tuple before the fallback
+    fallback_tau: float = TAU_FALLBACK  #: walk threshold of the unaugmented fallback
+    step: int = 8  #: coarse-map lattice step (px) of the resampler
+    manifold: ManifoldConfig = field(default_factory=ManifoldConfig)  #: the camera manifold
+    optics: OpticsConfig = field(default_factory=OpticsConfig)  #: the optics layer
+    weight_clip: tuple[float, float] = (0.05, 20.0)  #: clip of the solid-angle weights
+
+
+class PanoramaCache:
+    """A byte-bounded LRU of prepared (padded) panoramas keyed by (reader, scene, pose, level, kinds)."""
+
+    def __init__(self, capacity_bytes: int = 1 << 30):
+        self.capacity = int(capacity_bytes)
+        self.size = 0
+        self._items: OrderedDict[tuple, Panorama] = OrderedDict()
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def _nbytes(p: Panorama) -> int:
+        return sum(a.nbytes for a in (p.rgb, p.depth) if a is not None)
+
+    def get(self, reader: Any, scene: str, poses: list[int], level: int, rgb: bool) -> list[Panorama]:
+        """Prepared panoramas of ``poses`` (RGB only when ``rgb``; depth and mask always)."""
+        rid = getattr(reader, "url", None) or getattr(reader, "name", None) or id(reader)
+        keys = [(rid, scene, int(p), int(level), bool(rgb)) for p in poses]
+        out: dict[int, Panorama] = {}
+        with self._lock:
+            for i, k in enumerate(keys):
+                if k in self._items:
+                    self._items.move_to_end(k)
+                    out[i] = self._items[k]
+        missing = [i for i in range(len(keys)) if i not in out]
+        if missing:
+            mods = ("rgb", "depth", "mask") if rgb else ("depth", "mask")
+            arr = reader.read(scene, [poses[i] for i in dict.fromkeys(missing)], mods, level=level)
+            for j, i in enumerate(dict.fromkeys(missing)):
+                p = prepare_panorama(arr["rgb"][j] if rgb else None, arr["depth"][j], arr["mask"][j])
+                out[i] = p
+                self._put(keys[i], p)
+            for i in missing:
+                out.setdefault(i, out[missing[0]])
+        return [out[i] for i in range(len(keys))]
+
+    def _put(self, key: tuple, p: Panorama) -> None:
+        n = self._nbytes(p)
+        if n > self.capacity:
+            return
+        with self._lock:
+            if key in self._items:
+                return
+            self._items[key] = p
+            self.size += n
+            while self.size > self.capacity:
+                _, old = self._items.popitem(last=False)
+                self.size -= self._nbytes(old)
+
+
+class TupleRejected(Exception):
+    """No connected tuple could be planned or repaired (the caller redraws or falls back)."""
+
+
+# -------------------------------------------------------------------------------- geometry helpers
+def view_rotation(draw: CameraDraw, plan: Plan, pose_c2w: np.ndarray) -> np.ndarray:
+    """Camera-to-world rotation of a drawn view: content rotation (full panoramas), the gaze rotation
+    (aimed) or the panorama pose's orientation (native), times the draw's tilt and roll."""
+    if draw.content_rotation is not None:
+        return np.asarray(draw.content_rotation, dtype=np.float64)
+    if plan.mode == "aimed":
+        base = look_at(gaze_direction(plan, pose_c2w[:3, 3]))
+    else:
+        base = pose_c2w[:3, :3]
+    return base @ camera_rotation(draw)
+
+
+def azimuth_span_deg(rays: np.ndarray, valid: np.ndarray) -> float:
+    """Azimuth span (degrees) of the middle row of a ray grid: 360 minus the largest circular gap."""
+    row = rays.shape[0] // 2
+    r = rays[row][valid[row]]
+    if len(r) < 2:
+        return 0.0
+    az = np.sort(np.degrees(np.arctan2(r[:, 0], r[:, 2])))
+    gaps = np.diff(np.concatenate([az, az[:1] + 360.0]))
+    return float(360.0 - gaps.max())
+
+
+def solid_angle_weights(rays: np.ndarray, valid: np.ndarray, clip: tuple[float, float] = (0.05, 20.0)) -> np.ndarray:
+    """Eq. 2: |d_u r x d_v r| per pixel, normalised to mean 1 over all pixels, clipped.
+
+    Derivatives are central differences where both neighbours are valid, one-sided next to the
+    valid area's edge; pixels without a valid ray (outside a fisheye circle) get the lower clip.
+    """
+    r = rays.astype(np.float64)
+    v = valid.astype(bool)
+
+    def deriv(axis: int) -> np.ndarray:
+        fwd = np.zeros_like(r)
+        ok_f = np.zeros(v.shape, dtype=bool)
+        sl_a = [slice(None)] * 2
+        sl_b = [slice(None)] * 2
+        sl_a[axis] = slice(1, None)
+        sl_b[axis] = slice(None, -1)
+        d = r[tuple(sl_a)] - r[tuple(sl_b)]
+        ok = v[tuple(sl_a)] & v[tuple(sl_b)]
+        fwd[tuple(sl_b)] = d
+        ok_f[tuple(sl_b)] = ok
+        bwd = np.zeros_like(r)
+        ok_b = np.zeros(v.shape, dtype=bool)
+        bwd[tuple(sl_a)] = d
+        ok_b[tuple(sl_a)] = ok
+        n = ok_f.astype(np.float64) + ok_b
+        return (fwd * ok_f[..., None] + bwd * ok_b[..., None]) / np.maximum(n, 1.0)[..., None]
+
+    area = np.linalg.norm(np.cross(deriv(1), deriv(0)), axis=-1)
+    good = v & (area > 0)
+    if not good.any():
+        return np.ones(v.shape, dtype=np.float32)
+    area = np.where(good, area, 0.0)
+    w = area / (area.sum() / area.size)
+    w = np.where(good, w, clip[0])
+    return np.clip(w, *clip).astype(np.float32)
+
+
+def relative_pose(R0: np.ndarray, t0: np.ndarray, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``T_0^-1 T``: rotation and translation of a camera in the frame of camera 0."""
+    return R0.T @ R, R0.T @ (t - t0)
+
+
+# -------------------------------------------------------------------------------- the tuple
+def _check_view(pano_low: Panorama, draw: CameraDraw, R_view: np.ndarray, pose: np.ndarray,
+                config: TupleConfig) -> CheckView:
+    d96 = with_resolution(draw, config.check_long_side)
+    R = pose[:3, :3].T @ R_view
+    out = resample(pano_low, d96.camera, R, supersample=config.supersample, step=4, with_rays=True)
+    return CheckView(d96.camera, out["rays"], out["depth"], out["mask"], R_view, pose[:3, 3].copy())
+
+
+def _attempt(reader, scene, rng, config, K, poses, cov, cache) -> dict | None:
+    centres = poses[:, :3, 3]
+    plan = plan_tuple(cov, centres, K, rng, p_aimed=config.p_aimed)
+    if plan is None:
+        return None
+    if plan.mode == "aimed":
+        low = cache.get(reader, scene, [plan.poses[0]], config.check_level, rgb=False)[0]
+        dep = low.depth[1:-1, 1:-1]
+        cam = Equirectangular(width=low.width, height=low.height)
+        target = pick_surface_point(dep, dep > 0, cam, poses[plan.poses[0]], rng)
+        if target is None:
+            plan.mode = "native"
+        else:
+            aim(plan, target, centres, rng, p_converge=config.p_converge)
+    aimed = plan.mode == "aimed"
+    draws = [sample_camera(rng, aimed=aimed, long_side=config.long_side, config=config.manifold) for _ in range(K)]
+    rots = [view_rotation(d, plan, poses[k]) for d, k in zip(draws, plan.poses)]
+    lows = cache.get(reader, scene, plan.poses, config.check_level, rgb=False)
+    checks = [_check_view(lows[i], draws[i], rots[i], poses[k], config) for i, k in enumerate(plan.poses)]
+    def rerender(i: int, draw: CameraDraw) -> CheckView:
+        rots[i] = view_rotation(draw, plan, poses[plan.poses[i]])
+        return _check_view(lows[i], draw, rots[i], poses[plan.poses[i]], config)
+
+    ok, c, steps, draws, checks = repair(checks, draws, rerender, config.repair_fractions, config.edge, config.manifold)
+    if not ok:
+        return None
+    return {"plan": plan, "draws": draws, "rots": rots, "cov": c, "repair": steps}
+
+
+def _fallback(reader, scene, rng, config, K, poses, cov, cache) -> dict:
+    centres = poses[:, :3, 3]
+    walk = connected_walk(cov, centres, K, config.fallback_tau, rng)
+    how = "walk"
+    if walk is None:
+        # per-pose greedy: grow from a random pose by the most covisible remaining pose
+        how = "greedy"
+        P = len(poses)
+        walk = [int(rng.integers(P))]
+        while len(walk) < min(K, P):
+            rest = [p for p in range(P) if p not in walk
+                    and np.all(np.linalg.norm(centres[walk] - centres[p], axis=-1) > 1e-3)]
+            if not rest:
+                break
+            score = cov[np.ix_(walk, rest)].max(0)
+            walk.append(int(rest[int(np.argmax(score))]))
+        while len(walk) < K:  # fewer distinct poses than K: repeat (logged)
+            walk.append(walk[len(walk) % max(1, len(walk))])
+    plan = Plan(poses=walk, mode="fallback", tau=config.fallback_tau, tries=[how])
+    cam = Equirectangular(width=config.long_side, height=config.long_side // 2)
+    draws = []
+    for _ in range(K):
+        rec = {"model": "equirectangular", "fov_deg": 360.0, "width": cam.width, "height": cam.height,
+               "aspect": 2.0, "pp_offset": [0.0, 0.0], "roll_deg": 0.0, "tilt_deg": 0.0,
+               "tilt_azimuth_deg": 0.0, "params": cam.to_dict(), "shape": {}, "aimed": False,
+               "content_rotation": None}
+        draws.append(CameraDraw(cam, 0.0, 0.0, 0.0, None, rec))
+    rots = [poses[k][:3, :3].copy() for k in walk]
+    c = cov[np.ix_(walk, walk)].astype(np.float64)
+    return {"plan": plan, "draws": draws, "rots": rots, "cov": c, "repair": [0] * K}
+
+
+def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.Generator,
+                  config: TupleConfig) -> dict:
+    """Optics on the native view, then the bucket resize and the per-view contract arrays."""
+    cam = native["camera"]
+    H, W = native["rgb"].shape[:2]
+    span = azimuth_span_deg(native["rays"], native["valid"])
+    is_pano = span > 350.0
+    srgb, optics_rec = apply_optics(native["rgb"], native["rays"], native["mask"], rng, config.optics, is_pano=is_pano)
+    view = {"rgb": srgb, "rays": native["rays"], "depth": native["depth"], "mask": native["mask"]}
+    h, w = bucket if bucket is not None else (H, W)
+    view = bk.resize_view(view, h, w)
+    valid_rays = bk.resize_nearest(native["valid"], h, w)
+    img = ((view["rgb"] - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1)
+    return {
+        "img": np.ascontiguousarray(img, dtype=np.float32),
+        "aspect": float(math.log(2.0) if is_pano else math.log(W / H)),
+        "is_pano": bool(is_pano),
+        "rays": view["rays"],
+        "depth": view["depth"],
+        "mask": view["mask"],
+        "weights": solid_angle_weights(view["rays"], valid_rays, config.weight_clip),
+        "camera": cam.to_dict(),
+        "optics": optics_rec,
+        "azimuth_span_deg": span,
+    }
+
+
+def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleConfig = TupleConfig(),
+               K: int = 4, bucket: tuple[int, int] | None = None, cache: PanoramaCache | None = None
+               ) -> tuple[list[dict], dict]:
+    """One tuple of ``K`` views of ``scene``: ``(views, record)``.
+
+    ``views`` follow the per-view contract (module docstring) resized to ``bucket`` (h, w) (native
+    size when None); ``record`` is the tuple's sampling-log entry and holds ``"scale"`` (metres).
+    """
+    if not 2 <= K <= 8 and K != 1:
+        raise ValueError(f"K must be in [2, 8], got {K}")
+    if bucket is not None and (bucket[0] % 14 or bucket[1] % 14):
+        raise ValueError(f"bucket sides must be multiples of 14, got {bucket}")
+    cache = cache if cache is not None else PanoramaCache(256 << 20)
+    meta = reader.metadata(scene)
+    poses = np.array([p["c2w"] for p in meta["poses"]], dtype=np.float64)
+    cov = np.asarray(reader.covisibility(scene), dtype=np.float64)
+    res, attempts = None, 0
+    for attempts in range(1, config.redraws + 2):
+        res = _attempt(reader, scene, rng, config, K, poses, cov, cache)
+        if res is not None:
+            break
+    fallback = res is None
+    if fallback:
+        res = _fallback(reader, scene, rng, config, K, poses, cov, cache)
+    plan, draws, rots = res["plan"], res["draws"], res["rots"]
+    his = cache.get(reader, scene, plan.poses, config.final_level, rgb=True)
+    natives = []
+    for i, k in enumerate(plan.poses):
+        R = poses[k][:3, :3].T @ rots[i]
+        out = resample(his[i], draws[i].camera, R, supersample=config.supersample, step=config.step, with_rays=True)
+        out["camera"] = draws[i].camera
+        natives.append(out)
+    R0, t0 = rots[0], poses[plan.poses[0]][:3, 3]
+    views, pts_sum, pts_n = [], 0.0, 0
+    for i, k in enumerate(plan.poses):
+        v = finalise_view(natives[i], bucket, rng, config)
+        Rr, tr = relative_pose(R0, t0, rots[i], poses[k][:3, 3])
+        v["cam_R"] = Rr.astype(np.float32)
+        q = np.asarray(matrix_to_quaternion(Rr), dtype=np.float64)
+        v["cam_quat"] = (q if q[0] >= 0 else -q).astype(np.float32)
+        v["cam_t"] = tr.astype(np.float32)
+        m = v["mask"]
+        X = (v["rays"][m].astype(np.float64) * v["depth"][m, None]) @ Rr.T + tr
+        pts_sum += float(np.linalg.norm(X, axis=-1).sum())
+        pts_n += int(m.sum())
+        views.append(v)
+    scale = pts_sum / pts_n if pts_n else 1.0
+    record = {
+        "scene": scene, "poses": [int(k) for k in plan.poses], "mode": plan.mode, "K": K,
+        "tau": plan.tau, "converge": bool(plan.converge) if plan.mode == "aimed" else None,
+        "attempts": attempts, "fallback": fallback, "tries": plan.tries,
+        "covisibility": np.round(res["cov"], 4).tolist(), "scale": scale,
+        "bucket": list(bucket) if bucket is not None else None,
+        "views": [_view_record(draws[i], res["repair"][i], views[i]) for i in range(K)],
+    }
+    return views, record
+
+
+def _view_record(draw: CameraDraw, repair_steps: int, view: dict) -> dict:
+    r = draw.record
+    return {
+        "model": r["model"], "fov_deg": float(r["fov_deg"]), "roll_deg": float(r["roll_deg"]),
+        "tilt_deg": float(r["tilt_deg"]), "pp_offset": [float(x) for x in r["pp_offset"]],
+        "aspect": float(r["width"] / r["height"]), "width": int(r["width"]), "height": int(r["height"]),
+        "repair_steps": int(repair_steps), "is_pano": bool(view["is_pano"]),
+        "optics": {k: round(float(x), 6) for k, x in view["optics"].items()},
+    }
