@@ -97,6 +97,16 @@ def raw_read(path: Path) -> int:
     return n
 
 
+def raw_read_hash(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(1 << 22):
+            h.update(block)
+    return h.hexdigest()
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=int, default=3072)
@@ -113,7 +123,9 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bench-shards-") as tmp:
         work = Path(tmp)
         dirs, source = _scene_dirs(work, args.width, args.height, args.poses)
-        exr_md, _ = exr_table(dirs[0])
+        exr_md, exr_rows = exr_table(dirs[0])
+        fastest = ", ".join(f"`{min((r for r in exr_rows if r[0] == img and r[1] != 'none' and r[6] == 'yes'), key=lambda r: float(r[5]))[1]}` for {img}"
+                            for img in ("rgb half", "depth float32"))
         cov_rows = covisibility_timing()
 
         shard = work / "bench.tar"
@@ -122,6 +134,7 @@ def main() -> int:
         raw_w = _best(lambda: raw_copy_write(shard, work / "copy.tar"), 3)
         raw_read(shard)
         raw_r = _best(lambda: raw_read(shard), 5)
+        raw_h = _best(lambda: raw_read_hash(shard), 3)
 
         reader = ShardReader(shard, cache_bytes=0)
         scenes = reader.scenes()
@@ -169,6 +182,7 @@ def main() -> int:
     thr = [
         ["write_shard (decode source EXRs, levels, encode, hash, fsync)", f"{mb / write_s:.0f}", f"{mb / raw_w:.0f}", f"{raw_w / write_s:.2f}"],
         ["verified read (range read + tar header + sha256 per member)", f"{mb / ver_r:.0f}", f"{mb / raw_r:.0f}", f"{raw_r / ver_r:.2f}"],
+        ["  the same against raw read + sha256 of the whole file", f"{mb / ver_r:.0f}", f"{mb / raw_h:.0f}", f"{raw_h / ver_r:.2f}"],
         ["read + decode rgb/depth/mask (level 0)", f"{bytes0 / 1e6 / dec_all:.0f}", f"{mb / raw_r:.0f}",
          f"{(bytes0 / dec_all) / (size / raw_r):.2f}"],
     ]
@@ -180,9 +194,9 @@ def main() -> int:
 ### EXR compression ({w}x{h}, one pose; best of 2-3, one core)
 {exr_md}
 
-Chosen: RGB `{fmt.EXR_COMPRESSION['rgb']}`, depth `{fmt.EXR_COMPRESSION['depth']}` (shards/format.py `EXR_COMPRESSION`):
-for RGB the fastest decode at a size within ~10% of the smallest; for float32 depth `zip` is several
-times smaller than `zstd` at about the same decode time (smooth depth suits its predictor).
+Chosen: RGB `{fmt.EXR_COMPRESSION['rgb']}`, depth `{fmt.EXR_COMPRESSION['depth']}` (shards/format.py `EXR_COMPRESSION`).
+Rule: the fastest lossless decode, since every training tuple decodes its poses while storage is
+paid once; measured here the fastest decode is {fastest}. All candidates are lossless.
 
 ### Offline covisibility (one core, Embree, two-room furnished scene)
 {table(["poses K", "directions", "rays", "seconds"], cov_rows)}

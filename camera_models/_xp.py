@@ -144,7 +144,7 @@ class _Torch:
         return bool(self.t.any(x))
 
     def max(self, x):
-        return float(self.t.max(x)) if x.numel() else 0.0
+        return float(self.t.max(x.detach())) if x.numel() else 0.0
 
     def detach(self, x):
         return x.detach()

@@ -215,8 +215,9 @@ def newton2d(xp, fun, tu, tv, x0, y0, iters: int, clamp=None):
     """Solve ``fun(x, y) = (tu, tv)`` by Newton's method with the analytic 2x2 Jacobian.
 
     ``fun(x, y) -> (fu, fv, j11, j12, j21, j22)``. Iterates without gradients for at most ``iters``
-    steps (stopping early once every residual is below a few ulps), then takes one more step with
-    gradients attached, which gives the implicit-function derivative to first order. ``clamp(x, y)``
+    steps (stopping early once every residual is below a few ulps); when the targets require
+    gradients it takes one more step with gradients attached, which gives the implicit-function
+    derivative to first order. ``clamp(x, y)``
     may pull an iterate back into the invertible domain. Returns ``(x, y, residual)``.
     """
     tu_d, tv_d = xp.detach(tu), xp.detach(tv)
@@ -230,18 +231,27 @@ def newton2d(xp, fun, tu, tv, x0, y0, iters: int, clamp=None):
         ru, rv = tu - fu, tv - fv
         return x + (d * ru - b * rv) / det, y + (a * rv - c * ru) / det, ru, rv
 
+    residual = None
     for _ in range(iters):
         x, y, ru, rv = step(x, y, tu_d, tv_d)
         if clamp is not None:
             x, y = clamp(x, y)
-        if xp.max(xp.abs(ru) + xp.abs(rv)) <= stop:
+        residual = xp.abs(ru) + xp.abs(rv)
+        if xp.max(residual) <= stop:
             break
+    if not needs_grad(tu, tv):
+        # the residual before the last update bounds the final one (quadratic convergence)
+        return x, y, residual
     x, y, _, _ = step(x, y, tu, tv)
     if clamp is not None:
         x, y = clamp(x, y)
     fu, fv, *_ = fun(xp.detach(x), xp.detach(y))
-    residual = xp.abs(fu - tu_d) + xp.abs(fv - tv_d)
-    return x, y, residual
+    return x, y, xp.abs(fu - tu_d) + xp.abs(fv - tv_d)
+
+
+def needs_grad(*xs) -> bool:
+    """True when any argument is a torch tensor that requires gradients."""
+    return any(getattr(x, "requires_grad", False) for x in xs)
 
 
 def newton_tolerance(xp, x) -> float:

@@ -20,11 +20,10 @@ the model cover the manifold's fisheyes up to 210 deg and beyond.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
-from .base import FisheyeModel, _check_fov, centred, newton2d, newton_tolerance, safe_sqrt
+from .base import FisheyeModel, _check_fov, centred, needs_grad, newton2d, newton_tolerance, safe_sqrt
 
 NEWTON_ITERS = 20
 
@@ -120,13 +119,15 @@ class Fisheye624(FisheyeModel):
         for _ in range(NEWTON_ITERS):
             f, df = self._theta_poly(th)
             th = xp.clip(th - (f - rd_d) / df, 0.0, lim)
-            if xp.max(xp.abs(f - rd_d)) <= stop * (1.0 + xp.max(rd_d)):
+            res = xp.abs(f - rd_d)
+            if xp.max(res) <= stop * (1.0 + xp.max(rd_d)):
                 break
-        f, df = self._theta_poly(th)
-        th = th - (f - rd) / df  # one step with gradients attached
-        f, _ = self._theta_poly(xp.detach(th))
-        ok = xp.abs(f - rd_d) <= newton_tolerance(xp, rd) * (1.0 + rd_d)
-        return th, ok
+        if needs_grad(rd):
+            f, df = self._theta_poly(th)
+            th = th - (f - rd) / df  # one step with gradients attached
+            f, _ = self._theta_poly(xp.detach(th))
+            res = xp.abs(f - rd_d)
+        return th, res <= newton_tolerance(xp, rd) * (1.0 + rd_d)
 
     @classmethod
     def from_fov(cls, fov_deg: float, width: int, height: int, **params) -> "Fisheye624":

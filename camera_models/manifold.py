@@ -322,7 +322,7 @@ def draw_parameters(rng: np.random.Generator, *, aimed: bool = False, long_side:
     content = random_rotation(rng) if panorama else None
     return {
         "model": model, "fov_deg": fov, "aspect": aspect, "width": width, "height": height, "pp_offset": pp,
-        "roll_deg": roll, "tilt_deg": tilt, "tilt_azimuth_deg": az, "shape": shape, "content_rotation": content,
+        "roll_deg": roll, "tilt_deg": tilt, "tilt_azimuth_deg": az, "shape": shape, "content_rotation": content, "aimed": bool(aimed),
     }
 
 

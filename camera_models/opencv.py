@@ -58,7 +58,10 @@ def undistort_radtan(xp, xd, yd, k1, k2, p1, p2, k3, fold_r2: float):
         rmax2 = fold_r2 * (1.0 - 1e-9)
 
         def clamp(x, y):
-            s = xp.sqrt(rmax2 / xp.maximum(x * x + y * y, rmax2))
+            r2 = x * x + y * y
+            if xp.max(r2) <= rmax2:
+                return x, y
+            s = xp.sqrt(rmax2 / xp.maximum(r2, rmax2))
             return x * s, y * s
 
     x, y, res = newton2d(xp, fun, xd, yd, xd, yd, NEWTON_ITERS, clamp)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .base import IntrinsicModel, _check_fov, centred, normalize3, safe_sqrt  # noqa: F401
+from .base import IntrinsicModel, _check_fov, centred, normalize3
 
 
 @dataclasses.dataclass(frozen=True)

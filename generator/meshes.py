@@ -19,6 +19,7 @@ time), so its bytes are identical for the same spec.
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import math
@@ -474,19 +475,48 @@ def door_leaf_mesh(o: dict, t: float, floor_z: float = 0.0) -> tuple[np.ndarray,
 # ------------------------------------------------------------------------------------------------
 # furniture
 # ------------------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=512)
+def _parts_cached(registry_id: int, category: str, key: str) -> tuple:
+    t = _REGISTRIES[registry_id][category]
+    parts = t.build(json.loads(key))
+    return tuple((p.slot, bool(p.solid), bool(p.emitter), np.asarray(p.mesh.vertices, dtype=np.float64).copy(),
+                  np.asarray(p.mesh.faces, dtype=np.int64).copy()) for p in parts)
+
+
+_REGISTRIES: dict[int, dict] = {}
+
+
+def furniture_parts(registry: dict, category: str, params: dict) -> tuple:
+    """The built parts of one furniture object as (slot, solid, emitter, vertices, faces) tuples
+    (object-local), cached per (category, params): placement and meshing build each piece once."""
+    _REGISTRIES[id(registry)] = registry
+    return _parts_cached(id(registry), category, json.dumps(params, sort_keys=True, separators=(",", ":")))
+
+
+def furniture_size(registry: dict, category: str, params: dict) -> tuple[float, float, float]:
+    """Size (sx, sy, sz) of the box centred on the local origin in x, y (z from 0) that bounds every
+    part of the object: the footprint placement checks, measured on the built parts (a category's own
+    ``footprint`` is used only as a lower bound)."""
+    parts = furniture_parts(registry, category, params)
+    v = np.vstack([p[3] for p in parts])
+    sx = 2.0 * float(np.abs(v[:, 0]).max())
+    sy = 2.0 * float(np.abs(v[:, 1]).max())
+    sz = float(v[:, 2].max())
+    fx, fy, fz = registry[category].footprint(params)
+    return (max(sx, float(fx)), max(sy, float(fy)), max(sz, float(fz)))
+
+
 def _build_object(b: _Builder, spec: dict, ob: dict, registry: dict, solid_family) -> None:
     t = registry[ob["category"]]
-    parts = t.build(ob["params"])
+    parts = furniture_parts(registry, ob["category"], ob["params"])
     R = _rot_z(ob["yaw_deg"])
     pos = np.asarray(ob["position"], dtype=np.float64)
     sem = semantic_id(t.semantic) if t.semantic else semantic_id("otherfurniture")
     b.begin(f"obj{ob['id']}_{ob['category']}", ob["category"], t.semantic or "otherfurniture")
-    for part in parts:
-        local = np.asarray(part.mesh.vertices, dtype=np.float64)
-        faces = np.asarray(part.mesh.faces, dtype=np.int64)
+    for slot, part_solid, emitter, local, faces in parts:
         world = local @ R.T + pos
-        mat = int(ob["materials"][part.slot])
-        solid = bool(part.solid) and not bool(part.emitter) and solid_family(mat)
+        mat = int(ob["materials"][slot])
+        solid = part_solid and not emitter and solid_family(mat)
         b.add(world, faces, mat, sem, solid, uv_vertices=local)
     b.end()
 

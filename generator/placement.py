@@ -32,6 +32,7 @@ from lenscope.errors import UserError
 
 from .config import SceneConfig
 from .layout import opening_side, room_walls
+from .meshes import furniture_size
 
 TRIES = 24  #: position draws per piece before giving up on it
 FLAT = 0.03  #: objects lower than this (rugs) may lie on walkable paths
@@ -222,6 +223,8 @@ class _Furnisher:
         self.s, self.rng, self.reg, self.cfg, self.b = state, rng, registry, config, building
         self.next_id = next_id
         self.counts: dict[str, int] = {}
+        self._curtain_window: int | None = None
+        self._curtain_z: float | None = None
 
     # -- bookkeeping --------------------------------------------------------------------------
     def _add(self, cat: str, params: dict, size, xy, z: float, yaw: float, parent: int | None = None) -> Placed:
@@ -238,14 +241,20 @@ class _Furnisher:
     def _sample(self, cat: str) -> tuple[dict, tuple[float, float, float]]:
         t = self.reg[cat]
         params = t.sample_params(self.rng, room_type=self.s.room["type"])
-        return params, tuple(float(v) for v in t.footprint(params))
+        return params, furniture_size(self.reg, cat, params)
 
     # -- single pieces by placement kind --------------------------------------------------------
     def place(self, cat: str, params=None, size=None) -> Placed | None:
         t = self.reg[cat]
         if params is None:
             params, size = self._sample(cat)
-        kind = t.placement
+        kind = placement_of(t, params)
+        if "curtain" in cat and self.s.windows and hasattr(t, "fit"):
+            params, size = self._fit_curtain(cat, params)
+            if params is None:
+                return None
+            self._curtain_window = params.pop("_window")
+            self._curtain_z = float(params["mount_z"])
         for _ in range(6 if kind == "wall" else TRIES):
             cand = {"wall": self._cand_wall, "corner": self._cand_corner, "free": self._cand_free,
                     "wall_hung": self._cand_hung, "ceiling": self._cand_ceiling,
@@ -355,18 +364,32 @@ class _Furnisher:
         xy = (s, d) if axis == "y" else (d, s)
         return xy, self._floor_z() + z, wall_yaw(axis, inward), None
 
+    def _fit_curtain(self, cat, params):
+        """Size a curtain pair to one of the room's windows (wider than the glass, rod above the top)."""
+        w = self.s.windows[int(self.rng.integers(len(self.s.windows)))]
+        room = self.s.room
+        top = min(w["top"] + 0.2, room["height"] - 0.04)
+        to_floor = self.rng.uniform() < 0.6
+        bottom = 0.02 if to_floor else max(w["sill"] - 0.1, self.b["skirting_height"] + 0.02)
+        width = (w["to"] - w["from"]) + float(self.rng.uniform(0.2, 0.6))
+        params = self.reg[cat].fit(params, width=width, height=top - bottom, mount_z=bottom)
+        params["_window"] = w["id"]
+        size = furniture_size(self.reg, cat, {k: v for k, v in params.items() if k != "_window"})
+        return params, size
+
     def _cand_curtain(self, size):
         sx, sy, sz = size
         room = self.s.room
         w = self.s.windows[int(self.rng.integers(len(self.s.windows)))]
+        if self._curtain_window is not None:
+            w = next(o for o in self.s.windows if o["id"] == self._curtain_window)
         t = self.b["wall_thickness"]
         side = opening_side(w, room)
         face = w["coord"] + side * t / 2
         inset = self.cfg.wall_gap + 0.04 + 1e-4  # clear of the window sill board
         s = (w["from"] + w["to"]) / 2
         d = face + side * (inset + sy / 2)
-        top = min(w["top"] + 0.25, room["height"] - 0.03)
-        z = max(top - sz, 0.01)
+        z = self._curtain_z if self._curtain_z is not None else max(min(w["top"] + 0.25, room["height"] - 0.03) - sz, 0.01)
         inward = side
         xy = (s, d) if w["axis"] == "y" else (d, s)
         return xy, self._floor_z() + z, wall_yaw(w["axis"], inward), None
@@ -446,6 +469,12 @@ class _Furnisher:
         params, size = self._sample(cat)
         a = anchor.obj
         c, yaw = a["position"], a["yaw_deg"]
+        slots_fn = getattr(self.reg[a["category"]], "chair_slots", None)
+        slots = slots_fn(a["params"], offset=size[1] / 2 + 0.06) if slots_fn is not None else []
+        if slots:
+            for lx, ly, lyaw in slots:
+                self._try_at(cat, params, size, local_to_world_xy(c, yaw, (lx, ly)), c[2], yaw + lyaw)
+            return
         w, d = anchor.size[0], anchor.size[1]
         off = GAP + 0.03
         n = max(1, int((w + 0.1) // max(size[0] + 0.12, 0.55)))
@@ -468,9 +497,22 @@ class _Furnisher:
             ly = anchor.size[1] / 2 + 0.4 + size[1] / 2
             self._try_at(cat, params, size, local_to_world_xy(c, yaw, (0.0, ly)), c[2], yaw)
             return
-        for ly in (anchor.size[1] / 2 + GAP + 0.05 + size[1] / 2, anchor.size[1] / 2 + 0.25 + size[1] / 2):
-            if self._try_at(cat, params, size, local_to_world_xy(c, yaw, (0.0, ly)), c[2], yaw + 180.0):
-                return
+        slots_fn = getattr(self.reg[a["category"]], "chair_slots", None)
+        slots = slots_fn(a["params"], offset=size[1] / 2 + 0.06) if slots_fn is not None else []
+        cands = [(lx, ly, yaw + lyaw) for lx, ly, lyaw in slots] or [
+            (0.0, anchor.size[1] / 2 + GAP + 0.05 + size[1] / 2, yaw + 180.0)]
+        for lx, ly, cyaw in cands:
+            for extra in (0.0, 0.2):
+                ly2 = ly + (extra if ly >= 0 else -extra)
+                if self._try_at(cat, params, size, local_to_world_xy(c, yaw, (lx, ly2)), c[2], cyaw):
+                    return
+
+
+def placement_of(t, params: dict | None = None) -> str:
+    """Placement of a furniture instance (``placement_for`` of the category when it has variants)."""
+    if params is not None and hasattr(t, "placement_for"):
+        return t.placement_for(params)
+    return t.placement
 
 
 def _subtract_intervals(lo: float, hi: float, cuts) -> list[tuple[float, float]]:
@@ -527,7 +569,7 @@ def furnish_room(rng: np.random.Generator, room: dict, openings: list[dict], bui
             continue
         if n_floor() >= max_pieces or (config.density == "sparse" and covered() >= target and n_floor() > 0):
             break
-        p = f.place(cat) or f.place(cat)  # a second draw of params when the first does not fit
+        p = f.place(cat) or f.place(cat) or f.place(cat)  # new params when the first draw does not fit
         if p is not None and dens.groups:
             f.place_group(p)
     pool = [name for name, t in registry.items() if rtype in t.rooms and t.placement in floor_kinds]
@@ -575,7 +617,7 @@ def check_satisfiable(config: SceneConfig, registry: dict) -> None:
             t = registry[cat]
             best = None
             for _ in range(8):
-                sx, sy, _sz = t.footprint(t.sample_params(rng, room_type=rtype))
+                sx, sy, _sz = furniture_size(registry, cat, t.sample_params(rng, room_type=rtype))
                 a, b = sorted((sx, sy))
                 best = (a, b) if best is None or b < best[1] else best
             a, b = best

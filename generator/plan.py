@@ -100,7 +100,9 @@ def draw_plan(spec, ax=None, poses: np.ndarray | None = None, *, registry: dict 
         typ = registry.get(ob["category"])
         if typ is None:
             continue
-        size = typ.footprint(ob["params"])
+        from .meshes import furniture_size
+
+        size = furniture_size(registry, ob["category"], ob["params"])
         corners = _footprint_corners(ob, size)
         on_top = ob.get("parent") is not None
         hung = typ.placement in ("wall_hung", "ceiling")

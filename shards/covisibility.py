@@ -181,26 +181,27 @@ def offline_covisibility(
     counts = counts.reshape(k_count, n)
     normals = normals.reshape(k_count, n, 3)
 
-    # 2. segments from every other centre l to every counted point of k, in one occlusion query
-    kk, ll = np.nonzero(~np.eye(k_count, dtype=bool))  # ordered pairs k != l
-    pair_valid = counts[kk]  # (P, n)
-    pts = points[kk]  # (P, n, 3)
-    src = centres[ll][:, None, :]  # (P, 1, 3)
-    seg = pts - src
-    length = np.linalg.norm(seg, axis=-1)
-    # l must see the surface at p from the same side as k does
-    side_k = np.einsum("pnc,pnc->pn", normals[kk], centres[kk][:, None, :] - pts)
-    side_l = np.einsum("pnc,pnc->pn", normals[kk], src - pts)
-    test = pair_valid & (side_k * side_l > 0) & (length > tolerance)
-    visible = pair_valid & (length <= tolerance)  # l stands (almost) at the point
-    if np.any(test):
-        seg_dirs = seg[test] / length[test][:, None]
-        occ = scene.occluded(np.broadcast_to(src, pts.shape)[test], seg_dirs, length[test] - tolerance)
-        visible[test] = ~occ
-    n_counted = pair_valid.sum(axis=1)
-    frac = np.where(n_counted > 0, visible.sum(axis=1) / np.maximum(n_counted, 1), 0.0)
-    directed = np.eye(k_count)
-    directed[kk, ll] = frac  # directed[k, l] = cov(k -> l)
+    # 2. segments from every other centre l to every counted point of k, in one occlusion query.
+    # Arrays are indexed [k, l, i]; dot products go through matmuls instead of (K, K, n, 3) gathers.
+    n_dot_p = np.einsum("kic,kic->ki", normals, points)
+    side_k = np.einsum("kic,kc->ki", normals, centres) - n_dot_p  # n . (c_k - p)
+    side_l = np.einsum("kic,lc->kli", normals, centres) - n_dot_p[:, None, :]  # n . (c_l - p)
+    sq = np.einsum("kic,kic->ki", points, points)[:, None, :] + np.einsum("lc,lc->l", centres, centres)[None, :, None] \
+        - 2.0 * np.einsum("kic,lc->kli", points, centres)
+    length = np.sqrt(np.clip(sq, 0.0, None))  # |p - c_l|
+    counted = counts[:, None, :] & ~np.eye(k_count, dtype=bool)[:, :, None]
+    test = counted & (side_k[:, None, :] * side_l > 0) & (length > tolerance)
+    visible = counted & (length <= tolerance)  # l stands (almost) at the point
+    k_idx, l_idx, i_idx = np.nonzero(test)
+    if k_idx.size:
+        src = centres[l_idx]
+        seg = points[k_idx, i_idx] - src
+        seg_len = np.linalg.norm(seg, axis=1)
+        occ = scene.occluded(src, seg / seg_len[:, None], seg_len - tolerance)
+        visible[k_idx, l_idx, i_idx] = ~occ
+    n_counted = counts.sum(axis=1).astype(np.float64)  # (K,)
+    directed = np.where(n_counted[:, None] > 0, visible.sum(axis=2) / np.maximum(n_counted, 1)[:, None], 0.0)
+    np.fill_diagonal(directed, 1.0)  # directed[k, l] = cov(k -> l)
     cov = np.minimum(directed, directed.T).astype(np.float32)
     np.fill_diagonal(cov, 1.0)
     return cov

@@ -30,7 +30,7 @@ LEVEL_FACTORS: dict[int, int] = {0: 1, 1: 4, 2: 8}
 #: per-pose modalities a reader can ask for
 MODALITIES = ("rgb", "depth", "mask", "rays")
 #: EXR compression per image modality, chosen by measurement (docs/performance.md, bench_shards)
-EXR_COMPRESSION = {"rgb": "zstd", "depth": "zip", "rays": "zip"}
+EXR_COMPRESSION = {"rgb": "zstd", "depth": "zstd", "rays": "zstd"}
 #: how each modality is reduced to a low-resolution level (documented in docs/shard_format.md)
 REDUCTIONS = {"rgb": "area-mean", "depth": "min-valid", "mask": "any", "rays": "mean-normalised"}
 

@@ -68,6 +68,12 @@ class LRUCache:
                 _, dropped = self._items.popitem(last=False)
                 self.size -= dropped.nbytes
 
+    def __getstate__(self):
+        return {"capacity": self.capacity}  # a copy starts empty (e.g. in a DataLoader worker)
+
+    def __setstate__(self, state):
+        self.__init__(state["capacity"])
+
     def clear(self) -> None:
         with self._lock:
             self._items.clear()
@@ -110,7 +116,6 @@ class ShardReader:
         state = self.__dict__.copy()
         state["_fh"] = state["_pid"] = None
         state["_lock"] = None
-        state["cache"] = LRUCache(self.cache.capacity)
         return state
 
     def __setstate__(self, state):

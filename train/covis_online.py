@@ -5,11 +5,14 @@ when ``Y = R_j^T (X - t_j)`` projects through j's camera model (in front of j, i
 area), the nearest pixel q* of that projection is a valid pixel of j whose ray is within 3.6 degrees
 of ``Y / |Y|``, and ``| |Y| - d_j(q*) | <= 0.10 m + 0.05 d_j(q*)`` (not occluded).
 
-Nearest ray: the paper's ``q* = argmax_q <Y/|Y|, r_j(q)>`` is found by projecting Y and rounding to
-the nearest pixel centre. The projected point is the exact continuous maximiser (its ray *is*
-Y/|Y|), so the rounded pixel's ray is within half a pixel diagonal of it: it is the argmax up to the
-pixel pitch (about 1 degree at 96 px for a 90 degree view, less than the 3.6 degree gate), and
-exactly the argmax wherever the model's pixel pitch is locally uniform.
+Nearest ray: the paper's ``q* = argmax_q <Y/|Y|, r_j(q)>`` over the valid pixels of j is found by
+projecting Y through j's model, rounding to the nearest pixel (clamped into the image, so points
+just outside the frame still meet the border rays) and taking the best valid ray of that pixel's
+3x3 neighbourhood. The projection is the exact continuous maximiser (its ray *is* Y/|Y|), so this
+is the argmax except where the nearest valid ray lies more than one pixel away (a hole in j's mask
+wider than a pixel) or the point does not project at all (behind a rectilinear camera, where the
+best ray is far beyond the 3.6 degree gate anyway). The tests compare it with the brute-force
+argmax.
 
 ``cov(i -> j)`` is the share of the valid pixels of i that pass; ``c_ij`` is the mean of both
 directions; a tuple is kept when the graph with edges ``c_ij > 0.25`` is connected.
@@ -58,16 +61,31 @@ def directional_covisibility(vi: CheckView, vj: CheckView, angle_deg: float = AN
     ok &= np.isfinite(pix).all(-1) & (np.abs(pix) < 1e7).all(-1)
     pix = np.where(ok[:, None], pix, 0.0)
     h, w = vj.mask.shape
-    qu = np.rint(pix[:, 0]).astype(np.int64)
-    qv = np.rint(pix[:, 1]).astype(np.int64)
-    ok &= (qu >= 0) & (qu < w) & (qv >= 0) & (qv < h)
-    qu = np.where(ok, qu, 0)
-    qv = np.where(ok, qv, 0)
-    ok &= vj.mask[qv, qu]
-    rq = vj.rays[qv, qu].astype(np.float64)
-    cos = np.einsum("ij,ij->i", rq, Y) / np.maximum(ny, 1e-12)
-    ok &= cos >= math.cos(math.radians(angle_deg))
-    dq = vj.depth[qv, qu].astype(np.float64)
+    # nearest pixel of the projection, clamped into the image, then the best valid ray of its
+    # 3x3 neighbourhood (the paper's argmax over the valid rays, up to the pixel pitch)
+    qu0 = np.clip(np.rint(pix[:, 0]).astype(np.int64), 0, w - 1)
+    qv0 = np.clip(np.rint(pix[:, 1]).astype(np.int64), 0, h - 1)
+    yn = Y / np.maximum(ny, 1e-12)[:, None]
+    gate = math.cos(math.radians(angle_deg))
+    bu, bv = qu0, qv0
+    best = np.where(vj.mask[qv0, qu0], np.einsum("ij,ij->i", vj.rays[qv0, qu0].astype(np.float64), yn), -2.0)
+    # the 3x3 search only where the nearest pixel is invalid or misses the gate
+    redo = np.nonzero(ok & (best < gate))[0]
+    if redo.size:
+        bu, bv, best = bu.copy(), bv.copy(), best.copy()
+        yr = yn[redo]
+        for dv in (-1, 0, 1):
+            for du in (-1, 0, 1):
+                cu = np.clip(qu0[redo] + du, 0, w - 1)
+                cv = np.clip(qv0[redo] + dv, 0, h - 1)
+                cos = np.einsum("ij,ij->i", vj.rays[cv, cu].astype(np.float64), yr)
+                cos = np.where(vj.mask[cv, cu], cos, -2.0)
+                better = cos > best[redo]
+                best[redo] = np.where(better, cos, best[redo])
+                bu[redo] = np.where(better, cu, bu[redo])
+                bv[redo] = np.where(better, cv, bv[redo])
+    ok &= best >= gate
+    dq = vj.depth[bv, bu].astype(np.float64)
     ok &= np.abs(ny - dq) <= abs_tol + rel_tol * dq
     return float(ok.sum()) / n
 

@@ -17,8 +17,9 @@ cross the poles correctly.
 RGB is bilinear; depth and mask take the nearest panorama pixel (no blending across depth edges;
 radial depth is invariant under rotations about the optical centre, so it stays exact). With
 ``supersample=2`` the view is rendered at twice the resolution and reduced 2x2: RGB by the box
-mean, depth and mask valid-aware (a pixel is valid when at least two of its four samples are and
-they agree within 5 %; its depth is the mean of the valid samples), never blending across edges.
+mean, depth and mask valid-aware: a pixel is valid when at least two of its four samples are; its
+depth is the mean of the valid samples when they agree within 5 %, else their (lower) median, one
+of the samples, so depth is never blended across an edge.
 
 There are two paths with the same result: numpy + OpenCV on the CPU (:func:`resample`) and torch
 ``grid_sample`` on any device, CUDA included (:func:`resample_torch`).
@@ -235,14 +236,16 @@ def _downsample2(rgb, depth, rel_tol: float = 0.05):
     out_d = None
     if depth is not None:
         h2, w2 = depth.shape
-        s = depth.reshape(h2 // 2, 2, w2 // 2, 2)
+        s = depth.reshape(h2 // 2, 2, w2 // 2, 2).transpose(0, 2, 1, 3).reshape(h2 // 2, w2 // 2, 4)
         v = s > 0
-        cnt = v.sum((1, 3))
-        dmax = s.max((1, 3))
-        dmin = np.where(v, s, np.float32(np.inf)).min((1, 3))
-        mean = s.sum((1, 3)) / np.maximum(cnt, 1)
-        ok = (cnt >= 2) & (dmax <= dmin * (1.0 + rel_tol))
-        out_d = np.where(ok, mean, 0.0).astype(np.float32)
+        cnt = v.sum(-1)
+        srt = np.sort(np.where(v, s, np.float32(np.inf)), axis=-1)
+        med = np.take_along_axis(srt, np.maximum(cnt - 1, 0)[..., None] // 2, axis=-1)[..., 0]
+        dmin = srt[..., 0]
+        dmax = np.where(cnt > 0, np.take_along_axis(srt, np.maximum(cnt - 1, 0)[..., None], axis=-1)[..., 0], 0)
+        mean = s.sum(-1) / np.maximum(cnt, 1)
+        agree = dmax <= dmin * (1.0 + rel_tol)
+        out_d = np.where(cnt >= 2, np.where(agree, mean, med), 0.0).astype(np.float32)
     return out_rgb, out_d
 
 
@@ -336,13 +339,15 @@ def resample_torch(pano_t, camera: Any, R, supersample: int = 1) -> dict:
         if out["depth"] is not None:
             d = out["depth"]
             h2, w2 = d.shape
-            s = d.reshape(h2 // 2, 2, w2 // 2, 2)
+            s = d.reshape(h2 // 2, 2, w2 // 2, 2).permute(0, 2, 1, 3).reshape(h2 // 2, w2 // 2, 4)
             v = s > 0
-            cnt = v.sum((1, 3))
-            dmax = s.amax((1, 3))
-            dmin = torch.where(v, s, torch.full_like(s, 3.4e38)).amin((1, 3))
-            mean = s.sum((1, 3)) / cnt.clamp_min(1)
-            ok = (cnt >= 2) & (dmax <= dmin * 1.05)
-            out["depth"] = torch.where(ok, mean, torch.zeros_like(mean))
+            cnt = v.sum(-1)
+            srt = torch.sort(torch.where(v, s, torch.full_like(s, float("inf"))), dim=-1).values
+            idx = (cnt - 1).clamp_min(0)
+            med = torch.gather(srt, -1, (idx // 2)[..., None])[..., 0]
+            dmax = torch.gather(srt, -1, idx[..., None])[..., 0]
+            agree = dmax <= srt[..., 0] * 1.05
+            mean = s.sum(-1) / cnt.clamp_min(1)
+            out["depth"] = torch.where(cnt >= 2, torch.where(agree, mean, med), torch.zeros_like(mean))
     out["mask"] = out["depth"] > 0 if out["depth"] is not None else None
     return out

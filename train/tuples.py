@@ -288,7 +288,7 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
     ``views`` follow the per-view contract (module docstring) resized to ``bucket`` (h, w) (native
     size when None); ``record`` is the tuple's sampling-log entry and holds ``"scale"`` (metres).
     """
-    if not 2 <= K <= 8 and K != 1:
+    if not 2 <= K <= 8:
         raise ValueError(f"K must be in [2, 8], got {K}")
     if bucket is not None and (bucket[0] % 14 or bucket[1] % 14):
         raise ValueError(f"bucket sides must be multiples of 14, got {bucket}")

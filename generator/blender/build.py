@@ -111,7 +111,7 @@ def _free_point(scene, p: np.ndarray, clearance: float) -> bool:
     return True
 
 
-def probe_poses(scene, spec: dict, vertices: np.ndarray, k: int = 2) -> list[np.ndarray]:
+def probe_poses(scene, spec: dict, vertices: np.ndarray, k: int = 1) -> list[np.ndarray]:
     """Up to ``k`` free camera poses (OpenCV c2w) for the exposure probe: points in the largest rooms."""
     cands = []
     rooms = sorted(spec.get("rooms", []), key=lambda r: (-(r["rect"][2] - r["rect"][0]) * (r["rect"][3] - r["rect"][1]), r["id"]))

@@ -344,6 +344,7 @@ def make_material(record: dict, texture_root: str | None = None) -> bpy.types.Ma
         _textured(g, record["params"], tex, Path(texture_root))
     else:
         GRAPHS[family](g, record["params"])
+    mat.use_fake_user = True  # saved even when no face uses it: the .blend holds every spec material
     mat["lenscope_family"] = family
     mat["lenscope_id"] = int(record["id"])
     bc = record["params"].get("base_color", record["params"].get("color", [0.8, 0.8, 0.8]))

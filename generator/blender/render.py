@@ -238,7 +238,7 @@ def render_preview(blend_path: str | os.PathLike, c2w: np.ndarray | None, out_pn
     import io
 
     scene = open_blend(blend_path)
-    settings = RenderSettings(width=width, height=height, samples=samples, denoise=samples >= 8,
+    settings = RenderSettings(width=width, height=height, samples=samples, denoise=samples >= 16,
                               device=device, threads=threads, persistent_data=False)
     apply_settings(scene, settings)
     select_device(scene, device)

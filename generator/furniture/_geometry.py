@@ -120,13 +120,6 @@ def lathe(profile, sections: int = SECTIONS) -> trimesh.Trimesh:
     return trimesh.creation.revolve(np.asarray(profile, dtype=float), sections=sections)
 
 
-def tube(r_out: float, r_in: float, z0: float, z1: float, sections: int = SECTIONS) -> trimesh.Trimesh:
-    """Open-ended thick-walled vertical tube (lamp shades, pots) as a closed annular solid."""
-    prof = [(r_in, z0), (r_out, z0), (r_out, z1), (r_in, z1)]
-    # revolve of a closed loop not touching the axis gives a torus-like closed solid
-    return trimesh.creation.revolve(np.array(prof + [prof[0]], dtype=float), sections=sections)
-
-
 def frustum_shell(r0: float, r1: float, z0: float, z1: float, t: float, sections: int = SECTIONS) -> trimesh.Trimesh:
     """Thin conical shell (lamp shade) from radius r0 at z0 to r1 at z1, wall thickness t, open ends."""
     prof = [(r0 - t, z0), (r0, z0), (r1, z1), (r1 - t, z1), (r0 - t, z0)]

@@ -20,7 +20,8 @@ class KitchenCounter(FurnitureType):
     rooms = ("kitchen",)
     slots = {"body": CASE, "fronts": CASE, "handles": METAL + ("wood_oak",), "worktop": WORKTOP,
              "plinth": CASE + ("metal_brushed",), "sink": ("metal_brushed", "metal_chrome", "ceramic"),
-             "tap": ("metal_chrome", "metal_brushed"), "hob": ("ceramic", "metal_brushed", "metal_painted")}
+             "tap": ("metal_chrome", "metal_brushed"), "hob": ("ceramic", "metal_brushed", "metal_painted"),
+             "oven": ("metal_brushed", "metal_painted"), "oven_glass": ("glass",)}
     max_triangles = 2500
 
     def _sample(self, rng, room_type):
@@ -34,6 +35,7 @@ class KitchenCounter(FurnitureType):
             "modules": n, "drawer_modules": int(rng.integers(0, n + 1)), "handle": choice(rng, HANDLES),
             "sink": sink, "sink_module": int(rng.integers(0, n)), "sink_double": bool(rng.uniform() < 0.3),
             "hob": hob, "hob_module": int(rng.integers(0, n)), "tap_height": uniform(rng, 0.2, 0.35),
+            "oven": bool(hob and rng.uniform() < 0.7),
         }
 
     def _layout(self, p):
@@ -55,6 +57,18 @@ class KitchenCounter(FurnitureType):
         margin = 0.05
         return a + margin, -d / 2 + 0.1, b - margin, d / 2 - 0.08
 
+    @staticmethod
+    def _oven(a: float, b: float, z0: float, z1: float, y_front: float) -> list:
+        """Built-in oven front for the module [a, b]: control strip, door, bar handle; glass window last."""
+        yb, yp = y_front - FRONT, y_front - 0.025
+        g_ = 0.004
+        zc = z1 - 0.1
+        door_top = zc - g_
+        return [g.box(a + g_, b - g_, yb, yp, zc, z1 - g_),
+                g.box(a + g_, b - g_, yb, yp - 0.004, z0 + g_, door_top),
+                g.box(a + 0.08, b - 0.08, yp, y_front, door_top - 0.05, door_top - 0.03),
+                g.box(a + 0.07, b - 0.07, yp - 0.004, yp, z0 + 0.12, door_top - 0.1)]
+
     def footprint(self, p):
         s, _ = self._layout(p)
         h = p["height"] + (p["tap_height"] if s is not None else 0.0)
@@ -68,9 +82,12 @@ class KitchenCounter(FurnitureType):
         s, hob = self._layout(p)
         body = g.box(-w / 2, w / 2, -d / 2, d / 2 - FRONT - 0.02, ph, zt)
         plinth = g.box(-w / 2, w / 2, -d / 2, d / 2 - FRONT - 0.07, 0.0, ph)
-        panels, knobs = [], []
+        panels, knobs, oven = [], [], []
         for i in range(n):
             a, b = self._module_x(p, i)
+            if i == hob and p.get("oven", False):
+                oven += self._oven(a, b, ph, zt, d / 2 - 0.02)
+                continue
             drawers = i < p["drawer_modules"] and i != s
             nd = 3 if drawers else (2 if b - a > 0.7 else 1)
             pa, kn = fronts(a, b, ph, zt, d / 2 - 0.02, nd, drawers, p["handle"])
@@ -80,6 +97,9 @@ class KitchenCounter(FurnitureType):
                  Part("fronts", g.merge(panels), "fronts")]
         if knobs:
             parts.append(Part("handles", g.merge(knobs), "handles"))
+        if oven:
+            parts.append(Part("oven", g.merge(oven[:-1]), "oven"))
+            parts.append(Part("oven_glass", oven[-1], "oven_glass", solid=False))
         # worktop: full slab, or four strips around the sink opening
         if s is None:
             top = [g.box(-w / 2, w / 2, -d / 2, d / 2, zt, h)]

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from . import _geometry as g
 from .base import METAL, FurnitureType, Part, bounds_of, centre_parts, choice, register, uniform

@@ -7,7 +7,7 @@ import math
 import trimesh
 
 from . import _geometry as g
-from .base import LEGS, UPHOLSTERY, FurnitureType, Part, Surface, centre_parts, choice, register, uniform
+from .base import LEGS, UPHOLSTERY, FurnitureType, Part, centre_parts, choice, register, uniform
 
 
 def _legs(p: dict, w: float, d: float, inset: float) -> list:
@@ -28,8 +28,15 @@ def _legs(p: dict, w: float, d: float, inset: float) -> list:
 
 
 def _upholstered(p: dict, n_seat: int) -> list[Part]:
-    """Sofa/armchair body: legs or plinth, base, arms, back frame, seat and back cushions."""
-    w, d, h = p["width"], p["depth"], p["height"]
+    """Sofa/armchair body: legs or plinth, base, arms, back frame, seat and back cushions.
+
+    With ``chaise`` "left"/"right" the seat on that end runs forward to the full ``chaise_depth``
+    (an L-shaped sofa); the footprint depth is then ``chaise_depth``.
+    """
+    w, h = p["width"], p["height"]
+    chaise = p.get("chaise", "none")
+    d_main = p["depth"]
+    D = p["chaise_depth"] if chaise != "none" else d_main
     seat_h, lh = p["seat_height"], p["leg_height"]
     arm = p["arm_style"]
     aw = 0.0 if arm == "none" else p["arm_width"]
@@ -38,25 +45,40 @@ def _upholstered(p: dict, n_seat: int) -> list[Part]:
     cush_t = p["cushion_thickness"]
     rad = p["cushion_round"]
     x0, x1 = -w / 2, w / 2
-    y0, y1 = -d / 2, d / 2
+    y0 = -D / 2
+    y1 = y0 + d_main  # front of the main seat
+    ix0, ix1 = x0 + aw, x1 - aw
+    sw = (ix1 - ix0) / n_seat
+    # the chaise takes the end seat on its side: x-range of that seat plus the arm
+    cx0, cx1 = (x0, ix0 + sw) if chaise == "left" else (ix1 - sw, x1)
     body, cushions = [], []
-    if p["leg_style"] == "plinth":
-        legs = [g.box(x0 + 0.04, x1 - 0.04, y0 + 0.04, y1 - 0.04, 0.0, lh)]
-    else:
-        legs = _legs(p, w, d, 0.05)
     base_top = seat_h - cush_t
     body.append(g.box(x0, x1, y0, y1, lh, base_top))
+    if chaise != "none":
+        body.append(g.box(cx0, cx1, y1, y0 + D, lh, base_top))
+    if p["leg_style"] == "plinth":
+        legs = [g.box(x0 + 0.04, x1 - 0.04, y0 + 0.04, y1 - 0.04, 0.0, lh)]
+        if chaise != "none":
+            legs.append(g.box(cx0 + 0.04, cx1 - 0.04, y1 - 0.04, y0 + D - 0.04, 0.0, lh))
+    else:
+        legs = [m.apply_translation([0, y0 + d_main / 2, 0]) for m in _legs(p, w, d_main, 0.05)]
+        if chaise != "none":
+            # the front leg under the chaise end moves to the chaise's front corner; add the inner one
+            legs = [m.apply_translation([0, D - d_main, 0]) if (m.bounds[0][0] + m.bounds[1][0]) / 2 * (1 if chaise == "right" else -1) > 0
+                    and (m.bounds[0][1] + m.bounds[1][1]) / 2 > y0 + d_main / 2 else m for m in legs]
+            inner_x = cx0 + 0.05 if chaise == "right" else cx1 - 0.05
+            legs += [m.apply_translation([inner_x, y0 + D - 0.05, 0]) for m in _legs(p, 0.0, 0.0, 0.0)[:1]]
     for side in (-1, 1):
         if arm == "none":
             continue
         ax0, ax1 = (x0, x0 + aw) if side < 0 else (x1 - aw, x1)
+        ay1 = y0 + D if (chaise == "left" and side < 0) or (chaise == "right" and side > 0) else y1
         if arm == "rounded":
-            body.append(g.rounded_box(ax0, ax1, y0, y1, lh, ah, min(aw / 2, 0.09), axis="y"))
+            body.append(g.rounded_box(ax0, ax1, y0, ay1, lh, ah, min(aw / 2, 0.09), axis="y"))
         elif arm == "slim":
-            body.append(g.box(ax0, ax1, y0, y1, base_top, ah))
+            body.append(g.box(ax0, ax1, y0, ay1, base_top, ah))
         else:  # "square"
-            body.append(g.box(ax0, ax1, y0, y1, lh, ah))
-    ix0, ix1 = x0 + aw, x1 - aw
+            body.append(g.box(ax0, ax1, y0, ay1, lh, ah))
     body.append(g.rounded_box(ix0 if arm != "none" else x0, ix1 if arm != "none" else x1,
                               y0, y0 + back_t, base_top, h, min(back_t / 2, 0.05), axis="x"))
     seat_y0 = y0 + back_t
@@ -66,14 +88,15 @@ def _upholstered(p: dict, n_seat: int) -> list[Part]:
         back_cush_t = min(0.16, (y1 - seat_y0) * 0.3)
         bw = (ix1 - ix0) / n_back
         for i in range(n_back):
-            cx0 = ix0 + i * bw
-            cushions.append(g.rounded_box(cx0 + 0.005, cx0 + bw - 0.005, seat_y0, seat_y0 + back_cush_t,
+            bx0 = ix0 + i * bw
+            cushions.append(g.rounded_box(bx0 + 0.005, bx0 + bw - 0.005, seat_y0, seat_y0 + back_cush_t,
                                           seat_h, h - 0.04, rad, axis="y"))
-    sw = (ix1 - ix0) / n_seat
     for i in range(n_seat):
-        cx0 = ix0 + i * sw
-        cushions.append(g.rounded_box(cx0 + 0.005, cx0 + sw - 0.005, seat_y0 + back_cush_t * 0.5,
-                                      y1 - 0.005, base_top, seat_h, rad, axis="x"))
+        sx0 = ix0 + i * sw
+        on_chaise = (chaise == "left" and i == 0) or (chaise == "right" and i == n_seat - 1)
+        front = (y0 + D if on_chaise else y1) - 0.005
+        cushions.append(g.rounded_box(sx0 + 0.005, sx0 + sw - 0.005, seat_y0 + back_cush_t * 0.5,
+                                      front, base_top, seat_h, rad, axis="x"))
     return [Part("legs", g.merge(legs), "legs"), Part("body", g.merge(body), "upholstery"),
             Part("cushions", g.merge(cushions), "cushions")]
 
@@ -99,6 +122,10 @@ def _sample_upholstered(rng, width: tuple[float, float], max_seat: int) -> dict:
     if p["leg_style"] == "plinth":
         p["leg_height"] = uniform(rng, 0.04, 0.08)
     p["back_cushions"] = int(rng.integers(0, 2)) * p["seat_cushions"]
+    p["chaise"] = "none"
+    p["chaise_depth"] = uniform(rng, 1.4, 1.7)
+    if max_seat > 1 and p["seat_cushions"] >= 2 and p["width"] >= 2.0:
+        p["chaise"] = choice(rng, ["none", "none", "left", "right"])
     return p
 
 
@@ -118,7 +145,8 @@ class Sofa(FurnitureType):
         return _upholstered(p, p["seat_cushions"])
 
     def footprint(self, p):
-        return (p["width"], p["depth"], p["height"])
+        d = p["chaise_depth"] if p.get("chaise", "none") != "none" else p["depth"]
+        return (p["width"], d, p["height"])
 
 
 @register
@@ -243,3 +271,52 @@ class Chair(FurnitureType):
         seat.append(back)
         return [Part("base", g.merge(base), "base"), Part("frame", g.merge(frame), "frame"),
                 Part("seat", g.merge(seat), "seat")]
+
+
+@register
+class Stool(FurnitureType):
+    """Stool: bar height (with a foot ring) or low; round or square seat; 3-4 legs or a pedestal."""
+
+    name = "stool"
+    semantic = "chair"
+    placement = "free"
+    rooms = ("kitchen", "living_room", "bedroom")
+    slots = {"seat": ("wood_oak", "wood_walnut", "leather", "fabric", "plastic"), "frame": LEGS}
+    max_triangles = 800
+
+    def _sample(self, rng, room_type):
+        bar = room_type == "kitchen" and rng.uniform() < 0.7
+        return {"height": uniform(rng, 0.65, 0.8) if bar else uniform(rng, 0.42, 0.5), "bar": bool(bar),
+                "seat_radius": uniform(rng, 0.16, 0.21), "seat_shape": choice(rng, ["round", "square"]),
+                "seat_thickness": uniform(rng, 0.03, 0.07), "legs": choice(rng, [3, 4, 1]),
+                "splay": uniform(rng, 0.0, 0.06)}
+
+    def _build(self, p):
+        h, r, st = p["height"], p["seat_radius"], p["seat_thickness"]
+        zs = h - st
+        if p["seat_shape"] == "round":
+            seat = g.cylinder(0, 0, zs, h, r, sections=20)
+        else:
+            seat = g.rounded_box(-r, r, -r, r, zs, h, 0.02, axis="z")
+        frame = []
+        n = int(p["legs"])
+        if n == 1:
+            frame.append(g.cylinder(0, 0, 0.0, 0.02, r * 0.9, sections=20))
+            frame.append(g.cylinder(0, 0, 0.02, zs, 0.025, sections=8))
+            if p["bar"]:
+                frame.append(g.cylinder(0, 0, h * 0.38, h * 0.38 + 0.015, r * 0.7, sections=16))
+        else:
+            top_r = r * 0.7
+            foot_r = top_r + p["splay"] * h / 0.5
+            for k in range(n):
+                a = math.pi / 4 + 2 * math.pi * k / n
+                frame.append(g.rod((foot_r * math.cos(a), foot_r * math.sin(a), 0.0),
+                                   (top_r * math.cos(a), top_r * math.sin(a), zs), 0.015, sections=6))
+            if p["bar"]:
+                zr = h * 0.35
+                rr = top_r + (foot_r - top_r) * (1 - zr / zs)
+                for k in range(n):
+                    a0, a1 = math.pi / 4 + 2 * math.pi * k / n, math.pi / 4 + 2 * math.pi * (k + 1) / n
+                    frame.append(g.rod((rr * math.cos(a0), rr * math.sin(a0), zr), (rr * math.cos(a1), rr * math.sin(a1), zr),
+                                       0.01, sections=6))
+        return centre_parts([Part("seat", seat, "seat"), Part("frame", g.merge(frame), "frame")])[0]

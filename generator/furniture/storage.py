@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _geometry as g
-from .base import BOOKS, LEGS, METAL, UPHOLSTERY, WOOD, FurnitureType, Part, Surface, choice, register, uniform
+from .base import BOOKS, LEGS, METAL, UPHOLSTERY, WOOD, FurnitureType, Part, Surface, choice, r4, register, uniform
 
 FRONT = 0.045  # front zone depth: door/drawer thickness (0.02) + handle projection (0.025)
 HANDLES = ("bar", "knob", "none")
@@ -337,7 +337,7 @@ class Bed(FurnitureType):
     def _sample(self, rng, room_type):
         w = choice(rng, [0.9, 1.2, 1.4, 1.6, 1.8, 2.0])
         return {
-            "width": float(w) + 0.06, "length": uniform(rng, 2.05, 2.2),
+            "width": r4(float(w) + 0.06), "length": uniform(rng, 2.05, 2.2),
             "frame_height": uniform(rng, 0.2, 0.38), "mattress_thickness": uniform(rng, 0.16, 0.28),
             "headboard": choice(rng, ["panel", "upholstered", "slats", "none"]),
             "headboard_height": uniform(rng, 0.85, 1.3), "leg_style": choice(rng, ["block", "round", "plinth"]),
@@ -402,3 +402,48 @@ class Bed(FurnitureType):
         if legs:
             parts.append(Part("legs", g.merge(legs), "legs"))
         return parts
+
+
+@register
+class OfficeCabinet(FurnitureType):
+    """Office storage: a filing cabinet (2-4 drawers) or a cupboard with doors, optionally tall."""
+
+    name = "office_cabinet"
+    semantic = "cabinet"
+    placement = "wall"
+    rooms = ("office", "meeting_room")
+    slots = {"body": ("metal_painted", "wood_painted", "wood_oak", "plastic"),
+             "fronts": ("metal_painted", "wood_painted", "wood_oak", "plastic", "glass"), "handles": METAL}
+    max_triangles = 600
+
+    def _sample(self, rng, room_type):
+        variant = choice(rng, ["filing", "cupboard"])
+        if variant == "filing":
+            return {"variant": variant, "width": uniform(rng, 0.4, 0.5), "depth": uniform(rng, 0.55, 0.65),
+                    "height": uniform(rng, 0.7, 1.35), "drawers": int(rng.integers(2, 5)), "doors": 1,
+                    "handle": choice(rng, ["bar", "knob"]), "plinth": uniform(rng, 0.0, 0.05)}
+        return {"variant": variant, "width": uniform(rng, 0.8, 1.2), "depth": uniform(rng, 0.4, 0.5),
+                "height": uniform(rng, 0.75, 2.0), "drawers": 0, "doors": int(rng.integers(1, 3)),
+                "handle": choice(rng, ["bar", "knob", "none"]), "plinth": uniform(rng, 0.0, 0.08)}
+
+    def footprint(self, p):
+        return (p["width"], p["depth"], p["height"])
+
+    def _build(self, p):
+        w, d, h, ph = p["width"], p["depth"], p["height"], p["plinth"]
+        body = [g.box(-w / 2, w / 2, -d / 2, d / 2 - FRONT, 0.0, h)]
+        z0 = max(ph, 0.0)
+        if p["variant"] == "filing":
+            panels, knobs = fronts(-w / 2, w / 2, z0, h - 0.01, d / 2, p["drawers"], True, p["handle"])
+        else:
+            panels, knobs = fronts(-w / 2, w / 2, z0, h - 0.01, d / 2, p["doors"], False, p["handle"])
+        parts = [Part("body", g.merge(body), "body"), Part("fronts", g.merge(panels), "fronts")]
+        if knobs:
+            parts.append(Part("handles", g.merge(knobs), "handles"))
+        return parts
+
+    def surfaces(self, p):
+        if p["height"] > 1.4:
+            return []
+        w, d = p["width"], p["depth"]
+        return [Surface(z=p["height"], rect=(-w / 2 + 0.02, -d / 2 + 0.02, w / 2 - 0.02, d / 2 - FRONT))]

@@ -1,4 +1,4 @@
-"""Wall items and screens: tv (on a stand or wall-hung), picture_frame, curtains, whiteboard.
+"""Wall items and screens: tv (on a stand or wall-hung), picture_frame, curtains, whiteboard, mirror, wall_shelf.
 
 Wall-hung categories put their back on y = -depth/2 (the wall) and their underside on z = 0; the
 params' ``mount_z`` is the suggested height of that underside above the floor.
@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from . import _geometry as g
-from .base import FurnitureType, Part, choice, r4, register, uniform
+from .base import FurnitureType, Part, Surface, choice, r4, register, uniform
 
 
 @register
@@ -222,3 +224,91 @@ class Whiteboard(FurnitureType):
                 tray.append(g.rod((x, fy1 + 0.015, 0.016), (x + 0.12, fy1 + 0.015, 0.016), 0.008, sections=8))
             parts.append(Part("tray", g.merge(tray), "tray"))
         return parts
+
+
+def _disc_y(cx: float, cz: float, r: float, y0: float, y1: float, sections: int = 32):
+    """Disc of radius r facing +Y (axis along Y), centred at (cx, cz) in the wall plane."""
+    t = np.linspace(0.0, 2 * np.pi, sections, endpoint=False)
+    # prism profile coordinates for axis "y" are (z, x); counter-clockwise in that plane
+    prof = np.column_stack([cz + r * np.cos(t), cx + r * np.sin(t)])
+    return g.prism(prof, y0, y1, "y")
+
+
+@register
+class Mirror(FurnitureType):
+    """Wall mirror, rectangular or round, framed or frameless; the mirror face is not solid."""
+
+    name = "mirror"
+    semantic = "mirror"
+    placement = "wall_hung"
+    rooms = ("bathroom", "corridor", "bedroom")
+    slots = {"frame": ("wood_oak", "wood_walnut", "wood_painted", "metal_brushed", "metal_painted"),
+             "mirror": ("metal_chrome",)}
+    max_triangles = 300
+
+    def _sample(self, rng, room_type):
+        shape = choice(rng, ["rect", "rect", "round"])
+        w = uniform(rng, 0.4, 1.2)
+        h = w if shape == "round" else uniform(rng, 0.5, 1.0)
+        return {"shape": shape, "width": w, "height": h, "frame_width": uniform(rng, 0.0, 0.05),
+                "depth": uniform(rng, 0.015, 0.04), "mount_z": uniform(rng, 1.0, 1.3)}
+
+    def footprint(self, p):
+        return (p["width"], p["depth"], p["height"])
+
+    def _build(self, p):
+        w, h, fw, d = p["width"], p["height"], p["frame_width"], p["depth"]
+        y0, y1 = -d / 2, d / 2
+        if p["shape"] == "round":
+            r = w / 2
+            back = _disc_y(0.0, r, r, y0, y1 - 0.004)
+            glass = _disc_y(0.0, r, r - max(fw, 0.005), y1 - 0.004, y1)
+        else:
+            back = g.box(-w / 2, w / 2, y0, y1 - 0.004, 0.0, h)
+            m = max(fw, 0.005)
+            glass = g.box(-w / 2 + m, w / 2 - m, y1 - 0.004, y1, m, h - m)
+            if fw > 0.01:  # a raised frame around the glass
+                back = g.merge([back, g.box(-w / 2, w / 2, y1 - 0.004, y1, 0.0, m), g.box(-w / 2, w / 2, y1 - 0.004, y1, h - m, h),
+                                g.box(-w / 2, -w / 2 + m, y1 - 0.004, y1, m, h - m), g.box(w / 2 - m, w / 2, y1 - 0.004, y1, m, h - m)])
+        return [Part("frame", back, "frame"), Part("mirror", glass, "mirror", solid=False)]
+
+
+@register
+class WallShelf(FurnitureType):
+    """Wall-mounted shelf board (floating or on brackets) whose top holds small objects."""
+
+    name = "wall_shelf"
+    semantic = "shelves"
+    placement = "wall_hung"
+    rooms = ("living_room", "bedroom", "office", "kitchen", "corridor")
+    slots = {"board": ("wood_oak", "wood_walnut", "wood_painted", "metal_painted", "glass"),
+             "brackets": ("metal_painted", "metal_brushed", "wood_oak")}
+    max_triangles = 200
+
+    def _sample(self, rng, room_type):
+        return {"width": uniform(rng, 0.6, 1.5), "depth": uniform(rng, 0.18, 0.3), "thickness": uniform(rng, 0.02, 0.045),
+                "brackets": bool(rng.uniform() < 0.6), "bracket_height": uniform(rng, 0.1, 0.2),
+                "mount_z": uniform(rng, 1.0, 1.6)}
+
+    def _bz(self, p):
+        return p["bracket_height"] if p["brackets"] else 0.0
+
+    def footprint(self, p):
+        return (p["width"], p["depth"], self._bz(p) + p["thickness"])
+
+    def _build(self, p):
+        w, d, t = p["width"], p["depth"], p["thickness"]
+        bz = self._bz(p)
+        parts = [Part("board", g.box(-w / 2, w / 2, -d / 2, d / 2, bz, bz + t), "board")]
+        if bz > 0:
+            br = []
+            for sx in (-1, 1):
+                x = sx * (w / 2 - 0.12)
+                br.append(g.box(x - 0.01, x + 0.01, -d / 2, -d / 2 + 0.015, 0.0, bz))
+                br.append(g.box(x - 0.01, x + 0.01, -d / 2, d / 2 - 0.03, bz - 0.015, bz))
+            parts.append(Part("brackets", g.merge(br), "brackets"))
+        return parts
+
+    def surfaces(self, p):
+        w, d = p["width"], p["depth"]
+        return [Surface(z=self._bz(p) + p["thickness"], rect=(-w / 2 + 0.02, -d / 2 + 0.02, w / 2 - 0.02, d / 2 - 0.02))]

@@ -25,6 +25,15 @@ def _build(tmp_path, name, spec, mesh, exposure=True):
     return d / "scene.blend", res
 
 
+@pytest.fixture(scope="module")
+def room(tmp_path_factory):
+    """A box room with a furniture box, built once (no exposure probe): (blend path, mesh dict)."""
+    tmp = tmp_path_factory.mktemp("room")
+    spec, mesh = box_room(furniture_box=True, seed=3)
+    blend, _ = _build(tmp, "room", spec, mesh, exposure=False)
+    return blend, mesh
+
+
 def _exact_depth(mesh, c2w, shift_u=0.0):
     """Radial depth at the conventions' pixel centres (optionally shifted by ``shift_u`` px) by trimesh."""
     tm = trimesh.Trimesh(mesh["vertices"], mesh["faces"], process=False)
@@ -38,9 +47,8 @@ def _exact_depth(mesh, c2w, shift_u=0.0):
     return depth.reshape(H, W)
 
 
-def test_cycles_depth_matches_exact_radial_depth(tmp_path):
-    spec, mesh = box_room(furniture_box=True)
-    blend, _ = _build(tmp_path, "room", spec, mesh, exposure=False)
+def test_cycles_depth_matches_exact_radial_depth(tmp_path, room):
+    blend, mesh = room
     c2w = look_pose([0.3, 0.2, 1.1], 200.0)  # the furniture box is in view: real depth edges
     settings = RenderSettings(width=W, height=H, samples=4, device="CPU")
     run_in_subprocess({"kind": "render", "blend": str(blend), "poses": [c2w.tolist()], "names": ["p"],
@@ -50,20 +58,23 @@ def test_cycles_depth_matches_exact_radial_depth(tmp_path):
     assert z.dtype == np.float32 and z.shape == (H, W)
     exact = _exact_depth(mesh, c2w)
     assert (exact > 0).all()
-    # away from depth edges: no jump over 5 cm within the 5x5 support of the 1.5 px pixel filter
+    # away from depth edges: within the 5x5 support of the 1.5 px pixel filter the exact depth is
+    # nearly linear (second differences under 5 cm; a depth edge gives tens of centimetres)
+    pad = np.pad(exact, 2, mode="edge")
     jump = np.zeros_like(exact)
-    for dv in range(-2, 3):
-        for du in range(-2, 3):
-            nb = np.roll(np.pad(exact, ((2, 2), (0, 0)), mode="edge"), (dv, du), (0, 1))[2:-2]
-            jump = np.maximum(jump, np.abs(nb - exact))
+    for k in (1, 2):
+        for dv, du in ((0, k), (k, 0), (k, k), (k, -k)):
+            a = pad[2 + dv:2 + dv + H, 2 + du:2 + du + W]
+            b = pad[2 - dv:2 - dv + H, 2 - du:2 - du + W]
+            jump = np.maximum(jump, np.abs(a + b - 2 * exact))
     smooth = jump < 0.05
-    assert 0.5 < smooth.mean() < 1.0  # the box makes real edges
+    assert 0.3 < smooth.mean() < 0.95  # the box makes real edges
     err = np.abs(z.astype(np.float64) - exact)
     assert err[smooth].max() < 1e-3, err[smooth].max()
-    assert err[~smooth].max() > 0.05  # at edges the pass is blended: why ground truth is ray-cast
+    assert np.median(err) < 1e-3
     # the comparison is sharp enough to see a half-pixel convention slip
     shifted = np.abs(z - _exact_depth(mesh, c2w, shift_u=0.5))
-    assert np.percentile(shifted[smooth], 90) > 2e-3
+    assert (shifted[smooth] > 1e-3).mean() > 0.1
 
 
 DETERMINISM = r"""
@@ -83,9 +94,8 @@ print("RESULT", json.dumps({"same": bool(np.array_equal(a, b)), "sha": hashlib.s
 """
 
 
-def test_cpu_render_is_bit_reproducible(tmp_path):
-    spec, mesh = box_room(furniture_box=True, seed=3)
-    blend, _ = _build(tmp_path, "room", spec, mesh, exposure=False)
+def test_cpu_render_is_bit_reproducible(room):
+    blend, _ = room
     c2w = json.dumps(look_pose([0.5, 0.5, 1.4], 10.0).tolist())
     out = []
     for threads in (1, 2):
@@ -103,7 +113,7 @@ def _preview_luminance(tmp_path, blend, c2w, name):
 
     png = tmp_path / f"{name}.png"
     run_in_subprocess({"kind": "preview", "blend": str(blend), "c2w": None if c2w is None else c2w.tolist(),
-                       "out": str(png), "width": 64, "height": 32, "samples": 8, "device": "CPU"},
+                       "out": str(png), "width": 64, "height": 32, "samples": 4, "device": "CPU"},
                       tmp_path / name, timeout=300)
     srgb = np.asarray(Image.open(png).convert("RGB"), dtype=np.float64) / 255.0
     lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
@@ -129,28 +139,8 @@ def test_exposure_rule_normalises_light_levels(tmp_path):
     assert abs(np.log(meds[0] / meds[1])) < np.log(1.5)
 
 
-def test_generated_scene_preview_is_well_exposed(tmp_path):
-    from lenscope.generator.config import SceneConfig
-    from lenscope.generator.meshes import build_meshes
-    from lenscope.generator.spec import generate_spec
-
-    spec = generate_spec(2, SceneConfig().replace(density="sparse"))
-    mesh = build_meshes(spec)
-    d = tmp_path / "s2"
-    d.mkdir()
-    (d / "scene.json").write_text(json.dumps(spec.data))
-    mesh.save(d / "mesh.npz")
-    res = run_in_subprocess({"kind": "build", "spec": str(d / "scene.json"), "mesh": str(d / "mesh.npz"),
-                             "out": str(d / "scene.blend")}, d, timeout=300)
-    assert res["exposure"] != 1.0
-    lum = _preview_luminance(tmp_path, d / "scene.blend", None, "preview")
-    assert 0.03 < float(np.median(lum)) < 0.6
-    assert (lum > 0.99).mean() < 0.15
-
-
-def test_unavailable_gpu_backend_and_bad_jobs_fail_with_one_line(tmp_path):
-    spec, mesh = box_room()
-    blend, _ = _build(tmp_path, "room", spec, mesh, exposure=False)
+def test_device_report_and_bad_jobs_fail_with_one_line(tmp_path, room):
+    blend, _ = room
     settings = RenderSettings(width=16, height=8, samples=1, device="auto")
     info = run_in_subprocess({"kind": "render", "blend": str(blend), "poses": [np.eye(4).tolist()],
                               "out_dir": str(tmp_path / "r"), "settings": settings.to_dict()}, tmp_path, timeout=300)

@@ -36,13 +36,13 @@ def test_farm_on_a_local_ray_cluster(tmp_path) -> None:
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         report = run_farm([21, 22], preset="test", density="sparse", out=tmp_path / "out", device="CPU",
-                          ray_address="auto", block=2, config=config, show=False)
+                          ray_address="auto", block=3, config=config, show=False)
     finally:
         ray.shutdown()
     assert report.backend.startswith("Ray")
     assert not report.failed, [r.error for r in report.failed]
     assert report.count("done", "build") == 2 and report.count("done", "finish") == 2
-    assert report.count("done", "render") >= 2
+    assert report.count("done", "render") == 2  # one block of <= 3 poses per seed
     assert report.seconds_per_panorama() > 0
     for seed in (21, 22):
         d = tmp_path / "out" / "scenes" / str(seed)
@@ -52,7 +52,7 @@ def test_farm_on_a_local_ray_cluster(tmp_path) -> None:
         assert ShardReader(tmp_path / "out" / "shards" / f"scene-{seed}.tar").scenes() == [str(seed)]
     # a rerun on the local pool finds everything done
     again = run_farm([21, 22], preset="test", density="sparse", out=tmp_path / "out", device="CPU", workers=2,
-                     block=2, config=config, show=False)
+                     block=3, config=config, show=False)
     assert again.count("skipped") == len(again.results) and not again.failed
     assert "skipped" in again.table()
 

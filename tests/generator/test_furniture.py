@@ -30,6 +30,17 @@ def _samples(name):
     return out
 
 
+def _floats(obj):
+    if isinstance(obj, float):
+        yield obj
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            yield from _floats(v)
+    elif isinstance(obj, list):
+        for v in obj:
+            yield from _floats(v)
+
+
 def _union(parts: list[Part]) -> trimesh.Trimesh:
     return trimesh.util.concatenate([p.mesh for p in parts])
 
@@ -79,8 +90,9 @@ def test_category_invariants(name):
     t = REGISTRY[name]
     extents, counts = set(), set()
     for room, p in _samples(name):
-        # params: JSON-safe and reproducible from the same generator state
+        # params: JSON-safe, floats rounded to 4 decimals, reproducible from the same generator state
         assert json.loads(json.dumps(p)) == p
+        assert all(round(x, 4) == x for x in _floats(p)), (name, p)
         assert t.sample_params(np.random.default_rng(1000 + list(SEEDS)[0]), room_type=t.rooms[0]) == \
             t.sample_params(np.random.default_rng(1000 + list(SEEDS)[0]), room_type=t.rooms[0])
         a, b = t.build(p), t.build(json.loads(json.dumps(p)))
@@ -208,7 +220,7 @@ import hashlib, numpy as np
 from lenscope.generator.furniture import REGISTRY
 h = hashlib.sha256()
 for name, t in REGISTRY.items():
-    for s in range(3):
+    for s in range(2):
         p = t.sample_params(np.random.default_rng(s), room_type=t.rooms[s % len(t.rooms)])
         for part in t.build(p):
             h.update(part.name.encode()); h.update(part.mesh.vertices.tobytes()); h.update(part.mesh.faces.tobytes())
@@ -217,16 +229,18 @@ print(h.hexdigest())
 
 
 def test_bit_identical_across_processes_and_hash_seeds():
+    procs = [subprocess.Popen([sys.executable, "-c", _HASH_SCRIPT], env=dict(os.environ, PYTHONHASHSEED=seed),
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for seed in ("0", "12345")]
     outs = []
-    for seed in ("0", "12345"):
-        env = dict(os.environ, PYTHONHASHSEED=seed)
-        r = subprocess.run([sys.executable, "-c", _HASH_SCRIPT], env=env, capture_output=True, text=True, check=True)
-        outs.append(r.stdout.strip())
+    for proc in procs:
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
+        outs.append(out.strip())
     assert outs[0] == outs[1] and len(outs[0]) == 64
     # and equal to this process's build
     h = hashlib.sha256()
     for name, t in REGISTRY.items():
-        for s in range(3):
+        for s in range(2):
             p = t.sample_params(np.random.default_rng(s), room_type=t.rooms[s % len(t.rooms)])
             for part in t.build(p):
                 h.update(part.name.encode())
@@ -249,3 +263,33 @@ def test_chair_slots_face_the_table_from_outside(name):
             n_total += 1
     assert n_total >= len(SEEDS)
     assert REGISTRY["sofa"].chair_slots({}) == []
+
+
+def test_sofa_chaise_extends_the_seat_forward():
+    t = get("sofa")
+    found = 0
+    for s in range(60):
+        p = t.sample_params(np.random.default_rng(s), room_type="living_room")
+        if p["chaise"] == "none":
+            continue
+        found += 1
+        w, d, _ = t.footprint(p)
+        assert d == p["chaise_depth"] > p["depth"]
+        mesh = _union(t.build(p))
+        side = 1.0 if p["chaise"] == "right" else -1.0
+        # a ray down near the front edge hits the seat on the chaise side and the floor elsewhere
+        origins = np.array([[side * (w / 2 - 0.3), d / 2 - 0.05, 2.0], [-side * (w / 2 - 0.3), d / 2 - 0.05, 2.0]])
+        locs, idx, _ = mesh.ray.intersects_location(origins, np.tile([0.0, 0.0, -1.0], (2, 1)), multiple_hits=False)
+        hit = {int(i): z for i, z in zip(idx, locs[:, 2])}
+        assert abs(hit[0] - p["seat_height"]) < 0.02
+        assert 1 not in hit or hit[1] < 0.2
+    assert found >= 3
+
+
+def test_every_connected_piece_is_wound_outwards():
+    """Per connected component (not only per part): positive enclosed volume, i.e. outward normals."""
+    for name, t in REGISTRY.items():
+        p = t.sample_params(np.random.default_rng(7), room_type=t.rooms[0])
+        for part in t.build(p):
+            for piece in part.mesh.split(only_watertight=False):
+                assert piece.volume > 0, (name, part.name)

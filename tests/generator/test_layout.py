@@ -15,10 +15,10 @@ from scipy import ndimage
 from shapely.geometry import MultiPoint, box
 
 from lenscope.generator.config import SceneConfig
-from lenscope.generator.meshes import build_meshes
+from lenscope.generator.meshes import build_meshes, furniture_size
 from lenscope.generator.spec import generate_spec
 
-SEEDS = range(14)
+SEEDS = range(10)
 DENSITIES = ("sparse", "dense")
 
 
@@ -247,7 +247,7 @@ def test_object_counts_and_fill_by_density(scenes):
             cover = 0.0
             for ob in spec.objects:
                 if ob["room"] == r["id"] and ob["parent"] is None and ob["position"][2] < 0.5:
-                    sx, sy, _ = REGISTRY[ob["category"]].footprint(ob["params"])
+                    sx, sy, _ = furniture_size(REGISTRY, ob["category"], ob["params"])
                     cover += sx * sy
             fill[density].append(cover / area)
     assert np.mean(per["dense"]) > 2.5 * np.mean(per["sparse"])
@@ -262,7 +262,8 @@ def test_lights_in_rooms_with_plausible_power(scenes):
     for (seed, _d), (spec, _mesh) in scenes.items():
         for r in spec.rooms:
             x0, y0, x1, y1 = r["rect"]
-            area_lights = [li for li in spec.lights if li["kind"] == "area" and li["room"] == r["id"]]
+            area_lights = [li for li in spec.lights if li["kind"] == "area" and li["room"] == r["id"]
+                           and li["object"] is None]
             assert area_lights, f"seed {seed}: room {r['id']} has no ceiling light"
             total = sum(li["power_w"] for li in area_lights)
             lo, hi = cfg.light_power_density

@@ -161,3 +161,16 @@ def test_bad_arguments(shard_path) -> None:
         r.metadata("scene-z")
     with pytest.raises(ValueError, match="on_corrupt"):
         ShardReader(shard_path, on_corrupt="ignore")
+
+
+def test_reader_pickles_for_worker_processes(shard_path) -> None:
+    import pickle
+
+    import lenscope.shards as shards
+
+    r = shards.ShardReader(shard_path)
+    ref = r.read("scene-a", [1], ("depth", "mask"))
+    clone = pickle.loads(pickle.dumps(r))
+    got = clone.read("scene-a", [1], ("depth", "mask"))
+    np.testing.assert_array_equal(got["depth"], ref["depth"])
+    assert clone.scenes() == r.scenes() and len(clone.cache) == 2

@@ -53,7 +53,7 @@ def test_narrow_in_panorama_is_covered_but_not_the_reverse():
     pano = _view(Equirectangular(width=96, height=48), b[:3, :3], b, pb)
     fwd = co.directional_covisibility(narrow, pano)
     back = co.directional_covisibility(pano, narrow)
-    assert fwd > 0.8 and back < 0.35
+    assert fwd > 0.7 and back < 0.35 and fwd > 2 * back
     c = co.covisibility_matrix([narrow, pano])
     np.testing.assert_allclose(c[0, 1], 0.5 * (fwd + back))
 

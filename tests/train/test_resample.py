@@ -114,12 +114,16 @@ def test_supersampling_rgb_is_the_box_mean_and_depth_is_valid_aware():
     lo = rs.resample(pano, cam, R, supersample=2, exact=True)
     box = hi["rgb"].reshape(40, 2, 48, 2, 3).mean((1, 3))
     np.testing.assert_allclose(lo["rgb"], box, atol=1e-5)
-    s = hi["depth"].reshape(40, 2, 48, 2)
+    s = hi["depth"].reshape(40, 2, 48, 2).transpose(0, 2, 1, 3).reshape(40, 48, 4)
     m = lo["mask"]
-    smax = s.max((1, 3))
-    smin = np.where(s > 0, s, np.inf).min((1, 3))
+    assert np.array_equal(m, (s > 0).sum(-1) >= 2)
+    smax = s.max(-1)
+    smin = np.where(s > 0, s, np.inf).min(-1)
     assert np.all(lo["depth"][m] <= smax[m] + 1e-6) and np.all(lo["depth"][m] >= smin[m] - 1e-6)
-    assert np.all(smax[m] <= 1.05 * smin[m] + 1e-6)  # no pixel straddling a depth edge is kept
+    # a pixel straddling a depth edge takes one of its samples, never a blend
+    edge = m & (smax > 1.05 * smin)
+    assert edge.any()
+    assert np.all(np.any(s[edge] == lo["depth"][edge][:, None], axis=-1))
 
 
 def test_bad_arguments():
@@ -145,7 +149,9 @@ def test_torch_path_matches_numpy():
             b = rs.resample_torch(pt, cam, torch.as_tensor(R), supersample=ss)
             assert b["rgb"].dtype == torch.float32
             np.testing.assert_array_equal(a["mask"].shape, b["mask"].shape)
-            assert np.abs(b["rgb"].numpy() - a["rgb"]).max() < 0.03
             assert (b["mask"].numpy() == a["mask"]).mean() > 0.98
             both = a["mask"] & b["mask"].numpy()
+            diff = np.abs(b["rgb"].numpy() - a["rgb"])[both]
+            # float32 maps on the device against float64 maps and OpenCV's 1/32 px weights
+            assert np.percentile(diff, 99) < 0.015 and diff.max() < 0.1
             assert np.mean(np.isclose(a["depth"][both], b["depth"].numpy()[both], rtol=1e-4)) > 0.97

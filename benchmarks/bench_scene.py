@@ -1,0 +1,76 @@
+"""Seconds to generate a dense 4-room scene: spec + meshes (pure Python) and build + save in Blender.
+
+One core (BLAS/OpenMP threads pinned to 1 and Blender's build in a fresh worker process). Writes the
+``scene`` section of docs/performance.md. Target: at most 20 s in total.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from _perf import machine, table, write_section  # noqa: E402
+
+SEEDS = (0, 1, 2)
+
+
+def main() -> int:
+    from lenscope.generator.config import SceneConfig
+    from lenscope.generator.meshes import build_meshes
+    from lenscope.generator.plan import save_plan
+    from lenscope.generator.spec import generate_spec
+
+    cfg = SceneConfig(density="dense", rooms=(4, 4))
+    generate_spec(999, cfg)  # warm imports (colour-science, shapely, the furniture library)
+    rows = []
+    worker = Path(__file__).resolve().parent.parent / "generator" / "blender" / "worker.py"
+    for seed in SEEDS:
+        with tempfile.TemporaryDirectory() as tmp:
+            tmp = Path(tmp)
+            t0 = time.perf_counter()
+            spec = generate_spec(seed, cfg)
+            t1 = time.perf_counter()
+            mesh = build_meshes(spec)
+            t2 = time.perf_counter()
+            spec.save(tmp / "scene.json")
+            mesh.save(tmp / "mesh.npz")
+            t3 = time.perf_counter()
+            save_plan(spec, tmp / "plan.png")
+            t4 = time.perf_counter()
+            blender = float("nan")
+            if worker.exists():
+                job = {"kind": "build", "spec": str(tmp / "scene.json"), "mesh": str(tmp / "mesh.npz"),
+                       "out": str(tmp / "scene.blend"), "texture_root": None, "exposure": True,
+                       "result": str(tmp / "build.json")}
+                (tmp / "job.json").write_text(json.dumps(job))
+                env = dict(os.environ)
+                tb = time.perf_counter()
+                proc = subprocess.run([sys.executable, "-m", "lenscope.generator.blender.worker", str(tmp / "job.json")],
+                                      env=env, capture_output=True, text=True, timeout=600)
+                if proc.returncode == 0 and (tmp / "scene.blend").exists():
+                    blender = time.perf_counter() - tb
+                else:
+                    print(f"blender build failed: {proc.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
+            rows.append([seed, len(spec.objects), mesh.n_faces, f"{t1 - t0:.2f}", f"{t2 - t1:.2f}", f"{t3 - t2:.2f}",
+                         f"{t4 - t3:.2f}", f"{blender:.2f}", f"{(t3 - t0) + (t4 - t3) + (blender if blender == blender else 0):.2f}"])
+            print(rows[-1], flush=True)
+    body = (f"Machine: {machine()}; one core (BLAS threads 1), Blender build in a fresh worker process "
+            f"(process start and `import bpy` included). Dense 4-room scenes, seeds {', '.join(map(str, SEEDS))}. "
+            "Target: spec + meshes + Blender build and save at most 20 s.\n\n")
+    body += table(["seed", "objects", "faces", "spec s", "meshes s", "save json+npz s", "plan.png s",
+                   "blender build+save s", "total s"], rows)
+    write_section("scene", "Scene generation (bench_scene)", body)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,150 @@
+"""Each loss term on small cases computed by hand (numbers written out, not by calling the code)."""
+
+import math
+
+import torch
+
+from lenscope.train import losses as L
+
+KAPPA = math.exp(3.0)
+
+
+def test_barron_by_hand():
+    # |e| = c: x = 1, rho = 3 * ((1 / 1.5 + 1) ** 0.25 - 1)
+    assert math.isclose(L.barron(torch.tensor(0.05**2)).item(), 3 * ((5 / 3) ** 0.25 - 1), rel_tol=1e-6)
+    assert L.barron(torch.tensor(0.0)).item() == 0.0
+    # |e| = 0.3: x = 36, rho = 3 * ((36 / 1.5 + 1) ** 0.25 - 1) = 3 * (25 ** 0.25 - 1)
+    assert math.isclose(L.barron(torch.tensor(0.09)).item(), 3 * (math.sqrt(5) - 1), rel_tol=1e-6)
+
+
+def test_vmf_constant_is_stable():
+    direct = math.log(4 * math.pi * math.sinh(KAPPA) / KAPPA)
+    assert math.isclose(L.vmf_log_normaliser(KAPPA), direct, rel_tol=1e-12)
+    # kappa = 1000: sinh overflows; log(4 pi sinh k / k) -> k + log(2 pi / k)
+    assert math.isclose(L.vmf_log_normaliser(1000.0), 1000.0 + math.log(2 * math.pi / 1000.0), rel_tol=1e-12)
+
+
+def test_log_vec_by_hand():
+    out = L.log_vec(torch.tensor([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]]))
+    assert torch.allclose(out[0], torch.tensor([0.6, 0.8, 0.0]) * math.log(6.0))
+    assert torch.equal(out[1], torch.zeros(3))
+
+
+def test_solid_angle_weights_follow_cos_latitude_on_a_panorama():
+    h, w = 16, 32
+    lat = math.pi * (0.5 - (torch.arange(h, dtype=torch.float64) + 0.5) / h)
+    lon = 2 * math.pi * ((torch.arange(w, dtype=torch.float64) + 0.5) / w - 0.5)
+    la, lo = torch.meshgrid(lat, lon, indexing="ij")
+    rays = torch.stack([la.cos() * lo.sin(), -la.sin(), la.cos() * lo.cos()], -1)
+    wts = L.solid_angle_weights(rays)
+    # interior rows: ratio of weights = ratio of cos(latitude)
+    for v1, v2 in ((3, 8), (5, 12), (1, 7)):
+        assert math.isclose(wts[v1, 5].item() / wts[v2, 9].item(), math.cos(lat[v1]) / math.cos(lat[v2]), rel_tol=1e-9)
+    assert wts.min() >= 0.05 and wts.max() <= 20.0
+
+
+def test_ray_term_by_hand():
+    gt = torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]).reshape(1, 1, 1, 2, 3)
+    pred = torch.tensor([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]).reshape(1, 1, 1, 2, 3)  # right, orthogonal
+    w = torch.tensor([1.5, 0.5]).reshape(1, 1, 1, 2)
+    c = math.log(4 * math.pi * math.sinh(KAPPA) / KAPPA)
+    expect = (1.5 * (-KAPPA + c) + 0.5 * (0.0 + c)) / 2
+    assert math.isclose(L.ray_term(pred, gt, w).item(), expect, rel_tol=1e-5)
+
+
+def test_per_view_mean_pools_tuples_by_view_position():
+    v = torch.tensor([[[1.0, 2.0], [10.0, 20.0]], [[3.0, 5.0], [30.0, 40.0]]]).reshape(2, 2, 1, 2)
+    m = torch.tensor([[[1, 1], [1, 0]], [[0, 1], [1, 1]]], dtype=torch.bool).reshape(2, 2, 1, 2)
+    out = L.per_view_mean(v, m)
+    # view 0: (1 + 2 + 5) / 3; view 1: (10 + 30 + 40) / 3
+    assert torch.allclose(out, torch.tensor([8 / 3, 80 / 3]))
+
+
+def test_quaternion_term_uses_the_nearer_sign():
+    q = torch.tensor([[[0.6, 0.8, 0.0, 0.0]]])
+    t = torch.zeros(1, 1, 3)
+    one = torch.ones(1)
+    q_term, t_term = L.pose_terms(-q, t, q, t, one, one)
+    assert q_term.item() == 0.0 and t_term.item() == 0.0
+    # q = (1, 0, 0, 0) vs q* = (0.6, 0.8, 0, 0): |q - q*|^2 = 0.16 + 0.64 = 0.8, |q + q*|^2 = 2.56 + 0.64
+    q_term, _ = L.pose_terms(torch.tensor([[[1.0, 0, 0, 0]]]), t, q, t, one, one)
+    assert math.isclose(q_term.item(), 3 * ((0.8 / 0.0025 / 1.5 + 1) ** 0.25 - 1), rel_tol=1e-5)
+
+
+def test_relative_poses_by_hand():
+    s = math.sqrt(0.5)
+    quat = torch.tensor([[[1.0, 0, 0, 0], [s, 0, 0, s]]])  # view 1: 90 deg about z
+    trans = torch.tensor([[[0.0, 0, 0], [1.0, 0, 0]]])
+    q_rel, t_rel = L.relative_poses(quat, trans)
+    assert torch.allclose(q_rel[0, 0, 1], torch.tensor([s, 0, 0, s]), atol=1e-6)
+    assert torch.allclose(t_rel[0, 0, 1], torch.tensor([1.0, 0, 0]), atol=1e-6)
+    # T_1^-1 T_0: rotation -90 deg about z, translation -R_1^T t_1 = -(0, -1, 0) = (0, 1, 0)
+    assert torch.allclose(q_rel[0, 1, 0], torch.tensor([s, 0, 0, -s]), atol=1e-6)
+    assert torch.allclose(t_rel[0, 1, 0], torch.tensor([0.0, 1.0, 0]), atol=1e-6)
+
+
+def test_translation_pose_term_by_hand():
+    q = torch.tensor([[[1.0, 0, 0, 0]]])
+    # normalised by 2 and 1: t / n = (1, 0, 0) against (0, 0, 0): f = (log 2, 0, 0)
+    _, t_term = L.pose_terms(q, torch.tensor([[[2.0, 0, 0]]]), q, torch.zeros(1, 1, 3), torch.tensor([2.0]),
+                             torch.ones(1))
+    assert math.isclose(t_term.item(), 3 * ((math.log(2) ** 2 / 0.0025 / 1.5 + 1) ** 0.25 - 1), rel_tol=1e-5)
+
+
+def test_normal_term_by_hand():
+    u = torch.arange(3.0)
+    vv, uu = torch.meshgrid(u, u, indexing="ij")
+    a = 0.5
+    flat = torch.stack([uu, vv, torch.ones_like(uu)], -1)[None, None]
+    tilt = torch.stack([uu, vv, 1 + a * uu], -1)[None, None]
+    m = torch.ones(1, 1, 3, 3, dtype=torch.bool)
+    assert L.normal_term(flat, flat, m).abs().item() < 1e-7
+    # n = (-a, 0, 1) / sqrt(1 + a^2) against (0, 0, 1)
+    assert math.isclose(L.normal_term(tilt, flat, m).item(), 1 - 1 / math.sqrt(1 + a * a), rel_tol=1e-6)
+
+
+def test_log_depth_gradient_term_by_hand():
+    gt = torch.full((1, 1, 2, 3), 2.0)
+    u = torch.arange(3.0).expand(2, 3)[None, None]
+    m = torch.ones(1, 1, 2, 3, dtype=torch.bool)
+    assert L.log_depth_grad_term(3 * gt, gt, m).abs().item() < 1e-6  # scale-free
+    assert math.isclose(L.log_depth_grad_term(gt * torch.exp(0.1 * u), gt, m).item(), 0.1, rel_tol=1e-5)
+
+
+def test_mask_term_by_hand():
+    logit = torch.tensor([0.0, 2.0]).reshape(1, 1, 1, 2)
+    m = torch.tensor([True, False]).reshape(1, 1, 1, 2)
+    # BCE: log 2 for logit 0 (target 1); log(1 + e^2) for logit 2 (target 0)
+    assert math.isclose(L.mask_term(logit, m).item(), (math.log(2) + math.log(1 + math.e**2)) / 2, rel_tol=1e-6)
+
+
+def _perfect(k=2, conf=2.0):
+    from lenscope.train.trainer import SyntheticStream
+
+    b = SyntheticStream(seed=1, batch_size=2, k_min=k, k_max=k, buckets=[(14, 28)]).batch(0)
+    b["weights"] = torch.ones_like(b["weights"])
+    p = b["depth"][..., None] * b["rays"]
+    pred = {"rays": b["rays"], "depth": b["depth"].clamp_min(1e-3), "cam_points": p, "conf": torch.full_like(b["depth"], conf),
+            "mask_logit": torch.where(b["mask"], 40.0, -40.0), "quat": b["cam_quat"], "trans": b["cam_t"],
+            "world_points": L.world_points_gt(b), "scale": b["scale"].clone()}
+    return pred, b
+
+
+def test_total_of_a_perfect_prediction_by_hand():
+    for k in (2, 3):
+        pred, b = _perfect(k)
+        total, terms = L.reconstruction_loss(pred, b)
+        c = math.log(4 * math.pi * math.sinh(KAPPA) / KAPPA)
+        # per view position: world -0.2 log 2, ray (c - kappa); everything else 0; times 2 / K
+        expect = 2 / k * (k * (-0.2 * math.log(2)) + 0.1 * k * (c - KAPPA))
+        assert math.isclose(total.item(), expect, rel_tol=1e-3, abs_tol=1e-3), (k, terms)
+
+
+def test_world_term_is_confidence_weighted_and_scale_free():
+    pred, b = _perfect(2, conf=3.0)
+    pred["world_points"] = pred["world_points"] * 5.0  # the normalisation removes a global scale
+    _, terms = L.reconstruction_loss(pred, b)
+    assert math.isclose(terms["world"].item(), 2 * (-0.2 * math.log(3.0)), rel_tol=1e-4)
+    pred["scale"] = b["scale"] * math.e  # log s - log s* = 1
+    _, terms = L.reconstruction_loss(pred, b)
+    assert math.isclose(terms["scale"].item(), 3 * ((1 / 0.0025 / 1.5 + 1) ** 0.25 - 1), rel_tol=1e-4)

@@ -1,0 +1,113 @@
+"""The stream: K schedule, ranks and workers, deterministic resume, the sampling log."""
+
+import numpy as np
+import pytest
+import torch
+
+from lenscope.train.sampling_log import read_log
+from lenscope.train.stream import K_TARGET, StreamConfig, StreamLoader, TupleStream, batch_digest, k_probabilities
+from lenscope.train.tuples import TupleConfig
+
+from tuple_scenes import make_shard
+
+CFG = StreamConfig(steps_per_epoch=3, image_budget=4, bucket_long_side=56, scenes_per_batch=1,
+                   tuple=TupleConfig(long_side=56, check_long_side=96, check_level=0, step=4))
+
+
+@pytest.fixture(scope="module")
+def shard(tmp_path_factory):
+    return make_shard(tmp_path_factory.mktemp("stream"), n_scenes=2, n_poses=5, width=128)
+
+
+def test_k_schedule():
+    np.testing.assert_allclose(k_probabilities(0), [0, 0, 1, 0, 0, 0, 0])
+    np.testing.assert_allclose(k_probabilities(15), K_TARGET)
+    np.testing.assert_allclose(k_probabilities(40), K_TARGET)
+    p4 = [k_probabilities(e)[2] for e in range(16)]
+    assert all(a >= b for a, b in zip(p4, p4[1:]))  # K = 4's share falls monotonically
+    assert all(abs(k_probabilities(e).sum() - 1) < 1e-12 for e in range(20))
+    with pytest.raises(ValueError, match="k_target"):
+        k_probabilities(3, StreamConfig(k_target=(0.5, 0.5)))
+
+
+def test_batch_contract(shard):
+    s = TupleStream([shard], CFG)
+    b = s.make_batch(0, 0)
+    B, K = b["img"].shape[:2]
+    assert K == 4 and B == 1  # first epoch: K = 4, floor(4 / 4) tuples
+    h, w = b["img"].shape[-2:]
+    assert h % 14 == 0 and w % 14 == 0
+    assert b["rays"].shape == (B, K, h, w, 3) and b["depth"].shape == (B, K, h, w)
+    assert b["mask"].dtype == torch.bool and b["is_pano"].dtype == torch.bool
+    assert b["cam_R"].shape == (B, K, 3, 3) and b["cam_quat"].shape == (B, K, 4) and b["scale"].shape == (B,)
+    assert set(b["meta"][0]) >= {"scene", "poses", "mode", "views", "index"}
+    torch.testing.assert_close(b["cam_R"][:, 0], torch.eye(3).expand(B, 3, 3), atol=1e-6, rtol=0)
+
+
+def _run(loader, n=None):
+    out = []
+    for b in loader:
+        out.append(batch_digest(b))
+        if n is not None and len(out) == n:
+            break
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(shard):
+    ref = StreamLoader(TupleStream([shard], CFG), num_workers=0)
+    return _run(ref) + _run(ref)  # two epochs, in the main process
+
+
+@pytest.mark.filterwarnings("ignore:This DataLoader will create")
+@pytest.mark.parametrize("workers", [1, 3])
+def test_interrupt_and_resume_gives_the_same_batches(shard, reference, workers):
+    want = reference
+    assert len(want) == 6 and len(set(want)) == 6
+    s1 = TupleStream([shard], CFG)
+    l1 = StreamLoader(s1, num_workers=workers)
+    got = _run(l1, n=2)
+    state = l1.state_dict()
+    assert state == {"fingerprint": s1.fingerprint, "seed": 0, "epoch": 0, "cursor": 2}
+    s2 = TupleStream([shard], CFG)
+    l2 = StreamLoader(s2, num_workers=workers)
+    l2.load_state_dict(state)
+    got += _run(l2) + _run(l2)
+    assert got == want
+
+
+def test_ranks_split_the_batches(shard):
+    cfg = StreamConfig(**{**CFG.__dict__, "steps_per_epoch": 2})
+    single = TupleStream([shard], cfg, rank=0, world_size=1)
+    r0 = TupleStream([shard], cfg, rank=0, world_size=2)
+    r1 = TupleStream([shard], cfg, rank=1, world_size=2)
+    i0 = [m["index"] for b in r0 for m in b["meta"]]
+    i1 = [m["index"] for b in r1 for m in b["meta"]]
+    assert len(list(r0)) == len(list(r1)) == 2  # the same number of batches on every rank
+    assert {tuple(x) for x in i0}.isdisjoint({tuple(x) for x in i1})
+    assert [x[1] for x in i0] == [0, 2] and [x[1] for x in i1] == [1, 3]
+    assert batch_digest(single.make_batch(0, 1)) == batch_digest(next(iter(r1)))
+
+
+def test_state_dict_checks_dataset_and_seed(shard, tmp_path):
+    s = TupleStream([shard], CFG)
+    with pytest.raises(ValueError, match="fingerprint"):
+        s.load_state_dict({"fingerprint": "x", "seed": 0, "epoch": 0, "cursor": 0})
+    with pytest.raises(ValueError, match="seed"):
+        s.load_state_dict({"fingerprint": s.fingerprint, "seed": 9, "epoch": 0, "cursor": 0})
+    with pytest.raises(ValueError, match="cursor"):
+        s.load_state_dict({"fingerprint": s.fingerprint, "seed": 0, "epoch": 0})
+    with pytest.raises(ValueError, match="rank"):
+        TupleStream([shard], CFG, rank=2, world_size=2)
+
+
+def test_sampling_log_has_a_line_per_tuple(shard, tmp_path):
+    log = tmp_path / "log.jsonl"
+    loader = StreamLoader(TupleStream([shard], CFG), num_workers=0, log_path=log)
+    n = sum(len(b["meta"]) for b in loader)
+    recs = read_log(log)
+    assert len(recs) == n == 3
+    for r in recs:
+        assert {"scene", "poses", "mode", "views", "fallback", "covisibility", "index"} <= set(r)
+        for v in r["views"]:
+            assert {"model", "fov_deg", "roll_deg", "tilt_deg", "pp_offset", "aspect", "repair_steps"} <= set(v)

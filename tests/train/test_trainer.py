@@ -1,0 +1,112 @@
+"""Real training steps of the tiny model on ray-cast box-room batches (pinhole, fisheye, panorama)."""
+
+import math
+
+import pytest
+import torch
+
+from lenscope.cli import main
+from lenscope.errors import UserError
+from lenscope.train.config import TrainConfig, load_config
+from lenscope.train.schedule import lr_factor
+from lenscope.train.trainer import SyntheticStream, Trainer, param_groups
+from lenscope.train.model import build_model
+
+
+def _cfg(out, steps, **data):
+    d = {"batch_size": 2, "k_min": 2, "k_max": 3, "buckets": [[28, 56], [28, 42]], "pool": 4}
+    d.update(data)
+    return TrainConfig.from_dict({
+        "data": d,
+        "optim": {"lr": 2e-3, "encoder_lr": 1e-3, "epochs": 1, "steps_per_epoch": steps, "warmup_epochs": 0.1},
+        "run": {"out_dir": str(out), "checkpoint_every": 1000, "bf16": False, "seed": 0},
+    })
+
+
+def test_tiny_model_learns_with_panoramas_and_fisheyes(tmp_path):
+    cfg = _cfg(tmp_path / "run", 50)
+    stream = SyntheticStream(seed=0, batch_size=2, k_min=2, k_max=3, buckets=[(28, 56), (28, 42)], pool=4)
+    kinds = {v["model"] for n in range(4) for m in stream.batch(n)["meta"] for v in m["views"]}
+    assert {"pinhole", "fisheye", "equirect"} <= kinds
+    assert any(stream.batch(n)["is_pano"].any() for n in range(4))
+    rows = Trainer(cfg, stream=stream, progress=False).fit()
+    losses = [r["loss"] for r in rows]
+    assert len(losses) == 50 and all(math.isfinite(v) for v in losses)
+    assert len({r["k"] for r in rows}) == 2  # variable K
+    first, last = sum(losses[:5]) / 5, sum(losses[-5:]) / 5
+    assert last < 0.7 * first, (first, last)
+    log = (tmp_path / "run" / "log.csv").read_text().splitlines()
+    assert len(log) == 51 and log[0].startswith("step,loss")
+
+
+def test_interrupt_and_resume_is_bit_identical(tmp_path):
+    a = Trainer(_cfg(tmp_path / "a", 6), progress=False)
+    a.fit(3)  # "interrupted" after step 3 (checkpoint at the stop)
+    b = Trainer(_cfg(tmp_path / "a", 6), progress=False)  # a new process: resumes by itself
+    assert b.step == 3 and b.resumed_from is not None
+    b.fit()
+    ref = Trainer(_cfg(tmp_path / "ref", 6), progress=False)
+    ref.fit()
+    for (name, x), y in zip(b.model.state_dict().items(), ref.model.state_dict().values()):
+        assert torch.equal(x, y), name
+    sa, sr = b.optimizer.state_dict()["state"], ref.optimizer.state_dict()["state"]
+    assert all(torch.equal(sa[i]["exp_avg_sq"], sr[i]["exp_avg_sq"]) for i in sr)
+    assert b.scheduler.get_last_lr() == ref.scheduler.get_last_lr()
+    rows = (tmp_path / "a" / "log.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["1", "2", "3", "4", "5", "6"]
+
+
+def test_resume_refuses_another_dataset(tmp_path):
+    Trainer(_cfg(tmp_path / "r", 4), progress=False).fit(1)
+    with pytest.raises(UserError, match="dataset"):
+        Trainer(_cfg(tmp_path / "r", 4, buckets=[[42, 42]]), progress=False)
+
+
+def test_schedule_warmup_then_cosine_to_one_percent():
+    assert lr_factor(0, 10, 110) == pytest.approx(0.1)
+    assert lr_factor(9, 10, 110) == pytest.approx(1.0)
+    assert lr_factor(10, 10, 110) == pytest.approx(1.0)
+    assert lr_factor(60, 10, 110) == pytest.approx(0.01 + 0.99 * 0.5)  # half way: cos = 0
+    assert lr_factor(110, 10, 110) == pytest.approx(0.01)
+    assert lr_factor(500, 10, 110) == pytest.approx(0.01)
+
+
+def test_encoder_has_its_own_learning_rate_and_no_decay_on_norms():
+    groups = param_groups(build_model("tiny", 0), lr=1.6e-5, encoder_lr=8e-7, weight_decay=0.05)
+    by = {g["name"]: g for g in groups}
+    assert by["encoder"]["lr"] == 8e-7 and by["rest"]["lr"] == 1.6e-5
+    assert by["encoder_nodecay"]["weight_decay"] == 0.0 and by["rest"]["weight_decay"] == 0.05
+
+
+def test_presets_carry_the_papers_numbers():
+    s2, s3 = load_config("configs/stage2.toml"), load_config("configs/stage3.toml")
+    for c in (s2, s3):
+        assert (c.optim.lr, c.optim.encoder_lr, c.optim.weight_decay, c.run.bf16) == (1.6e-5, 8e-7, 0.05, True)
+        assert c.optim.final_lr_fraction == 0.01 and c.model.preset == "mapanything"
+    assert (s2.optim.epochs, s2.optim.warmup_epochs, s3.optim.warmup_epochs) == (100, 15, 1)
+
+
+def test_bad_config_names_the_field(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("[optim]\nlr = 1e-4\nlearning_rate = 3\n")
+    with pytest.raises(UserError, match="optim.learning_rate"):
+        load_config(p)
+    p.write_text("[data]\nbuckets = [[30, 56]]\n")
+    with pytest.raises(UserError, match="data.buckets"):
+        load_config(p)
+
+
+def test_cli_train_and_interpolate(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f'[data]\nbuckets = [[28, 28]]\npool = 2\n[optim]\nlr = 1e-3\nencoder_lr = 1e-3\nsteps_per_epoch = 4\n'
+                   f'[run]\nout_dir = "{tmp_path / "run"}"\ncheckpoint_every = 2\nbf16 = false\n')
+    assert main(["train", str(cfg), "--no-progress"]) == 0
+    ck = sorted((tmp_path / "run" / "checkpoints").glob("step_*.pt"))
+    assert [c.name for c in ck] == ["step_000000002.pt", "step_000000004.pt"]
+    out = tmp_path / "mix.pt"
+    assert main(["interpolate", str(ck[0]), str(ck[1]), "--weights", "0.25", "0.75", "--out", str(out)]) == 0
+    a, b, c = (torch.load(p, weights_only=False)["model"] for p in (ck[0], ck[1], out))
+    name = "encoder.model.blocks.0.attn.qkv.weight"
+    assert torch.allclose(c[name], 0.25 * a[name] + 0.75 * b[name], atol=1e-7)
+    assert not torch.equal(a[name], b[name])
+    assert main(["interpolate", str(ck[0]), str(ck[1]), "--weights", "0.5", "0.6", "--out", str(out)]) == 2

@@ -1,0 +1,132 @@
+"""One tuple end to end on a real shard: contract, geometry, determinism, fallback."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lenscope.camera_models.rotations import quaternion_to_matrix
+from lenscope.shards.reader import ShardReader
+from lenscope.train import tuples as tp
+
+from tuple_scenes import make_shard
+
+CFG = tp.TupleConfig(long_side=112, check_long_side=96, check_level=0)
+
+
+@pytest.fixture(scope="module")
+def reader(tmp_path_factory):
+    path = make_shard(tmp_path_factory.mktemp("tuples"), n_scenes=1, n_poses=6, width=256)
+    return ShardReader(path)
+
+
+@pytest.fixture(scope="module")
+def sample(reader):
+    scene = reader.scenes()[0]
+    return tp.make_tuple(reader, scene, np.random.default_rng(4), CFG, K=4, bucket=(84, 112))
+
+
+def test_contract_shapes_and_types(sample):
+    views, rec = sample
+    assert len(views) == 4 and rec["K"] == 4 and len(rec["views"]) == 4
+    for v in views:
+        assert v["img"].shape == (3, 84, 112) and v["img"].dtype == np.float32
+        assert v["rays"].shape == (84, 112, 3) and v["depth"].shape == (84, 112)
+        assert v["mask"].dtype == bool and v["weights"].shape == (84, 112)
+        assert v["cam_R"].shape == (3, 3) and v["cam_quat"].shape == (4,) and v["cam_t"].shape == (3,)
+        assert np.all(v["depth"][~v["mask"]] == 0) and np.all(v["depth"][v["mask"]] > 0)
+        assert v["weights"].min() >= 0.05 and v["weights"].max() <= 20.0
+        assert abs(v["weights"].mean() - 1.0) < 0.1
+        norms = np.linalg.norm(v["rays"][v["mask"]], axis=-1)
+        np.testing.assert_allclose(norms, 1.0, atol=1e-4)
+        assert v["cam_quat"][0] >= 0
+        np.testing.assert_allclose(quaternion_to_matrix(v["cam_quat"].astype(np.float64)), v["cam_R"], atol=1e-5)
+        assert "model" in v["camera"]
+    np.testing.assert_allclose(views[0]["cam_R"], np.eye(3), atol=1e-6)
+    np.testing.assert_allclose(views[0]["cam_t"], 0.0, atol=1e-6)
+    assert rec["mode"] in ("aimed", "native", "fallback")
+    json_safe = __import__("json").dumps(rec)
+    assert "covisibility" in json_safe
+
+
+def test_scale_is_mean_distance_of_world_points(sample):
+    views, rec = sample
+    pts = []
+    for v in views:
+        m = v["mask"]
+        pts.append((v["rays"][m] * v["depth"][m, None]) @ v["cam_R"].T.astype(np.float64) + v["cam_t"])
+    np.testing.assert_allclose(rec["scale"], np.linalg.norm(np.concatenate(pts), axis=-1).mean(), rtol=1e-5)
+
+
+def test_views_agree_on_the_3d_scene(reader):
+    # points of view i, moved into view 0's frame, land on view 0's surface where view 0 sees them
+    scene = reader.scenes()[0]
+    views, rec = tp.make_tuple(reader, scene, np.random.default_rng(11), CFG, K=2, bucket=None)
+    assert not rec["fallback"]
+    from lenscope.camera_models import camera_from_dict
+
+    cam0 = camera_from_dict(views[0]["camera"])
+    v0, v1 = views
+    m = v1["mask"]
+    X = (v1["rays"][m] * v1["depth"][m, None]) @ v1["cam_R"].T.astype(np.float64) + v1["cam_t"]
+    pix, ok = cam0.project(X)
+    u, v = np.rint(pix[:, 0]).astype(int), np.rint(pix[:, 1]).astype(int)
+    ok &= (u >= 0) & (u < cam0.width) & (v >= 0) & (v < cam0.height)
+    u, v = u[ok], v[ok]
+    seen = v0["mask"][v, u]
+    d = np.linalg.norm(X[ok], axis=-1)[seen]
+    d0 = v0["depth"][v, u][seen]
+    assert seen.sum() > 50
+    assert np.median(np.abs(d - d0) / d0) < 0.03
+
+
+def test_same_rng_same_tuple(reader, sample):
+    views, rec = tp.make_tuple(reader, reader.scenes()[0], np.random.default_rng(4), CFG, K=4, bucket=(84, 112))
+    assert rec == sample[1]
+    for a, b in zip(views, sample[0]):
+        np.testing.assert_array_equal(a["img"], b["img"])
+        np.testing.assert_array_equal(a["depth"], b["depth"])
+
+
+def test_fallback_gives_unaugmented_panoramas(reader):
+    cfg = tp.TupleConfig(long_side=112, check_long_side=96, check_level=0, edge=1.01)  # never connected
+    views, rec = tp.make_tuple(reader, reader.scenes()[0], np.random.default_rng(0), cfg, K=3, bucket=(56, 112))
+    assert rec["fallback"] and rec["mode"] == "fallback" and rec["attempts"] == 2
+    for v, vr in zip(views, rec["views"]):
+        assert v["is_pano"] and v["aspect"] == pytest.approx(math.log(2.0))
+        assert vr["model"] == "equirectangular" and v["camera"]["model"] == "equirectangular"
+    assert len(set(rec["poses"])) == 3
+
+
+def test_many_tuples_modes_and_models(reader):
+    scene = reader.scenes()[0]
+    modes, models = set(), set()
+    for s in range(8):
+        views, rec = tp.make_tuple(reader, scene, np.random.default_rng(100 + s), CFG, K=2, bucket=(56, 56))
+        modes.add(rec["mode"])
+        models.update(v["model"] for v in rec["views"])
+        for v, vr in zip(views, rec["views"]):
+            assert v["is_pano"] == (vr["model"] == "equirectangular")
+            if not v["is_pano"]:
+                assert v["aspect"] == pytest.approx(math.log(vr["width"] / vr["height"]))
+    assert len(models) >= 3 and modes & {"aimed", "native"}
+
+
+def test_azimuth_span_and_weights():
+    from lenscope.camera_models import Equirectangular, Pinhole
+
+    r, v = Equirectangular(width=64, height=32).ray_grid()
+    assert tp.azimuth_span_deg(r, v) > 350
+    r, v = Pinhole.from_fov(90.0, 64, 48).ray_grid()
+    assert 60 < tp.azimuth_span_deg(r, v) < 90
+    w = tp.solid_angle_weights(r, v)
+    # a pinhole's solid angle per pixel is proportional to cos^3 of the off-axis angle
+    ratio = (w / r[..., 2] ** 3)[5:-5, 5:-5]
+    assert ratio.std() / ratio.mean() < 0.01
+
+
+def test_bad_arguments(reader):
+    with pytest.raises(ValueError, match="K"):
+        tp.make_tuple(reader, reader.scenes()[0], np.random.default_rng(0), CFG, K=9)
+    with pytest.raises(ValueError, match="bucket"):
+        tp.make_tuple(reader, reader.scenes()[0], np.random.default_rng(0), CFG, K=2, bucket=(50, 50))

@@ -1,0 +1,113 @@
+"""``lenscope stats LOG --png OUT``: the as-fed distributions of a sampling log (paper, Figure 6).
+
+Panels: camera-model share (with the fallback bar), FoV density per model, tuple size, native
+aspect, roll and tilt, principal-point offset (log density where the tails matter).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+MODELS = ("opencv", "pinhole", "fisheye624", "eucm", "mei", "spherical_crop", "equirectangular")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("log", type=Path, help="sampling log (JSON lines, one tuple a line)")
+    parser.add_argument("--png", type=Path, required=True, help="output PNG")
+    parser.add_argument("--dpi", type=int, default=110, help="PNG resolution")
+
+
+def summarise(records: list[dict]) -> dict:
+    """Counts and arrays behind the plots (also printed as text)."""
+    views = [(v, r["fallback"]) for r in records for v in r["views"]]
+    share = Counter(v["model"] for v, fb in views if not fb)
+    return {
+        "tuples": len(records),
+        "views": len(views),
+        "fallback_views": sum(1 for _, fb in views if fb),
+        "model_share": {m: share.get(m, 0) for m in MODELS},
+        "fov": {m: np.array([v["fov_deg"] for v, fb in views if v["model"] == m and not fb]) for m in MODELS},
+        "K": np.array([r["K"] for r in records]),
+        "aspect": np.array([v["aspect"] for v, fb in views if not fb]),
+        "roll": np.array([v["roll_deg"] for v, fb in views if not fb and v["model"] != "equirectangular"]),
+        "tilt": np.array([v["tilt_deg"] for v, fb in views if not fb and v["model"] != "equirectangular"]),
+        "pp": np.array([np.hypot(*v["pp_offset"]) for v, fb in views if not fb and v["model"] != "equirectangular"]),
+        "modes": Counter(r["mode"] for r in records),
+        "repaired": sum(1 for v, _ in views if v.get("repair_steps", 0) > 0),
+    }
+
+
+def plot(summary: dict, png: Path, dpi: int = 110) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lenscope.atomic import atomic_path
+
+    fig, ax = plt.subplots(2, 3, figsize=(14, 7.5))
+    n = max(1, summary["views"])
+    names = list(MODELS) + ["fallback"]
+    vals = [summary["model_share"][m] / n for m in MODELS] + [summary["fallback_views"] / n]
+    a = ax[0, 0]
+    a.bar(range(len(names)), vals, color=["C0"] * len(MODELS) + ["C3"])
+    a.set_xticks(range(len(names)), names, rotation=35, ha="right")
+    a.set_ylabel("share of views")
+    a.set_title(f"camera models ({summary['views']} views, {summary['tuples']} tuples)")
+    a = ax[0, 1]
+    for i, m in enumerate(MODELS):
+        f = summary["fov"][m]
+        if len(f) > 1 and m != "equirectangular":
+            a.hist(f, bins=30, density=True, histtype="step", label=m, color=f"C{i}")
+    a.set_xlabel("FoV parameter (deg)")
+    a.set_ylabel("density")
+    a.set_title("FoV per model")
+    a.legend(fontsize=7)
+    a = ax[0, 2]
+    ks = np.arange(2, 9)
+    a.bar(ks, [np.mean(summary["K"] == k) if len(summary["K"]) else 0 for k in ks])
+    a.set_xlabel("tuple size K")
+    a.set_title("tuple size")
+    a = ax[1, 0]
+    if len(summary["aspect"]):
+        a.hist(np.log(summary["aspect"]), bins=30, density=True)
+    a.set_xlabel("log(W/H) of the native view")
+    a.set_title("aspect")
+    a = ax[1, 1]
+    if len(summary["roll"]):
+        a.hist(summary["roll"], bins=60, density=True, alpha=0.6, label="roll", log=True)
+        a.hist(summary["tilt"], bins=30, density=True, alpha=0.6, label="tilt", log=True)
+    a.set_xlabel("degrees")
+    a.set_title("roll and tilt (log density)")
+    a.legend()
+    a = ax[1, 2]
+    if len(summary["pp"]):
+        a.hist(100 * summary["pp"], bins=40, density=True, log=True)
+    a.set_xlabel("principal-point offset (% of image size)")
+    a.set_title("principal point (log density)")
+    fig.suptitle("Lenscope sampling log: as fed   modes " + ", ".join(f"{k} {v}" for k, v in sorted(summary["modes"].items())))
+    fig.tight_layout()
+    png = Path(png)
+    with atomic_path(png) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lenscope.errors import UserError
+    from lenscope.train.sampling_log import read_log
+
+    recs = read_log(args.log)
+    if not recs:
+        raise UserError(f"{args.log}: the sampling log holds no records")
+    s = summarise(recs)
+    plot(s, args.png, args.dpi)
+    share = ", ".join(f"{m} {100 * c / max(1, s['views']):.1f}%" for m, c in s["model_share"].items())
+    print(f"{args.log}: {s['tuples']} tuples, {s['views']} views; {share}; fallback "
+          f"{100 * s['fallback_views'] / max(1, s['views']):.1f}%; repaired views {s['repaired']}")
+    print(f"wrote {args.png}")
+    return 0
