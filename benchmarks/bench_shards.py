@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
 import tempfile
 import time
@@ -22,13 +21,17 @@ from _perf import machine, table, write_section
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _best(fn, repeat: int = 3) -> float:
+def _best(fn, repeat: int = 3, clock=time.perf_counter) -> float:
+    """Best of ``repeat`` runs; ``clock=time.process_time`` measures CPU time (robust to a shared machine)."""
     times = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        times.append(time.perf_counter() - t)
+        times.append(clock() - t)
     return min(times)
+
+
+CPU = time.process_time
 
 
 def _scene_dirs(work: Path, width: int, height: int, n_poses: int) -> tuple[list[Path], str]:
@@ -54,9 +57,9 @@ def exr_table(scene_dir: Path) -> tuple[str, list[list]]:
     for name, ch in (("rgb half", rgb), ("depth float32", depth)):
         raw = sum(v.nbytes for v in ch.values())
         for comp in ("none", "zip", "piz", "zstd", "htj2k"):
-            enc_s = _best(lambda: encode_exr(ch, comp), 2)
+            enc_s = _best(lambda: encode_exr(ch, comp), 2, CPU)
             data = encode_exr(ch, comp)
-            dec_s = _best(lambda: read_exr(data), 3)
+            dec_s = _best(lambda: read_exr(data), 3, CPU)
             back = read_exr(data)
             lossless = all(np.array_equal(back[k], ch[k]) for k in ch)
             rows.append([name, comp, f"{len(data) / 1e6:.2f}", f"{raw / len(data):.2f}", f"{enc_s * 1e3:.0f}",
@@ -75,7 +78,7 @@ def covisibility_timing() -> list[list]:
         rng = np.random.default_rng(k)
         centres = _free_centres(rng, k, 8.0, 4.0, 4.0, [])
         offline_covisibility(*mesh, centres[:4])
-        s = _best(lambda: offline_covisibility(*mesh, centres), 3)
+        s = _best(lambda: offline_covisibility(*mesh, centres), 3, CPU)
         rows.append([k, 96, f"{k * (k - 1) * 96 + k * 96:,}", f"{s:.3f}"])
         print(rows[-1], flush=True)
     return rows
@@ -157,19 +160,11 @@ def main() -> int:
 
         dec_all = _best(decode_all, 2)
         per_mod = {}
+        k0 = len(reader.metadata(scenes[0])["poses"])
         for m in ("rgb", "depth", "mask"):
-            ts = []
-            for p in range(len(reader.metadata(scenes[0])["poses"])):
-                t = time.perf_counter()
-                reader.read(scenes[0], [p], (m,))
-                ts.append(time.perf_counter() - t)
-            per_mod[m] = statistics.median(ts)
-        low_ts = {}
-        for lv in (1, 2):
-            k = len(reader.metadata(scenes[0])["poses"])
-            t = time.perf_counter()
-            reader.read(scenes[0], list(range(k)), ("rgb", "depth", "mask"), level=lv)
-            low_ts[lv] = (time.perf_counter() - t) / k
+            per_mod[m] = min(_best(lambda: reader.read(scenes[0], [p], (m,)), 2, CPU) for p in range(k0))
+        low_ts = {lv: _best(lambda: reader.read(scenes[0], list(range(k0)), ("rgb", "depth", "mask"), level=lv), 3, CPU) / k0
+                  for lv in (1, 2)}
 
         by = {}
         for e in members:
@@ -190,6 +185,8 @@ def main() -> int:
         [f"{k} level {lv} (1/{fmt.LEVEL_FACTORS[lv]})", f"{v / k_total / 1e6:.3f} MB"] for (k, lv), v in sorted(by.items()) if k in fmt.MODALITIES
     ] + [["whole shard / poses", f"{size / k_total / 1e6:.3f} MB"]])
     body = f"""Machine: {machine()}; one core (sched_setaffinity). Data: {source}.
+CPU-bound rows (EXR, covisibility, decode) are best-of-n **CPU time** of the pinned process, because the
+machine is shared; throughput rows are best-of-n wall time with the page cache warm.
 
 ### EXR compression ({w}x{h}, one pose; best of 2-3, one core)
 {exr_md}
@@ -206,8 +203,8 @@ paid once; measured here the fastest decode is {fastest}. All candidates are los
 
 Raw write: copy of the same bytes with fsync; raw read: sequential 4 MiB reads of the same file.
 
-### Decode per pose (one core, level 0, {w}x{h})
-{table(["modality", "ms"], [[m, f"{v * 1e3:.0f}"] for m, v in per_mod.items()] + [["rgb + depth + mask", f"{sum(per_mod.values()) * 1e3:.0f}"]])}
+### Decode per pose (one core, level 0, {w}x{h}; fetch + sha256 + EXR/PNG decode + float32 output)
+{table(["modality", "ms"], [[m, f"{v * 1e3:.1f}"] for m, v in per_mod.items()] + [["rgb + depth + mask", f"{sum(per_mod.values()) * 1e3:.1f}"]])}
 
 Low levels (rgb + depth + mask per pose): level 1 {low_ts[1] * 1e3:.1f} ms, level 2 {low_ts[2] * 1e3:.1f} ms.
 

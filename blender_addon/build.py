@@ -26,10 +26,10 @@ ADDON_DIR = Path(__file__).resolve().parent
 REPO = ADDON_DIR.parent
 #: add-on files copied into the extension root (the UI; the engine comes from the lenscope wheel)
 ADDON_FILES = ("__init__.py", "operators.py", "panel.py", "preferences.py", "properties.py", "overlay.py",
-               "blender_manifest.toml")
+               "runner.py", "blender_manifest.toml")
 #: runtime dependencies of the add-on that Blender does not bundle (numpy it does)
 DEPENDENCIES = ("trimesh", "embreex", "openexr", "xatlas", "colour-science==0.4.6", "scipy", "tomli-w",
-                "pyyaml", "fsspec", "rich", "tqdm", "matplotlib", "shapely")
+                "pyyaml", "fsspec", "rich", "tqdm", "matplotlib", "pillow", "shapely")
 #: Blender's own Python for 4.2-5.0
 BLENDER_PYTHON = "3.11"
 PLATFORM_TAGS = {

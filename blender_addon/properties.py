@@ -24,6 +24,8 @@ class LenscopeSettings(bpy.types.PropertyGroup):
                                               description="Draw lines between poses with c >= 0.40")
     scene_dir: bpy.props.StringProperty(name="Scene folder", subtype="DIR_PATH", default="",
                                         description="Folder of the generated scene (set by Generate)")
+    shard_path: bpy.props.StringProperty(name="Shard", subtype="FILE_PATH", default="",
+                                         description="The scene's shard (set by Write shard)")
     render_progress: bpy.props.FloatProperty(name="Render progress", default=0.0, min=0.0, max=1.0,
                                              subtype="FACTOR")
     status: bpy.props.StringProperty(name="Status", default="")

@@ -1,10 +1,11 @@
 """The exposure rule: one linear scale per scene so that renders are neither black nor blown out.
 
-Pure numpy. ``build_blend`` renders a tiny probe panorama of the finished scene (CPU, fixed seed),
-and sets Cycles' film exposure to ``exposure_scale(median luminance)``: the median Rec.709 luminance
-of a render of the scene then sits near ``KEY`` (a mid grey). The scale multiplies the scene-linear
-RGB written to ``rgb.exr`` (it is still scene-linear, relative to the spec's watts by that factor,
-which is recorded on the scene as ``lenscope_exposure``).
+Pure numpy. ``build_blend`` renders a tiny probe panorama of the finished scene (CPU, fixed seed, no clamping)
+and multiplies every emitter (lights, sky, emission shaders) by ``exposure_scale(median luminance)``:
+the median Rec.709 luminance of a render of the scene then sits near ``KEY`` (a mid grey). The
+RGB written to ``rgb.exr`` stays scene-linear, relative to the spec's watts by that factor, which is
+recorded on the scene as ``lenscope_exposure``. Scaling the emitters rather than the film keeps
+Cycles' indirect clamp at the same place relative to the image for every scene.
 """
 
 from __future__ import annotations

@@ -292,6 +292,7 @@ def run_farm(
 
     if block < 1:
         raise UserError(f"block: must be at least 1, got {block}")
+    out = Path(out).resolve()  # task processes may start in another working directory (Ray workers)
     jobs = {s: job_to_dict(make_job(s, density=density, preset=preset, out=out, device=device, config=config))
             for s in seeds}
     workers = workers or max(1, (os.cpu_count() or 1))

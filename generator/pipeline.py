@@ -26,6 +26,7 @@ import platform
 import shutil
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -384,8 +385,6 @@ def step_render(scene: Scene, block: Sequence[int] | None = None, progress: Any 
             on_pose(k)
 
     with Timer() as t:
-        import time
-
         last[0] = time.perf_counter()
 
         def on_line(line: str) -> None:

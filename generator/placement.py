@@ -60,6 +60,11 @@ GROUPS: dict[str, list[tuple[tuple[str, ...], str]]] = {
 }
 
 
+#: Categories a room may hold more than one of (beyond groups); others appear at most once.
+MULTIPLE = frozenset({"chair", "stool", "plant", "bookshelf", "office_cabinet", "floor_lamp", "armchair",
+                      "sideboard", "wall_shelf", "picture_frame", "vase", "book_stack", "rug"})
+
+
 @dataclass
 class Placed:
     """A placed object and its world footprint."""
@@ -69,6 +74,12 @@ class Placed:
     z0: float  #: bottom, world metres
     z1: float  #: top, world metres
     size: tuple[float, float, float]  #: footprint (sx, sy, sz)
+    grown: Polygon | None = None  #: ``poly`` grown by the neighbour gap (cached)
+
+    def grown_poly(self) -> Polygon:
+        if self.grown is None:
+            self.grown = self.poly.buffer(GAP, join_style="mitre")
+        return self.grown
 
 
 @dataclass
@@ -202,14 +213,11 @@ def _fits(state: RoomState, poly: Polygon, z0: float, z1: float, *, region: Poly
             continue
         if z0 < kz1 and z1 > kz0 and zone.intersects(poly) and zone.intersection(poly).area > 1e-9:
             return False
-    grown = poly.buffer(GAP, join_style="mitre")
     for p in state.placed:
         if parent is not None and p.obj["id"] == parent:
             continue
-        if p.obj.get("parent") is not None and p.obj["parent"] == parent and parent is not None:
-            # siblings on the same parent: 2D overlap only matters where heights overlap
-            pass
-        if z0 < p.z1 + 1e-9 and z1 > p.z0 - 1e-9 and p.poly.intersects(grown) and p.poly.intersection(grown).area > 1e-12:
+        if z0 < p.z1 + 1e-9 and z1 > p.z0 - 1e-9 and p.grown_poly().intersects(poly) \
+                and p.grown_poly().intersection(poly).area > 1e-12:
             return False
     return True
 
@@ -238,10 +246,21 @@ class _Furnisher:
         self.counts[cat] = self.counts.get(cat, 0) + 1
         return p
 
+    def _commit(self, cat, params, size, xy, z, yaw, parent, *, region, flat, ignore_windows=False) -> Placed | None:
+        """Add a piece that fits with its quick size once its measured size (built parts) fits too."""
+        measured = furniture_size(self.reg, cat, params)
+        if any(m > q + 1e-6 for m, q in zip(measured, size)):
+            poly = footprint_polygon(xy, measured[:2], yaw)
+            if not _fits(self.s, poly, z, z + measured[2], region=region, parent=parent, flat=flat,
+                         ignore_windows=ignore_windows):
+                return None
+        return self._add(cat, params, measured, xy, z, yaw, parent)
+
     def _sample(self, cat: str) -> tuple[dict, tuple[float, float, float]]:
+        """Params and the category's quick ``footprint`` (checked against the built parts on commit)."""
         t = self.reg[cat]
         params = t.sample_params(self.rng, room_type=self.s.room["type"])
-        return params, furniture_size(self.reg, cat, params)
+        return params, tuple(float(v) for v in t.footprint(params))
 
     # -- single pieces by placement kind --------------------------------------------------------
     def place(self, cat: str, params=None, size=None) -> Placed | None:
@@ -269,7 +288,8 @@ class _Furnisher:
             flat = size[2] < FLAT
             if _fits(self.s, poly, z, z + size[2], region=region, parent=parent, flat=flat,
                      ignore_windows=("curtain" in cat)):
-                return self._add(cat, params, size, xy, z, yaw, parent)
+                return self._commit(cat, params, size, xy, z, yaw, parent, region=region, flat=flat,
+                                    ignore_windows=("curtain" in cat))
         return None
 
     def _floor_z(self) -> float:
@@ -285,7 +305,7 @@ class _Furnisher:
             band = box(c0, lo, c1, hi) if axis == "x" else box(lo, c0, hi, c1)
             blocked = []
             shapes = [(zone, kz0, kz1, kind) for zone, kz0, kz1, kind in self.s.keepout]
-            shapes += [(p.poly.buffer(GAP, join_style="mitre"), p.z0, p.z1, "obj") for p in self.s.placed]
+            shapes += [(p.grown_poly(), p.z0, p.z1, "obj") for p in self.s.placed]
             for shape, kz0, kz1, kind in shapes:
                 if not (z0 < kz1 and z0 + sz > kz0) or shape.is_empty or not shape.intersects(band):
                     continue
@@ -452,7 +472,7 @@ class _Furnisher:
     def _try_at(self, cat, params, size, xy, z, yaw, parent=None) -> Placed | None:
         poly = footprint_polygon(xy, size[:2], yaw)
         if _fits(self.s, poly, z, z + size[2], region=self.s.inner, parent=parent, flat=size[2] < FLAT):
-            return self._add(cat, params, size, xy, z, yaw, parent)
+            return self._commit(cat, params, size, xy, z, yaw, parent, region=self.s.inner, flat=size[2] < FLAT)
         return None
 
     def _beside(self, anchor: Placed, cat: str) -> None:
@@ -578,7 +598,7 @@ def furnish_room(rng: np.random.Generator, room: dict, openings: list[dict], bui
         cat = pool[int(rng.integers(len(pool)))]
         t = registry[cat]
         params, size = f._sample(cat)
-        limit = 1 if size[0] * size[1] > 0.5 else 2
+        limit = 2 if cat in MULTIPLE else 1
         if f.counts.get(cat, 0) >= limit:
             failures += 1
             continue
@@ -591,7 +611,7 @@ def furnish_room(rng: np.random.Generator, room: dict, openings: list[dict], bui
     hung = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "wall_hung"]
     for _ in range(int(rng.integers(dens.wall_hung[0], dens.wall_hung[1] + 1)) if hung else 0):
         cat = hung[int(rng.integers(len(hung)))]
-        if f.counts.get(cat, 0) < 2:
+        if f.counts.get(cat, 0) < (2 if cat in MULTIPLE else 1):
             f.place(cat)
     ceil = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "ceiling"]
     if ceil and config.density == "dense" and rng.uniform() < 0.6:

@@ -397,8 +397,12 @@ class ShardReader:
                 grid = self._analytic_rays(scene, level)
                 out[m] = np.repeat(grid[None], len(poses), axis=0)
                 continue
-            stacked = np.stack([have[(scene, m, p, level)] for p in poses])
-            out[m] = stacked.astype(np.float32) if m in ("rgb", "rays") else stacked
+            first = have[(scene, m, poses[0], level)]
+            dtype = np.float32 if m in ("rgb", "rays") else first.dtype
+            stacked = np.empty((len(poses), *first.shape), dtype=dtype)
+            for j, p in enumerate(poses):
+                stacked[j] = have[(scene, m, p, level)]  # one copy, casting half to float32 on the way
+            out[m] = stacked
         return out
 
     def members(self, scene: str | None = None) -> list[dict]:

@@ -160,47 +160,50 @@ class _SceneWriter:
         self.entries.append(entry)
 
 
-def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[[], None] | None) -> list[dict]:
-    poses_doc = _load_json(scene_dir / "poses.json", required=True)
-    spec = _load_json(scene_dir / "scene.json", required=False) or {}
-    manifest = _load_json(scene_dir / "manifest.json", required=False) or {}
-    if not isinstance(poses_doc.get("poses"), list) or not poses_doc["poses"] or "camera" not in poses_doc:
-        raise UserError(f"{scene_dir / 'poses.json'}: needs fields 'camera' and a non-empty 'poses' list")
-    cam = _camera_model(poses_doc["camera"], scene_dir / "poses.json")
-    width, height = int(cam.width), int(cam.height)
-    if width % 8 or height % 8:
-        raise UserError(f"{scene_dir / 'poses.json'}: camera {width}x{height}: width and height must be multiples of 8")
+def _read_poses(scene_dir: Path) -> tuple[dict, list[dict]]:
+    """poses.json: the document and its validated pose list (index, room, c2w)."""
+    where = scene_dir / "poses.json"
+    doc = _load_json(where, required=True)
+    if not isinstance(doc.get("poses"), list) or not doc["poses"] or "camera" not in doc:
+        raise UserError(f"{where}: needs fields 'camera' and a non-empty 'poses' list")
     poses = []
-    for i, p in enumerate(poses_doc["poses"]):
+    for i, p in enumerate(doc["poses"]):
         c2w = np.asarray(p.get("c2w"), dtype=np.float64)
         if c2w.shape != (4, 4) or not np.all(np.isfinite(c2w)):
-            raise UserError(f"{scene_dir / 'poses.json'}: poses[{i}].c2w must be a finite 4x4 matrix")
+            raise UserError(f"{where}: poses[{i}].c2w must be a finite 4x4 matrix")
         poses.append({"index": int(p.get("index", i)), "room": p.get("room"), "c2w": c2w.tolist()})
-    k_count = len(poses)
+    return doc, poses
 
-    cov_path = scene_dir / "covisibility.npy"
-    if cov_path.exists():
-        cov = np.load(cov_path, allow_pickle=False).astype(np.float32)
+
+def _load_covisibility(scene_dir: Path, poses: list[dict], seed: int) -> np.ndarray:
+    """covisibility.npy, or computed from mesh.npz when the scene has none."""
+    path = scene_dir / "covisibility.npy"
+    k_count = len(poses)
+    if path.exists():
+        cov = np.load(path, allow_pickle=False).astype(np.float32)
     elif (scene_dir / "mesh.npz").exists():
         from lenscope.shards.covisibility import load_scene_mesh, offline_covisibility
 
         centres = np.array([p["c2w"] for p in poses])[:, :3, 3]
-        cov = offline_covisibility(*load_scene_mesh(scene_dir / "mesh.npz"), centres, seed=int(spec.get("seed", 0)))
+        cov = offline_covisibility(*load_scene_mesh(scene_dir / "mesh.npz"), centres, seed=seed)
     else:
-        raise UserError(f"{cov_path}: missing (and no mesh.npz to compute it from)")
+        raise UserError(f"{path}: missing (and no mesh.npz to compute it from)")
     if cov.shape != (k_count, k_count):
-        raise UserError(f"{cov_path}: shape {cov.shape}, expected ({k_count}, {k_count}) for {k_count} poses")
+        raise UserError(f"{path}: shape {cov.shape}, expected ({k_count}, {k_count}) for {k_count} poses")
+    return cov
 
-    render_dirs = [scene_dir / "renders" / f"{p['index']:04d}" for p in poses]
-    # Rays: analytic when every stored ray grid equals the camera model's (or none is stored).
-    analytic_grid = cam.ray_grid()[0].astype(np.float64) if _is_equirectangular(cam) else None
+
+def _rays_are_analytic(cam, render_dirs: list[Path], shape: tuple[int, int]) -> tuple[bool, float]:
+    """Whether every stored ray grid equals the camera model's to RAY_TOLERANCE (Equirectangular only),
+    and the largest difference seen."""
+    analytic = _is_equirectangular(cam)
     max_err = 0.0
-    analytic = analytic_grid is not None
     if analytic:
+        grid = cam.ray_grid()[0].astype(np.float64)
         for d in render_dirs:
             if (d / "rays.exr").exists():
-                rays = _read_image(d / "rays.exr", ["X", "Y", "Z"], (height, width))
-                max_err = max(max_err, float(np.abs(rays.astype(np.float64) - analytic_grid).max()))
+                rays = _read_image(d / "rays.exr", ["X", "Y", "Z"], shape)
+                max_err = max(max_err, float(np.abs(rays.astype(np.float64) - grid).max()))
                 if max_err > RAY_TOLERANCE:
                     analytic = False
                     break
@@ -208,58 +211,35 @@ def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[
         missing = [str(d / "rays.exr") for d in render_dirs if not (d / "rays.exr").exists()]
         if missing:
             raise UserError(f"{missing[0]}: missing (rays are not analytic for this camera)")
+    return analytic, max_err
 
-    levels = [{"level": lv, "factor": f, "width": width // f, "height": height // f}
-              for lv, f in sorted(fmt.LEVEL_FACTORS.items())]
-    centre_z = float(np.mean([p["c2w"][2][3] for p in poses]))
-    plan = _floorplan(scene_dir / "mesh.npz", centre_z)
-    meta = {
-        "format": fmt.FORMAT, "version": fmt.VERSION, "scene": key, "source": scene_dir.name,
-        "seed": spec.get("seed", manifest.get("seed")),
-        "generator_version": spec.get("generator_version"),
-        "versions": manifest.get("versions"), "settings": manifest.get("settings"),
-        "device": manifest.get("device"),
-        "provenance": spec.get("provenance", manifest.get("provenance", [])),
-        "camera": poses_doc["camera"], "width": width, "height": height,
-        "poses": poses,
-        "rays": {"analytic": analytic, "max_abs_error": max_err if analytic else None},
-        "levels": levels, "reductions": fmt.REDUCTIONS,
-        "floorplan": None if plan is None else {"z": round(centre_z, 6), "segments": int(plan.shape[0])},
-        "writer": {"lenscope": lenscope.__version__, "exr_compression": fmt.EXR_COMPRESSION},
-        "spec": spec, "scene_manifest": manifest,
-    }
-    sw = _SceneWriter(tar, key)
-    sw.add("meta", meta)
-    sw.add("covisibility", cov)
-    if plan is not None:
-        sw.add("floorplan", plan)
 
+def _write_renders(sw: _SceneWriter, render_dirs: list[Path], shape: tuple[int, int], analytic: bool,
+                   progress: Callable[[], None] | None) -> None:
+    """All per-pose members: low levels first (small, read together by the online check), then level 0.
+
+    One pass over the renders: each pose's full arrays live only until they are encoded; the encoded
+    level-0 members are spooled to a temporary directory until the low levels are in the tar.
+    """
     full_members: list[tuple] = []
     low: dict[int, list[tuple]] = {lv: [] for lv in fmt.LEVEL_FACTORS if lv}
-    # Low levels come first in the tar (small, read together by the online check); level 0 after.
-    # One pass over the renders keeps each pose's level-0 arrays only until they are encoded.
-
     with tempfile.TemporaryDirectory(prefix="lenscope-shard-") as tmp:
-        spool = Path(tmp)
         for p, d in enumerate(render_dirs):
-            rgb = _read_image(d / "rgb.exr", ["R", "G", "B"], (height, width)).astype(np.float16)
-            depth = _read_image(d / "depth.exr", ["Z"], (height, width)).astype(np.float32)
-            mask = _read_mask(d / "mask.png", (height, width))
-            rays = None if analytic else _read_image(d / "rays.exr", ["X", "Y", "Z"], (height, width))
-            for lv, f in fmt.LEVEL_FACTORS.items():
-                if lv == 0:
-                    continue
-                dl, ml = fmt.reduce_depth_mask(depth, mask, f)
-                low[lv].append((p, fmt.reduce_rgb(rgb, f).astype(np.float16), dl, ml,
+            rgb = _read_image(d / "rgb.exr", ["R", "G", "B"], shape).astype(np.float16)
+            depth = _read_image(d / "depth.exr", ["Z"], shape).astype(np.float32)
+            mask = _read_mask(d / "mask.png", shape)
+            rays = None if analytic else _read_image(d / "rays.exr", ["X", "Y", "Z"], shape)
+            for lv in low:
+                f = fmt.LEVEL_FACTORS[lv]
+                d_l, m_l = fmt.reduce_depth_mask(depth, mask, f)
+                low[lv].append((p, fmt.reduce_rgb(rgb, f).astype(np.float16), d_l, m_l,
                                 None if rays is None else fmt.reduce_rays(rays, f)))
-            # spool level 0 encoded members so that the tar order can put the low levels first
             for kind, value in (("rgb", rgb), ("depth", depth), ("mask", mask), ("rays", rays)):
                 if value is None:
                     continue
                 enc = fmt.encode_member(kind, value)
-                path = spool / f"{p:06d}.{kind}"
+                path = Path(tmp) / f"{p:06d}.{kind}"
                 path.write_bytes(enc.data)
-                # keep the description, drop the bytes from memory until they are copied into the tar
                 full_members.append((p, kind, path, fmt.Encoded(b"", enc.codec, enc.shape, enc.dtype, enc.extra)))
             if progress:
                 progress()
@@ -272,6 +252,45 @@ def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[
                     sw.add("rays", r_l, p, lv)
         for p, kind, path, enc in full_members:
             sw.add_encoded(kind, enc, p, 0, data=path.read_bytes())
+
+
+def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[[], None] | None) -> list[dict]:
+    """Write every member of one scene; returns their index entries."""
+    doc, poses = _read_poses(scene_dir)
+    spec = _load_json(scene_dir / "scene.json", required=False) or {}
+    manifest = _load_json(scene_dir / "manifest.json", required=False) or {}
+    cam = _camera_model(doc["camera"], scene_dir / "poses.json")
+    width, height = int(cam.width), int(cam.height)
+    if width % 8 or height % 8:
+        raise UserError(f"{scene_dir / 'poses.json'}: camera {width}x{height}: width and height must be multiples of 8")
+    cov = _load_covisibility(scene_dir, poses, int(spec.get("seed", 0) or 0))
+    render_dirs = [scene_dir / "renders" / f"{p['index']:04d}" for p in poses]
+    analytic, max_err = _rays_are_analytic(cam, render_dirs, (height, width))
+    centre_z = float(np.mean([p["c2w"][2][3] for p in poses]))
+    plan = _floorplan(scene_dir / "mesh.npz", centre_z)
+    meta = {
+        "format": fmt.FORMAT, "version": fmt.VERSION, "scene": key, "source": scene_dir.name,
+        "seed": spec.get("seed", manifest.get("seed")),
+        "generator_version": spec.get("generator_version"),
+        "versions": manifest.get("versions"), "settings": manifest.get("settings"),
+        "device": manifest.get("device"),
+        "provenance": spec.get("provenance", manifest.get("provenance", [])),
+        "camera": doc["camera"], "width": width, "height": height,
+        "poses": poses,
+        "rays": {"analytic": analytic, "max_abs_error": max_err if analytic else None},
+        "levels": [{"level": lv, "factor": f, "width": width // f, "height": height // f}
+                   for lv, f in sorted(fmt.LEVEL_FACTORS.items())],
+        "reductions": fmt.REDUCTIONS,
+        "floorplan": None if plan is None else {"z": round(centre_z, 6), "segments": int(plan.shape[0])},
+        "writer": {"lenscope": lenscope.__version__, "exr_compression": fmt.EXR_COMPRESSION},
+        "spec": spec, "scene_manifest": manifest,
+    }
+    sw = _SceneWriter(tar, key)
+    sw.add("meta", meta)
+    sw.add("covisibility", cov)
+    if plan is not None:
+        sw.add("floorplan", plan)
+    _write_renders(sw, render_dirs, (height, width), analytic, progress)
     return sw.entries
 
 

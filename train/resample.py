@@ -16,10 +16,12 @@ cross the poles correctly.
 
 RGB is bilinear; depth and mask take the nearest panorama pixel (no blending across depth edges;
 radial depth is invariant under rotations about the optical centre, so it stays exact). With
-``supersample=2`` the view is rendered at twice the resolution and reduced 2x2: RGB by the box
-mean, depth and mask valid-aware: a pixel is valid when at least two of its four samples are; its
-depth is the mean of the valid samples when they agree within 5 %, else their (lower) median, one
-of the samples, so depth is never blended across an edge.
+``supersample=2`` RGB is rendered at twice the resolution and reduced by the 2x2 box mean. Depth,
+mask and rays are the ground truth of each pixel's *centre* ray by default (looked up on the 1x
+grid, so ``depth * rays`` is the exact surface point and the check costs a quarter); with
+``depth_mode="supersample"`` depth and mask are rendered at 2x too and reduced valid-aware (a
+pixel is valid when at least two of its four samples are; its depth is their mean when they agree
+within 5 %, else their lower median, one of the samples), never blending across an edge.
 
 There are two paths with the same result: numpy + OpenCV on the CPU (:func:`resample`) and torch
 ``grid_sample`` on any device, CUDA included (:func:`resample_torch`).
@@ -109,13 +111,13 @@ def _wrap_du(a: np.ndarray, W: int) -> np.ndarray:
 
 def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, step: int = 8,
               tol_px: float = 0.05, tol_ray: float = 1e-4, pole_deg: float = 80.0, exact: bool = False,
-              want_rays: bool = False, want_maps: bool = True):
+              want_rays: bool = False, want_maps: bool = True, map_offset: float = 0.0):
     """Lookup maps of a target camera into an equirect panorama, and optionally its ray grid.
 
-    ``R`` (3, 3) rotates target-camera rays into the panorama frame. Returns ``(map_u, map_v,
-    valid, rays)``: float32 (h, w) panorama pixel coordinates (unpadded), the camera's valid area
-    (h, w) bool, and (when ``want_rays``) the unit rays (h, w, 3) float32 in the camera frame (else
-    None). Coarse path: exact values on a lattice every ``step`` px (one extra sample beyond each
+    ``R`` (3, 3) rotates target-camera rays into the panorama frame. Returns ``(map_uv, valid,
+    rays)``: float32 (h, w, 2) panorama pixel coordinates plus ``map_offset`` (1 for the padded
+    panorama; a ``cv2.remap`` map as it is), the camera's valid area (h, w) bool, and (when
+    ``want_rays``) the unit rays (h, w, 3) float32 in the camera frame (else None). Coarse path: exact values on a lattice every ``step`` px (one extra sample beyond each
     edge), bilinear in between (``cv2.resize``, float weights), exact in every cell whose centre or
     edge midpoints miss by more than ``tol_px`` panorama px / ``tol_ray`` rad, that crosses the seam,
     reaches beyond ``pole_deg`` latitude, or mixes valid and invalid samples. ``exact=True``
@@ -130,7 +132,10 @@ def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, ste
     if exact or (nx + 2) * (ny + 2) * 4 >= w * h:
         gu, gv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
         ue, ve, valid, rays = _exact_map(camera, R, np.stack([gu, gv], -1), W, H)
-        return ue.astype(np.float32), ve.astype(np.float32), valid, (rays.astype(np.float32) if want_rays else None)
+        muv = np.stack([ue + map_offset, ve + map_offset], -1).astype(np.float32) if want_maps else None
+        if want_rays:
+            rays = np.where(valid[..., None], rays, 0.0).astype(np.float32)
+        return muv, valid, (rays if want_rays else None)
     off = (step - 1) / 2.0
     xs = (np.arange(-1, nx + 1) * step + off).astype(np.float64)
     ys = (np.arange(-1, ny + 1) * step + off).astype(np.float64)
@@ -181,108 +186,126 @@ def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, ste
         bad |= all_valid & ~(rerr <= tol_ray)
     # Upsample: cv2.resize maps fine x to coarse (x + 0.5)/step - 0.5, i.e. lattice index i sits at
     # fine position (i - 1) step + off of the padded grid; crop the padding.
-    ch = ([ue, ve] if want_maps else []) + ([ra[..., 0], ra[..., 1], ra[..., 2]] if want_rays else [])
+    ch = ([ue + map_offset, ve + map_offset] if want_maps else []) + ([ra[..., 0], ra[..., 1], ra[..., 2]] if want_rays else [])
     coarse = np.ascontiguousarray(np.stack(ch, -1).astype(np.float32))
     fine = cv2.resize(coarse, (mx * step, my * step), interpolation=cv2.INTER_LINEAR)
     fine = fine[step:step + h, step:step + w]
     if fine.ndim == 2:
         fine = fine[..., None]
-    map_u = map_v = rays = None
+    muv = rays = None
     if want_maps:
-        map_u = np.ascontiguousarray(fine[..., 0])
-        map_v = np.ascontiguousarray(fine[..., 1])
+        muv = np.ascontiguousarray(fine[..., :2])
     if want_rays:
         rays = fine[..., (2 if want_maps else 0):]
-        rays = rays / np.maximum(np.linalg.norm(rays, axis=-1, keepdims=True), np.float32(1e-12))
+        rays = rays / np.maximum(np.sqrt(np.einsum("...i,...i->...", rays, rays))[..., None], np.float32(1e-12))
     iu = ((np.arange(w) - off) // step).astype(np.int64) + 1
     iv = ((np.arange(h) - off) // step).astype(np.int64) + 1
-    valid = np.ascontiguousarray(all_valid[iv][:, iu])
-    fix = bad[iv][:, iu]
-    LAST_STATS["exact_fraction"] = float(fix.mean())
-    if fix.any():
+    if all_valid.all():
+        valid = np.ones((h, w), dtype=bool)
+    else:
+        valid = np.ascontiguousarray(all_valid[iv][:, iu])
+    n_fix = 0
+    if bad.any():
+        fix = bad[iv][:, iu]
         rows, cols = np.nonzero(fix)
+        n_fix = len(rows)
         pix = np.stack([cols.astype(np.float64), rows.astype(np.float64)], -1)
         eu, ev, eva, er = _exact_map(camera, R, pix, W, H)
         if want_maps:
-            map_u[rows, cols] = eu
-            map_v[rows, cols] = ev
+            muv[rows, cols, 0] = eu + map_offset
+            muv[rows, cols, 1] = ev + map_offset
         valid[rows, cols] = eva
         if want_rays:
             rays[rows, cols] = er
-    if want_rays:
+    LAST_STATS["exact_fraction"] = n_fix / float(w * h)
+    if want_rays and not valid.all():
         rays[~valid] = 0.0
-    return map_u, map_v, valid, rays
+    return muv, valid, rays
 
 
 def fast_ray_grid(camera: Any, step: int = 8, tol_ray: float = 1e-4, exact: bool = False):
     """``camera.ray_grid()`` as float32 through the coarse-lattice path: ``(rays (h, w, 3), valid)``;
     within ``tol_ray`` radians of the exact rays (cells that miss are evaluated exactly)."""
-    _, _, valid, rays = view_maps(camera, np.eye(3), 2, 1, step=step, tol_ray=tol_ray, exact=exact,
-                                  want_rays=True, want_maps=False)
+    _, valid, rays = view_maps(camera, np.eye(3), 2, 1, step=step, tol_ray=tol_ray, exact=exact,
+                               want_rays=True, want_maps=False)
     return rays, valid
 
 
 def equirect_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, **kw):
-    """``(map_u, map_v, valid)`` of :func:`view_maps` (no rays)."""
-    mu, mv, va, _ = view_maps(camera, R, pano_width, pano_height, **kw)
-    return mu, mv, va
+    """``(map_u, map_v, valid)``: :func:`view_maps` (no rays) split into (h, w) float32 maps."""
+    muv, va, _ = view_maps(camera, R, pano_width, pano_height, **kw)
+    return np.ascontiguousarray(muv[..., 0]), np.ascontiguousarray(muv[..., 1]), va
 
 
-def _downsample2(rgb, depth, rel_tol: float = 0.05):
-    out_rgb = None
-    if rgb is not None:
-        h2, w2 = rgb.shape[:2]
-        out_rgb = cv2.resize(rgb, (w2 // 2, h2 // 2), interpolation=cv2.INTER_AREA)
-    out_d = None
-    if depth is not None:
-        h2, w2 = depth.shape
-        s = depth.reshape(h2 // 2, 2, w2 // 2, 2).transpose(0, 2, 1, 3).reshape(h2 // 2, w2 // 2, 4)
-        v = s > 0
-        cnt = v.sum(-1)
-        srt = np.sort(np.where(v, s, np.float32(np.inf)), axis=-1)
-        med = np.take_along_axis(srt, np.maximum(cnt - 1, 0)[..., None] // 2, axis=-1)[..., 0]
-        dmin = srt[..., 0]
-        dmax = np.where(cnt > 0, np.take_along_axis(srt, np.maximum(cnt - 1, 0)[..., None], axis=-1)[..., 0], 0)
-        mean = s.sum(-1) / np.maximum(cnt, 1)
-        agree = dmax <= dmin * (1.0 + rel_tol)
-        out_d = np.where(cnt >= 2, np.where(agree, mean, med), 0.0).astype(np.float32)
-    return out_rgb, out_d
+def downsample_depth2(depth: np.ndarray, rel_tol: float = 0.05) -> np.ndarray:
+    """Valid-aware 2x2 reduction of a depth map (0 = invalid), never blending across an edge.
+
+    A pixel is valid when at least two of its four samples are; its depth is their mean when they
+    agree within ``rel_tol``, else their lower median (one of the samples).
+    """
+    a, b, c, d = (np.where(x > 0, x, np.float32(np.inf)) for x in
+                  (depth[0::2, 0::2], depth[0::2, 1::2], depth[1::2, 0::2], depth[1::2, 1::2]))
+    lo1, hi1 = np.minimum(a, b), np.maximum(a, b)
+    lo2, hi2 = np.minimum(c, d), np.maximum(c, d)
+    first = np.minimum(lo1, lo2)
+    second = np.minimum(np.maximum(lo1, lo2), np.minimum(hi1, hi2))
+    fin = [np.isfinite(x) for x in (a, b, c, d)]
+    cnt = fin[0].astype(np.int8) + fin[1] + fin[2] + fin[3]
+    total = sum(np.where(f, x, np.float32(0.0)) for f, x in zip(fin, (a, b, c, d)))
+    last = np.maximum(np.maximum(np.where(fin[0], a, 0), np.where(fin[1], b, 0)),
+                      np.maximum(np.where(fin[2], c, 0), np.where(fin[3], d, 0)))
+    agree = last <= first * np.float32(1.0 + rel_tol)
+    med = np.where(cnt >= 3, second, first)
+    out = np.where(agree, total / np.maximum(cnt, 1).astype(np.float32), med)
+    return np.where(cnt >= 2, out, np.float32(0.0)).astype(np.float32)
 
 
 def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, step: int = 8,
-             exact: bool = False, with_rays: bool = False) -> dict:
+             exact: bool = False, with_rays: bool = False, depth_mode: str = "centre") -> dict:
     """Render ``camera`` (rotated by ``R`` into the panorama frame) from ``pano``.
 
     Returns ``{"rgb": (h, w, 3) float32 or None, "depth": (h, w) float32 (0 invalid) or None,
-    "mask": (h, w) bool, "valid": (h, w) bool (the camera's valid area), "rays": (h, w, 3)
-    float32 camera-frame unit rays or None}`` at the camera's resolution; ``supersample`` is 1 or 2.
-    ``mask`` is the panorama's validity looked up, within the camera's valid area.
+    "mask": (h, w) bool or None, "valid": (h, w) bool (the camera's valid area), "rays": (h, w, 3)
+    float32 camera-frame unit rays or None}`` at the camera's resolution. ``supersample`` (1 or 2)
+    applies to RGB; depth and mask are looked up at the pixel centres (``depth_mode="centre"``:
+    the exact ground truth of each pixel's centre ray, consistent with ``rays``) or rendered at 2x
+    and reduced valid-aware (``depth_mode="supersample"``, :func:`downsample_depth2`).
     """
     if supersample not in (1, 2):
         raise ValueError(f"supersample must be 1 or 2, got {supersample}")
-    cam = camera if supersample == 1 else camera.resized(camera.width * 2, camera.height * 2)
-    map_u, map_v, valid, rays = view_maps(cam, R, pano.width, pano.height, step=step, exact=exact,
-                                          want_rays=with_rays and supersample == 1)
-    map_u += np.float32(1.0)
-    map_v += np.float32(1.0)
+    if depth_mode not in ("centre", "supersample"):
+        raise ValueError(f"depth_mode must be 'centre' or 'supersample', got {depth_mode!r}")
+    W, H = pano.width, pano.height
+    need_centre = supersample == 1 or with_rays or pano.depth is not None
+    muv1 = valid = rays = None
+    if need_centre:
+        muv1, valid, rays = view_maps(camera, R, W, H, step=step, exact=exact, want_rays=with_rays, map_offset=1.0)
     rgb = depth = None
+    muv2 = valid2 = None
+    if supersample == 2 and (pano.rgb is not None or (pano.depth is not None and depth_mode == "supersample")):
+        cam2 = camera.resized(camera.width * 2, camera.height * 2)
+        muv2, valid2, _ = view_maps(cam2, R, W, H, step=step, exact=exact, map_offset=1.0)
+        if valid is None:
+            valid = cv2.resize(valid2.astype(np.uint8), (camera.width, camera.height), interpolation=cv2.INTER_AREA) > 0
     if pano.rgb is not None:
-        rgb = cv2.remap(pano.rgb, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        rgb[~valid] = 0.0
-    if pano.depth is not None:
-        depth = cv2.remap(pano.depth, map_u, map_v, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
-        depth[~valid] = 0.0
-    if supersample == 2:
-        rgb, depth = _downsample2(rgb, depth)
-        if with_rays:
-            rays, valid = fast_ray_grid(camera, step=step, exact=exact)
+        if supersample == 1:
+            rgb = cv2.remap(pano.rgb, muv1, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         else:
-            valid = cv2.resize(valid.astype(np.uint8), (camera.width, camera.height),
-                               interpolation=cv2.INTER_AREA) > 0
-        if depth is not None:
-            depth[~valid] = 0.0
-        if rgb is not None:
+            big = cv2.remap(pano.rgb, muv2, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            if not valid2.all():
+                big[~valid2] = 0.0
+            rgb = cv2.resize(big, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
+        if not valid.all():
             rgb[~valid] = 0.0
+    if pano.depth is not None:
+        if supersample == 2 and depth_mode == "supersample":
+            big = cv2.remap(pano.depth, muv2, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+            big[~valid2] = 0.0
+            depth = downsample_depth2(big)
+        else:
+            depth = cv2.remap(pano.depth, muv1, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+        if not valid.all():
+            depth[~valid] = 0.0
     mask = depth > 0 if depth is not None else None
     return {"rgb": rgb, "depth": depth, "mask": mask, "valid": valid, "rays": rays}
 
@@ -300,54 +323,67 @@ def panorama_to_torch(pano: Panorama, device: Any = "cpu"):
     return rgb, dep, pano.width, pano.height
 
 
-def resample_torch(pano_t, camera: Any, R, supersample: int = 1) -> dict:
+def _torch_grid(camera: Any, R, W: int, H: int, dev):
+    import torch
+
+    like = torch.zeros((), dtype=torch.float32, device=dev)
+    rays, valid = camera.ray_grid(like=like)
+    rays = rays.to(torch.float32)
+    Rt = torch.as_tensor(np.asarray(R, dtype=np.float32), device=dev)
+    valid = valid & torch.isfinite(rays).all(-1)
+    rays = torch.where(valid[..., None], rays, torch.tensor([0.0, 0.0, 1.0], device=dev))
+    pr = rays @ Rt.T
+    pr = pr / pr.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    lon = torch.atan2(pr[..., 0], pr[..., 2])
+    lat = torch.asin((-pr[..., 1]).clamp(-1.0, 1.0))
+    ue = W * (lon / TWO_PI + 0.5) - 0.5 + 1.0
+    ve = H * (0.5 - lat / np.pi) - 0.5 + 1.0
+    # grid_sample, align_corners=False: x_norm = (u + 0.5) / size * 2 - 1 on the padded image
+    grid = torch.stack([(ue + 0.5) / (W + 2) * 2 - 1, (ve + 0.5) / (H + 2) * 2 - 1], -1)[None]
+    return grid, valid, torch.where(valid[..., None], rays, torch.zeros_like(rays))
+
+
+def resample_torch(pano_t, camera: Any, R, supersample: int = 1, depth_mode: str = "centre") -> dict:
     """The torch twin of :func:`resample`: exact maps on the device, ``grid_sample`` lookups.
 
     ``pano_t`` is :func:`panorama_to_torch`'s tuple; ``R`` (3, 3) array or tensor. Returns torch
-    tensors on the panorama's device: rgb (h, w, 3), depth (h, w), mask (h, w) bool.
+    tensors on the panorama's device: rgb (h, w, 3), depth (h, w), mask (h, w) bool, valid, rays.
     """
     import torch
     import torch.nn.functional as F
 
+    if supersample not in (1, 2):
+        raise ValueError(f"supersample must be 1 or 2, got {supersample}")
     prgb, pdep, W, H = pano_t
-    ref = prgb if prgb is not None else pdep
-    dev = ref.device
-    cam = camera if supersample == 1 else camera.resized(camera.width * 2, camera.height * 2)
-    like = torch.zeros((), dtype=torch.float32, device=dev)
-    rays, valid = cam.ray_grid(like=like)
-    Rt = torch.as_tensor(np.asarray(R, dtype=np.float32), device=dev)
-    rays = rays.to(torch.float32) @ Rt.T
-    rays = rays / rays.norm(dim=-1, keepdim=True).clamp_min(1e-12)
-    valid = valid & torch.isfinite(rays).all(-1)
-    rays = torch.where(valid[..., None], rays, torch.tensor([0.0, 0.0, 1.0], device=dev))
-    lon = torch.atan2(rays[..., 0], rays[..., 2])
-    lat = torch.asin((-rays[..., 1]).clamp(-1.0, 1.0))
-    ue = W * (lon / TWO_PI + 0.5) - 0.5 + 1.0
-    ve = H * (0.5 - lat / np.pi) - 0.5 + 1.0
-    # grid_sample, align_corners=False: x_norm = (u + 0.5) / size * 2 - 1 on the padded image.
-    grid = torch.stack([(ue + 0.5) / (W + 2) * 2 - 1, (ve + 0.5) / (H + 2) * 2 - 1], -1)[None]
-    out: dict = {"rgb": None, "depth": None}
-    if prgb is not None:
-        rgb = F.grid_sample(prgb, grid, mode="bilinear", padding_mode="border", align_corners=False)
-        out["rgb"] = (rgb[0] * valid).permute(1, 2, 0)
-    if pdep is not None:
-        dep = F.grid_sample(pdep, grid, mode="nearest", padding_mode="border", align_corners=False)
-        out["depth"] = dep[0, 0] * valid
+    dev = (prgb if prgb is not None else pdep).device
+    R = R.detach().cpu().numpy() if isinstance(R, torch.Tensor) else np.asarray(R)
+    grid1, valid, rays = _torch_grid(camera, R, W, H, dev)
+    out: dict = {"rgb": None, "depth": None, "valid": valid, "rays": rays}
+    grid2 = valid2 = None
     if supersample == 2:
-        if out["rgb"] is not None:
-            out["rgb"] = F.avg_pool2d(out["rgb"].permute(2, 0, 1)[None], 2)[0].permute(1, 2, 0)
-        if out["depth"] is not None:
-            d = out["depth"]
-            h2, w2 = d.shape
-            s = d.reshape(h2 // 2, 2, w2 // 2, 2).permute(0, 2, 1, 3).reshape(h2 // 2, w2 // 2, 4)
-            v = s > 0
+        grid2, valid2, _ = _torch_grid(camera.resized(camera.width * 2, camera.height * 2), R, W, H, dev)
+    if prgb is not None:
+        if supersample == 1:
+            rgb = F.grid_sample(prgb, grid1, mode="bilinear", padding_mode="border", align_corners=False)[0]
+        else:
+            big = F.grid_sample(prgb, grid2, mode="bilinear", padding_mode="border", align_corners=False)
+            rgb = F.avg_pool2d(big * valid2, 2)[0]
+        out["rgb"] = (rgb * valid).permute(1, 2, 0)
+    if pdep is not None:
+        if supersample == 2 and depth_mode == "supersample":
+            big = F.grid_sample(pdep, grid2, mode="nearest", padding_mode="border", align_corners=False)[0, 0] * valid2
+            h2, w2 = big.shape
+            s4 = big.reshape(h2 // 2, 2, w2 // 2, 2).permute(0, 2, 1, 3).reshape(h2 // 2, w2 // 2, 4)
+            v = s4 > 0
             cnt = v.sum(-1)
-            srt = torch.sort(torch.where(v, s, torch.full_like(s, float("inf"))), dim=-1).values
+            srt = torch.sort(torch.where(v, s4, torch.full_like(s4, float("inf"))), dim=-1).values
             idx = (cnt - 1).clamp_min(0)
             med = torch.gather(srt, -1, (idx // 2)[..., None])[..., 0]
             dmax = torch.gather(srt, -1, idx[..., None])[..., 0]
-            agree = dmax <= srt[..., 0] * 1.05
-            mean = s.sum(-1) / cnt.clamp_min(1)
-            out["depth"] = torch.where(cnt >= 2, torch.where(agree, mean, med), torch.zeros_like(mean))
+            mean = s4.sum(-1) / cnt.clamp_min(1)
+            d = torch.where(dmax <= srt[..., 0] * 1.05, mean, med)
+            out["depth"] = torch.where(cnt >= 2, d, torch.zeros_like(d)) * valid
+        else:
+            out["depth"] = F.grid_sample(pdep, grid1, mode="nearest", padding_mode="border", align_corners=False)[0, 0] * valid
     out["mask"] = out["depth"] > 0 if out["depth"] is not None else None
     return out

@@ -141,10 +141,11 @@ def box_room_view(room: BoxRoom, c2w: np.ndarray, kind: str, h: int, w: int, fov
     return {"rgb": rgb, "rays": rays, "depth": np.where(valid, depth, 0.0), "mask": valid, "aspect": aspect}
 
 
-def random_pose(rng: np.random.Generator, room: BoxRoom, margin: float = 0.5) -> np.ndarray:
-    """A camera-to-world 4x4 inside ``room``: random yaw, pitch within 20 deg, roll within 10 deg."""
-    rot = (_axis_rot(2, rng.uniform(-math.pi, math.pi)) @ _axis_rot(1, math.radians(rng.uniform(-20, 20)))
-           @ _axis_rot(0, math.radians(rng.uniform(-10, 10))) @ _R_BASE)
+def random_pose(rng: np.random.Generator, room: BoxRoom, margin: float = 0.5, pitch_deg: float = 20.0,
+                roll_deg: float = 10.0) -> np.ndarray:
+    """A camera-to-world 4x4 inside ``room``: random yaw, pitch within ``pitch_deg``, roll within ``roll_deg``."""
+    rot = (_axis_rot(2, rng.uniform(-math.pi, math.pi)) @ _axis_rot(1, math.radians(rng.uniform(-pitch_deg, pitch_deg)))
+           @ _axis_rot(0, math.radians(rng.uniform(-roll_deg, roll_deg))) @ _R_BASE)
     t = rng.uniform(-(room.ext - margin), room.ext - margin)
     out = np.eye(4)
     out[:3, :3], out[:3, 3] = rot, t

@@ -27,7 +27,7 @@ from lenscope.generator.presets import RenderSettings
 MESH_FIELDS = ("vertices", "faces", "uv", "face_object", "face_material", "face_semantic", "face_solid", "objects")
 #: Tiny probe render of the exposure rule (CPU, fixed seed: the same file gives the same exposure).
 PROBE = RenderSettings(width=32, height=16, samples=8, max_bounces=6, diffuse_bounces=3, glossy_bounces=2,
-                       transmission_bounces=4, device="CPU", persistent_data=True, threads=0)
+                       transmission_bounces=4, clamp_indirect=0.0, device="CPU", persistent_data=True, threads=0)
 #: OpenCV camera-to-world rotation of a gravity-aligned camera looking along world +X.
 R_LOOK_X = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
@@ -141,16 +141,38 @@ def probe_poses(scene, spec: dict, vertices: np.ndarray, k: int = 1) -> list[np.
     return out
 
 
+def scale_emitters(scale: float) -> None:
+    """Multiply every emitter of the file by ``scale``: light energies, world strength, emission shaders."""
+    for light in bpy.data.lights:
+        light.energy *= scale
+    for world in bpy.data.worlds:
+        if world.node_tree is not None:
+            for node in world.node_tree.nodes:
+                if node.bl_idname == "ShaderNodeBackground":
+                    node.inputs["Strength"].default_value *= scale
+    for mat in bpy.data.materials:
+        if mat.node_tree is None:
+            continue
+        for node in mat.node_tree.nodes:
+            if node.bl_idname == "ShaderNodeEmission":
+                node.inputs["Strength"].default_value *= scale
+            elif node.bl_idname == "ShaderNodeBsdfPrincipled":
+                node.inputs["Emission Strength"].default_value *= scale
+
+
 def apply_exposure_rule(scene, spec: dict, vertices: np.ndarray) -> dict:
-    """Probe-render the scene and set ``scene.cycles.film_exposure`` so the median luminance is the key."""
+    """Probe-render the scene and scale its emitters so that the median luminance is the key.
+
+    Scaling the emitters (not the film) keeps scene radiance display-referred, so Cycles' indirect
+    clamp means the same for every scene; the scale is stored as ``scene["lenscope_exposure"]``.
+    """
     apply_settings(scene, PROBE)
     select_device(scene, "CPU")
-    scene.cycles.film_exposure = 1.0
     poses = probe_poses(scene, spec, vertices)
     lum = np.concatenate([luminance(render_equirect(scene, c2w)[0]).ravel() for c2w in poses])
     median = float(np.median(lum))
     scale = exposure_scale(median)
-    scene.cycles.film_exposure = scale
+    scale_emitters(scale)
     scene["lenscope_exposure"] = scale
     scene["lenscope_probe_c2w"] = [float(x) for x in poses[0].ravel()]
     return {"probe_median": round(median, 8), "exposure": scale}

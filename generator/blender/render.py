@@ -103,6 +103,7 @@ def apply_settings(scene: bpy.types.Scene, settings: RenderSettings) -> None:
     c.seed = int(settings.seed)
     c.use_animated_seed = False
     c.filter_width = float(settings.pixel_filter_width)
+    c.film_exposure = 1.0  # the exposure rule scales the emitters (build), never the film
     vs = scene.view_settings
     vs.view_transform, vs.look, vs.exposure, vs.gamma = "Standard", "None", 0.0, 1.0
     im = r.image_settings
@@ -214,7 +215,7 @@ def render_panoramas(blend_path: str | os.PathLike, poses: np.ndarray, out_dir: 
             progress(i + 1, n)
     if info is not None:
         info.update({"device": device, "blender_version": bpy.app.version_string, "seconds_per_pose": seconds,
-                     "exposure": float(scene.cycles.film_exposure)})
+                     "exposure": float(scene.get("lenscope_exposure", 1.0))})
     return paths
 
 
@@ -231,8 +232,8 @@ def render_preview(blend_path: str | os.PathLike, c2w: np.ndarray | None, out_pn
                    threads: int = 0) -> np.ndarray:
     """Render a small equirectangular preview and write it as a tone-mapped sRGB PNG.
 
-    ``c2w`` None uses the scene's probe pose. The film exposure of the scene (the exposure rule) is
-    applied by Cycles; the PNG is clip + sRGB transfer. Returns the scene-linear RGB (H, W, 3).
+    ``c2w`` None uses the scene's probe pose. The exposure rule is already in the scene's emitters;
+    the PNG is clip + sRGB transfer. Returns the scene-linear RGB (H, W, 3).
     """
     from PIL import Image
     import io

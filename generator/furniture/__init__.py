@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from lenscope.errors import UserError
 
-from . import bathroom, decor, kitchen, lighting, seating, storage, tables, wall  # noqa: F401  (modules register their categories on import)
+# the category modules register their types on import
+from . import bathroom, decor, kitchen, lighting, seating, storage, tables, wall  # noqa: F401
 from .base import FAMILIES, PLACEMENTS, ROOM_TYPES, FurnitureType, Part, Surface, _TYPES_BY_NAME
 
 REGISTRY: dict[str, FurnitureType] = {k: _TYPES_BY_NAME[k] for k in sorted(_TYPES_BY_NAME)}
@@ -32,4 +33,5 @@ def for_room(room_type: str) -> list[FurnitureType]:
     return [t for t in REGISTRY.values() if room_type in t.rooms]
 
 
-__all__ = ["FAMILIES", "PLACEMENTS", "REGISTRY", "ROOM_TYPES", "SEMANTICS", "FurnitureType", "Part", "Surface", "for_room", "get"]
+__all__ = ["FAMILIES", "PLACEMENTS", "REGISTRY", "ROOM_TYPES", "SEMANTICS", "FurnitureType", "Part", "Surface",
+           "for_room", "get"]

@@ -120,8 +120,9 @@ class Sink(FurnitureType):
             else:
                 # counter in strips around the basin opening; the basin hangs below the counter top
                 x0, x1, y0, y1 = -rb, rb, by - rb, by + rb
-                parts.append(Part("counter", g.merge([g.box(-w / 2, x0, -d / 2, d / 2, h - ct, h), g.box(x1, w / 2, -d / 2, d / 2, h - ct, h),
-                                                      g.box(x0, x1, -d / 2, y0, h - ct, h), g.box(x0, x1, y1, d / 2, h - ct, h)]), "counter"))
+                strips = [g.box(-w / 2, x0, -d / 2, d / 2, h - ct, h), g.box(x1, w / 2, -d / 2, d / 2, h - ct, h),
+                          g.box(x0, x1, -d / 2, y0, h - ct, h), g.box(x0, x1, y1, d / 2, h - ct, h)]
+                parts.append(Part("counter", g.merge(strips), "counter"))
                 basin = _bowl_shell(rb, rb * 0.5, 0.14, h - 0.14, 0.01).apply_translation([0, by, 0])
             parts.append(Part("basin", basin, "basin"))
             tz = h
@@ -181,7 +182,8 @@ class Bathtub(FurnitureType):
                    g.rounded_box(x0 + t, x1 - t, y0, y0 + t, zb, h, r, axis="x"),
                    g.rounded_box(x0 + t, x1 - t, y1 - t, y1, zb, h, r, axis="x")]
             parts.append(Part("tub", g.merge(tub), "tub"))
-            feet = [g.lathe([(0, 0), (0.03, 0), (0.02, zb + 0.02), (0, zb + 0.02)], sections=8).apply_translation([sx * (L / 2 - 0.2), sy * (W / 2 - 0.12), 0])
+            foot = [(0, 0), (0.03, 0), (0.02, zb + 0.02), (0, zb + 0.02)]
+            feet = [g.lathe(foot, sections=8).apply_translation([sx * (L / 2 - 0.2), sy * (W / 2 - 0.12), 0])
                     for sx in (-1, 1) for sy in (-1, 1)]
             parts.append(Part("feet", g.merge(feet), "feet"))
         th = p["tap_height"]

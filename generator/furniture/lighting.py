@@ -68,7 +68,8 @@ class TableLamp(_Lamp):
             base = g.lathe([(0, 0), (rb * 0.6, 0), (rb, hb * 0.45), (rb * 0.45, hb), (0, hb)], sections=16)
         elif style == "sphere":
             hb = 2 * rb
-            prof = [(0.0, 0.0)] + [(rb * math.sin(math.pi * k / 8), rb - rb * math.cos(math.pi * k / 8)) for k in range(1, 8)] + [(0.0, hb)]
+            arc = [(rb * math.sin(math.pi * k / 8), rb - rb * math.cos(math.pi * k / 8)) for k in range(1, 8)]
+            prof = [(0.0, 0.0)] + arc + [(0.0, hb)]
             base = g.lathe(prof, sections=16)
         else:
             base = g.cylinder(0, 0, 0.0, hb, rb * 0.7, sections=16)
@@ -149,7 +150,8 @@ class CeilingLamp(_Lamp):
         return {"style": choice(rng, styles), "drop": uniform(rng, 0.25, 0.8), "shade_radius": uniform(rng, 0.12, 0.3),
                 "shade_height": uniform(rng, 0.12, 0.3), "shade_shape": choice(rng, ["cone", "dome", "cylinder"]),
                 "panel_width": choice(rng, [0.6, 1.2]), "panel_depth": 0.6,
-                "power_w": uniform(rng, 40.0, 120.0), "temperature_k": uniform(rng, 2700.0, 4000.0 if room_type not in ("office", "meeting_room") else 5500.0)}
+                "power_w": uniform(rng, 40.0, 120.0),
+                "temperature_k": uniform(rng, 2700.0, 5500.0 if room_type in ("office", "meeting_room") else 4000.0)}
 
     def light(self, p):
         out = super().light(p)
@@ -167,7 +169,8 @@ class CeilingLamp(_Lamp):
         rs, hs = p["shade_radius"], p["shade_height"]
         if style == "flush":
             hs = min(hs, 0.15)
-            prof = [(0.0, 0.0)] + [(rs * math.sin(math.pi / 2 * k / 6), hs - hs * math.cos(math.pi / 2 * k / 6)) for k in range(1, 7)] + [(0.0, hs)]
+            arc = [(rs * math.sin(math.pi / 2 * k / 6), hs - hs * math.cos(math.pi / 2 * k / 6)) for k in range(1, 7)]
+            prof = [(0.0, 0.0)] + arc + [(0.0, hs)]
             dome = g.lathe(prof, sections=24)
             canopy = g.cylinder(0, 0, hs, hs + 0.02, rs * 0.5, sections=16)
             return [Part("canopy", canopy, "canopy"), Part("diffuser", dome, "diffuser", solid=False, emitter=True)]

@@ -10,20 +10,18 @@ from . import _geometry as g
 from .base import LEGS, UPHOLSTERY, FurnitureType, Part, centre_parts, choice, register, uniform
 
 
-def _legs(p: dict, w: float, d: float, inset: float) -> list:
-    """Four legs of height p['leg_height'] at the corners of a w x d rectangle, inset from its edges."""
+def _legs_at(p: dict, positions) -> list:
+    """Legs of height p['leg_height'] in style p['leg_style'] (block, tapered, round) at (x, y) positions."""
     h = p["leg_height"]
     style = p["leg_style"]
     out = []
-    for sx in (-1, 1):
-        for sy in (-1, 1):
-            x, y = sx * (w / 2 - inset), sy * (d / 2 - inset)
-            if style == "block":
-                out.append(g.cbox(x, y, 0.0, 0.05, 0.05, h))
-            elif style == "tapered":
-                out.append(g.lathe([(0, 0), (0.012, 0), (0.022, h), (0, h)], sections=8).apply_translation([x, y, 0]))
-            else:  # "round"
-                out.append(g.cylinder(x, y, 0.0, h, 0.018, sections=8))
+    for x, y in positions:
+        if style == "block":
+            out.append(g.cbox(x, y, 0.0, 0.05, 0.05, h))
+        elif style == "tapered":
+            out.append(g.lathe([(0, 0), (0.012, 0), (0.022, h), (0, h)], sections=8).apply_translation([x, y, 0]))
+        else:  # "round"
+            out.append(g.cylinder(x, y, 0.0, h, 0.018, sections=8))
     return out
 
 
@@ -61,13 +59,14 @@ def _upholstered(p: dict, n_seat: int) -> list[Part]:
         if chaise != "none":
             legs.append(g.box(cx0 + 0.04, cx1 - 0.04, y1 - 0.04, y0 + D - 0.04, 0.0, lh))
     else:
-        legs = [m.apply_translation([0, y0 + d_main / 2, 0]) for m in _legs(p, w, d_main, 0.05)]
+        lx0, lx1, ly0, ly1 = x0 + 0.05, x1 - 0.05, y0 + 0.05, y1 - 0.05
+        spots = [(lx0, ly0), (lx1, ly0), (lx0, ly1), (lx1, ly1)]
         if chaise != "none":
-            # the front leg under the chaise end moves to the chaise's front corner; add the inner one
-            legs = [m.apply_translation([0, D - d_main, 0]) if (m.bounds[0][0] + m.bounds[1][0]) / 2 * (1 if chaise == "right" else -1) > 0
-                    and (m.bounds[0][1] + m.bounds[1][1]) / 2 > y0 + d_main / 2 else m for m in legs]
-            inner_x = cx0 + 0.05 if chaise == "right" else cx1 - 0.05
-            legs += [m.apply_translation([inner_x, y0 + D - 0.05, 0]) for m in _legs(p, 0.0, 0.0, 0.0)[:1]]
+            # the front leg on the chaise end moves to the chaise's front; one more at its inner corner
+            ly2 = y0 + D - 0.05
+            side_x, inner_x = (lx0, cx1 - 0.05) if chaise == "left" else (lx1, cx0 + 0.05)
+            spots = [s_ for s_ in spots if s_ != (side_x, ly1)] + [(side_x, ly2), (inner_x, ly2)]
+        legs = _legs_at(p, spots)
     for side in (-1, 1):
         if arm == "none":
             continue
@@ -161,6 +160,7 @@ class Armchair(FurnitureType):
     def _sample(self, rng, room_type):
         p = _sample_upholstered(rng, (0.7, 1.0), 1)
         p["depth"] = uniform(rng, 0.75, 0.92)
+        del p["chaise"], p["chaise_depth"]  # one seat: no chaise
         return p
 
     def _build(self, p):

@@ -268,8 +268,9 @@ class Mirror(FurnitureType):
             m = max(fw, 0.005)
             glass = g.box(-w / 2 + m, w / 2 - m, y1 - 0.004, y1, m, h - m)
             if fw > 0.01:  # a raised frame around the glass
-                back = g.merge([back, g.box(-w / 2, w / 2, y1 - 0.004, y1, 0.0, m), g.box(-w / 2, w / 2, y1 - 0.004, y1, h - m, h),
-                                g.box(-w / 2, -w / 2 + m, y1 - 0.004, y1, m, h - m), g.box(w / 2 - m, w / 2, y1 - 0.004, y1, m, h - m)])
+                yf = y1 - 0.004
+                back = g.merge([back, g.box(-w / 2, w / 2, yf, y1, 0.0, m), g.box(-w / 2, w / 2, yf, y1, h - m, h),
+                                g.box(-w / 2, -w / 2 + m, yf, y1, m, h - m), g.box(w / 2 - m, w / 2, yf, y1, m, h - m)])
         return [Part("frame", back, "frame"), Part("mirror", glass, "mirror", solid=False)]
 
 

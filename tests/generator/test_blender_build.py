@@ -63,7 +63,9 @@ def check_against(info, spec, mesh_objects, face_material):
     lights = {n: o for n, o in info["objects"].items() if o["type"] == "LIGHT"}
     for rec in spec["lights"]:
         light = lights[f"light{rec['id']}_{rec['kind']}"]["light"]
-        assert light["type"] == rec["kind"].upper() and light["energy"] == pytest.approx(rec["power_w"], rel=1e-5)
+        exposure = info["props"]["lenscope_exposure"]
+        assert light["type"] == rec["kind"].upper()
+        assert light["energy"] == pytest.approx(rec["power_w"] * exposure, rel=1e-5)
         assert all(c["collections"] == ["lights"] for c in lights.values())
     assert ("sun" in lights) == (spec["environment"]["sun_strength"] > 0)
     assert info["children"]["Lenscope"] == ["architecture", "furniture", "lights"]
@@ -115,7 +117,8 @@ def test_generated_scene_builds_as_its_spec_says(generated):
     assert res["faces"] == mesh.n_faces and res["lights"] == len(spec["lights"]) + (spec["environment"]["sun_strength"] > 0)
     info = inspect(d / "scene.blend")
     check_against(info, spec, mesh.objects, mesh.face_material)
-    assert info["film_exposure"] == pytest.approx(res["exposure"]) == pytest.approx(info["props"]["lenscope_exposure"])
+    assert info["film_exposure"] == 1.0 and res["exposure"] == pytest.approx(info["props"]["lenscope_exposure"])
+    assert res["exposure"] != 1.0
 
 
 def test_generated_scene_preview_is_well_exposed(generated):

@@ -108,34 +108,47 @@ def test_cpu_render_is_bit_reproducible(room):
     assert out[0]["mean"] > 0.0
 
 
-def _preview_luminance(tmp_path, blend, c2w, name):
-    from PIL import Image
-
-    png = tmp_path / f"{name}.png"
-    run_in_subprocess({"kind": "preview", "blend": str(blend), "c2w": None if c2w is None else c2w.tolist(),
-                       "out": str(png), "width": 64, "height": 32, "samples": 4, "device": "CPU"},
-                      tmp_path / name, timeout=300)
-    srgb = np.asarray(Image.open(png).convert("RGB"), dtype=np.float64) / 255.0
-    lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
-    return lin @ np.array([0.2126, 0.7152, 0.0722])
+EXPOSURE = r"""
+import json, sys
+import numpy as np
+from lenscope.generator.blender.build import build_blend, mesh_arrays
+from lenscope.generator.blender.render import render_preview
+jobs = json.loads(sys.argv[1])
+out = []
+for job in jobs:
+    res = build_blend(json.loads(open(job["spec"]).read()), job["mesh"], job["blend"])
+    rgb = render_preview(job["blend"], np.asarray(job["c2w"]), job["png"], 64, 32, 4)
+    out.append({"exposure": res["exposure"], "probe_median": res["probe_median"]})
+print("RESULT " + json.dumps(out))
+"""
 
 
 def test_exposure_rule_normalises_light_levels(tmp_path):
     """The same room lit 100x brighter previews at nearly the same level; neither black nor blown out."""
+    from PIL import Image
+
     spec, mesh = box_room(furniture_box=True, seed=1)
     bright = json.loads(json.dumps(spec))
     for light in bright["lights"]:
         light["power_w"] *= 100.0
-    bright["environment"]["sky_strength"] *= 100.0
     pose = look_pose([1.5, 1.2, 1.3], 135.0)  # not the probe pose
-    meds = []
+    jobs = []
     for name, s in (("dim", spec), ("bright", bright)):
-        blend, res = _build(tmp_path, name, s, mesh)
-        lum = _preview_luminance(tmp_path, blend, pose, name)
+        spec_path, mesh_path = save_inputs(tmp_path / name, s, mesh)
+        jobs.append({"spec": spec_path, "mesh": mesh_path, "blend": str(tmp_path / name / "scene.blend"),
+                     "png": str(tmp_path / name / "preview.png"), "c2w": pose.tolist()})
+    p = subprocess.run([sys.executable, "-c", EXPOSURE, json.dumps(jobs)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    res = json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")][-1][7:])
+    assert res[0]["exposure"] == pytest.approx(100.0 * res[1]["exposure"], rel=0.05)
+    meds = []
+    for job in jobs:
+        srgb = np.asarray(Image.open(job["png"]).convert("RGB"), dtype=np.float64) / 255.0
+        lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+        lum = lin @ np.array([0.2126, 0.7152, 0.0722])
         meds.append(float(np.median(lum)))
-        assert 0.04 < meds[-1] < 0.6, (name, meds[-1])
+        assert 0.04 < meds[-1] < 0.6, meds
         assert (lum > 0.99).mean() < 0.1
-        assert res["exposure"] > 0.0
     assert abs(np.log(meds[0] / meds[1])) < np.log(1.5)
 
 

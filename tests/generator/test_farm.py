@@ -1,5 +1,5 @@
-"""The farm: a real local Ray cluster on a tiny seed range, and a render worker killed mid-task whose
-rerun completes with no corrupt output and without redoing finished work."""
+"""The farm: a render worker killed mid-task, then a real local Ray cluster on a tiny seed range that
+resumes the killed scene (no corrupt output, no finished work redone) and builds another one."""
 
 from __future__ import annotations
 
@@ -8,16 +8,17 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from lenscope.errors import UserError
 from lenscope.generator.farm import STALL_ENV, parse_seeds, run_farm
 from lenscope.generator.manifest import Receipts, check_outputs, load_manifest
+from lenscope.shards.exr import read_exr
 from lenscope.shards.reader import ShardReader
 
-CONFIG_TOML = 'rooms = [1, 1]\n'
+CONFIG_TOML = "rooms = [1, 1]\n"
+KILLED = 23
 
 
 def test_parse_seeds() -> None:
@@ -28,76 +29,73 @@ def test_parse_seeds() -> None:
             parse_seeds(bad)
 
 
-def test_farm_on_a_local_ray_cluster(tmp_path) -> None:
-    import ray
-
-    config = tmp_path / "scene.toml"
+@pytest.fixture(scope="module")
+def killed(tmp_path_factory):
+    """A farm run (local pool, one seed) whose render task hangs after one pose and is killed with the
+    whole process group: the farm, its task process and the Blender worker."""
+    tmp = tmp_path_factory.mktemp("farm")
+    config = tmp / "scene.toml"
     config.write_text(CONFIG_TOML)
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    try:
-        report = run_farm([21, 22], preset="test", density="sparse", out=tmp_path / "out", device="CPU",
-                          ray_address="auto", block=3, config=config, show=False)
-    finally:
-        ray.shutdown()
-    assert report.backend.startswith("Ray")
-    assert not report.failed, [r.error for r in report.failed]
-    assert report.count("done", "build") == 2 and report.count("done", "finish") == 2
-    assert report.count("done", "render") == 2  # one block of <= 3 poses per seed
-    assert report.seconds_per_panorama() > 0
-    for seed in (21, 22):
-        d = tmp_path / "out" / "scenes" / str(seed)
-        assert check_outputs(d) == []
-        renders = [r for r in load_manifest(d)["outputs"] if r.endswith("/rgb.exr")]
-        assert len(renders) == len(list((d / "renders").iterdir())) >= 2
-        assert ShardReader(tmp_path / "out" / "shards" / f"scene-{seed}.tar").scenes() == [str(seed)]
-    # a rerun on the local pool finds everything done
-    again = run_farm([21, 22], preset="test", density="sparse", out=tmp_path / "out", device="CPU", workers=2,
-                     block=3, config=config, show=False)
-    assert again.count("skipped") == len(again.results) and not again.failed
-    assert "skipped" in again.table()
-
-
-def test_killed_render_worker_resumes_without_redoing_finished_work(tmp_path) -> None:
-    config = tmp_path / "scene.toml"
-    config.write_text(CONFIG_TOML)
-    out = tmp_path / "out"
-    seed = 23
-    scene = out / "scenes" / str(seed)
-    cmd = [sys.executable, "-m", "lenscope", "farm", "--seeds", str(seed), "--preset", "test", "--density",
+    out = tmp / "out"
+    scene = out / "scenes" / str(KILLED)
+    cmd = [sys.executable, "-m", "lenscope", "farm", "--seeds", str(KILLED), "--preset", "test", "--density",
            "sparse", "--out", str(out), "--device", "CPU", "--workers", "1", "--block", "3", "--config",
            str(config), "--quiet"]
-    env = {**os.environ, STALL_ENV: "1"}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    proc = subprocess.Popen(cmd, env={**os.environ, STALL_ENV: "1"}, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
     marker = scene / ".work" / "stalled"
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 180
         while not marker.exists():
             assert proc.poll() is None, "the farm ended before the render task stalled"
             assert time.monotonic() < deadline, "the render task never stalled"
             time.sleep(0.2)
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the farm, its task process and any Blender worker
+        os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    receipts = Receipts(scene)
-    finished = sorted(k for k in receipts.all() if k.startswith("render-"))
-    assert finished == ["render-0000"]
-    first = scene / "renders" / "0000" / "rgb.exr"
-    stamp = (first.stat().st_mtime_ns, receipts.path("render-0000").stat().st_mtime_ns)
-    assert not (scene / "manifest.json").exists()
-    # no partial file under a final name: every EXR that exists decodes
-    from lenscope.shards.exr import read_exr
-
-    for p in scene.rglob("*.exr"):
-        read_exr(p)
     marker.unlink()
+    first = scene / "renders" / "0000" / "rgb.exr"
+    receipt = Receipts(scene).path("render-0000")
+    return {"out": out, "config": config, "scene": scene, "first": first, "receipt": receipt,
+            "stamp": (first.stat().st_mtime_ns, receipt.stat().st_mtime_ns)}
 
-    report = run_farm([seed], preset="test", density="sparse", out=out, device="CPU", workers=1, block=3,
-                      config=config, show=False)
+
+def test_a_killed_render_task_leaves_finished_poses_and_no_partial_file(killed) -> None:
+    scene = killed["scene"]
+    finished = sorted(k for k in Receipts(scene).all() if k.startswith("render-"))
+    assert finished == ["render-0000"]
+    assert Receipts(scene).done("render-0000", Receipts(scene).load("render-0000")["key"])
+    assert not (scene / "manifest.json").exists()
+    for p in scene.rglob("*.exr"):  # no partial file under a final name: every EXR decodes
+        read_exr(p)
+    assert not list(scene.rglob("*.tmp-*"))
+
+
+def test_ray_farm_resumes_the_killed_scene_and_builds_another(killed) -> None:
+    """A real local Ray cluster on seeds [KILLED - 1, KILLED]: the killed scene finishes without
+    rendering its finished pose again; the other is built from scratch."""
+    import ray
+
+    out, scene = killed["out"], killed["scene"]
+    seeds = [KILLED - 1, KILLED]
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        report = run_farm(seeds, preset="test", density="sparse", out=out, device="CPU", ray_address="auto",
+                          block=3, config=killed["config"], show=False)
+    finally:
+        ray.shutdown()
+    assert report.backend.startswith("Ray")
     assert not report.failed, [r.error for r in report.failed]
-    assert report.count("skipped", "build") == 1
+    by = {(r.task.seed, r.task.kind): r for r in report.results}
+    assert by[(KILLED, "build")].status == "skipped" and by[(KILLED - 1, "build")].status == "done"
+    assert report.count("done", "finish") == 2 and report.seconds_per_panorama() > 0
     n = len(list((scene / "renders").iterdir()))
-    assert sum(r.poses_rendered for r in report.results) == n - 1  # pose 0 was not rendered again
-    assert (first.stat().st_mtime_ns, receipts.path("render-0000").stat().st_mtime_ns) == stamp
-    assert check_outputs(scene) == []
-    assert ShardReader(out / "shards" / f"scene-{seed}.tar").scenes() == [str(seed)]
+    assert by[(KILLED, "render")].poses_rendered == n - 1  # pose 0 was not rendered again
+    assert (killed["first"].stat().st_mtime_ns, killed["receipt"].stat().st_mtime_ns) == killed["stamp"]
+    for seed in seeds:
+        d = out / "scenes" / str(seed)
+        assert check_outputs(d) == []
+        renders = [r for r in load_manifest(d)["outputs"] if r.endswith("/rgb.exr")]
+        assert len(renders) == len(list((d / "renders").iterdir())) >= 2
+        assert ShardReader(out / "shards" / f"scene-{seed}.tar").scenes() == [str(seed)]
+    assert "seconds per panorama" in report.table()

@@ -128,6 +128,16 @@ def test_category_invariants(name):
     assert len(extents) >= 5, (name, extents)
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_every_declared_slot_is_used(name):
+    t = REGISTRY[name]
+    used = set()
+    for s in range(20):
+        p = t.sample_params(np.random.default_rng(1000 + s), room_type=t.rooms[s % len(t.rooms)])
+        used |= {q.slot for q in t.build(p)}
+    assert used == set(t.slots), (name, set(t.slots) - used)
+
+
 def _check_surfaces(t, p, parts, fp):
     """Each Surface lies on top of real geometry: a ray cast down from just above it hits at its z."""
     surfaces = t.surfaces(p)

@@ -3,11 +3,21 @@ published size, loading weights by name."""
 
 import math
 
+import pytest
 import torch
 
 from lenscope.train.model import (LenscopeMapAnything, build_model, count_parameters, load_checkpoint_by_name,
                                   model_config)
 from lenscope.train.trainer import SyntheticStream
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Two cores shared by many processes: one intra-op thread avoids oversubscription stalls."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
 
 
 def _batch():

@@ -111,7 +111,7 @@ def test_supersampling_rgb_is_the_box_mean_and_depth_is_valid_aware():
     cam = Pinhole.from_fov(90.0, 48, 40)
     R = np.eye(3)
     hi = rs.resample(pano, cam.resized(96, 80), R, exact=True)
-    lo = rs.resample(pano, cam, R, supersample=2, exact=True)
+    lo = rs.resample(pano, cam, R, supersample=2, exact=True, depth_mode="supersample")
     box = hi["rgb"].reshape(40, 2, 48, 2, 3).mean((1, 3))
     np.testing.assert_allclose(lo["rgb"], box, atol=1e-5)
     s = hi["depth"].reshape(40, 2, 48, 2).transpose(0, 2, 1, 3).reshape(40, 48, 4)
@@ -124,6 +124,27 @@ def test_supersampling_rgb_is_the_box_mean_and_depth_is_valid_aware():
     edge = m & (smax > 1.05 * smin)
     assert edge.any()
     assert np.all(np.any(s[edge] == lo["depth"][edge][:, None], axis=-1))
+    # default: depth and mask of the pixel-centre rays, identical to the 1x render
+    centre = rs.resample(pano, cam, R, supersample=2, exact=True)
+    one = rs.resample(pano, cam, R, supersample=1, exact=True)
+    np.testing.assert_array_equal(centre["depth"], one["depth"])
+    np.testing.assert_allclose(centre["rgb"], box, atol=1e-5)
+
+
+def test_downsample_depth2_matches_a_sort_reference():
+    rng = np.random.default_rng(0)
+    d = np.where(rng.random((20, 30)) < 0.3, 0.0, rng.choice([1.0, 1.01, 3.0], (20, 30))).astype(np.float32)
+    out = rs.downsample_depth2(d)
+    s = d.reshape(10, 2, 15, 2).transpose(0, 2, 1, 3).reshape(10, 15, 4)
+    for i in range(10):
+        for j in range(15):
+            v = np.sort(s[i, j][s[i, j] > 0])
+            if len(v) < 2:
+                assert out[i, j] == 0
+            elif v[-1] <= v[0] * 1.05:
+                assert np.isclose(out[i, j], v.mean())
+            else:
+                assert out[i, j] == v[(len(v) - 1) // 2]
 
 
 def test_bad_arguments():
@@ -144,9 +165,9 @@ def test_torch_path_matches_numpy():
     pt = rs.panorama_to_torch(pano, "cpu")
     for cam in (Pinhole.from_fov(80.0, 64, 48), Fisheye624.from_fov(200.0, 64, 64), Equirectangular(width=96, height=48)):
         R = roll_tilt_matrix(5.0, 8.0, 30.0)
-        for ss in (1, 2):
-            a = rs.resample(pano, cam, R, supersample=ss, exact=True)
-            b = rs.resample_torch(pt, cam, torch.as_tensor(R), supersample=ss)
+        for ss, mode in ((1, "centre"), (2, "centre"), (2, "supersample")):
+            a = rs.resample(pano, cam, R, supersample=ss, exact=True, depth_mode=mode)
+            b = rs.resample_torch(pt, cam, torch.as_tensor(R), supersample=ss, depth_mode=mode)
             assert b["rgb"].dtype == torch.float32
             np.testing.assert_array_equal(a["mask"].shape, b["mask"].shape)
             assert (b["mask"].numpy() == a["mask"]).mean() > 0.98

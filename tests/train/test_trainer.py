@@ -13,8 +13,17 @@ from lenscope.train.trainer import SyntheticStream, Trainer, param_groups
 from lenscope.train.model import build_model
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Two cores shared by many processes: one intra-op thread avoids oversubscription stalls."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 def _cfg(out, steps, **data):
-    d = {"batch_size": 2, "k_min": 2, "k_max": 3, "buckets": [[28, 56], [28, 42]], "pool": 4}
+    d = {"batch_size": 2, "k_min": 2, "k_max": 3, "buckets": [[28, 56], [28, 42]], "pool": 6}
     d.update(data)
     return TrainConfig.from_dict({
         "data": d,
@@ -25,10 +34,10 @@ def _cfg(out, steps, **data):
 
 def test_tiny_model_learns_with_panoramas_and_fisheyes(tmp_path):
     cfg = _cfg(tmp_path / "run", 50)
-    stream = SyntheticStream(seed=0, batch_size=2, k_min=2, k_max=3, buckets=[(28, 56), (28, 42)], pool=4)
-    kinds = {v["model"] for n in range(4) for m in stream.batch(n)["meta"] for v in m["views"]}
+    stream = SyntheticStream(seed=0, batch_size=2, k_min=2, k_max=3, buckets=[(28, 56), (28, 42)], pool=6)
+    kinds = {v["model"] for n in range(6) for m in stream.batch(n)["meta"] for v in m["views"]}
     assert {"pinhole", "fisheye", "equirect"} <= kinds
-    assert any(stream.batch(n)["is_pano"].any() for n in range(4))
+    assert any(stream.batch(n)["is_pano"].any() for n in range(6))
     rows = Trainer(cfg, stream=stream, progress=False).fit()
     losses = [r["loss"] for r in rows]
     assert len(losses) == 50 and all(math.isfinite(v) for v in losses)

@@ -1,0 +1,162 @@
+"""Tuple-engine throughput: views per second per CPU core at 518x392, against py360convert.e2p.
+
+One run, one core (torch and OpenCV at one thread): a real shard of synthetic 3072x1536 box-room
+panoramas (the test scenes, ray-cast analytically), then
+- the engine: whole tuples (K = 4, bucket 518x392) from ``make_tuple``: plan, 96 px covisibility
+  check from level 1 and repair, final 2x supersampled views (RGB + depth + mask + rays), optics,
+  bucket resize, weights and poses; views/s = 4 * tuples / seconds;
+- its parts per view (final resample 2x + rays, optics, bucket resize);
+- the reference: ``py360convert.e2p`` producing one 518x392 bilinear RGB view (80 deg x 63 deg)
+  from the same panorama, at 1x and at 2x supersampling (render 1036x784, area-downsample).
+``bench_cuda()`` times the torch path (``resample_torch``) on a GPU; it runs when CUDA is present
+or when called by hand.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "train"))
+
+from _perf import machine, table, write_section  # noqa: E402
+
+PANO_W = 3072
+N_TUPLES = 12
+
+
+def _shard(root: Path, n_poses: int = 4) -> Path:
+    from tuple_scenes import make_shard
+
+    return make_shard(root, n_scenes=1, n_poses=n_poses, width=PANO_W)
+
+
+def _time(fn, n: int) -> float:
+    fn()
+    t = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t) / n
+
+
+def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
+    import py360convert
+    import torch
+
+    from lenscope.camera_models import Pinhole
+    from lenscope.camera_models.manifold import sample_camera
+    from lenscope.shards.reader import ShardReader
+    from lenscope.train import resample as rs
+    from lenscope.train.buckets import resize_view
+    from lenscope.train.optics import apply_optics
+    from lenscope.train.tuples import PanoramaCache, TupleConfig, make_tuple
+
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    shard = _shard(root)
+    reader = ShardReader(shard)
+    scene = reader.scenes()[0]
+    cfg = TupleConfig()
+    cache = PanoramaCache(2 << 30)
+    make_tuple(reader, scene, np.random.default_rng(0), cfg, K=4, bucket=(392, 518), cache=cache)  # warm caches
+    recs = []
+    t = time.perf_counter()
+    for i in range(N_TUPLES):
+        _, rec = make_tuple(reader, scene, np.random.default_rng(1000 + i), cfg, K=4, bucket=(392, 518), cache=cache)
+        recs.append(rec)
+    engine = 4 * N_TUPLES / (time.perf_counter() - t)
+
+    arr = reader.read(scene, [0], level=0)
+    pano_np = arr["rgb"][0]
+    pano = rs.prepare_panorama(pano_np, arr["depth"][0], arr["mask"][0])
+    rng = np.random.default_rng(5)
+    draws = [sample_camera(rng, long_side=518) for _ in range(16)]
+    pin = Pinhole.from_fov(100.0, 518, 392)  # 80 x 63 deg horizontal x vertical
+    fr = [0]
+
+    def final():
+        d = draws[fr[0] % len(draws)]
+        fr[0] += 1
+        return rs.resample(pano, d.camera, np.eye(3), supersample=2, with_rays=True)
+
+    t_final = _time(final, 16)
+    t_pin = _time(lambda: rs.resample(pano, pin, np.eye(3), supersample=2, with_rays=True), 8)
+    out = rs.resample(pano, pin, np.eye(3), supersample=2, with_rays=True)
+    t_optics = _time(lambda: apply_optics(out["rgb"], out["rays"], out["mask"], np.random.default_rng(1)), 8)
+    view = {"rgb": out["rgb"], "rays": out["rays"], "depth": out["depth"], "mask": out["mask"]}
+    t_bucket = _time(lambda: resize_view(view, 294, 518), 8)
+    hf, vf = 2 * np.degrees(np.arctan(259 / pin.fx)), 2 * np.degrees(np.arctan(196 / pin.fy))
+    t_e2p = _time(lambda: py360convert.e2p(pano_np, (hf, vf), 0.0, 0.0, (392, 518)), 4)
+
+    def e2p_ss():
+        big = py360convert.e2p(pano_np, (hf, vf), 0.0, 0.0, (784, 1036))
+        return cv2.resize(big.astype(np.float32), (518, 392), interpolation=cv2.INTER_AREA)
+
+    t_e2p2 = _time(e2p_ss, 2)
+    e2p = 1.0 / t_e2p
+    fallback = sum(r["fallback"] for r in recs) / len(recs)
+    repaired = sum(v["repair_steps"] > 0 for r in recs for v in r["views"]) / (4 * len(recs))
+    rows = [
+        ["engine, whole tuples (K=4, 518x392, check + repair + optics + bucket)", f"{engine:.2f}", f"{engine / e2p:.2f}x"],
+        ["  final resample per view (manifold camera, 2x, RGB+depth+mask+rays)", f"{1 / t_final:.2f}", f"{t_e2p / t_final:.2f}x"],
+        ["  final resample per view (pinhole 80x63 deg, 2x, RGB+depth+mask+rays)", f"{1 / t_pin:.2f}", f"{t_e2p / t_pin:.2f}x"],
+        ["  optics per view", f"{1 / t_optics:.1f}", ""],
+        ["  bucket resize per view", f"{1 / t_bucket:.1f}", ""],
+        ["py360convert.e2p 518x392 RGB, 1x", f"{e2p:.2f}", "1.00x"],
+        ["py360convert.e2p 518x392 RGB, 2x supersampled", f"{1 / t_e2p2:.2f}", f"{t_e2p / t_e2p2:.2f}x"],
+    ]
+    return rows, {"fallback": fallback, "repaired_views": repaired, "engine": engine, "e2p": e2p}
+
+
+def bench_cuda(n: int = 50) -> list[list[object]]:
+    """Views/s of ``resample_torch`` on the GPU: 518x392 at 2x supersampling from a 3072x1536 panorama
+    (RGB + depth + mask + rays), random manifold cameras. Returns table rows."""
+    import torch
+
+    from lenscope.camera_models.manifold import sample_camera
+    from lenscope.train import resample as rs
+
+    if not torch.cuda.is_available():
+        raise RuntimeError("bench_cuda needs a CUDA device")
+    rng = np.random.default_rng(0)
+    H = PANO_W // 2
+    pano = rs.prepare_panorama(rng.random((H, PANO_W, 3), dtype=np.float32), rng.uniform(0.5, 5.0, (H, PANO_W)).astype(np.float32))
+    pt = rs.panorama_to_torch(pano, "cuda")
+    draws = [sample_camera(rng, long_side=518) for _ in range(16)]
+    R = torch.eye(3)
+    for d in draws[:4]:
+        rs.resample_torch(pt, d.camera, R, supersample=2)
+    torch.cuda.synchronize()
+    t = time.perf_counter()
+    for i in range(n):
+        rs.resample_torch(pt, draws[i % len(draws)].camera, R, supersample=2)
+    torch.cuda.synchronize()
+    dt = (time.perf_counter() - t) / n
+    return [[f"resample_torch on {torch.cuda.get_device_name()} (2x, RGB+depth+mask+rays)", f"{1 / dt:.1f}", f"{dt * 1e3:.2f} ms"]]
+
+
+def main() -> None:
+    import torch
+
+    with tempfile.TemporaryDirectory(prefix="lenscope-bench-tuples-") as tmp:
+        rows, info = bench_cpu(Path(tmp))
+    body = [f"Machine: {machine()}; one core (torch and OpenCV at 1 thread).", "",
+            table(["what", "views/s per core", "vs e2p 1x"], rows), "",
+            f"Engine tuples: {N_TUPLES} x K=4 from one real shard of synthetic 3072x1536 panoramas; "
+            f"fallback share {100 * info['fallback']:.0f}%, repaired views {100 * info['repaired_views']:.0f}%. "
+            f"Target: 10x e2p; measured {info['engine'] / info['e2p']:.2f}x for whole tuples."]
+    if torch.cuda.is_available():
+        body += ["", table(["GPU path", "views/s", "per view"], bench_cuda())]
+    else:
+        body += ["", "GPU path: no CUDA device here; run `bench_cuda()` from benchmarks/bench_tuples.py on a GPU machine."]
+    write_section("tuples", "Tuple engine (make bench-tuples)", "\n".join(body))
+    print("\n".join(body))
+
+
+if __name__ == "__main__":
+    main()
