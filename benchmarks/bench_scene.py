@@ -12,6 +12,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import json  # noqa: E402
+import resource  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -36,36 +37,44 @@ def main() -> int:
     for seed in SEEDS:
         with tempfile.TemporaryDirectory() as tmp:
             tmp = Path(tmp)
+            c0 = time.process_time()
             t0 = time.perf_counter()
             spec = generate_spec(seed, cfg)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             mesh = build_meshes(spec)
-            t2 = time.perf_counter()
+            t2, c2 = time.perf_counter(), time.process_time()
             spec.save(tmp / "scene.json")
             mesh.save(tmp / "mesh.npz")
-            t3 = time.perf_counter()
+            t3, c3 = time.perf_counter(), time.process_time()
             save_plan(spec, tmp / "plan.png")
-            t4 = time.perf_counter()
-            blender = float("nan")
+            t4, c4 = time.perf_counter(), time.process_time()
+            blender = blender_cpu = float("nan")
             if worker.exists():
                 job = {"kind": "build", "spec": str(tmp / "scene.json"), "mesh": str(tmp / "mesh.npz"),
                        "out": str(tmp / "scene.blend"), "texture_root": None, "exposure": True,
                        "result": str(tmp / "build.json")}
                 (tmp / "job.json").write_text(json.dumps(job))
-                env = dict(os.environ)
+                ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 tb = time.perf_counter()
                 proc = subprocess.run([sys.executable, "-m", "lenscope.generator.blender.worker", str(tmp / "job.json")],
-                                      env=env, capture_output=True, text=True, timeout=600)
+                                      env=dict(os.environ), capture_output=True, text=True, timeout=600)
+                ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 if proc.returncode == 0 and (tmp / "scene.blend").exists():
                     blender = time.perf_counter() - tb
+                    blender_cpu = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
                 else:
                     print(f"blender build failed: {proc.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
-            rows.append([seed, len(spec.objects), mesh.n_faces, f"{t1 - t0:.2f}", f"{t2 - t1:.2f}", f"{t3 - t2:.2f}",
-                         f"{t4 - t3:.2f}", f"{blender:.2f}", f"{(t3 - t0) + (t4 - t3) + (blender if blender == blender else 0):.2f}"])
+            wall = (t4 - t0) + (blender if blender == blender else 0.0)
+            cpu = (c4 - c0) + (blender_cpu if blender_cpu == blender_cpu else 0.0)
+            rows.append([seed, len(spec.objects), mesh.n_faces, f"{t1 - t0:.2f} ({c1 - c0:.2f})",
+                         f"{t2 - t1:.2f} ({c2 - c1:.2f})", f"{t3 - t2:.2f} ({c3 - c2:.2f})",
+                         f"{t4 - t3:.2f} ({c4 - c3:.2f})", f"{blender:.2f} ({blender_cpu:.2f})",
+                         f"{wall:.2f} ({cpu:.2f})"])
             print(rows[-1], flush=True)
     body = (f"Machine: {machine()}; one core (BLAS threads 1), Blender build in a fresh worker process "
             f"(process start and `import bpy` included). Dense 4-room scenes, seeds {', '.join(map(str, SEEDS))}. "
-            "Target: spec + meshes + Blender build and save at most 20 s.\n\n")
+            "Target: spec + meshes + Blender build and save at most 20 s. Cells: wall seconds (CPU seconds); "
+            "the machine is shared, so wall time includes waiting for a core.\n\n")
     body += table(["seed", "objects", "faces", "spec s", "meshes s", "save json+npz s", "plan.png s",
                    "blender build+save s", "total s"], rows)
     write_section("scene", "Scene generation (bench_scene)", body)

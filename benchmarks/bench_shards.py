@@ -136,8 +136,8 @@ def main() -> int:
         size = shard.stat().st_size
         raw_w = _best(lambda: raw_copy_write(shard, work / "copy.tar"), 3)
         raw_read(shard)
-        raw_r = _best(lambda: raw_read(shard), 5)
-        raw_h = _best(lambda: raw_read_hash(shard), 3)
+        raw_r = _best(lambda: raw_read(shard), 5, CPU)
+        raw_h = _best(lambda: raw_read_hash(shard), 5, CPU)
 
         reader = ShardReader(shard, cache_bytes=0)
         scenes = reader.scenes()
@@ -149,7 +149,7 @@ def main() -> int:
                 for e in ms:  # member by member, as a reader of chosen poses does
                     reader.fetch_bytes([e])
 
-        ver_r = _best(verified_read, 5)
+        ver_r = _best(verified_read, 5, CPU)
         k_total = sum(len(reader.metadata(s)["poses"]) for s in scenes)
 
         def decode_all():
@@ -158,7 +158,7 @@ def main() -> int:
                 for p in range(k):
                     reader.read(s, [p], ("rgb", "depth", "mask"))
 
-        dec_all = _best(decode_all, 2)
+        dec_all = _best(decode_all, 2, CPU)
         per_mod = {}
         k0 = len(reader.metadata(scenes[0])["poses"])
         for m in ("rgb", "depth", "mask"):
@@ -184,9 +184,11 @@ def main() -> int:
     poses_md = table(["member", "bytes per pose"], [
         [f"{k} level {lv} (1/{fmt.LEVEL_FACTORS[lv]})", f"{v / k_total / 1e6:.3f} MB"] for (k, lv), v in sorted(by.items()) if k in fmt.MODALITIES
     ] + [["whole shard / poses", f"{size / k_total / 1e6:.3f} MB"]])
-    body = f"""Machine: {machine()}; one core (sched_setaffinity). Data: {source}.
-CPU-bound rows (EXR, covisibility, decode) are best-of-n **CPU time** of the pinned process, because the
-machine is shared; throughput rows are best-of-n wall time with the page cache warm.
+    body = f"""Machine: {machine()}; load average {os.getloadavg()[0]:.1f} when it ran (shared machine); one core
+(sched_setaffinity). Data: {source}.
+Reads, EXR, covisibility and decode rows are best-of-n **CPU time** (user + system) of the pinned
+process, because the machine is shared (wall time there mostly measures the neighbours); the page cache
+is warm, so a read is CPU-bound either way. The two write rows are wall time (they include fsync).
 
 ### EXR compression ({w}x{h}, one pose; best of 2-3, one core)
 {exr_md}

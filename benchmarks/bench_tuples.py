@@ -145,7 +145,12 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory(prefix="lenscope-bench-tuples-") as tmp:
         rows, info = bench_cpu(Path(tmp))
-    body = [f"Machine: {machine()}; one core (torch and OpenCV at 1 thread).", "",
+    import os
+
+    load = os.getloadavg()[0]
+    body = [f"Machine: {machine()}; one core (torch and OpenCV at 1 thread); load average {load:.1f} "
+            "during the run (other jobs shared the cores: absolute numbers are pessimistic, the ratios "
+            "to e2p come from the same run).", "",
             table(["what", "views/s per core", "vs e2p 1x"], rows), "",
             f"Engine tuples: {N_TUPLES} x K=4 from one real shard of synthetic 3072x1536 panoramas; "
             f"fallback share {100 * info['fallback']:.0f}%, repaired views {100 * info['repaired_views']:.0f}%. "

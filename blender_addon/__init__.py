@@ -25,10 +25,14 @@ def register() -> None:
     if _registered:
         return
     properties.register()
-    for cls in _classes():
-        bpy.utils.register_class(cls)
-        _registered.append(cls)
-    overlay.enable()
+    try:
+        for cls in _classes():
+            bpy.utils.register_class(cls)
+            _registered.append(cls)
+        overlay.enable()
+    except Exception:
+        unregister()  # leave nothing half-registered
+        raise
 
 
 def unregister() -> None:

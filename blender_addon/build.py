@@ -16,6 +16,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import tomllib
 import zipfile
 from pathlib import Path
 
@@ -48,10 +49,30 @@ def this_platform() -> str:
     return f"{system}-{arch}"
 
 
+def copy_sources(dest: Path) -> Path:
+    """Copy what the lenscope wheel is built from (pyproject, README, the package folders) to ``dest``.
+
+    The wheel is built from this copy so that setuptools' ``build/`` and ``*.egg-info`` never land in
+    the working tree.
+    """
+    meta = tomllib.loads((REPO / "pyproject.toml").read_text())
+    folders = sorted({d.split("/")[0] for d in meta["tool"]["setuptools"]["package-dir"].values()})
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("pyproject.toml", "README.md"):
+        if (REPO / name).is_file():
+            shutil.copy2(REPO / name, dest / name)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.zip")
+    for folder in folders:
+        shutil.copytree(REPO / folder, dest / folder, ignore=ignore)
+    return dest
+
+
 def build_lenscope_wheel(dest: Path) -> Path:
     """Build the lenscope wheel (no dependencies) into ``dest``."""
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-                    "-w", str(dest), str(REPO)], check=True)
+    with tempfile.TemporaryDirectory(prefix="lenscope-src-") as tmp:
+        src = copy_sources(Path(tmp) / "src")
+        subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+                        "-w", str(dest), str(src)], check=True)
     (wheel,) = dest.glob("lenscope-*.whl")
     return wheel
 
@@ -109,6 +130,7 @@ def build(out: Path, *, with_dependencies: bool = True, platforms: list[str] | N
                         if path.is_file():
                             info = zipfile.ZipInfo(path.relative_to(root).as_posix(), date_time=(2024, 1, 1, 0, 0, 0))
                             info.compress_type = zipfile.ZIP_DEFLATED
+                            info.external_attr = 0o644 << 16
                             zf.writestr(info, path.read_bytes())
     return target
 

@@ -36,6 +36,8 @@ DEFAULT_OUT = "//lenscope_out"
 #: environment variable that sets the output folder when there are no add-on preferences (tests)
 OUT_ENV = "LENSCOPE_OUT"
 POSE_PROP = "lenscope_pose"
+#: the render child of this Blender session, if one is running (one at a time)
+_active_render: runner.ChildProcess | None = None
 C2W_PROP = "lenscope_c2w"
 
 
@@ -136,6 +138,18 @@ def scene_dir(context: bpy.types.Context, *needed: str) -> Path:
     return path
 
 
+def generated_scene(context: bpy.types.Context, job) -> Path:
+    """The scene folder of ``job`` after checking that Generate made it with the panel's settings."""
+    folder = scene_dir(context, "scene.json", "scene.blend", "poses.json")
+    spec = json.loads((folder / "scene.json").read_text("utf-8"))
+    made = (spec.get("seed"), spec.get("density"), list(spec.get("config", {}).get("rooms", [])))
+    wanted = (job.seed, job.density, list(job.config.rooms))
+    if folder.resolve() != job.scene_dir.resolve() or made != wanted:
+        raise UserError(f"panel: seed/density/rooms are {wanted[0]}/{wanted[1]}/{wanted[2]}, the scene in {folder} "
+                        f"was made with {made[0]}/{made[1]}/{made[2]}; press Generate scene again")
+    return folder
+
+
 def one_line(exc: BaseException) -> str:
     """An exception as one line: its first line, and its last when the message has several."""
     lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()] or [type(exc).__name__]
@@ -143,18 +157,33 @@ def one_line(exc: BaseException) -> str:
     return text if isinstance(exc, UserError) else f"{type(exc).__name__}: {text}"
 
 
+def _fail(op: bpy.types.Operator, context: bpy.types.Context, exc: Exception) -> set[str]:
+    msg = one_line(exc)
+    context.scene.lenscope.status = msg[:200]
+    op.report({"ERROR"}, msg)
+    return {"CANCELLED"}
+
+
 def reported(method):
-    """Turn a UserError or any other failure of an operator method into one ERROR report."""
+    """Turn a UserError or any other failure of ``execute(self, context)`` or
+    ``invoke(self, context, event)`` into one ERROR report and ``{'CANCELLED'}``."""
+    # Blender checks the argument count of these methods, so the wrapper keeps the exact signature
+    if method.__code__.co_argcount == 3:
+        @functools.wraps(method)
+        def wrapper3(self, context, event):
+            try:
+                return method(self, context, event)
+            except Exception as exc:  # UserError and anything the pipeline raises
+                return _fail(self, context, exc)
+        return wrapper3
+
     @functools.wraps(method)
-    def wrapper(self, context, *args):
+    def wrapper2(self, context):
         try:
-            return method(self, context, *args)
+            return method(self, context)
         except Exception as exc:  # UserError and anything the pipeline raises
-            msg = one_line(exc)
-            context.scene.lenscope.status = msg[:200]
-            self.report({"ERROR"}, msg)
-            return {"CANCELLED"}
-    return wrapper
+            return _fail(self, context, exc)
+    return wrapper2
 
 
 # ------------------------------------------------------------------------------- data helpers
@@ -384,11 +413,11 @@ class LENSCOPE_OT_render_poses(bpy.types.Operator):
         """Check the scene and start ``lenscope scene --steps groundtruth,render,preview``."""
         from lenscope.generator.presets import preset
 
+        global _active_render
+        if _active_render is not None and _active_render.poll() is None:
+            raise UserError("render: one is already running (ESC in the 3D view cancels it)")
         job = make_job(context)
-        folder = scene_dir(context, "scene.blend", "poses.json")
-        if folder.resolve() != job.scene_dir.resolve():
-            raise UserError(f"scene folder: {folder} is not the panel's scene {job.scene_dir}; "
-                            "press Generate scene first")
+        folder = generated_scene(context, job)
         camera = json.loads((folder / "poses.json").read_text("utf-8"))["camera"]
         settings = preset(job.preset)
         if (camera.get("width"), camera.get("height")) != (settings.width, settings.height):
@@ -400,7 +429,8 @@ class LENSCOPE_OT_render_poses(bpy.types.Operator):
         cmd = runner.scene_command(job.seed, density=job.density, preset=job.preset, out=job.out,
                                    device=job.settings.device, steps=RENDER_STEPS, config=config_path)
         context.scene.lenscope.render_progress = 0.0
-        return runner.ChildProcess(cmd, folder / ".logs" / "addon_render.log", env=child_env())
+        _active_render = runner.ChildProcess(cmd, folder / ".logs" / "addon_render.log", env=child_env())
+        return _active_render
 
     def finish(self, context, rc: int) -> set[str]:
         s = context.scene.lenscope
@@ -490,10 +520,7 @@ class LENSCOPE_OT_write_shard(bpy.types.Operator):
         from lenscope.generator.pipeline import run_scene
 
         job = make_job(context)
-        folder = scene_dir(context, "scene.blend", "poses.json")
-        if folder.resolve() != job.scene_dir.resolve():
-            raise UserError(f"scene folder: {folder} is not the panel's scene {job.scene_dir}; "
-                            "press Generate scene first")
+        folder = generated_scene(context, job)
         missing = [k for k in range(len(load_pose_record(folder / "poses.json")[1]))
                    if not (folder / "renders" / f"{k:04d}" / "rgb.exr").is_file()]
         if missing:

@@ -62,9 +62,12 @@ def _draw() -> None:
     shader.uniform_float("viewportSize", gpu.state.viewport_get()[2:])
     shader.uniform_float("color", (1.0, 0.55, 0.1, 0.9))
     gpu.state.blend_set("ALPHA")
-    for p, q, width in covisibility_segments(positions, cov):
+    by_width: dict[float, list] = {}
+    for p, q, width in covisibility_segments(positions, cov):  # one batch per half-pixel of width
+        by_width.setdefault(round(width * 2.0) / 2.0, []).extend((p, q))
+    for width, points in sorted(by_width.items()):
         shader.uniform_float("lineWidth", width)
-        batch_for_shader(shader, "LINES", {"pos": [p, q]}).draw(shader)
+        batch_for_shader(shader, "LINES", {"pos": points}).draw(shader)
     gpu.state.blend_set("NONE")
 
 

@@ -33,8 +33,12 @@ class LENSCOPE_PT_main(bpy.types.Panel):
         layout.operator("lenscope.render_poses", icon="RENDER_STILL")
         layout.operator("lenscope.write_shard", icon="PACKAGE")
         layout.prop(s, "show_covisibility")
+        if s.scene_dir:
+            layout.label(text=f"Scene: {s.scene_dir}", icon="FILE_FOLDER")
+        if s.shard_path:
+            layout.label(text=f"Shard: {s.shard_path}", icon="PACKAGE")
         if s.status:
-            layout.label(text=s.status)
+            layout.label(text=s.status, icon="INFO")
 
 
 CLASSES = [LENSCOPE_PT_main]

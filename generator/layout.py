@@ -206,7 +206,8 @@ def _windows(rng: np.random.Generator, rooms: list[dict], cells: list, footprint
             length = hi - lo
             count = 1 + int(rng.integers(0, max(1, int(length // 2.8))))
             slot = length / count
-            room_sill = max(sill, 1.2) if room["type"] == "bathroom" and top - 1.2 >= 0.4 else sill
+            high = {"bathroom": 1.2, "kitchen": 1.05}.get(room["type"])  # above the washbasin / worktop
+            room_sill = max(sill, high) if high is not None and top - high >= 0.4 else sill
             for k in range(count):
                 width = min(_uniform(rng, config.window_width), slot - 2 * 0.25)
                 if width < config.window_width[0] * 0.999 or width < 0.3:

@@ -56,9 +56,17 @@ GROUPS: dict[str, list[tuple[tuple[str, ...], str]]] = {
     "meeting_table": [(("office_chair", "chair"), "around")],
     "desk": [(("office_chair", "chair"), "front")],
     "office_desk": [(("office_chair", "chair"), "front")],
-    "sofa": [(("coffee_table",), "front")],
+    "sofa": [(("coffee_table",), "front"), (("tv",), "facing")],
 }
 
+
+#: Categories that may stand in front of a window (kitchen windows sit above the worktop).
+UNDER_WINDOWS = frozenset({"kitchen_counter"})
+
+#: On-surface categories that keep their host's orientation (a TV faces the room like its stand).
+FRONT_FACING = frozenset({"tv"})
+#: Pieces a screen may stand on.
+SCREEN_HOSTS = frozenset({"tv_stand", "sideboard", "office_cabinet"})
 
 #: Categories a room may hold more than one of (beyond groups); others appear at most once.
 MULTIPLE = frozenset({"chair", "stool", "plant", "bookshelf", "office_cabinet", "floor_lamp", "armchair",
@@ -287,15 +295,15 @@ class _Furnisher:
                 region = self.s.hung
             flat = size[2] < FLAT
             if _fits(self.s, poly, z, z + size[2], region=region, parent=parent, flat=flat,
-                     ignore_windows=("curtain" in cat)):
+                     ignore_windows=(cat in UNDER_WINDOWS or "curtain" in cat)):
                 return self._commit(cat, params, size, xy, z, yaw, parent, region=region, flat=flat,
-                                    ignore_windows=("curtain" in cat))
+                                    ignore_windows=(cat in UNDER_WINDOWS or "curtain" in cat))
         return None
 
     def _floor_z(self) -> float:
         return float(self.s.room["floor_z"])
 
-    def _free_intervals(self, size, inset: float, z0: float) -> list[tuple[tuple, float, float]]:
+    def _free_intervals(self, size, inset: float, z0: float, ignore_windows: bool = False) -> list[tuple[tuple, float, float]]:
         """Per wall, the along-wall intervals where a piece of ``size`` backed against it is unblocked."""
         sx, sy, sz = size
         out = []
@@ -307,6 +315,8 @@ class _Furnisher:
             shapes = [(zone, kz0, kz1, kind) for zone, kz0, kz1, kind in self.s.keepout]
             shapes += [(p.grown_poly(), p.z0, p.z1, "obj") for p in self.s.placed]
             for shape, kz0, kz1, kind in shapes:
+                if ignore_windows and kind == "window":
+                    continue
                 if not (z0 < kz1 and z0 + sz > kz0) or shape.is_empty or not shape.intersects(band):
                     continue
                 inter = shape.intersection(band)
@@ -323,7 +333,7 @@ class _Furnisher:
         sx, sy, _ = size
         inset = self.b["skirting_depth"] + self.cfg.wall_gap + 1e-4
         if wall is None:
-            cands = self._free_intervals(size, inset, self._floor_z())
+            cands = self._free_intervals(size, inset, self._floor_z(), ignore_windows=cat in UNDER_WINDOWS)
             if not cands:
                 return None
             lengths = np.array([b - a - sx + 0.05 for _w, a, b in cands])
@@ -432,6 +442,8 @@ class _Furnisher:
         for p in self.s.placed:
             if p.obj.get("parent") is not None:
                 continue
+            if cat in FRONT_FACING and p.obj["category"] not in SCREEN_HOSTS:
+                continue
             t = self.reg[p.obj["category"]]
             for surf in t.surfaces(p.obj["params"]):
                 hosts.append((p, surf, t))
@@ -445,7 +457,10 @@ class _Furnisher:
         clear = (min(above) - surf.z - 0.04) if above else 9.0
         if size[2] > clear:
             return None
-        yaw_local = 90.0 * int(self.rng.integers(4)) + float(self.rng.uniform(-20, 20))
+        if cat in FRONT_FACING:  # screens face the same way as the piece they stand on
+            yaw_local = float(self.rng.uniform(-5, 5))
+        else:
+            yaw_local = 90.0 * int(self.rng.integers(4)) + float(self.rng.uniform(-20, 20))
         local = footprint_polygon((0, 0), size[:2], yaw_local)
         bx0, by0, bx1, by1 = local.bounds
         if (x1 - x0) < (bx1 - bx0) or (y1 - y0) < (by1 - by0):
@@ -468,6 +483,63 @@ class _Furnisher:
                 self._around(anchor, cat)
             elif arrangement == "front":
                 self._front(anchor, cat)
+            elif arrangement == "facing":
+                self._facing(anchor, cat)
+
+    def _facing(self, anchor: Placed, cat: str) -> None:
+        """A screen on the wall the anchor faces (wall-hung) or on a sideboard against that wall."""
+        a = anchor.obj
+        fx, fy = front_dir(a["yaw_deg"])
+        walls = room_walls(self.s.room)
+        # the wall whose inward normal points back at the anchor's front
+        target = None
+        for w in walls:
+            axis, coord, lo, hi, inward = w
+            n = (0.0, float(inward)) if axis == "y" else (float(inward), 0.0)
+            if n[0] * fx + n[1] * fy < -0.99:
+                target = w
+        if target is None:
+            return
+        axis, coord, lo, hi, inward = target
+        along = a["position"][0] if axis == "y" else a["position"][1]
+        for _draw in range(3):
+            params, size = self._sample(cat)
+            kind = placement_of(self.reg[cat], params)
+            if kind == "wall_hung":
+                inset = self.cfg.wall_gap + 1e-4
+                d = coord + inward * (inset + size[1] / 2)
+                z = params.get("mount_z", 1.0)
+                z = float(min(max(z, self.b["skirting_height"] + 0.05), self.s.room["height"] - 0.05 - size[2]))
+                xy = (along, d) if axis == "y" else (d, along)
+                poly = footprint_polygon(xy, size[:2], wall_yaw(axis, inward))
+                if _fits(self.s, poly, z, z + size[2], region=self.s.hung):
+                    self._commit(cat, params, size, xy, z, wall_yaw(axis, inward), None, region=self.s.hung, flat=False)
+                    return
+            else:
+                stand = _first(("tv_stand", "sideboard"), self.reg, self.s.room["type"], any_room=True)
+                if stand is None:
+                    return
+                sp, ss = self._sample(stand)
+                cand = self._cand_wall(stand, sp, ss, wall=target, along=along)
+                if cand is None:
+                    continue
+                host = self._try_at(stand, sp, ss, cand[0], cand[1], cand[2])
+                if host is None:
+                    continue
+                surfs = self.reg[stand].surfaces(host.obj["params"])
+                if not surfs:
+                    return
+                top = max(surfs, key=lambda s_: s_.z)
+                x0, y0, x1, y1 = top.rect
+                if size[0] <= x1 - x0 and size[1] <= y1 - y0:
+                    lx, ly = (x0 + x1) / 2, (y0 + y1) / 2
+                    xy = local_to_world_xy(host.obj["position"], host.obj["yaw_deg"], (lx, ly))
+                    z = host.obj["position"][2] + top.z
+                    poly = footprint_polygon(xy, size[:2], host.obj["yaw_deg"])
+                    if _fits(self.s, poly, z, z + size[2], region=self.s.hung, parent=host.obj["id"]):
+                        self._commit(cat, params, size, xy, z, host.obj["yaw_deg"], host.obj["id"],
+                                     region=self.s.hung, flat=False)
+                return
 
     def _try_at(self, cat, params, size, xy, z, yaw, parent=None) -> Placed | None:
         poly = footprint_polygon(xy, size[:2], yaw)
@@ -589,7 +661,11 @@ def furnish_room(rng: np.random.Generator, room: dict, openings: list[dict], bui
             continue
         if n_floor() >= max_pieces or (config.density == "sparse" and covered() >= target and n_floor() > 0):
             break
-        p = f.place(cat) or f.place(cat) or f.place(cat)  # new params when the first draw does not fit
+        p = None
+        for _draw in range(4):  # new params when a draw does not fit
+            p = f.place(cat)
+            if p is not None:
+                break
         if p is not None and dens.groups:
             f.place_group(p)
     pool = [name for name, t in registry.items() if rtype in t.rooms and t.placement in floor_kinds]
@@ -619,7 +695,9 @@ def furnish_room(rng: np.random.Generator, room: dict, openings: list[dict], bui
     small = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "on_surface"]
     n_small = int(rng.integers(dens.small_objects[0], dens.small_objects[1] + 1)) if small else 0
     for _ in range(n_small):
-        f.place(small[int(rng.integers(len(small)))])
+        cat = small[int(rng.integers(len(small)))]
+        if f.counts.get(cat, 0) < 3:
+            f.place(cat)
     return [p.obj for p in state.placed]
 
 

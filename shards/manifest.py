@@ -83,13 +83,15 @@ class Dataset:
         join = posixpath.join if "://" in self.manifest_url else os.path.join
         return [{**e, "url": join(base, e["path"])} for e in self.manifest["shards"]]
 
-    def readers(self, **kwargs) -> list:
-        """One :class:`ShardReader` per shard, in manifest order (kwargs go to ShardReader)."""
-        from lenscope.shards.reader import ShardReader
+    def readers(self, cache_bytes: int | None = None, **kwargs) -> list:
+        """One :class:`ShardReader` per shard, in manifest order, sharing one decoded-array cache of
+        ``cache_bytes`` (default ``reader.CACHE_BYTES``); other kwargs go to ShardReader."""
+        from lenscope.shards.reader import CACHE_BYTES, LRUCache, ShardReader
 
+        cache = LRUCache(CACHE_BYTES if cache_bytes is None else cache_bytes)
         out = []
         for e in self.shards:
-            r = ShardReader(e["url"], **kwargs)
+            r = ShardReader(e["url"], cache=cache, **kwargs)
             if r.size != e["bytes"]:
                 raise IntegrityError(f"{e['url']}: {r.size} bytes, the manifest says {e['bytes']}")
             out.append(r)

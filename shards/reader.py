@@ -86,20 +86,22 @@ class LRUCache:
 class ShardReader:
     """Read scenes of one shard (local path or fsspec URL such as ``s3://``, ``https://``, ``memory://``).
 
-    ``cache_bytes`` bounds the decoded-array cache. ``on_corrupt="raise"`` raises
+    ``cache_bytes`` bounds the decoded-array cache; pass ``cache`` instead to share one byte budget between
+    the readers of a dataset (keys include the shard URL). ``on_corrupt="raise"`` raises
     :class:`lenscope.errors.IntegrityError` naming the shard and member at the first problem;
     ``"skip"`` logs a warning and drops the scene instead: it no longer appears in :meth:`scenes`, and
     the call that found the problem raises :class:`SkippedScene` (an IntegrityError) once, so a caller
     can draw another scene. Safe to share between threads; pickles without its open file.
     """
 
-    def __init__(self, path_or_url: str | os.PathLike, cache_bytes: int = CACHE_BYTES, on_corrupt: str = "raise"):
+    def __init__(self, path_or_url: str | os.PathLike, cache_bytes: int = CACHE_BYTES, on_corrupt: str = "raise",
+                 cache: LRUCache | None = None):
         if on_corrupt not in ("raise", "skip"):
             raise ValueError(f"on_corrupt: expected 'raise' or 'skip', got {on_corrupt!r}")
         self.url = os.fspath(path_or_url)
         self.name = posixpath.basename(self.url.rstrip("/"))
         self.on_corrupt = on_corrupt
-        self.cache = LRUCache(cache_bytes)
+        self.cache = cache if cache is not None else LRUCache(cache_bytes)
         self._lock = threading.RLock()
         self._fh = None
         self._pid = None
@@ -323,10 +325,10 @@ class ShardReader:
     def covisibility(self, scene: str) -> np.ndarray:
         """The ``(K, K)`` float32 offline covisibility matrix."""
         self._check_scene(scene)
-        arr = self.cache.get((scene, "covisibility"))
+        arr = self.cache.get((self.url, scene, "covisibility"))
         if arr is None:
             arr = self._fetch([self._entry(scene, "covisibility")])[0]
-            self.cache.put((scene, "covisibility"), arr)
+            self.cache.put((self.url, scene, "covisibility"), arr)
         return arr.copy()
 
     def floorplan(self, scene: str) -> np.ndarray | None:
@@ -336,7 +338,7 @@ class ShardReader:
         return None if e is None else self._fetch([e])[0]
 
     def _analytic_rays(self, scene: str, level: int) -> np.ndarray:
-        key = (scene, "rays-analytic", level)
+        key = (self.url, scene, "rays-analytic", level)
         arr = self.cache.get(key)
         if arr is None:
             from lenscope.camera_models import camera_from_dict
@@ -381,7 +383,7 @@ class ShardReader:
                 key = (scene, m, p, level)
                 if key in have or key in want:
                     continue
-                hit = self.cache.get(key)
+                hit = self.cache.get((self.url, *key))
                 if hit is None:
                     want.append(key)
                 else:
@@ -389,7 +391,7 @@ class ShardReader:
         if want:
             values = self._fetch([self._entry(*k) for k in want])
             for k, v in zip(want, values):
-                self.cache.put(k, v)
+                self.cache.put((self.url, *k), v)
                 have[k] = v
         out: dict[str, np.ndarray] = {}
         for m in modalities:

@@ -12,11 +12,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import torch
-
-    from lenscope.atomic import atomic_path
     from lenscope.errors import UserError
-    from lenscope.train.checkpoint import interpolate_state_dicts, load_checkpoint
+    from lenscope.train.checkpoint import interpolate_state_dicts, load_checkpoint, save_checkpoint
 
     if len(args.checkpoints) < 2:
         raise UserError("interpolate needs at least two checkpoints")
@@ -30,7 +27,6 @@ def run(args) -> int:
     out = {"model": state, "interpolated_from": [str(p) for p in args.checkpoints], "weights": list(args.weights)}
     if "model_config" in cks[0]:
         out["model_config"] = cks[0]["model_config"]
-    with atomic_path(args.out) as tmp:
-        torch.save(out, tmp)
+    save_checkpoint(args.out, out)
     print(f"wrote {args.out}")
     return 0

@@ -25,16 +25,12 @@ import torch
 
 from lenscope.atomic import write_bytes, write_json
 from lenscope.errors import UserError
+from lenscope.train import buckets as bk
 from lenscope.train.detector import PanoDetection, detect_panorama
 from lenscope.train.model import LenscopeMapAnything, ModelConfig, build_model, load_checkpoint_by_name, model_config
 from lenscope.train.model import quat_to_rotmat
 
 POSES_FORMAT = "lenscope-poses/1"
-#: (h, w) of the ten aspect buckets at 518 px (sides multiples of 14; w/h from 0.49 to 3.08)
-BUCKETS: tuple[tuple[int, int], ...] = (
-    (518, 252), (518, 294), (518, 336), (518, 392), (518, 518),
-    (392, 518), (336, 518), (294, 518), (252, 518), (168, 518),
-)
 _MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 _STD = np.array([0.229, 0.224, 0.225], np.float32)
 
@@ -57,14 +53,13 @@ def native_aspect(img: np.ndarray, detection: PanoDetection) -> float:
     return math.log(2.0) if detection.is_pano else math.log(w / h)
 
 
-def choose_bucket(aspects, buckets=BUCKETS, scale: float = 1.0, patch: int = 14) -> tuple[int, int]:
-    """The bucket whose log aspect log(w/h) is closest to the mean of ``aspects``; with ``scale`` < 1
-    both sides are scaled and rounded to multiples of ``patch`` (for small CPU runs)."""
+def choose_bucket(aspects, scale: float = 1.0) -> tuple[int, int]:
+    """The bucket (h, w) of the tuple engine's ten (``lenscope.train.buckets``, long side 518 px, or
+    ``518 * scale`` rounded to a multiple of 14 for small CPU runs) whose log(w/h) is closest to the
+    mean of the log aspects ``aspects``."""
+    long_side = max(14, 14 * int(round(518 * scale / 14)))
     mean = float(np.mean(aspects))
-    h, w = min(buckets, key=lambda b: abs(math.log(b[1] / b[0]) - mean))
-    if scale != 1.0:
-        h, w = (max(int(round(s * scale / patch)), 1) * patch for s in (h, w))
-    return h, w
+    return min(bk.buckets(long_side), key=lambda b: abs(math.log(b[1] / b[0]) - mean))
 
 
 def prepare(images: list[np.ndarray], bucket: tuple[int, int] | None = None, bucket_scale: float = 1.0) -> dict:

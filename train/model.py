@@ -129,7 +129,8 @@ class DinoV2ViT(nn.Module):
         self.patch_embed = PatchEmbed(cfg.patch_size, d)
         self.cls_token = nn.Parameter(torch.zeros(1, 1, d))
         self.pos_embed = nn.Parameter(torch.zeros(1, 1 + cfg.enc_pos_grid**2, d))
-        self.mask_token = nn.Parameter(torch.zeros(1, d))  # unused; kept so DINOv2 weights load by name
+        # unused (no masked-token training here); kept frozen so DINOv2 weights load by name
+        self.mask_token = nn.Parameter(torch.zeros(1, d), requires_grad=False)
         mlp_layer = SwiGLUFFNFused if cfg.enc_ffn == "swiglufused" else Mlp
         norm = partial(nn.LayerNorm, eps=1e-6)
         self.blocks = nn.ModuleList(
@@ -296,6 +297,9 @@ class DPTFeature(nn.Module):
             nn.Sequential(nn.Conv2d(input_dims[3], l3, 1), nn.Conv2d(l3, l3, 3, stride=2, padding=1)),
         ])
         self.scratch = DPTScratch(layer_dims, feature_dim)
+        # the deepest fusion block has no skip input, so its first unit never runs (as in DPT); frozen
+        # so that DDP needs no unused-parameter search
+        self.scratch.refinenet4.resConfUnit1.requires_grad_(False)
 
     def forward(self, feats: list[torch.Tensor]) -> torch.Tensor:
         """``feats``: four (N, C_i, ht, wt) maps -> (N, feature_dim, 8 ht, 8 wt)."""

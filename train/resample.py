@@ -110,7 +110,7 @@ def _wrap_du(a: np.ndarray, W: int) -> np.ndarray:
 
 
 def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, step: int = 8,
-              tol_px: float = 0.05, tol_ray: float = 1e-4, pole_deg: float = 80.0, exact: bool = False,
+              tol_px: float = 0.1, tol_ray: float | None = None, pole_deg: float = 80.0, exact: bool = False,
               want_rays: bool = False, want_maps: bool = True, map_offset: float = 0.0):
     """Lookup maps of a target camera into an equirect panorama, and optionally its ray grid.
 
@@ -119,7 +119,8 @@ def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, ste
     panorama; a ``cv2.remap`` map as it is), the camera's valid area (h, w) bool, and (when
     ``want_rays``) the unit rays (h, w, 3) float32 in the camera frame (else None). Coarse path: exact values on a lattice every ``step`` px (one extra sample beyond each
     edge), bilinear in between (``cv2.resize``, float weights), exact in every cell whose centre or
-    edge midpoints miss by more than ``tol_px`` panorama px / ``tol_ray`` rad, that crosses the seam,
+    edge midpoints miss by more than ``tol_px`` panorama px / ``tol_ray`` rad (default: 0.05 of the
+    camera's median angular pixel pitch), that crosses the seam,
     reaches beyond ``pole_deg`` latitude, or mixes valid and invalid samples. ``exact=True``
     evaluates every pixel (the reference the coarse path is tested against).
     """
@@ -175,6 +176,11 @@ def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, ste
         err = np.maximum(err, lerp_err((ue[:-1, 1:], ve[:-1, 1:]), (ue[1:, 1:], ve[1:, 1:]), vu[:, 1:], vv[:, 1:]))
         bad |= all_valid & ~(err <= tol_px)
     if want_rays:
+        if tol_ray is None:
+            both = va[:, :-1] & va[:, 1:]
+            step_ang = np.linalg.norm(ra[:, 1:] - ra[:, :-1], axis=-1)[both]
+            tol_ray = 0.05 * float(np.median(step_ang)) / step if step_ang.size else 1e-4
+
         def ang(a, b):
             n = np.linalg.norm(a, axis=-1)
             return np.sqrt(np.maximum(0.0, 1.0 - (np.einsum("...i,...i", a, b) / np.maximum(n, 1e-12)) ** 2))
@@ -223,9 +229,10 @@ def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, ste
     return muv, valid, rays
 
 
-def fast_ray_grid(camera: Any, step: int = 8, tol_ray: float = 1e-4, exact: bool = False):
+def fast_ray_grid(camera: Any, step: int = 8, tol_ray: float | None = None, exact: bool = False):
     """``camera.ray_grid()`` as float32 through the coarse-lattice path: ``(rays (h, w, 3), valid)``;
-    within ``tol_ray`` radians of the exact rays (cells that miss are evaluated exactly)."""
+    within ``tol_ray`` radians (default 0.05 pixel pitch) of the exact rays (cells that miss are
+    evaluated exactly)."""
     _, valid, rays = view_maps(camera, np.eye(3), 2, 1, step=step, tol_ray=tol_ray, exact=exact,
                                want_rays=True, want_maps=False)
     return rays, valid
@@ -279,7 +286,10 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     need_centre = supersample == 1 or with_rays or pano.depth is not None
     muv1 = valid = rays = None
     if need_centre:
-        muv1, valid, rays = view_maps(camera, R, W, H, step=step, exact=exact, want_rays=with_rays, map_offset=1.0)
+        # the centre maps serve nearest-pixel depth/mask lookups unless they also carry the RGB
+        tol1 = 0.1 if (supersample == 1 and pano.rgb is not None) else 0.25
+        muv1, valid, rays = view_maps(camera, R, W, H, step=step, tol_px=tol1, exact=exact,
+                                      want_rays=with_rays, map_offset=1.0)
     rgb = depth = None
     muv2 = valid2 = None
     if supersample == 2 and (pano.rgb is not None or (pano.depth is not None and depth_mode == "supersample")):

@@ -131,6 +131,12 @@ class TupleStream(_Base):
         self.buckets = bk.buckets(config.bucket_long_side)
         self._cache: PanoramaCache | None = None
 
+    def __getstate__(self) -> dict:
+        # DataLoader workers get the stream without the parent's decoded panoramas
+        state = dict(self.__dict__)
+        state["_cache"] = None
+        return state
+
     # ------------------------------------------------------------------ state
     def state_dict(self) -> dict:
         """``{"fingerprint", "seed", "epoch", "cursor"}``: where this rank's stream stands."""

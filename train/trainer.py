@@ -111,8 +111,10 @@ class BoxRoom:
 
     @classmethod
     def random(cls, rng: np.random.Generator) -> "BoxRoom":
-        return cls(ext=rng.uniform([1.5, 1.5, 1.2], [3.0, 3.0, 1.6]), colours=rng.uniform(0.1, 0.9, (6, 3)),
-                   freq=rng.uniform(0.8, 2.5, 6))
+        # walls carry stripes of 0.8-2.5 cycles/m; floor and ceiling a slow 0.2-0.6 cycles/m pattern
+        # (plain painted ceilings, large floor tiles)
+        freq = np.concatenate([rng.uniform(0.8, 2.5, 4), rng.uniform(0.2, 0.6, 2)])
+        return cls(ext=rng.uniform([1.5, 1.5, 1.2], [3.0, 3.0, 1.6]), colours=rng.uniform(0.1, 0.9, (6, 3)), freq=freq)
 
     def cast(self, origin: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distances along unit world rays (..., 3) from an inside ``origin`` and display-sRGB colours."""
@@ -289,6 +291,13 @@ def build_stream(cfg: TrainConfig, rank: int, world_size: int):
     bad = sorted(set(opts) - fields)
     if bad:
         raise UserError(f"data.options.{bad[0]}: not a StreamConfig field ({sorted(fields)})")
+    if isinstance(opts.get("tuple"), dict):  # one nested table: [data.options.tuple] -> TupleConfig
+        from lenscope.train.tuples import TupleConfig
+
+        try:
+            opts["tuple"] = TupleConfig(**opts["tuple"])
+        except TypeError as exc:
+            raise UserError(f"data.options.tuple: {exc}") from exc
     scfg = stream_mod.StreamConfig(seed=cfg.run.seed, steps_per_epoch=cfg.optim.steps_per_epoch, **opts)
     try:
         ts = stream_mod.TupleStream(list(d.shards), scfg, rank=rank, world_size=world_size)
@@ -338,7 +347,7 @@ class Trainer:
         self.net = self.model
         if self.distributed:
             self.net = torch.nn.parallel.DistributedDataParallel(
-                self.model, device_ids=[self.device.index] if use_cuda else None, find_unused_parameters=True)
+                self.model, device_ids=[self.device.index] if use_cuda else None)
         o = cfg.optim
         self.optimizer = torch.optim.AdamW(param_groups(self.model, o.lr, o.encoder_lr, o.weight_decay),
                                            betas=tuple(o.betas))
@@ -410,6 +419,10 @@ class Trainer:
         self.optimizer.step()
         self.scheduler.step()
         self.step += 1
+        if self.distributed:  # log the mean over ranks
+            loss = loss.detach().clone()
+            torch.distributed.all_reduce(loss)
+            loss /= self.world_size
         row = {"step": self.step, "loss": loss.item(), "grad_norm": float(gnorm), "k": int(batch["img"].shape[1]),
                "lr": self.optimizer.param_groups[-1]["lr"]}
         row.update({f"loss_{k}": v.item() for k, v in terms.items()})

@@ -95,8 +95,6 @@ class PanoramaCache:
                 p = prepare_panorama(arr["rgb"][j] if rgb else None, arr["depth"][j], arr["mask"][j])
                 out[i] = p
                 self._put(keys[i], p)
-            for i in missing:
-                out.setdefault(i, out[missing[0]])
         return [out[i] for i in range(len(keys))]
 
     def _put(self, key: tuple, p: Panorama) -> None:
@@ -147,34 +145,37 @@ def solid_angle_weights(rays: np.ndarray, valid: np.ndarray, clip: tuple[float, 
     Derivatives are central differences where both neighbours are valid, one-sided next to the
     valid area's edge; pixels without a valid ray (outside a fisheye circle) get the lower clip.
     """
-    r = rays.astype(np.float64)
-    v = valid.astype(bool)
+    r = np.asarray(rays, dtype=np.float32)
+    v = np.asarray(valid, dtype=bool)
 
     def deriv(axis: int) -> np.ndarray:
-        fwd = np.zeros_like(r)
-        ok_f = np.zeros(v.shape, dtype=bool)
-        sl_a = [slice(None)] * 2
-        sl_b = [slice(None)] * 2
-        sl_a[axis] = slice(1, None)
-        sl_b[axis] = slice(None, -1)
-        d = r[tuple(sl_a)] - r[tuple(sl_b)]
-        ok = v[tuple(sl_a)] & v[tuple(sl_b)]
-        fwd[tuple(sl_b)] = d
-        ok_f[tuple(sl_b)] = ok
-        bwd = np.zeros_like(r)
-        ok_b = np.zeros(v.shape, dtype=bool)
-        bwd[tuple(sl_a)] = d
-        ok_b[tuple(sl_a)] = ok
-        n = ok_f.astype(np.float64) + ok_b
-        return (fwd * ok_f[..., None] + bwd * ok_b[..., None]) / np.maximum(n, 1.0)[..., None]
+        d = np.diff(r, axis=axis)
+        if axis == 1:
+            ok = v[:, 1:] & v[:, :-1]
+            lo, hi = (slice(None), slice(None, -1)), (slice(None), slice(1, None))
+        else:
+            ok = v[1:] & v[:-1]
+            lo, hi = (slice(None, -1), slice(None)), (slice(1, None), slice(None))
+        d *= ok[..., None]
+        acc = np.zeros_like(r)
+        n = np.zeros(v.shape, dtype=np.float32)
+        acc[lo] += d
+        acc[hi] += d
+        n[lo] += ok
+        n[hi] += ok
+        return acc / np.maximum(n, np.float32(1.0))[..., None]
 
-    area = np.linalg.norm(np.cross(deriv(1), deriv(0)), axis=-1)
+    a, b = deriv(1), deriv(0)
+    cx = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    cy = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    cz = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    area = np.sqrt(cx * cx + cy * cy + cz * cz)
     good = v & (area > 0)
     if not good.any():
         return np.ones(v.shape, dtype=np.float32)
-    area = np.where(good, area, 0.0)
-    w = area / (area.sum() / area.size)
-    w = np.where(good, w, clip[0])
+    area = np.where(good, area, np.float32(0.0))
+    w = area * np.float32(area.size / float(area.sum(dtype=np.float64)))
+    w = np.where(good, w, np.float32(clip[0]))
     return np.clip(w, *clip).astype(np.float32)
 
 
@@ -188,7 +189,9 @@ def _check_view(pano_low: Panorama, draw: CameraDraw, R_view: np.ndarray, pose: 
                 config: TupleConfig) -> CheckView:
     d96 = with_resolution(draw, config.check_long_side)
     R = pose[:3, :3].T @ R_view
-    out = resample(pano_low, d96.camera, R, supersample=config.supersample, step=4, with_rays=True)
+    # the paper's check: 96 px, 2x supersampled depth/mask (valid-aware reduction, no blending)
+    out = resample(pano_low, d96.camera, R, supersample=config.supersample, step=4, with_rays=True,
+                   depth_mode="supersample")
     return CheckView(d96.camera, out["rays"], out["depth"], out["mask"], R_view, pose[:3, 3].copy())
 
 
@@ -322,8 +325,8 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
         v["cam_quat"] = (q if q[0] >= 0 else -q).astype(np.float32)
         v["cam_t"] = tr.astype(np.float32)
         m = v["mask"]
-        X = (v["rays"][m].astype(np.float64) * v["depth"][m, None]) @ Rr.T + tr
-        pts_sum += float(np.linalg.norm(X, axis=-1).sum())
+        X = (v["rays"][m] * v["depth"][m, None]) @ Rr.T.astype(np.float32) + tr.astype(np.float32)
+        pts_sum += float(np.sqrt(np.einsum("ij,ij->i", X, X)).sum(dtype=np.float64))
         pts_n += int(m.sum())
         views.append(v)
     scale = pts_sum / pts_n if pts_n else 1.0

@@ -111,7 +111,9 @@ def _plaster(g, p):
 def _wood_grain(g, p, vector=None):
     vec = g.mapping(vector if vector is not None else g.coords(),
                     scale=(p["grain_scale"] / p["grain_stretch"], p["grain_scale"], p["grain_scale"]))
-    w = g.node("ShaderNodeTexWave", Scale=1.0, Distortion=p["distortion"], Detail=3.0)
+    # rings a few centimetres apart, warped by the wave's own noise
+    w = g.node("ShaderNodeTexWave", Scale=10.0, Distortion=2.0 * p["distortion"], Detail=4.0,
+               **{"Detail Scale": 1.5})
     w.wave_type, w.bands_direction = "RINGS", "X"
     g.link(vec, w.inputs["Vector"])
     return g.ramp(w.outputs[1], p["grain_color"], p["base_color"], 0.15, 0.85), w.outputs[1]
@@ -131,12 +133,18 @@ def _wood_painted(g, p):
 
 
 def _parquet(g, p):
-    col, _ = _wood_grain(g, p)
     brick = g.node("ShaderNodeTexBrick", Color1=(1.0, 1.0, 1.0), Color2=(1.0 - p["variation"],) * 3,
                    Mortar=(0.0, 0.0, 0.0), Scale=1.0, **{"Mortar Size": p["gap_width"], "Brick Width": p["plank_length"],
                                                        "Row Height": p["plank_width"], "Bias": 0.0})
     brick.offset, brick.offset_frequency = p["offset"], 1
     g.link(g.uv(), brick.inputs["Vector"])
+    # each plank gets its own piece of the grain: offset the coordinates by the plank's random shade
+    shift = g.node("ShaderNodeVectorMath")
+    shift.operation = "MULTIPLY_ADD"
+    g.link(brick.outputs[0], shift.inputs[0])
+    shift.inputs[1].default_value = (7.31, 3.17, 5.23)
+    g.link(g.coords(), shift.inputs[2])
+    col, _ = _wood_grain(g, p, shift.outputs[0])
     mul = g.node("ShaderNodeMix", **{"Factor": 1.0})
     mul.data_type, mul.blend_type = "RGBA", "MULTIPLY"
     g.link(col, mul.inputs[6])
@@ -246,8 +254,21 @@ def _plant_leaf(g, p):
 
 
 def _glass(g, p):
+    """Window glass: refractive for camera and glossy rays; shadow and diffuse rays pass straight
+    through (tinted), so sun and sky light reach the room without caustics."""
     g.principled(**{"Base Color": p["base_color"], "Roughness": p["roughness"], "IOR": p["ior"],
                     "Transmission Weight": p["transmission"]})
+    lp = g.node("ShaderNodeLightPath")
+    fac = g.node("ShaderNodeMath")
+    fac.operation = "MAXIMUM"
+    g.link(lp.outputs["Is Shadow Ray"], fac.inputs[0])
+    g.link(lp.outputs["Is Diffuse Ray"], fac.inputs[1])
+    clear = g.node("ShaderNodeBsdfTransparent", Color=p["base_color"])
+    mix = g.node("ShaderNodeMixShader")
+    g.link(fac.outputs[0], mix.inputs[0])
+    g.link(g.bsdf.outputs[0], mix.inputs[1])
+    g.link(clear.outputs[0], mix.inputs[2])
+    g.link(mix.outputs[0], g.out.inputs["Surface"])
 
 
 def _wallpaper(g, p):

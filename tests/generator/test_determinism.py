@@ -30,20 +30,17 @@ def _run(tmp: Path, hashseed: str, seed: int, density: str) -> dict[str, str]:
     return {n: hashlib.sha256((tmp / n).read_bytes()).hexdigest() for n in ("scene.json", "mesh.npz")}
 
 
-def test_bytes_identical_across_hash_seeds(tmp_path):
-    a = _run(tmp_path / "a", "0", 17, "dense")
-    b = _run(tmp_path / "b", "4242", 17, "dense")
-    assert a == b
-    c = _run(tmp_path / "c", "0", 18, "dense")
-    assert c["scene.json"] != a["scene.json"] and c["mesh.npz"] != a["mesh.npz"]
-
-
-def test_in_process_matches_subprocess(tmp_path):
+def test_bytes_identical_across_hash_seeds_and_in_process(tmp_path):
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.meshes import build_meshes
     from lenscope.generator.spec import generate_spec
 
-    sub = _run(tmp_path / "s", "99", 5, "sparse")
-    spec = generate_spec(5, SceneConfig(density="sparse"))
-    assert hashlib.sha256(spec.to_json().encode()).hexdigest() == sub["scene.json"]
-    assert hashlib.sha256(build_meshes(spec).to_bytes()).hexdigest() == sub["mesh.npz"]
+    a = _run(tmp_path / "a", "0", 17, "dense")
+    b = _run(tmp_path / "b", "4242", 17, "dense")
+    assert a == b
+    spec = generate_spec(17, SceneConfig(density="dense"))
+    assert hashlib.sha256(spec.to_json().encode()).hexdigest() == a["scene.json"]
+    assert hashlib.sha256(build_meshes(spec).to_bytes()).hexdigest() == a["mesh.npz"]
+    other = generate_spec(18, SceneConfig(density="dense"))
+    assert hashlib.sha256(other.to_json().encode()).hexdigest() != a["scene.json"]
+    assert hashlib.sha256(build_meshes(other).to_bytes()).hexdigest() != a["mesh.npz"]

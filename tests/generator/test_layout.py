@@ -276,3 +276,29 @@ def test_lights_in_rooms_with_plausible_power(scenes):
             assert abs(np.dot(li["color"], [0.2126, 0.7152, 0.0722]) - 1.0) < 1e-3
         env = spec.data["environment"]
         assert env["kind"] == "sky" and cfg.sun_elevation_deg[0] <= env["sun_elevation_deg"] <= cfg.sun_elevation_deg[1]
+
+
+def test_plan_png_labels_and_poses(scenes, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.image as mpimg
+    import matplotlib.pyplot as plt
+
+    from lenscope.generator.plan import draw_plan, plan_png_bytes, save_plan
+
+    spec, _mesh = scenes[(3, "dense")]
+    path = tmp_path / "plan.png"
+    save_plan(spec, path)
+    img = mpimg.imread(path)
+    assert img.ndim == 3 and img.shape[0] > 300 and img.std() > 0.05
+    assert plan_png_bytes(spec) == path.read_bytes()  # no timestamps in the PNG
+    r = spec.rooms[0]
+    c2w = np.eye(4)
+    c2w[:3, 3] = [(r["rect"][0] + r["rect"][2]) / 2, (r["rect"][1] + r["rect"][3]) / 2, 1.5]
+    ax = draw_plan(spec, poses=np.stack([c2w, c2w]))
+    texts = [t.get_text() for t in ax.texts]
+    assert any(r["type"].replace("_", " ") in t and "m²" in t for t in texts)
+    assert any(spec.objects[0]["category"].replace("_", " ") == t for t in texts)
+    assert sum(1 for t in texts if t in ("0", "1")) == 2  # the two pose labels
+    plt.close(ax.figure)

@@ -31,7 +31,12 @@ def test_manifest_and_fingerprint(shard_path, scene_root, tmp_path) -> None:
     assert [(s["path"], s["scenes"]) for s in ds.shards] == [("s0.tar", 2), ("s1.tar", 1)]
     assert ds.shards[0]["sha256"] == hashlib.sha256(shard_path.read_bytes()).hexdigest()
     assert ds.shards[1]["bytes"] == (d / "s1.tar").stat().st_size
-    assert [r.scenes() for r in ds.readers()] == [["scene-a", "scene-b"], ["scene-c"]]
+    readers = ds.readers(cache_bytes=1 << 20)
+    assert [r.scenes() for r in readers] == [["scene-a", "scene-b"], ["scene-c"]]
+    assert readers[0].cache is readers[1].cache  # one byte budget for the whole dataset
+    readers[0].read("scene-a", [0], ("depth",))
+    readers[1].read("scene-c", [0], ("depth",))
+    assert len(readers[1].cache) == 2
     assert ds.verify_hashes() == []
     # any change of content changes the fingerprint
     write_shard([scene_root / "scene-b"], d / "s1.tar")

@@ -23,9 +23,9 @@ def _views(seed, n):
 
 
 def test_flags_panoramas_and_not_pinholes_or_fisheyes():
-    """200 views of 50 random rooms. The thresholds are the paper's, not tuned to these rooms: a
-    textured ceiling close above the camera can lift rho_pole over 0.55, so a few misses are allowed
-    (the count is in the message); false alarms are not."""
+    """200 views of 50 random rooms with the paper's thresholds (not tuned to these rooms). A strongly
+    textured ceiling close above the camera can lift rho_pole over 0.55, so up to 2 misses in 100 are
+    allowed (the counts are in the message); false alarms are not."""
     views = _views(0, 50)
     flags = {k: [detect_panorama(im).is_pano for im in v] for k, v in views.items()}
     misses = flags["pano"].count(False) + flags["pano_squeezed"].count(False)

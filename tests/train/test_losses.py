@@ -158,3 +158,30 @@ def test_world_term_is_confidence_weighted_and_scale_free():
     pred["scale"] = b["scale"] * math.e  # log s - log s* = 1
     _, terms = L.reconstruction_loss(pred, b)
     assert math.isclose(terms["scale"].item(), 3 * ((1 / 0.0025 / 1.5 + 1) ** 0.25 - 1), rel_tol=1e-4)
+
+
+def test_depth_and_camera_point_terms_by_hand():
+    import numpy as np
+
+    pred, b = _perfect(2)
+    # the normalisation factor of tuple 0, by hand: mean distance of its valid world points
+    x = np.einsum("kij,khwj->khwi", b["cam_R"][0].numpy().astype(np.float64),
+                  (b["depth"][0, ..., None] * b["rays"][0]).numpy()) + b["cam_t"][0, :, None, None].numpy()
+    m0 = b["mask"][0].numpy()
+    n = np.linalg.norm(x, axis=-1)[m0].mean()
+    v, r, c = 1, 3, 4  # one valid pixel of view 1 of tuple 0
+    assert b["mask"][0, v, r, c]
+    d = float(b["depth"][0, v, r, c])
+    pred["depth"] = pred["depth"].clone()
+    pred["depth"][0, v, r, c] = 2 * d  # world points untouched: the factors stay the same
+    pred["cam_points"] = pred["cam_points"].clone()
+    pred["cam_points"][0, v, r, c, 0] += 0.1 * n
+    _, terms = L.reconstruction_loss(pred, b)
+    count = int(b["mask"][:, v].sum())  # valid pixels of view position 1 across both tuples
+    e = math.log1p(2 * d / n) - math.log1p(d / n)
+    assert math.isclose(terms["depth"].item(), 3 * ((e * e / 0.0025 / 1.5 + 1) ** 0.25 - 1) / count, rel_tol=1e-3)
+    p = (b["depth"][0, v, r, c, None] * b["rays"][0, v, r, c]).double().numpy() / n
+    q = p + np.array([0.1, 0, 0])
+    f = lambda y: y / np.linalg.norm(y) * math.log1p(np.linalg.norm(y))  # noqa: E731
+    e2 = float(((f(q) - f(p)) ** 2).sum())
+    assert math.isclose(terms["cam"].item(), 3 * ((e2 / 0.0025 / 1.5 + 1) ** 0.25 - 1) / count, rel_tol=1e-3)

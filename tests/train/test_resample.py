@@ -54,6 +54,10 @@ def test_fast_ray_grid_matches_camera():
         ref, rvalid = cam.ray_grid()
         np.testing.assert_array_equal(valid, rvalid)
         assert np.abs(rays[valid] - ref[valid]).max() < 2e-4
+        # default tolerance: a twentieth of the pixel pitch (checked against a tenth)
+        rays, valid = rs.fast_ray_grid(cam, step=8)
+        pitch = np.median(np.linalg.norm(np.diff(ref, axis=1), axis=-1)[rvalid[:, 1:] & rvalid[:, :-1]])
+        assert np.linalg.norm(rays[valid] - ref[valid], axis=-1).max() < 0.1 * pitch
 
 
 def test_longitude_wrap_blends_across_the_seam():

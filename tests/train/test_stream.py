@@ -111,3 +111,24 @@ def test_sampling_log_has_a_line_per_tuple(shard, tmp_path):
         assert {"scene", "poses", "mode", "views", "fallback", "covisibility", "index"} <= set(r)
         for v in r["views"]:
             assert {"model", "fov_deg", "roll_deg", "tilt_deg", "pp_offset", "aspect", "repair_steps"} <= set(v)
+
+
+def test_stats_cli_plots_a_real_log(shard, tmp_path, capsys):
+    from lenscope.cli import main
+
+    log = tmp_path / "log.jsonl"
+    loader = StreamLoader(TupleStream([shard], CFG), num_workers=0, log_path=log)
+    for _ in loader:
+        pass
+    png = tmp_path / "stats.png"
+    assert main(["stats", str(log), "--png", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "3 tuples, 12 views" in capsys.readouterr().out
+    from lenscope.train.cli_stats import summarise
+
+    s = summarise(read_log(log))
+    assert sum(s["model_share"].values()) + s["fallback_views"] == s["views"] == 12
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text("")
+    assert main(["stats", str(empty), "--png", str(png)]) == 2
+    assert main(["stats", str(tmp_path / "missing.jsonl"), "--png", str(png)]) == 2

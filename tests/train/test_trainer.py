@@ -119,3 +119,57 @@ def test_cli_train_and_interpolate(tmp_path, capsys):
     assert torch.allclose(c[name], 0.25 * a[name] + 0.75 * b[name], atol=1e-7)
     assert not torch.equal(a[name], b[name])
     assert main(["interpolate", str(ck[0]), str(ck[1]), "--weights", "0.5", "0.6", "--out", str(out)]) == 2
+
+
+# ------------------------------------------------------------------ the tuple stream over a real shard
+def _shard_cfg(out, shard, steps_per_epoch=2, epochs=2):
+    return TrainConfig.from_dict({
+        "data": {"source": "shards", "shards": [str(shard)],
+                 "options": {"image_budget": 4, "bucket_long_side": 56, "scenes_per_batch": 1,
+                             "tuple": {"long_side": 56, "check_long_side": 96, "check_level": 0, "step": 4}}},
+        "optim": {"lr": 2e-3, "encoder_lr": 1e-3, "epochs": epochs, "steps_per_epoch": steps_per_epoch},
+        "run": {"out_dir": str(out), "checkpoint_every": 100, "bf16": False},
+    })
+
+
+def test_stream_over_a_real_shard_trains_and_resumes_bit_identically(tmp_path):
+    from tuple_scenes import make_shard
+
+    shard = make_shard(tmp_path / "shard", n_scenes=2, n_poses=5, width=128)
+    a = Trainer(_shard_cfg(tmp_path / "a", shard), progress=False)
+    rows = a.fit(3)  # stops inside the second epoch
+    assert all(math.isfinite(r["loss"]) for r in rows)
+    b = Trainer(_shard_cfg(tmp_path / "a", shard), progress=False)
+    assert b.step == 3
+    b.fit()
+    ref = Trainer(_shard_cfg(tmp_path / "ref", shard), progress=False)
+    ref.fit()
+    for (name, x), y in zip(b.model.state_dict().items(), ref.model.state_dict().values()):
+        assert torch.equal(x, y), name
+    other = make_shard(tmp_path / "other", n_scenes=1, n_poses=5, width=128)
+    with pytest.raises(UserError, match="dataset"):
+        Trainer(_shard_cfg(tmp_path / "a", other), progress=False)
+
+
+def test_ddp_under_torchrun_on_cpu(tmp_path):
+    """Two gloo ranks under torchrun: one run, rank 0 writes checkpoints holding both ranks' stream states."""
+    import os
+    import socket
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f'[data]\nbuckets = [[28, 28]]\npool = 2\n[optim]\nlr = 1e-3\nencoder_lr = 1e-3\nsteps_per_epoch = 2\n'
+                   f'[run]\nout_dir = "{tmp_path / "run"}"\ncheckpoint_every = 2\nbf16 = false\n')
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    torchrun = Path(sys.executable).with_name("torchrun")
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    out = subprocess.run([str(torchrun), "--nproc_per_node", "2", "--master_addr", "127.0.0.1", "--master_port",
+                          str(port), "-m", "lenscope.cli", "train", str(cfg), "--no-progress"],
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    ck = torch.load(tmp_path / "run" / "checkpoints" / "step_000000002.pt", weights_only=False)
+    assert isinstance(ck["data_state"], list) and [s["index"] for s in ck["data_state"]] == [2, 2]

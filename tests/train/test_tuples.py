@@ -70,6 +70,8 @@ def test_views_agree_on_the_3d_scene(reader):
     m = v1["mask"]
     X = (v1["rays"][m] * v1["depth"][m, None]) @ v1["cam_R"].T.astype(np.float64) + v1["cam_t"]
     pix, ok = cam0.project(X)
+    ok &= np.isfinite(pix).all(-1) & (np.abs(pix) < 1e6).all(-1)
+    pix = np.where(ok[:, None], pix, 0.0)
     u, v = np.rint(pix[:, 0]).astype(int), np.rint(pix[:, 1]).astype(int)
     ok &= (u >= 0) & (u < cam0.width) & (v >= 0) & (v < cam0.height)
     u, v = u[ok], v[ok]
@@ -130,3 +132,14 @@ def test_bad_arguments(reader):
         tp.make_tuple(reader, reader.scenes()[0], np.random.default_rng(0), CFG, K=9)
     with pytest.raises(ValueError, match="bucket"):
         tp.make_tuple(reader, reader.scenes()[0], np.random.default_rng(0), CFG, K=2, bucket=(50, 50))
+
+
+def test_preview_cli(reader, tmp_path, capsys):
+    from lenscope.cli import main
+
+    png = tmp_path / "preview.png"
+    assert main(["preview", reader.url, "--png", str(png),
+                 "--tuples", "1", "--k", "2", "--long-side", "64"]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "1 tuples of 2 views" in capsys.readouterr().out
+    assert main(["preview", str(reader.url), "--png", str(png), "--k", "9"]) == 2
