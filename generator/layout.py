@@ -47,10 +47,9 @@ def _uniform(rng: np.random.Generator, rng_range) -> float:
 
 
 def draw_room_types(rng: np.random.Generator, n: int, config: SceneConfig) -> list[str]:
-    """Room types of a building of ``n`` rooms (first room is the largest kind allowed)."""
+    """Room types of a building of ``n`` rooms, drawn by ``room_weights`` (at most one living room,
+    kitchen and corridor, at most two of the others, corridors only in buildings of 3+ rooms)."""
     types = list(config.room_types)
-    if n >= 3 and "corridor" not in types:
-        pass
     w = np.array([float(config.room_weights.get(t, 0.0)) for t in types])
     out: list[str] = []
     caps = {"living_room": 1, "kitchen": 1, "corridor": 1}

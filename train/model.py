@@ -275,36 +275,42 @@ class FeatureFusionBlock(nn.Module):
 
 
 class DPTScratch(nn.Module):
+    """``layer{1..4}_rn`` (also listed as ``layer_rn``) and the fusion blocks ``refinenet{1..4}``."""
+
     def __init__(self, layer_dims, feature_dim: int):
         super().__init__()
-        self.layer_rn = nn.ModuleList(nn.Conv2d(c, feature_dim, 3, padding=1, bias=False) for c in layer_dims)
+        for i, c in enumerate(layer_dims):
+            setattr(self, f"layer{i + 1}_rn", nn.Conv2d(c, feature_dim, 3, padding=1, bias=False))
+        self.layer_rn = nn.ModuleList(getattr(self, f"layer{i + 1}_rn") for i in range(4))
         self.refinenet1 = FeatureFusionBlock(feature_dim)
         self.refinenet2 = FeatureFusionBlock(feature_dim)
         self.refinenet3 = FeatureFusionBlock(feature_dim)
         self.refinenet4 = FeatureFusionBlock(feature_dim)
+        del self.refinenet4.resConfUnit1  # the deepest block has no skip input (as in DPT / uniception)
 
 
 class DPTFeature(nn.Module):
-    """Reassembles four token maps at 4x, 2x, 1x and 1/2x the token grid and fuses them bottom-up."""
+    """Reassembles four token maps at 4x, 2x, 1x and 1/2x the token grid and fuses them bottom-up.
+
+    ``input_process.i`` = Sequential(reassemble convs, ``scratch.layer{i+1}_rn``), as in uniception.
+    """
 
     def __init__(self, input_dims, layer_dims, feature_dim: int):
         super().__init__()
         l0, l1, l2, l3 = layer_dims
-        self.act_postprocess = nn.ModuleList([
+        self.scratch = DPTScratch(layer_dims, feature_dim)
+        act = [
             nn.Sequential(nn.Conv2d(input_dims[0], l0, 1), nn.ConvTranspose2d(l0, l0, 4, stride=4)),
             nn.Sequential(nn.Conv2d(input_dims[1], l1, 1), nn.ConvTranspose2d(l1, l1, 2, stride=2)),
             nn.Sequential(nn.Conv2d(input_dims[2], l2, 1)),
             nn.Sequential(nn.Conv2d(input_dims[3], l3, 1), nn.Conv2d(l3, l3, 3, stride=2, padding=1)),
-        ])
-        self.scratch = DPTScratch(layer_dims, feature_dim)
-        # the deepest fusion block has no skip input, so its first unit never runs (as in DPT); frozen
-        # so that DDP needs no unused-parameter search
-        self.scratch.refinenet4.resConfUnit1.requires_grad_(False)
+        ]
+        self.input_process = nn.ModuleList(nn.Sequential(a, rn) for a, rn in zip(act, self.scratch.layer_rn))
 
     def forward(self, feats: list[torch.Tensor]) -> torch.Tensor:
         """``feats``: four (N, C_i, ht, wt) maps -> (N, feature_dim, 8 ht, 8 wt)."""
         ht, wt = feats[0].shape[-2:]
-        lv = [rn(act(f)) for f, act, rn in zip(feats, self.act_postprocess, self.scratch.layer_rn)]
+        lv = [proc(f) for f, proc in zip(feats, self.input_process)]
         s = self.scratch
         p = s.refinenet4(lv[3], None, lv[2].shape[-2:])
         p = s.refinenet3(p, lv[2], lv[1].shape[-2:])
