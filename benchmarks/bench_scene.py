@@ -74,7 +74,9 @@ def main() -> int:
     body = (f"Machine: {machine()}; one core (BLAS threads 1), Blender build in a fresh worker process "
             f"(process start and `import bpy` included). Dense 4-room scenes, seeds {', '.join(map(str, SEEDS))}. "
             "Target: spec + meshes + Blender build and save at most 20 s. Cells: wall seconds (CPU seconds); "
-            "the machine is shared, so wall time includes waiting for a core.\n\n")
+            "the machine is shared, so wall time includes waiting for a core. `meshes` reuses the furniture parts "
+            "built while placing (cached per category and params); from a reloaded scene.json in a fresh process "
+            "build_meshes costs about 0.2 s CPU more.\n\n")
     body += table(["seed", "objects", "faces", "spec s", "meshes s", "save json+npz s", "plan.png s",
                    "blender build+save s", "total s"], rows)
     write_section("scene", "Scene generation (bench_scene)", body)

@@ -78,7 +78,7 @@ def bench_gpu(views=GPU_VIEWS, bucket=GPU_BUCKET, preset: str = "mapanything", w
     with torch.no_grad():  # random weights: latency does not depend on their values
         for name, p in model.named_parameters():
             if p.ndim == 1:
-                p.fill_(1.0 if name.endswith("weight") else 0.0)
+                p.fill_(1.0 if name.endswith("weight") else 1e-5 if name.endswith("gamma") else 0.0)
             else:
                 p.normal_(0.0, 0.02, generator=g)
         for name, b in model.named_buffers():

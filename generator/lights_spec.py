@@ -30,8 +30,10 @@ def _temperature(rng: np.random.Generator, room_type: str, config: SceneConfig) 
     return round(float(rng.uniform(lo, hi)) if hi > lo else lo, 1)
 
 
-def ceiling_lights(rng: np.random.Generator, room: dict, config: SceneConfig, blackbody) -> list[dict]:
-    """Area lights under the ceiling of ``room`` (ids unset)."""
+def ceiling_lights(rng: np.random.Generator, room: dict, config: SceneConfig, blackbody,
+                   avoid: list[tuple[float, float, float]] = ()) -> list[dict]:
+    """Area lights under the ceiling of ``room`` (ids unset), moved clear of ``avoid`` discs
+    (x, y, radius: pendant lamps hanging from the ceiling)."""
     x0, y0, x1, y1 = room["rect"]
     w, h = x1 - x0, y1 - y0
     area = w * h
@@ -46,10 +48,19 @@ def ceiling_lights(rng: np.random.Generator, room: dict, config: SceneConfig, bl
     size = [s, s] if square else [min(1.2, s * 2.5), s * 0.5]
     z = room["floor_z"] + room["height"] - 0.01
     out = []
+    margin = max(size) / 2 + 0.05
     for i in range(nx):
         for j in range(ny):
+            px, py = x0 + w * (i + 0.5) / nx, y0 + h * (j + 0.5) / ny
+            for ax_, ay, rad in avoid:
+                d = math.hypot(px - ax_, py - ay)
+                need = rad + margin
+                if d < need:  # push the light out of the pendant's way, staying inside the room
+                    ux, uy = ((px - ax_) / d, (py - ay) / d) if d > 1e-6 else (1.0, 0.0)
+                    px = min(max(ax_ + ux * need, x0 + margin), x1 - margin)
+                    py = min(max(ay + uy * need, y0 + margin), y1 - margin)
             out.append({"kind": "area", "room": room["id"],
-                        "position": [x0 + w * (i + 0.5) / nx, y0 + h * (j + 0.5) / ny, z],
+                        "position": [px, py, z],
                         "direction": [0.0, 0.0, -1.0], "size": list(size), "power_w": total / (nx * ny),
                         "temperature_k": temp, "color": list(color), "object": None})
     return out
@@ -93,9 +104,17 @@ def make_lights(rng: np.random.Generator, rooms: list[dict], objects: list[dict]
     """Every light of the scene with ids in order: ceiling lights per room, then lamps."""
     from .materials import blackbody_rgb
 
+    from .meshes import furniture_size
+    from .placement import placement_of
+
     lights: list[dict] = []
     for room in rooms:
-        lights += ceiling_lights(rng, room, config, blackbody_rgb)
+        avoid = []
+        for ob in objects:
+            if ob["room"] == room["id"] and placement_of(registry[ob["category"]], ob["params"]) == "ceiling":
+                sx, sy, _sz = furniture_size(registry, ob["category"], ob["params"])
+                avoid.append((ob["position"][0], ob["position"][1], math.hypot(sx, sy) / 2))
+        lights += ceiling_lights(rng, room, config, blackbody_rgb, avoid)
     lights += lamp_lights(rng, objects, registry, config, blackbody_rgb)
     for i, light in enumerate(lights):
         light["id"] = i

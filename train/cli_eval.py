@@ -31,7 +31,7 @@ def run(args) -> int:
     keys = ["RRA@30", "RTA@30", "mAA@30", "AUC@30", "ATE"]
     print("tuple".ljust(16) + "".join(k.rjust(9) for k in keys))
     for name, row in list(res["per_tuple"].items()) + [("pooled", res["pooled"])]:
-        print(name[:16].ljust(16) + "".join(f"{row[k]:9.3f}" for k in keys))
+        print(name[:16].ljust(16) + "".join("        -" if row[k] is None else f"{row[k]:9.3f}" for k in keys))
     if args.out:
         write_json(args.out, res)
     return 0

@@ -92,8 +92,12 @@ class PoseMetrics:
     pairs: int
 
     def to_dict(self) -> dict:
-        return {"RRA@30": self.rra30, "RTA@30": self.rta30, "mAA@30": self.maa30, "AUC@30": self.auc30,
-                "ATE": self.ate, "pairs": self.pairs}
+        """Metric names -> values; undefined values (a tuple without pairs) are None."""
+        d = {"RRA@30": self.rra30, "RTA@30": self.rta30, "mAA@30": self.maa30, "AUC@30": self.auc30,
+             "ATE": self.ate}
+        out = {k: (None if v != v else float(v)) for k, v in d.items()}
+        out["pairs"] = self.pairs
+        return out
 
 
 def pair_metrics(er: np.ndarray, et: np.ndarray, ate_value: float, thr: float = THRESHOLD_DEG) -> PoseMetrics:

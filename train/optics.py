@@ -47,11 +47,13 @@ class OpticsConfig:
 
 def srgb_encode(x: np.ndarray) -> np.ndarray:
     """Linear [0, 1] -> sRGB-encoded [0, 1] (IEC 61966-2-1 piecewise curve), float32."""
-    x = np.clip(x, 0.0, 1.0).astype(np.float32)
-    lo = x * 12.92
-    hi = 1.055 * np.power(np.maximum(x, 0.0031308), 1.0 / 2.4, dtype=np.float32) - 0.055
-    out = np.where(x <= 0.0031308, lo, hi)
-    return np.where(x >= 1.0, np.float32(1.0), out).astype(np.float32)
+    x = np.clip(np.asarray(x, dtype=np.float32), 0.0, 1.0)
+    hi = cv2.pow(np.maximum(x, np.float32(0.0031308)), 1.0 / 2.4)  # SIMD pow, ~1e-7 relative
+    hi *= np.float32(1.055)
+    hi -= np.float32(0.055)
+    out = np.where(x <= np.float32(0.0031308), x * np.float32(12.92), hi)
+    out[x >= 1.0] = 1.0
+    return out.astype(np.float32, copy=False)
 
 
 def to_display_srgb(rgb: np.ndarray, exposure_ev: float = 0.0) -> np.ndarray:
@@ -113,8 +115,13 @@ def vignetting(rgb: np.ndarray, rays: np.ndarray, strength: float) -> np.ndarray
 
 def sensor_noise(x: np.ndarray, shot: float, read: float, rng: np.random.Generator) -> np.ndarray:
     """Poisson-Gaussian noise (variance ``shot * x + read``) on exposed linear values."""
-    sigma = np.sqrt(np.maximum(x, 0.0) * np.float32(shot) + np.float32(read)).astype(np.float32)
-    return x + sigma * rng.standard_normal(x.shape, dtype=np.float32)
+    sigma = np.maximum(x, np.float32(0.0))
+    sigma *= np.float32(shot)
+    sigma += np.float32(read)
+    cv2.sqrt(sigma, sigma)
+    sigma *= rng.standard_normal(x.shape, dtype=np.float32)
+    sigma += x
+    return sigma
 
 
 def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.random.Generator,

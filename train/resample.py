@@ -30,7 +30,6 @@ There are two paths with the same result: numpy + OpenCV on the CPU (:func:`resa
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import cv2

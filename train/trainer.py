@@ -458,7 +458,38 @@ class Trainer:
             if bar is not None:
                 bar.close()
             logger.close()
+        if self.is_main and logger.path.exists():
+            plot_log(logger.path, self.out_dir / "loss.png")
         return rows
+
+
+def plot_log(csv_path: Path, png_path: Path) -> None:
+    """A PNG of the total loss and the largest terms against the step, from ``log.csv``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lenscope.atomic import atomic_path
+
+    with open(csv_path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return
+    steps = [int(float(r["step"])) for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    ax.plot(steps, [float(r["loss"]) for r in rows], label="total", color="black", lw=1.5)
+    for key in ("loss_world", "loss_ray", "loss_cam", "loss_quat", "loss_trans"):
+        if key in rows[0]:
+            ax.plot(steps, [float(r[key]) for r in rows], label=key[5:], lw=0.8)
+    ax.set_xlabel("step")
+    ax.set_ylabel("loss")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(png_path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
 
 
 class RunLogger:

@@ -16,7 +16,6 @@ The per-view output contract (docs/tuples.md, .notes/BATCH.md): ``img`` (3, h, w
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import threading
 from collections import OrderedDict
@@ -25,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from lenscope.camera_models import Equirectangular, camera_from_dict
+from lenscope.camera_models import Equirectangular
 from lenscope.camera_models.manifold import (
     CameraDraw, ManifoldConfig, camera_rotation, sample_camera, with_resolution,
 )

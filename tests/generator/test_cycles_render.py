@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from lenscope.generator.blender.boxroom import box_room, equirect_rays, look_pose, save_inputs
+from lenscope.generator.blender.boxroom import box_room, look_pose, save_inputs
 from lenscope.generator.blender.worker import run_in_subprocess
 from lenscope.generator.presets import RenderSettings
 from lenscope.shards.exr import read_exr
@@ -111,13 +111,13 @@ def test_cpu_render_is_bit_reproducible(room):
 EXPOSURE = r"""
 import json, sys
 import numpy as np
-from lenscope.generator.blender.build import build_blend, mesh_arrays
+from lenscope.generator.blender.build import build_blend
 from lenscope.generator.blender.render import render_preview
 jobs = json.loads(sys.argv[1])
 out = []
 for job in jobs:
     res = build_blend(json.loads(open(job["spec"]).read()), job["mesh"], job["blend"])
-    rgb = render_preview(job["blend"], np.asarray(job["c2w"]), job["png"], 64, 32, 4)
+    render_preview(job["blend"], np.asarray(job["c2w"]), job["png"], 64, 32, 4)
     out.append({"exposure": res["exposure"], "probe_median": res["probe_median"]})
 print("RESULT " + json.dumps(out))
 """

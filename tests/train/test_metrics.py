@@ -71,3 +71,9 @@ def test_ate_by_hand():
     assert ate(bad, gt) == pytest.approx(math.sqrt(0.5))
     s, rot, t = umeyama_sim3(sim[:, :3, 3], gt[:, :3, 3])
     assert s == pytest.approx(1 / 3) and np.allclose(rot, r.T)
+
+
+def test_single_view_tuples_have_undefined_pair_metrics():
+    res = evaluate_tuples([GT[:1], _pred(15)], [GT[:1], GT])
+    assert res["per_tuple"][0]["RRA@30"] is None and res["per_tuple"][0]["pairs"] == 0
+    assert res["pooled"]["pairs"] == 6 and res["pooled"]["RRA@30"] == 1.0

@@ -46,6 +46,7 @@ def test_tiny_model_learns_with_panoramas_and_fisheyes(tmp_path):
     assert last < 0.7 * first, (first, last)
     log = (tmp_path / "run" / "log.csv").read_text().splitlines()
     assert len(log) == 51 and log[0].startswith("step,loss")
+    assert (tmp_path / "run" / "loss.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_interrupt_and_resume_is_bit_identical(tmp_path):

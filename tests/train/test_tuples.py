@@ -143,3 +143,19 @@ def test_preview_cli(reader, tmp_path, capsys):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "1 tuples of 2 views" in capsys.readouterr().out
     assert main(["preview", str(reader.url), "--png", str(png), "--k", "9"]) == 2
+
+
+def test_panorama_cache_is_byte_bounded(reader):
+    scene = reader.scenes()[0]
+    one = tp.PanoramaCache(1 << 30).get(reader, scene, [0], 0, rgb=True)[0]
+    per = one.rgb.nbytes + one.depth.nbytes
+    cache = tp.PanoramaCache(int(2.5 * per))
+    a = cache.get(reader, scene, [0, 1], 0, rgb=True)
+    assert cache.size == 2 * per
+    again = cache.get(reader, scene, [0], 0, rgb=True)[0]
+    assert again is a[0]  # a hit returns the cached panorama
+    cache.get(reader, scene, [2], 0, rgb=True)  # evicts the least recently used (pose 1)
+    assert cache.size <= cache.capacity
+    assert cache.get(reader, scene, [0], 0, rgb=True)[0] is a[0]
+    assert cache.get(reader, scene, [1], 0, rgb=True)[0] is not a[1]
+    np.testing.assert_array_equal(one.rgb, a[0].rgb)
