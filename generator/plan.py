@@ -149,3 +149,31 @@ def plan_png_bytes(spec, poses: np.ndarray | None = None, *, registry: dict | No
 def save_plan(spec, path: str | os.PathLike, poses: np.ndarray | None = None, *, registry: dict | None = None) -> None:
     """Write plan.png atomically."""
     write_bytes(path, plan_png_bytes(spec, poses, registry=registry))
+
+
+def contact_sheet(path: str | os.PathLike, seeds=(0, 3), densities=("sparse", "dense")) -> None:
+    """A grid of plans (rows: seeds, columns: densities) written to ``path`` (docs/generator_plans.png)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from .config import SceneConfig
+    from .spec import generate_spec
+
+    fig, axs = plt.subplots(len(seeds), len(densities), figsize=(7 * len(densities), 6 * len(seeds)), dpi=80,
+                            squeeze=False)
+    for i, seed in enumerate(seeds):
+        for j, density in enumerate(densities):
+            draw_plan(generate_spec(seed, SceneConfig(density=density)), ax=axs[i][j])
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    plt.close(fig)
+    write_bytes(path, buf.getvalue())
+
+
+if __name__ == "__main__":
+    import sys
+
+    contact_sheet(sys.argv[1] if len(sys.argv) > 1 else "docs/generator_plans.png")

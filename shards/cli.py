@@ -86,6 +86,7 @@ def _write(args) -> int:
 
 
 def _ls(args) -> int:
+    from lenscope.shards import format as fmt
     from lenscope.shards.reader import ShardReader
 
     paths, dataset = _expand(args.paths)
@@ -100,7 +101,7 @@ def _ls(args) -> int:
             print(f"  {s}  {len(poses)} poses  {len(ms)} members  {sum(e['length'] for e in ms)} bytes")
             if args.members:
                 for e in ms:
-                    print(f"    {e['name']}  {e['codec']}  {e['dtype']}{e['shape']}  {e['length']}  {e['sha256'][:12]}")
+                    print(f"    {e['name']}  {e['codec']}  {e['dtype']}{e['shape']}  {e['length']}  {e[fmt.CHECKSUM][:12]}")
     return 0
 
 

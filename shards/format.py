@@ -1,4 +1,4 @@
-"""The Lenscope shard format, version 1: member names, codecs, the tar layout and the index.
+"""The Lenscope shard format, version 2: member names, codecs, checksums, the tar layout and the index.
 
 The normative description is ``docs/shard_format.md``; this module is its one implementation, shared by
 the writer, the reader and the verifier.
@@ -13,14 +13,21 @@ import zlib
 from dataclasses import dataclass
 
 import numpy as np
+import xxhash
 
-from lenscope.atomic import dumps_json, sha256_bytes
+from lenscope.atomic import dumps_json
 from lenscope.errors import IntegrityError
 from lenscope.shards.exr import encode_exr, read_exr
 
 FORMAT = "lenscope.shard"
-#: the shard format version written by this code; readers refuse others
-VERSION = 1
+#: the shard format version written by this code; readers refuse others (version 1 used sha256 member
+#: checksums; see docs/shard_format.md, "Versions")
+VERSION = 2
+#: the per-member (and index) checksum: a fast non-cryptographic 128-bit hash, checked on every read.
+#: Tamper evidence is the whole shard's sha256 in the dataset manifest, not this.
+CHECKSUM = "xxh3_128"
+#: index field holding the index's own checksum
+INDEX_CHECKSUM = "index_xxh3_128"
 #: name of the index member (the last member of the tar; webdataset skips ``__*__`` names)
 INDEX_MEMBER = "__index__"
 #: suffix of the sidecar index next to a shard
@@ -31,6 +38,9 @@ LEVEL_FACTORS: dict[int, int] = {0: 1, 1: 4, 2: 8}
 MODALITIES = ("rgb", "depth", "mask", "rays")
 #: EXR compression per image modality, chosen by measurement (docs/performance.md, bench_shards)
 EXR_COMPRESSION = {"rgb": "zstd", "depth": "zstd", "rays": "zstd"}
+#: EXR channel names per image modality (in array order) and their stored dtype
+EXR_CHANNELS = {"rgb": ("R", "G", "B"), "depth": ("Z",), "rays": ("X", "Y", "Z")}
+EXR_DTYPES = {"rgb": "float16", "depth": "float32", "rays": "float32"}
 #: how each modality is reduced to a low-resolution level (documented in docs/shard_format.md)
 REDUCTIONS = {"rgb": "area-mean", "depth": "min-valid", "mask": "any", "rays": "mean-normalised"}
 
@@ -53,6 +63,11 @@ def member_name(scene: str, kind: str, pose: int | None = None, level: int = 0) 
         return f"{scene}.{kind}.{ext}"
     lvl = "" if level == 0 else f".l{level}"
     return f"{scene}.{pose:04d}{lvl}.{kind}.{ext}"
+
+
+def checksum(data: bytes | memoryview) -> str:
+    """The member checksum (:data:`CHECKSUM`, hex) of a bytes-like buffer, computed in place."""
+    return xxhash.xxh3_128_hexdigest(data)
 
 
 # ----------------------------------------------------------------------------------------- codecs
@@ -87,9 +102,9 @@ def encode_mask_png(mask: np.ndarray) -> bytes:
     return b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", ihdr) + _png_chunk(b"IDAT", zlib.compress(raw, 9)) + _png_chunk(b"IEND", b"")
 
 
-def decode_mask_png(data: bytes) -> np.ndarray:
-    """Decode a PNG written by :func:`encode_mask_png` into an ``(H, W)`` bool array."""
-    data = bytes(data)
+def decode_mask_png(data: bytes | memoryview) -> np.ndarray:
+    """Decode a PNG written by :func:`encode_mask_png` (bytes-like, read in place) into an ``(H, W)`` bool array."""
+    data = memoryview(data).cast("B")
     if data[:8] != b"\x89PNG\r\n\x1a\n":
         raise ValueError("not a PNG")
     pos, ihdr, idat = 8, None, []
@@ -106,7 +121,7 @@ def decode_mask_png(data: bytes) -> np.ndarray:
     if ihdr is None or ihdr[8:13] != bytes([1, 0, 0, 0, 0]):
         raise ValueError("not a 1-bit greyscale non-interlaced PNG")
     w, h = int.from_bytes(ihdr[0:4], "big"), int.from_bytes(ihdr[4:8], "big")
-    rows = np.frombuffer(zlib.decompress(b"".join(idat)), np.uint8).reshape(h, -1)
+    rows = np.frombuffer(zlib.decompress(idat[0] if len(idat) == 1 else b"".join(idat)), np.uint8).reshape(h, -1)
     if np.any(rows[:, 0] != 0):
         raise ValueError("unsupported PNG row filter")
     return np.unpackbits(rows[:, 1:], axis=1, count=w).astype(bool)
@@ -132,15 +147,21 @@ def encode_member(kind: str, value) -> Encoded:
         return Encoded(encode_npy(arr), "npy", list(arr.shape), "float32", {})
     if kind == "mask":
         return Encoded(encode_mask_png(value), "png1", list(value.shape), "bool", {})
-    if kind in ("rgb", "depth", "rays"):
-        dtype = np.float16 if kind == "rgb" else np.float32
-        names = {"rgb": ("R", "G", "B"), "depth": ("Z",), "rays": ("X", "Y", "Z")}[kind]
-        arr = np.asarray(value, dtype=dtype)
-        channels = {names[0]: arr} if kind == "depth" else {c: arr[..., i] for i, c in enumerate(names)}
-        comp = EXR_COMPRESSION[kind]
-        return Encoded(encode_exr(channels, comp), "exr", list(arr.shape), np.dtype(dtype).name,
-                       {"compression": comp, "channels": list(names)})
+    if kind in EXR_CHANNELS:
+        names = EXR_CHANNELS[kind]
+        arr = np.asarray(value, dtype=EXR_DTYPES[kind])
+        channels = {names[0]: arr} if len(names) == 1 else {c: arr[..., i] for i, c in enumerate(names)}
+        head = exr_member(kind, arr.shape[:2])
+        return Encoded(encode_exr(channels, EXR_COMPRESSION[kind]), head.codec, head.shape, head.dtype, head.extra)
     raise ValueError(f"kind: unknown member kind {kind!r}")
+
+
+def exr_member(kind: str, shape: tuple[int, int], data: bytes = b"") -> Encoded:
+    """The self-description of an image member of ``kind`` and image shape ``(H, W)`` (with ``data``, the
+    EXR bytes, when they exist already: the writer copies conforming source files as they are)."""
+    names = EXR_CHANNELS[kind]
+    full = [int(shape[0]), int(shape[1])] + ([] if len(names) == 1 else [len(names)])
+    return Encoded(data, "exr", full, EXR_DTYPES[kind], {"compression": EXR_COMPRESSION[kind], "channels": list(names)})
 
 
 def decode_member(entry: dict, data: bytes):
@@ -155,7 +176,7 @@ def decode_member(entry: dict, data: bytes):
 
         return json.loads(bytes(data).decode("utf-8"))
     if codec == "npy":
-        arr = decode_npy(data)
+        arr = decode_npy(bytes(data))  # small members (covisibility, floorplan)
     elif codec == "png1":
         arr = decode_mask_png(data)
     elif codec == "exr":
@@ -232,15 +253,15 @@ def parse_header(block: bytes) -> tuple[str, int] | None:
 
 # ----------------------------------------------------------------------------------------- index
 def index_digest(index: dict) -> str:
-    """sha256 of the canonical JSON of the index without its ``index_sha256`` field."""
-    body = {k: v for k, v in index.items() if k != "index_sha256"}
-    return sha256_bytes(encode_json(body))
+    """The checksum (:data:`CHECKSUM`) of the canonical JSON of the index without its own checksum field."""
+    body = {k: v for k, v in index.items() if k != INDEX_CHECKSUM}
+    return checksum(encode_json(body))
 
 
 def encode_index(index: dict) -> bytes:
     """The index bytes with its self-digest filled in."""
     index = dict(index)
-    index["index_sha256"] = index_digest(index)
+    index[INDEX_CHECKSUM] = index_digest(index)
     return encode_json(index)
 
 
@@ -248,11 +269,17 @@ def check_index(index: object, label: str) -> dict:
     """Validate a decoded index (format, version, self-digest); raises IntegrityError naming ``label``."""
     if not isinstance(index, dict) or index.get("format") != FORMAT:
         raise IntegrityError(f"{label}: member {INDEX_MEMBER}: not a {FORMAT} index")
-    if index.get("version") != VERSION:
+    version = index.get("version")
+    if version == 1:
         raise IntegrityError(
-            f"{label}: member {INDEX_MEMBER}: unknown shard format version {index.get('version')!r} "
+            f"{label}: member {INDEX_MEMBER}: shard format version 1 (sha256 member checksums) is no longer "
+            f"read; this reader reads version {VERSION}: rewrite the shard with `lenscope shard write`"
+        )
+    if version != VERSION:
+        raise IntegrityError(
+            f"{label}: member {INDEX_MEMBER}: unknown shard format version {version!r} "
             f"(this reader knows version {VERSION})"
         )
-    if index.get("index_sha256") != index_digest(index):
+    if index.get(INDEX_CHECKSUM) != index_digest(index):
         raise IntegrityError(f"{label}: member {INDEX_MEMBER}: index checksum mismatch")
     return index

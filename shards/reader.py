@@ -2,13 +2,14 @@
 
 ``ShardReader`` finds the shard's index (the sidecar ``<shard>.index.json`` when there is one, otherwise
 the ``__index__`` member at the end of the tar), then fetches only the byte ranges of the members asked
-for. Every member's sha256 is checked before it is decoded, and the decoded shape and dtype are checked
-against the index: a corrupt array is never returned. Decoded arrays go to a byte-bounded LRU cache.
+for. Every member's checksum (xxh3_128) is checked before it is decoded, and the decoded shape and dtype
+are checked against the index: a corrupt array is never returned. Each byte range is read once into one
+immutable ``bytes`` buffer; members are hashed and decoded in place from views of it (no intermediate
+copies). Decoded arrays go to a byte-bounded LRU cache.
 """
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import os
 import posixpath
@@ -215,7 +216,7 @@ class ShardReader:
             self._scene_members[e["scene"]].append(e)
         expected = self.index["shard_bytes"]
         if size > expected:
-            # e.g. re-packed with record padding: the per-member header and sha256 checks still apply
+            # e.g. re-packed with record padding: the per-member header and checksum checks still apply
             log.warning("%s: %d bytes, index says %d", self.url, size, expected)
         elif size < expected:
             cut = [e for e in self.index["members"] if e["offset"] + e["length"] > size]
@@ -247,8 +248,8 @@ class ShardReader:
             raise SkippedScene(self._bad[scene])
 
     def fetch_bytes(self, entries: list[dict]) -> list[memoryview]:
-        """The verified bytes of index ``entries`` (coalesced range reads; tar header, length and sha256
-        checked), in the order given."""
+        """The verified bytes of index ``entries`` as read-only views of the range reads (coalesced range
+        reads; tar header, length and checksum checked), in the order given."""
         order = sorted(range(len(entries)), key=lambda i: entries[i]["offset"])
         out: list = [None] * len(entries)
         groups: list[list[int]] = []
@@ -274,8 +275,8 @@ class ShardReader:
                 data = blob[lo:lo + e["length"]]
                 if len(data) != e["length"]:
                     self._fail(e["name"], f"truncated ({len(data)} of {e['length']} bytes)", e["scene"])
-                if hashlib.sha256(data).hexdigest() != e["sha256"]:
-                    self._fail(e["name"], "sha256 mismatch (corrupt bytes)", e["scene"])
+                if fmt.checksum(data) != e[fmt.CHECKSUM]:
+                    self._fail(e["name"], f"{fmt.CHECKSUM} checksum mismatch (corrupt bytes)", e["scene"])
                 out[i] = data
         return out
 

@@ -4,7 +4,9 @@ A scene directory (docs/architecture.md) holds ``poses.json``, ``renders/<iiii>/
 and ``mask.png``, ``covisibility.npy`` and optionally ``scene.json``, ``manifest.json`` and ``mesh.npz``.
 The writer streams one pose at a time, so memory stays at a few poses whatever the scene size; it is
 atomic (the shard and its sidecar index appear under their final names only when complete) and
-deterministic (same inputs and software versions, same bytes).
+deterministic (same inputs and software versions, same bytes). A full-resolution source EXR that already
+has the shard's compression, channels and dtype is copied into the shard as it is (after a full decode
+that validates it and feeds the low-resolution levels); any other is re-encoded.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import lenscope
 from lenscope.atomic import atomic_path, write_bytes
 from lenscope.errors import UserError
 from lenscope.shards import format as fmt
-from lenscope.shards.exr import read_exr
+from lenscope.shards.exr import decode_exr, read_exr
 
 log = logging.getLogger(__name__)
 
@@ -35,12 +37,15 @@ RAY_TOLERANCE = 1e-6
 
 @dataclass(frozen=True)
 class ShardInfo:
-    """What the writer produced: path, sha256 of the whole file, its size and its scene keys."""
+    """What the writer produced: path, sha256 of the whole file, its size and its scene keys; and how
+    many full-resolution EXR members were copied from the sources as they are or re-encoded."""
 
     path: Path
     sha256: str
     bytes: int
     scenes: list[str] = field(default_factory=list)
+    copied: int = 0
+    encoded: int = 0
 
 
 def scene_key(scene_dir: str | os.PathLike) -> str:
@@ -100,6 +105,27 @@ def _read_image(path: Path, channels: list[str], shape: tuple[int, int]) -> np.n
     return ch[channels[0]] if len(channels) == 1 else np.stack([ch[c] for c in channels], axis=-1)
 
 
+def _load_source_exr(path: Path, kind: str, shape: tuple[int, int]) -> tuple[np.ndarray, bytes | None]:
+    """A source image of ``kind`` (rgb, depth, rays), decoded and checked (shape, channels), in the shard's
+    dtype; and the file's bytes when the shard can store them as they are: one scanline part, exactly the
+    kind's channels, all in the kind's dtype, unsubsampled, compressed with the shard's codec."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise UserError(f"{path}: missing") from None
+    names = list(fmt.EXR_CHANNELS[kind])
+    ch, info = decode_exr(data, names, label=str(path))
+    for c in names:
+        if ch[c].shape != shape:
+            raise UserError(f"{path}: channel {c} has shape {ch[c].shape}, expected {shape}")
+    dtype = fmt.EXR_DTYPES[kind]
+    arr = ch[names[0]] if len(names) == 1 else np.stack([ch[c] for c in names], axis=-1)
+    copyable = (info.parts == 1 and info.scanline and not info.subsampled and info.shape == shape
+                and info.compression == fmt.EXR_COMPRESSION[kind]
+                and info.channels == {c: dtype for c in sorted(names)})
+    return arr.astype(dtype, copy=False), (data if copyable else None)
+
+
 def _floorplan(mesh_path: Path, height: float) -> np.ndarray | None:
     """Line segments ``(M, 2, 2)`` (x, y metres) of a horizontal cut through the scene mesh."""
     if not mesh_path.exists():
@@ -145,6 +171,7 @@ class _SceneWriter:
 
     def __init__(self, tar: _TarStream, key: str):
         self.tar, self.key, self.entries = tar, key, []
+        self.copied = self.encoded = 0  # level-0 EXR members stored as they are / re-encoded
 
     def add(self, kind: str, value, pose: int | None = None, level: int = 0) -> None:
         self.add_encoded(kind, fmt.encode_member(kind, value), pose, level)
@@ -155,7 +182,7 @@ class _SceneWriter:
         offset = self.tar.add(name, data)
         entry = {"name": name, "scene": self.key, "kind": kind, "pose": pose, "level": level,
                  "offset": offset, "length": len(data), "codec": enc.codec,
-                 "sha256": hashlib.sha256(data).hexdigest(), "shape": enc.shape, "dtype": enc.dtype}
+                 fmt.CHECKSUM: fmt.checksum(data), "shape": enc.shape, "dtype": enc.dtype}
         entry.update(enc.extra)
         self.entries.append(entry)
 
@@ -218,29 +245,36 @@ def _write_renders(sw: _SceneWriter, render_dirs: list[Path], shape: tuple[int, 
                    progress: Callable[[], None] | None) -> None:
     """All per-pose members: low levels first (small, read together by the online check), then level 0.
 
-    One pass over the renders: each pose's full arrays live only until they are encoded; the encoded
-    level-0 members are spooled to a temporary directory until the low levels are in the tar.
+    One pass over the renders: each pose's full arrays live only until its levels are reduced and its
+    level-0 members encoded. Conforming source EXRs are stored as they are: they are re-read at the end
+    and must still have the checksum seen in the first pass. Re-encoded level-0 members are spooled to a
+    temporary directory until the low levels are in the tar.
     """
-    full_members: list[tuple] = []
+    full_members: list[tuple] = []  # (pose, kind, path, Encoded without data, checksum or None)
     low: dict[int, list[tuple]] = {lv: [] for lv in fmt.LEVEL_FACTORS if lv}
     with tempfile.TemporaryDirectory(prefix="lenscope-shard-") as tmp:
         for p, d in enumerate(render_dirs):
-            rgb = _read_image(d / "rgb.exr", ["R", "G", "B"], shape).astype(np.float16)
-            depth = _read_image(d / "depth.exr", ["Z"], shape).astype(np.float32)
+            rgb, rgb_src = _load_source_exr(d / "rgb.exr", "rgb", shape)
+            depth, depth_src = _load_source_exr(d / "depth.exr", "depth", shape)
             mask = _read_mask(d / "mask.png", shape)
-            rays = None if analytic else _read_image(d / "rays.exr", ["X", "Y", "Z"], shape)
+            rays, rays_src = (None, None) if analytic else _load_source_exr(d / "rays.exr", "rays", shape)
             for lv in low:
                 f = fmt.LEVEL_FACTORS[lv]
                 d_l, m_l = fmt.reduce_depth_mask(depth, mask, f)
                 low[lv].append((p, fmt.reduce_rgb(rgb, f).astype(np.float16), d_l, m_l,
                                 None if rays is None else fmt.reduce_rays(rays, f)))
-            for kind, value in (("rgb", rgb), ("depth", depth), ("mask", mask), ("rays", rays)):
+            for kind, value, src in (("rgb", rgb, rgb_src), ("depth", depth, depth_src), ("mask", mask, None),
+                                     ("rays", rays, rays_src)):
                 if value is None:
+                    continue
+                if src is not None:
+                    full_members.append((p, kind, d / f"{kind}.exr", fmt.exr_member(kind, shape), fmt.checksum(src)))
                     continue
                 enc = fmt.encode_member(kind, value)
                 path = Path(tmp) / f"{p:06d}.{kind}"
                 path.write_bytes(enc.data)
-                full_members.append((p, kind, path, fmt.Encoded(b"", enc.codec, enc.shape, enc.dtype, enc.extra)))
+                full_members.append((p, kind, path, fmt.Encoded(b"", enc.codec, enc.shape, enc.dtype, enc.extra), None))
+            del rgb, depth, mask, rays, rgb_src, depth_src, rays_src
             if progress:
                 progress()
         for lv in sorted(low, reverse=True):
@@ -250,12 +284,19 @@ def _write_renders(sw: _SceneWriter, render_dirs: list[Path], shape: tuple[int, 
                 sw.add("mask", m_l, p, lv)
                 if r_l is not None:
                     sw.add("rays", r_l, p, lv)
-        for p, kind, path, enc in full_members:
-            sw.add_encoded(kind, enc, p, 0, data=path.read_bytes())
+        for p, kind, path, enc, seen in full_members:
+            data = path.read_bytes()
+            if seen is not None:
+                if fmt.checksum(data) != seen:
+                    raise UserError(f"{path}: changed while the shard was being written")
+                sw.copied += 1
+            elif enc.codec == "exr":
+                sw.encoded += 1
+            sw.add_encoded(kind, enc, p, 0, data=data)
 
 
-def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[[], None] | None) -> list[dict]:
-    """Write every member of one scene; returns their index entries."""
+def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[[], None] | None) -> _SceneWriter:
+    """Write every member of one scene; returns its writer (index entries, copy counts)."""
     doc, poses = _read_poses(scene_dir)
     spec = _load_json(scene_dir / "scene.json", required=False) or {}
     manifest = _load_json(scene_dir / "manifest.json", required=False) or {}
@@ -291,7 +332,7 @@ def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[
     if plan is not None:
         sw.add("floorplan", plan)
     _write_renders(sw, render_dirs, (height, width), analytic, progress)
-    return sw.entries
+    return sw
 
 
 def _finish_index(tar: _TarStream, scenes: list[str], members: list[dict]) -> bytes:
@@ -330,16 +371,20 @@ def write_shard(
         if not d.is_dir():
             raise UserError(f"{d}: not a scene directory")
     members: list[dict] = []
+    copied = encoded = 0
     with atomic_path(out_path) as tmp:
         with open(tmp, "wb") as f:
             tar = _TarStream(f)
             for d, key in zip(dirs, keys):
-                members += _write_scene(tar, d, key, progress)
+                sw = _write_scene(tar, d, key, progress)
+                members += sw.entries
+                copied, encoded = copied + sw.copied, encoded + sw.encoded
             index_bytes = _finish_index(tar, keys, members)
             tar.add(fmt.INDEX_MEMBER, index_bytes)
             tar.close()
             f.flush()
             os.fsync(f.fileno())
         write_bytes(str(out_path) + fmt.SIDECAR_SUFFIX, index_bytes)
-    log.info("wrote %s (%d scenes, %d bytes)", out_path, len(keys), tar.pos)
-    return ShardInfo(out_path, tar.sha.hexdigest(), tar.pos, keys)
+    log.info("wrote %s (%d scenes, %d bytes; %d EXR members copied, %d re-encoded)", out_path, len(keys),
+             tar.pos, copied, encoded)
+    return ShardInfo(out_path, tar.sha.hexdigest(), tar.pos, keys, copied, encoded)

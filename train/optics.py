@@ -48,7 +48,8 @@ class OpticsConfig:
 def srgb_encode(x: np.ndarray) -> np.ndarray:
     """Linear [0, 1] -> sRGB-encoded [0, 1] (IEC 61966-2-1 piecewise curve), float32."""
     x = np.clip(np.asarray(x, dtype=np.float32), 0.0, 1.0)
-    hi = cv2.pow(np.maximum(x, np.float32(0.0031308)), 1.0 / 2.4)  # SIMD pow, ~1e-7 relative
+    base = np.ascontiguousarray(np.maximum(x, np.float32(0.0031308))).reshape(-1, 1)
+    hi = cv2.pow(base, 1.0 / 2.4).reshape(x.shape)  # SIMD pow (any shape as one column)
     hi *= np.float32(1.055)
     hi -= np.float32(0.055)
     out = np.where(x <= np.float32(0.0031308), x * np.float32(12.92), hi)
@@ -118,7 +119,7 @@ def sensor_noise(x: np.ndarray, shot: float, read: float, rng: np.random.Generat
     sigma = np.maximum(x, np.float32(0.0))
     sigma *= np.float32(shot)
     sigma += np.float32(read)
-    cv2.sqrt(sigma, sigma)
+    sigma = cv2.sqrt(sigma.reshape(-1, 1)).reshape(x.shape)
     sigma *= rng.standard_normal(x.shape, dtype=np.float32)
     sigma += x
     return sigma

@@ -38,7 +38,7 @@ def test_flipped_byte_names_shard_and_member(shard_copy) -> None:
     with pytest.raises(IntegrityError) as err:
         r.read("scene-b", [0, 1], ("rgb", "depth"))
     assert str(shard_copy) in str(err.value) and "scene-b.0001.depth.exr" in str(err.value)
-    assert "sha256" in str(err.value)
+    assert "xxh3_128" in str(err.value)
 
 
 def test_skip_policy_drops_the_scene_with_a_warning(shard_copy, caplog) -> None:
@@ -107,7 +107,7 @@ def test_missing_member(shard_copy, tmp_path) -> None:
 def test_unknown_version(shard_copy) -> None:
     index = json.loads(open(str(shard_copy) + fmt.SIDECAR_SUFFIX).read())
     index["version"] = fmt.VERSION + 1
-    del index["index_sha256"]
+    del index[fmt.INDEX_CHECKSUM]
     with open(str(shard_copy) + fmt.SIDECAR_SUFFIX, "wb") as f:
         f.write(fmt.encode_index(index))
     with pytest.raises(IntegrityError) as err:
@@ -118,7 +118,7 @@ def test_unknown_version(shard_copy) -> None:
 def test_stale_sidecar_is_refused(shard_copy, scene_root) -> None:
     index = json.loads(open(str(shard_copy) + fmt.SIDECAR_SUFFIX).read())
     index["scenes"] = index["scenes"][::-1]
-    del index["index_sha256"]
+    del index[fmt.INDEX_CHECKSUM]
     with open(str(shard_copy) + fmt.SIDECAR_SUFFIX, "wb") as f:
         f.write(fmt.encode_index(index))
     with pytest.raises(IntegrityError, match="differs from the sidecar"):

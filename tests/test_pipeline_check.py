@@ -1,0 +1,89 @@
+"""The paper's reproducibility check at a CPU-sized preset (`make pipeline-check`, part of `make test`).
+
+One seed goes through the whole engine with real parts: the generator builds the scene, Blender
+and Cycles render it, the exact ground truth and the offline covisibility are computed, the shard is
+written; then `lenscope verify` regenerates the scene and finds it bit-identical, one
+covisibility-checked tuple is drawn from the shard, and ten optimiser steps of the tiny model run on
+batches streamed from it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from lenscope.generator.pipeline import make_job, run_scene
+from lenscope.generator.poses import PoseConfig
+from lenscope.generator.presets import RenderSettings
+
+SEED = 11
+#: CPU-sized: 256x128 panoramas at 4 samples, 4 poses
+SETTINGS = RenderSettings(width=256, height=128, samples=4, device="CPU")
+POSES = PoseConfig(min_count=4, max_count=4)
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    out = tmp_path_factory.mktemp("pipeline")
+    job = make_job(SEED, density="sparse", preset="test", out=out, settings=SETTINGS, poses=POSES)
+    results = run_scene(job, show=False)
+    assert [r.status for r in results].count("failed") == 0
+    return out, job.shard_path
+
+
+def test_scene_is_complete_and_reproducible(scene: tuple[Path, Path]) -> None:
+    from lenscope.generator.cli_verify import verify_scene
+
+    out, shard = scene
+    scene_dir = out / "scenes" / str(SEED)
+    for name in ("scene.json", "mesh.npz", "scene.blend", "plan.png", "preview.png", "poses.json",
+                 "covisibility.npy", "manifest.json"):
+        assert (scene_dir / name).is_file(), name
+    assert shard.is_file()
+    rows = verify_scene(SEED, out)
+    failed = [r for r in rows if r.status != "PASS"]
+    assert not failed, failed
+
+
+def test_tuple_and_ten_training_steps(scene: tuple[Path, Path], tmp_path: Path) -> None:
+    from lenscope.shards.reader import ShardReader
+    from lenscope.train.config import TrainConfig
+    from lenscope.train.trainer import Trainer
+    from lenscope.train.tuples import TupleConfig, make_tuple
+
+    _, shard = scene
+    reader = ShardReader(shard)
+    (key,) = reader.scenes()
+    cov = reader.covisibility(key)
+    assert cov.shape == (4, 4) and np.allclose(cov, cov.T) and np.all((cov >= 0) & (cov <= 1))
+
+    config = TupleConfig(long_side=112, check_long_side=96)
+    views, record = make_tuple(reader, key, np.random.default_rng(SEED), config, K=2, bucket=(56, 112))
+    assert len(views) == 2 and record["K"] == 2
+    c = np.asarray(record["covisibility"])
+    if not record["fallback"]:  # a kept augmented tuple passed the online check at 0.25
+        assert c[0, 1] > config.edge
+    for v in views:
+        assert v["mask"].any()
+        assert np.isfinite(v["depth"][v["mask"]]).all() and (v["depth"][v["mask"]] > 0).all()
+        assert np.allclose(np.linalg.norm(v["rays"], axis=-1), 1.0, atol=1e-4)
+
+    torch.set_num_threads(1)
+    cfg = TrainConfig.from_dict({
+        "model": {"preset": "tiny"},
+        "data": {"source": "shards", "shards": [str(shard)],
+                 "options": {"image_budget": 4, "bucket_long_side": 112, "steps_per_epoch": 10,
+                             "tuple": {"long_side": 112}}},
+        "optim": {"lr": 1e-3, "encoder_lr": 1e-4, "epochs": 1, "steps_per_epoch": 10},
+        "run": {"out_dir": str(tmp_path / "run"), "seed": 0, "checkpoint_every": 10, "log_every": 1},
+    })
+    trainer = Trainer(cfg, progress=False)
+    before = [p.detach().clone() for p in trainer.model.parameters()]
+    losses = [row["loss"] for row in trainer.fit(10)]
+    assert trainer.step == 10
+    assert len(losses) == 10 and all(np.isfinite(losses))
+    changed = sum(not torch.equal(a, b) for a, b in zip(before, trainer.model.parameters()))
+    assert changed > 0
