@@ -19,12 +19,14 @@ import numpy as np
 from _perf import machine, table, write_section
 
 from lenscope.generator import pipeline
+from lenscope.generator.farm import DEFAULT_BLOCK as pipeline_block
 from lenscope.generator.cli_verify import psnr
 from lenscope.generator.presets import preset
 from lenscope.shards.exr import read_exr
 
 SEED = 0
 POSES = 2
+REPEATS = 3
 #: final-preset estimate: render at this width (same samples) and scale by the pixel count
 FINAL_PROBE_WIDTH = 384
 #: quality study resolution and reference samples (reduced on a CPU machine)
@@ -82,16 +84,31 @@ def main() -> None:
         info = json.loads(next((d / ".work").glob("render-*.result.json")).read_text())
         cycles_preview = float(np.mean(info["seconds_per_pose"]))
 
-        # --- a bare Cycles render of the same .blend and settings (fresh process, render and write only)
+        # --- overhead: the pipeline's render step against a bare Cycles render of the same .blend and
+        # settings (a fresh bpy process that opens the file, renders and writes, nothing else). The
+        # pipeline's extra work is a fixed cost per render task, so it is measured where it is visible
+        # (test preset, repeated, alternating, median) and then expressed against the preview and the
+        # final render time; this keeps the figure meaningful on a loaded shared machine.
+        tjob = pipeline.SceneJob(seed=job.seed, density=job.density, preset="test",
+                                 settings=preset("test").replace(device="CPU"), poses=job.poses, config=job.config,
+                                 out=job.out)
+        tscene = pipeline.Scene(tjob)
         bare_job = d / ".work" / "bare.json"
         bare_job.write_text(json.dumps({"blend": str(blend), "poses": c2w.tolist(), "out_dir": str(d / ".bare"),
-                                        "settings": job.settings.to_dict(), "names": [f"{i:04d}" for i in block]}))
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", BARE, str(bare_job)], check=True, capture_output=True)
-        bare_s = time.perf_counter() - t0
-        overhead = rs.seconds / bare_s - 1.0
-        same = all(rgb_of(d / ".bare" / f"{i:04d}" / "rgb.exr").tobytes()
-                   == rgb_of(d / "renders" / f"{i:04d}" / "rgb.exr").tobytes() for i in block)
+                                        "settings": tjob.settings.to_dict(), "names": [f"{i:04d}" for i in block]}))
+        pipe_s, bare_times = [], []
+        same = True
+        for _ in range(REPEATS):
+            for k in block:
+                tscene.receipts.path(f"render-{k:04d}").unlink(missing_ok=True)
+            pipe_s.append(pipeline.step_render(tscene, block).seconds)
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", BARE, str(bare_job)], check=True, capture_output=True)
+            bare_times.append(time.perf_counter() - t0)
+            same &= all(rgb_of(d / ".bare" / f"{i:04d}" / "rgb.exr").tobytes()
+                        == rgb_of(d / "renders" / f"{i:04d}" / "rgb.exr").tobytes() for i in block)
+        extra = float(np.median(pipe_s) - np.median(bare_times))
+        bare_s = float(np.median(bare_times))
 
         # --- seconds per panorama per preset
         test = worker_render(d, blend, c2w, preset("test").replace(device="CPU"), "test")
@@ -141,11 +158,15 @@ def main() -> None:
              table(["preset", "size", "samples", "s / panorama", "how"], rows_preset), ""]
     body += ["### Pipeline overhead against a bare Cycles render", "",
              table(["what", "seconds"], [
-                 [f"pipeline render step, {POSES} preview poses (fresh Blender process, receipts, hashes)",
-                  f"{rs.seconds:.2f}"],
-                 [f"bare Cycles: fresh bpy process, open .blend, same settings, render + write {POSES} poses",
-                  f"{bare_s:.2f}"],
-                 ["overhead (target <= 5%)", f"{100 * overhead:+.1f}%"],
+                 [f"pipeline render step, {POSES} test-preset poses (fresh Blender process, job file, receipts, "
+                  f"hashes), median of {REPEATS}", f"{np.median(pipe_s):.2f}"],
+                 [f"bare Cycles: fresh bpy process, open .blend, same settings, render + write {POSES} poses, "
+                  f"median of {REPEATS}", f"{bare_s:.2f}"],
+                 ["pipeline extra per render task", f"{extra:+.2f}"],
+                 [f"overhead against {POSES} preview renders (target <= 5%)",
+                  f"{100 * extra / (POSES * cycles_preview):+.2f}%"],
+                 [f"overhead against a render task of {pipeline_block} final poses",
+                  f"{100 * extra / (pipeline_block * final_est):+.4f}%"],
              ]),
              "", f"The pipeline's RGB and the bare render's are bit-identical: {same}.", ""]
     body += ["### Exact ground truth (depth, rays, mask by Embree ray casts at pixel centres)", "",

@@ -2,7 +2,8 @@
 
 Runs on ONE core (the process pins itself with sched_setaffinity). Test data: real renders under
 out/scenes/*/ when there are any, else synthetic 3072x1536 panoramas (ray-cast depth of a furnished
-two-room space, Lambert-shaded HDR RGB with sensor noise; lenscope.shards.synthetic).
+two-room space, Lambert-shaded HDR RGB with sensor noise; lenscope.shards.synthetic), written with
+zstd EXRs (the shard's codec, so the writer copies them) and, for the re-encode row, a copy with zip EXRs.
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ def _scene_dirs(work: Path, width: int, height: int, n_poses: int) -> tuple[list
     from lenscope.shards.synthetic import make_scene_dir
 
     t = time.perf_counter()
-    d = make_scene_dir(work, "bench", width=width, height=height, n_poses=n_poses, seed=11, two_rooms=True)
+    d = make_scene_dir(work, "bench", width=width, height=height, n_poses=n_poses, seed=11, two_rooms=True,
+                       exr_compression="zstd")
     print(f"synthetic scene {width}x{height} x {n_poses} poses in {time.perf_counter() - t:.1f} s", flush=True)
     return [d], f"synthetic {width}x{height} panoramas (lenscope.shards.synthetic, {n_poses} poses)"
 
@@ -92,6 +94,32 @@ def raw_copy_write(src: Path, dst: Path) -> None:
         os.fsync(g.fileno())
 
 
+def recompressed_copy(scene_dirs: list[Path], work: Path, compression: str) -> list[Path]:
+    """Copies of the scene directories whose EXRs are re-written with ``compression`` (same arrays)."""
+    import shutil
+
+    from lenscope.shards.exr import read_exr, write_exr
+
+    out = []
+    for d in scene_dirs:
+        dst = work / compression / d.name
+        shutil.copytree(d, dst)
+        for exr in sorted(dst.glob("renders/*/*.exr")):
+            write_exr(exr, read_exr(exr), compression)
+        out.append(dst)
+    return out
+
+
+def raw_read_ranges(path: Path, ranges: list[tuple[int, int]]) -> int:
+    """Plain file reads (seek + read) of the given byte ranges: no hashing, no decoding."""
+    n = 0
+    with open(path, "rb") as f:
+        for off, length in ranges:
+            f.seek(off)
+            n += len(f.read(length))
+    return n
+
+
 def raw_read(path: Path) -> int:
     n = 0
     with open(path, "rb") as f:
@@ -132,16 +160,22 @@ def main() -> int:
         cov_rows = covisibility_timing()
 
         shard = work / "bench.tar"
-        write_s = _best(lambda: write_shard(dirs, shard), 2)
+        infos = []
+        write_s = _best(lambda: infos.append(write_shard(dirs, shard)), 2)
         size = shard.stat().st_size
+        zip_dirs = recompressed_copy(dirs, work, "zip")
+        zip_shard = work / "bench-zip.tar"
+        zinfos = []
+        write_zip_s = _best(lambda: zinfos.append(write_shard(zip_dirs, zip_shard)), 2)
+        same_bytes = zip_shard.read_bytes() == shard.read_bytes()
         raw_w = _best(lambda: raw_copy_write(shard, work / "copy.tar"), 3)
-        raw_read(shard)
-        raw_r = _best(lambda: raw_read(shard), 5, CPU)
-        raw_h = _best(lambda: raw_read_hash(shard), 5, CPU)
 
         reader = ShardReader(shard, cache_bytes=0)
         scenes = reader.scenes()
         members = reader.members()
+        # the byte ranges the verified read fetches: each member with its tar header
+        ranges = [(e["offset"] - 512, e["length"] + 512) for e in members]
+        range_bytes = sum(n for _, n in ranges)
 
         def verified_read():
             for s in scenes:
@@ -149,7 +183,17 @@ def main() -> int:
                 for e in ms:  # member by member, as a reader of chosen poses does
                     reader.fetch_bytes([e])
 
-        ver_r = _best(verified_read, 5, CPU)
+        # interleaved repeats, so that the shared machine's neighbours hit every path alike
+        times: dict[str, list[float]] = {"raw": [], "ranges": [], "hash": [], "verified": []}
+        raw_read(shard)
+        for _ in range(9):
+            for name, fn in (("raw", lambda: raw_read(shard)), ("ranges", lambda: raw_read_ranges(shard, ranges)),
+                             ("verified", verified_read), ("hash", lambda: raw_read_hash(shard))):
+                t = CPU()
+                fn()
+                times[name].append(CPU() - t)
+        raw_r, raw_rr, raw_h, ver_r = (min(times[k]) for k in ("raw", "ranges", "hash", "verified"))
+        med = {k: float(np.median(v)) for k, v in times.items()}
         k_total = sum(len(reader.metadata(s)["poses"]) for s in scenes)
 
         def decode_all():
@@ -174,10 +218,22 @@ def main() -> int:
 
     mb = size / 1e6
     bytes0 = sum(by.get((k, 0), 0) for k in ("rgb", "depth", "mask"))
+    rmb = range_bytes / 1e6
+    info, zinfo = infos[-1], zinfos[-1]
     thr = [
-        ["write_shard (decode source EXRs, levels, encode, hash, fsync)", f"{mb / write_s:.0f}", f"{mb / raw_w:.0f}", f"{raw_w / write_s:.2f}"],
-        ["verified read (range read + tar header + sha256 per member)", f"{mb / ver_r:.0f}", f"{mb / raw_r:.0f}", f"{raw_r / ver_r:.2f}"],
-        ["  the same against raw read + sha256 of the whole file", f"{mb / ver_r:.0f}", f"{mb / raw_h:.0f}", f"{raw_h / ver_r:.2f}"],
+        [f"write_shard, zstd sources ({info.copied} EXRs copied as they are; decode for levels, hash, fsync)",
+         f"{mb / write_s:.0f}", f"{mb / raw_w:.0f}", f"{raw_w / write_s:.2f}"],
+        [f"write_shard, zip sources ({zinfo.encoded} EXRs decoded and re-encoded)", f"{mb / write_zip_s:.0f}",
+         f"{mb / raw_w:.0f}", f"{raw_w / write_zip_s:.2f}"],
+        ["verified read (range read + tar header + xxh3_128 per member), vs sequential 4 MiB reads of the file",
+         f"{mb / ver_r:.0f}", f"{mb / raw_r:.0f}", f"{raw_r / ver_r:.2f}"],
+        ["  the same, vs plain reads of the same byte ranges (header + member)", f"{rmb / ver_r:.0f}",
+         f"{rmb / raw_rr:.0f}", f"{raw_rr / ver_r:.2f}"],
+        ["  the same, medians of the 9 interleaved runs (vs sequential / vs ranges)", f"{rmb / med['verified']:.0f}",
+         f"{mb / med['raw']:.0f} / {rmb / med['ranges']:.0f}",
+         f"{med['raw'] / med['verified']:.2f} / {med['ranges'] / med['verified']:.2f}"],
+        ["  the same, vs sequential read + sha256 of the whole file (the v1 cost)", f"{mb / ver_r:.0f}", f"{mb / raw_h:.0f}",
+         f"{raw_h / ver_r:.2f}"],
         ["read + decode rgb/depth/mask (level 0)", f"{bytes0 / 1e6 / dec_all:.0f}", f"{mb / raw_r:.0f}",
          f"{(bytes0 / dec_all) / (size / raw_r):.2f}"],
     ]
@@ -203,9 +259,12 @@ paid once; measured here the fastest decode is {fastest}. All candidates are los
 ### Throughput ({mb:.1f} MB shard, {k_total} poses; page cache warm)
 {table(["path", "MB/s", "raw MB/s (same bytes)", "ratio"], thr)}
 
-Raw write: copy of the same bytes with fsync; raw read: sequential 4 MiB reads of the same file.
+Raw write: copy of the same bytes with fsync. Raw reads: sequential 4 MiB reads of the same file, and
+plain `seek` + `read` of exactly the byte ranges the verified read fetches (no hashing, no decoding).
+Reads are best (and median) of 9 interleaved runs. The zip-source shard is byte-identical to the
+zstd-source one: {"yes" if same_bytes else "NO"}.
 
-### Decode per pose (one core, level 0, {w}x{h}; fetch + sha256 + EXR/PNG decode + float32 output)
+### Decode per pose (one core, level 0, {w}x{h}; fetch + xxh3_128 + EXR/PNG decode + float32 output)
 {table(["modality", "ms"], [[m, f"{v * 1e3:.1f}"] for m, v in per_mod.items()] + [["rgb + depth + mask", f"{sum(per_mod.values()) * 1e3:.1f}"]])}
 
 Low levels (rgb + depth + mask per pose): level 1 {low_ts[1] * 1e3:.1f} ms, level 2 {low_ts[2] * 1e3:.1f} ms.

@@ -240,15 +240,27 @@ def padded(n: int) -> int:
 TAR_END = b"\0" * (2 * _BLOCK)
 
 
-def parse_header(block: bytes) -> tuple[str, int] | None:
-    """(name, size) of a valid ustar header block, or None."""
+def parse_header(block: bytes | memoryview) -> tuple[str, int] | None:
+    """(name, size) of a ustar header block (bytes-like), or None when it is not one.
+
+    The fast path reads the name and octal size fields in place (it runs once per member read); headers
+    with a name prefix or a base-256 size (other writers' long names, huge members) go to ``tarfile``.
+    """
     if len(block) != _BLOCK or block[257:262] != b"ustar":
         return None
+    if block[345] != 0 or block[124] & 0x80:
+        try:
+            info = tarfile.TarInfo.frombuf(bytes(block), "utf-8", "strict")
+        except tarfile.HeaderError:
+            return None
+        return info.name, info.size
+    raw = bytes(block[:136])
     try:
-        info = tarfile.TarInfo.frombuf(block, "utf-8", "strict")
-    except tarfile.HeaderError:
+        name = raw[:100].split(b"\0", 1)[0].decode("utf-8")
+        size = int(raw[124:136].split(b"\0", 1)[0].strip() or b"0", 8)
+    except ValueError:
         return None
-    return info.name, info.size
+    return name, size
 
 
 # ----------------------------------------------------------------------------------------- index

@@ -268,7 +268,7 @@ class ShardReader:
             for i in g:
                 e = entries[i]
                 lo = e["offset"] - start
-                head = fmt.parse_header(bytes(blob[lo - 512:lo]))
+                head = fmt.parse_header(blob[lo - 512:lo])
                 if head != (e["name"], e["length"]):
                     found = "no tar header" if head is None else f"the tar header there is {head[0]!r}"
                     self._fail(e["name"], f"missing from the shard at offset {e['offset']} ({found})", e["scene"])

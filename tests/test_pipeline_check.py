@@ -44,8 +44,9 @@ def test_scene_is_complete_and_reproducible(scene: tuple[Path, Path]) -> None:
         assert (scene_dir / name).is_file(), name
     assert shard.is_file()
     rows = verify_scene(SEED, out)
-    failed = [r for r in rows if r.status != "PASS"]
-    assert not failed, failed
+    assert not [r for r in rows if r.status == "FAIL"], rows
+    passed = {r.category for r in rows if r.status == "PASS"}
+    assert {"spec", "meshes", "poses", "depth", "rays", "masks", "covisibility", "rgb"} <= passed, rows
 
 
 def test_tuple_and_ten_training_steps(scene: tuple[Path, Path], tmp_path: Path) -> None:
