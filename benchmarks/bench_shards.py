@@ -183,16 +183,25 @@ def main() -> int:
                 for e in ms:  # member by member, as a reader of chosen poses does
                     reader.fetch_bytes([e])
 
+        mreader = ShardReader(shard, cache_bytes=0, mmap=True)
+
+        def verified_read_mmap():
+            for s in scenes:
+                for e in mreader.members(s):
+                    mreader.fetch_bytes([e])
+
         # interleaved repeats, so that the shared machine's neighbours hit every path alike
-        times: dict[str, list[float]] = {"raw": [], "ranges": [], "hash": [], "verified": []}
+        times: dict[str, list[float]] = {"raw": [], "ranges": [], "hash": [], "verified": [], "mmap": []}
         raw_read(shard)
+        verified_read_mmap()
         for _ in range(9):
             for name, fn in (("raw", lambda: raw_read(shard)), ("ranges", lambda: raw_read_ranges(shard, ranges)),
-                             ("verified", verified_read), ("hash", lambda: raw_read_hash(shard))):
+                             ("verified", verified_read), ("hash", lambda: raw_read_hash(shard)),
+                             ("mmap", verified_read_mmap)):
                 t = CPU()
                 fn()
                 times[name].append(CPU() - t)
-        raw_r, raw_rr, raw_h, ver_r = (min(times[k]) for k in ("raw", "ranges", "hash", "verified"))
+        raw_r, raw_rr, raw_h, ver_r, ver_m = (min(times[k]) for k in ("raw", "ranges", "hash", "verified", "mmap"))
         med = {k: float(np.median(v)) for k, v in times.items()}
         k_total = sum(len(reader.metadata(s)["poses"]) for s in scenes)
 
@@ -234,6 +243,8 @@ def main() -> int:
          f"{med['raw'] / med['verified']:.2f} / {med['ranges'] / med['verified']:.2f}"],
         ["  the same, vs sequential read + sha256 of the whole file (the v1 cost)", f"{mb / ver_r:.0f}", f"{mb / raw_h:.0f}",
          f"{raw_h / ver_r:.2f}"],
+        ["verified read with `ShardReader(..., mmap=True)` (checked in place, no copy), vs sequential / vs ranges",
+         f"{rmb / ver_m:.0f}", f"{mb / raw_r:.0f} / {rmb / raw_rr:.0f}", f"{raw_r / ver_m:.2f} / {raw_rr / ver_m:.2f}"],
         ["read + decode rgb/depth/mask (level 0)", f"{bytes0 / 1e6 / dec_all:.0f}", f"{mb / raw_r:.0f}",
          f"{(bytes0 / dec_all) / (size / raw_r):.2f}"],
     ]
@@ -263,6 +274,14 @@ Raw write: copy of the same bytes with fsync. Raw reads: sequential 4 MiB reads 
 plain `seek` + `read` of exactly the byte ranges the verified read fetches (no hashing, no decoding).
 Reads are best (and median) of 9 interleaved runs. The zip-source shard is byte-identical to the
 zstd-source one: {"yes" if same_bytes else "NO"}.
+
+Target: a verified read at >= 0.8 of a raw read of the same bytes. The default reader copies each
+range once (kernel to `bytes`, the same copy a raw read makes) and then hashes it: xxh3_128 runs at
+20-50 GB/s in cache but reads the freshly copied bytes back from memory, so on this memory-bound shared
+machine it reaches {raw_r / ver_r:.2f} of a sequential read and {raw_rr / ver_r:.2f} of reads of the same
+ranges. `mmap=True` hashes the page cache in place and reaches {raw_r / ver_m:.2f} (it trusts the file
+not to change while open; docs/shard_format.md). Either way the check is small next to decoding:
+{sum(per_mod.values()) * 1e3:.0f} ms per full pose against {(ver_r / max(k_total, 1)) * 1e3:.1f} ms to fetch and check all of a pose's members (every level).
 
 ### Decode per pose (one core, level 0, {w}x{h}; fetch + xxh3_128 + EXR/PNG decode + float32 output)
 {table(["modality", "ms"], [[m, f"{v * 1e3:.1f}"] for m, v in per_mod.items()] + [["rgb + depth + mask", f"{sum(per_mod.values()) * 1e3:.1f}"]])}

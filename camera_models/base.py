@@ -393,6 +393,19 @@ class FisheyeModel(IntrinsicModel):
         """Equidistant focal length (px) whose image circle, inscribed in the short side, spans fov."""
         return (min(width, height) / 2.0) / (math.radians(fov_deg) / 2.0)
 
+    @classmethod
+    def _from_equidistant_fov(cls, fov_deg: float, width: int, height: int, focal_scale: float = 1.0, **params):
+        """``from_fov`` of the fisheyes: ``fx = fy = focal_scale * f`` with the equidistant focal ``f``,
+        a centred principal point unless ``params`` gives ``cx``/``cy``, ``max_fov_deg = fov``; raises
+        ValueError if the FoV is out of (0, 360] or beyond the model's invertible range."""
+        _check_fov(cls.__name__, fov_deg, 0.0, 360.0, hi_inclusive=True)
+        f = cls._equidistant_focal(fov_deg, width, height) * focal_scale
+        cx, cy = centred(width, height)
+        kw = {"cx": cx, "cy": cy, "max_fov_deg": fov_deg, **params}
+        cam = cls(width=width, height=height, fx=f, fy=f, **kw)
+        cam._check_fov_reachable(fov_deg)
+        return cam
+
     def _check_fov_reachable(self, fov_deg: float) -> None:
         if math.radians(fov_deg) / 2.0 > self.theta_limit + 1e-9:
             raise ValueError(

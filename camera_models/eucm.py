@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from .base import FisheyeModel, _check_fov, centred, safe_sqrt
+from .base import FisheyeModel, safe_sqrt
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,10 +71,4 @@ class EUCM(FisheyeModel):
     def from_fov(cls, fov_deg: float, width: int, height: int, **params) -> "EUCM":
         """EUCM with the equidistant focal ``f = (min(W, H) / 2) / (fov / 2)`` (EUCM's focal at the
         axis) and ``max_fov_deg = fov``; ``params``: alpha, beta, cx, cy."""
-        _check_fov(cls.__name__, fov_deg, 0.0, 360.0, hi_inclusive=True)
-        f = cls._equidistant_focal(fov_deg, width, height)
-        cx, cy = centred(width, height)
-        kw = {"cx": cx, "cy": cy, "max_fov_deg": fov_deg, **params}
-        cam = cls(width=width, height=height, fx=f, fy=f, **kw)
-        cam._check_fov_reachable(fov_deg)
-        return cam
+        return cls._from_equidistant_fov(fov_deg, width, height, **params)

@@ -23,7 +23,7 @@ import dataclasses
 
 import numpy as np
 
-from .base import FisheyeModel, _check_fov, centred, needs_grad, newton2d, newton_tolerance, safe_sqrt
+from .base import FisheyeModel, needs_grad, newton2d, newton_tolerance, safe_sqrt
 
 NEWTON_ITERS = 20
 
@@ -137,10 +137,4 @@ class Fisheye624(FisheyeModel):
         ``params``: any of k0..k5, p0, p1, s0..s3, cx, cy. Raises ValueError if the radial
         polynomial folds back inside the FoV.
         """
-        _check_fov(cls.__name__, fov_deg, 0.0, 360.0, hi_inclusive=True)
-        f = cls._equidistant_focal(fov_deg, width, height)
-        cx, cy = centred(width, height)
-        kw = {"cx": cx, "cy": cy, "max_fov_deg": fov_deg, **params}
-        cam = cls(width=width, height=height, fx=f, fy=f, **kw)
-        cam._check_fov_reachable(fov_deg)
-        return cam
+        return cls._from_equidistant_fov(fov_deg, width, height, **params)

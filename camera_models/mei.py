@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .base import FisheyeModel, _check_fov, centred, safe_sqrt
+from .base import FisheyeModel, safe_sqrt
 from .opencv import radial_fold_r2, radtan, undistort_radtan
 
 
@@ -89,11 +89,4 @@ class Mei(FisheyeModel):
         """Mei camera whose focal length at the axis equals the equidistant focal
         ``f = (min(W, H) / 2) / (fov / 2)``: ``fx = fy = (1 + xi) f`` (before distortion), and
         ``max_fov_deg = fov``. ``params``: xi, k1, k2, p1, p2, cx, cy."""
-        _check_fov(cls.__name__, fov_deg, 0.0, 360.0, hi_inclusive=True)
-        xi = float(params.get("xi", 1.0))
-        f = cls._equidistant_focal(fov_deg, width, height) * (1.0 + xi)
-        cx, cy = centred(width, height)
-        kw = {"cx": cx, "cy": cy, "max_fov_deg": fov_deg, **params}
-        cam = cls(width=width, height=height, fx=f, fy=f, **kw)
-        cam._check_fov_reachable(fov_deg)
-        return cam
+        return cls._from_equidistant_fov(fov_deg, width, height, 1.0 + float(params.get("xi", 1.0)), **params)

@@ -29,6 +29,7 @@ import numpy as np
 from embreex import rtcore_scene
 from embreex.mesh_construction import TriangleMesh
 
+from lenscope.camera_models.rotations import quaternion_to_matrix
 from lenscope.errors import UserError
 
 #: default number of directions per pose (paper: 96)
@@ -55,15 +56,7 @@ def sphere_directions(n: int = N_DIRECTIONS, seed: int = 0) -> np.ndarray:
     ``numpy.random.default_rng(seed)``; returns ``(n, 3)`` float64 unit vectors (world frame).
     """
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x636F7669]))  # "covi"
-    q = rng.standard_normal(4)
-    w, x, y, z = q / np.linalg.norm(q)
-    rot = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    rot = quaternion_to_matrix(rng.standard_normal(4))  # normalised there
     return fibonacci_sphere(n) @ rot.T
 
 

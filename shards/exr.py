@@ -85,7 +85,12 @@ def _check_channels(channels: Mapping[str, np.ndarray]) -> tuple[int, int]:
     return shape  # type: ignore[return-value]
 
 
-def encode_exr(channels: Mapping[str, np.ndarray], compression: str = "zip") -> bytes:
+#: default compression: the shard codec (shards/format.py EXR_COMPRESSION), so that the shard writer
+#: stores renders as they are instead of re-encoding them
+DEFAULT_COMPRESSION = "zstd"
+
+
+def encode_exr(channels: Mapping[str, np.ndarray], compression: str = DEFAULT_COMPRESSION) -> bytes:
     """Encode named ``(H, W)`` float16/float32 channels as the bytes of a scanline EXR file."""
     _check_channels(channels)
     if compression not in COMPRESSIONS:
@@ -99,7 +104,7 @@ def encode_exr(channels: Mapping[str, np.ndarray], compression: str = "zip") -> 
         return Path(path).read_bytes()
 
 
-def write_exr(path: str | os.PathLike, channels: Mapping[str, np.ndarray], compression: str = "zip") -> None:
+def write_exr(path: str | os.PathLike, channels: Mapping[str, np.ndarray], compression: str = DEFAULT_COMPRESSION) -> None:
     """Write named ``(H, W)`` channels to an EXR file at ``path`` atomically."""
     write_bytes(path, encode_exr(channels, compression))
 

@@ -199,18 +199,37 @@ def _blocks(arr: np.ndarray, f: int) -> np.ndarray:
     return arr.reshape(h // f, f, w // f, f, *arr.shape[2:])
 
 
+def _block_reduce(arr: np.ndarray, f: int, op=np.add) -> np.ndarray:
+    """``op`` over the ``f x f`` blocks of the first two axes, as ``2 (f - 1)`` whole-array operations on
+    strided rows, then columns (fast: no small inner loops), accumulating in float32."""
+    out = None
+    for axis in (0, 1):
+        src = arr if out is None else out
+        index = [slice(None)] * src.ndim
+
+        def part(i: int) -> np.ndarray:
+            index[axis] = slice(i, None, f)
+            return src[tuple(index)]
+
+        acc = part(0).astype(np.float32)  # a copy, also when already float32
+        for i in range(1, f):
+            op(acc, part(i), out=acc)
+        out = acc
+    return out
+
+
 def reduce_rgb(rgb: np.ndarray, f: int) -> np.ndarray:
-    """Area average of ``f x f`` blocks (float32 accumulation)."""
-    return _blocks(rgb.astype(np.float32), f).mean(axis=(1, 3))
+    """Area average of ``f x f`` blocks (float32 accumulation: rows, then columns)."""
+    return _block_reduce(rgb, f) / np.float32(f * f)
 
 
 def reduce_depth_mask(depth: np.ndarray, mask: np.ndarray, f: int) -> tuple[np.ndarray, np.ndarray]:
     """Depth: the minimum over the valid children (never a blend across a depth edge), 0 where none is
     valid; mask: any child valid."""
-    d = np.where(mask, depth.astype(np.float32), np.inf)
-    dmin = _blocks(d, f).min(axis=(1, 3))
+    d = np.where(mask, depth.astype(np.float32, copy=False), np.float32(np.inf))
+    dmin = _block_reduce(d, f, np.minimum)
     m = np.isfinite(dmin)
-    return np.where(m, dmin, 0.0).astype(np.float32), m
+    return np.where(m, dmin, np.float32(0.0)), m
 
 
 def reduce_rays(rays: np.ndarray, f: int) -> np.ndarray:

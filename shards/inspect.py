@@ -7,17 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from lenscope.colour import to_display_srgb
 from lenscope.shards.reader import ShardReader
 
 #: pose-graph edges drawn on the contact sheet (the paper's walk threshold)
 GRAPH_THRESHOLD = 0.40
-
-
-def tonemap(rgb: np.ndarray, exposure: float = 1.0) -> np.ndarray:
-    """Scene-linear RGB to display sRGB in [0, 1] for previews (Reinhard, then the sRGB curve)."""
-    x = np.clip(rgb * exposure, 0, None)
-    x = x / (1.0 + x)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055).clip(0, 1)
 
 
 def summary(reader: ShardReader) -> list[dict]:
@@ -81,7 +75,7 @@ def contact_sheet(reader: ShardReader, scene: str, png: str | os.PathLike, max_p
         d = views["depth"][j]
         vmax = float(np.percentile(d[views["mask"][j]], 99)) if views["mask"][j].any() else 1.0
         for row, (img, kw, title) in enumerate([
-            (tonemap(views["rgb"][j]), {}, f"pose {p} rgb"),
+            (to_display_srgb(views["rgb"][j]), {}, f"pose {p} rgb"),
             (np.ma.masked_where(~views["mask"][j], d), {"cmap": "turbo", "vmin": 0, "vmax": vmax}, "depth (m)"),
             (views["mask"][j], {"cmap": "gray", "vmin": 0, "vmax": 1}, "mask"),
         ]):

@@ -105,10 +105,11 @@ def _read_image(path: Path, channels: list[str], shape: tuple[int, int]) -> np.n
     return ch[channels[0]] if len(channels) == 1 else np.stack([ch[c] for c in channels], axis=-1)
 
 
-def _load_source_exr(path: Path, kind: str, shape: tuple[int, int]) -> tuple[np.ndarray, bytes | None]:
-    """A source image of ``kind`` (rgb, depth, rays), decoded and checked (shape, channels), in the shard's
-    dtype; and the file's bytes when the shard can store them as they are: one scanline part, exactly the
-    kind's channels, all in the kind's dtype, unsubsampled, compressed with the shard's codec."""
+def _load_source_exr(path: Path, kind: str, shape: tuple[int, int]) -> tuple[list[np.ndarray], bytes | None]:
+    """A source image of ``kind`` (rgb, depth, rays), decoded and checked (shape, channels): its channels
+    in array order, each ``(H, W)`` in the shard's dtype; and the file's bytes when the shard can store
+    them as they are: one scanline part, exactly the kind's channels, all in the kind's dtype,
+    unsubsampled, compressed with the shard's codec."""
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -119,11 +120,14 @@ def _load_source_exr(path: Path, kind: str, shape: tuple[int, int]) -> tuple[np.
         if ch[c].shape != shape:
             raise UserError(f"{path}: channel {c} has shape {ch[c].shape}, expected {shape}")
     dtype = fmt.EXR_DTYPES[kind]
-    arr = ch[names[0]] if len(names) == 1 else np.stack([ch[c] for c in names], axis=-1)
     copyable = (info.parts == 1 and info.scanline and not info.subsampled and info.shape == shape
                 and info.compression == fmt.EXR_COMPRESSION[kind]
                 and info.channels == {c: dtype for c in sorted(names)})
-    return arr.astype(dtype, copy=False), (data if copyable else None)
+    return [ch[c].astype(dtype, copy=False) for c in names], (data if copyable else None)
+
+
+def _stack(channels: list[np.ndarray]) -> np.ndarray:
+    return channels[0] if len(channels) == 1 else np.stack(channels, axis=-1)
 
 
 def _floorplan(mesh_path: Path, height: float) -> np.ndarray | None:
@@ -226,11 +230,16 @@ def _rays_are_analytic(cam, render_dirs: list[Path], shape: tuple[int, int]) -> 
     analytic = _is_equirectangular(cam)
     max_err = 0.0
     if analytic:
-        grid = cam.ray_grid()[0].astype(np.float64)
+        grid = cam.ray_grid()[0]
+        grid = [np.ascontiguousarray(grid[..., i], dtype=np.float64) for i in range(3)]
         for d in render_dirs:
             if (d / "rays.exr").exists():
-                rays = _read_image(d / "rays.exr", ["X", "Y", "Z"], shape)
-                max_err = max(max_err, float(np.abs(rays.astype(np.float64) - grid).max()))
+                path = d / "rays.exr"
+                ch = read_exr(path, ["X", "Y", "Z"])
+                for c, g in zip("XYZ", grid):  # channel by channel: no (H, W, 3) stack of the file
+                    if ch[c].shape != shape:
+                        raise UserError(f"{path}: channel {c} has shape {ch[c].shape}, expected {shape}")
+                    max_err = max(max_err, float(np.abs(ch[c] - g).max()))
                 if max_err > RAY_TOLERANCE:
                     analytic = False
                     break
@@ -255,13 +264,15 @@ def _write_renders(sw: _SceneWriter, render_dirs: list[Path], shape: tuple[int, 
     with tempfile.TemporaryDirectory(prefix="lenscope-shard-") as tmp:
         for p, d in enumerate(render_dirs):
             rgb, rgb_src = _load_source_exr(d / "rgb.exr", "rgb", shape)
-            depth, depth_src = _load_source_exr(d / "depth.exr", "depth", shape)
+            (depth,), depth_src = _load_source_exr(d / "depth.exr", "depth", shape)
             mask = _read_mask(d / "mask.png", shape)
             rays, rays_src = (None, None) if analytic else _load_source_exr(d / "rays.exr", "rays", shape)
+            rays = None if rays is None else _stack(rays)
             for lv in low:
                 f = fmt.LEVEL_FACTORS[lv]
                 d_l, m_l = fmt.reduce_depth_mask(depth, mask, f)
-                low[lv].append((p, fmt.reduce_rgb(rgb, f).astype(np.float16), d_l, m_l,
+                rgb_l = np.stack([fmt.reduce_rgb(c, f) for c in rgb], axis=-1)  # per channel: small stack only
+                low[lv].append((p, rgb_l.astype(np.float16), d_l, m_l,
                                 None if rays is None else fmt.reduce_rays(rays, f)))
             for kind, value, src in (("rgb", rgb, rgb_src), ("depth", depth, depth_src), ("mask", mask, None),
                                      ("rays", rays, rays_src)):
@@ -270,7 +281,7 @@ def _write_renders(sw: _SceneWriter, render_dirs: list[Path], shape: tuple[int, 
                 if src is not None:
                     full_members.append((p, kind, d / f"{kind}.exr", fmt.exr_member(kind, shape), fmt.checksum(src)))
                     continue
-                enc = fmt.encode_member(kind, value)
+                enc = fmt.encode_member(kind, _stack(value) if kind == "rgb" else value)
                 path = Path(tmp) / f"{p:06d}.{kind}"
                 path.write_bytes(enc.data)
                 full_members.append((p, kind, path, fmt.Encoded(b"", enc.codec, enc.shape, enc.dtype, enc.extra), None))

@@ -32,6 +32,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 from uniception.models.utils.transformer_blocks import Mlp, SelfAttentionBlock, SwiGLUFFNFused
 
+from lenscope.camera_models.rotations import quaternion_to_matrix
 from lenscope.errors import UserError
 
 #: circular token columns added on each side of a panorama's token grid by the dense head
@@ -388,14 +389,9 @@ class MLPHead(nn.Module):
 # Geometry helpers
 # ----------------------------------------------------------------------------------------------------
 def quat_to_rotmat(q: torch.Tensor) -> torch.Tensor:
-    """Unit quaternions (..., 4) (w, x, y, z), Hamilton -> rotation matrices (..., 3, 3)."""
-    w, x, y, z = q.unbind(-1)
-    r = torch.stack([
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-    ], dim=-1)
-    return r.reshape(*q.shape[:-1], 3, 3)
+    """Quaternions (..., 4) (w, x, y, z), Hamilton, normalised -> rotation matrices (..., 3, 3)
+    (``lenscope.camera_models.rotations.quaternion_to_matrix``, differentiable)."""
+    return quaternion_to_matrix(q)
 
 
 def wrap_columns(x: torch.Tensor, n: int) -> torch.Tensor:

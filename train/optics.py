@@ -13,7 +13,7 @@ pixels change. The steps, in the order a camera applies them:
    a uniform offset in [-1.5, 1];
 5. sensor noise, Poisson-Gaussian on the exposed signal: variance ``a x + b``, ``a`` log-uniform in
    [1e-4, 1e-2], ``b`` log-uniform in [1e-6, 1e-4];
-6. clip to [0, 1] and the sRGB transfer function (IEC 61966-2-1).
+6. clip to [0, 1] and the sRGB transfer function (IEC 61966-2-1), ``lenscope.colour``.
 
 Every random value is returned in a JSON-safe record so the sampling log shows what each view got.
 """
@@ -26,8 +26,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-#: Rec.709 luminance weights of scene-linear RGB.
-LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+from lenscope.colour import LUMA_709, to_display_srgb
+from lenscope.colour import srgb_oetf as srgb_encode
+
+#: Rec.709 luminance weights of scene-linear RGB (float32: the auto-exposure meters float32 views).
+LUMA = LUMA_709.astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -43,28 +46,6 @@ class OpticsConfig:
     shot: tuple[float, float] = (1e-4, 1e-2)  #: log-uniform Poisson gain range
     read: tuple[float, float] = (1e-6, 1e-4)  #: log-uniform read-noise variance range
     enabled: bool = True  #: False: exposure + sRGB only (no degradations, fixed ev offset 0)
-
-
-def srgb_encode(x: np.ndarray) -> np.ndarray:
-    """Linear [0, 1] -> sRGB-encoded [0, 1] (IEC 61966-2-1 piecewise curve), float32."""
-    x = np.clip(np.asarray(x, dtype=np.float32), 0.0, 1.0)
-    base = np.ascontiguousarray(np.maximum(x, np.float32(0.0031308))).reshape(-1, 1)
-    hi = cv2.pow(base, 1.0 / 2.4).reshape(x.shape)  # SIMD pow (any shape as one column)
-    hi *= np.float32(1.055)
-    hi -= np.float32(0.055)
-    out = np.where(x <= np.float32(0.0031308), x * np.float32(12.92), hi)
-    out[x >= 1.0] = 1.0
-    return out.astype(np.float32, copy=False)
-
-
-def to_display_srgb(rgb: np.ndarray, exposure_ev: float = 0.0) -> np.ndarray:
-    """Scene-linear Rec.709 RGB -> display sRGB in [0, 1]: times ``2^exposure_ev``, clip, encode.
-
-    The one conversion the project uses (previews included), docs/conventions.md.
-    """
-    if rgb.shape[-1] != 3:
-        raise ValueError(f"rgb must end in 3 channels, got {rgb.shape}")
-    return srgb_encode(np.asarray(rgb, dtype=np.float32) * np.float32(2.0**exposure_ev))
 
 
 def auto_exposure_ev(rgb: np.ndarray, mask: np.ndarray | None = None, key: float = 0.18) -> float:

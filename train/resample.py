@@ -36,6 +36,8 @@ import cv2
 import numpy as np
 
 TWO_PI = 2.0 * np.pi
+#: refine a 2x cell from exact 1x samples when its predicted error is below this share of the tolerance
+REFINE_SAFETY = 0.5
 #: diagnostics of the last coarse map (share of pixels evaluated exactly), for the benchmark
 LAST_STATS: dict = {}
 
@@ -104,38 +106,37 @@ def _exact_map(camera: Any, R: np.ndarray, pix: np.ndarray, W: int, H: int):
 
 
 def _wrap_du(a: np.ndarray, W: int) -> np.ndarray:
-    d = np.abs(a)
-    return np.minimum(d, W - d)
+    """|a| modulo a full turn of ``W`` panorama px (the shortest way round)."""
+    return np.abs(np.mod(a + 0.5 * W, W) - 0.5 * W)
 
 
-def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, step: int = 8,
-              tol_px: float = 0.1, tol_ray: float | None = None, pole_deg: float = 80.0, exact: bool = False,
-              want_rays: bool = False, want_maps: bool = True, map_offset: float = 0.0):
-    """Lookup maps of a target camera into an equirect panorama, and optionally its ray grid.
+def _alt_u(u: np.ndarray, W: int) -> np.ndarray:
+    """Longitude coordinate with the cut moved half a turn (to lon = 0): continuous across lon = +-pi."""
+    return np.where(u < 0.5 * W - 0.5, u + W, u)
 
-    ``R`` (3, 3) rotates target-camera rays into the panorama frame. Returns ``(map_uv, valid,
-    rays)``: float32 (h, w, 2) panorama pixel coordinates plus ``map_offset`` (1 for the padded
-    panorama; a ``cv2.remap`` map as it is), the camera's valid area (h, w) bool, and (when
-    ``want_rays``) the unit rays (h, w, 3) float32 in the camera frame (else None). Coarse path: exact values on a lattice every ``step`` px (one extra sample beyond each
-    edge), bilinear in between (``cv2.resize``, float weights), exact in every cell whose centre or
-    edge midpoints miss by more than ``tol_px`` panorama px / ``tol_ray`` rad (default: 0.05 of the
-    camera's median angular pixel pitch), that crosses the seam,
-    reaches beyond ``pole_deg`` latitude, or mixes valid and invalid samples. ``exact=True``
-    evaluates every pixel (the reference the coarse path is tested against).
-    """
-    R = np.asarray(R, dtype=np.float64)
-    if R.shape != (3, 3):
-        raise ValueError(f"R must be (3, 3), got {R.shape}")
+
+@dataclass
+class _Lattice:
+    """Exact samples on a coarse lattice (every ``step`` px of the base grid, one beyond each edge)
+    and, per coarse cell, the interpolation error bounds (module docstring)."""
+
+    step: int
+    w: int
+    h: int
+    coarse: np.ndarray  #: (my, mx, C) float32 channels u, v, u_alt[, rx, ry, rz]
+    seam: np.ndarray  #: (my-1, mx-1) cells interpolated through u_alt
+    struct_bad: np.ndarray  #: cells that mix valid and invalid samples (always exact)
+    geo_bad: np.ndarray  #: cells reaching beyond the pole latitude or crossing both cuts (exact for maps)
+    all_valid: np.ndarray
+    err: np.ndarray  #: panorama px
+    rerr: np.ndarray | None  #: radians
+    tol_ray: float
+
+
+def _lattice(camera: Any, R: np.ndarray, W: int, H: int, step: int, pole_deg: float,
+             want_rays: bool, tol_ray: float | None) -> _Lattice:
     w, h = int(camera.width), int(camera.height)
-    W, H = int(pano_width), int(pano_height)
     nx, ny = -(-w // step), -(-h // step)
-    if exact or (nx + 2) * (ny + 2) * 4 >= w * h:
-        gu, gv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        ue, ve, valid, rays = _exact_map(camera, R, np.stack([gu, gv], -1), W, H)
-        muv = np.stack([ue + map_offset, ve + map_offset], -1).astype(np.float32) if want_maps else None
-        if want_rays:
-            rays = np.where(valid[..., None], rays, 0.0).astype(np.float32)
-        return muv, valid, (rays if want_rays else None)
     off = (step - 1) / 2.0
     xs = (np.arange(-1, nx + 1) * step + off).astype(np.float64)
     ys = (np.arange(-1, ny + 1) * step + off).astype(np.float64)
@@ -152,28 +153,38 @@ def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, ste
                       ra_a[o:o + n].reshape(*s, 3)))
         o += n
     (ue, ve, va, ra), (cu, cv, cva, cra), (hu, hv, hva, hra), (vu, vv, vva, vra) = parts
-    corner_u = np.stack([ue[:-1, :-1], ue[:-1, 1:], ue[1:, :-1], ue[1:, 1:]])
-    corner_v = np.stack([ve[:-1, :-1], ve[:-1, 1:], ve[1:, :-1], ve[1:, 1:]])
     corner_a = np.stack([va[:-1, :-1], va[:-1, 1:], va[1:, :-1], va[1:, 1:]])
     checks_a = np.stack([cva, hva[:-1], hva[1:], vva[:, :-1], vva[:, 1:]])
     all_valid = corner_a.all(0) & checks_a.all(0)
     none_valid = ~corner_a.any(0) & ~checks_a.any(0)
-    bad = ~(all_valid | none_valid)
-    if want_maps:
-        bad |= corner_u.max(0) - corner_u.min(0) > W / 4.0
-        pole_v = H * (0.5 - np.radians(pole_deg) / np.pi) - 0.5
-        bad |= (corner_v.min(0) < pole_v) | (corner_v.max(0) > H - 1 - pole_v)
+    struct_bad = ~(all_valid | none_valid)
 
-    def lerp_err(a, b, exact_u, exact_v):
-        return np.hypot(_wrap_du(0.5 * (a[0] + b[0]) - exact_u, W), 0.5 * (a[1] + b[1]) - exact_v)
+    def span(u):
+        c = np.stack([u[:-1, :-1], u[:-1, 1:], u[1:, :-1], u[1:, 1:]])
+        return c.max(0) - c.min(0)
 
-    if want_maps:
-        err = np.hypot(_wrap_du(corner_u.mean(0) - cu, W), corner_v.mean(0) - cv)
-        err = np.maximum(err, lerp_err((ue[:-1, :-1], ve[:-1, :-1]), (ue[:-1, 1:], ve[:-1, 1:]), hu[:-1], hv[:-1]))
-        err = np.maximum(err, lerp_err((ue[1:, :-1], ve[1:, :-1]), (ue[1:, 1:], ve[1:, 1:]), hu[1:], hv[1:]))
-        err = np.maximum(err, lerp_err((ue[:-1, :-1], ve[:-1, :-1]), (ue[1:, :-1], ve[1:, :-1]), vu[:, :-1], vv[:, :-1]))
-        err = np.maximum(err, lerp_err((ue[:-1, 1:], ve[:-1, 1:]), (ue[1:, 1:], ve[1:, 1:]), vu[:, 1:], vv[:, 1:]))
-        bad |= all_valid & ~(err <= tol_px)
+    ua = _alt_u(ue, W)
+    seam = span(ue) > W / 4.0
+    geo_bad = seam & (span(ua) > W / 4.0)
+    corner_v = np.stack([ve[:-1, :-1], ve[:-1, 1:], ve[1:, :-1], ve[1:, 1:]])
+    pole_v = H * (0.5 - np.radians(pole_deg) / np.pi) - 0.5
+    geo_bad |= (corner_v.min(0) < pole_v) | (corner_v.max(0) > H - 1 - pole_v)
+
+    def cell_err(u):
+        def lerp(a, b, eu, ev):
+            return np.hypot(_wrap_du(0.5 * (a[0] + b[0]) - eu, W), 0.5 * (a[1] + b[1]) - ev)
+        e = np.hypot(_wrap_du(0.25 * (u[:-1, :-1] + u[:-1, 1:] + u[1:, :-1] + u[1:, 1:]) - cu, W),
+                     0.25 * (ve[:-1, :-1] + ve[:-1, 1:] + ve[1:, :-1] + ve[1:, 1:]) - cv)
+        e = np.maximum(e, lerp((u[:-1, :-1], ve[:-1, :-1]), (u[:-1, 1:], ve[:-1, 1:]), hu[:-1], hv[:-1]))
+        e = np.maximum(e, lerp((u[1:, :-1], ve[1:, :-1]), (u[1:, 1:], ve[1:, 1:]), hu[1:], hv[1:]))
+        e = np.maximum(e, lerp((u[:-1, :-1], ve[:-1, :-1]), (u[1:, :-1], ve[1:, :-1]), vu[:, :-1], vv[:, :-1]))
+        return np.maximum(e, lerp((u[:-1, 1:], ve[:-1, 1:]), (u[1:, 1:], ve[1:, 1:]), vu[:, 1:], vv[:, 1:]))
+
+    err = cell_err(ue)
+    if seam.any():
+        err = np.where(seam, cell_err(ua), err)
+    err = np.where(np.isfinite(err), err, np.inf)
+    rerr = None
     if want_rays:
         if tol_ray is None:
             both = va[:, :-1] & va[:, 1:]
@@ -188,44 +199,228 @@ def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, ste
         rerr = np.maximum(rerr, ang(ra[1:, :-1] + ra[1:, 1:], hra[1:]))
         rerr = np.maximum(rerr, ang(ra[:-1, :-1] + ra[1:, :-1], vra[:, :-1]))
         rerr = np.maximum(rerr, ang(ra[:-1, 1:] + ra[1:, 1:], vra[:, 1:]))
-        bad |= all_valid & ~(rerr <= tol_ray)
-    # Upsample: cv2.resize maps fine x to coarse (x + 0.5)/step - 0.5, i.e. lattice index i sits at
-    # fine position (i - 1) step + off of the padded grid; crop the padding.
-    ch = ([ue + map_offset, ve + map_offset] if want_maps else []) + ([ra[..., 0], ra[..., 1], ra[..., 2]] if want_rays else [])
+    ch = [ue, ve, ua] + ([ra[..., 0], ra[..., 1], ra[..., 2]] if want_rays else [])
     coarse = np.ascontiguousarray(np.stack(ch, -1).astype(np.float32))
-    fine = cv2.resize(coarse, (mx * step, my * step), interpolation=cv2.INTER_LINEAR)
-    fine = fine[step:step + h, step:step + w]
+    return _Lattice(step, w, h, coarse, seam, struct_bad, geo_bad, all_valid, err, rerr, float(tol_ray or 0.0))
+
+
+def _cell_index(n: int, factor: int, step: int) -> np.ndarray:
+    """Coarse cell (padded lattice index) of each of ``n * factor`` fine pixels."""
+    x = (np.arange(n * factor) + 0.5) / factor - 0.5
+    return (np.floor((x - (step - 1) / 2.0) / step)).astype(np.int64) + 1
+
+
+def _expand(cells: np.ndarray, iv: np.ndarray, iu: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(cells[iv][:, iu])
+
+
+def _upsample(lat: _Lattice, W: int, factor: int, channels: slice):
+    """Bilinear upsampling of lattice channels to the grid ``factor`` times the base grid (cropped)."""
+    s = lat.step * factor
+    my, mx = lat.coarse.shape[:2]
+    c = np.ascontiguousarray(lat.coarse[..., channels])
+    fine = cv2.resize(c, (mx * s, my * s), interpolation=cv2.INTER_LINEAR)
     if fine.ndim == 2:
         fine = fine[..., None]
+    return fine[s:s + lat.h * factor, s:s + lat.w * factor]
+
+
+def _bad_cells(lat: _Lattice, tol_px: float, want_maps: bool, want_rays: bool) -> np.ndarray:
+    bad = lat.struct_bad.copy()
+    if want_maps:
+        bad |= lat.geo_bad | (lat.all_valid & ~(lat.err <= tol_px))
+    if want_rays:
+        bad |= lat.all_valid & ~(lat.rerr <= lat.tol_ray)
+    return bad
+
+
+def _grid_maps(lat: _Lattice, camera: Any, R: np.ndarray, W: int, H: int, factor: int, tol_px: float,
+               want_maps: bool, want_rays: bool, map_offset: float, bad: np.ndarray | None = None):
+    """Maps (and rays) on the grid ``factor`` x the lattice's base grid; returns
+    ``(muv, valid, rays, fix_pixels, fix_target)`` with the exact-fix pixels not yet filled."""
+    h, w = lat.h * factor, lat.w * factor
+    if bad is None:
+        bad = _bad_cells(lat, tol_px, want_maps, want_rays)
+    iu = _cell_index(lat.w, factor, lat.step)
+    iv = _cell_index(lat.h, factor, lat.step)
     muv = rays = None
     if want_maps:
-        muv = np.ascontiguousarray(fine[..., :2])
+        seam = lat.seam & ~bad
+        if seam.any():
+            f = _upsample(lat, W, factor, slice(0, 3))
+            u = np.where(_expand(seam, iv, iu), np.mod(f[..., 2] + np.float32(0.5), np.float32(W)) - np.float32(0.5), f[..., 0])
+            muv = np.stack([u, f[..., 1]], -1)
+        else:
+            muv = np.ascontiguousarray(_upsample(lat, W, factor, slice(0, 2)))
+        if map_offset:
+            muv += np.float32(map_offset)
     if want_rays:
-        rays = fine[..., (2 if want_maps else 0):]
+        rays = _upsample(lat, W, factor, slice(3, 6))
         rays = rays / np.maximum(np.sqrt(np.einsum("...i,...i->...", rays, rays))[..., None], np.float32(1e-12))
-    iu = ((np.arange(w) - off) // step).astype(np.int64) + 1
-    iv = ((np.arange(h) - off) // step).astype(np.int64) + 1
-    if all_valid.all():
-        valid = np.ones((h, w), dtype=bool)
-    else:
-        valid = np.ascontiguousarray(all_valid[iv][:, iu])
-    n_fix = 0
+    valid = np.ones((h, w), dtype=bool) if lat.all_valid.all() else _expand(lat.all_valid, iv, iu)
+    rows = cols = None
     if bad.any():
-        fix = bad[iv][:, iu]
-        rows, cols = np.nonzero(fix)
-        n_fix = len(rows)
-        pix = np.stack([cols.astype(np.float64), rows.astype(np.float64)], -1)
-        eu, ev, eva, er = _exact_map(camera, R, pix, W, H)
-        if want_maps:
-            muv[rows, cols, 0] = eu + map_offset
-            muv[rows, cols, 1] = ev + map_offset
-        valid[rows, cols] = eva
-        if want_rays:
-            rays[rows, cols] = er
+        rows, cols = np.nonzero(_expand(bad, iv, iu))
+    return muv, valid, rays, rows, cols
+
+
+def _fill_exact(camera: Any, R: np.ndarray, W: int, H: int, jobs: list) -> int:
+    """Evaluate every pending exact pixel of ``jobs`` (muv, valid, rays, rows, cols, factor, offset)
+    in one batch through the base camera (pixel centres of a ``factor`` grid map to base pixel
+    ``(x + 0.5) / factor - 0.5``)."""
+    pix, n = [], 0
+    for muv, valid, rays, rows, cols, factor, off in jobs:
+        if rows is None:
+            continue
+        p = np.stack([cols, rows], -1).astype(np.float64)
+        if factor != 1:
+            p = (p + 0.5) / factor - 0.5
+        pix.append(p)
+    if not pix:
+        return 0
+    allp = np.concatenate(pix)
+    eu, ev, eva, er = _exact_map(camera, R, allp, W, H)
+    o = 0
+    for muv, valid, rays, rows, cols, factor, off in jobs:
+        if rows is None:
+            continue
+        k = len(rows)
+        sl = slice(o, o + k)
+        if muv is not None:
+            muv[rows, cols, 0] = eu[sl] + off
+            muv[rows, cols, 1] = ev[sl] + off
+        valid[rows, cols] = eva[sl]
+        if rays is not None:
+            rays[rows, cols] = er[sl]
+        o += k
+        n += k
+    return n
+
+
+def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, step: int = 8,
+              tol_px: float = 0.1, tol_ray: float | None = None, pole_deg: float = 80.0, exact: bool = False,
+              want_rays: bool = False, want_maps: bool = True, map_offset: float = 0.0):
+    """Lookup maps of a target camera into an equirect panorama, and optionally its ray grid.
+
+    ``R`` (3, 3) rotates target-camera rays into the panorama frame. Returns ``(map_uv, valid,
+    rays)``: float32 (h, w, 2) panorama pixel coordinates plus ``map_offset`` (1 for the padded
+    panorama; a ``cv2.remap`` map as it is), the camera's valid area (h, w) bool, and (when
+    ``want_rays``) the unit rays (h, w, 3) float32 in the camera frame (else None). Coarse path:
+    exact values on a lattice every ``step`` px (one extra sample beyond each edge), bilinear in
+    between (``cv2.resize``, float weights), exact in every cell whose centre or edge midpoints
+    miss by more than ``tol_px`` panorama px / ``tol_ray`` rad (default: 0.05 of the camera's
+    median angular pixel pitch), that reaches beyond ``pole_deg`` latitude, or mixes valid and
+    invalid samples. Cells crossing the seam (lon = +-pi) are interpolated in a longitude with the
+    cut half a turn away and wrapped back per pixel. ``exact=True`` evaluates every pixel (the
+    reference the coarse path is tested against).
+    """
+    R = np.asarray(R, dtype=np.float64)
+    if R.shape != (3, 3):
+        raise ValueError(f"R must be (3, 3), got {R.shape}")
+    w, h = int(camera.width), int(camera.height)
+    W, H = int(pano_width), int(pano_height)
+    nx, ny = -(-w // step), -(-h // step)
+    if exact or (nx + 2) * (ny + 2) * 4 >= w * h:
+        return _exact_grid(camera, R, W, H, want_rays, want_maps, map_offset)
+    lat = _lattice(camera, R, W, H, step, pole_deg, want_rays, tol_ray)
+    muv, valid, rays, rows, cols = _grid_maps(lat, camera, R, W, H, 1, tol_px, want_maps, want_rays, map_offset)
+    n_fix = _fill_exact(camera, R, W, H, [(muv, valid, rays, rows, cols, 1, map_offset)])
     LAST_STATS["exact_fraction"] = n_fix / float(w * h)
     if want_rays and not valid.all():
         rays[~valid] = 0.0
     return muv, valid, rays
+
+
+def _exact_grid(camera: Any, R: np.ndarray, W: int, H: int, want_rays: bool, want_maps: bool, map_offset: float):
+    w, h = int(camera.width), int(camera.height)
+    gu, gv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    ue, ve, valid, rays = _exact_map(camera, R, np.stack([gu, gv], -1), W, H)
+    muv = np.stack([ue + map_offset, ve + map_offset], -1).astype(np.float32) if want_maps else None
+    if want_rays:
+        rays = np.where(valid[..., None], rays, 0.0).astype(np.float32)
+    LAST_STATS["exact_fraction"] = 1.0
+    return muv, valid, (rays if want_rays else None)
+
+
+def supersampled_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, step: int = 4,
+                      tol1_px: float = 0.25, tol2_px: float = 0.1, want_rays: bool = False,
+                      map_offset: float = 0.0, exact: bool = False, pole_deg: float = 80.0):
+    """Maps at the camera's grid and at twice its resolution from ONE coarse lattice.
+
+    The lattice is every ``step`` px of the camera's own grid (``2 step`` px of the 2x grid); the
+    2x grid's pixel (U, V) is the base position ((U + 0.5)/2 - 0.5, (V + 0.5)/2 - 0.5), the
+    same ray as ``camera.resized(2w, 2h)`` there. Returns ``(muv1, valid1, rays1, muv2, valid2)``
+    with the tolerances of :func:`view_maps` (``tol1_px`` at 1x, ``tol2_px`` at 2x); the exact
+    cells of both grids are evaluated in one batch. ``exact=True``: every pixel exact.
+    """
+    R = np.asarray(R, dtype=np.float64)
+    W, H = int(pano_width), int(pano_height)
+    w, h = int(camera.width), int(camera.height)
+    nx, ny = -(-w // step), -(-h // step)
+    if exact or (nx + 2) * (ny + 2) * 4 >= w * h:
+        m1, v1, r1 = _exact_grid(camera, R, W, H, want_rays, True, map_offset)
+        m2, v2, _ = _exact_grid(camera.resized(2 * w, 2 * h), R, W, H, False, True, map_offset)
+        return m1, v1, r1, m2, v2
+    lat = _lattice(camera, R, W, H, step, pole_deg, want_rays, None)
+    m1, v1, r1, rows1, cols1 = _grid_maps(lat, camera, R, W, H, 1, tol1_px, True, want_rays, map_offset)
+    # 2x cells that miss the tolerance but are smooth (no pole, no validity edge) are refined
+    # instead of evaluated at every 2x pixel: bilinear from the exact 1x pixel centres around
+    # them, whose interpolation error is the cell's error scaled by (1 / step)^2.
+    bad2 = _bad_cells(lat, tol2_px, True, False)
+    # (the 1 px ring around a refined cell must be valid too: its neighbour cells are all valid)
+    inner = cv2.erode(lat.all_valid.astype(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    refine = bad2 & inner & ~lat.geo_bad & (lat.err <= REFINE_SAFETY * tol2_px * step * step)
+    m2, v2, _, rows2, cols2 = _grid_maps(lat, camera, R, W, H, 2, tol2_px, True, False, map_offset, bad=bad2 & ~refine)
+    # exact 1x pixels (padded 1x grid): the 1x output's exact cells and the refine cells grown by 1 px
+    need = np.zeros((h + 2, w + 2), dtype=bool)
+    if rows1 is not None:
+        need[rows1 + 1, cols1 + 1] = True
+    iu1, iv1 = _cell_index(w, 1, step), _cell_index(h, 1, step)
+    if refine.any():
+        rpx = np.zeros((h + 2, w + 2), dtype=np.uint8)
+        rpx[1:-1, 1:-1] = _expand(refine, iv1, iu1)
+        need |= cv2.dilate(rpx, np.ones((3, 3), np.uint8)).astype(bool)
+    rr, cc = np.nonzero(need)
+    pix = [np.stack([cc - 1, rr - 1], -1).astype(np.float64)]
+    if rows2 is not None:
+        pix.append((np.stack([cols2, rows2], -1).astype(np.float64) + 0.5) / 2.0 - 0.5)
+    n = sum(len(p) for p in pix)
+    if n:
+        eu, ev, eva, er = _exact_map(camera, R, np.concatenate(pix), W, H)
+        k1 = len(rr)
+        if rows1 is not None:
+            idx = np.full((h + 2, w + 2), -1, dtype=np.int64)
+            idx[rr, cc] = np.arange(k1)
+            k = idx[rows1 + 1, cols1 + 1]
+            m1[rows1, cols1, 0] = eu[k] + map_offset
+            m1[rows1, cols1, 1] = ev[k] + map_offset
+            v1[rows1, cols1] = eva[k]
+            if want_rays:
+                r1[rows1, cols1] = er[k]
+        if rows2 is not None:
+            m2[rows2, cols2, 0] = eu[k1:] + map_offset
+            m2[rows2, cols2, 1] = ev[k1:] + map_offset
+            v2[rows2, cols2] = eva[k1:]
+        if refine.any():
+            g = np.zeros((h + 2, w + 2, 3), dtype=np.float32)
+            g[rr, cc, 0] = eu[:k1]
+            g[rr, cc, 1] = ev[:k1]
+            g[rr, cc, 2] = _alt_u(eu[:k1], W)
+            f = cv2.resize(g, (2 * (w + 2), 2 * (h + 2)), interpolation=cv2.INTER_LINEAR)[2:2 + 2 * h, 2:2 + 2 * w]
+            fr, fc = np.nonzero(_expand(refine, _cell_index(h, 2, step), _cell_index(w, 2, step)))
+            fu, fv, fa = f[fr, fc, 0], f[fr, fc, 1], f[fr, fc, 2]
+            # near the seam the alternative longitude (cut half a turn away) is the continuous one:
+            # keep whichever candidate is nearer (mod W) to an exact 1x neighbour
+            fa = np.mod(fa + np.float32(0.5), np.float32(W)) - np.float32(0.5)
+            ref = g[np.floor((fr + 0.5) / 2.0 - 0.5).astype(np.int64) + 1,
+                    np.floor((fc + 0.5) / 2.0 - 0.5).astype(np.int64) + 1, 0]
+            fu = np.where(_wrap_du(fa - ref, W) < _wrap_du(fu - ref, W), fa, fu)
+            m2[fr, fc, 0] = fu + np.float32(map_offset)
+            m2[fr, fc, 1] = fv + np.float32(map_offset)
+    LAST_STATS["exact_fraction"] = n / float(5 * w * h)
+    if want_rays and not v1.all():
+        r1[~v1] = 0.0
+    return m1, v1, r1, m2, v2
 
 
 def fast_ray_grid(camera: Any, step: int = 8, tol_ray: float | None = None, exact: bool = False):
@@ -266,7 +461,7 @@ def downsample_depth2(depth: np.ndarray, rel_tol: float = 0.05) -> np.ndarray:
     return np.where(cnt >= 2, out, np.float32(0.0)).astype(np.float32)
 
 
-def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, step: int = 8,
+def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, step: int = 4,
              exact: bool = False, with_rays: bool = False, depth_mode: str = "centre") -> dict:
     """Render ``camera`` (rotated by ``R`` into the panorama frame) from ``pano``.
 
@@ -275,35 +470,37 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     float32 camera-frame unit rays or None}`` at the camera's resolution. ``supersample`` (1 or 2)
     applies to RGB; depth and mask are looked up at the pixel centres (``depth_mode="centre"``:
     the exact ground truth of each pixel's centre ray, consistent with ``rays``) or rendered at 2x
-    and reduced valid-aware (``depth_mode="supersample"``, :func:`downsample_depth2`).
+    and reduced valid-aware (``depth_mode="supersample"``, :func:`downsample_depth2`). ``step``:
+    coarse-lattice step in pixels of the camera's own grid (the 2x maps come from the same lattice).
     """
     if supersample not in (1, 2):
         raise ValueError(f"supersample must be 1 or 2, got {supersample}")
     if depth_mode not in ("centre", "supersample"):
         raise ValueError(f"depth_mode must be 'centre' or 'supersample', got {depth_mode!r}")
     W, H = pano.width, pano.height
-    need_centre = supersample == 1 or with_rays or pano.depth is not None
-    muv1 = valid = rays = None
-    if need_centre:
-        # the centre maps serve nearest-pixel depth/mask lookups unless they also carry the RGB
-        tol1 = 0.1 if (supersample == 1 and pano.rgb is not None) else 0.25
+    w, h = int(camera.width), int(camera.height)
+    need2 = supersample == 2 and (pano.rgb is not None or (pano.depth is not None and depth_mode == "supersample"))
+    # the centre maps serve nearest-pixel depth/mask lookups unless they also carry the RGB
+    tol1 = 0.1 if (supersample == 1 and pano.rgb is not None) else 0.25
+    tol2 = 0.1 if pano.rgb is not None else 0.25
+    muv2 = valid2 = None
+    if need2:
+        muv1, valid, rays, muv2, valid2 = supersampled_maps(camera, R, W, H, step=step, tol1_px=tol1, tol2_px=tol2,
+                                                            want_rays=with_rays, map_offset=1.0, exact=exact)
+    else:
         muv1, valid, rays = view_maps(camera, R, W, H, step=step, tol_px=tol1, exact=exact,
                                       want_rays=with_rays, map_offset=1.0)
     rgb = depth = None
-    muv2 = valid2 = None
-    if supersample == 2 and (pano.rgb is not None or (pano.depth is not None and depth_mode == "supersample")):
-        cam2 = camera.resized(camera.width * 2, camera.height * 2)
-        muv2, valid2, _ = view_maps(cam2, R, W, H, step=step, exact=exact, map_offset=1.0)
-        if valid is None:
-            valid = cv2.resize(valid2.astype(np.uint8), (camera.width, camera.height), interpolation=cv2.INTER_AREA) > 0
     if pano.rgb is not None:
         if supersample == 1:
             rgb = cv2.remap(pano.rgb, muv1, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         else:
-            big = cv2.remap(pano.rgb, muv2, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            # fixed-point maps (1/32 px, OpenCV's interpolation table): ~15 % faster lookups
+            m1, m2 = cv2.convertMaps(muv2, None, cv2.CV_16SC2)
+            big = cv2.remap(pano.rgb, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             if not valid2.all():
                 big[~valid2] = 0.0
-            rgb = cv2.resize(big, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
+            rgb = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
         if not valid.all():
             rgb[~valid] = 0.0
     if pano.depth is not None:

@@ -24,6 +24,9 @@ import numpy as np
 import torch
 
 from lenscope.atomic import write_text
+from lenscope.camera_models import Equirectangular, Fisheye624, Pinhole
+from lenscope.camera_models.base import centred
+from lenscope.camera_models.rotations import axis_angle, look_at, matrix_to_quaternion
 from lenscope.errors import UserError
 from lenscope.train.checkpoint import (check_fingerprint, checkpoint_path, latest_checkpoint, load_checkpoint,
                                        prune_checkpoints, save_checkpoint)
@@ -39,65 +42,37 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 # Synthetic box rooms: exact ray-cast geometry for CPU training and tests
 # ----------------------------------------------------------------------------------------------------
 #: OpenCV camera axes of a camera looking along world +X, Z up (docs/conventions.md)
-_R_BASE = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+_R_BASE = look_at(np.array([1.0, 0.0, 0.0]))
+_AXES = np.eye(3)
 
 
 def rotmat_to_quat(r: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) -> unit quaternions (..., 4) (w, x, y, z) with w >= 0."""
-    r = np.asarray(r, dtype=np.float64)
-    m = r.reshape(-1, 3, 3)
-    q = np.empty((m.shape[0], 4))
-    for n, a in enumerate(m):
-        tr = np.trace(a)
-        if tr > 0:
-            s = 2.0 * math.sqrt(tr + 1.0)
-            q[n] = [0.25 * s, (a[2, 1] - a[1, 2]) / s, (a[0, 2] - a[2, 0]) / s, (a[1, 0] - a[0, 1]) / s]
-        else:
-            i = int(np.argmax(np.diag(a)))
-            j, k = (i + 1) % 3, (i + 2) % 3
-            s = 2.0 * math.sqrt(1.0 + a[i, i] - a[j, j] - a[k, k])
-            v = np.zeros(4)
-            v[0] = (a[k, j] - a[j, k]) / s
-            v[1 + i] = 0.25 * s
-            v[1 + j] = (a[j, i] + a[i, j]) / s
-            v[1 + k] = (a[k, i] + a[i, k]) / s
-            q[n] = v
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    q[q[:, 0] < 0] *= -1
-    return q.reshape(*r.shape[:-2], 4)
-
-
-def _axis_rot(axis: int, angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    m = np.eye(3)
-    m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
-    return m
+    return matrix_to_quaternion(np.asarray(r, dtype=np.float64))
 
 
 def camera_rays(kind: str, h: int, w: int, fov_deg: float) -> tuple[np.ndarray, np.ndarray, float]:
     """Rays (h, w, 3) (OpenCV frame), validity (h, w) and native log aspect of a camera whose full
     native image is resized anisotropically to (h, w). ``kind``: "pinhole" (native 4:3, horizontal
     FoV), "fisheye" (equidistant circular image inscribed in a 1:1 frame, FoV of the circle) or
-    "equirect" (full 360 x 180 panorama, native 2:1)."""
-    u = (np.arange(w) + 0.5) / w - 0.5
-    v = (np.arange(h) + 0.5) / h - 0.5
-    uu, vv = np.meshgrid(u, v)
+    "equirect" (full 360 x 180 panorama, native 2:1). The models are ``lenscope.camera_models``'."""
+    cx, cy = centred(w, h)
     if kind == "pinhole":
         tx = math.tan(math.radians(fov_deg) / 2)
-        ray = np.stack([2 * uu * tx, 2 * vv * tx * 0.75, np.ones_like(uu)], -1)
-        return ray / np.linalg.norm(ray, axis=-1, keepdims=True), np.ones((h, w), bool), math.log(4 / 3)
+        rays, _ = Pinhole(width=w, height=h, fx=w / (2 * tx), fy=h / (1.5 * tx), cx=cx, cy=cy).ray_grid()
+        return rays, np.ones((h, w), bool), math.log(4 / 3)
     if kind == "fisheye":
-        x, y = 2 * uu, 2 * vv
-        r = np.hypot(x, y)
-        theta = np.minimum(r, 1.0) * math.radians(fov_deg) / 2
-        s = np.sin(theta) / np.maximum(r, 1e-12)
-        ray = np.stack([s * x, s * y, np.cos(theta)], -1)
-        return ray, r <= 1.0, 0.0
+        fov = math.radians(fov_deg)
+        cam = Fisheye624(width=w, height=h, fx=w / fov, fy=h / fov, cx=cx, cy=cy, max_fov_deg=fov_deg)
+        pix = cam.pixel_grid()
+        c = np.array([cx, cy])
+        r = np.linalg.norm((pix - c) / (np.array([w, h]) / 2), axis=-1)  # 1 on the image circle
+        # pixels outside the circle keep the ray of the rim point in their direction (a smooth ray field)
+        rays, _ = cam.unproject(c + (pix - c) / np.maximum(r, 1.0)[..., None])
+        return rays, r <= 1.0, 0.0
     if kind == "equirect":
-        lon, lat = 2 * math.pi * uu, -math.pi * vv
-        ray = np.stack([np.cos(lat) * np.sin(lon), -np.sin(lat), np.cos(lat) * np.cos(lon)], -1)
-        return ray, np.ones((h, w), bool), math.log(2.0)
+        rays, _ = Equirectangular(width=w, height=h).ray_grid()
+        return rays, np.ones((h, w), bool), math.log(2.0)
     raise ValueError(f"kind must be pinhole, fisheye or equirect, got {kind!r}")
 
 
@@ -146,8 +121,8 @@ def box_room_view(room: BoxRoom, c2w: np.ndarray, kind: str, h: int, w: int, fov
 def random_pose(rng: np.random.Generator, room: BoxRoom, margin: float = 0.5, pitch_deg: float = 20.0,
                 roll_deg: float = 10.0) -> np.ndarray:
     """A camera-to-world 4x4 inside ``room``: random yaw, pitch within ``pitch_deg``, roll within ``roll_deg``."""
-    rot = (_axis_rot(2, rng.uniform(-math.pi, math.pi)) @ _axis_rot(1, math.radians(rng.uniform(-pitch_deg, pitch_deg)))
-           @ _axis_rot(0, math.radians(rng.uniform(-roll_deg, roll_deg))) @ _R_BASE)
+    rot = (axis_angle(_AXES[2], rng.uniform(-math.pi, math.pi)) @ axis_angle(_AXES[1], math.radians(rng.uniform(-pitch_deg, pitch_deg)))
+           @ axis_angle(_AXES[0], math.radians(rng.uniform(-roll_deg, roll_deg))) @ _R_BASE)
     t = rng.uniform(-(room.ext - margin), room.ext - margin)
     out = np.eye(4)
     out[:3, :3], out[:3, 3] = rot, t

@@ -57,7 +57,8 @@ class TupleConfig:
     repair_fractions: tuple[float, ...] = (0.5, 0.8, 1.0)  #: repair steps, of the remaining way
     redraws: int = 1  #: full redraws of a rejected tuple before the fallback
     fallback_tau: float = TAU_FALLBACK  #: walk threshold of the unaugmented fallback
-    step: int = 8  #: coarse-map lattice step (px) of the resampler
+    step: int = 4  #: coarse-map lattice step (px of the native view; 8 px of its 2x grid) of the final views
+    check_step: int = 4  #: coarse-map lattice step (px) of the 96 px check views
     manifold: ManifoldConfig = field(default_factory=ManifoldConfig)  #: the camera manifold
     optics: OpticsConfig = field(default_factory=OpticsConfig)  #: the optics layer
     weight_clip: tuple[float, float] = (0.05, 20.0)  #: clip of the solid-angle weights
@@ -164,7 +165,11 @@ def solid_angle_weights(rays: np.ndarray, valid: np.ndarray, clip: tuple[float, 
         n[hi] += ok
         return acc / np.maximum(n, np.float32(1.0))[..., None]
 
-    a, b = deriv(1), deriv(0)
+    if v.all():
+        # every neighbour valid: central differences inside, one-sided at the border
+        a, b = np.gradient(r, axis=1), np.gradient(r, axis=0)
+    else:
+        a, b = deriv(1), deriv(0)
     cx = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
     cy = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     cz = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
@@ -189,7 +194,7 @@ def _check_view(pano_low: Panorama, draw: CameraDraw, R_view: np.ndarray, pose: 
     d96 = with_resolution(draw, config.check_long_side)
     R = pose[:3, :3].T @ R_view
     # the paper's check: 96 px, 2x supersampled depth/mask (valid-aware reduction, no blending)
-    out = resample(pano_low, d96.camera, R, supersample=config.supersample, step=4, with_rays=True,
+    out = resample(pano_low, d96.camera, R, supersample=config.supersample, step=config.check_step, with_rays=True,
                    depth_mode="supersample")
     return CheckView(d96.camera, out["rays"], out["depth"], out["mask"], R_view, pose[:3, 3].copy())
 
@@ -324,9 +329,12 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
         v["cam_quat"] = (q if q[0] >= 0 else -q).astype(np.float32)
         v["cam_t"] = tr.astype(np.float32)
         m = v["mask"]
-        X = (v["rays"][m] * v["depth"][m, None]) @ Rr.T.astype(np.float32) + tr.astype(np.float32)
-        pts_sum += float(np.sqrt(np.einsum("ij,ij->i", X, X)).sum(dtype=np.float64))
-        pts_n += int(m.sum())
+        # |R d r + t| = sqrt(d^2 + 2 d <r, R^T t> + |t|^2) for unit r: no per-pixel 3-vectors
+        d = v["depth"]
+        q = v["rays"] @ (Rr.T @ tr).astype(np.float32)
+        n2 = d * (d + np.float32(2.0) * q) + np.float32(tr @ tr)
+        pts_sum += float(np.sqrt(np.maximum(n2[m], np.float32(0.0))).sum(dtype=np.float64))
+        pts_n += int(np.count_nonzero(m))
         views.append(v)
     scale = pts_sum / pts_n if pts_n else 1.0
     record = {

@@ -12,6 +12,8 @@ import json
 
 import numpy as np
 
+from lenscope.camera_models import Equirectangular
+from lenscope.camera_models.rotations import look_at
 from lenscope.generator.materials import sample_material
 
 #: Emission colours of the six faces (linear RGB) when emissive.
@@ -149,19 +151,15 @@ def save_inputs(directory, spec: dict, mesh: dict) -> tuple[str, str]:
 
 
 def equirect_rays(width: int, height: int) -> np.ndarray:
-    """Unit rays (H, W, 3) in the OpenCV camera frame at pixel centres (docs/conventions.md)."""
-    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
-    lon = 2.0 * np.pi * ((u + 0.5) / width - 0.5)
-    lat = np.pi * (0.5 - (v + 0.5) / height)
-    return np.stack([np.cos(lat) * np.sin(lon), -np.sin(lat), np.cos(lat) * np.cos(lon)], axis=-1)
+    """Unit rays (H, W, 3) in the OpenCV camera frame at pixel centres (docs/conventions.md): the
+    ray grid of ``lenscope.camera_models.Equirectangular``."""
+    return Equirectangular(width=width, height=height).ray_grid()[0]
 
 
 def look_pose(position, yaw_deg: float) -> np.ndarray:
     """Gravity-aligned OpenCV camera-to-world pose at ``position`` looking along azimuth ``yaw_deg`` (from +X to +Y)."""
     th = np.deg2rad(yaw_deg)
-    fwd = np.array([np.cos(th), np.sin(th), 0.0])
-    down = np.array([0.0, 0.0, -1.0])
-    right = np.cross(down, fwd)
     c2w = np.eye(4)
-    c2w[:3, 0], c2w[:3, 1], c2w[:3, 2], c2w[:3, 3] = right, down, fwd, np.asarray(position, dtype=np.float64)
+    c2w[:3, :3] = look_at(np.array([np.cos(th), np.sin(th), 0.0]))
+    c2w[:3, 3] = np.asarray(position, dtype=np.float64)
     return c2w

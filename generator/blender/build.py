@@ -17,11 +17,12 @@ from pathlib import Path
 import bpy
 import numpy as np
 
+from lenscope.colour import luminance
 from lenscope.errors import UserError
 from lenscope.generator.blender.lights import make_light, make_world
 from lenscope.generator.blender.materials import make_material
 from lenscope.generator.blender.render import apply_settings, ensure_camera, render_equirect, select_device
-from lenscope.generator.exposure import exposure_scale, luminance
+from lenscope.generator.exposure import exposure_scale
 from lenscope.generator.presets import RenderSettings
 
 MESH_FIELDS = ("vertices", "faces", "uv", "face_object", "face_material", "face_semantic", "face_solid", "objects")

@@ -8,7 +8,8 @@ mapping of docs/conventions.md (centre column along OpenCV +z, right = +x, top r
 
 Outputs per pose ``out_dir/<name>/``: ``rgb.exr`` (scene-linear Rec.709, half float, channels R, G, B)
 and, when asked, ``cycles_depth.exr`` (Cycles' own radial depth pass, float32 channel Z, metres;
-filtered at depth edges and 1e10 for the sky: tests only, exact depth comes from ray casts).
+not blended at depth edges in Blender 5.0.1 (docs/rendering_cycles.md), 1e10 for the sky; tests only,
+exact depth comes from ray casts).
 Each file is written atomically.
 """
 
@@ -25,8 +26,8 @@ import numpy as np
 from mathutils import Matrix
 
 from lenscope.atomic import write_bytes
+from lenscope.colour import to_display_srgb8
 from lenscope.errors import UserError
-from lenscope.generator.exposure import tonemap_srgb
 from lenscope.generator.presets import RenderSettings
 from lenscope.shards.exr import write_exr
 
@@ -233,7 +234,7 @@ def render_preview(blend_path: str | os.PathLike, c2w: np.ndarray | None, out_pn
     """Render a small equirectangular preview and write it as a tone-mapped sRGB PNG.
 
     ``c2w`` None uses the scene's probe pose. The exposure rule is already in the scene's emitters;
-    the PNG is clip + sRGB transfer. Returns the scene-linear RGB (H, W, 3).
+    the PNG is ``lenscope.colour.to_display_srgb8`` (clip + sRGB transfer). Returns the scene-linear RGB (H, W, 3).
     """
     from PIL import Image
     import io
@@ -246,6 +247,6 @@ def render_preview(blend_path: str | os.PathLike, c2w: np.ndarray | None, out_pn
     pose = default_preview_pose(scene) if c2w is None else np.asarray(c2w, dtype=np.float64)
     rgb, _ = render_equirect(scene, pose)
     buf = io.BytesIO()
-    Image.fromarray(tonemap_srgb(rgb)).save(buf, format="PNG")
+    Image.fromarray(to_display_srgb8(rgb)).save(buf, format="PNG")
     write_bytes(out_png, buf.getvalue())
     return rgb

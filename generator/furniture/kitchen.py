@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from . import _geometry as g
 from .base import METAL, WOOD, FurnitureType, Part, Surface, choice, register, uniform
-from .storage import FRONT, HANDLES, fronts
+from .storage import FRONT, HANDLES, case_parts, fronts
 
 CASE = WOOD + ("metal_painted", "plastic")
 WORKTOP = ("wood_oak", "wood_walnut", "marble", "concrete", "tiles", "metal_brushed", "plastic")
@@ -173,10 +173,7 @@ class KitchenWallCabinet(FurnitureType):
             panels, knobs = fronts(-w / 2, w / 2, 0.0, h, d / 2, 2 if h > 0.7 else 1, True, p["handle"])
         else:
             panels, knobs = fronts(-w / 2, w / 2, 0.0, h, d / 2, p["doors"], False, p["handle"])
-        parts = [Part("body", body, "body"), Part("fronts", g.merge(panels), "fronts")]
-        if knobs:
-            parts.append(Part("handles", g.merge(knobs), "handles"))
-        return parts
+        return case_parts(body, panels, knobs)
 
 
 @register

@@ -67,6 +67,22 @@ def base_legs(w: float, d: float, style: str, h: float, size: float = 0.035) -> 
     return out
 
 
+def case_parts(body, panels: list, knobs: list, legs: list = ()) -> list[Part]:
+    """The parts of a carcass with fronts: ``body`` (a mesh), fronts, then handles and legs where there are any."""
+    parts = [Part("body", body, "body"), Part("fronts", g.merge(panels), "fronts")]
+    if knobs:
+        parts.append(Part("handles", g.merge(knobs), "handles"))
+    if legs:
+        parts.append(Part("legs", g.merge(legs), "legs"))
+    return parts
+
+
+def top_surface(p: dict) -> list[Surface]:
+    """The support surface on top of a carcass of ``p["width"] x p["depth"]``, 2 cm in from the edges and the front zone."""
+    w, d = p["width"], p["depth"]
+    return [Surface(z=p["height"], rect=(-w / 2 + 0.02, -d / 2 + 0.02, w / 2 - 0.02, d / 2 - FRONT))]
+
+
 CASE = WOOD + ("metal_painted", "plastic")
 
 
@@ -98,17 +114,10 @@ class Nightstand(FurnitureType):
             panels, knobs = fronts(-w / 2, w / 2, bh, h - 0.02, d / 2, n, True, p["handle"])
         else:  # open niche with a door-less shelf: a front lip
             panels, knobs = fronts(-w / 2, w / 2, bh, bh + (h - bh) * 0.45, d / 2, 1, True, p["handle"])
-        parts = [Part("body", g.merge(body), "body"), Part("fronts", g.merge(panels), "fronts")]
-        if knobs:
-            parts.append(Part("handles", g.merge(knobs), "handles"))
-        legs = base_legs(w, d, p["base"], bh)
-        if legs:
-            parts.append(Part("legs", g.merge(legs), "legs"))
-        return parts
+        return case_parts(g.merge(body), panels, knobs, base_legs(w, d, p["base"], bh))
 
     def surfaces(self, p):
-        w, d = p["width"], p["depth"]
-        return [Surface(z=p["height"], rect=(-w / 2 + 0.02, -d / 2 + 0.02, w / 2 - 0.02, d / 2 - FRONT))]
+        return top_surface(p)
 
 
 @register
@@ -151,17 +160,10 @@ class Sideboard(FurnitureType):
         pa, kn = fronts(-w / 2, w / 2, bh, top_z, d / 2, p["doors"], False, p["handle"])
         panels += pa
         knobs += kn
-        parts = [Part("body", body, "body"), Part("fronts", g.merge(panels), "fronts")]
-        if knobs:
-            parts.append(Part("handles", g.merge(knobs), "handles"))
-        legs = base_legs(w, d, p["base"], bh)
-        if legs:
-            parts.append(Part("legs", g.merge(legs), "legs"))
-        return parts
+        return case_parts(body, panels, knobs, base_legs(w, d, p["base"], bh))
 
     def surfaces(self, p):
-        w, d = p["width"], p["depth"]
-        return [Surface(z=p["height"], rect=(-w / 2 + 0.02, -d / 2 + 0.02, w / 2 - 0.02, d / 2 - FRONT))]
+        return top_surface(p)
 
 
 @register
@@ -205,13 +207,7 @@ class Wardrobe(FurnitureType):
         pa, kn = fronts(-w / 2, w / 2, z0, top, d / 2, p["doors"], False, p["handle"])
         panels += pa
         knobs += kn
-        parts = [Part("body", g.merge(body), "body"), Part("fronts", g.merge(panels), "fronts")]
-        if knobs:
-            parts.append(Part("handles", g.merge(knobs), "handles"))
-        legs = base_legs(w, d, p["base"], bh, 0.05)
-        if legs:
-            parts.append(Part("legs", g.merge(legs), "legs"))
-        return parts
+        return case_parts(g.merge(body), panels, knobs, base_legs(w, d, p["base"], bh, 0.05))
 
 
 def book_meshes(x0: float, x1: float, y0: float, y1: float, z0: float, z_max: float, seed: int,
@@ -437,13 +433,7 @@ class OfficeCabinet(FurnitureType):
             panels, knobs = fronts(-w / 2, w / 2, z0, h - 0.01, d / 2, p["drawers"], True, p["handle"])
         else:
             panels, knobs = fronts(-w / 2, w / 2, z0, h - 0.01, d / 2, p["doors"], False, p["handle"])
-        parts = [Part("body", g.merge(body), "body"), Part("fronts", g.merge(panels), "fronts")]
-        if knobs:
-            parts.append(Part("handles", g.merge(knobs), "handles"))
-        return parts
+        return case_parts(g.merge(body), panels, knobs)
 
     def surfaces(self, p):
-        if p["height"] > 1.4:
-            return []
-        w, d = p["width"], p["depth"]
-        return [Surface(z=p["height"], rect=(-w / 2 + 0.02, -d / 2 + 0.02, w / 2 - 0.02, d / 2 - FRONT))]
+        return [] if p["height"] > 1.4 else top_surface(p)

@@ -93,3 +93,31 @@ def test_a_source_with_the_wrong_shape_is_refused(zstd_and_zip, tmp_path) -> Non
     with pytest.raises(UserError, match="0001/depth.exr"):
         write_shard([d], tmp_path / "out" / "x.tar")
     assert not (tmp_path / "out").exists() or list((tmp_path / "out").iterdir()) == []
+
+
+def test_mmap_reader_checks_in_place(shard_path, shard_copy) -> None:
+    ref = ShardReader(shard_path).read("scene-b", [0, 3], ("rgb", "depth", "mask"), level=0)
+    with ShardReader(shard_path, mmap=True) as r:
+        got = r.read("scene-b", [0, 3], ("rgb", "depth", "mask"), level=0)
+        for k in ref:
+            np.testing.assert_array_equal(got[k], ref[k])
+    e = next(e for e in json.loads(open(str(shard_copy) + fmt.SIDECAR_SUFFIX).read())["members"]
+             if e["name"] == "scene-a.0001.depth.exr")
+    with open(shard_copy, "r+b") as f:
+        f.seek(e["offset"] + 7)
+        b = f.read(1)
+        f.seek(e["offset"] + 7)
+        f.write(bytes([b[0] ^ 1]))
+    with pytest.raises(IntegrityError, match=r"scene-a\.0001\.depth\.exr.*xxh3_128"):
+        ShardReader(shard_copy, mmap=True).read("scene-a", [1], ("depth",))
+    with pytest.raises(ValueError, match="mmap"):
+        ShardReader("memory://lenscope-test/none.tar", mmap=True)
+
+
+def test_write_exr_defaults_to_the_shard_codec(tmp_path) -> None:
+    """Renders written with the default compression are the ones the shard writer can copy."""
+    from lenscope.shards.exr import decode_exr
+
+    write_exr(tmp_path / "d.exr", {"Z": np.ones((8, 16), np.float32)})
+    assert decode_exr(tmp_path / "d.exr")[1].compression == fmt.EXR_COMPRESSION["depth"]
+    assert set(fmt.EXR_COMPRESSION.values()) == {decode_exr(tmp_path / "d.exr")[1].compression}

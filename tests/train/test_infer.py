@@ -16,12 +16,7 @@ from lenscope.train.model import build_model
 from lenscope.train.trainer import BoxRoom, box_room_view, random_pose
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 
 
 def test_bucket_closest_to_the_mean_log_aspect():

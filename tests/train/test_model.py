@@ -11,13 +11,7 @@ from lenscope.train.model import (LenscopeMapAnything, build_model, count_parame
 from lenscope.train.trainer import SyntheticStream
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Two cores shared by many processes: one intra-op thread avoids oversubscription stalls."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 
 
 def _batch():

@@ -180,3 +180,21 @@ def test_torch_path_matches_numpy():
             # float32 maps on the device against float64 maps and OpenCV's 1/32 px weights
             assert np.percentile(diff, 99) < 0.015 and diff.max() < 0.1
             assert np.mean(np.isclose(a["depth"][both], b["depth"].numpy()[both], rtol=1e-4)) > 0.97
+
+
+@pytest.mark.parametrize("cam", _cameras(), ids=lambda c: type(c).__name__)
+def test_supersampled_maps_share_one_lattice_and_match_exact(cam):
+    # one lattice serves the 1x and the 2x maps; seam cells are interpolated through the shifted cut
+    W, H = 1024, 512
+    R = roll_tilt_matrix(7.0, 9.0, -90.0) @ look_at(np.array([0.3, -0.2, -1.0]))  # looks across the seam
+    m1, v1, r1, m2, v2 = rs.supersampled_maps(cam, R, W, H, step=4, tol1_px=0.25, tol2_px=0.1, want_rays=True)
+    e1, ev1, er1 = rs.view_maps(cam, R, W, H, exact=True, want_rays=True)
+    e2, ev2, _ = rs.view_maps(cam.resized(2 * cam.width, 2 * cam.height), R, W, H, exact=True)
+    for m, v, e, ev, tol in ((m1, v1, e1, ev1, 0.26), (m2, v2, e2, ev2, 0.11)):
+        assert (v != ev).mean() < 1e-3
+        both = v & ev
+        du = np.abs(m[..., 0] - e[..., 0])
+        du = np.minimum(du, W - du)
+        assert np.hypot(du, m[..., 1] - e[..., 1])[both].max() <= tol
+        assert m[..., 0].min() >= -0.5 - 1e-3 and m[..., 0].max() <= W - 0.5 + 1e-3
+    np.testing.assert_allclose(r1[v1 & ev1], er1[v1 & ev1], atol=1e-3)

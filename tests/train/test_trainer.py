@@ -13,13 +13,7 @@ from lenscope.train.trainer import SyntheticStream, Trainer, param_groups
 from lenscope.train.model import build_model
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Two cores shared by many processes: one intra-op thread avoids oversubscription stalls."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 
 
 def _cfg(out, steps, **data):
