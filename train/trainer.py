@@ -27,6 +27,7 @@ from lenscope.atomic import write_text
 from lenscope.camera_models import Equirectangular, Fisheye624, Pinhole
 from lenscope.camera_models.base import centred
 from lenscope.camera_models.rotations import axis_angle, look_at, matrix_to_quaternion
+from lenscope.colour import srgb_oetf
 from lenscope.errors import UserError
 from lenscope.train.checkpoint import (check_fingerprint, checkpoint_path, latest_checkpoint, load_checkpoint,
                                        prune_checkpoints, save_checkpoint)
@@ -105,7 +106,7 @@ class BoxRoom:
         b = np.take_along_axis(hit, ((axis + 2) % 3)[..., None], -1)[..., 0]
         f = self.freq[face]
         pattern = 0.7 + 0.3 * np.sin(2 * math.pi * f * a) * np.cos(2 * math.pi * f * b)
-        rgb = np.clip(self.colours[face] * pattern[..., None], 0, 1) ** (1 / 2.2)
+        rgb = srgb_oetf(self.colours[face] * pattern[..., None]).astype(np.float64)
         return t, rgb
 
 

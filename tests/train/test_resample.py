@@ -198,3 +198,19 @@ def test_supersampled_maps_share_one_lattice_and_match_exact(cam):
         assert np.hypot(du, m[..., 1] - e[..., 1])[both].max() <= tol
         assert m[..., 0].min() >= -0.5 - 1e-3 and m[..., 0].max() <= W - 0.5 + 1e-3
     np.testing.assert_allclose(r1[v1 & ev1], er1[v1 & ev1], atol=1e-3)
+
+
+def test_supersampled_maps_with_random_manifold_draws():
+    rng = np.random.default_rng(3)
+    W, H = 1536, 768
+    for _ in range(8):
+        d = sample_camera(rng, long_side=128)
+        R = look_at(rng.normal(size=3)) @ roll_tilt_matrix(*rng.uniform(-40, 40, 2), 0.0)
+        m1, v1, _, m2, v2 = rs.supersampled_maps(d.camera, R, W, H, step=4)
+        cam2 = d.camera.resized(2 * d.camera.width, 2 * d.camera.height)
+        for cam, m, v, tol in ((d.camera, m1, v1, 0.26), (cam2, m2, v2, 0.11)):
+            e, ev, _ = rs.view_maps(cam, R, W, H, exact=True)
+            assert (v != ev).mean() < 1e-3
+            du = np.abs(m[..., 0] - e[..., 0])
+            du = np.minimum(du, W - du)
+            assert np.hypot(du, m[..., 1] - e[..., 1])[v & ev].max() <= tol
