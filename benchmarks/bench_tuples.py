@@ -14,6 +14,12 @@ or when called by hand.
 
 from __future__ import annotations
 
+import os
+
+# one core means one BLAS thread too: OpenBLAS otherwise spreads small products over every core
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
 import sys
 import tempfile
 import time
@@ -36,12 +42,20 @@ def _shard(root: Path, n_poses: int = 4) -> Path:
     return make_shard(root, n_scenes=1, n_poses=n_poses, width=PANO_W)
 
 
-def _time(fn, n: int) -> float:
+CPU: dict[str, float] = {}  #: CPU seconds per call (time.process_time) of the last _time of each label
+
+
+def _time(fn, n: int, label: str | None = None) -> float:
+    """Wall seconds per call (after one warm-up call); CPU seconds per call go to ``CPU[label]``."""
     fn()
+    c = time.process_time()
     t = time.perf_counter()
     for _ in range(n):
         fn()
-    return (time.perf_counter() - t) / n
+    wall = (time.perf_counter() - t) / n
+    if label:
+        CPU[label] = (time.process_time() - c) / n
+    return wall
 
 
 def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
@@ -54,7 +68,7 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
     from lenscope.train import resample as rs
     from lenscope.train.buckets import resize_view
     from lenscope.train.optics import apply_optics
-    from lenscope.train.tuples import PanoramaCache, TupleConfig, make_tuple
+    from lenscope.train.tuples import PanoramaCache, TupleConfig, make_tuple, solid_angle_weights
 
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
@@ -65,11 +79,13 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
     cache = PanoramaCache(2 << 30)
     make_tuple(reader, scene, np.random.default_rng(0), cfg, K=4, bucket=(392, 518), cache=cache)  # warm caches
     recs = []
+    c = time.process_time()
     t = time.perf_counter()
     for i in range(N_TUPLES):
         _, rec = make_tuple(reader, scene, np.random.default_rng(1000 + i), cfg, K=4, bucket=(392, 518), cache=cache)
         recs.append(rec)
     engine = 4 * N_TUPLES / (time.perf_counter() - t)
+    CPU["engine"] = (time.process_time() - c) / (4 * N_TUPLES)
 
     arr = reader.read(scene, [0], level=0)
     pano_np = arr["rgb"][0]
@@ -84,33 +100,43 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
         fr[0] += 1
         return rs.resample(pano, d.camera, np.eye(3), supersample=2, with_rays=True)
 
-    t_final = _time(final, 16)
-    t_pin = _time(lambda: rs.resample(pano, pin, np.eye(3), supersample=2, with_rays=True), 8)
+    t_final = _time(final, 16, "final")
+    t_pin = _time(lambda: rs.resample(pano, pin, np.eye(3), supersample=2, with_rays=True), 8, "pin")
     out = rs.resample(pano, pin, np.eye(3), supersample=2, with_rays=True)
-    t_optics = _time(lambda: apply_optics(out["rgb"], out["rays"], out["mask"], np.random.default_rng(1)), 8)
+    t_optics = _time(lambda: apply_optics(out["rgb"], out["rays"], out["mask"], np.random.default_rng(1)), 8, "optics")
     view = {"rgb": out["rgb"], "rays": out["rays"], "depth": out["depth"], "mask": out["mask"]}
-    t_bucket = _time(lambda: resize_view(view, 294, 518), 8)
+    t_bucket = _time(lambda: resize_view(view, 294, 518), 8, "bucket")
+    t_w = _time(lambda: solid_angle_weights(out["rays"], out["valid"]), 8, "weights")
     hf, vf = 2 * np.degrees(np.arctan(259 / pin.fx)), 2 * np.degrees(np.arctan(196 / pin.fy))
-    t_e2p = _time(lambda: py360convert.e2p(pano_np, (hf, vf), 0.0, 0.0, (392, 518)), 4)
+    t_e2p = _time(lambda: py360convert.e2p(pano_np, (hf, vf), 0.0, 0.0, (392, 518)), 4, "e2p")
 
     def e2p_ss():
         big = py360convert.e2p(pano_np, (hf, vf), 0.0, 0.0, (784, 1036))
         return cv2.resize(big.astype(np.float32), (518, 392), interpolation=cv2.INTER_AREA)
 
-    t_e2p2 = _time(e2p_ss, 2)
+    t_e2p2 = _time(e2p_ss, 2, "e2p2")
     e2p = 1.0 / t_e2p
     fallback = sum(r["fallback"] for r in recs) / len(recs)
     repaired = sum(v["repair_steps"] > 0 for r in recs for v in r["views"]) / (4 * len(recs))
+    e2p_cpu = CPU["e2p"]
+
+    def row(what, wall, label, ref=True):
+        cpu = CPU[label]
+        return [what, f"{1 / wall:.2f}", f"{wall * 1e3:.1f}", f"{cpu * 1e3:.1f}",
+                f"{t_e2p / wall:.2f}x / {e2p_cpu / cpu:.2f}x" if ref else ""]
+
     rows = [
-        ["engine, whole tuples (K=4, 518x392, check + repair + optics + bucket)", f"{engine:.2f}", f"{engine / e2p:.2f}x"],
-        ["  final resample per view (manifold camera, 2x, RGB+depth+mask+rays)", f"{1 / t_final:.2f}", f"{t_e2p / t_final:.2f}x"],
-        ["  final resample per view (pinhole 80x63 deg, 2x, RGB+depth+mask+rays)", f"{1 / t_pin:.2f}", f"{t_e2p / t_pin:.2f}x"],
-        ["  optics per view", f"{1 / t_optics:.1f}", ""],
-        ["  bucket resize per view", f"{1 / t_bucket:.1f}", ""],
-        ["py360convert.e2p 518x392 RGB, 1x", f"{e2p:.2f}", "1.00x"],
-        ["py360convert.e2p 518x392 RGB, 2x supersampled", f"{1 / t_e2p2:.2f}", f"{t_e2p / t_e2p2:.2f}x"],
+        row("engine, whole tuples (K=4, 518x392, check + repair + optics + bucket)", 1 / engine, "engine"),
+        row("  final resample per view (manifold camera, 2x, RGB+depth+mask+rays)", t_final, "final"),
+        row("  final resample per view (pinhole 80x63 deg, 2x, RGB+depth+mask+rays)", t_pin, "pin"),
+        row("  optics per view", t_optics, "optics", False),
+        row("  bucket resize per view", t_bucket, "bucket", False),
+        row("  solid-angle weights per view", t_w, "weights", False),
+        row("py360convert.e2p 518x392 RGB, 1x", t_e2p, "e2p"),
+        row("py360convert.e2p 518x392 RGB, 2x supersampled", t_e2p2, "e2p2"),
     ]
-    return rows, {"fallback": fallback, "repaired_views": repaired, "engine": engine, "e2p": e2p}
+    return rows, {"fallback": fallback, "repaired_views": repaired, "engine": engine, "e2p": e2p,
+                  "engine_cpu": CPU["engine"], "e2p_cpu": e2p_cpu}
 
 
 def bench_cuda(n: int = 50) -> list[list[object]]:
@@ -145,16 +171,17 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory(prefix="lenscope-bench-tuples-") as tmp:
         rows, info = bench_cpu(Path(tmp))
-    import os
-
-    load = os.getloadavg()[0]
-    body = [f"Machine: {machine()}; one core (torch and OpenCV at 1 thread); load average {load:.1f} "
+    load = os.getloadavg()
+    body = [f"Machine: {machine()}; one core (torch and OpenCV at 1 thread); load average {load[0]:.1f} "
+            f"(5 min {load[1]:.1f}) "
             "during the run (other jobs shared the cores: absolute numbers are pessimistic, the ratios "
             "to e2p come from the same run).", "",
-            table(["what", "views/s per core", "vs e2p 1x"], rows), "",
+            table(["what", "views/s (wall)", "ms/view wall", "ms/view CPU", "vs e2p 1x (wall / CPU)"], rows), "",
             f"Engine tuples: {N_TUPLES} x K=4 from one real shard of synthetic 3072x1536 panoramas; "
             f"fallback share {100 * info['fallback']:.0f}%, repaired views {100 * info['repaired_views']:.0f}%. "
-            f"Target: 10x e2p; measured {info['engine'] / info['e2p']:.2f}x for whole tuples."]
+            f"Target: 10x e2p; measured {info['engine'] / info['e2p']:.2f}x for whole tuples by wall time, "
+            f"{info['e2p_cpu'] / info['engine_cpu']:.2f}x by CPU time (time.process_time per view: "
+            f"engine {info['engine_cpu'] * 1e3:.1f} ms, e2p {info['e2p_cpu'] * 1e3:.1f} ms)."]
     if torch.cuda.is_available():
         body += ["", table(["GPU path", "views/s", "per view"], bench_cuda())]
     else:

@@ -143,8 +143,8 @@ def verify_scene(seed: int, out: str | Path = "out", *, workdir: str | Path | No
 
 
 def format_rows(rows: list[Row]) -> str:
-    out = [f"{'category':<14}{'files':>6}{'same':>6}  {'status':<6}detail"]
-    out += [f"{r.category:<14}{r.files:>6}{r.identical:>6}  {r.status:<6}{r.detail}" for r in rows]
+    out = [f"{'category':<14}{'files':>6}{'same':>6}  {'status':<8}detail"]
+    out += [f"{r.category:<14}{r.files:>6}{r.identical:>6}  {r.status:<8}{r.detail}" for r in rows]
     return "\n".join(out)
 
 

@@ -17,7 +17,7 @@ import numpy as np
 import trimesh
 
 from lenscope.atomic import write_json
-from lenscope.shards.exr import write_exr
+from lenscope.shards.exr import DEFAULT_COMPRESSION, write_exr
 
 WALL = 0.10
 #: camera-to-world rotation of a level camera looking along world +X (docs/conventions.md)
@@ -151,6 +151,20 @@ def write_mask_png(path: str | os.PathLike, mask: np.ndarray) -> None:
     write_bytes(path, buf.getvalue())
 
 
+def write_render(directory: str | os.PathLike, rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray,
+                 rays: np.ndarray | None = None, compression: str = DEFAULT_COMPRESSION) -> None:
+    """One pose's files of a scene directory (docs/architecture.md) in ``directory``, each atomic:
+    ``rgb.exr`` (half R, G, B), ``depth.exr`` (float32 Z), ``rays.exr`` (X, Y, Z; only when ``rays``
+    is given) and ``mask.png`` (0/255)."""
+    r = Path(directory)
+    r.mkdir(parents=True, exist_ok=True)
+    write_exr(r / "rgb.exr", {c: rgb[..., j].astype(np.float16) for j, c in enumerate("RGB")}, compression)
+    write_exr(r / "depth.exr", {"Z": depth}, compression)
+    if rays is not None:
+        write_exr(r / "rays.exr", {c: rays[..., j] for j, c in enumerate("XYZ")}, compression)
+    write_mask_png(r / "mask.png", mask)
+
+
 def _free_centres(rng: np.random.Generator, n: int, length: float, depth: float, wall_x: float | None,
                   boxes: list[tuple]) -> np.ndarray:
     """``n`` camera centres in free space: 0.3 m from walls and furniture, 1.2-1.7 m high."""
@@ -203,13 +217,7 @@ def make_scene_dir(root: str | os.PathLike, name: str, *, width: int = 64, heigh
         {"index": i, "room": int(wall_x is not None and c[0] > wall_x), "c2w": np.round(p, 12).tolist()} for i, (p, c) in enumerate(zip(poses, centres))]})
     for i, c2w in enumerate(poses):
         rgb, dep, mask, rays = render_panorama(mesh, face_solid, c2w, width, height, rng, albedo, light)
-        r = d / "renders" / f"{i:04d}"
-        r.mkdir(parents=True, exist_ok=True)
-        write_exr(r / "rgb.exr", {c: rgb[..., j].astype(np.float16) for j, c in enumerate("RGB")}, exr_compression)
-        write_exr(r / "depth.exr", {"Z": dep}, exr_compression)
-        if rays_file:
-            write_exr(r / "rays.exr", {c: rays[..., j] for j, c in enumerate("XYZ")}, exr_compression)
-        write_mask_png(r / "mask.png", mask)
+        write_render(d / "renders" / f"{i:04d}", rgb, dep, mask, rays if rays_file else None, exr_compression)
     if covisibility:
         np.save(d / "covisibility.npy", offline_covisibility(vertices, faces, face_solid, centres, seed=seed))
     write_json(d / "scene.json", {

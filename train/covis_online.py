@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from lenscope.train.resample import rotate_rows
+
 ANGLE_DEG = 3.6
 ABS_TOL = 0.10
 REL_TOL = 0.05
@@ -52,8 +54,8 @@ def directional_covisibility(vi: CheckView, vj: CheckView, angle_deg: float = AN
     if n == 0:
         return 0.0
     P = vi.rays[m].astype(np.float64) * vi.depth[m, None].astype(np.float64)
-    X = P @ vi.R.T + vi.t
-    Y = (X - vj.t) @ vj.R  # R_j^T (X - t_j), row form
+    X = rotate_rows(P, vi.R) + vi.t
+    Y = rotate_rows(X - vj.t, vj.R.T)  # R_j^T (X - t_j), row form
     ny = np.linalg.norm(Y, axis=-1)
     pix, ok = vj.camera.project(Y)
     ok = np.asarray(ok, dtype=bool) & (ny > 1e-9)

@@ -29,10 +29,9 @@ from lenscope.train import buckets as bk
 from lenscope.train.detector import PanoDetection, detect_panorama
 from lenscope.train.model import LenscopeMapAnything, ModelConfig, build_model, load_checkpoint_by_name, model_config
 from lenscope.train.model import quat_to_rotmat
+from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD
 
 POSES_FORMAT = "lenscope-poses/1"
-_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
-_STD = np.array([0.229, 0.224, 0.225], np.float32)
 
 
 def read_image(path: str | Path) -> np.ndarray:
@@ -70,7 +69,7 @@ def prepare(images: list[np.ndarray], bucket: tuple[int, int] | None = None, buc
     aspects = [native_aspect(im, d) for im, d in zip(images, dets)]
     h, w = bucket or choose_bucket(aspects, scale=bucket_scale)
     resized = [cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA) for im in images]
-    img = np.stack([(r - _MEAN) / _STD for r in resized]).transpose(0, 3, 1, 2)
+    img = np.stack([(r - IMAGENET_MEAN) / IMAGENET_STD for r in resized]).transpose(0, 3, 1, 2)
     return {"img": torch.from_numpy(np.ascontiguousarray(img)).float()[None],
             "aspect": torch.tensor([aspects], dtype=torch.float32),
             "is_pano": torch.tensor([[d.is_pano for d in dets]]),

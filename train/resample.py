@@ -85,6 +85,16 @@ def prepare_panorama(rgb: np.ndarray | None = None, depth: np.ndarray | None = N
     return Panorama(prgb, pdep, W, H)
 
 
+def rotate_rows(v: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``v @ R.T`` for (..., 3) rows, written out per component: no BLAS call, so no BLAS threads
+    (OpenBLAS spreads even (N, 3) x (3, 3) products over every core) and the same bytes whatever
+    the thread count."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([R[0, 0] * x + R[0, 1] * y + R[0, 2] * z,
+                     R[1, 0] * x + R[1, 1] * y + R[1, 2] * z,
+                     R[2, 0] * x + R[2, 1] * y + R[2, 2] * z], -1)
+
+
 def rays_to_equirect(rays: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
     """Unit rays (..., 3) in the panorama frame -> equirect pixel coordinates (u_e, v_e), float64."""
     x, y, z = rays[..., 0], rays[..., 1], rays[..., 2]
@@ -99,7 +109,7 @@ def _exact_map(camera: Any, R: np.ndarray, pix: np.ndarray, W: int, H: int):
     cam_rays = np.asarray(cam_rays, dtype=np.float64)
     valid = np.asarray(valid, dtype=bool) & np.isfinite(cam_rays).all(-1)
     cam_rays = np.where(valid[..., None], cam_rays, np.array([0.0, 0.0, 1.0]))
-    rays = cam_rays @ R.T
+    rays = rotate_rows(cam_rays, R)
     rays = rays / np.maximum(np.linalg.norm(rays, axis=-1, keepdims=True), 1e-12)
     ue, ve = rays_to_equirect(rays, W, H)
     return ue, ve, valid, cam_rays
@@ -245,15 +255,15 @@ def _grid_maps(lat: _Lattice, camera: Any, R: np.ndarray, W: int, H: int, factor
     iv = _cell_index(lat.h, factor, lat.step)
     muv = rays = None
     if want_maps:
-        seam = lat.seam & ~bad
-        if seam.any():
-            f = _upsample(lat, W, factor, slice(0, 3))
-            u = np.where(_expand(seam, iv, iu), np.mod(f[..., 2] + np.float32(0.5), np.float32(W)) - np.float32(0.5), f[..., 0])
-            muv = np.stack([u, f[..., 1]], -1)
-        else:
-            muv = np.ascontiguousarray(_upsample(lat, W, factor, slice(0, 2)))
+        muv = _upsample(lat, W, factor, slice(0, 2))
         if map_offset:
             muv += np.float32(map_offset)
+        seam = lat.seam & ~bad
+        if seam.any():
+            # seam cells: the longitude with the cut half a turn away, wrapped back per pixel
+            rs_, cs_ = np.nonzero(_expand(seam, iv, iu))
+            ua = _upsample(lat, W, factor, slice(2, 3))[rs_, cs_, 0]
+            muv[rs_, cs_, 0] = np.mod(ua + np.float32(0.5), np.float32(W)) + np.float32(map_offset - 0.5)
     if want_rays:
         rays = _upsample(lat, W, factor, slice(3, 6))
         rays = rays / np.maximum(np.sqrt(np.einsum("...i,...i->...", rays, rays))[..., None], np.float32(1e-12))

@@ -35,9 +35,8 @@ from lenscope.train.config import TrainConfig
 from lenscope.train.losses import reconstruction_loss, solid_angle_weights
 from lenscope.train.model import LenscopeMapAnything, build_model, load_checkpoint_by_name, model_config
 from lenscope.train.schedule import warmup_cosine
+from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD
 
-IMAGENET_MEAN = (0.485, 0.456, 0.406)
-IMAGENET_STD = (0.229, 0.224, 0.225)
 
 # ----------------------------------------------------------------------------------------------------
 # Synthetic box rooms: exact ray-cast geometry for CPU training and tests
@@ -45,11 +44,6 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 #: OpenCV camera axes of a camera looking along world +X, Z up (docs/conventions.md)
 _R_BASE = look_at(np.array([1.0, 0.0, 0.0]))
 _AXES = np.eye(3)
-
-
-def rotmat_to_quat(r: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) -> unit quaternions (..., 4) (w, x, y, z) with w >= 0."""
-    return matrix_to_quaternion(np.asarray(r, dtype=np.float64))
 
 
 def camera_rays(kind: str, h: int, w: int, fov_deg: float) -> tuple[np.ndarray, np.ndarray, float]:
@@ -122,8 +116,10 @@ def box_room_view(room: BoxRoom, c2w: np.ndarray, kind: str, h: int, w: int, fov
 def random_pose(rng: np.random.Generator, room: BoxRoom, margin: float = 0.5, pitch_deg: float = 20.0,
                 roll_deg: float = 10.0) -> np.ndarray:
     """A camera-to-world 4x4 inside ``room``: random yaw, pitch within ``pitch_deg``, roll within ``roll_deg``."""
-    rot = (axis_angle(_AXES[2], rng.uniform(-math.pi, math.pi)) @ axis_angle(_AXES[1], math.radians(rng.uniform(-pitch_deg, pitch_deg)))
-           @ axis_angle(_AXES[0], math.radians(rng.uniform(-roll_deg, roll_deg))) @ _R_BASE)
+    yaw = axis_angle(_AXES[2], rng.uniform(-math.pi, math.pi))
+    pitch = axis_angle(_AXES[1], math.radians(rng.uniform(-pitch_deg, pitch_deg)))
+    roll = axis_angle(_AXES[0], math.radians(rng.uniform(-roll_deg, roll_deg)))
+    rot = yaw @ pitch @ roll @ _R_BASE
     t = rng.uniform(-(room.ext - margin), room.ext - margin)
     out = np.eye(4)
     out[:3, :3], out[:3, 3] = rot, t
@@ -165,7 +161,7 @@ def box_room_batch(rng: np.random.Generator, batch_size: int, k: int, bucket: tu
         else:
             batch[name] = torch.tensor(vals).reshape(batch_size, k)
     batch["aspect"] = batch["aspect"].float()
-    batch["cam_quat"] = torch.from_numpy(rotmat_to_quat(batch["cam_R"].double().numpy())).float()
+    batch["cam_quat"] = torch.from_numpy(matrix_to_quaternion(batch["cam_R"].double().numpy())).float()
     batch["weights"] = solid_angle_weights(batch["rays"])
     x = torch.einsum("bkij,bkhwj->bkhwi", batch["cam_R"], batch["depth"][..., None] * batch["rays"]) \
         + batch["cam_t"][:, :, None, None]

@@ -331,7 +331,9 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
         m = v["mask"]
         # |R d r + t| = sqrt(d^2 + 2 d <r, R^T t> + |t|^2) for unit r: no per-pixel 3-vectors
         d = v["depth"]
-        q = v["rays"] @ (Rr.T @ tr).astype(np.float32)
+        a = (Rr.T @ tr).astype(np.float32)
+        r = v["rays"]
+        q = r[..., 0] * a[0] + r[..., 1] * a[1] + r[..., 2] * a[2]
         n2 = d * (d + np.float32(2.0) * q) + np.float32(tr @ tr)
         pts_sum += float(np.sqrt(np.maximum(n2[m], np.float32(0.0))).sum(dtype=np.float64))
         pts_n += int(np.count_nonzero(m))

@@ -78,7 +78,8 @@ def case_parts(body, panels: list, knobs: list, legs: list = ()) -> list[Part]:
 
 
 def top_surface(p: dict) -> list[Surface]:
-    """The support surface on top of a carcass of ``p["width"] x p["depth"]``, 2 cm in from the edges and the front zone."""
+    """The support surface on top of a carcass (``p["width"] x p["depth"]`` at ``p["height"]``), 2 cm in
+    from the edges and behind the front zone."""
     w, d = p["width"], p["depth"]
     return [Surface(z=p["height"], rect=(-w / 2 + 0.02, -d / 2 + 0.02, w / 2 - 0.02, d / 2 - FRONT))]
 

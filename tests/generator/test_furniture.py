@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import subprocess
@@ -225,21 +224,25 @@ def test_curtains_fit_window():
     np.testing.assert_allclose(v.max(0)[0::2] - v.min(0)[0::2], (1.83, 2.2), atol=1e-6)
 
 
-_HASH_SCRIPT = """
+#: defines ``registry_hash()``: sha256 of every part of two samples of every category (run here and in subprocesses)
+_HASH_CODE = """
 import hashlib, numpy as np
 from lenscope.generator.furniture import REGISTRY
-h = hashlib.sha256()
-for name, t in REGISTRY.items():
-    for s in range(2):
-        p = t.sample_params(np.random.default_rng(s), room_type=t.rooms[s % len(t.rooms)])
-        for part in t.build(p):
-            h.update(part.name.encode()); h.update(part.mesh.vertices.tobytes()); h.update(part.mesh.faces.tobytes())
-print(h.hexdigest())
+def registry_hash():
+    h = hashlib.sha256()
+    for name, t in REGISTRY.items():
+        for s in range(2):
+            p = t.sample_params(np.random.default_rng(s), room_type=t.rooms[s % len(t.rooms)])
+            for part in t.build(p):
+                for data in (part.name.encode(), part.mesh.vertices.tobytes(), part.mesh.faces.tobytes()):
+                    h.update(data)
+    return h.hexdigest()
 """
 
 
 def test_bit_identical_across_processes_and_hash_seeds():
-    procs = [subprocess.Popen([sys.executable, "-c", _HASH_SCRIPT], env=dict(os.environ, PYTHONHASHSEED=seed),
+    script = _HASH_CODE + "print(registry_hash())"
+    procs = [subprocess.Popen([sys.executable, "-c", script], env=dict(os.environ, PYTHONHASHSEED=seed),
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for seed in ("0", "12345")]
     outs = []
     for proc in procs:
@@ -248,15 +251,9 @@ def test_bit_identical_across_processes_and_hash_seeds():
         outs.append(out.strip())
     assert outs[0] == outs[1] and len(outs[0]) == 64
     # and equal to this process's build
-    h = hashlib.sha256()
-    for name, t in REGISTRY.items():
-        for s in range(2):
-            p = t.sample_params(np.random.default_rng(s), room_type=t.rooms[s % len(t.rooms)])
-            for part in t.build(p):
-                h.update(part.name.encode())
-                h.update(part.mesh.vertices.tobytes())
-                h.update(part.mesh.faces.tobytes())
-    assert h.hexdigest() == outs[0]
+    code: dict = {}
+    exec(_HASH_CODE, code)
+    assert code["registry_hash"]() == outs[0]
 
 
 @pytest.mark.parametrize("name", ["dining_table", "meeting_table", "desk", "coffee_table"])

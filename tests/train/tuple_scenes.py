@@ -9,15 +9,14 @@ renders, mask PNG, covisibility.npy) and packed by the real shard writer.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+from lenscope.atomic import write_json
 from lenscope.camera_models import Equirectangular
 from lenscope.camera_models.rotations import look_at
-from lenscope.shards.exr import write_exr
+from lenscope.shards.synthetic import write_render
 
 ROOM = (np.array([-3.0, -2.0, 0.0]), np.array([3.0, 2.0, 2.6]))
 BOXES = [
@@ -124,16 +123,11 @@ def write_scene_dir(path: Path, seed: int, n_poses: int = 6, width: int = 256) -
         c2w[:3, 3] = c
         poses.append({"index": i, "room": "room0", "c2w": c2w.tolist()})
         rgb, depth, mask = render_panorama(c2w, width)
-        d = path / "renders" / f"{i:04d}"
-        d.mkdir(parents=True, exist_ok=True)
-        write_exr(d / "rgb.exr", {"R": rgb[..., 0].astype(np.float16), "G": rgb[..., 1].astype(np.float16),
-                                  "B": rgb[..., 2].astype(np.float16)})
-        write_exr(d / "depth.exr", {"Z": depth})
-        cv2.imwrite(str(d / "mask.png"), (mask * 255).astype(np.uint8))
+        write_render(path / "renders" / f"{i:04d}", rgb, depth, mask)
     cam = Equirectangular(width=width, height=width // 2)
-    (path / "poses.json").write_text(json.dumps({"camera": cam.to_dict(), "poses": poses}))
+    write_json(path / "poses.json", {"camera": cam.to_dict(), "poses": poses})
     np.save(path / "covisibility.npy", covisibility(centres))
-    (path / "scene.json").write_text(json.dumps({"seed": seed}))
+    write_json(path / "scene.json", {"seed": seed})
     return path
 
 
