@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from collections import deque
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -105,6 +106,24 @@ def scene_command(seed: int, *, density: str, preset: str, out: str | os.PathLik
     return cmd
 
 
+def _signal_group(pgid: int, sig: int) -> None:
+    try:
+        os.killpg(pgid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def _group_alive(pgid: int) -> bool:
+    """True while any process of group ``pgid`` exists (zombies of other parents included)."""
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 class ChildProcess:
     """A child process whose merged stdout/stderr goes to ``log_path``, parsed for progress on the fly.
 
@@ -178,23 +197,24 @@ class ChildProcess:
         return rc
 
     def cancel(self, grace: float = 10.0) -> int:
-        """Stop the child and its own children (SIGTERM, then SIGKILL after ``grace`` seconds)."""
+        """Stop the child and its own children (SIGTERM, then SIGKILL after ``grace`` seconds).
+
+        Returns once the child has exited and, on POSIX, no process of its group is left.
+        """
         self.cancelled = True
         if self.proc.poll() is None:
-            try:
-                if os.name == "posix":
-                    os.killpg(self.proc.pid, signal.SIGTERM)
-                else:
-                    subprocess.run(["taskkill", "/T", "/F", "/PID", str(self.proc.pid)], capture_output=True)
-            except ProcessLookupError:
-                pass
-            try:
-                self.proc.wait(timeout=grace)
-            except subprocess.TimeoutExpired:
-                if os.name == "posix":
-                    os.killpg(self.proc.pid, signal.SIGKILL)
-                else:
-                    self.proc.kill()
+            if os.name != "posix":
+                subprocess.run(["taskkill", "/T", "/F", "/PID", str(self.proc.pid)], capture_output=True)
+            else:
+                _signal_group(self.proc.pid, signal.SIGTERM)
+        if os.name == "posix":
+            deadline = time.monotonic() + grace
+            while (self.proc.poll() is None or _group_alive(self.proc.pid)) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            if _group_alive(self.proc.pid):
+                _signal_group(self.proc.pid, signal.SIGKILL)
+                while _group_alive(self.proc.pid) and time.monotonic() < deadline + grace:
+                    time.sleep(0.05)
         return self.wait()
 
     def tail(self, n: int = 3) -> list[str]:

@@ -116,10 +116,23 @@ def make_job(
 
 
 # ---------------------------------------------------------------------------------------- helpers
+def bpy_command(code: str) -> list[str]:
+    """The command line that runs Python ``code`` where ``import bpy`` works.
+
+    Normally this interpreter (the bpy module is installed beside lenscope). Inside a Blender
+    application, whose bundled Python cannot import bpy in a child process, the add-on sets
+    ``LENSCOPE_BLENDER`` to Blender's executable and the code runs in ``blender --background``.
+    """
+    blender = os.environ.get("LENSCOPE_BLENDER")
+    if blender:
+        return [blender, "--background", "--factory-startup", "--python-exit-code", "1", "--python-expr", code]
+    return [sys.executable, "-c", code]
+
+
 def blender_version() -> str:
     """Blender's version string, asked of a fresh process (bpy is imported only in generator/blender)."""
     try:
-        r = subprocess.run([sys.executable, "-c", "import bpy; print(bpy.app.version_string)"],
+        r = subprocess.run(bpy_command("import bpy; print(bpy.app.version_string)"),
                            capture_output=True, text=True, timeout=300)
         return r.stdout.strip().splitlines()[-1] if r.returncode == 0 and r.stdout.strip() else "unknown"
     except (OSError, subprocess.SubprocessError):
@@ -140,7 +153,8 @@ def run_worker(job: dict, scene_dir: Path, name: str, on_line: Callable[[str], N
     log_path = logs / f"{name}.log"
     lines: list[str] = []
     with open(log_path, "w") as log:
-        proc = subprocess.Popen([sys.executable, "-m", WORKER, str(job_path)], stdout=subprocess.PIPE,
+        code = f"import runpy, sys; sys.argv = ['worker', {str(job_path)!r}]; runpy.run_module({WORKER!r}, run_name='__main__')"
+        proc = subprocess.Popen(bpy_command(code), stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True, bufsize=1)
         assert proc.stdout is not None
         for line in proc.stdout:
@@ -343,8 +357,8 @@ def step_groundtruth(scene: Scene, block: Sequence[int] | None = None, progress:
             with Timer() as tk:
                 depth, rays, mask = exact_groundtruth(scene.mesh(), c2w[k], camera, caster=scene.caster())
                 d = scene.dir / "renders" / pose_name(k)
-                write_exr(d / "depth.exr", {"Z": depth}, "zip")
-                write_exr(d / "rays.exr", {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]}, "zip")
+                write_exr(d / "depth.exr", {"Z": depth})
+                write_exr(d / "rays.exr", {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]})
                 write_bytes(d / "mask.png", mask_png_bytes(mask))
             rel = f"renders/{pose_name(k)}"
             scene.receipts.write(f"groundtruth-{pose_name(k)}", keys[k],

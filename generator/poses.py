@@ -111,14 +111,19 @@ def _furniture_boxes(mesh: Any) -> np.ndarray:
     return np.array(boxes, dtype=np.float64).reshape(-1, 2, 3)
 
 
+def _standing(boxes: np.ndarray, floor_z: float) -> np.ndarray:
+    """(M,) True for boxes that stand on the floor (rugs, thinner than 5 cm, do not count)."""
+    return (boxes[:, 0, 2] < floor_z + 0.05) & (boxes[:, 1, 2] - boxes[:, 0, 2] > 0.05)
+
+
 def free_floor_area(spec: Any, mesh: Any) -> float:
     """Floor area of all rooms minus the footprints of furniture standing on a floor, m^2."""
     rooms = spec_dict(spec)["rooms"]
     area = sum((r["rect"][2] - r["rect"][0]) * (r["rect"][3] - r["rect"][1]) for r in rooms)
     floor_z = min(r["floor_z"] for r in rooms) if rooms else 0.0
-    for lo, hi in _furniture_boxes(mesh):
-        if lo[2] < floor_z + 0.05 and hi[2] - lo[2] > 0.05:  # stands on the floor; rugs do not count
-            area -= (hi[0] - lo[0]) * (hi[1] - lo[1])
+    boxes = _furniture_boxes(mesh)
+    lo, hi = boxes[_standing(boxes, floor_z)].transpose(1, 0, 2)
+    area -= float(np.sum((hi[:, 0] - lo[:, 0]) * (hi[:, 1] - lo[:, 1])))
     return max(float(area), 0.0)
 
 
@@ -170,7 +175,11 @@ def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generat
     ceilings = floors + np.array([r["height"] for r in rooms], dtype=np.float64)
     area = (rects[:, 2] - rects[:, 0]) * (rects[:, 3] - rects[:, 1])
     prob = area / area.sum()
-    boxes = _furniture_boxes(mesh)
+    boxes = _furniture_boxes(mesh).copy()
+    # A panorama is taken from a tripod on free floor: nothing stands above a piece that stands on
+    # the floor (a table, a bed), so those boxes reach up to the ceiling. Rugs (thinner than 5 cm)
+    # and wall-hung or ceiling pieces keep their own extent.
+    boxes[_standing(boxes, floors.min()), 1, 2] = np.inf
     clearance = Clearance(mesh.vertices, mesh.faces)
     c = config.clearance
 

@@ -88,3 +88,54 @@ def test_tuple_and_ten_training_steps(scene: tuple[Path, Path], tmp_path: Path) 
     assert len(losses) == 10 and all(np.isfinite(losses))
     changed = sum(not torch.equal(a, b) for a, b in zip(before, trainer.model.parameters()))
     assert changed > 0
+
+
+def test_detector_on_views_of_the_projects_own_renders(scene: tuple[Path, Path]) -> None:
+    """Appendix C's detector on 240 views resampled from the rendered panoramas of the scene above.
+
+    Panoramas get a random SO(3) content rotation and a random aspect squeeze (2:1, 1:1, 16:9,
+    3:1); pinhole and circular fisheye views get random FoVs and orientations. The thresholds are
+    the paper's; the counts are reported (docs/training.md) and bounded here.
+    """
+    import cv2
+
+    from lenscope.camera_models import Equirectangular, Fisheye624, Pinhole
+    from lenscope.camera_models.rotations import random_rotation
+    from lenscope.colour import to_display_srgb
+    from lenscope.shards.reader import ShardReader
+    from lenscope.train.detector import detect_panorama
+    from lenscope.train.optics import auto_exposure_ev
+    from lenscope.train.resample import prepare_panorama, resample
+
+    _, shard = scene
+    reader = ShardReader(shard)
+    (key,) = reader.scenes()
+    data = reader.read(key, list(range(4)), modalities=("rgb",), level=0)
+    rng = np.random.default_rng(2024)
+    misses = false_alarms = n_pano = n_other = 0
+    for k in range(4):
+        pano = prepare_panorama(rgb=data["rgb"][k])
+        for i in range(60):
+            kind = ("equirect", "pinhole", "fisheye")[i % 3]
+            R = random_rotation(rng)
+            if kind == "equirect":
+                cam = Equirectangular(256, 128)
+            elif kind == "pinhole":
+                cam = Pinhole.from_fov(float(rng.uniform(50, 100)), 160, 120)
+            else:
+                cam = Fisheye624.from_fov(float(rng.uniform(120, 200)), 128, 128)
+            view = resample(pano, cam, R)
+            rgb = np.where(view["valid"][..., None], view["rgb"], 0.0).astype(np.float32)
+            img = to_display_srgb(rgb, auto_exposure_ev(rgb, view["valid"]))
+            if kind == "equirect":
+                w = int(128 * (2.0, 1.0, 16 / 9, 3.0)[int(rng.integers(4))])
+                img = cv2.resize(img, (w, 128), interpolation=cv2.INTER_AREA)
+                n_pano += 1
+                misses += not detect_panorama(img).is_pano
+            else:
+                n_other += 1
+                false_alarms += detect_panorama(img).is_pano
+    print(f"detector on own renders: {misses}/{n_pano} panoramas missed, {false_alarms}/{n_other} others flagged")
+    assert n_pano == 80 and n_other == 160
+    assert misses <= 2, f"{misses} of {n_pano} panoramas missed"
+    assert false_alarms <= 3, f"{false_alarms} of {n_other} pinhole/fisheye views flagged"

@@ -9,11 +9,14 @@ pixels change. The steps, in the order a camera applies them:
    ``1 + ca`` and ``1 - ca`` with ``ca`` uniform in [0, 0.004];
 3. cos^4 vignetting: ``1 - s + s cos^4(theta)`` with ``theta`` the angle of the pixel's ray to the
    optical axis (clipped at 80 degrees), strength ``s`` uniform in [0, 0.5] (0 for full panoramas);
-4. exposure: scene-linear times ``2^ev`` with ``ev`` auto-exposing the mean luminance to 0.18 plus
+4. white balance: grey-world gains (each channel's mean over the valid pixels to the green mean,
+   luminance kept), applied with a strength uniform in [0.6, 1] as a camera's imperfect auto white
+   balance does, so warm 2700 K interiors are not all orange;
+5. exposure: scene-linear times ``2^ev`` with ``ev`` auto-exposing the mean luminance to 0.18 plus
    a uniform offset in [-1.5, 1];
-5. sensor noise, Poisson-Gaussian on the exposed signal: variance ``a x + b``, ``a`` log-uniform in
+6. sensor noise, Poisson-Gaussian on the exposed signal: variance ``a x + b``, ``a`` log-uniform in
    [1e-4, 1e-2], ``b`` log-uniform in [1e-6, 1e-4];
-6. clip to [0, 1] and the sRGB transfer function (IEC 61966-2-1), ``lenscope.colour``.
+7. clip to [0, 1] and the sRGB transfer function (IEC 61966-2-1), ``lenscope.colour``.
 
 Every random value is returned in a JSON-safe record so the sampling log shows what each view got.
 """
@@ -45,6 +48,7 @@ class OpticsConfig:
     key: float = 0.18  #: auto-exposure target of the mean luminance
     shot: tuple[float, float] = (1e-4, 1e-2)  #: log-uniform Poisson gain range
     read: tuple[float, float] = (1e-6, 1e-4)  #: log-uniform read-noise variance range
+    wb_strength: tuple[float, float] = (0.6, 1.0)  #: uniform strength of the grey-world white balance
     enabled: bool = True  #: False: exposure + sRGB only (no degradations, fixed ev offset 0)
 
 
@@ -95,6 +99,17 @@ def vignetting(rgb: np.ndarray, rays: np.ndarray, strength: float) -> np.ndarray
     return rgb * gain[..., None]
 
 
+def white_balance_gains(rgb: np.ndarray, mask: np.ndarray, strength: float) -> np.ndarray:
+    """(3,) grey-world gains of ``rgb`` (H, W, 3) over ``mask``, raised to ``strength``, luminance kept."""
+    px = rgb.reshape(-1, 3)[mask.reshape(-1)] if mask.any() else rgb.reshape(-1, 3)
+    mean = px.mean(axis=0, dtype=np.float64)
+    if not np.all(mean > 1e-8):
+        return np.ones(3, dtype=np.float32)
+    gains = (mean[1] / mean) ** float(strength)
+    gains /= float(LUMA_709 @ (gains * mean)) / float(LUMA_709 @ mean)
+    return gains.astype(np.float32)
+
+
 def sensor_noise(x: np.ndarray, shot: float, read: float, rng: np.random.Generator) -> np.ndarray:
     """Poisson-Gaussian noise (variance ``shot * x + read``) on exposed linear values."""
     sigma = np.maximum(x, np.float32(0.0))
@@ -126,9 +141,13 @@ def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.ra
     rec["ev"] = ev0 + float(rng.uniform(*config.ev_offset))
     rec["shot"] = _loguniform(rng, *config.shot)
     rec["read"] = _loguniform(rng, *config.read)
+    rec["wb"] = float(rng.uniform(*config.wb_strength))
     x = mtf(x, rec["mtf"])
     x = lateral_ca(x, rec["ca"])
     x = vignetting(x, rays, rec["vignette"])
+    gains = white_balance_gains(x, mask, rec["wb"])
+    rec["wb_gains"] = [round(float(g), 5) for g in gains]
+    x = x * gains
     x = x * np.float32(2.0 ** rec["ev"])
     x = sensor_noise(x, rec["shot"], rec["read"], rng)
     return srgb_encode(x), rec

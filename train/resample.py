@@ -6,13 +6,15 @@ follow docs/conventions.md (``lon = atan2(x, z)``, ``lat = asin(-y)``,
 ``u_e = W (lon / 2pi + 0.5) - 0.5``, ``v_e = H (0.5 - lat / pi) - 0.5``).
 
 Speed: the map (u, v) -> (u_e, v_e) is smooth except at the seam (lon = +-pi), around the poles
-and where the camera's valid area ends. It is computed exactly on a coarse grid (every ``step``
-pixels) and at the centres of the coarse cells, and bilinearly interpolated in between with
-``cv2.remap``; a cell whose interpolated centre misses the exact one by more than ``tol`` px, that
-straddles the seam, touches a pole region or mixes valid and invalid corners is evaluated exactly
-at every pixel. The panorama is padded once (one wrapped column each side, one row above and below
-taken from the same row half a turn away in longitude), so bilinear lookups wrap in longitude and
-cross the poles correctly.
+and where the camera's valid area ends. It is computed exactly on a coarse lattice (every ``step``
+pixels, plus the cell centres and edge midpoints) and bilinearly interpolated in between; one
+lattice serves the 1x and the 2x grid (:func:`supersampled_maps`). Seam cells are interpolated in a
+longitude whose cut is half a turn away and wrapped back per pixel; 2x cells that miss the
+tolerance but are smooth are refined from exact 1x samples; cells that mix valid and invalid
+samples, hold a pole, or miss by more are evaluated exactly at every pixel, in one batch
+(docs/tuples.md gives the error bounds). The panorama is padded once (one wrapped column each
+side, one row above and below taken from the same row half a turn away in longitude), so bilinear
+lookups wrap in longitude and cross the poles correctly.
 
 RGB is bilinear; depth and mask take the nearest panorama pixel (no blending across depth edges;
 radial depth is invariant under rotations about the optical centre, so it stays exact). With
@@ -137,6 +139,7 @@ class _Lattice:
     seam: np.ndarray  #: (my-1, mx-1) cells interpolated through u_alt
     struct_bad: np.ndarray  #: cells that mix valid and invalid samples (always exact)
     geo_bad: np.ndarray  #: cells reaching beyond the pole latitude or crossing both cuts (exact for maps)
+    both_cut: np.ndarray  #: cells crossing both longitude cuts (they hold a pole)
     all_valid: np.ndarray
     err: np.ndarray  #: panorama px
     rerr: np.ndarray | None  #: radians
@@ -144,7 +147,7 @@ class _Lattice:
 
 
 def _lattice(camera: Any, R: np.ndarray, W: int, H: int, step: int, pole_deg: float,
-             want_rays: bool, tol_ray: float | None) -> _Lattice:
+             want_rays: bool, tol_ray: float | None, map_offset: float = 0.0) -> _Lattice:
     w, h = int(camera.width), int(camera.height)
     nx, ny = -(-w // step), -(-h // step)
     off = (step - 1) / 2.0
@@ -175,7 +178,8 @@ def _lattice(camera: Any, R: np.ndarray, W: int, H: int, step: int, pole_deg: fl
 
     ua = _alt_u(ue, W)
     seam = span(ue) > W / 4.0
-    geo_bad = seam & (span(ua) > W / 4.0)
+    both_cut = seam & (span(ua) > W / 4.0)  # a pole inside the cell (or a cell wider than a quarter turn)
+    geo_bad = both_cut.copy()
     corner_v = np.stack([ve[:-1, :-1], ve[:-1, 1:], ve[1:, :-1], ve[1:, 1:]])
     pole_v = H * (0.5 - np.radians(pole_deg) / np.pi) - 0.5
     geo_bad |= (corner_v.min(0) < pole_v) | (corner_v.max(0) > H - 1 - pole_v)
@@ -209,9 +213,9 @@ def _lattice(camera: Any, R: np.ndarray, W: int, H: int, step: int, pole_deg: fl
         rerr = np.maximum(rerr, ang(ra[1:, :-1] + ra[1:, 1:], hra[1:]))
         rerr = np.maximum(rerr, ang(ra[:-1, :-1] + ra[1:, :-1], vra[:, :-1]))
         rerr = np.maximum(rerr, ang(ra[:-1, 1:] + ra[1:, 1:], vra[:, 1:]))
-    ch = [ue, ve, ua] + ([ra[..., 0], ra[..., 1], ra[..., 2]] if want_rays else [])
+    ch = [ue + map_offset, ve + map_offset, ua] + ([ra[..., 0], ra[..., 1], ra[..., 2]] if want_rays else [])
     coarse = np.ascontiguousarray(np.stack(ch, -1).astype(np.float32))
-    return _Lattice(step, w, h, coarse, seam, struct_bad, geo_bad, all_valid, err, rerr, float(tol_ray or 0.0))
+    return _Lattice(step, w, h, coarse, seam, struct_bad, geo_bad, both_cut, all_valid, err, rerr, float(tol_ray or 0.0))
 
 
 def _cell_index(n: int, factor: int, step: int) -> np.ndarray:
@@ -222,6 +226,24 @@ def _cell_index(n: int, factor: int, step: int) -> np.ndarray:
 
 def _expand(cells: np.ndarray, iv: np.ndarray, iu: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(cells[iv][:, iu])
+
+
+def _cell_pixels(cells: np.ndarray, iv: np.ndarray, iu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of every fine pixel inside the marked coarse ``cells``, generated from the cell
+    list (``iv``, ``iu``: the monotone cell index of each fine row / column); cell by cell, each
+    cell row-major."""
+    cy, cx = np.nonzero(cells)
+    r0 = np.searchsorted(iv, cy, "left")
+    r1 = np.searchsorted(iv, cy, "right")
+    c0 = np.searchsorted(iu, cx, "left")
+    c1 = np.searchsorted(iu, cx, "right")
+    hs, ws = r1 - r0, c1 - c0
+    n = hs * ws
+    keep = n > 0
+    r0, c0, ws, n = r0[keep], c0[keep], ws[keep], n[keep]
+    k = np.repeat(np.arange(len(n)), n)
+    local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    return r0[k] + local // ws[k], c0[k] + local % ws[k]
 
 
 def _upsample(lat: _Lattice, W: int, factor: int, channels: slice):
@@ -255,22 +277,22 @@ def _grid_maps(lat: _Lattice, camera: Any, R: np.ndarray, W: int, H: int, factor
     iv = _cell_index(lat.h, factor, lat.step)
     muv = rays = None
     if want_maps:
-        muv = _upsample(lat, W, factor, slice(0, 2))
-        if map_offset:
-            muv += np.float32(map_offset)
+        muv = _upsample(lat, W, factor, slice(0, 2))  # the lattice carries map_offset already
         seam = lat.seam & ~bad
         if seam.any():
             # seam cells: the longitude with the cut half a turn away, wrapped back per pixel
-            rs_, cs_ = np.nonzero(_expand(seam, iv, iu))
+            rs_, cs_ = _cell_pixels(seam, iv, iu)
             ua = _upsample(lat, W, factor, slice(2, 3))[rs_, cs_, 0]
             muv[rs_, cs_, 0] = np.mod(ua + np.float32(0.5), np.float32(W)) + np.float32(map_offset - 0.5)
     if want_rays:
         rays = _upsample(lat, W, factor, slice(3, 6))
-        rays = rays / np.maximum(np.sqrt(np.einsum("...i,...i->...", rays, rays))[..., None], np.float32(1e-12))
+        x, y, z = rays[..., 0], rays[..., 1], rays[..., 2]
+        inv = np.float32(1.0) / np.maximum(np.sqrt(x * x + y * y + z * z), np.float32(1e-12))
+        rays = rays * inv[..., None]
     valid = np.ones((h, w), dtype=bool) if lat.all_valid.all() else _expand(lat.all_valid, iv, iu)
     rows = cols = None
     if bad.any():
-        rows, cols = np.nonzero(_expand(bad, iv, iu))
+        rows, cols = _cell_pixels(bad, iv, iu)
     return muv, valid, rays, rows, cols
 
 
@@ -332,7 +354,7 @@ def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, ste
     nx, ny = -(-w // step), -(-h // step)
     if exact or (nx + 2) * (ny + 2) * 4 >= w * h:
         return _exact_grid(camera, R, W, H, want_rays, want_maps, map_offset)
-    lat = _lattice(camera, R, W, H, step, pole_deg, want_rays, tol_ray)
+    lat = _lattice(camera, R, W, H, step, pole_deg, want_rays, tol_ray, map_offset)
     muv, valid, rays, rows, cols = _grid_maps(lat, camera, R, W, H, 1, tol_px, want_maps, want_rays, map_offset)
     n_fix = _fill_exact(camera, R, W, H, [(muv, valid, rays, rows, cols, 1, map_offset)])
     LAST_STATS["exact_fraction"] = n_fix / float(w * h)
@@ -371,25 +393,31 @@ def supersampled_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: 
         m1, v1, r1 = _exact_grid(camera, R, W, H, want_rays, True, map_offset)
         m2, v2, _ = _exact_grid(camera.resized(2 * w, 2 * h), R, W, H, False, True, map_offset)
         return m1, v1, r1, m2, v2
-    lat = _lattice(camera, R, W, H, step, pole_deg, want_rays, None)
+    lat = _lattice(camera, R, W, H, step, pole_deg, want_rays, None, map_offset)
     m1, v1, r1, rows1, cols1 = _grid_maps(lat, camera, R, W, H, 1, tol1_px, True, want_rays, map_offset)
     # 2x cells that miss the tolerance but are smooth (no pole, no validity edge) are refined
     # instead of evaluated at every 2x pixel: bilinear from the exact 1x pixel centres around
     # them, whose interpolation error is the cell's error scaled by (1 / step)^2.
     bad2 = _bad_cells(lat, tol2_px, True, False)
     # (the 1 px ring around a refined cell must be valid too: its neighbour cells are all valid)
-    inner = cv2.erode(lat.all_valid.astype(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
-    refine = bad2 & inner & ~lat.geo_bad & (lat.err <= REFINE_SAFETY * tol2_px * step * step)
+    # and hold no pole: no neighbour cell crosses both longitude cuts)
+    smooth = lat.all_valid & ~lat.both_cut
+    inner = cv2.erode(smooth.astype(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    refine = bad2 & inner & (lat.err <= REFINE_SAFETY * tol2_px * step * step)
     m2, v2, _, rows2, cols2 = _grid_maps(lat, camera, R, W, H, 2, tol2_px, True, False, map_offset, bad=bad2 & ~refine)
-    # exact 1x pixels (padded 1x grid): the 1x output's exact cells and the refine cells grown by 1 px
+    # exact 1x pixels (padded 1x grid): the 1x output's exact cells, the refine cells, and the 1 px
+    # ring around them where it is neither good at the 2x tolerance nor inside the image
     need = np.zeros((h + 2, w + 2), dtype=bool)
     if rows1 is not None:
         need[rows1 + 1, cols1 + 1] = True
     iu1, iv1 = _cell_index(w, 1, step), _cell_index(h, 1, step)
-    if refine.any():
+    has_refine = bool(refine.any())
+    if has_refine:
         rpx = np.zeros((h + 2, w + 2), dtype=np.uint8)
         rpx[1:-1, 1:-1] = _expand(refine, iv1, iu1)
-        need |= cv2.dilate(rpx, np.ones((3, 3), np.uint8)).astype(bool)
+        good = np.zeros((h + 2, w + 2), dtype=bool)
+        good[1:-1, 1:-1] = _expand(lat.all_valid & ~bad2, iv1, iu1)
+        need |= cv2.dilate(rpx, np.ones((3, 3), np.uint8)).astype(bool) & ~good
     rr, cc = np.nonzero(need)
     pix = [np.stack([cc - 1, rr - 1], -1).astype(np.float64)]
     if rows2 is not None:
@@ -398,29 +426,31 @@ def supersampled_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: 
     if n:
         eu, ev, eva, er = _exact_map(camera, R, np.concatenate(pix), W, H)
         k1 = len(rr)
-        if rows1 is not None:
-            idx = np.full((h + 2, w + 2), -1, dtype=np.int64)
-            idx[rr, cc] = np.arange(k1)
-            k = idx[rows1 + 1, cols1 + 1]
-            m1[rows1, cols1, 0] = eu[k] + map_offset
-            m1[rows1, cols1, 1] = ev[k] + map_offset
-            v1[rows1, cols1] = eva[k]
-            if want_rays:
-                r1[rows1, cols1] = er[k]
+        inside = (rr >= 1) & (rr <= h) & (cc >= 1) & (cc <= w)
+        ri, ci = rr[inside] - 1, cc[inside] - 1
+        m1[ri, ci, 0] = eu[:k1][inside] + map_offset
+        m1[ri, ci, 1] = ev[:k1][inside] + map_offset
+        v1[ri, ci] = eva[:k1][inside]
+        if want_rays:
+            r1[ri, ci] = er[:k1][inside]
         if rows2 is not None:
             m2[rows2, cols2, 0] = eu[k1:] + map_offset
             m2[rows2, cols2, 1] = ev[k1:] + map_offset
             v2[rows2, cols2] = eva[k1:]
-        if refine.any():
+        if has_refine:
+            # 2x refine pixels: bilinear from the 1x map (exact in and, where needed, around the
+            # refined cells; within the 2x tolerance in good cells), weights 1/4 and 3/4
             g = np.zeros((h + 2, w + 2, 3), dtype=np.float32)
-            g[rr, cc, 0] = eu[:k1]
-            g[rr, cc, 1] = ev[:k1]
-            g[rr, cc, 2] = _alt_u(eu[:k1], W)
+            g[1:-1, 1:-1, :2] = m1 - np.float32(map_offset)
+            out = ~inside
+            g[rr[out], cc[out], 0] = eu[:k1][out]
+            g[rr[out], cc[out], 1] = ev[:k1][out]
+            g[..., 2] = _alt_u(g[..., 0], W)
             f = cv2.resize(g, (2 * (w + 2), 2 * (h + 2)), interpolation=cv2.INTER_LINEAR)[2:2 + 2 * h, 2:2 + 2 * w]
-            fr, fc = np.nonzero(_expand(refine, _cell_index(h, 2, step), _cell_index(w, 2, step)))
+            fr, fc = _cell_pixels(refine, _cell_index(h, 2, step), _cell_index(w, 2, step))
             fu, fv, fa = f[fr, fc, 0], f[fr, fc, 1], f[fr, fc, 2]
             # near the seam the alternative longitude (cut half a turn away) is the continuous one:
-            # keep whichever candidate is nearer (mod W) to an exact 1x neighbour
+            # keep whichever candidate is nearer (mod W) to the nearest 1x neighbour
             fa = np.mod(fa + np.float32(0.5), np.float32(W)) - np.float32(0.5)
             ref = g[np.floor((fr + 0.5) / 2.0 - 0.5).astype(np.int64) + 1,
                     np.floor((fc + 0.5) / 2.0 - 0.5).astype(np.int64) + 1, 0]

@@ -73,7 +73,7 @@ def test_apply_optics_deterministic_logged_and_in_range():
     b, rb = op.apply_optics(rgb, rays, mask, np.random.default_rng(5))
     c, _ = op.apply_optics(rgb, rays, mask, np.random.default_rng(6))
     np.testing.assert_array_equal(a, b)
-    assert ra == rb and set(ra) == {"mtf", "ca", "vignette", "ev", "shot", "read"}
+    assert ra == rb and set(ra) == {"mtf", "ca", "vignette", "ev", "shot", "read", "wb", "wb_gains"}
     assert not np.array_equal(a, c)
     assert a.min() >= 0.0 and a.max() <= 1.0 and a.dtype == np.float32
     assert 0.35 <= ra["mtf"] <= 1.0
@@ -94,3 +94,19 @@ def test_panorama_gets_no_vignetting():
     _, rec = op.apply_optics(np.ones((12, 16, 3), np.float32), rays, np.ones((12, 16), bool),
                              np.random.default_rng(0), is_pano=True)
     assert rec["vignette"] == 0.0
+
+
+def test_white_balance_neutralises_a_colour_cast_and_keeps_luminance():
+    rng = np.random.default_rng(0)
+    grey = rng.uniform(0.1, 1.0, (20, 30, 1)).astype(np.float32)
+    warm = grey * np.array([1.6, 1.0, 0.45], np.float32)  # a 2700 K-like cast
+    mask = np.ones((20, 30), bool)
+    full = warm * op.white_balance_gains(warm, mask, 1.0)
+    means = full.reshape(-1, 3).mean(axis=0)
+    assert np.allclose(means / means[1], 1.0, atol=1e-4)
+    lum = lambda x: x.reshape(-1, 3).mean(axis=0) @ op.LUMA  # noqa: E731
+    assert abs(lum(full) - lum(warm)) < 1e-4 * lum(warm)
+    half = warm * op.white_balance_gains(warm, mask, 0.5)
+    r = half.reshape(-1, 3).mean(axis=0)
+    assert 1.0 < r[0] / r[1] < 1.6  # partial correction stays between the cast and neutral
+    assert np.allclose(op.white_balance_gains(warm, mask, 0.0), 1.0)

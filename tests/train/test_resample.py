@@ -214,3 +214,19 @@ def test_supersampled_maps_with_random_manifold_draws():
             du = np.abs(m[..., 0] - e[..., 0])
             du = np.minimum(du, W - du)
             assert np.hypot(du, m[..., 1] - e[..., 1])[v & ev].max() <= tol
+
+
+def test_supersampled_maps_looking_at_a_pole():
+    # cells near (not holding) a pole are refined from exact 1x samples; the pole's own cells are exact
+    W, H = 1536, 768
+    for cam in (Pinhole.from_fov(90.0, 96, 72), Fisheye624.from_fov(190.0, 96, 96)):
+        for up in (1.0, -1.0):
+            R = look_at(np.array([0.05, up, 0.1]))
+            m1, v1, _, m2, v2 = rs.supersampled_maps(cam, R, W, H, step=4)
+            cam2 = cam.resized(2 * cam.width, 2 * cam.height)
+            for c, m, v, tol in ((cam, m1, v1, 0.26), (cam2, m2, v2, 0.11)):
+                e, ev, _ = rs.view_maps(c, R, W, H, exact=True)
+                assert (v != ev).mean() < 1e-3
+                du = np.abs(m[..., 0] - e[..., 0])
+                du = np.minimum(du, W - du)
+                assert np.hypot(du, m[..., 1] - e[..., 1])[v & ev].max() <= tol
