@@ -166,20 +166,34 @@ def solid_angle_weights(rays: np.ndarray, valid: np.ndarray, clip: tuple[float, 
         return acc / np.maximum(n, np.float32(1.0))[..., None]
 
     if v.all():
-        # every neighbour valid: central differences inside, one-sided at the border
-        a, b = np.gradient(r, axis=1), np.gradient(r, axis=0)
+        # every neighbour valid: central differences inside, one-sided at the border, on
+        # contiguous per-component planes (3, h, w)
+        p = np.ascontiguousarray(r.transpose(2, 0, 1))
+        a, b = np.gradient(p, axis=2), np.gradient(p, axis=1)
     else:
-        a, b = deriv(1), deriv(0)
-    cx = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    cy = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    cz = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    area = np.sqrt(cx * cx + cy * cy + cz * cz)
+        a = np.ascontiguousarray(deriv(1).transpose(2, 0, 1))
+        b = np.ascontiguousarray(deriv(0).transpose(2, 0, 1))
+    cx = a[1] * b[2]
+    cx -= a[2] * b[1]
+    cy = a[2] * b[0]
+    cy -= a[0] * b[2]
+    cz = a[0] * b[1]
+    cz -= a[1] * b[0]
+    cx *= cx
+    cy *= cy
+    cz *= cz
+    cx += cy
+    cx += cz
+    area = np.sqrt(cx, out=cx)
     good = v & (area > 0)
     if not good.any():
         return np.ones(v.shape, dtype=np.float32)
-    area = np.where(good, area, np.float32(0.0))
-    w = area * np.float32(area.size / float(area.sum(dtype=np.float64)))
-    w = np.where(good, w, np.float32(clip[0]))
+    if not good.all():
+        area[~good] = 0.0
+    w = area
+    w *= np.float32(area.size / float(area.sum(dtype=np.float64)))
+    if not good.all():
+        w[~good] = np.float32(clip[0])
     return np.clip(w, *clip).astype(np.float32)
 
 
@@ -357,5 +371,6 @@ def _view_record(draw: CameraDraw, repair_steps: int, view: dict) -> dict:
         "tilt_deg": float(r["tilt_deg"]), "pp_offset": [float(x) for x in r["pp_offset"]],
         "aspect": float(r["width"] / r["height"]), "width": int(r["width"]), "height": int(r["height"]),
         "repair_steps": int(repair_steps), "is_pano": bool(view["is_pano"]),
-        "optics": {k: round(float(x), 6) for k, x in view["optics"].items()},
+        "optics": {k: (round(float(x), 6) if np.ndim(x) == 0 else [round(float(y), 6) for y in np.ravel(x)])
+                   for k, x in view["optics"].items()},
     }
