@@ -231,6 +231,9 @@ def newton2d(xp, fun, tu, tv, x0, y0, iters: int, clamp=None):
         ru, rv = tu - fu, tv - fv
         return x + (d * ru - b * rv) / det, y + (a * rv - c * ru) / det, ru, rv
 
+    if (isinstance(x, np.ndarray) and not needs_grad(tu, tv) and x.size > 256
+            and x.shape == y.shape == np.shape(tu_d) == np.shape(tv_d)):
+        return _newton2d_active(step, clamp, x, y, tu_d, tv_d, iters, stop)
     residual = None
     for _ in range(iters):
         x, y, ru, rv = step(x, y, tu_d, tv_d)
@@ -247,6 +250,35 @@ def newton2d(xp, fun, tu, tv, x0, y0, iters: int, clamp=None):
         x, y = clamp(x, y)
     fu, fv, *_ = fun(xp.detach(x), xp.detach(y))
     return x, y, xp.abs(fu - tu_d) + xp.abs(fv - tv_d)
+
+
+def _newton2d_active(step, clamp, x, y, tu, tv, iters: int, stop: float):
+    """numpy Newton iterations on the still-unconverged points only (``fun`` and ``clamp`` act
+    per point): a point stops once its residual is below ``stop``, where the batch loop would
+    keep refining it at the ulp level (results agree to ~1e-15; same early stop per point)."""
+    shape = x.shape
+    x = np.array(x, dtype=np.result_type(x, tu), copy=True).reshape(-1)
+    y = np.array(y, dtype=x.dtype, copy=True).reshape(-1)
+    tu, tv = np.reshape(tu, -1), np.reshape(tv, -1)
+    residual = np.zeros_like(x)
+    act = None  # all points
+    for _ in range(iters):
+        if act is None:
+            xa, ya, ru, rv = step(x, y, tu, tv)
+        else:
+            xa, ya, ru, rv = step(x[act], y[act], tu[act], tv[act])
+        if clamp is not None:
+            xa, ya = clamp(xa, ya)
+        res = np.abs(ru) + np.abs(rv)
+        if act is None:
+            x, y, residual = xa, ya, res
+            act = np.nonzero(~(res <= stop))[0]
+        else:
+            x[act], y[act], residual[act] = xa, ya, res
+            act = act[~(res <= stop)]
+        if act.size == 0:
+            break
+    return x.reshape(shape), y.reshape(shape), residual.reshape(shape)
 
 
 def needs_grad(*xs) -> bool:

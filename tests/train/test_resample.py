@@ -230,3 +230,19 @@ def test_supersampled_maps_looking_at_a_pole():
                 du = np.abs(m[..., 0] - e[..., 0])
                 du = np.minimum(du, W - du)
                 assert np.hypot(du, m[..., 1] - e[..., 1])[v & ev].max() <= tol
+
+
+def test_per_point_newton_matches_the_batch_loop():
+    # camera_models.base.newton2d iterates only unconverged points on large numpy batches; small
+    # batches (<= 256 points) take the original whole-batch loop: both agree per pixel
+    from lenscope.camera_models import Mei
+
+    for cam in (OpenCV.from_fov(120.0, 96, 72, k1=-0.2, k2=0.05), Fisheye624.from_fov(200.0, 64, 64),
+                Mei.from_fov(170.0, 64, 64)):
+        pix = np.stack(np.meshgrid(np.arange(-2, cam.width + 2, 0.7), np.arange(-2, cam.height + 2, 0.9)), -1).reshape(-1, 2)
+        big, vb = cam.unproject(pix)
+        parts = [cam.unproject(pix[i:i + 200]) for i in range(0, len(pix), 200)]
+        small = np.concatenate([p[0] for p in parts])
+        vs = np.concatenate([p[1] for p in parts])
+        np.testing.assert_array_equal(vb, vs)
+        assert np.abs(big - small).max() <= 1e-9
