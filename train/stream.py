@@ -250,6 +250,21 @@ def batch_digest(batch: dict) -> str:
     return h.hexdigest()
 
 
+def one_thread_per_worker(_worker_id: int = 0) -> None:
+    """Keep a DataLoader worker on one core: torch, OpenCV and the BLAS under numpy single-threaded.
+
+    Workers are the parallelism; letting each one also spread its small matrix products and remaps
+    over every core only oversubscribes the machine.
+    """
+    import cv2
+    import torch
+    from threadpoolctl import threadpool_limits
+
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    threadpool_limits(1)
+
+
 class StreamLoader:
     """A DataLoader over a :class:`TupleStream` that keeps the stream's cursor and writes the log.
 
@@ -284,6 +299,7 @@ class StreamLoader:
         kw: dict = {"batch_size": None, "num_workers": self.num_workers}
         if self.num_workers > 0:
             kw["prefetch_factor"] = self.prefetch_factor
+            kw["worker_init_fn"] = one_thread_per_worker
         loader = DataLoader(self.stream, **kw)
         for batch in loader:
             self.stream.cursor = int(batch["meta"][0]["position"]) + 1
