@@ -4,13 +4,16 @@ the exposure rule, device reporting and worker errors."""
 import json
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import trimesh
 
+from lenscope.camera_models import Equirectangular
 from lenscope.generator.blender.boxroom import box_room, look_pose, save_inputs
 from lenscope.generator.blender.worker import run_in_subprocess
+from lenscope.generator.groundtruth import exact_groundtruth
 from lenscope.generator.presets import RenderSettings
 from lenscope.shards.exr import read_exr
 
@@ -72,6 +75,12 @@ def test_cycles_depth_matches_exact_radial_depth(tmp_path, room):
     err = np.abs(z.astype(np.float64) - exact)
     assert err[smooth].max() < 1e-3, err[smooth].max()
     assert np.median(err) < 1e-3
+    # the pipeline's own ground truth (what the shards carry) is the same depth, so Cycles' RGB and
+    # the shards' depth, rays and mask share one convention
+    gt_mesh = SimpleNamespace(vertices=mesh["vertices"], faces=mesh["faces"], face_solid=mesh["face_solid"])
+    gt_depth, gt_rays, gt_mask = exact_groundtruth(gt_mesh, c2w, Equirectangular(W, H))
+    assert gt_mask.all() and np.abs(gt_depth - exact).max() < 1e-4
+    assert np.abs(z - gt_depth)[smooth].max() < 1e-3
     # the comparison is sharp enough to see a half-pixel convention slip
     shifted = np.abs(z - _exact_depth(mesh, c2w, shift_u=0.5))
     assert (shifted[smooth] > 1e-3).mean() > 0.1
