@@ -159,3 +159,18 @@ def read_exr(source: str | os.PathLike | bytes | memoryview, channels: list[str]
     Raises :class:`IntegrityError` naming the file when it cannot be decoded or lacks a channel.
     """
     return decode_exr(source, channels)[0]
+
+
+def read_exr_parts(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """All channels of every part of a multi-part EXR (Blender 5 writes one part per render pass).
+
+    Returns ``{channel: (H, W) array}``; raises :class:`IntegrityError` naming the file when it
+    cannot be decoded.
+    """
+    try:
+        f = OpenEXR.File(str(path), separate_channels=True)
+        return {name: np.asarray(ch.pixels) for part in f.parts for name, ch in part.channels.items()}
+    except FileNotFoundError:
+        raise IntegrityError(f"{path}: no such EXR file") from None
+    except Exception as exc:  # OpenEXR raises plain RuntimeError/OSError for damaged files
+        raise IntegrityError(f"{path}: not a readable EXR file ({exc})") from None

@@ -29,7 +29,7 @@ from lenscope.atomic import write_bytes
 from lenscope.colour import to_display_srgb8
 from lenscope.errors import UserError
 from lenscope.generator.presets import RenderSettings
-from lenscope.shards.exr import write_exr
+from lenscope.shards.exr import read_exr_parts, write_exr
 
 #: GPU backends in order of preference for device="auto".
 GPU_ORDER = ("OPTIX", "CUDA", "HIP", "METAL", "ONEAPI")
@@ -140,18 +140,6 @@ def blender_camera_matrix(c2w: np.ndarray) -> np.ndarray:
     return c2w @ CV_TO_BLENDER
 
 
-def read_multilayer(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """All channels of a Blender multilayer EXR (Blender 5 writes one part per pass): name -> (H, W)."""
-    import OpenEXR
-
-    f = OpenEXR.File(str(path), separate_channels=True)
-    out: dict[str, np.ndarray] = {}
-    for part in f.parts:
-        for name, ch in part.channels.items():
-            out[name] = np.asarray(ch.pixels)
-    return out
-
-
 def render_equirect(scene: bpy.types.Scene, c2w: np.ndarray, *, depth: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
     """Render the current scene from ``c2w`` (OpenCV): float32 RGB (H, W, 3) top row first, and Z (H, W) or None."""
     cam = ensure_camera(scene)
@@ -164,7 +152,7 @@ def render_equirect(scene: bpy.types.Scene, c2w: np.ndarray, *, depth: bool = Fa
         files = sorted(Path(tmp).glob("*.exr"))
         if not files:
             raise RuntimeError("Cycles wrote no image")
-        ch = read_multilayer(files[0])
+        ch = read_exr_parts(files[0])
     def find(suffix):
         names = [k for k in ch if k.endswith(suffix)]
         if not names:
