@@ -16,6 +16,8 @@ import sys
 from lenscope import __version__
 from lenscope.errors import UserError
 
+DESCRIPTION = "Lenscope: seeded indoor scenes, exact panoramas, covisibility shards and a streaming trainer."
+
 #: subcommand -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "scene": ("lenscope.generator.cli_scene", "generate, render and shard one seeded scene"),
@@ -32,47 +34,33 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    """The argument parser; with ``only`` set, only that subcommand's module is imported."""
-    parser = argparse.ArgumentParser(prog="lenscope", description=__doc__.splitlines()[0])
+    """The argument parser; only the module of subcommand ``only`` (if any) is imported."""
+    parser = argparse.ArgumentParser(prog="lenscope", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"lenscope {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_) in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_)
-        if only is None or name == only:
-            try:
-                importlib.import_module(module).add_arguments(p)
-            except ModuleNotFoundError as exc:
-                if only is not None:
-                    raise
-                p.description = f"{help_} (unavailable: {exc})"
+        if name == only:
+            importlib.import_module(module).add_arguments(p)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the process exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    first = next((a for a in argv if not a.startswith("-")), None)
-    only = first if first in COMMANDS else None
-    if only is None:
-        # `lenscope`, `lenscope --help`: list the commands without importing any of them.
-        parser = argparse.ArgumentParser(prog="lenscope", description=__doc__.splitlines()[0])
-        parser.add_argument("--version", action="version", version=f"lenscope {__version__}")
-        sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-        for name, (_, help_) in COMMANDS.items():
-            sub.add_parser(name, help=help_)
-        args = parser.parse_args(argv)
-        parser.print_help()
-        return 0 if args.command is None and not argv else 2
-    parser = build_parser(only)
+    only = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(only if only in COMMANDS else None)
     args = parser.parse_args(argv)
-    module = importlib.import_module(COMMANDS[only][0])
+    if args.command is None:  # `lenscope` alone: list the commands
+        parser.print_help()
+        return 0
     try:
-        return int(module.run(args) or 0)
+        return int(importlib.import_module(COMMANDS[args.command][0]).run(args) or 0)
     except UserError as exc:
-        print(f"lenscope {only}: error: {exc}", file=sys.stderr)
+        print(f"lenscope {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"lenscope {only}: interrupted", file=sys.stderr)
+        print(f"lenscope {args.command}: interrupted", file=sys.stderr)
         return 130
 
 
