@@ -9,7 +9,7 @@ DENSITY ?= dense
 OUT    ?= out
 SEEDS  ?= 0-3
 
-.PHONY: setup test test-fast scene farm pipeline-check addon bench bench-cameras bench-scene \
+.PHONY: setup test scene farm pipeline-check addon bench bench-cameras bench-scene \
         bench-render bench-shards bench-tuples bench-train clean help
 
 help:

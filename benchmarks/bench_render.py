@@ -80,7 +80,7 @@ def main() -> None:
         # --- the pipeline's render + ground-truth steps on POSES poses at the preview preset
         block = list(range(POSES))
         gt = pipeline.step_groundtruth(scene, block)
-        rs = pipeline.step_render(scene, block)
+        pipeline.step_render(scene, block)
         info = json.loads(next((d / ".work").glob("render-*.result.json")).read_text())
         cycles_preview = float(np.mean(info["seconds_per_pose"]))
 

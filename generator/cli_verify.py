@@ -37,7 +37,6 @@ CATEGORIES: dict[str, tuple[str, ...]] = {
     "plan": ("plan.png",),
     "blend": ("scene.blend",),
 }
-EXACT = ("spec", "meshes", "poses", "depth", "rays", "masks", "covisibility")
 IMAGES = ("rgb", "preview")
 INFO = ("plan", "blend")
 

@@ -2,7 +2,7 @@
 
 For each pixel the unit ray of the camera model (OpenCV camera frame, pixel centres, see
 docs/conventions.md) is rotated into the world and cast from the optical centre with Embree
-(``trimesh.ray.ray_pyembree``, package embreex). Embree finds the first triangle in float32; the
+(:class:`lenscope.shards.raycast.EmbreeScene`, package embreex). Embree finds the first triangle in float32; the
 distance to that triangle's plane is then recomputed in float64, so depth does not carry Embree's
 single-precision error. There is no pixel filter: every value belongs to the ray through the pixel
 centre.
@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 import trimesh
-from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+from lenscope.shards.raycast import EmbreeScene
 
 #: rays per Embree call (bounds the temporary memory of one call)
 CHUNK = 1 << 20
@@ -38,9 +39,14 @@ class RayCaster:
             raise ValueError(f"mesh.faces: expected (F, 3), got {self.faces.shape}")
         if self.face_solid.shape != (len(self.faces),):
             raise ValueError(f"mesh.face_solid: expected ({len(self.faces)},), got {self.face_solid.shape}")
-        tm = trimesh.Trimesh(self.vertices, self.faces, process=False, validate=False)
-        self._intersector = RayMeshIntersector(tm)
         tri = self.vertices[self.faces]
+        # The BVH frame and query rounding of trimesh's RayMeshIntersector, which this caster used
+        # before: origin at the vertex minimum, the bounding-box diagonal of the referenced vertices
+        # scaled to 100 (keeps every earlier ground truth bit-identical).
+        used = tri.reshape(-1, 3)
+        diagonal = float((np.ptp(used, axis=0) ** 2).sum() ** 0.5) if len(used) else 1.0
+        scale = 100.0 / diagonal if diagonal >= trimesh.tol.zero else 100.0
+        self._scene = EmbreeScene(self.vertices, self.faces, origin=self.vertices.min(axis=0), scale=scale)
         self._v0 = tri[:, 0]
         self._normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
 
@@ -61,7 +67,10 @@ class RayCaster:
         n = len(origins)
         tri = np.empty(n, dtype=np.int64)
         for s in range(0, n, CHUNK):
-            tri[s : s + CHUNK] = self._intersector.intersects_first(origins[s : s + CHUNK], directions[s : s + CHUNK])
+            # float32 origins and float32-unitised directions: trimesh's ``intersects_first`` rounding
+            o = origins[s : s + CHUNK].astype(np.float32)
+            d = trimesh.util.unitize(directions[s : s + CHUNK].astype(np.float32))
+            tri[s : s + CHUNK] = self._scene.first_face(o, d)
         t = np.full(n, np.inf)
         hit = tri >= 0
         nrm = self._normal[tri[hit]]

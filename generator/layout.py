@@ -282,17 +282,6 @@ def room_walls(room: dict) -> list[tuple[str, float, float, float, int]]:
     return [("y", y0, x0, x1, 1), ("x", x1, y0, y1, -1), ("y", y1, x0, x1, -1), ("x", x0, y0, y1, 1)]
 
 
-def openings_on_wall(spec_openings: list[dict], room: dict, axis: str, coord: float, t: float) -> list[dict]:
-    """Openings of ``room`` whose wall line lies half a wall thickness behind the face ``coord``."""
-    out = []
-    for o in spec_openings:
-        if room["id"] not in o["rooms"] or o["axis"] != axis:
-            continue
-        if abs(abs(o["coord"] - coord) - t / 2) < 1e-4:
-            out.append(o)
-    return out
-
-
 def opening_side(opening: dict, room: dict) -> int:
     """+1 if ``room`` lies on the increasing-coordinate side of the opening's wall line, else -1."""
     x0, y0, x1, y1 = room["rect"]

@@ -90,20 +90,6 @@ class SceneMesh:
         o = self.objects[self.object_index(name)]
         return slice(o["face_start"], o["face_start"] + o["face_count"])
 
-    def submesh(self, name: str):
-        """A trimesh of one object (for inspection and tests)."""
-        import trimesh
-
-        sl = self.object_faces(name)
-        return trimesh.Trimesh(self.vertices, self.faces[sl], process=False).copy(include_cache=False)
-
-    def to_trimesh(self, solid_only: bool = False):
-        """All faces (or the solid ones) as one trimesh.Trimesh (unprocessed: face order kept)."""
-        import trimesh
-
-        faces = self.faces[self.face_solid] if solid_only else self.faces
-        return trimesh.Trimesh(self.vertices, faces, process=False)
-
     # -- I/O ------------------------------------------------------------------------------------------
     def to_bytes(self) -> bytes:
         """The ``mesh.npz`` bytes: a stored (uncompressed) zip with fixed timestamps, deterministic."""

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from shapely import affinity
 from shapely.geometry import LineString, Polygon, box
-from shapely.ops import unary_union
 
 from lenscope.errors import UserError
 
@@ -672,7 +671,6 @@ def furnish_room(rng: np.random.Generator, room: dict, openings: list[dict], bui
     failures = 0
     while covered() < target and n_floor() < max_pieces and pool and failures < 12:
         cat = pool[int(rng.integers(len(pool)))]
-        t = registry[cat]
         params, size = f._sample(cat)
         limit = 2 if cat in MULTIPLE else 1
         if f.counts.get(cat, 0) >= limit:
@@ -731,9 +729,3 @@ def furnish(seed_rngs, plan: dict, config: SceneConfig, registry: dict) -> list[
         objects += furnish_room(seed_rngs(room["id"]), room, plan["openings"], plan["building"], config,
                                 registry, len(objects))
     return objects
-
-
-def keepout_union(room: dict, openings: list[dict], building: dict, config: SceneConfig, kinds=("door",)):
-    """Union of the room's keep-out zones of the given kinds (door clearance by default)."""
-    state = room_state(room, openings, building, config, np.random.Generator(np.random.PCG64(0)))
-    return unary_union([z for z, _a, _b, k in state.keepout if k in kinds])

@@ -40,10 +40,3 @@ def semantic_id(name: str) -> int:
     if key not in _IDS:
         raise ValueError(f"semantic: unknown class {name!r} (one of {', '.join(CLASSES)})")
     return _IDS[key]
-
-
-def semantic_name(class_id: int) -> str:
-    """Class name of ``class_id``; ValueError if out of range."""
-    if not 0 <= int(class_id) < len(CLASSES):
-        raise ValueError(f"class_id: expected 0-{len(CLASSES) - 1}, got {class_id}")
-    return CLASSES[int(class_id)]

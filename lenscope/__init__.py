@@ -2,7 +2,8 @@
 
 The subpackages live under one namespace: ``lenscope.camera_models``, ``lenscope.generator``,
 ``lenscope.shards``, ``lenscope.train`` and ``lenscope.blender_addon``. This root package holds only
-what every part shares: the version, user-facing errors and atomic file writes.
+what every part shares: the version, user-facing errors, atomic file writes and hashes, the colour
+conversions (``lenscope.colour``) and the ``lenscope`` command line.
 """
 
 __version__ = "0.1.0"

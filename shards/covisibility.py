@@ -16,9 +16,9 @@ spread uniformly over the sphere at the optical centre of ``k``:
 
 The direction set is a Fibonacci sphere (a low-discrepancy, equal-area set) turned by a rotation drawn
 from ``numpy.random.default_rng(seed)``: deterministic, and the same at every pose of a scene. All rays
-of all pairs go to Embree (``embreex``, the backend of ``trimesh.ray.ray_pyembree``) in two batched
-calls: one intersection query for the ``K * n`` first hits and one occlusion query for the
-``K * (K - 1) * n`` segments.
+of all pairs go to Embree (:class:`lenscope.shards.raycast.EmbreeScene`) in two batched calls: one
+intersection query for the ``K * n`` first hits and one occlusion query for the ``K * (K - 1) * n``
+segments.
 """
 
 from __future__ import annotations
@@ -26,11 +26,10 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from embreex import rtcore_scene
-from embreex.mesh_construction import TriangleMesh
 
 from lenscope.camera_models.rotations import quaternion_to_matrix
 from lenscope.errors import UserError
+from lenscope.shards.raycast import EmbreeScene
 
 #: default number of directions per pose (paper: 96)
 N_DIRECTIONS = 96
@@ -93,36 +92,6 @@ def _check_mesh(vertices: np.ndarray, faces: np.ndarray, face_solid: np.ndarray)
         raise ValueError("faces: vertex index out of range")
 
 
-class _Scene:
-    """An Embree scene of a triangle mesh, shifted to its bounding-box centre for float32 precision."""
-
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
-        self.origin = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
-        self.scene = rtcore_scene.EmbreeScene()
-        self._mesh = TriangleMesh(
-            scene=self.scene,
-            vertices=(vertices - self.origin).astype(np.float32),
-            indices=np.ascontiguousarray(faces, dtype=np.int32),
-        )
-
-    def first_hit(self, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(face index or -1, distance) of the first hit of each unit ray."""
-        out = self.scene.run(
-            (origins - self.origin).astype(np.float32), dirs.astype(np.float32), output=1
-        )
-        return np.asarray(out["primID"]), np.asarray(out["tfar"], dtype=np.float64)
-
-    def occluded(self, origins: np.ndarray, dirs: np.ndarray, dists: np.ndarray) -> np.ndarray:
-        """Whether each unit ray hits any face in ``(0, dists)``."""
-        out = self.scene.run(
-            (origins - self.origin).astype(np.float32),
-            dirs.astype(np.float32),
-            dists=dists.astype(np.float32),
-            query="OCCLUDED",
-        )
-        return np.asarray(out) != -1
-
-
 def offline_covisibility(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -156,7 +125,7 @@ def offline_covisibility(
     if k_count < 2 or faces.shape[0] == 0:
         return cov
 
-    scene = _Scene(vertices, faces)
+    scene = EmbreeScene(vertices, faces)
     dirs = sphere_directions(n_directions, seed)  # (n, 3)
     n = dirs.shape[0]
 

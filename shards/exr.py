@@ -7,7 +7,6 @@ deterministic (same arrays, same bytes). Readers accept a path or the file's byt
 
 from __future__ import annotations
 
-import io
 import os
 import tempfile
 from collections.abc import Mapping

@@ -9,7 +9,6 @@ files follow the scene directory layout of docs/architecture.md.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -110,11 +109,11 @@ def render_panorama(mesh: trimesh.Trimesh, face_solid: np.ndarray, c2w: np.ndarr
                     rng: np.random.Generator, albedo: np.ndarray, light: np.ndarray):
     """Ray cast one panorama: ``rgb (H,W,3) float32`` linear HDR, ``depth (H,W) float32`` radial metres
     (0 where invalid), ``mask (H,W) bool``, ``rays (H,W,3) float32`` camera frame."""
-    from lenscope.shards.covisibility import _Scene
+    from lenscope.shards.raycast import EmbreeScene
 
     rays = equirect_rays(width, height)
     world = rays.reshape(-1, 3) @ c2w[:3, :3].T
-    scene = _Scene(mesh.vertices, mesh.faces)
+    scene = EmbreeScene(mesh.vertices, mesh.faces)
     origin = np.broadcast_to(c2w[:3, 3], world.shape)
     tri, dist = scene.first_hit(origin, world)
     hit = tri >= 0
@@ -230,7 +229,3 @@ def make_scene_dir(root: str | os.PathLike, name: str, *, width: int = 64, heigh
     write_json(d / "manifest.json", {"seed": seed, "versions": {"generator": "synthetic"},
                                       "settings": {"width": width, "height": height}, "device": "cpu"})
     return d
-
-
-def read_json(path: str | os.PathLike) -> dict:
-    return json.loads(Path(path).read_text())

@@ -95,16 +95,6 @@ def _read_mask(path: Path, shape: tuple[int, int]) -> np.ndarray:
     return arr > 127 if arr.dtype == np.uint8 else arr > 0.5
 
 
-def _read_image(path: Path, channels: list[str], shape: tuple[int, int]) -> np.ndarray:
-    if not path.exists():
-        raise UserError(f"{path}: missing")
-    ch = read_exr(path, channels)
-    for c in channels:
-        if ch[c].shape != shape:
-            raise UserError(f"{path}: channel {c} has shape {ch[c].shape}, expected {shape}")
-    return ch[channels[0]] if len(channels) == 1 else np.stack([ch[c] for c in channels], axis=-1)
-
-
 def _load_source_exr(path: Path, kind: str, shape: tuple[int, int]) -> tuple[list[np.ndarray], bytes | None]:
     """A source image of ``kind`` (rgb, depth, rays), decoded and checked (shape, channels): its channels
     in array order, each ``(H, W)`` in the shard's dtype; and the file's bytes when the shard can store

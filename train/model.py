@@ -228,7 +228,6 @@ class AlternatingAttention(nn.Module):
     def forward(self, views: torch.Tensor, extra: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, list]:
         """``views`` (B, K, T, C_enc), ``extra`` (B, E, C_enc) -> (views (B, K, T, C), extra (B, E, C), taps)."""
         b, k, t, _ = views.shape
-        e = extra.shape[1]
         x = self.proj_embed(torch.cat([views.reshape(b, k * t, -1), extra], dim=1))
         ref = torch.zeros_like(x)
         ref[:, :t] = self.view_pos_table[0]

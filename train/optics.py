@@ -32,7 +32,12 @@ import numpy as np
 from lenscope.colour import LUMA_709, to_display_srgb
 from lenscope.colour import srgb_oetf as srgb_encode
 
-#: Rec.709 luminance weights of scene-linear RGB (float32: the auto-exposure meters float32 views).
+#: end of the linear segment of the sRGB curve (IEC 61966-2-1), as in lenscope.colour
+_LINEAR_LIMIT = np.float32(0.0031308)
+#: the float32 sRGB curve above the linear limit at x = 1 (1.055 * 1^(1/2.4) - 0.055)
+_AT_ONE = np.float32(1.055) * np.power(np.float32(1.0), np.float32(1.0 / 2.4)) - np.float32(0.055)
+
+#: Rec.709 luminance weights of scene-linear RGB, float32.
 LUMA = LUMA_709.astype(np.float32)
 
 
@@ -52,12 +57,27 @@ class OpticsConfig:
     enabled: bool = True  #: False: exposure + sRGB only (no degradations, fixed ev offset 0)
 
 
+def masked_channel_means(rgb: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+    """(3,) float64 per-channel means of ``rgb`` (H, W, 3) over ``mask`` (H, W); all pixels if it is empty.
+
+    One OpenCV pass with double accumulation (no gather of the masked pixels).
+    """
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"rgb: expected (H, W, 3), got {rgb.shape}")
+    x = np.ascontiguousarray(rgb)
+    if x.dtype not in (np.float32, np.float64):
+        x = x.astype(np.float32)
+    if mask is None or not mask.any():
+        return np.array(cv2.mean(x)[:3])
+    return np.array(cv2.mean(x, mask=np.ascontiguousarray(mask, dtype=bool).view(np.uint8))[:3])
+
+
 def auto_exposure_ev(rgb: np.ndarray, mask: np.ndarray | None = None, key: float = 0.18) -> float:
-    """Stops that bring the mean luminance of ``rgb`` (over ``mask``) to ``key``."""
-    lum = rgb.reshape(-1, 3) @ LUMA
-    if mask is not None and mask.any():
-        lum = lum[mask.reshape(-1)]
-    mean = float(np.mean(lum)) if lum.size else 0.0
+    """Stops that bring the mean luminance of ``rgb`` (over ``mask``) to ``key``.
+
+    The mean luminance is the luminance of the channel means (luminance is linear), in float64.
+    """
+    mean = float(LUMA_709 @ masked_channel_means(rgb, mask)) if rgb.size else 0.0
     return float(math.log2(key / mean)) if mean > 1e-8 else 0.0
 
 
@@ -81,28 +101,30 @@ def lateral_ca(rgb: np.ndarray, ca: float) -> np.ndarray:
         return rgb
     H, W = rgb.shape[:2]
     c = ((W - 1) / 2.0, (H - 1) / 2.0)
-    out = rgb.copy()
+    planes = list(cv2.split(np.ascontiguousarray(rgb)))
     for ch, s in ((0, 1.0 + ca), (2, 1.0 - ca)):
         m = cv2.getRotationMatrix2D(c, 0.0, s)
-        out[..., ch] = cv2.warpAffine(np.ascontiguousarray(rgb[..., ch]), m, (W, H),
-                                      flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
-    return out
+        planes[ch] = cv2.warpAffine(planes[ch], m, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    return cv2.merge(planes)
 
 
 def vignetting(rgb: np.ndarray, rays: np.ndarray, strength: float) -> np.ndarray:
     """Multiply by ``1 - s + s cos^4(theta)``, theta = angle of the ray to +z, clipped at 80 deg."""
     if strength <= 0:
         return rgb
-    cos = np.clip(rays[..., 2], math.cos(math.radians(80.0)), 1.0).astype(np.float32)
-    c2 = cos * cos
-    gain = (1.0 - strength) + strength * c2 * c2
+    gain = rays[..., 2].astype(np.float32)  # float32 first: clipping commutes with the rounding
+    np.clip(gain, np.float32(math.cos(math.radians(80.0))), np.float32(1.0), out=gain)
+    gain *= gain  # cos^2
+    c2 = gain.copy()
+    gain *= np.float32(strength)
+    gain *= c2
+    gain += np.float32(1.0 - strength)
     return rgb * gain[..., None]
 
 
 def white_balance_gains(rgb: np.ndarray, mask: np.ndarray, strength: float) -> np.ndarray:
     """(3,) grey-world gains of ``rgb`` (H, W, 3) over ``mask``, raised to ``strength``, luminance kept."""
-    px = rgb.reshape(-1, 3)[mask.reshape(-1)] if mask.any() else rgb.reshape(-1, 3)
-    mean = px.mean(axis=0, dtype=np.float64)
+    mean = masked_channel_means(rgb, mask)
     if not np.all(mean > 1e-8):
         return np.ones(3, dtype=np.float32)
     gains = (mean[1] / mean) ** float(strength)
@@ -111,14 +133,37 @@ def white_balance_gains(rgb: np.ndarray, mask: np.ndarray, strength: float) -> n
 
 
 def sensor_noise(x: np.ndarray, shot: float, read: float, rng: np.random.Generator) -> np.ndarray:
-    """Poisson-Gaussian noise (variance ``shot * x + read``) on exposed linear values."""
+    """Poisson-Gaussian noise (variance ``shot * x + read``) on exposed linear values (a new float32 array)."""
+    noise = rng.standard_normal(x.shape, dtype=np.float32)
     sigma = np.maximum(x, np.float32(0.0))
     sigma *= np.float32(shot)
     sigma += np.float32(read)
-    sigma = cv2.sqrt(sigma.reshape(-1, 1)).reshape(x.shape)
-    sigma *= rng.standard_normal(x.shape, dtype=np.float32)
-    sigma += x
-    return sigma
+    np.sqrt(sigma, out=sigma)
+    noise *= sigma
+    noise += x
+    return noise
+
+
+def encode_srgb_owned(x: np.ndarray) -> np.ndarray:
+    """:func:`lenscope.colour.srgb_oetf` of a float32 array the caller gives up (``x`` is clipped in place).
+
+    Bit-identical to ``srgb_oetf``: the same float32 operations (clip to [0, 1], ``np.power`` above the
+    linear limit, ``12.92 x`` at or below it, exactly 1 at 1) with fewer temporaries and without
+    ``np.where`` or boolean-index assignment, which are slow on a mixed mask.
+    """
+    if x.dtype != np.float32:
+        raise ValueError(f"x: expected float32, got {x.dtype}")
+    np.clip(x, np.float32(0.0), np.float32(1.0), out=x)
+    out = np.maximum(x, _LINEAR_LIMIT)
+    np.power(out, np.float32(1.0 / 2.4), out=out)
+    out *= np.float32(1.055)
+    out -= np.float32(0.055)
+    np.multiply(x, np.float32(12.92), out=out, where=x <= _LINEAR_LIMIT)  # few pixels: cheap
+    # the curve gives _AT_ONE = 1 - 2^-24 at x = 1; adding exactly 2^-24 there (0 elsewhere) makes it 1
+    fix = np.greater_equal(x, np.float32(1.0)).view(np.uint8).astype(np.float32)
+    fix *= np.float32(1.0) - _AT_ONE
+    out += fix
+    return out
 
 
 def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.random.Generator,
@@ -147,7 +192,6 @@ def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.ra
     x = vignetting(x, rays, rec["vignette"])
     gains = white_balance_gains(x, mask, rec["wb"])
     rec["wb_gains"] = [round(float(g), 5) for g in gains]
-    x = x * gains
-    x = x * np.float32(2.0 ** rec["ev"])
+    x = x * (gains * np.float32(2.0 ** rec["ev"]))  # white balance and exposure in one multiply
     x = sensor_noise(x, rec["shot"], rec["read"], rng)
-    return srgb_encode(x), rec
+    return encode_srgb_owned(x), rec

@@ -219,7 +219,7 @@ def default_preview_pose(scene: bpy.types.Scene) -> np.ndarray:
 def render_preview(blend_path: str | os.PathLike, c2w: np.ndarray | None, out_png: str | os.PathLike,
                    width: int = 256, height: int = 128, samples: int = 16, *, device: str = "CPU",
                    threads: int = 0) -> np.ndarray:
-    """Render a small equirectangular preview and write it as a tone-mapped sRGB PNG.
+    """Render a small equirectangular preview and write it as a display-sRGB PNG (no tone curve).
 
     ``c2w`` None uses the scene's probe pose. The exposure rule is already in the scene's emitters;
     the PNG is ``lenscope.colour.to_display_srgb8`` (clip + sRGB transfer). Returns the scene-linear RGB (H, W, 3).

@@ -14,9 +14,6 @@ import math
 from . import _geometry as g
 from .base import METAL, FurnitureType, Part, bounds_of, centre_parts, choice, register, uniform
 
-SHADE = ("fabric", "paper", "glass", "plastic")
-
-
 def _shell(r0: float, r1: float, z0: float, z1: float, t: float, sections: int = 24):
     """Thin conical lampshade shell, open at both ends, wound outwards."""
     m = g.frustum_shell(r0, r1, z0, z1, t, sections)

@@ -6,10 +6,12 @@ from types import SimpleNamespace
 
 import numpy as np
 import trimesh
+from trimesh.ray.ray_pyembree import RayMeshIntersector
 
 from lenscope.camera_models.equirectangular import Equirectangular
 from lenscope.generator.groundtruth import RayCaster, exact_groundtruth
 from lenscope.generator.poses import yaw_rotation
+from lenscope.shards.synthetic import rooms_mesh
 
 LO = np.array([0.0, 0.0, 0.0])
 HI = np.array([4.0, 3.0, 2.5])
@@ -79,3 +81,20 @@ def test_miss_is_invalid() -> None:
     depth, _, mask = exact_groundtruth(mesh, pose([0.0, 0.0, 1.0], 0.0), Equirectangular(width=32, height=16))
     assert mask[-1].all() and not mask[0].any()  # bottom row sees the slab, the top row the sky
     assert np.all(depth[~mask] == 0) and np.allclose(depth[-1], 1.0 / np.sin(np.pi * (0.5 - 0.5 / 16)), atol=1e-5)
+
+
+def test_raycaster_faces_equal_trimesh_intersects_first() -> None:
+    """RayCaster keeps the frame and rounding of trimesh's RayMeshIntersector, face for face."""
+    v, f, s = rooms_mesh(wall_x=4.0, door=1.2, furniture=True)
+    v = v + np.array([120.0, -35.0, 3.0])  # away from the world origin, where the frame matters
+    caster = RayCaster(SimpleNamespace(vertices=v, faces=f, face_solid=s))
+    reference = RayMeshIntersector(trimesh.Trimesh(v, f, process=False, validate=False))
+    rng = np.random.default_rng(2)
+    origins = rng.uniform(v.min(axis=0) + 0.3, v.max(axis=0) - 0.3, size=(20000, 3))
+    dirs = rng.standard_normal((20000, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    tri, t = caster.first_hit(origins, dirs)
+    expected = reference.intersects_first(origins, dirs)
+    keep = tri >= 0  # RayCaster also drops grazing hits, which trimesh keeps
+    np.testing.assert_array_equal(tri[keep], expected[keep])
+    assert keep.mean() > 0.99 and np.all(np.isfinite(t[keep]))

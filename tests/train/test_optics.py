@@ -110,3 +110,64 @@ def test_white_balance_neutralises_a_colour_cast_and_keeps_luminance():
     r = half.reshape(-1, 3).mean(axis=0)
     assert 1.0 < r[0] / r[1] < 1.6  # partial correction stays between the cast and neutral
     assert np.allclose(op.white_balance_gains(warm, mask, 0.0), 1.0)
+
+
+def test_encode_srgb_owned_is_bit_identical_to_srgb_oetf():
+    x = np.concatenate([np.linspace(-0.5, 1.5, 200001), np.geomspace(1e-7, 1.0, 20001),
+                        [0.0, 0.0031308, 1.0, np.nextafter(np.float32(1.0), np.float32(0.0)), 7.0]]).astype(np.float32)
+    ref = op.srgb_encode(x)
+    got = op.encode_srgb_owned(x.copy())
+    assert got.dtype == np.float32
+    np.testing.assert_array_equal(got, ref)
+    assert np.sum(got == 1.0) == np.sum(x >= 1.0)
+
+
+def test_masked_channel_means_and_auto_exposure_in_float64():
+    rng = np.random.default_rng(4)
+    rgb = (rng.random((37, 53, 3)) * np.array([2.0, 1.0, 0.5])).astype(np.float32)
+    mask = rng.random((37, 53)) > 0.4
+    ref = rgb.reshape(-1, 3)[mask.reshape(-1)].mean(axis=0, dtype=np.float64)
+    np.testing.assert_allclose(op.masked_channel_means(rgb, mask), ref, rtol=1e-12)
+    empty = np.zeros_like(mask)
+    np.testing.assert_allclose(op.masked_channel_means(rgb, empty), rgb.reshape(-1, 3).mean(axis=0, dtype=np.float64),
+                               rtol=1e-12)
+    lum = rgb.astype(np.float64).reshape(-1, 3)[mask.reshape(-1)] @ op.LUMA_709
+    np.testing.assert_allclose(op.auto_exposure_ev(rgb, mask), np.log2(0.18 / lum.mean()), rtol=1e-12)
+
+
+def test_lateral_ca_equals_per_plane_warps_and_keeps_green():
+    import cv2
+
+    rng = np.random.default_rng(8)
+    img = rng.random((45, 61, 3)).astype(np.float32)
+    out = op.lateral_ca(img, 0.003)
+    np.testing.assert_array_equal(out[..., 1], img[..., 1])
+    for ch, s in ((0, 1.003), (2, 0.997)):
+        m = cv2.getRotationMatrix2D((30.0, 22.0), 0.0, s)
+        ref = cv2.warpAffine(np.ascontiguousarray(img[..., ch]), m, (61, 45), flags=cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_REFLECT)
+        np.testing.assert_array_equal(out[..., ch], ref)
+
+
+def test_apply_optics_equals_the_unfused_steps_and_leaves_its_input():
+    """White balance and exposure fused into one multiply, in-place sRGB: equal to the step-by-step chain
+    within float32 rounding, with the same random draws."""
+    cam = Pinhole.from_fov(70.0, 40, 30)
+    rays, _ = cam.ray_grid()
+    rgb = (np.random.default_rng(9).random((30, 40, 3)) ** 2 * 3).astype(np.float32)
+    mask = np.random.default_rng(10).random((30, 40)) > 0.2
+    before = rgb.copy()
+    cfg = op.OpticsConfig()
+    for seed in range(6):
+        got, rec = op.apply_optics(rgb, rays, mask, np.random.default_rng(seed), cfg)
+        np.testing.assert_array_equal(rgb, before)
+        rng = np.random.default_rng(seed)  # replay the parameter draws, then the noise draw
+        if rng.random() < cfg.mtf_prob:
+            rng.uniform()
+        for _ in range(6):
+            rng.uniform()
+        x = op.vignetting(op.lateral_ca(op.mtf(rgb, rec["mtf"]), rec["ca"]), rays, rec["vignette"])
+        x = x * op.white_balance_gains(x, mask, rec["wb"])
+        x = x * np.float32(2.0 ** rec["ev"])
+        ref = op.srgb_encode(op.sensor_noise(x, rec["shot"], rec["read"], rng))
+        np.testing.assert_allclose(got, ref, atol=1e-6, rtol=0)
