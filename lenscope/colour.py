@@ -14,6 +14,7 @@ import numpy as np
 LUMA_709 = np.array([0.2126, 0.7152, 0.0722])
 
 _LINEAR_LIMIT = np.float32(0.0031308)
+_AT_ONE = np.float32(1.055) * np.power(np.float32(1.0), np.float32(1.0 / 2.4)) - np.float32(0.055)
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
@@ -24,14 +25,27 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     return rgb @ LUMA_709
 
 
-def srgb_oetf(x: np.ndarray) -> np.ndarray:
-    """Linear values, clipped to [0, 1] -> sRGB-encoded [0, 1] (IEC 61966-2-1 piecewise curve), float32."""
-    x = np.clip(np.asarray(x, dtype=np.float32), 0.0, 1.0)
-    hi = np.power(np.maximum(x, _LINEAR_LIMIT), np.float32(1.0 / 2.4))
-    hi *= np.float32(1.055)
-    hi -= np.float32(0.055)
-    out = np.where(x <= _LINEAR_LIMIT, x * np.float32(12.92), hi)
-    out[x >= 1.0] = 1.0
+def srgb_oetf(x: np.ndarray, *, inplace: bool = False) -> np.ndarray:
+    """Linear values, clipped to [0, 1] -> sRGB-encoded [0, 1] (IEC 61966-2-1 piecewise curve), float32.
+
+    ``inplace=True`` lets the function clip a float32 ``x`` in place (the caller gives it up), which
+    saves a copy on the training hot path; the result is the same either way.
+    """
+    if inplace:
+        if not isinstance(x, np.ndarray) or x.dtype != np.float32:
+            raise ValueError("x: inplace needs a float32 numpy array")
+    else:
+        x = np.array(x, dtype=np.float32, copy=True)
+    np.clip(x, np.float32(0.0), np.float32(1.0), out=x)
+    out = np.maximum(x, _LINEAR_LIMIT)
+    np.power(out, np.float32(1.0 / 2.4), out=out)
+    out *= np.float32(1.055)
+    out -= np.float32(0.055)
+    np.multiply(x, np.float32(12.92), out=out, where=x <= _LINEAR_LIMIT)  # few pixels: cheap
+    # the curve gives 1 - 2^-24 at x = 1 in float32; adding exactly that gap there (0 elsewhere) makes it 1
+    fix = np.greater_equal(x, np.float32(1.0)).view(np.uint8).astype(np.float32)
+    fix *= np.float32(1.0) - _AT_ONE
+    out += fix
     return out
 
 

@@ -33,9 +33,7 @@ from lenscope.colour import LUMA_709, to_display_srgb
 from lenscope.colour import srgb_oetf as srgb_encode
 
 #: end of the linear segment of the sRGB curve (IEC 61966-2-1), as in lenscope.colour
-_LINEAR_LIMIT = np.float32(0.0031308)
 #: the float32 sRGB curve above the linear limit at x = 1 (1.055 * 1^(1/2.4) - 0.055)
-_AT_ONE = np.float32(1.055) * np.power(np.float32(1.0), np.float32(1.0 / 2.4)) - np.float32(0.055)
 
 #: Rec.709 luminance weights of scene-linear RGB, float32.
 LUMA = LUMA_709.astype(np.float32)
@@ -144,28 +142,6 @@ def sensor_noise(x: np.ndarray, shot: float, read: float, rng: np.random.Generat
     return noise
 
 
-def encode_srgb_owned(x: np.ndarray) -> np.ndarray:
-    """:func:`lenscope.colour.srgb_oetf` of a float32 array the caller gives up (``x`` is clipped in place).
-
-    Bit-identical to ``srgb_oetf``: the same float32 operations (clip to [0, 1], ``np.power`` above the
-    linear limit, ``12.92 x`` at or below it, exactly 1 at 1) with fewer temporaries and without
-    ``np.where`` or boolean-index assignment, which are slow on a mixed mask.
-    """
-    if x.dtype != np.float32:
-        raise ValueError(f"x: expected float32, got {x.dtype}")
-    np.clip(x, np.float32(0.0), np.float32(1.0), out=x)
-    out = np.maximum(x, _LINEAR_LIMIT)
-    np.power(out, np.float32(1.0 / 2.4), out=out)
-    out *= np.float32(1.055)
-    out -= np.float32(0.055)
-    np.multiply(x, np.float32(12.92), out=out, where=x <= _LINEAR_LIMIT)  # few pixels: cheap
-    # the curve gives _AT_ONE = 1 - 2^-24 at x = 1; adding exactly 2^-24 there (0 elsewhere) makes it 1
-    fix = np.greater_equal(x, np.float32(1.0)).view(np.uint8).astype(np.float32)
-    fix *= np.float32(1.0) - _AT_ONE
-    out += fix
-    return out
-
-
 def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.random.Generator,
                  config: OpticsConfig = OpticsConfig(), is_pano: bool = False) -> tuple[np.ndarray, dict]:
     """Scene-linear view (H, W, 3) -> display sRGB (H, W, 3) float32 in [0, 1], and its record.
@@ -194,4 +170,4 @@ def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.ra
     rec["wb_gains"] = [round(float(g), 5) for g in gains]
     x = x * (gains * np.float32(2.0 ** rec["ev"]))  # white balance and exposure in one multiply
     x = sensor_noise(x, rec["shot"], rec["read"], rng)
-    return encode_srgb_owned(x), rec
+    return srgb_encode(x, inplace=True), rec

@@ -78,7 +78,7 @@ def test_cycles_depth_matches_exact_radial_depth(tmp_path, room):
     # the pipeline's own ground truth (what the shards carry) is the same depth, so Cycles' RGB and
     # the shards' depth, rays and mask share one convention
     gt_mesh = SimpleNamespace(vertices=mesh["vertices"], faces=mesh["faces"], face_solid=mesh["face_solid"])
-    gt_depth, gt_rays, gt_mask = exact_groundtruth(gt_mesh, c2w, Equirectangular(W, H))
+    gt_depth, _, gt_mask = exact_groundtruth(gt_mesh, c2w, Equirectangular(W, H))
     assert gt_mask.all() and np.abs(gt_depth - exact).max() < 1e-4
     assert np.abs(z - gt_depth)[smooth].max() < 1e-3
     # the comparison is sharp enough to see a half-pixel convention slip

@@ -2,6 +2,7 @@
 
 import colour
 import numpy as np
+import pytest
 
 from lenscope.camera_models import Pinhole
 from lenscope.train import optics as op
@@ -112,14 +113,19 @@ def test_white_balance_neutralises_a_colour_cast_and_keeps_luminance():
     assert np.allclose(op.white_balance_gains(warm, mask, 0.0), 1.0)
 
 
-def test_encode_srgb_owned_is_bit_identical_to_srgb_oetf():
+def test_srgb_encode_in_place_equals_the_copying_curve():
     x = np.concatenate([np.linspace(-0.5, 1.5, 200001), np.geomspace(1e-7, 1.0, 20001),
                         [0.0, 0.0031308, 1.0, np.nextafter(np.float32(1.0), np.float32(0.0)), 7.0]]).astype(np.float32)
     ref = op.srgb_encode(x)
-    got = op.encode_srgb_owned(x.copy())
+    got = op.srgb_encode(x.copy(), inplace=True)
     assert got.dtype == np.float32
     np.testing.assert_array_equal(got, ref)
     assert np.sum(got == 1.0) == np.sum(x >= 1.0)
+    xd = np.clip(x.astype(np.float64), 0, 1)  # the IEC 61966-2-1 curve in float64
+    exact = np.where(xd <= 0.0031308, 12.92 * xd, 1.055 * xd ** (1 / 2.4) - 0.055)
+    assert np.abs(ref - exact).max() < 1e-6
+    with pytest.raises(ValueError, match="float32"):
+        op.srgb_encode(x.astype(np.float64), inplace=True)
 
 
 def test_masked_channel_means_and_auto_exposure_in_float64():
