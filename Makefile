@@ -28,10 +28,6 @@ $(PY):
 setup: $(PY)
 	$(PY) -m pip install --upgrade "pip>=24"
 	$(PY) -m pip install -e ".[render,train,farm,dev]"
-	# uniception and projectaria-tools declare GPU/notebook stacks (torchvision, rerun-sdk) that do not
-	# install beside the pinned CPU torch and numpy<2; the parts Lenscope uses need only jaxtyping and
-	# einops (in the train extra).
-	$(PY) -m pip install --no-deps "uniception==0.1.7" "projectaria-tools==2.3.0"
 	$(PY) -c "import bpy, torch, OpenEXR, trimesh, embreex, lenscope; print('lenscope setup ok: bpy', bpy.app.version_string, 'torch', torch.__version__)"
 
 test:

@@ -38,7 +38,7 @@ def _cpu_child(k: int, steps: int, warmup: int) -> dict:
     torch.set_num_threads(1)
     model = build_model("tiny", seed=0)
     opt = torch.optim.AdamW(param_groups(model, 1e-4, 1e-5, 0.05))
-    batch = SyntheticStream(seed=0, batch_size=1, k_min=k, k_max=k, buckets=[CPU_BUCKET]).batch(0)
+    batch = SyntheticStream(seed=0, image_budget=k, k_min=k, k_max=k, buckets=[CPU_BUCKET]).batch(0)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     times = []
     for i in range(warmup + steps):

@@ -242,6 +242,7 @@ class FarmReport:
     results: list[TaskResult] = field(default_factory=list)
     seconds: float = 0.0
     backend: str = ""
+    dataset: Path | None = None  #: the dataset manifest written over <out>/shards (None: no shard)
 
     def count(self, status: str, kind: str | None = None) -> int:
         return sum(1 for r in self.results if r.status == status and (kind is None or r.task.kind == kind))
@@ -264,6 +265,8 @@ class FarmReport:
         panos = sum(r.poses_rendered for r in self.results)
         rows.append(f"panoramas rendered: {panos}, seconds per panorama: "
                     + ("-" if spp != spp else f"{spp:.2f}") + f", wall {self.seconds:.1f} s on {self.backend}")
+        if self.dataset is not None:
+            rows.append(f"dataset: {self.dataset.parent} (manifest.json, splits.json)")
         return "\n".join(rows)
 
 
@@ -348,6 +351,9 @@ def run_farm(
     finally:
         bar.close()
         backend.close()
+    from lenscope.generator.pipeline import index_dataset
+
+    report.dataset = index_dataset(out)
     report.seconds = time.perf_counter() - t0
     return report
 

@@ -529,6 +529,8 @@ def run_scene(job: SceneJob, steps: Sequence[str] | None = None, *, show: bool =
                 res = STEP_FUNCS[name](scene)
             results.append(res)
             bar.update(1)
+        if "shard" in steps:
+            index_dataset(job.out)
     except UserError:
         if created:
             shutil.rmtree(job.scene_dir, ignore_errors=True)
@@ -536,6 +538,17 @@ def run_scene(job: SceneJob, steps: Sequence[str] | None = None, *, show: bool =
     finally:
         bar.close()
     return results
+
+
+def index_dataset(out: str | os.PathLike) -> Path | None:
+    """Write ``<out>/shards/manifest.json`` and ``splits.json`` over every shard there (the dataset
+    folder that ``lenscope train`` reads); None when there is no shard yet."""
+    from lenscope.shards.dataset import write_dataset_index
+
+    folder = Path(out) / "shards"
+    if not any(folder.glob("*.tar")):
+        return None
+    return write_dataset_index(folder)[0]
 
 
 def summary_table(results: list[StepResult]) -> str:

@@ -37,6 +37,7 @@ def shard_entry(path: str | os.PathLike, root: str | os.PathLike, sha256: str | 
         "scenes": len(reader.index["scenes"]),
         "scene_keys": list(reader.index["scenes"]),
         "format_version": reader.index["version"],
+        "index_digest": fmt.index_digest(reader.index),
     }
 
 

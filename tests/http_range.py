@@ -11,7 +11,8 @@ from pathlib import Path
 
 
 class _RangeHandler(http.server.BaseHTTPRequestHandler):
-    """GET and HEAD of files under ``root``, with single ``Range: bytes=a-b`` requests (206)."""
+    """GET and HEAD of files under ``root``, with single ``Range: bytes=a-b`` requests (206); a
+    folder is served as an HTML page linking its entries (what fsspec lists and globs over HTTP)."""
 
     root: Path
     flip: dict[str, int] = {}  #: file name -> offset of a byte served inverted
@@ -21,7 +22,11 @@ class _RangeHandler(http.server.BaseHTTPRequestHandler):
         pass
 
     def _body(self) -> bytes | None:
-        f = self.root / self.path.lstrip("/")
+        f = self.root / self.path.split("?")[0].lstrip("/")
+        if f.is_dir():
+            base = self.path.rstrip("/")
+            links = "".join(f'<a href="{base}/{c.name}">{c.name}</a>\n' for c in sorted(f.iterdir()))
+            return f"<html><body>\n{links}</body></html>\n".encode()
         if not f.is_file():
             self.send_error(404)
             return None

@@ -76,8 +76,8 @@ def test_tuple_and_ten_training_steps(scene: tuple[Path, Path], tmp_path: Path) 
     cfg = TrainConfig.from_dict({
         "model": {"preset": "tiny"},
         "data": {"source": "shards", "shards": [str(shard)],
-                 "options": {"image_budget": 4, "bucket_long_side": 112,
-                             "tuple": {"long_side": 112}}},
+                 "image_budget": 4, "k_max": 4, "bucket_long_side": 112,
+                 "options": {"tuple": {"long_side": 112}}},
         "optim": {"lr": 1e-3, "encoder_lr": 1e-4, "epochs": 1, "steps_per_epoch": 10},
         "run": {"out_dir": str(tmp_path / "run"), "seed": 0, "checkpoint_every": 10, "log_every": 1},
     })

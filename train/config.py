@@ -25,13 +25,23 @@ class ModelSection:
 @dataclass
 class DataSection:
     source: str = "synthetic"  #: "synthetic" (ray-cast box rooms) or "shards" (lenscope.train.stream)
-    shards: list = field(default_factory=list)  #: shard paths or URLs (source = "shards")
-    batch_size: int = 2  #: synthetic: tuples per batch per rank (shards: set options.image_budget)
-    k_min: int = 2  #: fewest views per tuple
-    k_max: int = 3  #: most views per tuple
-    buckets: list = field(default_factory=lambda: [[28, 56], [42, 42], [28, 42]])  #: (h, w) buckets (synthetic)
-    pool: int = 0  #: synthetic only: cycle over this many distinct batches (0 = every batch new)
-    options: dict = field(default_factory=dict)  #: shards: StreamConfig fields (e.g. image_budget) and num_workers
+    shards: list = field(default_factory=list)  #: shards: shard files, dataset folders, manifests, globs or URLs
+    split: str = "all"  #: shards: "all", "train", "val" or "test" (the dataset's splits.json, else computed)
+    image_budget: int = 48  #: images per batch per rank: floor(image_budget / K) tuples of K views
+    k_min: int = 2  #: fewest views per tuple (2..8)
+    k_max: int = 8  #: most views per tuple (2..8)
+    buckets: list = field(default_factory=list)  #: (h, w) input shapes, multiples of 14 (empty: the ten buckets)
+    bucket_long_side: int = 518  #: long side of the ten buckets when ``buckets`` is empty (multiple of 14)
+    num_workers: int = 0  #: shards: DataLoader worker processes (0: batches are made in the training process)
+    pool: int = 0  #: synthetic: cycle over this many distinct batches (0 = every batch new)
+    options: dict = field(default_factory=dict)  #: shards: further StreamConfig fields (e.g. ramp_epochs, tuple)
+
+
+#: keys of [data] that only one source can use
+SOURCE_ONLY = {"shards": "shards", "split": "shards", "num_workers": "shards", "options": "shards",
+               "pool": "synthetic"}
+#: former keys and what replaced them
+RENAMED = {"data.batch_size": "data.image_budget (images per batch; floor(image_budget / K) tuples)"}
 
 
 @dataclass
@@ -89,14 +99,21 @@ class TrainConfig:
             if not isinstance(values, dict):
                 raise UserError(f"{origin}: [{name}] must be a table")
             names = {f.name: f for f in dataclasses.fields(kind)}
-            for key in values:
+            for key, value in values.items():
                 if key not in names:
-                    raise UserError(f"{origin}: unknown field {name}.{key}")
+                    hint = RENAMED.get(f"{name}.{key}")
+                    raise UserError(f"{origin}: unknown field {name}.{key}" + (f"; use {hint}" if hint else ""))
+                _check_type(f"{name}.{key}", value, names[key].type, origin)
             try:
                 built[name] = kind(**values)
             except TypeError as exc:
                 raise UserError(f"{origin}: [{name}]: {exc}") from exc
         cfg = cls(**built)
+        for key in d.get("data", {}):
+            needs = SOURCE_ONLY.get(key)
+            if needs is not None and needs != cfg.data.source:
+                raise UserError(f"{origin}: data.{key} applies to source = {needs!r} only, "
+                                f"not to source = {cfg.data.source!r}")
         cfg.validate(origin)
         return cfg
 
@@ -106,18 +123,46 @@ class TrainConfig:
 
         if self.data.source not in ("synthetic", "shards"):
             raise bad("data.source", self.data.source, "must be 'synthetic' or 'shards'")
-        if self.data.source == "shards" and not self.data.shards:
-            raise bad("data.shards", self.data.shards, "needs at least one shard")
-        if self.data.batch_size < 1:
-            raise bad("data.batch_size", self.data.batch_size, "must be >= 1")
-        if not 1 <= self.data.k_min <= self.data.k_max:
-            raise bad("data.k_min", self.data.k_min, "must satisfy 1 <= k_min <= k_max")
-        for b in self.data.buckets:
-            if len(b) != 2 or any(int(s) % 14 or int(s) <= 0 for s in b):
-                raise bad("data.buckets", b, "each bucket is [h, w] with sides multiples of 14")
-        for name in ("lr", "encoder_lr"):
-            if getattr(self.optim, name) < 0:
-                raise bad(f"optim.{name}", getattr(self.optim, name), "must be >= 0")
+        d = self.data
+        if d.source == "shards" and not d.shards:
+            raise bad("data.shards", d.shards, "needs at least one shard, dataset folder, manifest or glob")
+        if any(not isinstance(e, str) or not e for e in d.shards):
+            raise bad("data.shards", d.shards, "every entry is a non-empty string (a path, glob or URL)")
+        if d.split not in ("all", "train", "val", "test"):
+            raise bad("data.split", d.split, "must be 'all', 'train', 'val' or 'test'")
+        if not 2 <= d.k_min <= d.k_max <= 8:
+            raise bad("data.k_min", [d.k_min, d.k_max], "k_min and k_max must satisfy 2 <= k_min <= k_max <= 8")
+        if d.image_budget < d.k_max:
+            raise bad("data.image_budget", d.image_budget, f"must be at least k_max = {d.k_max} (one tuple)")
+        for b in d.buckets:
+            if not isinstance(b, list) or len(b) != 2 or \
+                    any(not isinstance(v, int) or isinstance(v, bool) or v % 14 or v <= 0 for v in b):
+                raise bad("data.buckets", b, "each bucket is [h, w] with sides positive multiples of 14")
+        if d.bucket_long_side <= 0 or d.bucket_long_side % 14:
+            raise bad("data.bucket_long_side", d.bucket_long_side, "must be a positive multiple of 14")
+        if d.num_workers < 0:
+            raise bad("data.num_workers", d.num_workers, "must be >= 0")
+        if d.pool < 0:
+            raise bad("data.pool", d.pool, "must be >= 0")
+        if d.source == "shards":
+            from lenscope.train.stream import stream_config
+
+            stream_config(self, origin)  # refuses unknown or misplaced data.options keys
+        o = self.optim
+        for name in ("lr", "encoder_lr", "weight_decay", "grad_clip"):
+            if getattr(o, name) < 0:
+                raise bad(f"optim.{name}", getattr(o, name), "must be >= 0")
+        if len(o.betas) != 2 or any(not isinstance(b, (int, float)) or not 0 <= b < 1 for b in o.betas):
+            raise bad("optim.betas", o.betas, "must be two numbers in [0, 1)")
+        if o.epochs <= 0:
+            raise bad("optim.epochs", o.epochs, "must be > 0")
+        if not 0 <= o.final_lr_fraction <= 1:
+            raise bad("optim.final_lr_fraction", o.final_lr_fraction, "must be in [0, 1]")
+        for name in ("keep_checkpoints", "log_every"):
+            if getattr(self.run, name) < 1:
+                raise bad(f"run.{name}", getattr(self.run, name), "must be >= 1")
+        if self.run.max_steps < 0:
+            raise bad("run.max_steps", self.run.max_steps, "must be >= 0")
         if self.optim.steps_per_epoch < 1:
             raise bad("optim.steps_per_epoch", self.optim.steps_per_epoch, "must be >= 1")
         if self.optim.warmup_epochs < 0 or self.optim.warmup_epochs > self.optim.epochs:
@@ -130,15 +175,39 @@ class TrainConfig:
 
         if self.model.preset not in PRESETS:
             raise bad("model.preset", self.model.preset, f"must be one of {sorted(PRESETS)}")
+        from lenscope.train.model import ModelConfig
+
+        known = {f.name for f in dataclasses.fields(ModelConfig)}
+        for key in self.model.overrides:
+            if key not in known:
+                raise bad(f"model.overrides.{key}", self.model.overrides[key], "not a ModelConfig field")
+        if self.model.init_checkpoint and not Path(self.model.init_checkpoint).is_file():
+            raise bad("model.init_checkpoint", self.model.init_checkpoint, "no such file")
+
+
+_TYPES = {"str": (str,), "int": (int,), "float": (int, float), "bool": (bool,), "list": (list,), "dict": (dict,)}
+
+
+def _check_type(name: str, value: Any, annotation: str, origin: str) -> None:
+    """UserError naming ``name`` when ``value`` is not of the field's declared type."""
+    kinds = _TYPES.get(str(annotation))
+    if kinds is None:
+        return
+    if (isinstance(value, bool) and bool not in kinds) or not isinstance(value, kinds):
+        raise UserError(f"{origin}: {name} = {value!r}: must be {'a number' if annotation == 'float' else 'a ' + str(annotation)}")
 
 
 def load_config(path: str | Path) -> TrainConfig:
     """Read a TOML training config (a relative ``run.out_dir`` is relative to the working directory)."""
     path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{path}: is a folder, not a config file")
     if not path.is_file():
         raise UserError(f"{path}: config file not found")
     try:
         raw = tomllib.loads(path.read_text())
+    except UnicodeDecodeError:
+        raise UserError(f"{path}: not a text (TOML) file") from None
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: invalid TOML: {exc}") from exc
     return TrainConfig.from_dict(raw, origin=str(path))

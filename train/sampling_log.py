@@ -5,7 +5,8 @@ walk's threshold), ``converge`` (aimed: converging or parallel), ``attempts``, `
 ``covisibility`` (the K x K online matrix, or the offline one for a fallback), ``scale``,
 ``bucket`` (h, w), ``index`` (epoch, batch, tuple) and ``views``: per view ``model``, ``fov_deg``,
 ``roll_deg``, ``tilt_deg``, ``pp_offset`` (fractions of the image size), ``aspect`` (W/H),
-``width``, ``height``, ``repair_steps``, ``is_pano`` and the ``optics`` parameters.
+``width``, ``height``, ``repair_steps``, ``is_pano`` and the ``optics`` parameters. The trainer
+adds ``step``: the optimiser step that consumed the tuple.
 
 Lines are appended with one ``os.write`` each on a file opened with ``O_APPEND`` (atomic per line
 on POSIX), so a crash never leaves half a record; :func:`read_log` skips a torn last line.
@@ -26,18 +27,31 @@ class SamplingLog:
 
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
 
     def write(self, records: Iterable[dict]) -> None:
-        """Append one line per record."""
+        """Append one line per record (the folder is made on the first write)."""
         data = "".join(json.dumps(r, sort_keys=True, allow_nan=False) + "\n" for r in records).encode()
         if not data:
             return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
             os.write(fd, data)
         finally:
             os.close(fd)
+
+
+    def keep_until_step(self, step: int) -> int:
+        """Drop the records of training steps after ``step`` (and a torn last line) by an atomic
+        rewrite: a run resumed from the checkpoint of ``step`` then appends each later tuple once.
+        Returns the number of records kept."""
+        if not self.path.exists():
+            return 0
+        from lenscope.atomic import write_text
+
+        kept = [r for r in read_log(self.path) if int(r.get("step", 0)) <= step]
+        write_text(self.path, "".join(json.dumps(r, sort_keys=True, allow_nan=False) + "\n" for r in kept))
+        return len(kept)
 
 
 def read_log(path: str | os.PathLike) -> list[dict]:

@@ -51,36 +51,75 @@ class StreamConfig:
     seed: int = 0  #: stream seed (with the dataset fingerprint, epoch and index: every draw)
     steps_per_epoch: int = 416  #: batches per rank and epoch
     image_budget: int = 48  #: images per batch: floor(image_budget / K) tuples
-    k_first: int = 4  #: the only tuple size of the first epoch
+    k_first: int = 4  #: the only tuple size of the first epoch (clamped into [k_min, k_max])
+    k_min: int = 2  #: fewest views per tuple (2..8): shares of smaller K are dropped
+    k_max: int = 8  #: most views per tuple (2..8): shares of larger K are dropped
     k_target: tuple[float, ...] = K_TARGET  #: target shares of K = 2..8
     ramp_epochs: int = 15  #: cosine ramp length (epochs) from K = 4 to the target shares
     scenes_per_batch: int = 2  #: scenes one batch draws its tuples from
     bucket_long_side: int = 518  #: long side of the ten buckets (multiple of 14)
+    buckets: tuple[tuple[int, int], ...] = ()  #: (h, w) buckets replacing the ten (empty: the ten)
     cache_bytes: int = 1 << 30  #: per worker: decoded panorama cache (and the reader's)
     tuple: TupleConfig = field(default_factory=TupleConfig)  #: one tuple's parameters
 
 
+#: StreamConfig fields that [data] sets directly (not through data.options)
+DATA_KEYS = ("image_budget", "k_min", "k_max", "buckets", "bucket_long_side")
+#: StreamConfig fields that other sections set
+RUN_KEYS = {"seed": "run.seed", "steps_per_epoch": "optim.steps_per_epoch"}
+
+
+def stream_config(cfg: Any, origin: str = "config") -> StreamConfig:
+    """The :class:`StreamConfig` of a training config (``lenscope.train.config.TrainConfig``):
+    ``[data]`` keys mean what they mean for the synthetic stream; ``data.options`` may set the other
+    StreamConfig fields (a ``tuple`` table sets TupleConfig fields). UserError naming a bad key."""
+    from lenscope.errors import UserError
+
+    d = cfg.data
+    fields = {f for f in StreamConfig.__dataclass_fields__}
+    opts = dict(d.options)
+    for key in sorted(opts):
+        if key in DATA_KEYS:
+            raise UserError(f"{origin}: data.options.{key}: set data.{key} instead")
+        if key in RUN_KEYS:
+            raise UserError(f"{origin}: data.options.{key}: set {RUN_KEYS[key]} instead")
+        if key == "num_workers":
+            raise UserError(f"{origin}: data.options.num_workers: set data.num_workers instead")
+        if key not in fields:
+            raise UserError(f"{origin}: data.options.{key}: not a StreamConfig field "
+                            f"({', '.join(sorted(fields - set(DATA_KEYS) - set(RUN_KEYS)))})")
+    if "tuple" in opts:
+        if not isinstance(opts["tuple"], dict):
+            raise UserError(f"{origin}: data.options.tuple: must be a table of TupleConfig fields")
+        try:
+            opts["tuple"] = TupleConfig(**opts["tuple"])
+        except TypeError as exc:
+            raise UserError(f"{origin}: data.options.tuple: {exc}") from None
+    try:
+        return StreamConfig(seed=cfg.run.seed, steps_per_epoch=cfg.optim.steps_per_epoch,
+                            image_budget=d.image_budget, k_min=d.k_min, k_max=d.k_max,
+                            buckets=tuple(tuple(b) for b in d.buckets), bucket_long_side=d.bucket_long_side,
+                            **opts)
+    except TypeError as exc:
+        raise UserError(f"{origin}: data.options: {exc}") from None
+
+
 def k_probabilities(epoch: int, config: StreamConfig = StreamConfig()) -> np.ndarray:
-    """Shares of K = 2..8 in ``epoch``: K = 4 only in epoch 0, cosine ramp to the target after."""
-    one = np.array([1.0 if k == config.k_first else 0.0 for k in K_VALUES])
+    """Shares of K = 2..8 in ``epoch``: K = k_first only in epoch 0, cosine ramp to the target after;
+    K outside [k_min, k_max] gets no share (the others are renormalised)."""
+    if not K_VALUES[0] <= config.k_min <= config.k_max <= K_VALUES[-1]:
+        raise ValueError(f"k_min, k_max must satisfy 2 <= k_min <= k_max <= 8, got {config.k_min}, {config.k_max}")
+    first = min(max(config.k_first, config.k_min), config.k_max)
+    one = np.array([1.0 if k == first else 0.0 for k in K_VALUES])
     target = np.asarray(config.k_target, dtype=np.float64)
     if len(target) != len(K_VALUES) or abs(target.sum() - 1.0) > 1e-6:
         raise ValueError(f"k_target must have {len(K_VALUES)} shares summing to 1, got {config.k_target}")
     if epoch <= 0:
         return one
+    inside = np.array([config.k_min <= k <= config.k_max for k in K_VALUES], dtype=np.float64)
     a = 0.5 * (1.0 - math.cos(math.pi * min(epoch, config.ramp_epochs) / config.ramp_epochs))
-    p = (1.0 - a) * one + a * target
+    p = ((1.0 - a) * one + a * target) * inside
     return p / p.sum()
-
-
-def _fingerprint_of_readers(readers: Sequence[Any]) -> str:
-    from lenscope.shards import format as fmt
-
-    h = hashlib.sha256()
-    for r in readers:
-        h.update(fmt.index_digest(r.index).encode())
-        h.update(b"\n")
-    return h.hexdigest()
 
 
 def dist_rank_world() -> tuple[int, int]:
@@ -96,30 +135,21 @@ def dist_rank_world() -> tuple[int, int]:
 
 
 class TupleStream(_Base):
-    """Batches of tuples from shards (paths or URLs) or a dataset manifest (``*.json``).
+    """Batches of tuples from the shards named by ``sources``: shard files, dataset folders,
+    manifests, globs or URLs of any of these (:func:`lenscope.shards.dataset.resolve`), restricted
+    to ``split`` ("all", "train", "val" or "test").
 
     ``rank``/``world_size`` default to torch.distributed's when it is initialised.
     """
 
     def __init__(self, sources: str | os.PathLike | Sequence[str | os.PathLike], config: StreamConfig = StreamConfig(),
-                 rank: int | None = None, world_size: int | None = None, epoch: int = 0):
-        from lenscope.shards.reader import ShardReader
+                 rank: int | None = None, world_size: int | None = None, epoch: int = 0, split: str = "all"):
+        from lenscope.shards.dataset import resolve
 
-        if isinstance(sources, (str, os.PathLike)) and os.fspath(sources).endswith(".json"):
-            from lenscope.shards.manifest import open_dataset
-
-            ds = open_dataset(sources)
-            self.readers = ds.readers(cache_bytes=config.cache_bytes)
-            self.fingerprint = ds.fingerprint
-        else:
-            srcs = [sources] if isinstance(sources, (str, os.PathLike)) else list(sources)
-            if not srcs:
-                raise ValueError("sources: at least one shard is needed")
-            self.readers = [ShardReader(s, cache_bytes=config.cache_bytes) for s in srcs]
-            self.fingerprint = _fingerprint_of_readers(self.readers)
-        self.scenes = [(i, s) for i, r in enumerate(self.readers) for s in r.scenes()]
-        if not self.scenes:
-            raise ValueError("sources: the shards hold no scenes")
+        data = resolve(sources, split=split, cache_bytes=config.cache_bytes)
+        self.readers = list(data.readers)
+        self.fingerprint = data.fingerprint
+        self.scenes = list(data.scenes)
         r0, w0 = dist_rank_world()
         self.rank = r0 if rank is None else int(rank)
         self.world_size = w0 if world_size is None else int(world_size)
@@ -128,7 +158,7 @@ class TupleStream(_Base):
         self.config = config
         self.epoch = int(epoch)
         self.cursor = 0
-        self.buckets = bk.buckets(config.bucket_long_side)
+        self.buckets = [tuple(int(v) for v in b) for b in config.buckets] or bk.buckets(config.bucket_long_side)
         self._cache: PanoramaCache | None = None
 
     def __getstate__(self) -> dict:
@@ -250,6 +280,25 @@ def batch_digest(batch: dict) -> str:
     return h.hexdigest()
 
 
+#: modules imported once by the forkserver, so that each worker forks with them already loaded
+WORKER_PRELOAD = ("lenscope.train.stream",)
+
+
+def worker_context():
+    """The multiprocessing context of DataLoader workers: ``forkserver``.
+
+    A plain ``fork`` copies the parent's thread pools (OpenCV's, OpenMP's) in whatever state they
+    are; a worker that then touches them can deadlock (``cv2.setNumThreads`` waits forever in
+    ``pthread_cond_destroy``). The forkserver is a fresh interpreter that never ran a parallel
+    operation: workers fork from it, single-threaded, with the stream's modules preloaded.
+    """
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+    return ctx
+
+
 def one_thread_per_worker(_worker_id: int = 0) -> None:
     """Keep a DataLoader worker on one core: torch, OpenCV and the BLAS under numpy single-threaded.
 
@@ -300,6 +349,7 @@ class StreamLoader:
         if self.num_workers > 0:
             kw["prefetch_factor"] = self.prefetch_factor
             kw["worker_init_fn"] = one_thread_per_worker
+            kw["multiprocessing_context"] = worker_context()
         loader = DataLoader(self.stream, **kw)
         for batch in loader:
             self.stream.cursor = int(batch["meta"][0]["position"]) + 1

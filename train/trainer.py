@@ -175,17 +175,17 @@ class SyntheticStream:
     """Deterministic, resumable, rank-aware stream of box-room batches.
 
     Batch ``n`` of rank ``r`` is a pure function of (seed, n * world_size + r); with ``pool > 0`` the
-    stream cycles over the first ``pool`` batches. ``K`` is drawn per batch in ``[k_min, k_max]`` and
-    the bucket from ``buckets``.
+    stream cycles over the first ``pool`` batches. ``K`` is drawn per batch in ``[k_min, k_max]``, the
+    bucket from ``buckets``; a batch holds ``floor(image_budget / K)`` tuples (at least one).
     """
 
-    def __init__(self, seed: int = 0, batch_size: int = 2, k_min: int = 2, k_max: int = 3,
+    def __init__(self, seed: int = 0, image_budget: int = 6, k_min: int = 2, k_max: int = 3,
                  buckets=((28, 56),), pool: int = 0, rank: int = 0, world_size: int = 1):
-        self.seed, self.batch_size, self.k_min, self.k_max = seed, batch_size, k_min, k_max
+        self.seed, self.image_budget, self.k_min, self.k_max = seed, image_budget, k_min, k_max
         self.buckets = [tuple(int(s) for s in b) for b in buckets]
         self.pool, self.rank, self.world_size = pool, rank, world_size
         self.index = 0
-        desc = json.dumps({"kind": "boxroom/1", "seed": seed, "batch_size": batch_size, "k": [k_min, k_max],
+        desc = json.dumps({"kind": "boxroom/2", "seed": seed, "image_budget": image_budget, "k": [k_min, k_max],
                            "buckets": self.buckets, "pool": pool}, sort_keys=True)
         self.fingerprint = hashlib.sha256(desc.encode()).hexdigest()
         self._cache: dict[int, dict] = {}
@@ -197,7 +197,7 @@ class SyntheticStream:
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, n * self.world_size + self.rank]))
         k = int(rng.integers(self.k_min, self.k_max + 1))
         bucket = self.buckets[int(rng.integers(len(self.buckets)))]
-        out = box_room_batch(rng, self.batch_size, k, bucket)
+        out = box_room_batch(rng, max(1, self.image_budget // k), k, bucket)
         if self.pool:
             self._cache[n] = out
         return out
@@ -220,6 +220,8 @@ class SyntheticStream:
 # ----------------------------------------------------------------------------------------------------
 # Trainer
 # ----------------------------------------------------------------------------------------------------
+#: the sampling log beside the checkpoints (one per rank under DDP: sampling-rank<r>.jsonl)
+SAMPLING_LOG = "sampling.jsonl"
 _NO_DECAY = ("bias", "gamma", "cls_token", "pos_embed", "scale_token")
 
 
@@ -250,32 +252,19 @@ def _dist_env() -> tuple[int, int, int]:
 
 
 def build_stream(cfg: TrainConfig, rank: int, world_size: int):
-    """The data stream named by ``cfg.data``."""
+    """The data stream named by ``cfg.data`` (the same keys mean the same for both sources)."""
     d = cfg.data
     if d.source == "synthetic":
-        return SyntheticStream(seed=cfg.run.seed, batch_size=d.batch_size, k_min=d.k_min, k_max=d.k_max,
-                               buckets=d.buckets, pool=d.pool, rank=rank, world_size=world_size)
+        from lenscope.train import buckets as bk
+
+        buckets = [tuple(b) for b in d.buckets] or bk.buckets(d.bucket_long_side)
+        return SyntheticStream(seed=cfg.run.seed, image_budget=d.image_budget, k_min=d.k_min, k_max=d.k_max,
+                               buckets=buckets, pool=d.pool, rank=rank, world_size=world_size)
     from lenscope.train import stream as stream_mod
 
-    fields = {f for f in stream_mod.StreamConfig.__dataclass_fields__}
-    opts = dict(d.options)
-    workers = int(opts.pop("num_workers", 0))
-    bad = sorted(set(opts) - fields)
-    if bad:
-        raise UserError(f"data.options.{bad[0]}: not a StreamConfig field ({sorted(fields)})")
-    if isinstance(opts.get("tuple"), dict):  # one nested table: [data.options.tuple] -> TupleConfig
-        from lenscope.train.tuples import TupleConfig
-
-        try:
-            opts["tuple"] = TupleConfig(**opts["tuple"])
-        except TypeError as exc:
-            raise UserError(f"data.options.tuple: {exc}") from exc
-    scfg = stream_mod.StreamConfig(seed=cfg.run.seed, steps_per_epoch=cfg.optim.steps_per_epoch, **opts)
-    try:
-        ts = stream_mod.TupleStream(list(d.shards), scfg, rank=rank, world_size=world_size)
-    except ValueError as exc:
-        raise UserError(f"data.shards: {exc}") from exc
-    loader = stream_mod.StreamLoader(ts, num_workers=workers)
+    ts = stream_mod.TupleStream(list(d.shards), stream_mod.stream_config(cfg), rank=rank, world_size=world_size,
+                                split=d.split)
+    loader = stream_mod.StreamLoader(ts, num_workers=d.num_workers)
     loader.fingerprint = ts.fingerprint
     return loader
 
@@ -328,6 +317,11 @@ class Trainer:
         self.step = 0
         self.resumed_from: Path | None = None
         self._resume()
+        from lenscope.train.sampling_log import SamplingLog
+
+        name = SAMPLING_LOG if self.world_size == 1 else SAMPLING_LOG.replace(".jsonl", f"-rank{self.rank}.jsonl")
+        self.sampling = SamplingLog(self.out_dir / name)
+        self.sampling.keep_until_step(self.step)  # a crash after the checkpoint logged tuples that come again
 
     # -- bookkeeping --------------------------------------------------------------------------------
     def _say(self, msg: str) -> None:
@@ -417,7 +411,9 @@ class Trainer:
         batches = forever(self.stream)
         try:
             while self.step < stop:
-                row = self.train_step(next(batches))
+                batch = next(batches)
+                row = self.train_step(batch)
+                self.sampling.write({**m["record"], "step": self.step} for m in batch["meta"] if "record" in m)
                 rows.append(row)
                 if self.step % self.cfg.run.log_every == 0 or self.step == stop:
                     logger.log(row)
@@ -432,6 +428,11 @@ class Trainer:
             logger.close()
         if self.is_main and logger.path.exists():
             plot_log(logger.path, self.out_dir / "loss.png")
+        if self.is_main and self.sampling.path.exists():
+            from lenscope.train.cli_stats import plot, summarise
+            from lenscope.train.sampling_log import read_log
+
+            plot(summarise(read_log(self.sampling.path)), self.sampling.path.with_suffix(".png"))
         return rows
 
 

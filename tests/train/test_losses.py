@@ -126,7 +126,7 @@ def test_mask_term_by_hand():
 def _perfect(k=2, conf=2.0):
     from lenscope.train.trainer import SyntheticStream
 
-    b = SyntheticStream(seed=1, batch_size=2, k_min=k, k_max=k, buckets=[(14, 28)]).batch(0)
+    b = SyntheticStream(seed=1, image_budget=2 * k, k_min=k, k_max=k, buckets=[(14, 28)]).batch(0)
     b["weights"] = torch.ones_like(b["weights"])
     p = b["depth"][..., None] * b["rays"]
     pred = {"rays": b["rays"], "depth": b["depth"].clamp_min(1e-3), "cam_points": p, "conf": torch.full_like(b["depth"], conf),

@@ -17,7 +17,7 @@ pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 
 
 def _batch():
-    return SyntheticStream(seed=3, batch_size=2, k_min=3, k_max=3, buckets=[(28, 56)]).batch(0)
+    return SyntheticStream(seed=3, image_budget=6, k_min=3, k_max=3, buckets=[(28, 56)]).batch(0)
 
 
 def test_outputs_have_the_contract_shapes_and_ranges():

@@ -145,3 +145,39 @@ def test_stats_cli_plots_a_real_log(shard, tmp_path, capsys):
     empty.write_text("")
     assert main(["stats", str(empty), "--png", str(png)]) == 2
     assert main(["stats", str(tmp_path / "missing.jsonl"), "--png", str(png)]) == 2
+
+
+@pytest.mark.timeout(240)
+@pytest.mark.filterwarnings("ignore:This DataLoader will create")
+def test_worker_pools_start_and_stop_many_times_without_a_deadlock(shard):
+    """Twenty pools of two workers, each started right after OpenCV's and torch's thread pools ran in
+    this process (what made forked workers hang in ``cv2.setNumThreads``); the time limit is the
+    watchdog."""
+    import cv2
+
+    cv2.setNumThreads(2)
+    torch.set_num_threads(2)
+    img = np.random.default_rng(0).random((512, 512, 3), dtype=np.float32)
+    loader = StreamLoader(TupleStream([shard], CFG), num_workers=2)
+    first = None
+    for i in range(20):
+        cv2.resize(img, (700, 700), interpolation=cv2.INTER_CUBIC)  # OpenCV's pool busy before each start
+        torch.ones(256, 256) @ torch.ones(256, 256)
+        digest = batch_digest(next(iter(loader)))  # start the pool, take one batch, drop the pool
+        first = first or digest
+        assert digest == first, i
+        loader.load_state_dict({**loader.state_dict(), "cursor": 0})
+
+
+def test_k_range_and_buckets_apply_to_the_shard_stream(shard):
+    cfg = StreamConfig(**{**CFG.__dict__, "k_min": 2, "k_max": 3, "k_first": 4, "image_budget": 6,
+                          "buckets": ((28, 56),)})
+    assert k_probabilities(0, cfg)[1] == 1.0  # K = 4 is out of range: epoch 0 uses the nearest, 3
+    p = k_probabilities(5, cfg)
+    assert p[2:].sum() == 0 and abs(p.sum() - 1) < 1e-12
+    s = TupleStream([shard], cfg)
+    for e in (0, 5):
+        for g in range(3):
+            b = s.make_batch(e, g)
+            K = b["img"].shape[1]
+            assert 2 <= K <= 3 and b["img"].shape[0] == 6 // K and tuple(b["img"].shape[-2:]) == (28, 56)

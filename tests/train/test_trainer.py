@@ -8,6 +8,7 @@ import torch
 from lenscope.cli import main
 from lenscope.errors import UserError
 from lenscope.train.config import TrainConfig, load_config
+from lenscope.train.sampling_log import read_log
 from lenscope.train.schedule import lr_factor
 from lenscope.train.trainer import SyntheticStream, Trainer, param_groups
 from lenscope.train.model import build_model
@@ -17,7 +18,7 @@ pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 
 
 def _cfg(out, steps, **data):
-    d = {"batch_size": 2, "k_min": 2, "k_max": 3, "buckets": [[28, 56], [28, 42]], "pool": 6}
+    d = {"image_budget": 6, "k_min": 2, "k_max": 3, "buckets": [[28, 56], [28, 42]], "pool": 6}
     d.update(data)
     return TrainConfig.from_dict({
         "data": d,
@@ -28,7 +29,7 @@ def _cfg(out, steps, **data):
 
 def test_tiny_model_learns_with_panoramas_and_fisheyes(tmp_path):
     cfg = _cfg(tmp_path / "run", 50)
-    stream = SyntheticStream(seed=0, batch_size=2, k_min=2, k_max=3, buckets=[(28, 56), (28, 42)], pool=6)
+    stream = SyntheticStream(seed=0, image_budget=6, k_min=2, k_max=3, buckets=[(28, 56), (28, 42)], pool=6)
     kinds = {v["model"] for n in range(6) for m in stream.batch(n)["meta"] for v in m["views"]}
     assert {"pinhole", "fisheye", "equirect"} <= kinds
     assert any(stream.batch(n)["is_pano"].any() for n in range(6))
@@ -102,7 +103,7 @@ def test_bad_config_names_the_field(tmp_path):
 
 def test_cli_train_and_interpolate(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
-    cfg.write_text(f'[data]\nbuckets = [[28, 28]]\npool = 2\n[optim]\nlr = 1e-3\nencoder_lr = 1e-3\nsteps_per_epoch = 4\n'
+    cfg.write_text(f'[data]\nimage_budget = 6\nk_max = 3\nbuckets = [[28, 28]]\npool = 2\n[optim]\nlr = 1e-3\nencoder_lr = 1e-3\nsteps_per_epoch = 4\n'
                    f'[run]\nout_dir = "{tmp_path / "run"}"\ncheckpoint_every = 2\nbf16 = false\n')
     assert main(["train", str(cfg), "--no-progress"]) == 0
     ck = sorted((tmp_path / "run" / "checkpoints").glob("step_*.pt"))
@@ -120,7 +121,8 @@ def test_cli_train_and_interpolate(tmp_path, capsys):
 def _shard_cfg(out, shard, steps_per_epoch=2, epochs=2):
     return TrainConfig.from_dict({
         "data": {"source": "shards", "shards": [str(shard)],
-                 "options": {"image_budget": 4, "bucket_long_side": 56, "scenes_per_batch": 1,
+                 "image_budget": 4, "k_max": 4, "bucket_long_side": 56,
+                 "options": {"scenes_per_batch": 1,
                              "tuple": {"long_side": 56, "check_long_side": 96, "check_level": 0, "step": 4}}},
         "optim": {"lr": 2e-3, "encoder_lr": 1e-3, "epochs": epochs, "steps_per_epoch": steps_per_epoch},
         "run": {"out_dir": str(out), "checkpoint_every": 100, "bf16": False},
@@ -141,6 +143,11 @@ def test_stream_over_a_real_shard_trains_and_resumes_bit_identically(tmp_path):
     ref.fit()
     for (name, x), y in zip(b.model.state_dict().items(), ref.model.state_dict().values()):
         assert torch.equal(x, y), name
+    # the sampling log beside the checkpoints: every tuple once, as in the uninterrupted run
+    log, ref_log = read_log(tmp_path / "a" / "sampling.jsonl"), read_log(tmp_path / "ref" / "sampling.jsonl")
+    assert log == ref_log and sorted({r["step"] for r in log}) == [1, 2, 3, 4]
+    assert len({tuple(r["index"]) for r in log}) == len(log)
+    assert (tmp_path / "a" / "sampling.png").read_bytes()[:4] == b"\x89PNG"
     other = make_shard(tmp_path / "other", n_scenes=1, n_poses=5, width=128)
     with pytest.raises(UserError, match="dataset"):
         Trainer(_shard_cfg(tmp_path / "a", other), progress=False)
@@ -155,7 +162,7 @@ def test_ddp_under_torchrun_on_cpu(tmp_path):
     from pathlib import Path
 
     cfg = tmp_path / "c.toml"
-    cfg.write_text(f'[data]\nbuckets = [[28, 28]]\npool = 2\n[optim]\nlr = 1e-3\nencoder_lr = 1e-3\nsteps_per_epoch = 2\n'
+    cfg.write_text(f'[data]\nimage_budget = 6\nk_max = 3\nbuckets = [[28, 28]]\npool = 2\n[optim]\nlr = 1e-3\nencoder_lr = 1e-3\nsteps_per_epoch = 2\n'
                    f'[run]\nout_dir = "{tmp_path / "run"}"\ncheckpoint_every = 2\nbf16 = false\n')
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
