@@ -8,6 +8,7 @@ PRESET ?= preview
 DENSITY ?= dense
 OUT    ?= out
 SEEDS  ?= 0-3
+CONFIG ?=
 
 .PHONY: setup test scene farm pipeline-check addon bench bench-cameras bench-scene \
         bench-render bench-shards bench-tuples bench-train bench-gpu clean help
@@ -15,8 +16,8 @@ SEEDS  ?= 0-3
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
 	@echo "make test                  run the whole test suite"
-	@echo "make scene SEED=n [PRESET=preview|final] [DENSITY=sparse|dense]"
-	@echo "make farm SEEDS=0-99 [PRESET=...]"
+	@echo "make scene SEED=n [PRESET=test|preview|final] [DENSITY=sparse|dense] [CONFIG=scene.toml]"
+	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml]"
 	@echo "make pipeline-check        the paper's reproducibility check at a CPU-sized preset"
 	@echo "make addon                 build the Blender extension zip into dist/"
 	@echo "make bench                 every CPU benchmark; numbers go to docs/performance.md"
@@ -34,10 +35,10 @@ test:
 	$(BIN)/pytest -q tests
 
 scene:
-	$(BIN)/lenscope scene --seed $(SEED) --preset $(PRESET) --density $(DENSITY) --out $(OUT)
+	$(BIN)/lenscope scene --seed $(SEED) --preset $(PRESET) --density $(DENSITY) --out $(OUT) $(if $(CONFIG),--config $(CONFIG))
 
 farm:
-	$(BIN)/lenscope farm --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)
+	$(BIN)/lenscope farm --seeds $(SEEDS) --preset $(PRESET) --density $(DENSITY) --out $(OUT) $(if $(CONFIG),--config $(CONFIG))
 
 pipeline-check:
 	$(BIN)/pytest -q tests/test_pipeline_check.py

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+from lenscope.cli_checks import in_range, one_of, output_dir, terse_errors
 from lenscope.generator.presets import DEVICES, PRESETS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    terse_errors(parser)
     parser.add_argument("--seeds", required=True, help="seeds, e.g. 0-99 or 1,4,7-9")
     parser.add_argument("--preset", default="final", help=f"render preset: {', '.join(PRESETS)} (default final)")
     parser.add_argument("--density", default="dense", help="furnishing: sparse or dense (default dense)")
@@ -23,11 +26,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from lenscope.generator.cli_scene import scene_config
     from lenscope.generator.farm import parse_seeds, run_farm
+    from lenscope.generator.pipeline import DENSITIES
 
-    report = run_farm(parse_seeds(args.seeds), preset=args.preset, density=args.density, out=args.out,
+    seeds = parse_seeds(args.seeds)
+    one_of("--preset", args.preset, tuple(PRESETS))
+    one_of("--density", args.density, DENSITIES)
+    one_of("--device", args.device, DEVICES)
+    if args.workers is not None:
+        in_range("--workers", args.workers, 1)
+    in_range("--max-retries", args.max_retries, 0)
+    in_range("--block", args.block, 1)
+    output_dir(args.out)
+    output_dir(Path(args.out) / "scenes")
+    config = scene_config(args.config)
+    report = run_farm(seeds, preset=args.preset, density=args.density, out=args.out,
                       device=args.device, workers=args.workers, ray_address=args.ray_address,
-                      max_retries=args.max_retries, block=args.block, config=args.config, show=not args.quiet)
+                      max_retries=args.max_retries, block=args.block, config=config, show=not args.quiet)
     print(report.table())
     for r in report.failed:
         print(f"failed: seed {r.task.seed}, task {r.task.name}: {r.error.splitlines()[0] if r.error else ''}")

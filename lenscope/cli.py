@@ -14,6 +14,7 @@ import importlib
 import sys
 
 from lenscope import __version__
+from lenscope.cli_checks import terse_errors
 from lenscope.errors import UserError
 
 DESCRIPTION = "Lenscope: seeded indoor scenes, exact panoramas, covisibility shards and a streaming trainer."
@@ -30,16 +31,17 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "interpolate": ("lenscope.train.cli_interpolate", "interpolate the weights of two checkpoints"),
     "infer": ("lenscope.train.cli_infer", "reconstruct pointmaps and poses from images"),
     "eval": ("lenscope.train.cli_eval", "pose and pointmap metrics of predictions against ground truth"),
+    "assets": ("lenscope.generator.assets.cli", "fetch and list the CC0 asset library"),
 }
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The argument parser; only the module of subcommand ``only`` (if any) is imported."""
-    parser = argparse.ArgumentParser(prog="lenscope", description=DESCRIPTION)
+    parser = terse_errors(argparse.ArgumentParser(prog="lenscope", description=DESCRIPTION))
     parser.add_argument("--version", action="version", version=f"lenscope {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_) in COMMANDS.items():
-        p = sub.add_parser(name, help=help_, description=help_)
+        p = terse_errors(sub.add_parser(name, help=help_, description=help_))
         if name == only:
             importlib.import_module(module).add_arguments(p)
     return parser

@@ -103,14 +103,21 @@ def _join(base: str, name: str) -> str:
 
 
 def _exists(fs, path: str) -> bool:
+    """Whether ``path`` exists on ``fs``; a server that does not answer is a UserError, not a miss."""
+    from lenscope.cli_checks import connection_failed, failure_reason
+
     try:
-        return bool(fs.exists(path))
-    except FileNotFoundError:
+        fs.info(path)
+        return True
+    except FileNotFoundError as exc:
+        if connection_failed(exc):
+            raise UserError(f"{fs.unstrip_protocol(path)}: cannot connect ({failure_reason(exc)})") from None
         return False
 
 
-def _expand(entry: str) -> list[tuple[str, str]]:
-    """``entry`` -> [(kind, path-or-URL)] with kind "shard" or "manifest"; UserError naming it."""
+def expand(entry: str) -> list[tuple[str, str]]:
+    """``entry`` -> [(kind, path-or-URL)] with kind "shard" or "manifest", without opening a shard
+    (what ``lenscope shard verify`` needs for damaged ones); UserError naming the entry."""
     fs, path = fsspec.core.url_to_fs(entry)
     local = not _is_url(entry)
     if any(c in entry for c in _GLOB_CHARS):
@@ -119,7 +126,7 @@ def _expand(entry: str) -> list[tuple[str, str]]:
             raise UserError(f"{entry}: the pattern matches nothing")
         out = []
         for m in matches:
-            out += _expand(m if local else fs.unstrip_protocol(m))
+            out += expand(m if local else fs.unstrip_protocol(m))
         return out
     if entry.endswith(".json"):
         if local and os.path.isdir(entry):
@@ -198,7 +205,7 @@ def resolve(entries: str | os.PathLike | Sequence[str | os.PathLike], split: str
     for item in items:
         entry = os.fspath(item)
         try:
-            for kind, url in _expand(entry):
+            for kind, url in expand(entry):
                 sizes: dict[str, int] = {}
                 if kind == "manifest":
                     ds = open_dataset(url)

@@ -123,16 +123,19 @@ def inspect_shard(path: str | os.PathLike, png: str | os.PathLike | None = None,
                   console=None) -> list[dict]:
     """Print the shard's summary table and, with ``png``, write the contact sheet of ``scene`` (default:
     the first scene). Returns the summary rows."""
+    from lenscope.errors import UserError
+
     reader = ShardReader(path)
-    rows = print_summary(reader, console)
+    scenes = reader.scenes()
     if png is not None:
-        scenes = reader.scenes()
+        if not scenes:
+            raise UserError(f"{reader.url}: the shard holds no scene")
         if scene is None:
             scene = scenes[0]
         elif scene not in scenes:
-            from lenscope.errors import UserError
-
             raise UserError(f"--scene: {scene!r} is not in {reader.name} (has {', '.join(scenes)})")
+    rows = print_summary(reader, console)
+    if png is not None:
         contact_sheet(reader, scene, png)
     return rows
 

@@ -1,4 +1,4 @@
-"""From `lenscope farm` to metrics, as a user runs it on a CPU: farm three test-preset scenes, train
+"""From `lenscope farm` to metrics, as a user runs it on a CPU: farm three one-room test-preset scenes, train
 four steps on the farm's train split with two DataLoader workers, crash and resume, infer on the
 renders of the held-out test scene, evaluate."""
 
@@ -44,8 +44,9 @@ def test_farm_train_resume_infer_eval(tmp_path: Path) -> None:
     from lenscope.shards.exr import read_exr
     from lenscope.train.sampling_log import read_log
 
+    scene_cfg = Path(__file__).parents[1] / "configs" / "scene_one_room.toml"
     farm = lenscope("farm", "--seeds", SEEDS, "--preset", "test", "--density", "sparse", "--out", "out",
-                    "--workers", "2", "--quiet", cwd=tmp_path)
+                    "--config", str(scene_cfg), "--workers", "2", "--quiet", cwd=tmp_path)
     assert "dataset:" in farm.stdout
     shards = tmp_path / "out" / "shards"
     splits = json.loads((shards / "splits.json").read_text())["splits"]
@@ -72,6 +73,7 @@ def test_farm_train_resume_infer_eval(tmp_path: Path) -> None:
     log = read_log(run / "sampling.jsonl")
     assert log == read_log(tmp_path / "runs" / "ref" / "sampling.jsonl")  # every tuple once, as uninterrupted
     assert {r["scene"] for r in log} == set(splits["train"])
+    assert any(not r["fallback"] for r in log)  # one-room scenes give covisible tuples
     assert (run / "sampling.png").is_file() and (run / "loss.png").is_file()
     lenscope("stats", str(run / "sampling.jsonl"), "--png", "stats.png", cwd=tmp_path)
 

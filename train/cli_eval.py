@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import argparse
 
+from lenscope.cli_checks import existing_file, output_file, terse_errors
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    terse_errors(parser)
     parser.add_argument("pred", help="predicted poses.json")
     parser.add_argument("gt", help="ground-truth poses JSON (same schema)")
     parser.add_argument("--out", default=None, help="write the metrics as JSON here")
@@ -18,7 +21,13 @@ def run(args) -> int:
     from lenscope.train.infer import read_poses
     from lenscope.train.metrics import evaluate_tuples
 
+    existing_file(args.pred, "poses file")
+    existing_file(args.gt, "poses file")
+    if args.out:
+        output_file(args.out)
     pred, gt = read_poses(args.pred), read_poses(args.gt)
+    if not gt:
+        raise UserError(f"{args.gt}: holds no tuples")
     missing = sorted(set(gt) - set(pred))
     if missing:
         raise UserError(f"{args.pred}: no prediction for tuple {missing[0]!r}")

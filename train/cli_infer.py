@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import re
+
+from lenscope.cli_checks import checkpoint_file, existing_file, in_range, loading, one_of, output_dir, terse_errors
+from lenscope.errors import UserError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    terse_errors(parser)
     parser.add_argument("images", nargs="+", help="the views of one tuple (first = reference frame)")
     parser.add_argument("--checkpoint", required=True, help="lenscope train checkpoint or a state dict")
     parser.add_argument("--out", required=True, help="output folder")
@@ -15,11 +20,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--id", default="tuple_000", help="tuple id written to poses.json")
 
 
-def run(args) -> int:
-    from lenscope.train.infer import load_inference_model, read_image, reconstruct, write_outputs
+def check_device(device: str) -> str:
+    """``device`` if it is ``cpu``, ``cuda`` or ``cuda:N`` and present on this machine."""
+    if not re.fullmatch(r"cpu|cuda(:\d+)?", device):
+        raise UserError(f"--device: unknown {device!r}, expected cpu, cuda or cuda:N")
+    if device.startswith("cuda"):
+        import torch
 
+        n = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        index = int(device.split(":")[1]) if ":" in device else 0
+        if index >= n:
+            raise UserError(f"--device: {device} is not available (this machine has {n} CUDA device(s))")
+    return device
+
+
+def run(args) -> int:
+    # the checks that need no torch come first: bad input fails before the slow imports
+    in_range("--bucket-scale", args.bucket_scale, 0.01, 4)
+    if not args.id.strip():
+        raise UserError("--id: must not be empty")
+    output_dir(args.out)
+    for p in args.images:
+        existing_file(p, "image")
+    checkpoint_file(args.checkpoint)
+    check_device(args.device)
+
+    from lenscope.train.infer import load_inference_model, read_image, reconstruct, write_outputs
+    from lenscope.train.model import PRESETS
+
+    if args.preset is not None:
+        one_of("--preset", args.preset, sorted(PRESETS))
     images = [read_image(p) for p in args.images]
-    model = load_inference_model(args.checkpoint, args.preset, args.device)
+    with loading(args.checkpoint):
+        model = load_inference_model(args.checkpoint, args.preset, args.device)
     result = reconstruct(model, images, bucket_scale=args.bucket_scale, device=args.device)
     path = write_outputs(result, args.out, args.images, args.id)
     flags = ", ".join(f"{'pano' if d.is_pano else 'view'}" for d in result["detections"])

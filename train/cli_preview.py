@@ -1,13 +1,20 @@
-"""``lenscope preview SHARD --png OUT``: a contact sheet of sampled tuples (views, depth, masks, covisibility)."""
+"""``lenscope preview DATA --png OUT``: a contact sheet of sampled tuples (views, depth, masks, covisibility).
+
+DATA is anything a training config's ``shards`` entry may be: a shard, a dataset folder, a manifest,
+a glob or a URL of any of these (:func:`lenscope.shards.dataset.resolve`).
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+from lenscope.cli_checks import in_range, output_file, terse_errors
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("shard", help="shard path or URL")
+    terse_errors(parser)
+    parser.add_argument("shard", metavar="DATA", help="shard, dataset folder, manifest, glob or URL")
     parser.add_argument("--png", type=Path, required=True, help="output PNG")
     parser.add_argument("--tuples", type=int, default=4, help="number of tuples")
     parser.add_argument("--k", type=int, default=4, help="views per tuple (2-8)")
@@ -25,23 +32,27 @@ def run(args: argparse.Namespace) -> int:
 
     from lenscope.atomic import write_figure
     from lenscope.errors import UserError
-    from lenscope.shards.reader import ShardReader
+    from lenscope.shards.dataset import resolve
     from lenscope.train.rng import counter_rng
     from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD, TupleConfig, make_tuple
 
-    if not 2 <= args.k <= 8:
-        raise UserError(f"--k: must be in [2, 8], got {args.k}")
-    if args.tuples < 1:
-        raise UserError(f"--tuples: must be positive, got {args.tuples}")
-    reader = ShardReader(args.shard)
-    scenes = reader.scenes()
-    if args.scene is not None and args.scene not in scenes:
-        raise UserError(f"--scene: {args.scene!r} is not in {args.shard} (scenes: {', '.join(scenes[:5])})")
+    in_range("--k", args.k, 2, 8)
+    in_range("--tuples", args.tuples, 1, 64)
+    in_range("--seed", args.seed, 0)
+    in_range("--long-side", args.long_side, 28, 4096)
+    output_file(args.png)
+    data = resolve(args.shard)
+    scenes = [(data.readers[i], key) for i, key in data.scenes]
+    if args.scene is not None:
+        scenes = [(r, key) for r, key in scenes if key == args.scene]
+        if not scenes:
+            keys = [key for _, key in data.scenes]
+            raise UserError(f"--scene: {args.scene!r} is not in {args.shard} (scenes: {', '.join(keys[:5])})")
     cfg = TupleConfig(long_side=args.long_side)
     rows = []
     for t in range(args.tuples):
-        scene = args.scene or scenes[t % len(scenes)]
-        rng = counter_rng(f"preview:{args.shard}", args.seed, 0, t)
+        reader, scene = scenes[t % len(scenes)]
+        rng = counter_rng(data.fingerprint, args.seed, 0, "preview", t)
         views, rec = make_tuple(reader, scene, rng, cfg, K=args.k, bucket=None)
         rows.append((views, rec))
     K = args.k

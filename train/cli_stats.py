@@ -12,13 +12,44 @@ from pathlib import Path
 
 import numpy as np
 
+from lenscope.cli_checks import existing_file, in_range, output_file, terse_errors
+from lenscope.errors import UserError
+
 MODELS = ("opencv", "pinhole", "fisheye624", "eucm", "mei", "spherical_crop", "equirectangular")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    terse_errors(parser)
     parser.add_argument("log", type=Path, help="sampling log (JSON lines, one tuple a line)")
     parser.add_argument("--png", type=Path, required=True, help="output PNG")
     parser.add_argument("--dpi", type=int, default=110, help="PNG resolution")
+
+
+#: fields of a record and of each of its views that the summary reads, with their JSON types
+RECORD_FIELDS = {"views": list, "fallback": bool, "K": int, "mode": str}
+VIEW_FIELDS = {"model": str, "fov_deg": (int, float), "aspect": (int, float), "roll_deg": (int, float),
+               "tilt_deg": (int, float), "pp_offset": list}
+_KINDS = {list: "a list", bool: "true or false", int: "an integer", str: "a string"}
+
+
+def check_records(records: list, log: Path) -> None:
+    """UserError naming the log, the record and the field when a record lacks what the plots read."""
+    for i, r in enumerate(records):
+        where = f"{log}: record {i + 1}"
+        if not isinstance(r, dict):
+            raise UserError(f"{where}: expected a JSON object, got {type(r).__name__}")
+        for key, kind in RECORD_FIELDS.items():
+            if not isinstance(r.get(key), kind):
+                raise UserError(f"{where}: field {key!r} missing or not {_KINDS[kind]}")
+        for j, v in enumerate(r["views"]):
+            if not isinstance(v, dict):
+                raise UserError(f"{where}: views[{j}]: expected a JSON object")
+            for key, kind in VIEW_FIELDS.items():
+                if not isinstance(v.get(key), kind) or isinstance(v.get(key), bool):
+                    raise UserError(f"{where}: views[{j}]: field {key!r} missing or of the wrong type")
+            pp = v["pp_offset"]
+            if len(pp) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in pp):
+                raise UserError(f"{where}: views[{j}]: field 'pp_offset' must hold two numbers")
 
 
 def summarise(records: list[dict]) -> dict:
@@ -66,7 +97,8 @@ def plot(summary: dict, png: Path, dpi: int = 110) -> None:
     a.set_xlabel("FoV parameter (deg)")
     a.set_ylabel("density")
     a.set_title("FoV per model")
-    a.legend(fontsize=7)
+    if a.get_legend_handles_labels()[0]:
+        a.legend(fontsize=7)
     a = ax[0, 2]
     ks = np.arange(2, 9)
     a.bar(ks, [np.mean(summary["K"] == k) if len(summary["K"]) else 0 for k in ks])
@@ -83,7 +115,8 @@ def plot(summary: dict, png: Path, dpi: int = 110) -> None:
         a.hist(summary["tilt"], bins=30, density=True, alpha=0.6, label="tilt", log=True)
     a.set_xlabel("degrees")
     a.set_title("roll and tilt (log density)")
-    a.legend()
+    if a.get_legend_handles_labels()[0]:
+        a.legend()
     a = ax[1, 2]
     if len(summary["pp"]):
         a.hist(100 * summary["pp"], bins=40, density=True, log=True)
@@ -94,12 +127,18 @@ def plot(summary: dict, png: Path, dpi: int = 110) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lenscope.errors import UserError
     from lenscope.train.sampling_log import read_log
 
-    recs = read_log(args.log)
+    in_range("--dpi", args.dpi, 10, 1200)
+    existing_file(args.log, "sampling log")
+    output_file(args.png)
+    try:
+        recs = read_log(args.log)
+    except UnicodeDecodeError:
+        raise UserError(f"{args.log}: not UTF-8 text") from None
     if not recs:
         raise UserError(f"{args.log}: the sampling log holds no records")
+    check_records(recs, args.log)
     s = summarise(recs)
     plot(s, args.png, args.dpi)
     share = ", ".join(f"{m} {100 * c / max(1, s['views']):.1f}%" for m, c in s["model_share"].items())

@@ -1,6 +1,6 @@
 """Training configuration: TOML files (configs/*.toml) -> :class:`TrainConfig`.
 
-Sections ``[model]``, ``[data]``, ``[optim]``, ``[run]``; every field is documented on its dataclass.
+Sections ``[model]``, ``[data]``, ``[optim]``, ``[run]``, ``[loss]``; every field is documented on its dataclass.
 Unknown sections or fields are a :class:`lenscope.errors.UserError` naming the file and the field.
 """
 
@@ -78,18 +78,33 @@ class RunSection:
 
 
 @dataclass
+class LossSection:
+    solid_angle: bool = True  #: Eq. 2 solid-angle weights (Stage 3); false: every pixel weighs 1 (Stage 2)
+    ray: str = "vmf"  #: ray term: "vmf" (Eq. 3, Stage 3) or "robust" (MapAnything's, Stage 2)
+    panorama_wrap: bool = True  #: wrap the dense head's token grid on panoramas (Stage 3); false: no wrap
+
+    def loss_config(self):
+        """The :class:`lenscope.train.losses.LossConfig` of these switches (other fields: Eq. 4's)."""
+        from lenscope.train.losses import LossConfig
+
+        return LossConfig(solid_angle=self.solid_angle, ray=self.ray, panorama_wrap=self.panorama_wrap)
+
+
+@dataclass
 class TrainConfig:
     model: ModelSection = field(default_factory=ModelSection)
     data: DataSection = field(default_factory=DataSection)
     optim: OptimSection = field(default_factory=OptimSection)
     run: RunSection = field(default_factory=RunSection)
+    loss: LossSection = field(default_factory=LossSection)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], origin: str = "config") -> "TrainConfig":
-        sections = {"model": ModelSection, "data": DataSection, "optim": OptimSection, "run": RunSection}
+        sections = {"model": ModelSection, "data": DataSection, "optim": OptimSection, "run": RunSection,
+                    "loss": LossSection}
         unknown = set(d) - set(sections)
         if unknown:
             raise UserError(f"{origin}: unknown section [{sorted(unknown)[0]}]")
@@ -148,6 +163,8 @@ class TrainConfig:
             from lenscope.train.stream import stream_config
 
             stream_config(self, origin)  # refuses unknown or misplaced data.options keys
+        if self.loss.ray not in ("vmf", "robust"):
+            raise bad("loss.ray", self.loss.ray, "must be 'vmf' or 'robust'")
         o = self.optim
         for name in ("lr", "encoder_lr", "weight_decay", "grad_clip"):
             if getattr(o, name) < 0:

@@ -37,13 +37,50 @@ log = logging.getLogger(__name__)
 POSES_FORMAT = "lenscope-poses/1"
 
 
+def _imread(path: Path) -> tuple[np.ndarray | None, str]:
+    """``cv2.imread`` of ``path`` and what its decoders printed on stderr meanwhile.
+
+    OpenCV's decoders (libpng, libjpeg) report a damaged file on file descriptor 2 and return None;
+    that text is caught here so that the caller can put it into one error message.
+    """
+    import os
+    import sys
+    import tempfile
+
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):
+        return cv2.imread(str(path), cv2.IMREAD_UNCHANGED), ""
+    with tempfile.TemporaryFile() as said:
+        os.dup2(said.fileno(), 2)
+        try:
+            img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        said.seek(0)
+        text = said.read().decode("utf-8", errors="replace")
+    if img is not None and text:
+        sys.stderr.write(text)
+    return img, text
+
+
 def read_image(path: str | Path) -> np.ndarray:
     """An 8- or 16-bit image file as display RGB float32 (H, W, 3) in [0, 1]."""
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise UserError(f"{path}: cannot read image")
+    p = Path(path)
+    if p.is_dir():
+        raise UserError(f"{p}: is a folder, expected an image file")
+    if not p.is_file():
+        raise UserError(f"{p}: no such image file")
+    img, said = _imread(p)
+    if img is None or img.size == 0:
+        why = [line.strip() for line in said.splitlines() if line.strip()]
+        raise UserError(f"{p}: not a readable image" + (f" ({why[-1]})" if why else " (unknown or damaged format)"))
     if img.ndim == 2:
         img = np.repeat(img[..., None], 3, axis=-1)
+    elif img.shape[2] < 3:  # grey + alpha
+        img = np.repeat(img[..., :1], 3, axis=-1)
     img = cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2RGB)
     scale = float(np.iinfo(img.dtype).max) if np.issubdtype(img.dtype, np.integer) else 1.0
     return np.clip(img.astype(np.float32) / scale, 0.0, 1.0)
@@ -147,24 +184,34 @@ def write_outputs(result: dict, out_dir: str | Path, names: list[str], tuple_id:
 
 
 def read_poses(path: str | Path) -> dict[str, np.ndarray]:
-    """``{tuple id: (N, 4, 4) c2w}`` from a poses JSON file."""
-    import json
+    """``{tuple id: (N, 4, 4) c2w}`` from a poses JSON file; UserError naming the file and the field
+    for anything that is not that schema."""
+    from lenscope.cli_checks import read_json
 
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: file not found")
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{path}: invalid JSON: {exc}") from exc
+    doc = read_json(path, dict, "poses file")
     if doc.get("format") != POSES_FORMAT:
         raise UserError(f"{path}: format must be {POSES_FORMAT!r}, got {doc.get('format')!r}")
+    tuples = doc.get("tuples", [])
+    if not isinstance(tuples, list):
+        raise UserError(f"{path}: tuples: expected a list, got {type(tuples).__name__}")
     out = {}
-    for t in doc.get("tuples", []):
+    for i, t in enumerate(tuples):
+        if not isinstance(t, dict):
+            raise UserError(f"{path}: tuples[{i}]: expected an object, got {type(t).__name__}")
         try:
-            out[str(t["id"])] = np.array([v["c2w"] for v in t["views"]], dtype=np.float64)
-        except (KeyError, TypeError) as exc:
-            raise UserError(f"{path}: tuple {t.get('id')!r}: missing field {exc}") from exc
-        if out[str(t["id"])].shape[1:] != (4, 4):
-            raise UserError(f"{path}: tuple {t['id']!r}: c2w must be 4x4")
+            views = t["views"]
+            if not isinstance(views, list) or not views:
+                raise UserError(f"{path}: tuple {t.get('id')!r}: views must be a non-empty list")
+            c2w = np.array([v["c2w"] for v in views], dtype=np.float64)
+            key = str(t["id"])
+        except KeyError as exc:
+            raise UserError(f"{path}: tuple {t.get('id')!r}: missing field {exc}") from None
+        except TypeError:
+            raise UserError(f"{path}: tuple {t.get('id')!r}: views must be objects with a 'c2w' field") from None
+        except ValueError:
+            raise UserError(f"{path}: tuple {t.get('id')!r}: c2w must be 4x4 matrices of numbers") from None
+        if c2w.shape[1:] != (4, 4) or not np.all(np.isfinite(c2w)):
+            raise UserError(f"{path}: tuple {t['id']!r}: c2w must be finite 4x4 matrices")
+        out[key] = c2w
     return out

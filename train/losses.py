@@ -45,8 +45,15 @@ KAPPA = math.exp(3.0)
 
 @dataclass(frozen=True)
 class LossConfig:
-    """Weights and constants of Eq. 4."""
+    """Weights, constants and per-stage switches of Eq. 4 (the ``[loss]`` section of a config).
 
+    Stage 3 uses the whole objective (the defaults); Stage 2 trains without Eqs. 2-3 (uniform pixel
+    weights, the ray term as MapAnything's robust residual) and without the panorama wrap.
+    """
+
+    solid_angle: bool = True  #: Eq. 2: weight ray, depth and point terms by the solid angle (else 1)
+    ray: str = "vmf"  #: "vmf" (Eq. 3) or "robust" (MapAnything's rho on ray-direction residuals)
+    panorama_wrap: bool = True  #: the dense head wraps the token grid of views flagged as panoramas
     kappa: float = KAPPA  #: vMF concentration
     alpha: float = 0.5  #: Barron shape
     c: float = 0.05  #: Barron scale
@@ -161,6 +168,13 @@ def ray_term(rays: torch.Tensor, rays_gt: torch.Tensor, weights: torch.Tensor, k
     return per_view_mean(nll, torch.ones_like(nll, dtype=torch.bool), weights)
 
 
+def robust_ray_term(rays: torch.Tensor, rays_gt: torch.Tensor, weights: torch.Tensor, alpha: float = 0.5,
+                    c: float = 0.05) -> torch.Tensor:
+    """MapAnything's ray term: ``rho(r - r*)`` per view position over all pixels: (K,)."""
+    res = barron(((rays - rays_gt) ** 2).sum(-1), alpha, c)
+    return per_view_mean(res, torch.ones_like(res, dtype=torch.bool), weights)
+
+
 def normal_term(p: torch.Tensor, p_gt: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     n, valid = pointmap_normals(p, mask)
     n_gt, valid_gt = pointmap_normals(p_gt, mask)
@@ -209,9 +223,11 @@ def world_points_gt(batch: dict) -> torch.Tensor:
 def reconstruction_loss(pred: dict, batch: dict, cfg: LossConfig | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Eq. 4 for one batch: the scalar total and each (weighted-free) term summed over view positions."""
     cfg = cfg or LossConfig()
+    if cfg.ray not in ("vmf", "robust"):
+        raise ValueError(f"ray: must be 'vmf' or 'robust', got {cfg.ray!r}")
     mask = batch["mask"].bool()
     b, k = mask.shape[:2]
-    w = batch["weights"]
+    w = batch["weights"] if cfg.solid_angle else torch.ones_like(batch["weights"])
     rays_gt, depth_gt = batch["rays"], batch["depth"]
     x_gt = world_points_gt(batch)
     n_gt = scene_norm(x_gt, mask)
@@ -236,7 +252,10 @@ def reconstruction_loss(pred: dict, batch: dict, cfg: LossConfig | None = None) 
     grad = log_depth_grad_term(pred["depth"], depth_gt, mask)
     scale = barron((torch.log(pred["scale"].clamp_min(1e-6)) - torch.log(batch["scale"].clamp_min(1e-6))) ** 2,
                    cfg.alpha, cfg.c).mean()
-    ray = ray_term(pred["rays"], rays_gt, w, cfg.kappa)
+    if cfg.ray == "vmf":
+        ray = ray_term(pred["rays"], rays_gt, w, cfg.kappa)
+    else:
+        ray = robust_ray_term(pred["rays"], rays_gt, w, cfg.alpha, cfg.c)
     msk = mask_term(pred["mask_logit"], mask)
     terms = {"world": world.sum(), "cam": cam.sum(), "depth": depth.sum(), "quat": quat.sum(),
              "trans": trans.sum(), "normal": normal.sum(), "grad": grad.sum(), "scale": scale,

@@ -297,6 +297,7 @@ class Trainer:
         if use_cuda:
             torch.cuda.set_device(self.device)
         self.amp = use_cuda and cfg.run.bf16
+        self.loss_cfg = cfg.loss.loss_config()
         self.out_dir = Path(cfg.run.out_dir)
         self.is_main = self.rank == 0
         self.progress = progress and self.is_main
@@ -373,9 +374,10 @@ class Trainer:
     def train_step(self, batch: dict) -> dict[str, float]:
         self.net.train()
         batch = batch_to(batch, self.device)
+        wrap = batch["is_pano"] if self.loss_cfg.panorama_wrap else torch.zeros_like(batch["is_pano"])
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.amp):
-            pred = self.net(batch["img"], batch["aspect"], batch["is_pano"])
-        loss, terms = reconstruction_loss(pred, batch)
+            pred = self.net(batch["img"], batch["aspect"], wrap)
+        loss, terms = reconstruction_loss(pred, batch, self.loss_cfg)
         if not torch.isfinite(loss):
             raise FloatingPointError(f"non-finite loss at step {self.step}: "
                                      + ", ".join(f"{k}={v.item():.4g}" for k, v in terms.items()))

@@ -99,7 +99,7 @@ def test_cli_write_ls_verify_inspect(scene_root, tmp_path, capsys) -> None:
     assert main(["shard", "write", *dirs, "--out", str(out), "--scenes-per-shard", "2"]) == 0
     assert sorted(p.name for p in out.iterdir()) == [
         "manifest.json", "shard-000000.tar", "shard-000000.tar.index.json", "shard-000001.tar",
-        "shard-000001.tar.index.json"]
+        "shard-000001.tar.index.json", "splits.json"]
     assert open_dataset(out / "manifest.json").manifest["totals"]["scenes"] == 3
     assert main(["shard", "ls", str(out)]) == 0
     text = capsys.readouterr().out
