@@ -124,9 +124,10 @@ class TrainConfig:
             except TypeError as exc:
                 raise UserError(f"{origin}: [{name}]: {exc}") from exc
         cfg = cls(**built)
+        default = DataSection()
         for key in d.get("data", {}):
             needs = SOURCE_ONLY.get(key)
-            if needs is not None and needs != cfg.data.source:
+            if needs is not None and needs != cfg.data.source and getattr(cfg.data, key) != getattr(default, key):
                 raise UserError(f"{origin}: data.{key} applies to source = {needs!r} only, "
                                 f"not to source = {cfg.data.source!r}")
         cfg.validate(origin)
@@ -203,6 +204,8 @@ class TrainConfig:
 
 
 _TYPES = {"str": (str,), "int": (int,), "float": (int, float), "bool": (bool,), "list": (list,), "dict": (dict,)}
+_TYPE_WORDS = {"str": "a string", "int": "an integer", "float": "a number", "bool": "true or false",
+               "list": "a list", "dict": "a table"}
 
 
 def _check_type(name: str, value: Any, annotation: str, origin: str) -> None:
@@ -211,7 +214,7 @@ def _check_type(name: str, value: Any, annotation: str, origin: str) -> None:
     if kinds is None:
         return
     if (isinstance(value, bool) and bool not in kinds) or not isinstance(value, kinds):
-        raise UserError(f"{origin}: {name} = {value!r}: must be {'a number' if annotation == 'float' else 'a ' + str(annotation)}")
+        raise UserError(f"{origin}: {name} = {value!r}: must be {_TYPE_WORDS[str(annotation)]}")
 
 
 def load_config(path: str | Path) -> TrainConfig:

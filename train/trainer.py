@@ -371,12 +371,17 @@ class Trainer:
         return path
 
     # -- one step -----------------------------------------------------------------------------------
+    def predict(self, batch: dict) -> dict:
+        """The network's outputs for a batch on the device; panoramas get the wrap only when
+        ``[loss] panorama_wrap`` is on."""
+        wrap = batch["is_pano"] if self.loss_cfg.panorama_wrap else torch.zeros_like(batch["is_pano"])
+        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.amp):
+            return self.net(batch["img"], batch["aspect"], wrap)
+
     def train_step(self, batch: dict) -> dict[str, float]:
         self.net.train()
         batch = batch_to(batch, self.device)
-        wrap = batch["is_pano"] if self.loss_cfg.panorama_wrap else torch.zeros_like(batch["is_pano"])
-        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.amp):
-            pred = self.net(batch["img"], batch["aspect"], wrap)
+        pred = self.predict(batch)
         loss, terms = reconstruction_loss(pred, batch, self.loss_cfg)
         if not torch.isfinite(loss):
             raise FloatingPointError(f"non-finite loss at step {self.step}: "

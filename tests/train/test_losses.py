@@ -180,3 +180,23 @@ def test_depth_and_camera_point_terms_by_hand():
     f = lambda y: y / np.linalg.norm(y) * math.log1p(np.linalg.norm(y))  # noqa: E731
     e2 = float(((f(q) - f(p)) ** 2).sum())
     assert math.isclose(terms["cam"].item(), 3 * ((e2 / 0.0025 / 1.5 + 1) ** 0.25 - 1) / count, rel_tol=1e-3)
+
+
+def test_the_stage_switches_of_the_objective():
+    """[loss] solid_angle and ray: Stage 2 trains without Eqs. 2-3, Stage 3 with them."""
+    pred, b = _perfect(2)
+    pred["rays"] = torch.nn.functional.normalize(pred["rays"] + 0.05 * torch.randn_like(pred["rays"]), dim=-1)
+    b["weights"] = L.solid_angle_weights(b["rays"])
+    _, full = L.reconstruction_loss(pred, b)
+    _, uniform = L.reconstruction_loss(pred, b, L.LossConfig(solid_angle=False))
+    ones = {**b, "weights": torch.ones_like(b["weights"])}
+    _, by_hand = L.reconstruction_loss(pred, ones)
+    assert torch.allclose(uniform["ray"], by_hand["ray"]) and not torch.allclose(uniform["ray"], full["ray"])
+    _, robust = L.reconstruction_loss(pred, ones, L.LossConfig(solid_angle=False, ray="robust"))
+    res = L.barron(((pred["rays"] - b["rays"]) ** 2).sum(-1))
+    assert math.isclose(robust["ray"].item(), 2 * res.mean().item(), rel_tol=1e-5)  # summed over K = 2
+    exact, _ = _perfect(2)
+    _, zero = L.reconstruction_loss(exact, b, L.LossConfig(ray="robust"))
+    assert zero["ray"].item() == 0.0  # MapAnything's ray term vanishes on exact rays; the vMF one does not
+    with pytest.raises(ValueError, match="ray"):
+        L.reconstruction_loss(pred, b, L.LossConfig(ray="cosine"))

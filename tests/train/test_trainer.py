@@ -175,3 +175,55 @@ def test_ddp_under_torchrun_on_cpu(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     ck = torch.load(tmp_path / "run" / "checkpoints" / "step_000000002.pt", weights_only=False)
     assert isinstance(ck["data_state"], list) and [s["index"] for s in ck["data_state"]] == [2, 2]
+
+
+def test_the_panorama_wrap_switch(tmp_path):
+    """[loss] panorama_wrap = false feeds every view to the dense head without the wrap."""
+    stream = SyntheticStream(seed=0, image_budget=6, k_min=3, k_max=3, buckets=[(28, 56)], pool=1)
+    batch = stream.batch(0)
+    assert batch["is_pano"].any()
+    cfg = _cfg(tmp_path / "a", 1)
+    off = TrainConfig.from_dict({**cfg.to_dict(), "loss": {"panorama_wrap": False}})
+    on, no_wrap = Trainer(cfg, stream=stream, progress=False), Trainer(off, stream=stream, progress=False)
+    with torch.no_grad():
+        wrapped, plain = on.predict(batch)["depth"], no_wrap.predict(batch)["depth"]
+        direct = on.model(batch["img"], batch["aspect"], torch.zeros_like(batch["is_pano"]))["depth"]
+    assert torch.equal(plain, direct)  # same seed, same weights: only the wrap differs
+    pano = batch["is_pano"]
+    assert not torch.allclose(wrapped[pano], plain[pano]) and torch.equal(wrapped[~pano], plain[~pano])
+    with pytest.raises(UserError, match="loss.ray"):
+        TrainConfig.from_dict({"loss": {"ray": "cosine"}})
+    with pytest.raises(UserError, match="loss.wrap"):
+        TrainConfig.from_dict({"loss": {"wrap": True}})
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"source": "synthetic", "shards": ["out/shards"]}, "data.shards applies to source = 'shards' only"),
+    ({"source": "synthetic", "num_workers": 2}, "data.num_workers applies to source = 'shards' only"),
+    ({"source": "synthetic", "split": "train"}, "data.split applies"),
+    ({"source": "shards", "shards": ["x"], "pool": 4}, "data.pool applies to source = 'synthetic' only"),
+    ({"batch_size": 2}, "use data.image_budget"),
+    ({"source": "shards", "shards": ["x"], "options": {"image_budget": 4}}, "set data.image_budget instead"),
+    ({"source": "shards", "shards": ["x"], "options": {"num_workers": 4}}, "set data.num_workers instead"),
+    ({"source": "shards", "shards": ["x"], "options": {"seed": 4}}, "set run.seed instead"),
+    ({"source": "shards", "shards": ["x"], "options": {"frob": 1}}, "data.options.frob: not a StreamConfig field"),
+    ({"source": "shards", "shards": ["x"], "options": {"tuple": {"frob": 1}}}, "data.options.tuple"),
+    ({"k_min": 1}, "2 <= k_min <= k_max <= 8"),
+    ({"k_max": 9}, "2 <= k_min <= k_max <= 8"),
+    ({"image_budget": 3, "k_max": 4}, "at least k_max"),
+    ({"buckets": [[28, 30]]}, "multiples of 14"),
+    ({"image_budget": "48"}, "data.image_budget = '48': must be an integer"),
+    ({"split": "holdout", "source": "shards", "shards": ["x"]}, "data.split"),
+])
+def test_data_keys_mean_one_thing_or_are_refused(data, message):
+    with pytest.raises(UserError, match=message.replace("(", r"\(").replace("[", r"\[")):
+        TrainConfig.from_dict({"data": data})
+
+
+def test_image_budget_k_range_and_buckets_drive_the_synthetic_stream_as_the_shard_stream():
+    from lenscope.train.trainer import build_stream
+
+    cfg = TrainConfig.from_dict({"data": {"image_budget": 7, "k_min": 3, "k_max": 3, "buckets": [[14, 42]]}})
+    b = next(iter(build_stream(cfg, 0, 1)))
+    assert tuple(b["img"].shape) == (2, 3, 3, 14, 42)  # floor(7 / 3) tuples of K = 3 in the one bucket
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg  # a checkpoint's config round-trips
