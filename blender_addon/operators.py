@@ -65,7 +65,10 @@ def render_device(context: bpy.types.Context) -> str:
 
 
 def texture_root(context: bpy.types.Context) -> str | None:
-    """The CC0 texture library: the panel's path, else the preferences'; None when neither is set."""
+    """The CC0 texture library: the panel's path, else the preferences'; None when neither is set or
+    the panel's Textures is off (then the pipeline uses the asset library's catalog textures, if on)."""
+    if not context.scene.lenscope.use_textures:
+        return None
     prefs = preferences.get(context)
     raw = context.scene.lenscope.texture_library or (prefs.texture_library if prefs is not None else "")
     if not raw:
@@ -76,12 +79,15 @@ def texture_root(context: bpy.types.Context) -> str | None:
     return str(path.resolve())
 
 
-def scene_config(density: str, rooms: int):
-    """The SceneConfig of the panel: the defaults with ``density``, and ``rooms`` fixed when > 0."""
+def scene_config(density: str, rooms: int, textures: bool = True):
+    """The SceneConfig of the panel: the defaults with ``density``, ``rooms`` fixed when > 0, and no
+    texture sets (``texture_probability`` 0) when ``textures`` is off."""
     from lenscope.generator.config import SceneConfig
 
     config = SceneConfig(density=density)
-    return config.replace(rooms=(int(rooms), int(rooms))) if rooms > 0 else config
+    if rooms > 0:
+        config = config.replace(rooms=(int(rooms), int(rooms)))
+    return config if textures else config.replace(texture_probability=0.0)
 
 
 def make_job(context: bpy.types.Context):
@@ -90,7 +96,7 @@ def make_job(context: bpy.types.Context):
 
     s = context.scene.lenscope
     job = pipeline.make_job(int(s.seed), density=s.density, preset=s.preset, out=output_root(context),
-                            device=render_device(context), config=scene_config(s.density, s.rooms))
+                            device=render_device(context), config=scene_config(s.density, s.rooms, s.use_textures))
     return dataclasses.replace(job, texture_root=texture_root(context))
 
 
@@ -191,8 +197,9 @@ def _tree(coll: bpy.types.Collection) -> list[bpy.types.Collection]:
     return [coll, *coll.children_recursive]
 
 
-def _data_of(objects) -> list:
-    """Object data, materials, images and node groups used by ``objects`` (for orphan removal)."""
+def _data_of(objects, worlds=()) -> list:
+    """Object data, materials, images and node groups used by ``objects`` and ``worlds`` (for orphan
+    removal)."""
     ids: list = []
 
     def add(x):
@@ -215,6 +222,9 @@ def _data_of(objects) -> list:
             if mat is not None and mat not in ids:
                 add(mat)
                 node_tree(mat.node_tree)
+    for world in worlds:
+        add(world)
+        node_tree(world.node_tree)
     return ids
 
 
@@ -264,7 +274,7 @@ def append_scene(context: bpy.types.Context, blend: Path) -> bpy.types.Collectio
     if dst.worlds and dst.worlds[0] is not None:
         scene.world = dst.worlds[0]
         if old_world is not None:
-            remove_orphans([old_world])
+            remove_orphans(_data_of((), (old_world,)))  # the world and its HDRI image
         scene.world.name = "LenscopeWorld"
     coll.name = COLLECTION
     return coll

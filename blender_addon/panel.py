@@ -22,7 +22,10 @@ class LENSCOPE_PT_main(bpy.types.Panel):
         row.operator("lenscope.reroll", text="", icon="FILE_REFRESH")
         layout.prop(s, "density")
         layout.prop(s, "rooms")
-        layout.prop(s, "texture_library")
+        layout.prop(s, "use_textures")
+        row = layout.row()
+        row.enabled = s.use_textures
+        row.prop(s, "texture_library")
         layout.operator("lenscope.generate", icon="HOME")
         layout.separator()
         layout.operator("lenscope.place_poses", icon="EMPTY_AXIS")

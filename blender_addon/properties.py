@@ -18,8 +18,13 @@ class LenscopeSettings(bpy.types.PropertyGroup):
         ("test", "Test", "64x32 at 4 samples"),
         ("preview", "Preview", "768x384 at 16 samples, denoised"),
         ("final", "Final", "3072x1536 at 128 samples")])
-    texture_library: bpy.props.StringProperty(name="Textures", subtype="DIR_PATH", default="",
-                                              description="CC0 texture library (overrides the preferences)")
+    use_textures: bpy.props.BoolProperty(name="Textures", default=True,
+                                         description="CC0 photo textures on texturable materials: the texture "
+                                                     "folder's sets, else the asset library's catalog textures "
+                                                     "(off: procedural materials only)")
+    texture_library: bpy.props.StringProperty(name="Texture folder", subtype="DIR_PATH", default="",
+                                              description="CC0 texture library (overrides the preferences; "
+                                                          "empty: the asset library's catalog textures)")
     show_covisibility: bpy.props.BoolProperty(name="Covisibility overlay", default=True,
                                               description="Draw lines between poses with c >= 0.40")
     scene_dir: bpy.props.StringProperty(name="Scene folder", subtype="DIR_PATH", default="",

@@ -2,6 +2,8 @@
 on disk, category by category.
 
 - The files on disk must hash to their manifest (a tampered or damaged output fails here).
+- Every catalog object's asset must be in the asset library with the sha256 the spec recorded (the
+  ``assets`` row names each one that is missing or changed; nothing is regenerated then).
 - spec, meshes, poses, depth, rays, masks and covisibility must be bit-identical to the regenerated ones.
 - RGB (and the preview) must be bit-identical when the device and the Blender version are the same;
   across devices or versions the PSNR of every panorama must be at least 75 dB (peak: the reference
@@ -16,10 +18,16 @@ import fnmatch
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lenscope.atomic import sha256_file
+from lenscope.cli_checks import existing_dir, existing_file, output_dir, read_json, terse_errors
+from lenscope.errors import UserError
+
+if TYPE_CHECKING:
+    from lenscope.generator.pipeline import SceneJob
 
 #: minimum PSNR (dB) of RGB across devices or Blender versions (the paper's figure)
 MIN_PSNR_DB = 75.0
@@ -108,6 +116,48 @@ def compare_scenes(original: Path, regenerated: Path, same_renderer: bool) -> li
     return rows
 
 
+def _job_from_manifest(seed: int, man: dict, path: Path, out: Path) -> SceneJob:
+    """The SceneJob that regenerates a scene from its manifest; UserError naming a bad field."""
+    from lenscope.generator.config import SceneConfig
+    from lenscope.generator.pipeline import SceneJob
+    from lenscope.generator.poses import PoseConfig
+    from lenscope.generator.presets import RenderSettings
+
+    for key, kind in (("outputs", dict), ("density", str), ("preset", str), ("settings", dict),
+                      ("poses_config", dict), ("scene_config", dict), ("device", str), ("blender_version", str)):
+        if not isinstance(man.get(key), kind):
+            want = "a table" if kind is dict else "a string"
+            raise UserError(f"{path}: {key}: missing or not {want}")
+    fields = {}
+    for key, cls in (("settings", RenderSettings), ("poses_config", PoseConfig)):
+        try:
+            fields[key] = cls(**man[key])
+        except (TypeError, ValueError, UserError) as exc:
+            raise UserError(f"{path}: {key}: {exc}") from None
+    return SceneJob(seed=seed, density=man["density"], preset=man["preset"], settings=fields["settings"],
+                    poses=fields["poses_config"], config=SceneConfig.from_dict(man["scene_config"],
+                                                                            source=f"{path}: scene_config"),
+                    out=out)
+
+
+def assets_row(scene_dir: Path, config) -> Row:
+    """The ``assets`` row: every catalog object of the scene's spec is in the asset library that
+    ``config.assets`` names, with the recorded sha256 (``asset_check.check_assets``)."""
+    from lenscope.generator.asset_check import check_assets
+    from lenscope.generator.catalog import resolve_library
+
+    try:
+        spec = read_json(scene_dir / "scene.json")
+    except UserError as exc:
+        return Row("assets", 0, 0, "FAIL", str(exc))
+    n = sum(1 for ob in spec.get("objects", []) if "asset" in ob)
+    problems = check_assets(spec, resolve_library(config.assets) if n else None)
+    if problems:
+        more = f" (+{len(problems) - 3} more)" if len(problems) > 3 else ""
+        return Row("assets", n, n - len(problems), "FAIL", "; ".join(problems[:3]) + more)
+    return Row("assets", n, n, "PASS", "catalog furniture as recorded" if n else "no catalog furniture")
+
+
 def verify_scene(seed: int, out: str | Path = "out", *, workdir: str | Path | None = None,
                  show: bool = False) -> list[Row]:
     """Regenerate scene ``seed`` of ``out`` from its manifest's settings and compare; returns the rows.
@@ -115,24 +165,27 @@ def verify_scene(seed: int, out: str | Path = "out", *, workdir: str | Path | No
     The regenerated scene goes to a temporary directory, or to ``workdir`` (kept, and resumable: a
     second verify against the same ``workdir`` reuses what verifies there).
     """
-    from lenscope.generator.config import SceneConfig
     from lenscope.generator.manifest import check_outputs, load_manifest
-    from lenscope.generator.pipeline import SceneJob, run_scene
-    from lenscope.generator.poses import PoseConfig
-    from lenscope.generator.presets import RenderSettings
+    from lenscope.generator.pipeline import run_scene
     from lenscope.generator.seeding import check_seed
 
     seed = check_seed(seed)
-    original = Path(out) / "scenes" / str(seed)
+    existing_dir(out, "output folder")
+    original = existing_dir(Path(out) / "scenes" / str(seed), "scene folder")
+    read_json(existing_file(original / "manifest.json", "manifest"))
+    if workdir is not None:
+        output_dir(workdir)
     man = load_manifest(original)
+    recorded = _job_from_manifest(seed, man, original / "manifest.json", Path(out))
     bad = check_outputs(original)
     rows = [Row("receipts", len(man["outputs"]), len(man["outputs"]) - len(bad), "FAIL" if bad else "PASS",
                 "; ".join(bad[:3]) if bad else "every output hashes to manifest.json")]
+    rows.append(assets_row(original, recorded.config))
+    if rows[-1].status == "FAIL":  # the catalog furniture cannot be regenerated: nothing to compare
+        return rows
     with tempfile.TemporaryDirectory(prefix="lenscope-verify-") as tmp:
-        tmp = str(workdir) if workdir is not None else tmp
-        job = SceneJob(seed=seed, density=man["density"], preset=man["preset"],
-                       settings=RenderSettings(**man["settings"]), poses=PoseConfig(**man["poses_config"]),
-                       config=SceneConfig.from_dict(man["scene_config"]), out=Path(tmp))
+        job = _job_from_manifest(seed, man, original / "manifest.json",
+                                 Path(str(workdir) if workdir is not None else tmp))
         run_scene(job, [s for s in ("spec", "mesh", "poses", "plan", "blend", "groundtruth", "render",
                                     "preview", "covisibility", "manifest")], show=show)
         new = load_manifest(job.scene_dir)
@@ -148,6 +201,7 @@ def format_rows(rows: list[Row]) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    terse_errors(parser)
     parser.add_argument("--seed", type=int, required=True, help="scene seed")
     parser.add_argument("--out", default="out", help="output root holding scenes/SEED (default out)")
     parser.add_argument("--workdir", default=None, help="regenerate into this folder (kept) instead of a temporary one")

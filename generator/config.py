@@ -93,6 +93,8 @@ class SceneConfig:
     sun_strength: tuple[float, float] = (0.3, 1.0)  #: Nishita sun strength range
     sky_strength: tuple[float, float] = (0.05, 0.3)  #: sky strength range (multiplier of the sky texture)
     texture_probability: float = 0.6  #: chance that a texturable material uses a set of the CC0 library (if one is given)
+    assets: str = "auto"  #: CC0 asset library: "auto" (the installed one, if any), "none" (procedural only) or a library folder
+    asset_share: float = 0.8  #: chance that a piece comes from the asset library wherever its category has catalog models
     max_attempts: int = 200  #: floor-plan draws tried before giving up on a config
     densities: dict = field(default_factory=lambda: dict(DEFAULT_DENSITIES))  #: preset name -> FurnishingDensity
 
@@ -219,7 +221,7 @@ class SceneConfig:
         _check_range("sky_strength", self.sky_strength, 0.0, 100.0)
         for name in ("portal_probability", "extra_door_probability", "leaf_probability",
                      "closed_leaf_probability", "window_probability", "lamp_on_probability",
-                     "texture_probability"):
+                     "texture_probability", "asset_share"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
                 raise UserError(f"{name}: expected a probability in [0, 1], got {v!r}")
@@ -233,6 +235,7 @@ class SceneConfig:
             raise UserError(f"wall_gap: expected 0-0.5 m, got {self.wall_gap!r}")
         if not isinstance(self.max_attempts, int) or self.max_attempts < 1:
             raise UserError(f"max_attempts: expected a positive integer, got {self.max_attempts!r}")
+        _check_assets(self.assets)
         # combinations that cannot be satisfied
         if self.door_height[1] > self.ceiling_height[0] - 0.15:
             raise UserError(f"door_height: doors up to {self.door_height[1]} m do not fit under ceilings from "
@@ -250,6 +253,17 @@ class SceneConfig:
                                 f"{self.door_width[0]} m")
         if self.rooms[1] > 1 and all(t == "corridor" for t in self.room_types):
             raise UserError("room_types: a building needs a room type other than corridor")
+
+
+def _check_assets(value: Any) -> None:
+    """``assets`` is "auto", "none" or a folder holding an asset library (its ``ledger.json``)."""
+    if not isinstance(value, str) or not value:
+        raise UserError(f"assets: expected \"auto\", \"none\" or an asset library folder, got {value!r}")
+    if value in ("auto", "none"):
+        return
+    folder = Path(value).expanduser()
+    if not (folder / "ledger.json").is_file():
+        raise UserError(f"assets: {folder}: no asset library there (run `lenscope assets fetch --dir {folder}`)")
 
 
 def _check_range(name: str, value: Any, lo: float, hi: float, *, integer: bool = False) -> None:

@@ -4,12 +4,17 @@ World frame, metres; power in Blender watts (``power_w``: the emitted power Cycl
 colours are linear Rec.709 with Rec.709 luminance 1 (``materials.blackbody_rgb``), temperatures in
 kelvin. Ceiling lights: one area light per ``ceiling_light_area`` m^2 of floor (at least one), on a grid,
 1 cm under the ceiling, pointing down, their total power ``light_power_density`` W/m^2 times the floor
-area. Daylight comes from the environment: a Nishita-style sky whose sun shines through the windows.
+area. Daylight comes from the environment: a Nishita-style sky whose sun shines through the windows;
+with an asset library, a CC0 HDRI of the same mood, turned so that its brightest region lies at the
+sun's azimuth, replaces the sky as what the windows show and as the ambient light.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -91,12 +96,150 @@ def lamp_lights(rng: np.random.Generator, objects: list[dict], registry: dict, c
     return out
 
 
-def environment(rng: np.random.Generator, config: SceneConfig) -> dict:
-    """A procedural sky with a sun (elevation, azimuth in degrees; strengths are Blender multipliers)."""
-    return {"kind": "sky", "sun_elevation_deg": float(rng.uniform(*config.sun_elevation_deg)),
-            "sun_azimuth_deg": float(rng.uniform(0.0, 360.0)), "sun_strength": float(rng.uniform(*config.sun_strength)),
-            "sky_strength": float(rng.uniform(*config.sky_strength)), "air": float(rng.uniform(0.5, 2.0)),
-            "dust": float(rng.uniform(0.0, 3.0))}
+# ------------------------------------------------------------------------------------------------
+# environment: sky, sun and the HDRI seen through the windows
+# ------------------------------------------------------------------------------------------------
+#: Mood of the asset library's HDRIs (Blender's studio-light set, by entry name). ``interior`` and
+#: ``studio`` are photographs of rooms, never a view out of a window, so they are not used.
+HDRI_MOODS: dict[str, str] = {"city": "day", "courtyard": "day", "forest": "day", "sunrise": "low",
+                              "sunset": "low", "night": "night"}
+#: Sun elevations (degrees): below LOW_SUN_DEG the sunrise/sunset HDRIs, below 0 the night one.
+LOW_SUN_DEG = 20.0
+#: Horizontal irradiance of Blender 5.0's single-scattering sky at strength 1 (no sun disc, air and
+#: dust density 1, altitude 100 m) against the sun elevation in degrees, from world-only 128x64
+#: panoramas; an HDRI gets the strength that gives the room the ambient light of the sky it replaces.
+SKY_IRRADIANCE = ((-10.0, 0.0), (-6.0, 0.005), (-3.0, 0.157), (0.0, 1.109), (2.0, 2.26), (4.0, 3.336),
+                  (6.0, 4.222), (8.0, 4.933), (10.0, 5.51), (13.0, 6.194), (16.0, 6.723), (20.0, 7.263),
+                  (25.0, 7.762), (30.0, 8.133), (40.0, 8.645), (50.0, 8.973), (65.0, 9.263), (80.0, 9.374),
+                  (90.0, 9.387))
+#: The same sky's irradiance relative to air = dust = 1, on a grid of air (rows) and dust (columns)
+#: densities, measured at 30 degrees elevation.
+SKY_AIR = (0.5, 1.0, 2.0)
+SKY_DUST = (0.0, 1.0, 3.0)
+SKY_AIR_DUST = ((0.438, 0.726, 1.195), (0.765, 1.0, 1.383), (1.193, 1.353, 1.611))
+#: Least ambient irradiance of a night world (the sky model is black 10 degrees below the horizon).
+NIGHT_IRRADIANCE = 0.01
+#: HDRI radiance above this multiple of its upper hemisphere's mean is clamped: that is the
+#: photographed sun, whose light the Sun lamp already gives (counted once, with sharp shadows).
+HDRI_CLAMP = 16.0
+#: Side (degrees) of the square blocks whose energy finds the brightest region (16 pixels of a 1k HDRI).
+HDRI_BLOCK_DEG = 5.625
+
+
+@dataclass(frozen=True)
+class HdriStats:
+    """What one equirectangular HDRI holds. Image azimuths run from +X towards +Y as Blender maps
+    an environment image (the centre column looks along +X, the left edge along -X); degrees."""
+
+    peak_azimuth_deg: float  #: azimuth of the brightest region (the sun where there is one)
+    peak_elevation_deg: float  #: its elevation above the horizon
+    clamp: float  #: radiance cap, HDRI_CLAMP times the upper hemisphere's mean luminance
+    irradiance: float  #: horizontal irradiance (Rec.709 luminance) of the clamped upper hemisphere
+
+
+def hdri_stats(path: str | Path, sha256: str) -> HdriStats:
+    """Analyse the HDRI at ``path`` whose bytes must hash to ``sha256`` (IntegrityError naming the
+    file otherwise); cached per file and hash, so each HDRI is read once per process."""
+    return _hdri_stats(str(path), str(sha256))
+
+
+@functools.lru_cache(maxsize=32)
+def _hdri_stats(path: str, sha256: str) -> HdriStats:
+    from lenscope.atomic import sha256_file
+    from lenscope.colour import luminance
+    from lenscope.errors import IntegrityError
+    from lenscope.shards.exr import read_exr
+
+    if sha256_file(path) != sha256:
+        raise IntegrityError(f"{path}: sha256 does not match the asset ledger")
+    ch = read_exr(path)
+    rgb = np.stack([ch[c] for c in "RGB"], axis=-1).astype(np.float64)
+    h, w = rgb.shape[:2]
+    el = np.pi / 2 - np.pi * (np.arange(h) + 0.5) / h
+    az = np.pi * (1.0 - 2.0 * (np.arange(w) + 0.5) / w)
+    dirs = np.stack(np.broadcast_arrays(np.cos(el)[:, None] * np.cos(az), np.cos(el)[:, None] * np.sin(az),
+                                        np.sin(el)[:, None]), axis=-1)
+    omega = np.broadcast_to((np.cos(el) * (np.pi / h) * (2 * np.pi / w))[:, None], (h, w))
+    lum = luminance(rgb)
+    up = el > 0
+    mean_up = float((lum[up] * omega[up]).sum() / omega[up].sum())
+    clamp = HDRI_CLAMP * mean_up
+    irradiance = float((luminance(np.minimum(rgb, clamp))[up] * omega[up] * np.sin(el[up])[:, None]).sum())
+    # brightest block of the upper hemisphere, then the luminance-weighted mean direction inside it
+    b = max(1, int(round(w * HDRI_BLOCK_DEG / 360.0)))
+    rows = int(up.sum()) // b * b
+    energy = (lum * omega)[:rows, :w // b * b]
+    blocks = energy.reshape(rows // b, b, w // b, b).sum(axis=(1, 3))
+    i, j = np.unravel_index(int(np.argmax(blocks)), blocks.shape)
+    sel = (slice(i * b, (i + 1) * b), slice(j * b, (j + 1) * b))
+    v = (dirs[sel] * energy[sel][..., None]).sum(axis=(0, 1))
+    return HdriStats(peak_azimuth_deg=math.degrees(math.atan2(v[1], v[0])),
+                     peak_elevation_deg=math.degrees(math.asin(v[2] / np.linalg.norm(v))),
+                     clamp=clamp, irradiance=irradiance)
+
+
+def sky_irradiance(elevation_deg: float, air: float, dust: float) -> float:
+    """Horizontal irradiance of the procedural sky at strength 1 (SKY_IRRADIANCE x SKY_AIR_DUST)."""
+    els, vals = zip(*SKY_IRRADIANCE)
+    base = float(np.interp(elevation_deg, els, vals))
+    by_air = [float(np.interp(dust, SKY_DUST, row)) for row in SKY_AIR_DUST]
+    return base * float(np.interp(air, SKY_AIR, by_air))
+
+
+def hdri_mood(sun_elevation_deg: float) -> str:
+    """``night`` (sun below the horizon), ``low`` (below LOW_SUN_DEG) or ``day``."""
+    if sun_elevation_deg < 0.0:
+        return "night"
+    return "low" if sun_elevation_deg < LOW_SUN_DEG else "day"
+
+
+def pick_hdri(rng: np.random.Generator, library, env: dict) -> dict | None:
+    """The environment's HDRI record for the sky and sun in ``env``, or None (no draw) when
+    ``library`` (a :class:`lenscope.generator.assets.AssetLibrary`) has no CC0 HDRI of their mood.
+
+    ``rotation_deg`` turns the image about +Z (counter-clockwise seen from above) so that its
+    brightest region lies at the sun's azimuth; ``strength`` (a Blender Background strength, before
+    the exposure rule) gives the clamped image the horizontal irradiance of the procedural sky.
+    """
+    from .textures import licence_ok
+
+    mood = hdri_mood(env["sun_elevation_deg"])
+    cands = [e for e in library.hdris() if HDRI_MOODS.get(e.name) == mood and licence_ok(e.licence)
+             and any(f.path.endswith(".exr") for f in e.files)]
+    if not cands:
+        return None
+    entry = cands[int(rng.integers(len(cands)))]
+    exr = next(f for f in entry.files if f.path.endswith(".exr"))
+    stats = hdri_stats(library.path(exr), exr.sha256)
+    target = env["sky_strength"] * max(sky_irradiance(env["sun_elevation_deg"], env["air"], env["dust"]),
+                                       NIGHT_IRRADIANCE)
+    return {"asset": entry.id, "path": exr.path, "sha256": exr.sha256, "licence": entry.licence,
+            "source": entry.source, "rotation_deg": round(env["sun_azimuth_deg"] - stats.peak_azimuth_deg, 6) % 360.0,
+            "strength": target / max(stats.irradiance, 1e-9), "clamp": stats.clamp,
+            "peak_azimuth_deg": stats.peak_azimuth_deg, "peak_elevation_deg": stats.peak_elevation_deg}
+
+
+def _sub_stream(rng: np.random.Generator, key: int) -> np.random.Generator:
+    """The sub-stream ``key`` of the stream ``rng`` was seeded with (``stage_rng(seed, stage, key)``
+    for ``rng = stage_rng(seed, stage)``); ``rng`` itself is not advanced."""
+    ss = rng.bit_generator.seed_seq
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy=ss.entropy,
+                                                                      spawn_key=(*ss.spawn_key, key))))
+
+
+def environment(rng: np.random.Generator, config: SceneConfig, library=None) -> dict:
+    """A procedural sky with a sun (elevation, azimuth in degrees; strengths are Blender multipliers)
+    and, with an asset ``library``, an ``hdri`` record (:func:`pick_hdri`) drawn from the sub-stream
+    ``stage_rng(seed, "environment", 1)``, so the sky and sun of a seed are the same with or without one."""
+    env = {"kind": "sky", "sun_elevation_deg": float(rng.uniform(*config.sun_elevation_deg)),
+           "sun_azimuth_deg": float(rng.uniform(0.0, 360.0)), "sun_strength": float(rng.uniform(*config.sun_strength)),
+           "sky_strength": float(rng.uniform(*config.sky_strength)), "air": float(rng.uniform(0.5, 2.0)),
+           "dust": float(rng.uniform(0.0, 3.0))}
+    if library is not None:
+        hdri = pick_hdri(_sub_stream(rng, 1), library, env)
+        if hdri is not None:
+            env["hdri"] = hdri
+    return env
 
 
 def make_lights(rng: np.random.Generator, rooms: list[dict], objects: list[dict], registry: dict,

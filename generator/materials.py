@@ -272,13 +272,19 @@ def _emission(rng):
             "base_color": [0.8, 0.8, 0.8]}
 
 
+def _asset(rng):
+    """A stand-in for a catalog model's material (its records are built from the model's MTL, not
+    drawn): a neutral opaque colour, image-free."""
+    return {"base_color": _palette(rng, NEUTRAL + ACCENT), "opacity": 1.0, "roughness": 0.5}
+
+
 _SAMPLERS: dict[str, Callable[[np.random.Generator], dict]] = {
     "painted_plaster": _painted_plaster, "wood_oak": _wood_oak, "wood_walnut": _wood_walnut,
     "wood_painted": _wood_painted, "parquet": _parquet, "tiles": _tiles, "marble": _marble,
     "concrete": _concrete, "fabric": _fabric, "velvet": _velvet, "leather": _leather, "carpet": _carpet,
     "metal_brushed": _metal_brushed, "metal_chrome": _metal_chrome, "metal_painted": _metal_painted,
     "plastic": _plastic, "glass": _glass, "ceramic": _ceramic, "wallpaper": _wallpaper, "rubber": _rubber,
-    "paper": _paper, "plant_leaf": _plant_leaf, "screen": _screen, "emission": _emission,
+    "paper": _paper, "plant_leaf": _plant_leaf, "screen": _screen, "emission": _emission, "asset": _asset,
 }
 
 #: The material families, in a fixed order.
@@ -287,8 +293,14 @@ FAMILIES: tuple[str, ...] = tuple(_SAMPLERS)
 #: Families whose surfaces are not opaque solids (invalid depth: glass, emitters).
 NON_SOLID: frozenset[str] = frozenset({"glass", "emission"})
 
-#: Families that a CC0 texture set may replace (their node graph can take image textures).
-TEXTURABLE: frozenset[str] = frozenset(FAMILIES) - {"glass", "emission", "screen", "metal_chrome"}
+#: The family of a catalog model's materials (``spec["materials"]`` records made from the asset
+#: library's MTL data: ``params`` base_color, opacity, roughness; ``texture`` null or an
+#: ``asset_image`` record on the model's own UVs).
+ASSET_FAMILY = "asset"
+
+#: Families that a CC0 texture set may replace (their node graph can take image textures). Catalog
+#: materials keep their own images: their UVs are the model's 0..1 coordinates, not metres.
+TEXTURABLE: frozenset[str] = frozenset(FAMILIES) - {"glass", "emission", "screen", "metal_chrome", ASSET_FAMILY}
 
 #: Allowed families for each architectural slot (the layout helper picks one per room/opening).
 ARCHITECTURE_SLOTS: dict[str, tuple[str, ...]] = {
@@ -324,3 +336,9 @@ def sample_material(family: str, rng: np.random.Generator) -> dict:
 def is_solid(family: str) -> bool:
     """Whether surfaces of ``family`` are opaque solids (False for glass and emitters)."""
     return check_family(family) not in NON_SOLID
+
+
+def is_solid_material(record: dict) -> bool:
+    """Whether the surfaces of one spec material record are opaque solids: False for glass and
+    emitters, and for see-through catalog materials (``params.opacity`` below 1)."""
+    return is_solid(record["family"]) and float(record.get("params", {}).get("opacity", 1.0)) >= 1.0

@@ -6,12 +6,17 @@ half a wall thickness under/over the walls), four wall faces extended half a wal
 every corner (so rooms are closed for ray casting), holes for openings, reveals through the wall,
 skirting boards, door casings and thresholds, window frames, sill boards and glass panes (6 mm
 boxes, ``face_solid`` False), door leaves at their opening angle. Furniture: the library's parts
-transformed by the object's yaw and position, one object-table row per spec object.
+transformed by the object's yaw and position, one object-table row per spec object. Catalog
+furniture (objects with an ``asset``): the model's triangles from the CC0 asset library, scaled by
+the record's ``scale``, one material per model material group; groups whose MTL opacity is below 1
+(glass) are not solid.
 
-UVs are per triangle corner, box-projected (the two axes other than the face normal's dominant
-one), 1 UV unit = 1 m: world coordinates for architecture, object-local coordinates for furniture
-(textures move with the object). xatlas is not used: box projection is deterministic, seam-free on
-the box-like parts that make up most pieces, and costs nothing.
+UVs are per triangle corner. Procedural geometry is box-projected (the two axes other than the face
+normal's dominant one), 1 UV unit = 1 m: world coordinates for architecture, object-local
+coordinates for furniture (textures move with the object). xatlas is not used: box projection is
+deterministic, seam-free on the box-like parts that make up most pieces, and costs nothing. Catalog
+furniture keeps the model's own texture coordinates (unitless, as the model's image textures
+expect; 0 where the model has none).
 
 ``mesh.npz`` is a ZIP_STORED archive written with fixed timestamps (``np.savez`` stamps the current
 time), so its bytes are identical for the same spec.
@@ -55,11 +60,11 @@ class SceneMesh:
 
     vertices: np.ndarray  #: (V, 3) float64 world positions, metres
     faces: np.ndarray  #: (F, 3) int32 vertex indices
-    uv: np.ndarray  #: (F, 3, 2) float32 per-corner UVs, 1 unit = 1 m
+    uv: np.ndarray  #: (F, 3, 2) float32 per-corner UVs: metres (box projection), catalog models' own UVs (unitless)
     face_object: np.ndarray  #: (F,) int32 row of ``objects``
     face_material: np.ndarray  #: (F,) int32 spec material id
     face_semantic: np.ndarray  #: (F,) int16 class id (generator/semantics.py)
-    face_solid: np.ndarray  #: (F,) bool, False for glass and emitters
+    face_solid: np.ndarray  #: (F,) bool, False for glass (and transparent catalog materials) and emitters
     objects: list = field(default_factory=list)  #: [{"name", "category", "semantic", "face_start", "face_count", "material_ids"}]
 
     def __post_init__(self) -> None:
@@ -170,14 +175,18 @@ class _Builder:
                      "face_count": 0, "material_ids": set()}
 
     def add(self, vertices: np.ndarray, faces: np.ndarray, material: int, semantic: int, solid: bool,
-            uv_vertices: np.ndarray | None = None) -> None:
-        """Add triangles to the current object (``uv_vertices``: the frame UVs are projected in)."""
+            uv_vertices: np.ndarray | None = None, uv: np.ndarray | None = None) -> None:
+        """Add triangles to the current object (``uv_vertices``: the frame UVs are projected in;
+        ``uv``: given (F, 3, 2) per-corner UVs instead of a projection)."""
         if len(faces) == 0:
             return
         vertices = np.asarray(vertices, dtype=np.float64)
         faces = np.asarray(faces, dtype=np.int64)
-        uvv = vertices if uv_vertices is None else np.asarray(uv_vertices, dtype=np.float64)
-        self.uv.append(box_uv(uvv, faces))
+        if uv is not None:
+            self.uv.append(np.asarray(uv, dtype=np.float32).reshape(len(faces), 3, 2))
+        else:
+            uvv = vertices if uv_vertices is None else np.asarray(uv_vertices, dtype=np.float64)
+            self.uv.append(box_uv(uvv, faces))
         self.v.append(vertices)
         self.f.append((faces + self.nv).astype(np.int32))
         k = len(faces)
@@ -482,7 +491,11 @@ def furniture_parts(registry: dict, category: str, params: dict) -> tuple:
 def furniture_size(registry: dict, category: str, params: dict) -> tuple[float, float, float]:
     """Size (sx, sy, sz) of the box centred on the local origin in x, y (z from 0) that bounds every
     part of the object: the footprint placement checks, measured on the built parts (a category's own
-    ``footprint`` is used only as a lower bound)."""
+    ``footprint`` is used only as a lower bound). A catalog piece's params carry its size."""
+    if "asset" in params:
+        from .catalog import catalog_size
+
+        return catalog_size(params)
     parts = furniture_parts(registry, category, params)
     v = np.vstack([p[3] for p in parts])
     sx = 2.0 * float(np.abs(v[:, 0]).max())
@@ -507,17 +520,61 @@ def _build_object(b: _Builder, spec: dict, ob: dict, registry: dict, solid_famil
     b.end()
 
 
-def build_meshes(spec, *, registry: dict | None = None) -> SceneMesh:
-    """All triangles of ``spec`` (a SceneSpec or its dict): architecture first, then furniture."""
+def _build_catalog_object(b: _Builder, ob: dict, library, registry: dict, solid_family) -> None:
+    """A catalog piece: its model's groups scaled, turned by the yaw and moved to the position, with
+    the model's UVs and one spec material per group."""
+    from .catalog import catalog_semantic, load_verified_mesh
+
+    model = load_verified_mesh(library, ob["asset"], ob["asset_sha256"])
+    R = _rot_z(ob["yaw_deg"])
+    pos = np.asarray(ob["position"], dtype=np.float64)
+    scale = np.asarray(ob["scale"], dtype=np.float64)
+    semantic = catalog_semantic(ob["category"], registry)
+    sem = semantic_id(semantic)
+    b.begin(f"obj{ob['id']}_{ob['category']}", ob["category"], semantic)
+    for i, g in enumerate(model.groups):
+        world = (g.vertices.astype(np.float64) * scale) @ R.T + pos
+        uv = g.uvs[g.faces] if g.uvs is not None else np.zeros((len(g.faces), 3, 2), np.float32)
+        mat = int(ob["materials"][f"g{i:03d}"])
+        b.add(world, g.faces, mat, sem, solid_family(mat), uv=uv)
+    b.end()
+
+
+def _scene_library(data: dict, library):
+    """The asset library a spec's catalog objects come from: ``library`` when given, else the one its
+    config names (IntegrityError naming the first catalog object when there is none)."""
+    catalog_objects = [ob for ob in data["objects"] if "asset" in ob]
+    if not catalog_objects or library is not None:
+        return library
+    from .catalog import resolve_library
+
+    library = resolve_library(data.get("config", {}).get("assets", "auto"))
+    if library is None:
+        ob = catalog_objects[0]
+        raise IntegrityError(f"object {ob['id']} ({ob['category']}) is catalog asset {ob['asset']!r}, but no "
+                             "asset library is installed (lenscope assets fetch)")
+    return library
+
+
+def build_meshes(spec, *, registry: dict | None = None, library=None) -> SceneMesh:
+    """All triangles of ``spec`` (a SceneSpec or its dict): architecture first, then furniture.
+
+    ``library`` is the AssetLibrary of the spec's catalog objects (default: the one its config names);
+    each model's ``mesh.npz`` must hash to the object's ``asset_sha256``.
+    """
     data = spec.data if hasattr(spec, "data") else spec
     if registry is None:
         from .furniture import REGISTRY as registry  # noqa: N811
     from .materials import is_solid
 
-    families = [m["family"] for m in data["materials"]]
+    library = _scene_library(data, library)
+    materials = data["materials"]
 
     def solid_family(mid: int) -> bool:
-        return is_solid(families[mid])
+        m = materials[mid]
+        if m["family"] == "asset":  # catalog materials: glass and other see-through MTL materials
+            return float(m["params"].get("opacity", 1.0)) >= 1.0
+        return is_solid(m["family"])
 
     b = _Builder()
     for room in data["rooms"]:
@@ -525,5 +582,8 @@ def build_meshes(spec, *, registry: dict | None = None) -> SceneMesh:
     for o in data["openings"]:
         _build_opening(b, data, o)
     for ob in data["objects"]:
-        _build_object(b, data, ob, registry, solid_family)
+        if "asset" in ob:
+            _build_catalog_object(b, ob, library, registry, solid_family)
+        else:
+            _build_object(b, data, ob, registry, solid_family)
     return b.mesh()

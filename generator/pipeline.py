@@ -261,18 +261,27 @@ def _single(scene: Scene, step: str, key_inputs: dict, outputs: list[str], fn: C
     return StepResult(step, "done", t.seconds, 1, 1)
 
 
+def scene_library(config: Any):
+    """The CC0 asset library that ``config.assets`` names (None: procedural furniture only)."""
+    from lenscope.generator.catalog import resolve_library
+
+    return resolve_library(config.assets)
+
+
 def step_spec(scene: Scene) -> StepResult:
+    from lenscope.generator.catalog import library_record
     from lenscope.generator.spec import generate_spec
 
     job = scene.job
+    library = scene_library(job.config)
 
     def run() -> None:
-        spec = generate_spec(job.seed, job.config)
+        spec = generate_spec(job.seed, job.config, library=library)
         write_text(scene.dir / "scene.json", spec.to_json())
         scene._cache.pop("spec", None)
 
-    return _single(scene, "spec", {"seed": job.seed, "config": job.config.to_dict(), "version": __version__},
-                   ["scene.json"], run)
+    return _single(scene, "spec", {"seed": job.seed, "config": job.config.to_dict(), "version": __version__,
+                                   "assets": library_record(library)}, ["scene.json"], run)
 
 
 def step_mesh(scene: Scene) -> StepResult:
@@ -319,8 +328,10 @@ def step_blend(scene: Scene) -> StepResult:
     job = scene.job
 
     def run() -> None:
+        library = scene_library(job.config)
         run_worker({"kind": "build", "spec": str(scene.dir / "scene.json"), "mesh": str(scene.dir / "mesh.npz"),
-                    "out": str(scene.dir / "scene.blend"), "texture_root": job.texture_root}, scene.dir, "blend")
+                    "out": str(scene.dir / "scene.blend"), "texture_root": job.texture_root,
+                    "asset_root": None if library is None else str(library.root)}, scene.dir, "blend")
 
     inputs = {"scene.json": scene.sha("scene.json"), "mesh.npz": scene.sha("mesh.npz"),
               "texture_root": job.texture_root}

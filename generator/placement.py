@@ -13,9 +13,15 @@ World frame, metres, yaw in degrees about +Z (an object's local +Y is its front)
 4. wall-hung pieces (pictures, TV, cabinets, curtains at windows), ceiling pieces, and small objects
    on the furniture's surfaces (books, plants, lamps).
 
-Every candidate is checked as an oriented box (the furniture footprint, which bounds its parts)
-against the room's interior, the keep-outs and every placed object whose height range overlaps,
-so objects never interpenetrate; an on-surface object may touch its parent only.
+Every candidate is checked as its plan polygon (the oriented footprint box of a procedural piece,
+which bounds its parts; the convex footprint hull of a catalog model) against the room's interior,
+the keep-outs and every placed object whose height range overlaps, so objects never interpenetrate;
+an on-surface object may touch its parent only.
+
+With an asset library (``lenscope.generator.catalog``) each room also gets an AssetPicker on a
+stream of its own: wherever a piece of a category with catalog models is drawn, the picker may
+replace it by a catalog model (with probability ``SceneConfig.asset_share``); without one, every
+draw is the procedural one.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from shapely.geometry import LineString, Polygon, box
 
 from lenscope.errors import UserError
 
+from .catalog import is_catalog, world_hull
 from .config import SceneConfig
 from .layout import opening_side, room_walls
 from .meshes import furniture_size
@@ -234,8 +241,9 @@ def _fits(state: RoomState, poly: Polygon, z0: float, z1: float, *, region: Poly
 # ------------------------------------------------------------------------------------------------
 class _Furnisher:
     def __init__(self, state: RoomState, rng: np.random.Generator, registry: dict, config: SceneConfig,
-                 building: dict, next_id: int):
+                 building: dict, next_id: int, assets=None):
         self.s, self.rng, self.reg, self.cfg, self.b = state, rng, registry, config, building
+        self.assets = assets  #: AssetPicker of the room, None for procedural furniture only
         self.next_id = next_id
         self.counts: dict[str, int] = {}
         self._curtain_window: int | None = None
@@ -247,8 +255,10 @@ class _Furnisher:
         obj = {"id": self.next_id, "category": cat, "room": self.s.room["id"],
                "position": [float(xy[0]), float(xy[1]), float(z)], "yaw_deg": yaw, "params": params,
                "materials": {}, "parent": parent}
+        if is_catalog(params):
+            obj.update(self.reg[cat].record(params))
         self.next_id += 1
-        p = Placed(obj=obj, poly=footprint_polygon(xy, size[:2], yaw), z0=z, z1=z + size[2], size=tuple(size))
+        p = Placed(obj=obj, poly=self._poly(cat, params, size, xy, yaw), z0=z, z1=z + size[2], size=tuple(size))
         self.s.placed.append(p)
         self.counts[cat] = self.counts.get(cat, 0) + 1
         return p
@@ -257,14 +267,25 @@ class _Furnisher:
         """Add a piece that fits with its quick size once its measured size (built parts) fits too."""
         measured = furniture_size(self.reg, cat, params)
         if any(m > q + 1e-6 for m, q in zip(measured, size)):
-            poly = footprint_polygon(xy, measured[:2], yaw)
+            poly = self._poly(cat, params, measured, xy, yaw)
             if not _fits(self.s, poly, z, z + measured[2], region=region, parent=parent, flat=flat,
                          ignore_windows=ignore_windows):
                 return None
         return self._add(cat, params, measured, xy, z, yaw, parent)
 
+    def _poly(self, cat: str, params: dict, size, xy, yaw: float) -> Polygon:
+        """World plan polygon of a piece: a catalog model's footprint hull, else its oriented box."""
+        if is_catalog(params):
+            return Polygon(world_hull(self.reg[cat].hull(params), xy, yaw))
+        return footprint_polygon(xy, size[:2], yaw)
+
     def _sample(self, cat: str) -> tuple[dict, tuple[float, float, float]]:
-        """Params and the category's quick ``footprint`` (checked against the built parts on commit)."""
+        """Params and the category's quick ``footprint`` (checked against the built parts on commit);
+        a catalog model's params and size when the room's AssetPicker draws one."""
+        if self.assets is not None:
+            picked = self.assets.pick(cat, self.s.room)
+            if picked is not None:
+                return picked
         t = self.reg[cat]
         params = t.sample_params(self.rng, room_type=self.s.room["type"])
         return params, tuple(float(v) for v in t.footprint(params))
@@ -288,7 +309,7 @@ class _Furnisher:
             if cand is None:
                 continue
             xy, z, yaw, parent = cand
-            poly = footprint_polygon(xy, size[:2], yaw)
+            poly = self._poly(cat, params, size, xy, yaw)
             region = self.s.hung if kind in ("wall_hung", "ceiling") else self.s.inner
             if kind == "on_surface":
                 region = self.s.hung
@@ -454,6 +475,8 @@ class _Furnisher:
         above = [s2.z for s2 in t.surfaces(p.obj["params"]) if s2.z > surf.z + 1e-6
                  and s2.rect[0] < x1 and s2.rect[2] > x0 and s2.rect[1] < y1 and s2.rect[3] > y0]
         clear = (min(above) - surf.z - 0.04) if above else 9.0
+        if hasattr(surf, "clear"):  # a catalog model's top knows the free height above it
+            clear = min(clear, surf.clear - 0.04)
         if size[2] > clear:
             return None
         if cat in FRONT_FACING:  # screens face the same way as the piece they stand on
@@ -510,7 +533,7 @@ class _Furnisher:
                 z = params.get("mount_z", 1.0)
                 z = float(min(max(z, self.b["skirting_height"] + 0.05), self.s.room["height"] - 0.05 - size[2]))
                 xy = (along, d) if axis == "y" else (d, along)
-                poly = footprint_polygon(xy, size[:2], wall_yaw(axis, inward))
+                poly = self._poly(cat, params, size, xy, wall_yaw(axis, inward))
                 if _fits(self.s, poly, z, z + size[2], region=self.s.hung):
                     self._commit(cat, params, size, xy, z, wall_yaw(axis, inward), None, region=self.s.hung, flat=False)
                     return
@@ -534,14 +557,14 @@ class _Furnisher:
                     lx, ly = (x0 + x1) / 2, (y0 + y1) / 2
                     xy = local_to_world_xy(host.obj["position"], host.obj["yaw_deg"], (lx, ly))
                     z = host.obj["position"][2] + top.z
-                    poly = footprint_polygon(xy, size[:2], host.obj["yaw_deg"])
+                    poly = self._poly(cat, params, size, xy, host.obj["yaw_deg"])
                     if _fits(self.s, poly, z, z + size[2], region=self.s.hung, parent=host.obj["id"]):
                         self._commit(cat, params, size, xy, z, host.obj["yaw_deg"], host.obj["id"],
                                      region=self.s.hung, flat=False)
                 return
 
     def _try_at(self, cat, params, size, xy, z, yaw, parent=None) -> Placed | None:
-        poly = footprint_polygon(xy, size[:2], yaw)
+        poly = self._poly(cat, params, size, xy, yaw)
         if _fits(self.s, poly, z, z + size[2], region=self.s.inner, parent=parent, flat=size[2] < FLAT):
             return self._commit(cat, params, size, xy, z, yaw, parent, region=self.s.inner, flat=size[2] < FLAT)
         return None
@@ -634,10 +657,13 @@ def _first(alts: tuple[str, ...], registry: dict, room_type: str, *, any_room: b
 # rooms
 # ------------------------------------------------------------------------------------------------
 def furnish_room(rng: np.random.Generator, room: dict, openings: list[dict], building: dict,
-                 config: SceneConfig, registry: dict, next_id: int) -> list[dict]:
-    """Place the furniture of one room; returns the object records (ids from ``next_id`` on)."""
+                 config: SceneConfig, registry: dict, next_id: int, assets=None) -> list[dict]:
+    """Place the furniture of one room; returns the object records (ids from ``next_id`` on).
+
+    ``assets`` is the room's AssetPicker (catalog draws on their own stream) or None.
+    """
     state = room_state(room, openings, building, config, rng)
-    f = _Furnisher(state, rng, registry, config, building, next_id)
+    f = _Furnisher(state, rng, registry, config, building, next_id, assets)
     dens = config.furnishing
     rtype = room["type"]
     area = (room["rect"][2] - room["rect"][0]) * (room["rect"][3] - room["rect"][1])
@@ -722,10 +748,12 @@ def check_satisfiable(config: SceneConfig, registry: dict) -> None:
                                 f"for a {cat} of {b:.2f} m x {a:.2f} m")
 
 
-def furnish(seed_rngs, plan: dict, config: SceneConfig, registry: dict) -> list[dict]:
-    """Furnish every room of ``plan``; ``seed_rngs(room_id)`` gives each room's Generator."""
+def furnish(seed_rngs, plan: dict, config: SceneConfig, registry: dict, *, asset_pickers=None) -> list[dict]:
+    """Furnish every room of ``plan``; ``seed_rngs(room_id)`` gives each room's Generator and
+    ``asset_pickers(room_id)`` (None: procedural only) its AssetPicker."""
     objects: list[dict] = []
     for room in plan["rooms"]:
+        picker = asset_pickers(room["id"]) if asset_pickers is not None else None
         objects += furnish_room(seed_rngs(room["id"]), room, plan["openings"], plan["building"], config,
-                                registry, len(objects))
+                                registry, len(objects), picker)
     return objects

@@ -212,6 +212,9 @@ class SceneSpec:
                 fail(f"objects[{i}].parent: must be the id of an earlier object, got {par!r}")
             if len(ob.get("position", [])) != 3:
                 fail(f"objects[{i}].position: expected [x, y, z]")
+            if "asset" in ob and not (isinstance(ob["asset"], str) and isinstance(ob.get("asset_sha256"), str)
+                                      and len(ob["asset_sha256"]) == 64 and len(ob.get("scale", [])) == 3):
+                fail(f"objects[{i}]: a catalog object needs asset, asset_sha256 (64 hex digits) and scale [sx, sy, sz]")
             check_mats(f"objects[{i}]", ob.get("materials", {}))
         for i, li in enumerate(d["lights"]):
             if li.get("id") != i:
@@ -304,12 +307,17 @@ def assign_materials(rng: np.random.Generator, tex_rng: np.random.Generator, pla
 # ------------------------------------------------------------------------------------------------
 # the generator
 # ------------------------------------------------------------------------------------------------
-def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None, registry: dict | None = None) -> SceneSpec:
+def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None, registry: dict | None = None,
+                  library=None) -> SceneSpec:
     """Generate the SceneSpec of ``seed``: pure Python, byte-identical JSON for the same seed and version.
 
     ``textures`` is an optional :class:`lenscope.generator.textures.TextureLibrary` (CC0 sets that may
-    replace procedural materials); ``registry`` defaults to the furniture library's REGISTRY.
+    replace procedural materials); ``registry`` defaults to the furniture library's REGISTRY;
+    ``library`` is an optional :class:`lenscope.generator.assets.AssetLibrary` whose catalog furniture
+    replaces procedural pieces with probability ``config.asset_share`` (None: procedural only, the
+    same draws as without the option).
     """
+    from .catalog import ASSET_STREAM, Catalog, asset_materials, is_catalog, library_record
     from .layout import plan_floor
     from .lights_spec import environment, make_lights
     from .placement import check_satisfiable, furnish
@@ -323,14 +331,23 @@ def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None
     check_satisfiable(config, registry)
     plan = plan_floor(stage_rng(seed, "floorplan"), config)
     plan = round_floats(plan)
-    objects = furnish(lambda room_id: stage_rng(seed, "furniture", room_id), plan, config, registry)
+    catalog = Catalog(library, registry, config.asset_share) if library is not None else None
+    scene_registry = catalog.registry if catalog is not None else registry
+    pickers = None if catalog is None else (
+        lambda room_id: catalog.picker(stage_rng(seed, "furniture", room_id, ASSET_STREAM)))
+    objects = furnish(lambda room_id: stage_rng(seed, "furniture", room_id), plan, config, scene_registry,
+                      asset_pickers=pickers)
     objects = round_floats(objects)
+    procedural = [ob for ob in objects if not is_catalog(ob["params"])]
     materials, provenance = assign_materials(stage_rng(seed, "materials"), stage_rng(seed, "materials", 1),
-                                             plan, objects, registry, config, textures)
-    lights = make_lights(stage_rng(seed, "lights"), plan["rooms"], objects, registry, config)
-    env = environment(stage_rng(seed, "environment"), config)
+                                             plan, procedural, registry, config, textures)
+    if catalog is not None:
+        catalog_materials, catalog_provenance = asset_materials(objects, catalog, len(materials))
+        materials, provenance = materials + catalog_materials, provenance + catalog_provenance
+    lights = make_lights(stage_rng(seed, "lights"), plan["rooms"], objects, scene_registry, config)
+    env = environment(stage_rng(seed, "environment"), config, library)
     data = {"schema": SCHEMA, "generator_version": GENERATOR_VERSION, "seed": seed, "density": config.density,
             "config": config.to_dict(), "building": plan["building"], "rooms": plan["rooms"],
             "openings": plan["openings"], "objects": objects, "materials": materials, "lights": lights,
-            "environment": env, "provenance": provenance}
+            "environment": env, "provenance": provenance, "assets": library_record(library)}
     return SceneSpec.from_dict(data, source=f"seed {seed}")

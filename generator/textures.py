@@ -19,6 +19,12 @@ Layout of a library folder::
 ``TextureLibrary.open(root)`` verifies every listed file's sha256 and refuses (UserError naming the
 file) any file whose licence is not CC0 or public domain. ``pick(family, rng)`` draws a set for a
 material family; ``provenance(texture)`` gives the records a SceneSpec stores for what it used.
+
+``TextureLibrary.from_assets(library)`` makes sets from the photo textures of the asset library's CC0
+furniture models (``lenscope.generator.assets``): wood, fabric, stone, metal and mat images, named
+by their file and material names, that the models repeat across their surfaces. Their records say
+``"root": "assets"`` (paths relative to the asset library); ``scene_textures`` picks the library a
+scene draws from.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,6 +50,29 @@ MAP_SUFFIXES: dict[str, str] = {"Color": "color", "Roughness": "roughness", "Nor
 #: Licences accepted (compared lower-case, spaces/underscores as hyphens).
 ACCEPTED_LICENCES = frozenset({"cc0", "cc0-1.0", "cc0-1", "public-domain", "publicdomain", "pd"})
 IMAGE_EXTS = (".jpg", ".jpeg", ".png", ".exr", ".tif", ".tiff")
+#: ``root`` of texture records whose paths are relative to the asset library.
+ASSET_ROOT = "assets"
+#: Words of a catalog image's file name or its material's name -> the families it may texture
+#: (the first rule that matches wins; woods are split by lightness below).
+CATALOG_WORDS: tuple[tuple[tuple[str, ...], tuple[str, ...]], ...] = (
+    (("wood", "oak", "cherry", "beech", "walnut", "venge", "madeira", "legno"), ("parquet", "wood_oak")),
+    (("leather",), ("leather",)),
+    (("fabric", "cloth", "tecido", "denim", "linen", "cotton", "pillow", "cushion", "couch", "sofa"), ("fabric",)),
+    (("marble",), ("marble",)),
+    (("tile",), ("tiles",)),
+    (("stone", "rock", "concrete"), ("concrete",)),
+    (("metal", "steel", "alumin"), ("metal_brushed",)),
+    (("carpet", "rug", "tatami"), ("carpet",)),
+)
+#: Woods darker than this mean CIE L* texture walnut instead of oak.
+DARK_WOOD_L = 44.0
+#: File names of texture-library images (``Wood_013_COLOR``, ``Metal009_2K_Color``, ``...-diffuse``):
+#: made to repeat, even where no model repeats them.
+LIBRARY_NAME = re.compile(r"(_col(or|our)?|[-_]diffuse|[-_]albedo)$|^[a-z]+_?\d{3}$", re.IGNORECASE)
+#: A model repeats an image when its texture coordinates span more than this many repeats.
+REPEAT_SPAN = 1.05
+#: Range (metres) of the physical size of one repeat, as measured on the models.
+SCALE_RANGE_M = (0.25, 2.0)
 
 
 def licence_ok(licence: str) -> bool:
@@ -63,11 +93,12 @@ class TextureSet:
 
 @dataclass
 class TextureLibrary:
-    """A verified CC0 texture library (open it with :meth:`open`)."""
+    """A verified CC0 texture library (open it with :meth:`open` or :meth:`from_assets`)."""
 
     root: Path
     sets: dict[str, TextureSet]
     files: dict[str, dict] = field(default_factory=dict)  #: relative path -> inventory record
+    origin: str | None = None  #: ``"assets"`` for the asset library's images (records say ``"root"``)
 
     @classmethod
     def open(cls, root: str | os.PathLike) -> "TextureLibrary":
@@ -119,6 +150,60 @@ class TextureLibrary:
             sets[name] = TextureSet(name=name, families=fams, maps=maps, scale_m=float(meta.get("scale_m", 1.0)))
         return cls(root=root, sets=sets, files=files)
 
+    @classmethod
+    def from_assets(cls, library) -> "TextureLibrary | None":
+        """Texture sets from the photo textures of an asset library's CC0 furniture models.
+
+        ``library`` is a :class:`lenscope.generator.assets.AssetLibrary`. An image becomes a set
+        (named ``<ledger id>/<file stem>``) when its file name or its material's name says what it is
+        (``CATALOG_WORDS``) and it is made to repeat (a model repeats it, or its file name is a
+        texture library's). Its ``scale_m`` is its size on the models: metres per repeat, the median
+        over the material groups that use it, in ``SCALE_RANGE_M`` (1 m where no group has UVs). The
+        same bytes in several models make one set, owned by the first entry in id order. Each image's
+        sha256 is checked against the ledger (IntegrityError naming it); provenance records carry the
+        ledger id and the creator. None when no image qualifies.
+        """
+        found: dict[str, dict] = {}  # sha256 -> the image's path, owner and per-group observations
+        for entry in library.furniture():
+            if not licence_ok(entry.licence):
+                continue
+            shas = {f.path: f.sha256 for f in entry.files}
+            images = {rel: sha for rel, sha in shas.items() if Path(rel).suffix.lower() in IMAGE_EXTS}
+            if not images:
+                continue
+            for group in library.load_mesh(entry.id).groups:
+                if group.texture is None:
+                    continue
+                rel = f"furniture/{entry.id}/{group.texture.name}"
+                if rel not in images:
+                    continue
+                rec = found.setdefault(images[rel], {"path": rel, "entry": entry, "words": set(), "groups": []})
+                rec["words"].update({group.texture.stem.lower(), group.name.lower()})
+                rec["groups"].append(group)
+        sets: dict[str, TextureSet] = {}
+        files: dict[str, dict] = {}
+        for sha in sorted(found, key=lambda k: found[k]["path"]):
+            rec = found[sha]
+            families = _catalog_families(rec["words"])
+            repeats = LIBRARY_NAME.search(Path(rec["path"]).stem) is not None or any(
+                _uv_span(g) > REPEAT_SPAN for g in rec["groups"])
+            if not families or not repeats:
+                continue
+            path = library.path(rec["path"])
+            if not path.is_file() or sha256_file(path) != sha:
+                raise IntegrityError(f"{path}: missing or its sha256 does not match the asset ledger")
+            if "wood_oak" in families and _mean_lightness(path) < DARK_WOOD_L:
+                families = ("parquet", "wood_walnut")
+            e = rec["entry"]
+            name = f"{e.id}/{Path(rec['path']).stem}"
+            sets[name] = TextureSet(name=name, families=tuple(sorted(families)), maps={"color": rec["path"]},
+                                    scale_m=_repeat_size_m(rec["groups"]))
+            files[rec["path"]] = {"path": rec["path"], "licence": e.licence, "source": e.source, "sha256": sha,
+                                  "ledger_id": e.id, "creator": e.creator}
+        if not sets:
+            return None
+        return cls(root=Path(library.root), sets=dict(sorted(sets.items())), files=files, origin=ASSET_ROOT)
+
     def candidates(self, family: str) -> list[str]:
         """Names of the sets that suit ``family`` (sorted)."""
         return [n for n, s in self.sets.items() if family in s.families and family in TEXTURABLE]
@@ -132,16 +217,79 @@ class TextureLibrary:
         if not names:
             return None
         s = self.sets[names[int(rng.integers(len(names)))]]
-        return {"set": s.name, "maps": dict(sorted(s.maps.items())), "scale_m": round(s.scale_m, 6),
-                "rotation_deg": round(float(rng.choice([0.0, 90.0])), 1)}
+        record = {"set": s.name, "maps": dict(sorted(s.maps.items())), "scale_m": round(s.scale_m, 6),
+                  "rotation_deg": round(float(rng.choice([0.0, 90.0])), 1)}
+        if self.origin is not None:
+            record["root"] = self.origin
+        return record
 
     def provenance(self, texture: dict) -> list[dict]:
-        """Provenance records ``{"asset", "licence", "source", "sha256"}`` of the files a texture uses."""
+        """Provenance records ``{"asset", "licence", "source", "sha256"}`` of the files a texture uses
+        (``asset`` is the file's path; catalog images add ``ledger_id`` and ``creator``)."""
         out = []
         for rel in sorted(texture["maps"].values()):
             rec = self.files[rel]
-            out.append({"asset": rel, "licence": rec["licence"], "source": rec["source"], "sha256": rec["sha256"]})
+            out.append({"asset": rel, **{k: rec[k] for k in ("licence", "source", "sha256", "ledger_id", "creator")
+                                         if k in rec}})
         return out
+
+
+def scene_textures(texture_root: str | os.PathLike | None = None, library=None) -> TextureLibrary | None:
+    """The texture library a scene draws from: the CC0 folder ``texture_root`` when given
+    (:meth:`TextureLibrary.open`), else the photo textures of the asset ``library``
+    (:meth:`TextureLibrary.from_assets`), else None."""
+    if texture_root:
+        return TextureLibrary.open(texture_root)
+    if library is not None:
+        return TextureLibrary.from_assets(library)
+    return None
+
+
+# ----------------------------------------------------------------------------------------------
+# catalog images: what they show, how large one repeat is
+# ----------------------------------------------------------------------------------------------
+def _catalog_families(words: set[str]) -> tuple[str, ...]:
+    """Families of the first CATALOG_WORDS rule that a word (file stem, material name) contains."""
+    for keys, families in CATALOG_WORDS:
+        if any(k in w for w in words for k in keys):
+            return families
+    return ()
+
+
+def _uv_span(group) -> float:
+    """The larger side of a material group's texture-coordinate bounding box (0 without UVs)."""
+    if group.uvs is None or len(group.uvs) == 0:
+        return 0.0
+    return float((group.uvs.max(axis=0) - group.uvs.min(axis=0)).max())
+
+
+def _repeat_size_m(groups) -> float:
+    """Metres that one texture repeat covers on the models: per group sqrt(triangle area in metres^2
+    / area in UV), median over the groups with UVs, clipped to SCALE_RANGE_M; 1 m without UVs."""
+    sizes = []
+    for g in groups:
+        if g.uvs is None:
+            continue
+        v = g.vertices.astype(np.float64)[g.faces]
+        t = g.uvs.astype(np.float64)[g.faces]
+        area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+        uv_area = 0.5 * np.abs(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]))
+        if uv_area.sum() > 1e-9:
+            sizes.append(float(np.sqrt(area.sum() / uv_area.sum())))
+    if not sizes:
+        return 1.0
+    return round(float(np.clip(np.median(sizes), *SCALE_RANGE_M)), 2)
+
+
+def _mean_lightness(path: Path) -> float:
+    """CIE L* of an sRGB image's mean linear colour."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        rgb = np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
+    lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4).reshape(-1, 3).mean(axis=0)
+    y = float(lin @ np.array([0.2126, 0.7152, 0.0722]))
+    return 116.0 * y ** (1.0 / 3.0) - 16.0 if y > 0.008856 else 903.3 * y
 
 
 # ----------------------------------------------------------------------------------------------

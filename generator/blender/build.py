@@ -19,6 +19,7 @@ import numpy as np
 
 from lenscope.colour import luminance
 from lenscope.errors import UserError
+from lenscope.generator.blender.images import ImageFiles
 from lenscope.generator.blender.lights import make_light, make_world
 from lenscope.generator.blender.materials import make_material
 from lenscope.generator.blender.render import apply_settings, ensure_camera, render_equirect, select_device
@@ -180,9 +181,11 @@ def apply_exposure_rule(scene, spec: dict, vertices: np.ndarray) -> dict:
 
 
 def build_blend(spec: dict, mesh, out_path: str | os.PathLike, *, texture_root: str | os.PathLike | None = None,
-                exposure: bool = True) -> dict:
+                asset_root: str | os.PathLike | None = None, exposure: bool = True) -> dict:
     """Build the Blender scene of ``spec`` + ``mesh`` and save it atomically to ``out_path``.
 
+    ``texture_root`` is the CC0 texture library of the spec's texture sets; ``asset_root`` the asset
+    library of its catalog images and HDRI (default: ``lenscope.generator.assets.default_library()``).
     Returns a summary: counts of objects, materials and lights, faces, the exposure and seconds.
     """
     t0 = time.perf_counter()
@@ -194,8 +197,8 @@ def build_blend(spec: dict, mesh, out_path: str | os.PathLike, *, texture_root: 
     scene = bpy.context.scene
     scene.name = "Lenscope"
     root, cols = _collections(scene)
-    materials = {int(rec["id"]): make_material(rec, str(texture_root) if texture_root else None)
-                 for rec in spec.get("materials", [])}
+    files = ImageFiles.for_spec(spec, texture_root or None, asset_root or None)
+    materials = {int(rec["id"]): make_material(rec, files=files) for rec in spec.get("materials", [])}
     n_obj = 0
     for row in m["objects"]:
         if int(row["face_count"]) == 0:
@@ -205,7 +208,7 @@ def build_blend(spec: dict, mesh, out_path: str | os.PathLike, *, texture_root: 
         n_obj += 1
     for rec in spec.get("lights", []):
         make_light(rec, cols["lights"])
-    make_world(scene, spec.get("environment"), cols["lights"])
+    make_world(scene, spec.get("environment"), cols["lights"], files=files)
     scene["lenscope_seed"] = int(spec.get("seed", -1))
     scene["lenscope_generator_version"] = str(spec.get("generator_version", ""))
     scene["lenscope_schema"] = str(spec.get("schema", ""))

@@ -5,6 +5,9 @@ Spec lights (world frame, metres, watts): ``area`` (rectangle ``size`` [sx, sy],
 ``spot_angle_deg``), ``sun`` (strength ``power_w`` in W/m^2, shining along ``direction``). Colours are the
 spec's blackbody RGB (luminance 1). The world is Blender's Nishita sky (single scattering) from
 ``spec["environment"]``, without its own sun disc: the sun is a Sun lamp so that it is counted once.
+When the environment has an ``hdri`` record, that CC0 HDRI replaces the sky as the world (what the
+windows show and the ambient light), turned by ``rotation_deg`` about +Z, its photographed sun
+clamped at ``clamp`` (the Sun lamp still gives the direct beam, along the sky's sun direction).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
+from lenscope.generator.blender.images import ASSETS, ImageFiles
 from lenscope.generator.materials import blackbody_rgb
 
 
@@ -65,8 +69,45 @@ def sun_direction(env: dict) -> np.ndarray:
     return np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
 
 
-def make_world(scene: bpy.types.Scene, env: dict | None, collection: bpy.types.Collection) -> None:
-    """Sky world (Nishita, single scattering) plus a Sun lamp from ``spec["environment"]``."""
+def _sky(nt, env: dict):
+    """Nishita sky node of ``env``, its sun at the spec's elevation and azimuth."""
+    sky = nt.nodes.new("ShaderNodeTexSky")
+    sky.sky_type = "SINGLE_SCATTERING"
+    sky.sun_disc = False
+    sky.sun_elevation = math.radians(float(env.get("sun_elevation_deg", 45.0)))
+    # Blender's sky puts its sun at azimuth 90 deg - sun_rotation (from +X towards +Y), measured in
+    # world-only renders; tests/generator/test_blender_assets.py checks it against the Sun lamp
+    sky.sun_rotation = math.radians(90.0 - float(env.get("sun_azimuth_deg", 0.0)))
+    sky.air_density = float(env.get("air", 1.0))
+    sky.aerosol_density = float(env.get("dust", 1.0))
+    return sky.outputs[0]
+
+
+def _hdri(nt, rec: dict, files: ImageFiles):
+    """Environment-texture chain of an HDRI record: rotated about +Z, clamped per channel."""
+    coords = nt.nodes.new("ShaderNodeTexCoord")
+    turn = nt.nodes.new("ShaderNodeMapping")
+    # the mapping rotates the lookup direction, so the image turns the other way
+    turn.inputs["Rotation"].default_value = (0.0, 0.0, -math.radians(float(rec.get("rotation_deg", 0.0))))
+    nt.links.new(coords.outputs["Generated"], turn.inputs["Vector"])
+    tex = nt.nodes.new("ShaderNodeTexEnvironment")
+    tex.image = files.load(rec["path"], ASSETS, rec.get("sha256"), colour_space="Linear Rec.709")
+    tex.projection = "EQUIRECTANGULAR"
+    nt.links.new(turn.outputs[0], tex.inputs["Vector"])
+    cap = nt.nodes.new("ShaderNodeVectorMath")
+    cap.operation = "MINIMUM"
+    c = float(rec.get("clamp", 1e6))
+    cap.inputs[1].default_value = (c, c, c)
+    nt.links.new(tex.outputs["Color"], cap.inputs[0])
+    return cap.outputs[0]
+
+
+def make_world(scene: bpy.types.Scene, env: dict | None, collection: bpy.types.Collection, *,
+               files: ImageFiles | None = None) -> None:
+    """The world of ``spec["environment"]`` (the sky, or its HDRI) plus a Sun lamp.
+
+    ``files`` resolves the HDRI's file (default: the default asset library).
+    """
     env = env or {}
     world = bpy.data.worlds.new("LenscopeWorld")
     world.use_nodes = True
@@ -74,18 +115,17 @@ def make_world(scene: bpy.types.Scene, env: dict | None, collection: bpy.types.C
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputWorld")
     bg = nt.nodes.new("ShaderNodeBackground")
-    bg.inputs["Strength"].default_value = float(env.get("sky_strength", 1.0))
-    if env.get("kind", "sky") == "sky":
-        sky = nt.nodes.new("ShaderNodeTexSky")
-        sky.sky_type = "SINGLE_SCATTERING"
-        sky.sun_disc = False
-        sky.sun_elevation = math.radians(float(env.get("sun_elevation_deg", 45.0)))
-        sky.sun_rotation = math.radians(float(env.get("sun_azimuth_deg", 0.0)))
-        sky.air_density = float(env.get("air", 1.0))
-        sky.aerosol_density = float(env.get("dust", 1.0))
-        nt.links.new(sky.outputs[0], bg.inputs["Color"])
+    hdri = env.get("hdri")
+    if hdri:
+        nt.links.new(_hdri(nt, hdri, files if files is not None else ImageFiles()), bg.inputs["Color"])
+        bg.inputs["Strength"].default_value = float(hdri["strength"])
+        world["lenscope_hdri"] = str(hdri["asset"])
+    elif env.get("kind", "sky") == "sky":
+        nt.links.new(_sky(nt, env), bg.inputs["Color"])
+        bg.inputs["Strength"].default_value = float(env.get("sky_strength", 1.0))
     else:
         bg.inputs["Color"].default_value = (*[float(c) for c in env.get("color", [0.5, 0.6, 0.8])], 1.0)
+        bg.inputs["Strength"].default_value = float(env.get("sky_strength", 1.0))
     nt.links.new(bg.outputs[0], out.inputs["Surface"])
     scene.world = world
     strength = float(env.get("sun_strength", 0.0))

@@ -1,20 +1,23 @@
 """Blender node graphs for the material families of ``lenscope.generator.materials``.
 
-``make_material(record, texture_root=None)`` turns one spec material record
+``make_material(record, texture_root=None, *, files=None)`` turns one spec material record
 ``{"id", "family", "params", "texture"}`` into a ``bpy.types.Material``: a Principled BSDF fed by
 procedural textures (noise, voronoi, wave, brick, checker), or by the image maps of a CC0 texture set
-when the record names one and a library root is given. Coordinates: 3D noise-like patterns use object
-coordinates (objects sit at the identity, so these are world metres, seamless); 2D layouts (planks,
-tiles, wallpaper) use the ``UVMap`` layer (architecture UVs are metres).
+when the record names one, or, for the catalog family ``asset``, by the model's own image. Coordinates:
+3D noise-like patterns use object coordinates (objects sit at the identity, so these are world metres,
+seamless); 2D layouts (planks, tiles, wallpaper) and texture sets use the ``UVMap`` layer (procedural
+faces: metres); catalog images use ``UVMap`` as it is (the model's 0..1 texture coordinates). Image
+files are resolved and sha256-checked by :class:`lenscope.generator.blender.images.ImageFiles`.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import math
 
 import bpy
 
-from lenscope.generator.materials import check_family
+from lenscope.generator.blender.images import ASSETS, ImageFiles
+from lenscope.generator.materials import ASSET_FAMILY, check_family
 
 
 class _G:
@@ -321,48 +324,93 @@ GRAPHS = {
 }
 
 
-def _image(g, root: Path, rel: str, colour: bool, vector):
-    img = bpy.data.images.load(str(root / rel), check_existing=True)
-    img.colorspace_settings.name = "sRGB" if colour else "Non-Color"
-    if img.packed_file is None:
-        img.pack()
+def _image(g, files: ImageFiles, rel: str, colour: bool, vector, root: str | None = None, sha256: str | None = None):
     n = g.node("ShaderNodeTexImage")
-    n.image = img
+    n.image = files.load(rel, root, sha256, colour_space="sRGB" if colour else "Non-Color")
     g.link(vector, n.inputs["Vector"])
     return n
 
 
-def _textured(g, p, tex: dict, root: Path):
+def _textured(g, p, tex: dict, files: ImageFiles):
     """Image-texture graph of a CC0 set: UV in metres scaled to one repeat per ``scale_m``."""
     s = 1.0 / float(tex.get("scale_m", 1.0))
-    import math
-
     vec = g.mapping(g.uv(), scale=(s, s, 1.0), rotation=(0.0, 0.0, math.radians(tex.get("rotation_deg", 0.0))))
-    maps = tex["maps"]
-    col = _image(g, root, maps["color"], True, vec)
+    maps, root = tex["maps"], tex.get("root")
+    col = _image(g, files, maps["color"], True, vec, root)
     inputs = {"Base Color": col.outputs[0], "Roughness": p.get("roughness", 0.5),
               "Metallic": float(p.get("metallic", 0.0))}
     if "roughness" in maps:
-        inputs["Roughness"] = _image(g, root, maps["roughness"], False, vec).outputs[0]
+        inputs["Roughness"] = _image(g, files, maps["roughness"], False, vec, root).outputs[0]
     if "metalness" in maps:
-        inputs["Metallic"] = _image(g, root, maps["metalness"], False, vec).outputs[0]
+        inputs["Metallic"] = _image(g, files, maps["metalness"], False, vec, root).outputs[0]
     g.principled(**inputs)
     if "normal" in maps:
         nm = g.node("ShaderNodeNormalMap", Strength=1.0)
         nm.uv_map = "UVMap"
-        g.link(_image(g, root, maps["normal"], False, vec).outputs[0], nm.inputs["Color"])
+        g.link(_image(g, files, maps["normal"], False, vec, root).outputs[0], nm.inputs["Color"])
         g.link(nm.outputs[0], g.bsdf.inputs["Normal"])
 
 
-def make_material(record: dict, texture_root: str | None = None) -> bpy.types.Material:
-    """Create the Blender material of one spec material record; named ``mat<id>_<family>``."""
+def _asset(g, p, colour=None):
+    """A catalog model's material: its image (``colour``, a socket) or its base colour; see-through
+    when ``opacity`` < 1.
+
+    The image replaces the MTL colour (Sweet Home 3D shows ``map_Kd`` unmodulated) and its alpha is
+    not used: cut-outs would let renders see through faces that the ray-cast depth counts as solid.
+    """
+    base = colour if colour is not None else p["base_color"]
+    opacity = float(p.get("opacity", 1.0))
+    if opacity >= 1.0:
+        g.principled(**{"Base Color": base, "Roughness": p["roughness"]})
+        return
+    # glass-like: a clear refracting surface shown with weight ``opacity``, the rest passes straight
+    # through (alpha); shadow and diffuse rays pass tinted, like window glass, so no caustic noise
+    g.principled(**{"Base Color": base, "Roughness": min(float(p["roughness"]), 0.05), "IOR": 1.45,
+                    "Transmission Weight": 1.0})
+    clear = g.node("ShaderNodeBsdfTransparent", Color=(1.0, 1.0, 1.0))
+    alpha = g.node("ShaderNodeMixShader", Fac=1.0 - opacity)
+    g.link(g.bsdf.outputs[0], alpha.inputs[1])
+    g.link(clear.outputs[0], alpha.inputs[2])
+    tint = [1.0 - opacity + opacity * c for c in p["base_color"]]
+    shadow = g.node("ShaderNodeBsdfTransparent", Color=tint)
+    lp = g.node("ShaderNodeLightPath")
+    fac = g.node("ShaderNodeMath")
+    fac.operation = "MAXIMUM"
+    g.link(lp.outputs["Is Shadow Ray"], fac.inputs[0])
+    g.link(lp.outputs["Is Diffuse Ray"], fac.inputs[1])
+    mix = g.node("ShaderNodeMixShader")
+    g.link(fac.outputs[0], mix.inputs[0])
+    g.link(alpha.outputs[0], mix.inputs[1])
+    g.link(shadow.outputs[0], mix.inputs[2])
+    g.link(mix.outputs[0], g.out.inputs["Surface"])
+
+
+def _asset_image(g, p, tex: dict, files: ImageFiles):
+    """A catalog image (sRGB) on the model's texture coordinates (``UVMap``, unitless 0..1, repeating)."""
+    n = _image(g, files, tex["path"], True, g.uv(), ASSETS, tex.get("sha256"))
+    _asset(g, p, n.outputs["Color"])
+
+
+GRAPHS[ASSET_FAMILY] = _asset
+
+
+def make_material(record: dict, texture_root: str | None = None, *, files: ImageFiles | None = None) -> bpy.types.Material:
+    """Create the Blender material of one spec material record; named ``mat<id>_<family>``.
+
+    ``files`` resolves and checks image files (default: ``texture_root`` for texture sets, the
+    default asset library for catalog images); without a texture root, texture sets of a CC0
+    texture library fall back to the procedural graph.
+    """
     family = check_family(record["family"])
+    files = files if files is not None else ImageFiles(texture_root)
     mat = bpy.data.materials.new(f"mat{int(record['id'])}_{family}")
     mat.use_nodes = True
     g = _G(mat)
     tex = record.get("texture")
-    if tex and texture_root is not None:
-        _textured(g, record["params"], tex, Path(texture_root))
+    if family == ASSET_FAMILY and tex:
+        _asset_image(g, record["params"], tex, files)
+    elif tex and (files.texture_root is not None or tex.get("root") == ASSETS):
+        _textured(g, record["params"], tex, files)
     else:
         GRAPHS[family](g, record["params"])
     mat.use_fake_user = True  # saved even when no face uses it: the .blend holds every spec material

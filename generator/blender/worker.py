@@ -3,7 +3,8 @@
 Job kinds (JSON object):
 
 - ``{"kind": "build", "spec": "scene.json", "mesh": "mesh.npz", "out": "scene.blend",
-  "texture_root": null, "exposure": true, "result": "build.json"}``
+  "texture_root": null, "asset_root": null, "exposure": true, "result": "build.json"}`` (``asset_root``
+  null: the default asset library, for catalog images and the HDRI)
 - ``{"kind": "render", "blend": "scene.blend", "poses": "poses.npy" | [[4x4], ...], "out_dir": "...",
   "settings": {RenderSettings fields}, "names": null, "cycles_depth": false, "result": "render.json"}``
 - ``{"kind": "preview", "blend": "scene.blend", "c2w": null | [[4x4]], "out": "preview.png",
@@ -46,7 +47,7 @@ def run_job(job: dict) -> dict:
         spec = json.loads(Path(job["spec"]).read_text("utf-8")) if isinstance(job["spec"], str) else job["spec"]
         _progress(0, 1)
         res = build_blend(spec, _load_mesh(job["mesh"]), job["out"], texture_root=job.get("texture_root"),
-                          exposure=bool(job.get("exposure", True)))
+                          asset_root=job.get("asset_root"), exposure=bool(job.get("exposure", True)))
         _progress(1, 1)
         return res
     if kind == "render":

@@ -83,6 +83,22 @@ def main() -> None:
     report["errors"]["bad_texture_library"] = call("generate_bad", bpy.ops.lenscope.generate)
     s.texture_library = ""
 
+    # -- the Textures setting: the job's config and texture library, and the spec they make -------------
+    from lenscope.blender_addon.operators import make_job
+    from lenscope.generator.spec import generate_spec
+    from lenscope.generator.textures import make_test_library, scene_textures
+
+    report["textures"] = {"default": s.use_textures}
+    s.texture_library = str(make_test_library(OUT / "textures"))
+    for on in (True, False):
+        s.use_textures = on
+        job = make_job(bpy.context)
+        spec = generate_spec(job.seed, job.config, textures=scene_textures(job.texture_root))
+        report["textures"]["on" if on else "off"] = {
+            "probability": job.config.texture_probability, "texture_root": job.texture_root,
+            "textured": sum(1 for m in spec["materials"] if m["texture"])}
+    s.use_textures, s.texture_library = True, ""
+
     # -- generate (twice: the second replaces the first) ---------------------------------------------
     before = {o.name for o in bpy.data.objects}
     report["generate"] = call("generate", bpy.ops.lenscope.generate)

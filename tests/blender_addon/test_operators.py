@@ -49,6 +49,14 @@ def test_defaults_and_errors_are_reported(addon_run):
         assert len(res["error"].strip().splitlines()) == 1, res["error"]
 
 
+def test_textures_setting_changes_the_scene(addon_run):
+    t = addon_run.report["textures"]
+    assert t["default"] is True
+    on, off = t["on"], t["off"]
+    assert on["probability"] > 0 and on["texture_root"].endswith("textures") and on["textured"] > 0
+    assert off == {"probability": 0.0, "texture_root": None, "textured": 0}
+
+
 def test_reroll_is_deterministic(addon_run):
     start, first, second = addon_run.report["reroll"]
     assert start == addon_run.seed
