@@ -293,15 +293,59 @@ def _draw(camera, model, fov, aspect, pp, roll, tilt, az, shape, aimed, content)
     return CameraDraw(camera, float(roll), float(tilt), float(az), content, record)
 
 
-def sample_camera(rng: np.random.Generator, *, aimed: bool = False, long_side: int = 518, config: ManifoldConfig = ManifoldConfig()) -> CameraDraw:
+def angular_resolution(camera: CameraModel) -> float:
+    """Pixels per degree at the principal point: the larger of the two image axes' 1 / (angle between
+    the rays half a pixel either side of it). Spherical models: pixels per degree of longitude or
+    latitude (uniform over the image)."""
+    if isinstance(camera, Equirectangular):
+        return max(camera.width / 360.0, camera.height / 180.0)
+    if isinstance(camera, SphericalCrop):
+        return max(camera.width / math.degrees(camera.lon_max - camera.lon_min),
+                   camera.height / math.degrees(camera.lat_max - camera.lat_min))
+    c = np.array([camera.cx, camera.cy], dtype=np.float64)
+    px = c + np.array([[-0.5, 0.0], [0.5, 0.0], [0.0, -0.5], [0.0, 0.5]])
+    rays, valid = camera.unproject(px)
+    if not np.all(valid):
+        raise ValueError(f"{type(camera).__name__}: the principal point's neighbours do not unproject")
+    ang = [math.degrees(math.acos(float(np.clip(rays[a] @ rays[b], -1.0, 1.0)))) for a, b in ((0, 1), (2, 3))]
+    return 1.0 / max(min(ang), 1e-12)
+
+
+def at_resolution_floor(draw: CameraDraw, max_px_per_deg: float) -> CameraDraw:
+    """``draw`` at a lower resolution when its angular resolution at the principal point exceeds
+    ``max_px_per_deg`` (the source panorama's, width / 360): the same rays through the same relative
+    image positions on a grid shrunk by the ratio, so no view asks for detail its source lacks. The
+    record gets ``resolution_floor``: {px_per_deg (before), long_side (before)}. Unchanged otherwise."""
+    if max_px_per_deg <= 0:
+        raise ValueError(f"max_px_per_deg must be positive, got {max_px_per_deg}")
+    ppd = angular_resolution(draw.camera)
+    if ppd <= max_px_per_deg * (1.0 + 1e-9):
+        return draw
+    rec = draw.record
+    long_side = max(draw.camera.width, draw.camera.height)
+    new = max(2, int(math.floor(long_side * max_px_per_deg / ppd)))
+    cam = draw.camera.resized(*size_for(rec["aspect"], new))
+    while new > 2 and angular_resolution(cam) > max_px_per_deg * (1.0 + 1e-9):  # the short side's rounding
+        new -= 1
+        cam = draw.camera.resized(*size_for(rec["aspect"], new))
+    out = _draw(cam, rec["model"], rec["fov_deg"], rec["aspect"], rec["pp_offset"],
+                draw.roll_deg, draw.tilt_deg, draw.tilt_azimuth_deg, rec["shape"], rec["aimed"], draw.content_rotation)
+    out.record["resolution_floor"] = {"px_per_deg": float(ppd), "long_side": int(long_side)}
+    return out
+
+
+def sample_camera(rng: np.random.Generator, *, aimed: bool = False, long_side: int = 518, config: ManifoldConfig = ManifoldConfig(),
+                  max_px_per_deg: float | None = None) -> CameraDraw:
     """Draw one camera of the manifold with the explicit generator ``rng``.
 
     ``aimed`` raises the lower FoV bound to ``config.aimed_min_fov_deg`` (capped at each model's max);
-    ``long_side`` is the output's long side in pixels.
+    ``long_side`` is the output's long side in pixels; ``max_px_per_deg`` (the source panorama's
+    angular resolution) applies :func:`at_resolution_floor` (same draws from ``rng`` either way).
     """
     p = draw_parameters(rng, aimed=aimed, long_side=long_side, config=config)
     cam, shape = _build_checked(p["model"], p["fov_deg"], p["width"], p["height"], p["pp_offset"], p["shape"], config)
-    return _draw(cam, p["model"], p["fov_deg"], p["aspect"], p["pp_offset"], p["roll_deg"], p["tilt_deg"], p["tilt_azimuth_deg"], shape, aimed, p["content_rotation"])
+    draw = _draw(cam, p["model"], p["fov_deg"], p["aspect"], p["pp_offset"], p["roll_deg"], p["tilt_deg"], p["tilt_azimuth_deg"], shape, aimed, p["content_rotation"])
+    return draw if max_px_per_deg is None else at_resolution_floor(draw, max_px_per_deg)
 
 
 def draw_parameters(rng: np.random.Generator, *, aimed: bool = False, long_side: int = 518, config: ManifoldConfig = ManifoldConfig()) -> dict[str, Any]:
@@ -356,7 +400,10 @@ def repair_step(draw: CameraDraw, fraction: float, *, wide_fov_deg: float | None
     long_side = max(draw.camera.width, draw.camera.height)
     width, height = size_for(aspect, long_side)
     cam, shape = _build_checked(model, fov, width, height, pp, rec["shape"], config)
-    return _draw(cam, model, fov, aspect, pp, draw.roll_deg, tilt, draw.tilt_azimuth_deg, shape, rec["aimed"], draw.content_rotation)
+    out = _draw(cam, model, fov, aspect, pp, draw.roll_deg, tilt, draw.tilt_azimuth_deg, shape, rec["aimed"], draw.content_rotation)
+    if "resolution_floor" in rec:  # a repaired draw keeps its lowered resolution and says so
+        out.record["resolution_floor"] = rec["resolution_floor"]
+    return out
 
 
 def with_resolution(draw: CameraDraw, long_side: int) -> CameraDraw:

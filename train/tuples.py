@@ -59,6 +59,7 @@ class TupleConfig:
     fallback_tau: float = TAU_FALLBACK  #: walk threshold of the unaugmented fallback
     step: int = 4  #: coarse-map lattice step (px of the native view; 8 px of its 2x grid) of the final views
     check_step: int = 4  #: coarse-map lattice step (px) of the 96 px check views
+    resolution_floor: bool = True  #: no view finer (px/deg at the principal point) than its source panorama
     manifold: ManifoldConfig = field(default_factory=ManifoldConfig)  #: the camera manifold
     optics: OpticsConfig = field(default_factory=OpticsConfig)  #: the optics layer
     weight_clip: tuple[float, float] = (0.05, 20.0)  #: clip of the solid-angle weights
@@ -228,7 +229,9 @@ def _attempt(reader, scene, rng, config, K, poses, cov, cache) -> dict | None:
         else:
             aim(plan, target, centres, rng, p_converge=config.p_converge)
     aimed = plan.mode == "aimed"
-    draws = [sample_camera(rng, aimed=aimed, long_side=config.long_side, config=config.manifold) for _ in range(K)]
+    floor = reader.metadata(scene)["width"] / 360.0 if config.resolution_floor else None
+    draws = [sample_camera(rng, aimed=aimed, long_side=config.long_side, config=config.manifold, max_px_per_deg=floor)
+             for _ in range(K)]
     rots = [view_rotation(d, plan, poses[k]) for d, k in zip(draws, plan.poses)]
     lows = cache.get(reader, scene, plan.poses, config.check_level, rgb=False)
     checks = [_check_view(lows[i], draws[i], rots[i], poses[k], config) for i, k in enumerate(plan.poses)]
@@ -371,6 +374,7 @@ def _view_record(draw: CameraDraw, repair_steps: int, view: dict) -> dict:
         "tilt_deg": float(r["tilt_deg"]), "pp_offset": [float(x) for x in r["pp_offset"]],
         "aspect": float(r["width"] / r["height"]), "width": int(r["width"]), "height": int(r["height"]),
         "repair_steps": int(repair_steps), "is_pano": bool(view["is_pano"]),
+        "resolution_floor": r.get("resolution_floor"),
         "optics": {k: (round(float(x), 6) if np.ndim(x) == 0 else [round(float(y), 6) for y in np.ravel(x)])
                    for k, x in view["optics"].items()},
     }

@@ -306,3 +306,38 @@ def test_with_resolution_keeps_rays():
         r2, ok2 = small.camera.unproject(rel * [small.camera.width, small.camera.height] - 0.5)
         both = ok1 & ok2
         assert both[0] and angle_between(r1[both], r2[both]).max() < 1e-9
+
+
+def test_angular_resolution_at_the_principal_point():
+    from lenscope.camera_models import Equirectangular, Pinhole
+    from lenscope.camera_models.manifold import angular_resolution
+
+    pin = Pinhole(width=640, height=480, fx=500.0, fy=500.0, cx=319.5, cy=239.5)
+    assert abs(angular_resolution(pin) - 500.0 * np.pi / 180.0) < 1e-3  # f px per radian at the centre
+    assert abs(angular_resolution(Equirectangular(width=3072, height=1536)) - 3072 / 360) < 1e-12
+
+
+def test_the_source_resolution_floor():
+    """Paper, camera-model table: no draw finer than the 3072 x 1536 source (8.53 px/deg); today
+    about 7% of 518 px draws exceed it. The floor lowers their resolution and draws nothing more."""
+    from lenscope.camera_models.manifold import angular_resolution
+
+    floor = 3072 / 360
+    ratios, lowered = [], 0
+    for i in range(600):
+        a = sample_camera(np.random.default_rng(i), long_side=518)
+        b = sample_camera(np.random.default_rng(i), long_side=518, max_px_per_deg=floor)
+        ratios.append(angular_resolution(a.camera) / floor)
+        assert angular_resolution(b.camera) <= floor * (1 + 1e-9)
+        if ratios[-1] > 1:
+            lowered += 1
+            assert b.record["resolution_floor"]["px_per_deg"] == pytest.approx(ratios[-1] * floor)
+            assert max(b.camera.width, b.camera.height) < 518 and b.record["fov_deg"] == a.record["fov_deg"]
+        else:
+            assert b.record == a.record  # untouched
+        r1, r2 = np.random.default_rng(i), np.random.default_rng(i)
+        sample_camera(r1, long_side=518)
+        sample_camera(r2, long_side=518, max_px_per_deg=floor)
+        assert r1.random() == r2.random()  # the same draws from the generator
+    share = lowered / len(ratios)
+    assert 0.02 < share < 0.15 and max(ratios) > 1.3, (share, max(ratios))

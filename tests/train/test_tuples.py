@@ -159,3 +159,28 @@ def test_panorama_cache_is_byte_bounded(reader):
     assert cache.get(reader, scene, [0], 0, rgb=True)[0] is a[0]
     assert cache.get(reader, scene, [1], 0, rgb=True)[0] is not a[1]
     np.testing.assert_array_equal(one.rgb, a[0].rgb)
+
+
+def test_views_are_never_finer_than_their_source(reader):
+    """The source-resolution floor: a 256 px panorama has 0.71 px/deg; 112 px views asking for more
+    are made at a lower resolution (then resized into the bucket), and the log says so."""
+    from lenscope.camera_models import camera_from_dict
+    from lenscope.camera_models.manifold import angular_resolution
+
+    scene = reader.scenes()[0]
+    floor = reader.metadata(scene)["width"] / 360.0
+    lowered = 0
+    for s in range(6):
+        views, rec = tp.make_tuple(reader, scene, np.random.default_rng(200 + s), CFG, K=2, bucket=(56, 56))
+        for v, vr in zip(views, rec["views"]):
+            if rec["fallback"] or vr["model"] == "equirectangular":
+                continue
+            assert angular_resolution(camera_from_dict(v["camera"])) <= floor * (1 + 1e-9)
+            if vr["resolution_floor"] is not None:
+                lowered += 1
+                assert max(vr["width"], vr["height"]) < CFG.long_side
+                assert vr["resolution_floor"]["px_per_deg"] > floor
+    assert lowered > 0
+    off = tp.TupleConfig(**{**CFG.__dict__, "resolution_floor": False})
+    _, rec = tp.make_tuple(reader, scene, np.random.default_rng(200), off, K=2, bucket=(56, 56))
+    assert all(v["resolution_floor"] is None for v in rec["views"])
