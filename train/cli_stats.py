@@ -2,6 +2,9 @@
 
 Panels: camera-model share (with the fallback bar), FoV density per model, tuple size, native
 aspect, roll and tilt, principal-point offset (log density where the tails matter).
+
+``lenscope stats --optics-probe DATA [--tuples N]``: the mutual information between FoV and
+sharpness with the optics layer off and on (:mod:`lenscope.train.optics_probe`).
 """
 
 from __future__ import annotations
@@ -20,9 +23,16 @@ MODELS = ("opencv", "pinhole", "fisheye624", "eucm", "mei", "spherical_crop", "e
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     terse_errors(parser)
-    parser.add_argument("log", type=Path, help="sampling log (JSON lines, one tuple a line)")
-    parser.add_argument("--png", type=Path, required=True, help="output PNG")
+    parser.add_argument("log", type=Path, nargs="?", help="sampling log (JSON lines, one tuple a line)")
+    parser.add_argument("--png", type=Path, help="output PNG (with LOG)")
     parser.add_argument("--dpi", type=int, default=110, help="PNG resolution")
+    parser.add_argument("--optics-probe", metavar="DATA", default=None,
+                        help="instead of a log: MI(FoV; sharpness) on tuples drawn from DATA (shards, folder, URL)")
+    parser.add_argument("--tuples", type=int, default=200, help="optics probe: tuples drawn per setting")
+    parser.add_argument("--k", type=int, default=2, help="optics probe: views per tuple (2-8)")
+    parser.add_argument("--seed", type=int, default=0, help="optics probe: sampling seed")
+    parser.add_argument("--long-side", type=int, default=224, help="optics probe: long side of the views (px)")
+    parser.add_argument("--out", type=Path, default=None, help="optics probe: write the numbers as JSON here")
 
 
 #: fields of a record and of each of its views that the summary reads, with their JSON types
@@ -126,9 +136,40 @@ def plot(summary: dict, png: Path, dpi: int = 110) -> None:
     write_figure(fig, png, dpi=dpi)
 
 
+def run_probe(args: argparse.Namespace) -> int:
+    """``--optics-probe DATA``: print (and with --out write) the probe's numbers."""
+    from lenscope.atomic import write_json
+    from lenscope.shards.dataset import resolve
+    from lenscope.train.optics_probe import probe
+    from lenscope.train.tuples import TupleConfig
+
+    if args.log is not None or args.png is not None:
+        raise UserError("--optics-probe: takes no LOG and no --png")
+    in_range("--tuples", args.tuples, 1, 100000)
+    in_range("--k", args.k, 2, 8)
+    in_range("--seed", args.seed, 0)
+    in_range("--long-side", args.long_side, 28, 4096)
+    if args.out is not None:
+        output_file(args.out)
+    data = resolve(args.optics_probe)
+    try:
+        res = probe(data, args.tuples, args.seed, TupleConfig(long_side=args.long_side), k=args.k)
+    except ValueError as exc:
+        raise UserError(f"--optics-probe: {exc}") from None
+    print(f"{args.optics_probe}: {res.views} augmented views; MI(FoV; sharpness) {res.mi_off_bits:.3f} bits "
+          f"with the optics layer off, {res.mi_on_bits:.3f} bits with it on ({res.bins} x {res.bins} bins)")
+    if args.out is not None:
+        write_json(args.out, res.to_dict())
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from lenscope.train.sampling_log import read_log
 
+    if args.optics_probe is not None:
+        return run_probe(args)
+    if args.log is None or args.png is None:
+        raise UserError("LOG and --png are needed (or --optics-probe DATA)")
     in_range("--dpi", args.dpi, 10, 1200)
     existing_file(args.log, "sampling log")
     output_file(args.png)
