@@ -11,7 +11,7 @@ SEEDS  ?= 0-3
 CONFIG ?=
 
 .PHONY: setup test scene farm pipeline-check addon bench bench-cameras bench-scene \
-        bench-render bench-shards bench-tuples bench-train bench-gpu clean help
+        bench-render bench-shards bench-tuples bench-train bench-memory bench-gpu clean help
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
@@ -46,7 +46,7 @@ pipeline-check:
 addon:
 	$(PY) -m lenscope.blender_addon.build --out dist
 
-bench: bench-cameras bench-scene bench-render bench-shards bench-tuples bench-train
+bench: bench-cameras bench-scene bench-render bench-shards bench-tuples bench-train bench-memory
 
 bench-cameras:
 	$(PY) benchmarks/bench_cameras.py
@@ -60,6 +60,8 @@ bench-tuples:
 	$(PY) benchmarks/bench_tuples.py
 bench-train:
 	$(PY) benchmarks/bench_train.py
+bench-memory:
+	$(PY) benchmarks/bench_memory.py
 bench-gpu:
 	$(PY) benchmarks/bench_gpu.py
 

@@ -20,6 +20,7 @@ class ModelSection:
     preset: str = "tiny"  #: ModelConfig preset ("tiny", "small", "mapanything")
     overrides: dict = field(default_factory=dict)  #: ModelConfig fields replacing the preset's
     init_checkpoint: str = ""  #: local checkpoint to start from (e.g. the public MapAnything weights)
+    activation_checkpointing: str = "none"  #: blocks recomputed in backward: none, all, or e.g. "encoder:0-11,info"
 
 
 @dataclass
@@ -193,12 +194,20 @@ class TrainConfig:
 
         if self.model.preset not in PRESETS:
             raise bad("model.preset", self.model.preset, f"must be one of {sorted(PRESETS)}")
-        from lenscope.train.model import ModelConfig
+        from lenscope.train.model import ModelConfig, model_config, parse_block_ranges
 
         known = {f.name for f in dataclasses.fields(ModelConfig)}
         for key in self.model.overrides:
             if key not in known:
                 raise bad(f"model.overrides.{key}", self.model.overrides[key], "not a ModelConfig field")
+        try:
+            mc = model_config(self.model.preset, **self.model.overrides)
+        except (TypeError, ValueError) as exc:
+            raise bad("model.overrides", self.model.overrides, str(exc)) from None
+        try:
+            parse_block_ranges(self.model.activation_checkpointing, mc.enc_depth, mc.info_depth)
+        except ValueError as exc:
+            raise bad("model.activation_checkpointing", self.model.activation_checkpointing, str(exc)) from None
         if self.model.init_checkpoint and not Path(self.model.init_checkpoint).is_file():
             raise bad("model.init_checkpoint", self.model.init_checkpoint, "no such file")
 

@@ -383,6 +383,66 @@ def build_model(cfg: ModelConfig | str = "tiny", seed: int = 0, device: str | to
 
 
 # ----------------------------------------------------------------------------------------------------
+# Activation checkpointing
+# ----------------------------------------------------------------------------------------------------
+def parse_block_ranges(spec: str, enc_depth: int, info_depth: int) -> tuple[list[int], list[int]]:
+    """Encoder and alternating-transformer block indices from ``spec``: "none", "all", or a comma
+    list of ``encoder`` / ``info`` (every block of that part) and ``encoder:a-b`` / ``info:i``
+    (blocks a..b inclusive, or block i). ValueError naming the bad item."""
+    enc: set[int] = set()
+    info: set[int] = set()
+    spec = spec.strip()
+    if spec in ("", "none"):
+        return [], []
+    if spec == "all":
+        return list(range(enc_depth)), list(range(info_depth))
+    for item in spec.split(","):
+        part, _, rng = item.strip().partition(":")
+        if part not in ("encoder", "info"):
+            raise ValueError(f"{item.strip()!r}: expected encoder[:a-b] or info[:a-b]")
+        depth, out = (enc_depth, enc) if part == "encoder" else (info_depth, info)
+        if not rng:
+            out.update(range(depth))
+            continue
+        try:
+            a, _, b = rng.partition("-")
+            lo, hi = int(a), int(b or a)
+        except ValueError:
+            raise ValueError(f"{item.strip()!r}: block range must be a or a-b") from None
+        if not 0 <= lo <= hi < depth:
+            raise ValueError(f"{item.strip()!r}: {part} has blocks 0-{depth - 1}")
+        out.update(range(lo, hi + 1))
+    return sorted(enc), sorted(info)
+
+
+def set_activation_checkpointing(model: "LenscopeMapAnything", spec: str) -> tuple[list[int], list[int]]:
+    """Recompute the activations of the blocks named by ``spec`` (:func:`parse_block_ranges`) in the
+    backward pass instead of keeping them (``torch.utils.checkpoint``, non-reentrant), only while
+    training with gradients on; other blocks run as usual. Parameter names do not change. Returns the
+    (encoder, info) block indices now checkpointed."""
+    enc_blocks = model.encoder.model.blocks
+    info_blocks = model.info_sharing.self_attention_blocks
+    enc, info = parse_block_ranges(spec, len(enc_blocks), len(info_blocks))
+    for chosen, blocks in ((enc, enc_blocks), (info, info_blocks)):
+        for i, block in enumerate(blocks):
+            block.__dict__.pop("forward", None)  # back to the class's forward
+            if i in chosen:
+                block.forward = _checkpointed(block)
+    return enc, info
+
+
+def _checkpointed(block: nn.Module):
+    forward = block.forward
+
+    def run(*args, **kwargs):
+        if block.training and torch.is_grad_enabled():
+            return torch.utils.checkpoint.checkpoint(forward, *args, use_reentrant=False, **kwargs)
+        return forward(*args, **kwargs)
+
+    return run
+
+
+# ----------------------------------------------------------------------------------------------------
 # Checkpoints from other sources
 # ----------------------------------------------------------------------------------------------------
 @dataclass

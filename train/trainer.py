@@ -33,7 +33,8 @@ from lenscope.train.checkpoint import (check_fingerprint, checkpoint_path, lates
                                        prune_checkpoints, save_checkpoint)
 from lenscope.train.config import TrainConfig
 from lenscope.train.losses import reconstruction_loss, solid_angle_weights
-from lenscope.train.model import LenscopeMapAnything, build_model, load_checkpoint_by_name, model_config
+from lenscope.train.model import (LenscopeMapAnything, build_model, load_checkpoint_by_name, model_config,
+                                  set_activation_checkpointing)
 from lenscope.train.schedule import warmup_cosine
 from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD
 
@@ -305,6 +306,7 @@ class Trainer:
         if cfg.model.init_checkpoint:
             report = load_checkpoint_by_name(self.model, cfg.model.init_checkpoint)
             self._say(f"init from {cfg.model.init_checkpoint}: {report.summary()}")
+        set_activation_checkpointing(self.model, cfg.model.activation_checkpointing)
         self.model.to(self.device)
         self.net = self.model
         if self.distributed:

@@ -150,3 +150,44 @@ def test_init_is_deterministic_per_seed():
     a, b, c = build_model("tiny", 7), build_model("tiny", 7), build_model("tiny", 8)
     assert all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), b.state_dict().values()))
     assert not torch.equal(a.encoder.model.blocks[0].attn.qkv.weight, c.encoder.model.blocks[0].attn.qkv.weight)
+
+
+def test_activation_checkpointing_recomputes_blocks_and_keeps_the_gradients():
+    from lenscope.train.model import parse_block_ranges, set_activation_checkpointing
+
+    assert parse_block_ranges("none", 4, 2) == ([], [])
+    assert parse_block_ranges("all", 4, 2) == ([0, 1, 2, 3], [0, 1])
+    assert parse_block_ranges("encoder:1-2,info:1", 4, 2) == ([1, 2], [1])
+    for bad in ("decoder", "encoder:3-9", "info:x"):
+        with pytest.raises(ValueError):
+            parse_block_ranges(bad, 4, 2)
+    torch.manual_seed(0)
+    b = _batch()
+    model = build_model("tiny", seed=0)
+    names = [n for n, _ in model.named_parameters()]
+
+    def grads():
+        model.zero_grad(set_to_none=True)
+        out = model(b["img"], b["aspect"], b["is_pano"])
+        (out["world_points"].square().mean() + out["quat"].sum()).backward()
+        return [None if p.grad is None else p.grad.clone() for p in model.parameters()]
+
+    calls = []
+    hook = model.encoder.model.blocks[0].attn.register_forward_hook(lambda *a: calls.append(1))  # inside the block
+    plain = grads()
+    assert len(calls) == 1
+    assert set_activation_checkpointing(model, "encoder:0,info") == ([0], [0, 1])
+    assert [n for n, _ in model.named_parameters()] == names  # the same parameter names
+    calls.clear()
+    ckpt = grads()
+    assert len(calls) == 2  # forward, then recomputed in backward
+    assert sum(g is not None for g in plain) > 0.9 * len(plain)
+    for g0, g1 in zip(plain, ckpt):
+        assert (g0 is None) == (g1 is None)
+        if g0 is not None:
+            torch.testing.assert_close(g0, g1, rtol=1e-5, atol=1e-7)
+    set_activation_checkpointing(model, "none")
+    calls.clear()
+    grads()
+    assert len(calls) == 1
+    hook.remove()
