@@ -1,6 +1,7 @@
 """``lenscope train CONFIG``: fine-tune the network from a TOML config (configs/*.toml).
 
-A run in an existing ``run.out_dir`` resumes from its newest checkpoint; a checkpoint trained on
+A run in an existing ``run.out_dir`` resumes from its newest checkpoint (a run with
+``run.segment_epochs`` trains its segments in order: :mod:`lenscope.train.segments`); a checkpoint trained on
 another dataset (fingerprint) is refused. Under ``torchrun`` (WORLD_SIZE set) every rank runs DDP.
 """
 
@@ -18,13 +19,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     from lenscope.train.config import load_config
-    from lenscope.train.trainer import Trainer
+    from lenscope.train.segments import train_segments
 
     cfg = load_config(args.config)
     if args.out:
         cfg.run.out_dir = args.out
-    trainer = Trainer(cfg, progress=not args.no_progress)
-    rows = trainer.fit(args.max_steps)
-    if trainer.is_main and rows:
-        print(f"step {trainer.step}: loss {rows[-1]['loss']:.4f} ({cfg.run.out_dir})")
+    trainer, rows = train_segments(cfg, args.max_steps, progress=not args.no_progress)
+    if trainer is not None and trainer.is_main and rows:
+        print(f"step {trainer.step}: loss {rows[-1]['loss']:.4f} ({trainer.cfg.run.out_dir})")
     return 0

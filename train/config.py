@@ -76,6 +76,8 @@ class RunSection:
     bf16: bool = True  #: bf16 autocast (GPU only; the CPU runs fp32)
     device: str = "auto"  #: "auto", "cpu" or "cuda"
     max_steps: int = 0  #: stop after this many steps (0 = the whole schedule)
+    segment_epochs: float = 0.0  #: > 0: train in segments of at most this many epochs, each a new run (schedule restarted) from the last one's weights
+    data_epoch: int = 0  #: the data stream's first epoch (a later segment continues the stream where the last one ended)
 
 
 @dataclass
@@ -182,6 +184,10 @@ class TrainConfig:
                 raise bad(f"run.{name}", getattr(self.run, name), "must be >= 1")
         if self.run.max_steps < 0:
             raise bad("run.max_steps", self.run.max_steps, "must be >= 0")
+        if self.run.segment_epochs < 0:
+            raise bad("run.segment_epochs", self.run.segment_epochs, "must be >= 0 (0: one run)")
+        if self.run.data_epoch < 0:
+            raise bad("run.data_epoch", self.run.data_epoch, "must be >= 0")
         if self.optim.steps_per_epoch < 1:
             raise bad("optim.steps_per_epoch", self.optim.steps_per_epoch, "must be >= 1")
         if self.optim.warmup_epochs < 0 or self.optim.warmup_epochs > self.optim.epochs:

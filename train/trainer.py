@@ -259,12 +259,14 @@ def build_stream(cfg: TrainConfig, rank: int, world_size: int):
         from lenscope.train import buckets as bk
 
         buckets = [tuple(b) for b in d.buckets] or bk.buckets(d.bucket_long_side)
-        return SyntheticStream(seed=cfg.run.seed, image_budget=d.image_budget, k_min=d.k_min, k_max=d.k_max,
-                               buckets=buckets, pool=d.pool, rank=rank, world_size=world_size)
+        stream = SyntheticStream(seed=cfg.run.seed, image_budget=d.image_budget, k_min=d.k_min, k_max=d.k_max,
+                                 buckets=buckets, pool=d.pool, rank=rank, world_size=world_size)
+        stream.index = cfg.run.data_epoch * cfg.optim.steps_per_epoch
+        return stream
     from lenscope.train import stream as stream_mod
 
     ts = stream_mod.TupleStream(list(d.shards), stream_mod.stream_config(cfg), rank=rank, world_size=world_size,
-                                split=d.split)
+                                split=d.split, epoch=cfg.run.data_epoch)
     loader = stream_mod.StreamLoader(ts, num_workers=d.num_workers)
     loader.fingerprint = ts.fingerprint
     return loader

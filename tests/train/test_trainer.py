@@ -1,6 +1,8 @@
 """Real training steps of the tiny model on ray-cast box-room batches (pinhole, fisheye, panorama)."""
 
+import json
 import math
+from pathlib import Path
 
 import pytest
 import torch
@@ -227,3 +229,34 @@ def test_image_budget_k_range_and_buckets_drive_the_synthetic_stream_as_the_shar
     b = next(iter(build_stream(cfg, 0, 1)))
     assert tuple(b["img"].shape) == (2, 3, 3, 14, 42)  # floor(7 / 3) tuples of K = 3 in the one bucket
     assert TrainConfig.from_dict(cfg.to_dict()) == cfg  # a checkpoint's config round-trips
+
+
+def test_a_long_run_in_segments(tmp_path):
+    """run.segment_epochs: each segment a new run from the last one's weights, schedule restarted,
+    the data stream going on; a finished segment is skipped."""
+    import csv
+
+    from lenscope.train.segments import segment_configs, train_segments
+
+    cfg = _cfg(tmp_path / "long", 2)
+    cfg = TrainConfig.from_dict({**cfg.to_dict(), "optim": {**cfg.to_dict()["optim"], "epochs": 2.5,
+                                                            "warmup_epochs": 0.5},
+                                 "run": {**cfg.to_dict()["run"], "segment_epochs": 1.0}})
+    segs = segment_configs(cfg)
+    assert [s.optim.epochs for s in segs] == [1.0, 1.0, 0.5] and [s.run.data_epoch for s in segs] == [0, 1, 2]
+    trainer, _ = train_segments(cfg, progress=False)
+    doc = json.loads((tmp_path / "long" / "segments.json").read_text())
+    assert [Path(s["final"]).name for s in doc["segments"]] == ["step_000000002.pt"] * 2 + ["step_000000001.pt"]
+    lrs = []
+    for i in range(3):
+        with open(tmp_path / "long" / f"segment_{i:03d}" / "log.csv", newline="") as f:
+            lrs.append([float(r["lr"]) for r in csv.DictReader(f)])
+    assert lrs[0] == lrs[1]  # the schedule restarts: the same warm-up and decay in every full segment
+    first = torch.load(doc["segments"][0]["final"], weights_only=False)["model"]
+    seg1 = Trainer(segs[1].__class__.from_dict({**segs[1].to_dict(), "model": {
+        **segs[1].to_dict()["model"], "init_checkpoint": doc["segments"][0]["final"]},
+        "run": {**segs[1].to_dict()["run"], "out_dir": str(tmp_path / "probe")}}), progress=False)
+    assert all(torch.equal(first[k], v) for k, v in seg1.model.state_dict().items())  # starts from segment 0
+    mtime = (tmp_path / "long" / "segment_000" / "log.csv").stat().st_mtime_ns
+    train_segments(cfg, progress=False)  # everything done: nothing is trained again
+    assert (tmp_path / "long" / "segment_000" / "log.csv").stat().st_mtime_ns == mtime
