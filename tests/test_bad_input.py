@@ -186,6 +186,21 @@ CASES: list[tuple[str, list[str], str]] = [
     ("train-wrong-type", ["train", "train_type.toml"], "lr"),
     ("train-shards-missing", ["train", "train_shards.toml"], "does/not/exist"),
     ("train-shards-url", ["train", "train_url.toml"], "127.0.0.1:9"),
+    # lenscope eval: pointmaps named by the tuples
+    ("eval-pointmaps-missing", ["eval", "poses_pm_missing.json", "poses_pm_missing.json"], "nowhere.npz"),
+    ("eval-pointmaps-broken", ["eval", "poses_pm_broken.json", "poses_pm_broken.json"], "notes.txt"),
+    ("eval-pointmaps-field", ["eval", "poses_pm_field.json", "poses_pm_field.json"], "pointmaps"),
+    # lenscope eval-real
+    ("eval-real-root-missing", ["eval-real", "nowhere", "--checkpoint", "fake.pt", "--out", "o"], "nowhere"),
+    ("eval-real-root-is-a-file", ["eval-real", "notes.txt", "--checkpoint", "fake.pt", "--out", "o"], "notes.txt"),
+    ("eval-real-no-panoramas", ["eval-real", "empty", "--checkpoint", "fake.pt", "--out", "o"], "no 2D3DS"),
+    ("eval-real-tuples-missing", ["eval-real", "empty", "--checkpoint", "fake.pt", "--out", "o", "--tuples",
+                                  "missing.json"], "missing.json"),
+    ("eval-real-not-a-checkpoint", ["eval-real", "empty", "--checkpoint", "model.pt", "--out", "o"], "model.pt"),
+    ("eval-real-out-is-a-file", ["eval-real", "empty", "--checkpoint", "fake.pt", "--out", "notes.txt"],
+     "notes.txt"),
+    ("eval-real-bucket-scale", ["eval-real", "empty", "--checkpoint", "fake.pt", "--out", "o", "--bucket-scale",
+                                "0"], "--bucket-scale"),
 ]
 
 
@@ -234,6 +249,12 @@ def make_inputs(root: Path, scene: Path) -> None:
         "train_type.toml": '[optim]\nlr = "fast"\n',
         "train_shards.toml": '[data]\nsource = "shards"\nshards = ["does/not/exist"]\n',
         "train_url.toml": f'[data]\nsource = "shards"\nshards = ["{URL}"]\n',
+        "poses_pm_missing.json": ('{"format": "lenscope-poses/1", "tuples": [{"id": "t0", "pointmaps": "nowhere.npz", '
+                                  f'"views": [{{"c2w": {EYE}}}, {{"c2w": {EYE}}}]}}]}}\n'),
+        "poses_pm_broken.json": ('{"format": "lenscope-poses/1", "tuples": [{"id": "t0", "pointmaps": "notes.txt", '
+                                 f'"views": [{{"c2w": {EYE}}}, {{"c2w": {EYE}}}]}}]}}\n'),
+        "poses_pm_field.json": ('{"format": "lenscope-poses/1", "tuples": [{"id": "t0", "pointmaps": 3, '
+                                f'"views": [{{"c2w": {EYE}}}, {{"c2w": {EYE}}}]}}]}}\n'),
     }
     for rel, data in files.items():
         p = root / rel

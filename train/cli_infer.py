@@ -1,4 +1,5 @@
-"""``lenscope infer IMAGES... --checkpoint C --out DIR``: pointmaps (PLY) and poses (JSON) of a tuple."""
+"""``lenscope infer IMAGES... --checkpoint C --out DIR``: pointmaps (one PLY per view and
+``pointmaps.npz``, the metric grids ``lenscope eval`` scores) and poses (JSON) of a tuple."""
 
 from __future__ import annotations
 
@@ -56,5 +57,6 @@ def run(args) -> int:
     result = reconstruct(model, images, bucket_scale=args.bucket_scale, device=args.device)
     path = write_outputs(result, args.out, args.images, args.id)
     flags = ", ".join(f"{'pano' if d.is_pano else 'view'}" for d in result["detections"])
-    print(f"wrote {path} (bucket {result['bucket'][0]}x{result['bucket'][1]}, {flags})")
+    print(f"wrote {path} and {path.with_name('pointmaps.npz')} (bucket {result['bucket'][0]}x{result['bucket'][1]}, "
+          f"{flags})")
     return 0

@@ -165,8 +165,23 @@ def ply_bytes(points: np.ndarray, rgb: np.ndarray) -> bytes:
 
 
 def write_outputs(result: dict, out_dir: str | Path, names: list[str], tuple_id: str = "tuple_000") -> Path:
-    """Write ``view_<i>.ply`` (valid pixels) and ``poses.json`` into ``out_dir``; returns the JSON path."""
+    """Write ``view_<i>.ply`` (valid pixels), ``pointmaps.npz`` and ``poses.json`` into ``out_dir``;
+    returns the JSON path.
+
+    ``pointmaps.npz`` holds per view i ``points_<iii>`` (h, w, 3) float32, the metric points in
+    view 0's frame (metres) on the bucket grid, and ``valid_<iii>`` (h, w) bool, the pixels whose
+    validity probability is above 0.5; the tuple in ``poses.json`` names it (``"pointmaps"``).
+    """
+    import io
+
     out = Path(out_dir)
+    arrays = {}
+    for i in range(len(names)):
+        arrays[f"points_{i:03d}"] = np.asarray(result["points"][i], np.float32)
+        arrays[f"valid_{i:03d}"] = np.asarray(result["valid"][i], bool)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    write_bytes(out / "pointmaps.npz", buf.getvalue())
     views = []
     for i, name in enumerate(names):
         m = result["valid"][i]
@@ -177,7 +192,8 @@ def write_outputs(result: dict, out_dir: str | Path, names: list[str], tuple_id:
                       "aspect": float(result["aspect"][i]), "ply": ply,
                       "detector": {"rho_seam": d.rho_seam, "rho_pole": d.rho_pole, "eta": d.eta}})
     doc = {"format": POSES_FORMAT, "tuples": [{"id": tuple_id, "bucket": list(result["bucket"]),
-                                               "scale": result["scale"], "views": views}]}
+                                               "scale": result["scale"], "views": views,
+                                               "pointmaps": "pointmaps.npz"}]}
     path = out / "poses.json"
     write_json(path, doc)
     return path

@@ -57,11 +57,19 @@ def test_infer_writes_pointmaps_and_poses_and_eval_reads_them(tmp_path, capsys):
     for v in t["views"]:
         cloud = trimesh.load(out / v["ply"])
         assert len(cloud.vertices) <= 42 * 56 and np.isfinite(cloud.vertices).all()
+    assert t["pointmaps"] == "pointmaps.npz"
+    with np.load(out / "pointmaps.npz") as maps:
+        assert sorted(maps.files) == [f"{k}_{i:03d}" for k in ("points", "valid") for i in range(3)]
+        assert maps["points_002"].shape == (42, 56, 3) and maps["points_002"].dtype == np.float32
+        assert maps["valid_001"].dtype == bool
+        assert maps["valid_001"].sum() == len(trimesh.load(out / "view_001.ply").vertices)
     # eval: the prediction against itself is perfect; a missing tuple is a user error
     assert main(["eval", str(out / "poses.json"), str(out / "poses.json"), "--out", str(tmp_path / "m.json")]) == 0
     m = json.loads((tmp_path / "m.json").read_text())["pooled"]
     assert m["RRA@30"] == 1.0 and m["RTA@30"] == 1.0 and m["AUC@30"] == pytest.approx(1.0, abs=1e-3)
     assert m["pairs"] == 6
+    if m["pointmap_tuples"] and m["Acc"] is not None:  # an untrained network may mask every pixel
+        assert m["Acc"] == pytest.approx(0, abs=1e-6) and m["scale"] == pytest.approx(1.0, abs=1e-6)
     gt = dict(doc)
     gt["tuples"] = [dict(t, id="other")]
     (tmp_path / "gt.json").write_text(json.dumps(gt))
