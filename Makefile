@@ -10,11 +10,12 @@ OUT    ?= out
 SEEDS  ?= 0-3
 CONFIG ?=
 
-.PHONY: setup test scene farm pipeline-check addon bench bench-cameras bench-scene \
+.PHONY: setup assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
         bench-render bench-shards bench-tuples bench-train bench-memory bench-gpu clean help
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
+	@echo "make assets                fetch the CC0 asset library (part of setup)"
 	@echo "make test                  run the whole test suite"
 	@echo "make scene SEED=n [PRESET=test|preview|final] [DENSITY=sparse|dense] [CONFIG=scene.toml]"
 	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml]"
@@ -29,7 +30,12 @@ $(PY):
 setup: $(PY)
 	$(PY) -m pip install --upgrade "pip>=24"
 	$(PY) -m pip install -e ".[render,train,farm,dev]"
+	$(MAKE) assets
 	$(PY) -c "import bpy, torch, OpenEXR, trimesh, embreex, lenscope; print('lenscope setup ok: bpy', bpy.app.version_string, 'torch', torch.__version__)"
+
+# the CC0 asset library (docs/assets.md); without it scenes use procedural furniture only
+assets:
+	$(BIN)/lenscope assets fetch || echo "lenscope setup: no CC0 asset library (docs/assets.md): procedural furniture only"
 
 test:
 	$(BIN)/pytest -q tests

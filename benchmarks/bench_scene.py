@@ -110,6 +110,9 @@ def main() -> int:
         body += (f"\n\nCatalog share of dense scenes (default config, 1-6 rooms), seeds {SHARE_SEEDS[0]}-"
                  f"{SHARE_SEEDS[-1]}, with the installed library:\n\n")
         body += table(["seed", "rooms", "pieces", "catalog pieces", "share"], catalog_shares(installed))
+        body += ("\n\nThe share follows the rooms: the catalog has no kitchen counters, wall cabinets, wall shelves, "
+                 "pictures or curtains, so a kitchen draws fewer of its pieces from it than a living room or an "
+                 "office; each covered piece is a catalog one with probability 0.8.")
     write_section("scene", "Scene generation (bench_scene)", body)
     return 0
 

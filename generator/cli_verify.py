@@ -140,9 +140,10 @@ def _job_from_manifest(seed: int, man: dict, path: Path, out: Path) -> SceneJob:
                     out=out)
 
 
-def assets_row(scene_dir: Path, config) -> Row:
+def assets_row(scene_dir: Path, config) -> Row | None:
     """The ``assets`` row: every catalog object of the scene's spec is in the asset library that
-    ``config.assets`` names, with the recorded sha256 (``asset_check.check_assets``)."""
+    ``config.assets`` names, with the recorded sha256 (``asset_check.check_assets``); None for a
+    scene without catalog furniture."""
     from lenscope.generator.asset_check import check_assets
     from lenscope.generator.catalog import resolve_library
 
@@ -151,11 +152,13 @@ def assets_row(scene_dir: Path, config) -> Row:
     except UserError as exc:
         return Row("assets", 0, 0, "FAIL", str(exc))
     n = sum(1 for ob in spec.get("objects", []) if "asset" in ob)
-    problems = check_assets(spec, resolve_library(config.assets) if n else None)
+    if n == 0:
+        return None
+    problems = check_assets(spec, resolve_library(config.assets))
     if problems:
         more = f" (+{len(problems) - 3} more)" if len(problems) > 3 else ""
         return Row("assets", n, n - len(problems), "FAIL", "; ".join(problems[:3]) + more)
-    return Row("assets", n, n, "PASS", "catalog furniture as recorded" if n else "no catalog furniture")
+    return Row("assets", n, n, "PASS", "catalog furniture as recorded")
 
 
 def verify_scene(seed: int, out: str | Path = "out", *, workdir: str | Path | None = None,
@@ -180,9 +183,11 @@ def verify_scene(seed: int, out: str | Path = "out", *, workdir: str | Path | No
     bad = check_outputs(original)
     rows = [Row("receipts", len(man["outputs"]), len(man["outputs"]) - len(bad), "FAIL" if bad else "PASS",
                 "; ".join(bad[:3]) if bad else "every output hashes to manifest.json")]
-    rows.append(assets_row(original, recorded.config))
-    if rows[-1].status == "FAIL":  # the catalog furniture cannot be regenerated: nothing to compare
-        return rows
+    assets = assets_row(original, recorded.config)
+    if assets is not None:
+        rows.append(assets)
+        if assets.status == "FAIL":  # the catalog furniture cannot be regenerated: nothing to compare
+            return rows
     with tempfile.TemporaryDirectory(prefix="lenscope-verify-") as tmp:
         job = _job_from_manifest(seed, man, original / "manifest.json",
                                  Path(str(workdir) if workdir is not None else tmp))

@@ -565,16 +565,13 @@ def build_meshes(spec, *, registry: dict | None = None, library=None) -> SceneMe
     data = spec.data if hasattr(spec, "data") else spec
     if registry is None:
         from .furniture import REGISTRY as registry  # noqa: N811
-    from .materials import is_solid
+    from .materials import is_solid_material
 
     library = _scene_library(data, library)
     materials = data["materials"]
 
     def solid_family(mid: int) -> bool:
-        m = materials[mid]
-        if m["family"] == "asset":  # catalog materials: glass and other see-through MTL materials
-            return float(m["params"].get("opacity", 1.0)) >= 1.0
-        return is_solid(m["family"])
+        return is_solid_material(materials[mid])  # glass, emitters, see-through catalog materials: False
 
     b = _Builder()
     for room in data["rooms"]:

@@ -271,17 +271,20 @@ def scene_library(config: Any):
 def step_spec(scene: Scene) -> StepResult:
     from lenscope.generator.catalog import library_record
     from lenscope.generator.spec import generate_spec
+    from lenscope.generator.textures import scene_textures
 
     job = scene.job
     library = scene_library(job.config)
 
     def run() -> None:
-        spec = generate_spec(job.seed, job.config, library=library)
+        spec = generate_spec(job.seed, job.config, library=library,
+                             textures=scene_textures(job.texture_root, library))
         write_text(scene.dir / "scene.json", spec.to_json())
         scene._cache.pop("spec", None)
 
     return _single(scene, "spec", {"seed": job.seed, "config": job.config.to_dict(), "version": __version__,
-                                   "assets": library_record(library)}, ["scene.json"], run)
+                                   "assets": library_record(library), "texture_root": job.texture_root},
+                   ["scene.json"], run)
 
 
 def step_mesh(scene: Scene) -> StepResult:

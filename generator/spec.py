@@ -343,7 +343,9 @@ def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None
                                              plan, procedural, registry, config, textures)
     if catalog is not None:
         catalog_materials, catalog_provenance = asset_materials(objects, catalog, len(materials))
-        materials, provenance = materials + catalog_materials, provenance + catalog_provenance
+        listed = {rec["asset"] for rec in provenance}  # an image may also be a texture set's
+        materials = materials + catalog_materials
+        provenance = provenance + [rec for rec in catalog_provenance if rec["asset"] not in listed]
     lights = make_lights(stage_rng(seed, "lights"), plan["rooms"], objects, scene_registry, config)
     env = environment(stage_rng(seed, "environment"), config, library)
     data = {"schema": SCHEMA, "generator_version": GENERATOR_VERSION, "seed": seed, "density": config.density,

@@ -95,6 +95,9 @@ def _mesh_object(row: dict, m: dict, materials: dict[int, bpy.types.Material]) -
         uvl = me.uv_layers.new(name="UVMap")
         uvl.data.foreach_set("uv", m["uv"][s:s + n].reshape(-1).astype(np.float32))
     me.update(calc_edges=True)
+    # flat: the mesh has no normals of its own, and smooth shading across the shared vertices of box
+    # parts would bend light through window panes like a lens
+    me.shade_flat()
     obj = bpy.data.objects.new(row["name"], me)
     obj["lenscope_category"] = str(row.get("category", ""))
     obj["lenscope_semantic"] = str(row.get("semantic", ""))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from lenscope.errors import IntegrityError, UserError
+from lenscope.generator.assets import default_library
 from lenscope.generator.textures import INVENTORY, TextureLibrary, licence_ok, make_test_library
 
 
@@ -165,11 +166,8 @@ def test_catalog_textures_in_a_generated_spec(tmp_path):
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.skipif(__import__("lenscope.generator.assets", fromlist=["default_library"]).default_library() is None,
-                    reason="no CC0 asset library installed")
+@pytest.mark.skipif(default_library() is None, reason="no CC0 asset library installed")
 def test_from_assets_on_the_installed_library():
-    from lenscope.generator.assets import default_library
-
     assets = default_library()
     lib = TextureLibrary.from_assets(assets)
     fams = {f for s in lib.sets.values() for f in s.families}
