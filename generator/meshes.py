@@ -65,7 +65,7 @@ class SceneMesh:
     face_material: np.ndarray  #: (F,) int32 spec material id
     face_semantic: np.ndarray  #: (F,) int16 class id (generator/semantics.py)
     face_solid: np.ndarray  #: (F,) bool, False for glass (and transparent catalog materials) and emitters
-    objects: list = field(default_factory=list)  #: [{"name", "category", "semantic", "face_start", "face_count", "material_ids"}]
+    objects: list = field(default_factory=list)  #: [{"name", "category", "semantic", "face_start", "face_count", "material_ids", "asset" (catalog models only)}]
 
     def __post_init__(self) -> None:
         f = len(self.faces)
@@ -170,9 +170,11 @@ class _Builder:
         self.nf = 0
         self._cur: dict | None = None
 
-    def begin(self, name: str, category: str, semantic: str) -> None:
+    def begin(self, name: str, category: str, semantic: str, asset: str | None = None) -> None:
         self._cur = {"name": name, "category": category, "semantic": semantic, "face_start": self.nf,
                      "face_count": 0, "material_ids": set()}
+        if asset is not None:  # a catalog model: artist-made normals are smooth (the Blender build)
+            self._cur["asset"] = asset
 
     def add(self, vertices: np.ndarray, faces: np.ndarray, material: int, semantic: int, solid: bool,
             uv_vertices: np.ndarray | None = None, uv: np.ndarray | None = None) -> None:
@@ -531,7 +533,7 @@ def _build_catalog_object(b: _Builder, ob: dict, library, registry: dict, solid_
     scale = np.asarray(ob["scale"], dtype=np.float64)
     semantic = catalog_semantic(ob["category"], registry)
     sem = semantic_id(semantic)
-    b.begin(f"obj{ob['id']}_{ob['category']}", ob["category"], semantic)
+    b.begin(f"obj{ob['id']}_{ob['category']}", ob["category"], semantic, asset=ob["asset"])
     for i, g in enumerate(model.groups):
         world = (g.vertices.astype(np.float64) * scale) @ R.T + pos
         uv = g.uvs[g.faces] if g.uvs is not None else np.zeros((len(g.faces), 3, 2), np.float32)

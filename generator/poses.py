@@ -9,14 +9,16 @@ Placement is rejection sampling, all of it deterministic for a given ``rng``:
 1. draw a room with probability proportional to its floor area, a point uniformly in its rectangle
    shrunk by the clearance, a height above its floor uniformly in ``heights``, and a yaw;
 2. reject the point if it lies inside the bounding box of any furniture object grown by the
-   clearance (so cameras are never inside or under furniture), or if the **exact** distance from the
+   clearance (a catalog model: its convex hull in XY grown by the clearance, over the box's height),
+   so cameras are never inside or under furniture, or if the **exact** distance from the
    point to the nearest triangle of the scene mesh (all surfaces, glass included) is below the
    clearance; the distance is exact: triangles whose bounding box comes within the clearance are
    gathered and measured with ``trimesh.triangles.closest_point``;
 3. reject it if it is closer than ``min_spacing`` to an accepted optical centre.
 
 The number of poses is ``round(per_m2 * free floor area)`` clipped to ``[min_count, max_count]``;
-free floor area is the rooms' area minus the footprints of furniture standing on the floor.
+free floor area is the rooms' area minus the footprints (boxes; catalog models: hulls) of furniture
+standing on the floor.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+import shapely
 import trimesh
 
 from lenscope.errors import UserError
@@ -111,6 +114,28 @@ def _furniture_boxes(mesh: Any) -> np.ndarray:
     return np.array(boxes, dtype=np.float64).reshape(-1, 2, 3)
 
 
+def _catalog_hulls(mesh: Any) -> dict[int, np.ndarray]:
+    """Row (in :func:`_furniture_boxes` order) -> the (K, 2) convex hull in XY of each catalog model
+    (mesh rows with an ``asset``), whose real outline replaces its bounding box for placement."""
+    from scipy.spatial import ConvexHull
+
+    objects = mesh.objects if not isinstance(mesh.objects, str) else json.loads(mesh.objects)
+    faces = np.asarray(mesh.faces)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    out, row = {}, 0
+    for o in objects:
+        if not str(o["name"]).startswith("obj") or o["face_count"] == 0:
+            continue
+        if o.get("asset"):
+            xy = vertices[faces[o["face_start"] : o["face_start"] + o["face_count"]].reshape(-1), :2]
+            try:
+                out[row] = xy[ConvexHull(xy).vertices]
+            except Exception:  # a degenerate (flat in XY) model keeps its box
+                pass
+        row += 1
+    return out
+
+
 def _standing(boxes: np.ndarray, floor_z: float) -> np.ndarray:
     """(M,) True for boxes that stand on the floor (rugs, thinner than 5 cm, do not count)."""
     return (boxes[:, 0, 2] < floor_z + 0.05) & (boxes[:, 1, 2] - boxes[:, 0, 2] > 0.05)
@@ -122,8 +147,10 @@ def free_floor_area(spec: Any, mesh: Any) -> float:
     area = sum((r["rect"][2] - r["rect"][0]) * (r["rect"][3] - r["rect"][1]) for r in rooms)
     floor_z = min(r["floor_z"] for r in rooms) if rooms else 0.0
     boxes = _furniture_boxes(mesh)
-    lo, hi = boxes[_standing(boxes, floor_z)].transpose(1, 0, 2)
-    area -= float(np.sum((hi[:, 0] - lo[:, 0]) * (hi[:, 1] - lo[:, 1])))
+    hulls = _catalog_hulls(mesh)
+    for j in np.flatnonzero(_standing(boxes, floor_z)):
+        lo, hi = boxes[j]
+        area -= shapely.Polygon(hulls[j]).area if j in hulls else float((hi[0] - lo[0]) * (hi[1] - lo[1]))
     return max(float(area), 0.0)
 
 
@@ -182,6 +209,7 @@ def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generat
     boxes[_standing(boxes, floors.min()), 1, 2] = np.inf
     clearance = Clearance(mesh.vertices, mesh.faces)
     c = config.clearance
+    hulls = {j: shapely.Polygon(h).buffer(c) for j, h in _catalog_hulls(mesh).items()}
 
     centres: list[np.ndarray] = []
     yaws: list[float] = []
@@ -201,6 +229,8 @@ def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generat
         pts = np.column_stack([xy, z])
         if len(boxes):
             inside = np.all((pts[:, None, :] >= boxes[None, :, 0] - c) & (pts[:, None, :] <= boxes[None, :, 1] + c), axis=2)
+            for j, outline in hulls.items():  # catalog models: their hull grown by the clearance, not the box
+                inside[:, j] &= shapely.contains_xy(outline, pts[:, 0], pts[:, 1])
             ok &= ~inside.any(axis=1)
         for i in np.flatnonzero(ok):
             if len(centres) >= want:

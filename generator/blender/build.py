@@ -10,6 +10,7 @@ The file is saved under a temporary name and renamed into place.
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -72,6 +73,10 @@ def _collections(scene):
     return root, subs
 
 
+#: catalog models: edges between faces whose normals differ by more than this stay sharp
+SMOOTH_ANGLE_DEG = 30.0
+
+
 def _mesh_object(row: dict, m: dict, materials: dict[int, bpy.types.Material]) -> bpy.types.Object:
     s, n = int(row["face_start"]), int(row["face_count"])
     f = m["faces"][s:s + n]
@@ -95,9 +100,15 @@ def _mesh_object(row: dict, m: dict, materials: dict[int, bpy.types.Material]) -
         uvl = me.uv_layers.new(name="UVMap")
         uvl.data.foreach_set("uv", m["uv"][s:s + n].reshape(-1).astype(np.float32))
     me.update(calc_edges=True)
-    # flat: the mesh has no normals of its own, and smooth shading across the shared vertices of box
-    # parts would bend light through window panes like a lens
-    me.shade_flat()
+    if row.get("asset"):
+        # a catalog model is a smooth surface tessellated by its artist: smooth shading, sharp edges
+        # kept above 30 degrees (shading normals only; the geometry and the ground truth are exact)
+        me.shade_smooth()
+        me.set_sharp_from_angle(angle=math.radians(SMOOTH_ANGLE_DEG))
+    else:
+        # flat: the mesh has no normals of its own, and smooth shading across the shared vertices of
+        # box parts would bend light through window panes like a lens
+        me.shade_flat()
     obj = bpy.data.objects.new(row["name"], me)
     obj["lenscope_category"] = str(row.get("category", ""))
     obj["lenscope_semantic"] = str(row.get("semantic", ""))

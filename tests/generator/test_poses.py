@@ -118,3 +118,38 @@ def test_bad_config_is_a_value_error() -> None:
         PoseConfig(min_count=5, max_count=2)
     with pytest.raises(ValueError, match="height"):
         PoseConfig(height_min=2.0, height_max=1.0)
+
+
+@pytest.mark.timeout(120)
+def test_catalog_models_exclude_their_hull_not_their_box():
+    """A catalog model (mesh row with an asset) shaped as a triangular prism keeps cameras out of its
+    hull grown by the clearance; the free corner of its bounding box takes cameras. A procedural
+    piece of the same shape keeps its whole box."""
+    from types import SimpleNamespace
+
+    from lenscope.generator.poses import PoseConfig, free_floor_area, place_poses
+
+    tri = np.array([[1.0, 1.0], [3.0, 1.0], [1.0, 3.0]])
+    v = np.array([[x, y, z] for z in (0.0, 2.4) for x, y in tri])
+    f = np.array([[0, 1, 2], [3, 5, 4], [0, 3, 4], [0, 4, 1], [1, 4, 5], [1, 5, 2], [2, 5, 3], [2, 3, 0]], np.int32)
+    spec = {"rooms": [{"id": 0, "rect": [0.0, 0.0, 4.0, 4.0], "floor_z": 0.0, "height": 2.6}]}
+    cfg = PoseConfig(per_m2=6.0, min_count=1, max_count=60, clearance=0.2, min_spacing=0.1)
+
+    def poses(asset):
+        row = {"name": "obj0_sofa", "category": "sofa", "semantic": "sofa", "face_start": 0, "face_count": len(f)}
+        if asset:
+            row["asset"] = "corner"
+        mesh = SimpleNamespace(vertices=v, faces=f, objects=[row])
+        return place_poses(spec, mesh, cfg, np.random.default_rng(0))[:, :3, 3], free_floor_area(spec, mesh)
+
+    box, box_area = poses(False)
+    hull, hull_area = poses(True)
+    in_box = lambda p: (p[:, 0] > 0.8) & (p[:, 0] < 3.2) & (p[:, 1] > 0.8) & (p[:, 1] < 3.2)  # noqa: E731
+    assert not in_box(box).any()
+    corner = hull[in_box(hull)]
+    import shapely
+
+    outline = shapely.Polygon(tri)
+    assert len(corner) > 0 and all(outline.distance(shapely.Point(p[:2])) >= 0.2 - 1e-9 for p in corner)
+    assert (corner[:, 0] + corner[:, 1] > 4.5).any()  # the free half of the box holds cameras
+    assert box_area == pytest.approx(16 - 4) and hull_area == pytest.approx(16 - 2)
