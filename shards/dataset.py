@@ -158,24 +158,11 @@ def expand(entry: str) -> list[tuple[str, str]]:
     return [("shard", t if local else fs.unstrip_protocol(t)) for t in tars]
 
 
-def _read_json(url: str, what: str) -> dict:
-    try:
-        with fsspec.open(url, "rb") as f:
-            raw = f.read()
-    except FileNotFoundError:
-        raise UserError(f"{url}: no such {what}") from None
-    try:
-        doc = json.loads(raw.decode("utf-8"))
-    except ValueError:
-        raise IntegrityError(f"{url}: not valid JSON") from None
-    if not isinstance(doc, dict):
-        raise IntegrityError(f"{url}: not a {what} (a JSON object is expected)")
-    return doc
-
-
 def read_splits(url: str) -> dict[str, list[str]]:
     """The split lists of a ``splits.json``; IntegrityError naming the file when it is malformed."""
-    doc = _read_json(url, "split file")
+    from lenscope.shards.manifest import read_json_object
+
+    doc = read_json_object(url, "split file")
     splits = doc.get("splits")
     if doc.get("format") != SPLITS_FORMAT or not isinstance(splits, dict) or \
             any(not isinstance(splits.get(s), list) for s in SPLITS):

@@ -113,19 +113,29 @@ class Dataset:
         return bad
 
 
-def open_dataset(manifest_path: str | os.PathLike) -> Dataset:
-    """Load a dataset manifest and compute its fingerprint. Raises UserError/IntegrityError naming the file."""
-    url = os.fspath(manifest_path)
+def read_json_object(url: str, what: str) -> dict:
+    """The JSON object at ``url`` (a path or fsspec URL); UserError when it is missing,
+    IntegrityError when it is not a JSON object, each naming the file and ``what`` it should be."""
     try:
         with fsspec.open(url, "rb") as f:
             raw = f.read()
     except FileNotFoundError:
-        raise UserError(f"{url}: no such manifest") from None
+        raise UserError(f"{url}: no such {what}") from None
     try:
-        manifest = json.loads(raw.decode("utf-8"))
+        doc = json.loads(raw.decode("utf-8"))
     except ValueError:
         raise IntegrityError(f"{url}: not valid JSON") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT:
+    if not isinstance(doc, dict):
+        raise IntegrityError(f"{url}: not a {MANIFEST_FORMAT} {what}" if what == "manifest"
+                             else f"{url}: not a {what} (a JSON object is expected)")
+    return doc
+
+
+def open_dataset(manifest_path: str | os.PathLike) -> Dataset:
+    """Load a dataset manifest and compute its fingerprint. Raises UserError/IntegrityError naming the file."""
+    url = os.fspath(manifest_path)
+    manifest = read_json_object(url, "manifest")
+    if manifest.get("format") != MANIFEST_FORMAT:
         raise IntegrityError(f"{url}: not a {MANIFEST_FORMAT} manifest")
     if manifest.get("version") != MANIFEST_VERSION:
         raise IntegrityError(f"{url}: unknown manifest version {manifest.get('version')!r}")

@@ -11,9 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
+from lenscope.generator.furniture.gallery import gallery_rays
+
 from .library import AssetLibrary, AssetMesh
 
-_VIEW = np.array([-0.55, 1.0, 0.45])
 _LIGHT = np.array([0.3, 0.6, 0.75])
 _GLASS_ALPHA = 0.35
 
@@ -28,20 +29,7 @@ def render_mesh(mesh: AssetMesh, size: int = 160) -> np.ndarray:
     colours = np.array([g.colour for g in mesh.groups], dtype=np.float64).reshape(-1, 3)
     glass = np.array([g.transparent for g in mesh.groups], dtype=bool)[group]
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    centre = (lo + hi) / 2
-    radius = float(np.linalg.norm(hi - lo)) / 2 + 1e-6
-    view = _VIEW / np.linalg.norm(_VIEW)
-    eye = centre + view * radius * 3.2
-    fwd = -view
-    right = np.cross(fwd, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)
-    half = np.tan(np.radians(18.0))
-    u = (np.arange(size) + 0.5) / size * 2 - 1
-    uu, vv = np.meshgrid(u, -u)
-    dirs = fwd + half * (uu[..., None] * right + vv[..., None] * up)
-    dirs = (dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)).reshape(-1, 3)
-    origins = np.tile(eye, (len(dirs), 1))
+    origins, dirs = gallery_rays(lo, hi, size, half_fov_deg=18.0)
     light = _LIGHT / np.linalg.norm(_LIGHT)
 
     def cast(keep: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -58,7 +46,7 @@ def render_mesh(mesh: AssetMesh, size: int = 160) -> np.ndarray:
             n = tm.face_normals[tri]
             shade = 0.3 + 0.7 * np.abs(n @ light)
             hit[ray] = True
-            dist[ray] = np.linalg.norm(loc - eye, axis=1)
+            dist[ray] = np.linalg.norm(loc - origins[ray], axis=1)
             col[ray] = np.clip(colours[group[idx[tri]]] * shade[:, None] * 0.9 + 0.08, 0, 1)
         return hit, dist, col
 

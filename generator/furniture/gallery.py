@@ -19,27 +19,37 @@ from .base import FurnitureType
 _SLOT_SHADES = np.linspace(0.45, 0.95, 7)
 
 
+#: where the gallery cameras look from (towards the object's centre): front-left, slightly above
+VIEW = np.array([-0.55, 1.0, 0.45])
+
+
+def gallery_rays(lo: np.ndarray, hi: np.ndarray, size: int, half_fov_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Origins and unit directions (size * size, 3), row-major from the top-left pixel, of a square
+    perspective camera looking at the box ``[lo, hi]`` from :data:`VIEW` at 3.2 times its half
+    diagonal, Z up, half field of view ``half_fov_deg``."""
+    centre = (lo + hi) / 2
+    radius = float(np.linalg.norm(hi - lo)) / 2 + 1e-6
+    view = VIEW / np.linalg.norm(VIEW)
+    eye = centre + view * radius * 3.2
+    fwd = -view
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    half = np.tan(np.radians(half_fov_deg))
+    u = (np.arange(size) + 0.5) / size * 2 - 1
+    uu, vv = np.meshgrid(u, -u)
+    dirs = fwd + half * (uu[..., None] * right + vv[..., None] * up)
+    dirs = (dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)).reshape(-1, 3)
+    return np.tile(eye, (len(dirs), 1)), dirs
+
+
 def render_object(t: FurnitureType, params: dict, size: int = 160) -> np.ndarray:
     """(size, size, 3) float image in [0, 1] of one built object, lambert-shaded, emitters in yellow."""
     parts = t.build(params)
     mesh = trimesh.util.concatenate([p.mesh for p in parts])
     part_of_face = np.concatenate([np.full(len(p.mesh.faces), i) for i, p in enumerate(parts)])
     lo, hi = mesh.bounds
-    centre = (lo + hi) / 2
-    radius = float(np.linalg.norm(hi - lo)) / 2 + 1e-6
-    view = np.array([-0.55, 1.0, 0.45])
-    view /= np.linalg.norm(view)
-    eye = centre + view * radius * 3.2
-    fwd = -view
-    right = np.cross(fwd, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)
-    half = np.tan(np.radians(20.0))
-    u = (np.arange(size) + 0.5) / size * 2 - 1
-    uu, vv = np.meshgrid(u, -u)
-    dirs = fwd + half * (uu[..., None] * right + vv[..., None] * up)
-    dirs = (dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)).reshape(-1, 3)
-    origins = np.tile(eye, (len(dirs), 1))
+    origins, dirs = gallery_rays(lo, hi, size, half_fov_deg=20.0)
     tri, ray, _ = mesh.ray.intersects_id(origins, dirs, multiple_hits=False, return_locations=True)
     img = np.ones((size * size, 3))
     if len(tri):
