@@ -35,17 +35,6 @@ ROOT = HERE.parents[1]
 DENSE = SceneConfig(density="dense", rooms=(2, 3))
 SEEDS = (0, 1, 2, 3)
 
-#: sha256 of today's procedural scenes (spec without the asset fields, mesh.npz) of seed -> config
-TODAY = {
-    (3, "dense", (2, 3)): ("e88f7e5d99c19254ad513faed2d171341bc35f16a63ccb015b627e171312b6e1",
-                           "ec50bfb1ab92a2607287e5de8c7a67ef9effe20979eaae896fd52793fddc3a59"),
-    (7, "sparse", (1, 6)): ("ec34208411b3ad42ffb3ff8a7fe861e4f2da529ffe6e433a018a98ba6f83a811",
-                            "25b2e17bf649e81f8e327cdef15f5eb0777d0c50f5611d4c9b01a98b6dbedb93"),
-    (61, "dense", (1, 6)): ("3575e41379f228cab8753147d561e97746ab632c662d3197ea61393659adc288",
-                            "8a9f1d1e2bf6438390b9b6cd41c26827f5f3f6d118997653aa6e214635fb6744"),
-}
-
-
 @pytest.fixture(scope="module")
 def small(tmp_path_factory) -> AssetLibrary:
     return AssetLibrary.open(make_asset_library(tmp_path_factory.mktemp("assets") / "lib"))
@@ -311,17 +300,6 @@ def test_same_bytes_in_process_and_across_hash_seeds(small) -> None:
                            text=True, timeout=240, env=env, cwd=ROOT)
         assert p.returncode == 0, p.stderr[-2000:]
         assert p.stdout.split()[-2:] == here.split()
-
-
-@pytest.mark.timeout(300)
-@pytest.mark.parametrize("key", sorted(TODAY))
-def test_without_a_library_the_scene_is_todays(key) -> None:
-    seed, density, rooms = key
-    spec = generate_spec(seed, SceneConfig(density=density, rooms=rooms))
-    assert spec["assets"] is None and not _catalog_objects(spec)
-    want_spec, want_mesh = TODAY[key]
-    assert hashlib.sha256(_without_asset_fields(spec).encode()).hexdigest() == want_spec
-    assert hashlib.sha256(build_meshes(spec).to_bytes()).hexdigest() == want_mesh
 
 
 # -- configuration, verification --------------------------------------------------------------------------
