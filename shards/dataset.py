@@ -193,11 +193,9 @@ def resolve(entries: str | os.PathLike | Sequence[str | os.PathLike], split: str
         entry = os.fspath(item)
         try:
             for kind, url in expand(entry):
-                sizes: dict[str, int] = {}
                 if kind == "manifest":
                     ds = open_dataset(url)
-                    urls = [e["url"] for e in ds.shards]
-                    sizes = {e["url"]: int(e["bytes"]) for e in ds.shards}
+                    readers = ds.readers(cache=cache, **reader_kwargs)
                     splits_url = _join(posixpath.dirname(url) if _is_url(url) else os.path.dirname(url),
                                        SPLITS_NAME)
                     fs, sp = fsspec.core.url_to_fs(splits_url)
@@ -207,11 +205,8 @@ def resolve(entries: str | os.PathLike | Sequence[str | os.PathLike], split: str
                         for s in SPLITS:
                             split_lists[s].update(found[s])
                 else:
-                    urls = [url]
-                for u in urls:
-                    r = ShardReader(u, cache=cache, **reader_kwargs)
-                    if u in sizes and r.size != sizes[u]:
-                        raise IntegrityError(f"{u}: {r.size} bytes, the manifest says {sizes[u]}")
+                    readers = [ShardReader(url, cache=cache, **reader_kwargs)]
+                for r in readers:
                     by_digest.setdefault(fmt.index_digest(r.index), r)
         except UserError:
             raise

@@ -84,12 +84,14 @@ class Dataset:
         join = posixpath.join if "://" in self.manifest_url else os.path.join
         return [{**e, "url": join(base, e["path"])} for e in self.manifest["shards"]]
 
-    def readers(self, cache_bytes: int | None = None, **kwargs) -> list:
+    def readers(self, cache_bytes: int | None = None, cache=None, **kwargs) -> list:
         """One :class:`ShardReader` per shard, in manifest order, sharing one decoded-array cache of
-        ``cache_bytes`` (default ``reader.CACHE_BYTES``); other kwargs go to ShardReader."""
+        ``cache_bytes`` (default ``reader.CACHE_BYTES``), or ``cache`` (an LRUCache) when given; each
+        shard's size is checked against the manifest; other kwargs go to ShardReader."""
         from lenscope.shards.reader import CACHE_BYTES, LRUCache, ShardReader
 
-        cache = LRUCache(CACHE_BYTES if cache_bytes is None else cache_bytes)
+        if cache is None:
+            cache = LRUCache(CACHE_BYTES if cache_bytes is None else cache_bytes)
         out = []
         for e in self.shards:
             r = ShardReader(e["url"], cache=cache, **kwargs)
