@@ -24,7 +24,20 @@ def run(args) -> int:
     cfg = load_config(args.config)
     if args.out:
         cfg.run.out_dir = args.out
-    trainer, rows = train_segments(cfg, args.max_steps, progress=not args.no_progress)
+    try:
+        trainer, rows = train_segments(cfg, args.max_steps, progress=not args.no_progress)
+    finally:
+        close_process_group()
     if trainer is not None and trainer.is_main and rows:
         print(f"step {trainer.step}: loss {rows[-1]['loss']:.4f} ({trainer.cfg.run.out_dir})")
     return 0
+
+
+def close_process_group() -> None:
+    """Under torchrun: wait for every rank, then destroy the process group. A gloo group left to the
+    interpreter's exit can end a rank in std::terminate while its threads are still running."""
+    import torch.distributed as dist
+
+    if dist.is_available() and dist.is_initialized():
+        dist.barrier()
+        dist.destroy_process_group()
