@@ -2,7 +2,7 @@
 glass), the HDRI environment (pick, rotation to the sun, what the windows show) and the sky's sun.
 
 A tiny asset library made here (a ledger, one textured model, one synthetic HDRI) keeps the tests
-hermetic; the checks against the real library run when one is installed."""
+hermetic; the checks against the real library need it installed (`make assets`, part of `make setup`)."""
 
 from __future__ import annotations
 
@@ -125,9 +125,9 @@ def test_environment_hdri_follows_the_sun_and_keeps_the_sky(assets):
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.skipif(default_library() is None, reason="no CC0 asset library installed")
 def test_real_hdris_match_the_sun_height():
     lib = default_library()
+    assert lib is not None, "no CC0 asset library installed: make assets (part of make setup)"
     seen: dict[str, set] = {"day": set(), "low": set(), "night": set()}
     for mood, els in (("day", (30.0, 65.0)), ("low", (2.0, 15.0)), ("night", (-8.0, -1.0))):
         for seed in range(12):

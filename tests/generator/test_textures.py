@@ -166,9 +166,9 @@ def test_catalog_textures_in_a_generated_spec(tmp_path):
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.skipif(default_library() is None, reason="no CC0 asset library installed")
 def test_from_assets_on_the_installed_library():
     assets = default_library()
+    assert assets is not None, "no CC0 asset library installed: make assets (part of make setup)"
     lib = TextureLibrary.from_assets(assets)
     fams = {f for s in lib.sets.values() for f in s.families}
     assert {"wood_oak", "wood_walnut", "parquet", "fabric", "metal_brushed", "concrete"} <= fams
