@@ -11,8 +11,6 @@ from pathlib import Path
 
 import numpy as np
 
-from lenscope.generator.furniture.gallery import gallery_rays
-
 from .library import AssetLibrary, AssetMesh
 
 _LIGHT = np.array([0.3, 0.6, 0.75])
@@ -22,6 +20,8 @@ _GLASS_ALPHA = 0.35
 def render_mesh(mesh: AssetMesh, size: int = 160) -> np.ndarray:
     """(size, size, 3) float image in [0, 1] of one converted model on white."""
     import trimesh
+
+    from lenscope.generator.furniture.gallery import gallery_rays
 
     vertices = mesh.vertices.astype(np.float64)
     faces = mesh.faces
