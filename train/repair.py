@@ -4,7 +4,7 @@ While the online covisibility graph (edges ``c_ij > 0.25``) is not connected, ev
 its largest component is moved toward the repair target (the wide end of its model's FoV range, a
 square aspect, no tilt, a centred principal point: ``camera_models.manifold.repair_step``) and
 re-rendered, and the graph is re-tested. The steps are 0.5, 0.8 and 1.0 *of the remaining way*
-(issue 6 and Algorithm 1), which is 0.5, 0.9 and 1.0 *of the whole way* (the appendix text): the
+(Algorithm 1), which is 0.5, 0.9 and 1.0 *of the whole way* (the appendix text): the
 two descriptions agree. A tuple still disconnected after the last step is rejected.
 """
 

@@ -1,4 +1,4 @@
-"""The tuple stream: a deterministic, resumable torch ``IterableDataset`` of BATCH.md batches.
+"""The tuple stream: a deterministic, resumable torch ``IterableDataset`` of batches (docs/tuples.md).
 
 Batches are numbered per epoch: global batch ``g`` belongs to DDP rank ``g % world_size`` and each
 rank gets exactly ``steps_per_epoch`` of them (no rank runs out first, so no end-of-epoch hang).
@@ -246,7 +246,8 @@ class TupleStream(_Base):
 
 
 def collate(tuples: list[list[dict]], metas: list[dict], torch: Any) -> dict:
-    """Stack B tuples of K views (all in one bucket) into the BATCH.md dict of CPU tensors."""
+    """Stack B tuples of K views (all in one bucket) into the batch dict of CPU tensors (docs/tuples.md,
+    Output contract)."""
     def stack(key, dtype=None):
         a = np.stack([np.stack([v[key] for v in t]) for t in tuples])
         return torch.from_numpy(a if dtype is None else a.astype(dtype))

@@ -8,7 +8,7 @@ the paper's appendix), redraws once when that fails and falls back to unaugmente
 after that; then renders the kept views at the target resolution with 2x supersampling, applies
 the optics layer and resizes everything into the bucket. Everything random comes from ``rng``.
 
-The per-view output contract (docs/tuples.md, .notes/BATCH.md): ``img`` (3, h, w) normalised,
+The per-view output contract (docs/tuples.md): ``img`` (3, h, w) normalised,
 ``aspect``, ``is_pano``, ``rays`` (h, w, 3), ``depth`` (h, w), ``mask`` (h, w), ``weights``
 (h, w), ``cam_R`` (3, 3), ``cam_quat`` (4,), ``cam_t`` (3,) in the first view's frame, ``camera``
 (the native camera record); the tuple's ``scale`` and sampling-log ``record`` come with them.

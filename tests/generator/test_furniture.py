@@ -16,7 +16,7 @@ from lenscope.generator.furniture import FAMILIES, PLACEMENTS, REGISTRY, ROOM_TY
 
 SEEDS = range(10)
 NAMES = list(REGISTRY)
-# hard limits from the brief on top of each category's own budget
+# hard size limits on top of each category's own budget
 GLOBAL_TRIANGLE_LIMIT = {"chair": 2000, "plant": 5000}
 
 
