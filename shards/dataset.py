@@ -34,6 +34,7 @@ import fsspec
 from lenscope.atomic import dumps_json, write_text
 from lenscope.errors import IntegrityError, UserError
 from lenscope.shards import format as fmt
+from lenscope.shards.manifest import MANIFEST_NAME, build_manifest, open_dataset, read_json_object, write_manifest
 
 SPLITS_NAME = "splits.json"
 SPLITS_FORMAT = "lenscope.splits"
@@ -128,21 +129,16 @@ def expand(entry: str) -> list[tuple[str, str]]:
         for m in matches:
             out += expand(m if local else fs.unstrip_protocol(m))
         return out
-    if entry.endswith(".json"):
-        if local and os.path.isdir(entry):
-            raise UserError(f"{entry}: is a folder, not a manifest file")
-        if not _exists(fs, path):
-            raise UserError(f"{entry}: no such manifest")
-        return [("manifest", entry)]
-    if entry.endswith(".tar"):
-        if local and os.path.isdir(entry):
-            raise UserError(f"{entry}: is a folder, not a shard file")
-        if not _exists(fs, path):
-            raise UserError(f"{entry}: no such shard")
-        return [("shard", entry)]
+    for suffix, kind in ((".json", "manifest"), (".tar", "shard")):
+        if entry.endswith(suffix):
+            if local and os.path.isdir(entry):
+                raise UserError(f"{entry}: is a folder, not a {kind} file")
+            if not _exists(fs, path):
+                raise UserError(f"{entry}: no such {kind}")
+            return [(kind, entry)]
     if local and os.path.isfile(entry):
         raise UserError(f"{entry}: not a shard (.tar), a manifest (.json) or a dataset folder")
-    manifest = _join(entry, "manifest.json")
+    manifest = _join(entry, MANIFEST_NAME)
     if _exists(fs, fsspec.core.url_to_fs(manifest)[1]):
         return [("manifest", manifest)]
     if local and not os.path.isdir(entry):
@@ -160,8 +156,6 @@ def expand(entry: str) -> list[tuple[str, str]]:
 
 def read_splits(url: str) -> dict[str, list[str]]:
     """The split lists of a ``splits.json``; IntegrityError naming the file when it is malformed."""
-    from lenscope.shards.manifest import read_json_object
-
     doc = read_json_object(url, "split file")
     splits = doc.get("splits")
     if doc.get("format") != SPLITS_FORMAT or not isinstance(splits, dict) or \
@@ -178,7 +172,6 @@ def resolve(entries: str | os.PathLike | Sequence[str | os.PathLike], split: str
     any addresses) is read once. Raises :class:`UserError` naming the entry for anything that cannot
     be read (a missing file, an empty folder, a URL that does not answer, a malformed manifest).
     """
-    from lenscope.shards.manifest import open_dataset
     from lenscope.shards.reader import CACHE_BYTES, LRUCache, ShardReader
 
     if split not in ("all", *SPLITS):
@@ -237,7 +230,6 @@ def write_dataset_index(folder: str | os.PathLike, known: dict[str, str] | None 
     previous manifest is reused when the shard's size and index digest are unchanged, so that
     re-indexing a large folder reads only the indexes of the shards that did not change.
     """
-    from lenscope.shards.manifest import MANIFEST_NAME, build_manifest, write_manifest
     from lenscope.shards.reader import ShardReader
 
     folder = Path(folder)
