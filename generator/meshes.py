@@ -65,7 +65,8 @@ class SceneMesh:
     face_material: np.ndarray  #: (F,) int32 spec material id
     face_semantic: np.ndarray  #: (F,) int16 class id (generator/semantics.py)
     face_solid: np.ndarray  #: (F,) bool, False for glass (and transparent catalog materials) and emitters
-    objects: list = field(default_factory=list)  #: [{"name", "category", "semantic", "face_start", "face_count", "material_ids", "asset" (catalog models only)}]
+    #: [{"name", "category", "semantic", "face_start", "face_count", "material_ids"}], plus "asset" for catalog models
+    objects: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         f = len(self.faces)
