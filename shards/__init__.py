@@ -10,6 +10,7 @@ import importlib
 
 _EXPORTS = {
     "offline_covisibility": "covisibility", "load_scene_mesh": "covisibility", "sphere_directions": "covisibility",
+    "view_covisibility": "covisibility",
     "write_shard": "writer", "ShardInfo": "writer", "scene_key": "writer",
     "ShardReader": "reader", "SkippedScene": "reader",
     "open_dataset": "manifest", "Dataset": "manifest", "build_manifest": "manifest",

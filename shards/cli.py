@@ -128,6 +128,7 @@ def _write(args) -> int:
 
 
 def _ls(args) -> int:
+    from lenscope.errors import IntegrityError
     from lenscope.shards import format as fmt
     from lenscope.shards.reader import ShardReader
 
@@ -140,7 +141,13 @@ def _ls(args) -> int:
         for s in r.index["scenes"]:
             ms = r.members(s)
             poses = {e["pose"] for e in ms if e["pose"] is not None}
-            print(f"  {s}  {len(poses)} poses  {len(ms)} members  {sum(e['length'] for e in ms)} bytes")
+            views = {(e["pose"], e["view"]) for e in ms if e.get("view") is not None}
+            try:
+                gen = str(r.generation(s))
+            except IntegrityError as exc:  # ls lists what the index says; verify reports the damage
+                gen = f"? ({exc})"
+            print(f"  {s}  {len(poses)} poses  {len(views)} views  generation {gen}  {len(ms)} members  "
+                  f"{sum(e['length'] for e in ms)} bytes")
             if args.members:
                 for e in ms:
                     print(f"    {e['name']}  {e['codec']}  {e['dtype']}{e['shape']}  {e['length']}  {e[fmt.CHECKSUM][:12]}")

@@ -19,6 +19,10 @@ from ``numpy.random.default_rng(seed)``: deterministic, and the same at every po
 of all pairs go to Embree (:class:`lenscope.shards.raycast.EmbreeScene`) in two batched calls: one
 intersection query for the ``K * n`` first hits and one occlusion query for the ``K * (K - 1) * n``
 segments.
+
+The direct views of generation-1 scenes get their own image-based covisibility
+(:func:`view_covisibility`): sampled valid pixels of one view, lifted to world points with their depth
+and rays, are projected into every other view and compared with its depth (docs/shard_format.md).
 """
 
 from __future__ import annotations
@@ -167,3 +171,128 @@ def offline_covisibility(
     cov = np.minimum(directed, directed.T).astype(np.float32)
     np.fill_diagonal(cov, 1.0)
     return cov
+
+
+# ------------------------------------------------------------------------------ direct views
+#: default number of sampled pixels per direct view
+VIEW_SAMPLES = 1024
+#: default depth agreement of the view covisibility test: max(VIEW_TOLERANCE_M, VIEW_RELATIVE * distance)
+VIEW_TOLERANCE_M = 0.05
+VIEW_RELATIVE = 0.03
+_VIEW_SEED_TAG = 0x76696577  # "view"
+
+
+def _as_camera(camera):
+    from lenscope.camera_models import camera_from_dict
+
+    return camera_from_dict(camera) if isinstance(camera, dict) else camera
+
+
+def sample_view_points(depth: np.ndarray, mask: np.ndarray, rays: np.ndarray, c2w: np.ndarray, view: int,
+                       samples: int = VIEW_SAMPLES, seed: int = 0) -> np.ndarray:
+    """World points ``(N, 3)`` float64 (metres) of up to ``samples`` valid pixels of one direct view.
+
+    ``depth (H, W)`` radial metres, ``mask (H, W)`` bool (a pixel is valid where the mask is set and the
+    depth is finite and > 0), ``rays (H, W, 3)`` unit rays in the view's OpenCV camera frame,
+    ``c2w (4, 4)`` camera-to-world (world frame, metres), ``view`` the view's index (it seeds the draw).
+    When the view has more valid pixels than ``samples``, ``samples`` of them are drawn without
+    replacement by ``numpy.random.default_rng(numpy.random.SeedSequence([seed, 0x76696577, view]))``
+    (then taken in raster order); otherwise all are taken. Each point is
+    ``c2w[:3, :3] @ (depth * ray) + c2w[:3, 3]``, exactly, in float64.
+    """
+    if samples < 1:
+        raise ValueError(f"samples: must be >= 1, got {samples}")
+    depth = np.asarray(depth)
+    mask = np.asarray(mask, dtype=bool)
+    rays = np.asarray(rays)
+    if mask.shape != depth.shape or rays.shape != (*depth.shape, 3):
+        raise ValueError(f"depth {depth.shape}, mask {mask.shape} and rays {rays.shape} do not match")
+    c2w = np.asarray(c2w, dtype=np.float64)
+    flat = np.flatnonzero(mask & np.isfinite(depth) & (depth > 0))
+    if flat.size > samples:
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), _VIEW_SEED_TAG, int(view)]))
+        flat = flat[np.sort(rng.choice(flat.size, size=samples, replace=False))]
+    d = depth.reshape(-1)[flat].astype(np.float64)
+    r = rays.reshape(-1, 3)[flat].astype(np.float64)
+    return (r * d[:, None]) @ c2w[:3, :3].T + c2w[:3, 3]
+
+
+def points_seen_by_view(points: np.ndarray, depth: np.ndarray, mask: np.ndarray, c2w: np.ndarray, camera,
+                        tolerance: float = VIEW_TOLERANCE_M, relative: float = VIEW_RELATIVE) -> np.ndarray:
+    """``(...,)`` bool: which world points ``(..., 3)`` (metres) direct view b sees.
+
+    A point is seen when it projects validly (``camera.project`` in b's OpenCV camera frame, from
+    ``c2w (4, 4)`` camera-to-world) inside b's image, b's ``mask (H, W)`` is set at the nearest pixel
+    (pixel (i, j) covers ``[i - 0.5, i + 0.5) x [j - 0.5, j + 0.5)``) and its distance ``s`` to b's
+    optical centre agrees with b's radial ``depth (H, W)`` there: ``|s - depth| <= max(tolerance,
+    relative * s)``. ``camera`` is a camera model or its record.
+    """
+    camera = _as_camera(camera)
+    points = np.asarray(points, dtype=np.float64)
+    c2w = np.asarray(c2w, dtype=np.float64)
+    h, w = depth.shape
+    if (camera.width, camera.height) != (w, h) or mask.shape != depth.shape:
+        raise ValueError(f"depth {depth.shape} and mask {mask.shape} must have the camera's shape "
+                         f"{(camera.height, camera.width)}")
+    local = (points - c2w[:3, 3]) @ c2w[:3, :3]  # R^T (p - t), batched
+    pix, valid = camera.project(local)
+    i = np.floor(pix[..., 0] + 0.5)
+    j = np.floor(pix[..., 1] + 0.5)
+    inside = valid & (i >= 0) & (i < w) & (j >= 0) & (j < h)
+    ii = np.where(inside, i, 0).astype(np.intp)
+    jj = np.where(inside, j, 0).astype(np.intp)
+    dist = np.linalg.norm(local, axis=-1)
+    db = depth[jj, ii].astype(np.float64)
+    return inside & mask[jj, ii] & (np.abs(dist - db) <= np.maximum(tolerance, relative * dist))
+
+
+def view_covisibility_from_points(points: list[np.ndarray], targets, tolerance: float = VIEW_TOLERANCE_M,
+                                  relative: float = VIEW_RELATIVE) -> np.ndarray:
+    """The ``(V, V)`` float32 view covisibility from each view's sampled world points.
+
+    ``points``: per view a, its sampled world points ``(N_a, 3)`` (:func:`sample_view_points`).
+    ``targets``: an iterable over the same views in order, yielding ``(depth, mask, c2w, camera)`` of view
+    b; it is consumed once, one view at a time, so that a caller can decode one view's arrays at a time
+    (bounded memory). For each b, the points of every view are tested at once
+    (:func:`points_seen_by_view`). ``cov(a -> b)`` is the fraction of a's points seen by b (0 when a
+    has none), ``c_ab = min(cov(a -> b), cov(b -> a))``, ``c_aa = 1``.
+    """
+    v_count = len(points)
+    counts = np.array([len(p) for p in points], dtype=np.int64)
+    directed = np.zeros((v_count, v_count), dtype=np.float64)  # directed[a, b] = cov(a -> b)
+    flat = np.concatenate([np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in points] or [np.zeros((0, 3))])
+    owner = np.repeat(np.arange(v_count), counts)
+    b = -1
+    for b, (depth, mask, c2w, camera) in enumerate(targets):
+        if b >= v_count:
+            raise ValueError(f"targets: more than the {v_count} views of points")
+        seen = points_seen_by_view(flat, np.asarray(depth), np.asarray(mask, dtype=bool), c2w, camera,
+                                   tolerance, relative)
+        hits = np.bincount(owner[seen], minlength=v_count)
+        directed[:, b] = np.where(counts > 0, hits / np.maximum(counts, 1), 0.0)
+    if b != v_count - 1:
+        raise ValueError(f"targets: {b + 1} views, points has {v_count}")
+    cov = np.minimum(directed, directed.T).astype(np.float32)
+    np.fill_diagonal(cov, 1.0)
+    return cov
+
+
+def view_covisibility(depths: list[np.ndarray], masks: list[np.ndarray], rays: list[np.ndarray],
+                      c2ws: list[np.ndarray], cameras: list, samples: int = VIEW_SAMPLES, seed: int = 0,
+                      tolerance: float = VIEW_TOLERANCE_M, relative: float = VIEW_RELATIVE) -> np.ndarray:
+    """The ``(V, V)`` float32 covisibility ``c_ab`` of ``V`` direct views (docs/shard_format.md).
+
+    Per view: ``depths[a] (H, W)`` radial metres (0 where invalid), ``masks[a] (H, W)`` bool,
+    ``rays[a] (H, W, 3)`` unit rays in its OpenCV camera frame, ``c2ws[a] (4, 4)`` camera-to-world
+    (world frame, metres) and ``cameras[a]`` its camera model (or record). For each view a, up to
+    ``samples`` valid pixels (seeded by ``seed`` and a) are lifted to world points with the exact depth
+    and rays; ``cov(a -> b)`` is the fraction of them that view b sees (projects validly inside b's
+    image, b's mask set at the nearest pixel, ``|distance to b's centre - b's depth there| <=
+    max(tolerance, relative * distance)``), 0 if a has no valid pixel. The result is
+    ``c_ab = min(cov(a -> b), cov(b -> a))`` with ``c_aa = 1``: symmetric, in ``[0, 1]``.
+    """
+    v_count = len(depths)
+    if not (len(masks) == len(rays) == len(c2ws) == len(cameras) == v_count):
+        raise ValueError("depths, masks, rays, c2ws and cameras must have one entry per view")
+    pts = [sample_view_points(depths[a], masks[a], rays[a], c2ws[a], a, samples, seed) for a in range(v_count)]
+    return view_covisibility_from_points(pts, zip(depths, masks, c2ws, cameras), tolerance, relative)

@@ -1,4 +1,4 @@
-"""The Lenscope shard format, version 2: member names, codecs, checksums, the tar layout and the index.
+"""The Lenscope shard format, version 3: member names, codecs, checksums, the tar layout and the index.
 
 The normative description is ``docs/shard_format.md``; this module is its one implementation, shared by
 the writer, the reader and the verifier.
@@ -20,9 +20,12 @@ from lenscope.errors import IntegrityError
 from lenscope.shards.exr import encode_exr, read_exr
 
 FORMAT = "lenscope.shard"
-#: the shard format version written by this code; readers refuse others (version 1 used sha256 member
-#: checksums; see docs/shard_format.md, "Versions")
-VERSION = 2
+#: the shard format version written by this code (version 3 adds the direct views of generation-1
+#: scenes; see docs/shard_format.md, "Versions")
+VERSION = 3
+#: the versions a reader reads: version 2 is version 3 without views (version 1 used sha256 member
+#: checksums and is refused)
+READ_VERSIONS = (2, 3)
 #: the per-member (and index) checksum: a fast non-cryptographic 128-bit hash, checked on every read.
 #: Tamper evidence is the whole shard's sha256 in the dataset manifest, not this.
 CHECKSUM = "xxh3_128"
@@ -36,6 +39,8 @@ SIDECAR_SUFFIX = ".index.json"
 LEVEL_FACTORS: dict[int, int] = {0: 1, 1: 4, 2: 8}
 #: per-pose modalities a reader can ask for
 MODALITIES = ("rgb", "depth", "mask", "rays")
+#: kinds of direct views (generation 1) and the camera model each must use
+VIEW_KINDS = {"pinhole": "pinhole", "fisheye": "fisheye624"}
 #: EXR compression per image modality, chosen by measurement (docs/performance.md, bench_shards)
 EXR_COMPRESSION = {"rgb": "zstd", "depth": "zstd", "rays": "zstd"}
 #: EXR channel names per image modality (in array order) and their stored dtype
@@ -45,6 +50,8 @@ EXR_DTYPES = {"rgb": "float16", "depth": "float32", "rays": "float32"}
 REDUCTIONS = {"rgb": "area-mean", "depth": "min-valid", "mask": "any", "rays": "mean-normalised"}
 
 _KEY_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+_VIEW_RE = re.compile(r"^[a-z0-9]{1,16}$")
+_LEVEL_RE = re.compile(r"^l[0-9]+$")
 _BLOCK = 512
 
 
@@ -55,12 +62,25 @@ def check_scene_key(key: str) -> str:
     return key
 
 
-def member_name(scene: str, kind: str, pose: int | None = None, level: int = 0) -> str:
-    """The tar member name of one member: ``<scene>.<kind>.<ext>`` or ``<scene>.<pppp>[.l<n>].<kind>.<ext>``."""
-    ext = {"meta": "json", "covisibility": "npy", "floorplan": "npy", "rgb": "exr", "depth": "exr",
-           "rays": "exr", "mask": "png"}[kind]
+def check_view_name(name: str) -> str:
+    """A direct view's name: 1-16 characters of ``[a-z0-9]``, not of the form ``l<digits>`` (the member
+    names of low-resolution levels)."""
+    if not isinstance(name, str) or not _VIEW_RE.match(name) or _LEVEL_RE.match(name):
+        raise ValueError(f"view name: {name!r} must be 1-16 characters of [a-z0-9] and not l<digits>")
+    return name
+
+
+def member_name(scene: str, kind: str, pose: int | None = None, level: int = 0, view: str | None = None) -> str:
+    """The tar member name of one member: ``<scene>.<kind>.<ext>``, ``<scene>.<pppp>[.l<n>].<kind>.<ext>``
+    (panorama) or ``<scene>.<pppp>.<view>.<kind>.<ext>`` (a direct view of pose ``pppp``, level 0 only)."""
+    ext = {"meta": "json", "covisibility": "npy", "view_covisibility": "npy", "floorplan": "npy", "rgb": "exr",
+           "depth": "exr", "rays": "exr", "mask": "png"}[kind]
     if pose is None:
         return f"{scene}.{kind}.{ext}"
+    if view is not None:
+        if level != 0:
+            raise ValueError(f"level: direct views have level 0 only, got {level}")
+        return f"{scene}.{pose:04d}.{check_view_name(view)}.{kind}.{ext}"
     lvl = "" if level == 0 else f".l{level}"
     return f"{scene}.{pose:04d}{lvl}.{kind}.{ext}"
 
@@ -142,7 +162,7 @@ def encode_member(kind: str, value) -> Encoded:
     """Encode one member's value with the codec of its kind."""
     if kind == "meta":
         return Encoded(encode_json(value), "json", None, None, {})
-    if kind in ("covisibility", "floorplan"):
+    if kind in ("covisibility", "view_covisibility", "floorplan"):
         arr = np.ascontiguousarray(value, dtype=np.float32)
         return Encoded(encode_npy(arr), "npy", list(arr.shape), "float32", {})
     if kind == "mask":
@@ -176,7 +196,7 @@ def decode_member(entry: dict, data: bytes):
 
         return json.loads(bytes(data).decode("utf-8"))
     if codec == "npy":
-        arr = decode_npy(bytes(data))  # small members (covisibility, floorplan)
+        arr = decode_npy(bytes(data))  # small members (covisibility, view covisibility, floorplan)
     elif codec == "png1":
         arr = decode_mask_png(data)
     elif codec == "exr":
@@ -297,20 +317,25 @@ def encode_index(index: dict) -> bytes:
 
 
 def check_index(index: object, label: str) -> dict:
-    """Validate a decoded index (format, version, self-digest); raises IntegrityError naming ``label``."""
+    """Validate a decoded index (format, a version of :data:`READ_VERSIONS`, self-digest); raises
+    IntegrityError naming ``label``."""
     if not isinstance(index, dict) or index.get("format") != FORMAT:
         raise IntegrityError(f"{label}: member {INDEX_MEMBER}: not a {FORMAT} index")
     version = index.get("version")
     if version == 1:
         raise IntegrityError(
             f"{label}: member {INDEX_MEMBER}: shard format version 1 (sha256 member checksums) is no longer "
-            f"read; this reader reads version {VERSION}: rewrite the shard with `lenscope shard write`"
+            f"read; this reader reads versions {_versions()}: rewrite the shard with `lenscope shard write`"
         )
-    if version != VERSION:
+    if isinstance(version, bool) or version not in READ_VERSIONS:
         raise IntegrityError(
             f"{label}: member {INDEX_MEMBER}: unknown shard format version {version!r} "
-            f"(this reader knows version {VERSION})"
+            f"(this reader knows versions {_versions()})"
         )
     if index.get(INDEX_CHECKSUM) != index_digest(index):
         raise IntegrityError(f"{label}: member {INDEX_MEMBER}: index checksum mismatch")
     return index
+
+
+def _versions() -> str:
+    return " and ".join(str(v) for v in READ_VERSIONS)

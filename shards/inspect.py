@@ -15,7 +15,8 @@ GRAPH_THRESHOLD = 0.40
 
 
 def summary(reader: ShardReader) -> list[dict]:
-    """One row per scene: poses, resolution, bytes per modality, covisibility statistics."""
+    """One row per scene: generation, poses, direct views, resolution, bytes per modality, covisibility
+    statistics."""
     rows = []
     for scene in reader.scenes():
         meta = reader.metadata(scene)
@@ -25,7 +26,8 @@ def summary(reader: ShardReader) -> list[dict]:
             by_kind[e["kind"]] = by_kind.get(e["kind"], 0) + e["length"]
         off = cov[~np.eye(len(cov), dtype=bool)]
         rows.append({
-            "scene": scene, "seed": meta.get("seed"), "poses": len(meta["poses"]),
+            "scene": scene, "seed": meta.get("seed"), "generation": int(meta.get("generation", 2)),
+            "poses": len(meta["poses"]), "views": len(meta.get("views", [])),
             "size": f"{meta['width']}x{meta['height']}", "rays": "analytic" if meta["rays"]["analytic"] else "stored",
             "bytes": by_kind, "cov_mean": float(off.mean()) if off.size else 1.0,
             "edges": int((off >= GRAPH_THRESHOLD).sum() // 2),
@@ -41,12 +43,14 @@ def print_summary(reader: ShardReader, console=None) -> list[dict]:
     console = console or Console()
     rows = summary(reader)
     t = Table(title=f"{reader.name}  ({reader.size / 1e6:.2f} MB, format v{reader.index['version']})")
-    for col in ("scene", "seed", "poses", "size", "rays", "MB rgb/depth/mask", "c mean", f"edges c>={GRAPH_THRESHOLD}"):
+    for col in ("scene", "seed", "gen", "poses/views", "size", "rays", "MB rgb/depth/mask", "c mean",
+                f"edges c>={GRAPH_THRESHOLD}"):
         t.add_column(col)
     for r in rows:
         b = r["bytes"]
         mb = "/".join(f"{b.get(k, 0) / 1e6:.2f}" for k in ("rgb", "depth", "mask"))
-        t.add_row(r["scene"], str(r["seed"]), str(r["poses"]), r["size"], r["rays"], mb, f"{r['cov_mean']:.2f}", str(r["edges"]))
+        t.add_row(r["scene"], str(r["seed"]), str(r["generation"]), f"{r['poses']}/{r['views']}", r["size"],
+                  r["rays"], mb, f"{r['cov_mean']:.2f}", str(r["edges"]))
     console.print(t)
     return rows
 

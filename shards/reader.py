@@ -6,12 +6,15 @@ for. Every member's checksum (xxh3_128) is checked before it is decoded, and the
 are checked against the index: a corrupt array is never returned. Each byte range is read once into one
 immutable ``bytes`` buffer; members are hashed and decoded in place from views of it (no intermediate
 copies). Decoded arrays go to a byte-bounded LRU cache.
+
+Reads format versions 3 and 2 (version 2 is version 3 without direct views: ``views()`` is empty).
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import copy
 import posixpath
 import threading
 from collections import OrderedDict
@@ -235,7 +238,7 @@ class ShardReader:
         self._by_key: dict[tuple, dict] = {}
         self._scene_members: dict[str, list[dict]] = {s: [] for s in self.index["scenes"]}
         for e in self.index["members"]:
-            self._by_key[(e["scene"], e["kind"], e["pose"], e["level"])] = e
+            self._by_key[(e["scene"], e["kind"], e["pose"], e["level"], e.get("view"))] = e
             self._scene_members[e["scene"]].append(e)
         expected = self.index["shard_bytes"]
         if size > expected:
@@ -258,10 +261,10 @@ class ShardReader:
                 raise IntegrityError(f"{self.url}: member {fmt.INDEX_MEMBER}: differs from the sidecar {sidecar}")
 
     # ----------------------------------------------------------------------------- members
-    def _entry(self, scene: str, kind: str, pose: int | None = None, level: int = 0) -> dict:
-        e = self._by_key.get((scene, kind, pose, level))
+    def _entry(self, scene: str, kind: str, pose: int | None = None, level: int = 0, view: str | None = None) -> dict:
+        e = self._by_key.get((scene, kind, pose, level, view))
         if e is None:
-            self._fail(fmt.member_name(scene, kind, pose, level), "missing from the index", scene)
+            self._fail(fmt.member_name(scene, kind, pose, level, view), "missing from the index", scene)
         return e
 
     def _check_scene(self, scene: str) -> None:
@@ -316,13 +319,14 @@ class ShardReader:
     # ------------------------------------------------------------------------------- public API
     def scenes(self) -> list[str]:
         """Scene keys in shard order (without skipped scenes). With ``on_corrupt="skip"`` the small
-        members (metadata, covisibility) of every scene are verified first."""
+        members (metadata, covisibility, view covisibility) of every scene are verified first."""
         if self.on_corrupt == "skip" and not self._checked_all:
             for s in self.index["scenes"]:
                 if s not in self._bad:
                     try:
                         self.metadata(s)
                         self.covisibility(s)
+                        self.view_covisibility(s)
                     except SkippedScene:
                         pass
             self._checked_all = True
@@ -333,7 +337,7 @@ class ShardReader:
         self._check_scene(scene)
         if scene not in self._meta:
             meta = self._fetch([self._entry(scene, "meta")])[0]
-            if not isinstance(meta, dict) or meta.get("version") != fmt.VERSION or meta.get("scene") != scene:
+            if not isinstance(meta, dict) or meta.get("version") != self.index["version"] or meta.get("scene") != scene:
                 self._fail(fmt.member_name(scene, "meta"), f"unknown version or scene ({meta.get('version')!r})", scene)
             self._meta[scene] = meta
         return self._meta[scene]
@@ -358,7 +362,7 @@ class ShardReader:
     def floorplan(self, scene: str) -> np.ndarray | None:
         """Segments ``(M, 2, 2)`` (x, y metres) of a horizontal cut through the scene mesh, if stored."""
         self._check_scene(scene)
-        e = self._by_key.get((scene, "floorplan", None, 0))
+        e = self._by_key.get((scene, "floorplan", None, 0, None))
         return None if e is None else self._fetch([e])[0]
 
     def _analytic_rays(self, scene: str, level: int) -> np.ndarray:
@@ -429,6 +433,92 @@ class ShardReader:
             for j, p in enumerate(poses):
                 stacked[j] = have[(scene, m, p, level)]  # one copy, casting half to float32 on the way
             out[m] = stacked
+        return out
+
+    # ------------------------------------------------------------------------- direct views
+    def generation(self, scene: str) -> int:
+        """The scene's generation: 1 (panoramas and direct views) or 2 (panoramas only; every
+        version-2 shard)."""
+        return int(self.metadata(scene).get("generation", 2))
+
+    def views(self, scene: str) -> list[dict]:
+        """The scene's direct views (a copy of the metadata's ``views``; [] for generation 2 and every
+        version-2 shard): ``{"index", "pose" (position in the pose list), "name", "kind", "camera" (record
+        for ``camera_from_dict``), "c2w" (4x4 camera-to-world, world frame, metres), "width", "height",
+        "rays_analytic", "rays_max_abs_error"}`` in view order (grouped by pose ascending)."""
+        return copy.deepcopy(self.metadata(scene).get("views", []))
+
+    def view_covisibility(self, scene: str) -> np.ndarray:
+        """The ``(V, V)`` float32 covisibility of the scene's direct views (``(0, 0)`` without views)."""
+        self._check_scene(scene)
+        if not self.metadata(scene).get("views"):
+            return np.zeros((0, 0), np.float32)
+        key = (self.url, scene, "view_covisibility")
+        arr = self.cache.get(key)
+        if arr is None:
+            arr = self._fetch([self._entry(scene, "view_covisibility")])[0]
+            self.cache.put(key, arr)
+        return arr.copy()
+
+    def _analytic_view_rays(self, scene: str, view: dict) -> np.ndarray:
+        key = (self.url, scene, "view-rays-analytic", view["index"])
+        arr = self.cache.get(key)
+        if arr is None:
+            from lenscope.camera_models import camera_from_dict
+
+            arr = np.asarray(camera_from_dict(view["camera"]).ray_grid()[0], dtype=np.float32)
+            self.cache.put(key, arr)
+        return arr
+
+    def read_views(
+        self,
+        scene: str,
+        indices: Sequence[int],
+        modalities: Sequence[str] = ("rgb", "depth", "mask"),
+    ) -> dict[str, list[np.ndarray]]:
+        """Arrays of the direct views ``indices`` (positions in :meth:`views`), as lists since views differ
+        in size: ``rgb (H,W,3) float32`` scene-linear, ``depth (H,W) float32`` radial metres (0 where
+        invalid), ``mask (H,W) bool``, ``rays (H,W,3) float32`` unit, the view's OpenCV camera frame
+        (from the camera model when analytic: ``(0, 0, 0)`` where the model has no ray). Every member is
+        verified as in :meth:`read`; decoded arrays are cached the same way."""
+        self._check_scene(scene)
+        bad = [m for m in modalities if m not in fmt.MODALITIES]
+        if bad:
+            raise ValueError(f"modalities: unknown {bad}, expected a subset of {fmt.MODALITIES}")
+        views = self.metadata(scene).get("views", [])
+        indices = [int(i) for i in indices]
+        if any(i < 0 or i >= len(views) for i in indices):
+            raise ValueError(f"indices: view indices must be in [0, {len(views)}), got {indices}")
+        have: dict[tuple, np.ndarray] = {}
+        want: list[tuple] = []
+        for m in modalities:
+            for i in indices:
+                v = views[i]
+                if m == "rays" and v["rays_analytic"]:
+                    continue
+                key = (scene, "view", m, i)
+                if key in have or key in want:
+                    continue
+                hit = self.cache.get((self.url, *key))
+                if hit is None:
+                    want.append(key)
+                else:
+                    have[key] = hit
+        if want:
+            values = self._fetch([self._entry(scene, m, views[i]["pose"], 0, views[i]["name"]) for _, _, m, i in want])
+            for k, v in zip(want, values):
+                self.cache.put((self.url, *k), v)
+                have[k] = v
+        out: dict[str, list[np.ndarray]] = {}
+        for m in modalities:
+            arrays = []
+            for i in indices:
+                if m == "rays" and views[i]["rays_analytic"]:
+                    arrays.append(self._analytic_view_rays(scene, views[i]).copy())
+                    continue
+                arr = have[(scene, "view", m, i)]
+                arrays.append(arr.astype(np.float32) if m in ("rgb", "rays") else arr.copy())  # always a copy
+            out[m] = arrays
         return out
 
     def members(self, scene: str | None = None) -> list[dict]:

@@ -4,7 +4,9 @@ A box room (optionally split by a wall with a doorway, optionally with furniture
 trimesh; each panorama pose is ray cast at pixel centres with Embree: radial depth, a validity mask
 (solid first hit), unit rays from the equirectangular formula of docs/conventions.md (written out here,
 independently of ``lenscope.camera_models``) and a smooth Lambert-shaded HDR RGB with sensor noise. The
-files follow the scene directory layout of docs/architecture.md.
+files follow the scene directory layout of docs/architecture.md. With ``views=True`` a scene is of
+generation 1: each pose also gets direct views (two small pinholes and an equidistant 180-degree
+fisheye, seeded orientations, rays from ``lenscope.camera_models``' ``ray_grid``) and ``views.json``.
 """
 
 from __future__ import annotations
@@ -105,14 +107,14 @@ def yaw_pose(centre, yaw_deg: float) -> np.ndarray:
     return c2w
 
 
-def render_panorama(mesh: trimesh.Trimesh, face_solid: np.ndarray, c2w: np.ndarray, width: int, height: int,
+def _cast_and_shade(mesh: trimesh.Trimesh, face_solid: np.ndarray, c2w: np.ndarray, rays: np.ndarray,
                     rng: np.random.Generator, albedo: np.ndarray, light: np.ndarray):
-    """Ray cast one panorama: ``rgb (H,W,3) float32`` linear HDR, ``depth (H,W) float32`` radial metres
-    (0 where invalid), ``mask (H,W) bool``, ``rays (H,W,3) float32`` camera frame."""
+    """Ray cast unit rays ``(N, 3)`` (camera frame) from the centre of ``c2w`` and shade the hits:
+    ``rgb (N, 3) float64`` linear HDR with sensor noise, ``depth (N,)`` radial metres (0 where
+    invalid), ``mask (N,) bool`` (solid first hit)."""
     from lenscope.shards.raycast import EmbreeScene
 
-    rays = equirect_rays(width, height)
-    world = rays.reshape(-1, 3) @ c2w[:3, :3].T
+    world = rays @ c2w[:3, :3].T
     scene = EmbreeScene(mesh.vertices, mesh.faces)
     origin = np.broadcast_to(c2w[:3, 3], world.shape)
     tri, dist = scene.first_hit(origin, world)
@@ -132,9 +134,82 @@ def render_panorama(mesh: trimesh.Trimesh, face_solid: np.ndarray, c2w: np.ndarr
     rgb = np.where(hit[:, None], rgb, np.array([0.4, 0.6, 1.2]))  # sky beyond a miss
     rgb = np.where((hit & ~mask)[:, None], 0.5 * rgb + 0.3, rgb)  # glass: a veil
     rgb = rgb * (1.0 + rng.normal(0.0, 0.02, rgb.shape)) + rng.normal(0.0, 0.003, rgb.shape)
-    return (np.clip(rgb, 0, None).reshape(height, width, 3).astype(np.float32),
+    return np.clip(rgb, 0, None), depth, mask
+
+
+def render_panorama(mesh: trimesh.Trimesh, face_solid: np.ndarray, c2w: np.ndarray, width: int, height: int,
+                    rng: np.random.Generator, albedo: np.ndarray, light: np.ndarray):
+    """Ray cast one panorama: ``rgb (H,W,3) float32`` linear HDR, ``depth (H,W) float32`` radial metres
+    (0 where invalid), ``mask (H,W) bool``, ``rays (H,W,3) float32`` camera frame."""
+    rays = equirect_rays(width, height)
+    rgb, depth, mask = _cast_and_shade(mesh, face_solid, c2w, rays.reshape(-1, 3), rng, albedo, light)
+    return (rgb.reshape(height, width, 3).astype(np.float32),
             depth.reshape(height, width).astype(np.float32), mask.reshape(height, width),
             rays.astype(np.float32))
+
+
+def render_view(mesh: trimesh.Trimesh, face_solid: np.ndarray, c2w: np.ndarray, camera,
+                rng: np.random.Generator, albedo: np.ndarray, light: np.ndarray):
+    """Ray cast one direct view of ``camera`` (a ``lenscope.camera_models`` model) at the camera-to-world
+    ``c2w (4, 4)`` (world frame, metres), through every pixel centre the model has a ray for
+    (``ray_grid``): ``rgb (H,W,3) float32`` linear HDR, ``depth (H,W) float32`` radial metres,
+    ``mask (H,W) bool``, ``rays (H,W,3) float32`` (OpenCV camera frame); rgb, depth, mask and rays are
+    0 where the model has no ray (outside a fisheye's image circle)."""
+    grid, valid = camera.ray_grid()
+    h, w = valid.shape
+    rgb = np.zeros((h * w, 3))
+    depth = np.zeros(h * w)
+    mask = np.zeros(h * w, bool)
+    flat = valid.reshape(-1)
+    if flat.any():
+        rgb[flat], depth[flat], mask[flat] = _cast_and_shade(mesh, face_solid, np.asarray(c2w, np.float64),
+                                                             grid.reshape(-1, 3)[flat], rng, albedo, light)
+    return (rgb.reshape(h, w, 3).astype(np.float32), depth.reshape(h, w).astype(np.float32), mask.reshape(h, w),
+            np.asarray(grid, dtype=np.float32))
+
+
+def _axis_rotation(axis: int, deg: float) -> np.ndarray:
+    a = np.deg2rad(deg)
+    c, s = np.cos(a), np.sin(a)
+    i, j = [k for k in range(3) if k != axis]
+    r = np.eye(3)
+    r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
+    return r
+
+
+def view_cameras() -> list[tuple[str, str, object]]:
+    """The direct views of every pose of a synthetic generation-1 scene: ``(name, kind, camera)`` for
+    two pinholes (40x30 and 36x27 px, not multiples of 8) and an equidistant fisheye (``Fisheye624``,
+    all coefficients 0, 32x32 px, ``max_fov_deg`` 180)."""
+    from lenscope.camera_models import Fisheye624, Pinhole
+
+    return [("pinhole0", "pinhole", Pinhole.from_fov(80.0, 40, 30)),
+            ("pinhole1", "pinhole", Pinhole.from_fov(70.0, 36, 27)),
+            ("fisheye0", "fisheye", Fisheye624.from_fov(180.0, 32, 32))]
+
+
+def write_views(d: Path, poses: list[np.ndarray], mesh: trimesh.Trimesh, face_solid: np.ndarray,
+                albedo: np.ndarray, light: np.ndarray, seed: int, exr_compression: str) -> list[dict]:
+    """Render and write the direct views of every pose (``renders/<iiii>/views/<name>/`` with rgb.exr,
+    depth.exr, rays.exr, mask.png and camera.json) and ``views.json`` into scene directory ``d``;
+    returns the views.json entries. Each view is centred at its pose's centre, turned from the pose by a
+    seeded yaw (about the camera y axis) and pitch (about the camera x axis)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x76696577]))  # "view": apart from the panoramas
+    entries = []
+    for i, pose in enumerate(poses):
+        for name, kind, camera in view_cameras():
+            turn = _axis_rotation(1, float(rng.uniform(-180, 180))) @ _axis_rotation(0, float(rng.uniform(-30, 30)))
+            c2w = np.eye(4)
+            c2w[:3, :3] = pose[:3, :3] @ turn
+            c2w[:3, 3] = pose[:3, 3]
+            c2w = np.round(c2w, 12)
+            rgb, dep, mask, rays = render_view(mesh, face_solid, c2w, camera, rng, albedo, light)
+            vd = d / "renders" / f"{i:04d}" / "views" / name
+            write_render(vd, rgb, dep, mask, rays, exr_compression)
+            write_json(vd / "camera.json", {"camera": camera.to_dict(), "c2w": c2w.tolist()})
+            entries.append({"pose": i, "name": name, "kind": kind, "camera": camera.to_dict(), "c2w": c2w.tolist()})
+    write_json(d / "views.json", {"format": "lenscope.views", "version": 1, "views": entries})
+    return entries
 
 
 def write_mask_png(path: str | os.PathLike, mask: np.ndarray) -> None:
@@ -181,13 +256,15 @@ def _free_centres(rng: np.random.Generator, n: int, length: float, depth: float,
 
 def make_scene_dir(root: str | os.PathLike, name: str, *, width: int = 64, height: int = 32, n_poses: int = 3,
                    seed: int = 0, two_rooms: bool = False, rays_file: bool = True, camera: dict | None = None,
-                   covisibility: bool = True, exr_compression: str = "zip") -> Path:
+                   covisibility: bool = True, exr_compression: str = "zip", views: bool = False) -> Path:
     """Write a complete synthetic scene directory ``root/name`` and return its path.
 
     The scene is a furnished 6 x 4 m room, or with ``two_rooms`` an 8 x 4 m space split by a wall with a
     1.2 m doorway. Poses lie in free space with random yaw, drawn from ``numpy.random.default_rng``
     seeded by ``seed``. ``camera`` is the poses.json camera record (default
-    ``Equirectangular(width, height).to_dict()``).
+    ``Equirectangular(width, height).to_dict()``). With ``views`` the scene is of generation 1: every pose
+    also gets the direct views of :func:`view_cameras` (:func:`write_views`); the panoramas are the
+    same as without.
     """
     from lenscope.shards.covisibility import offline_covisibility
 
@@ -217,6 +294,8 @@ def make_scene_dir(root: str | os.PathLike, name: str, *, width: int = 64, heigh
     for i, c2w in enumerate(poses):
         rgb, dep, mask, rays = render_panorama(mesh, face_solid, c2w, width, height, rng, albedo, light)
         write_render(d / "renders" / f"{i:04d}", rgb, dep, mask, rays if rays_file else None, exr_compression)
+    if views:
+        write_views(d, [np.round(p, 12) for p in poses], mesh, face_solid, albedo, light, seed, exr_compression)
     if covisibility:
         np.save(d / "covisibility.npy", offline_covisibility(vertices, faces, face_solid, centres, seed=seed))
     write_json(d / "scene.json", {

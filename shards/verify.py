@@ -3,7 +3,10 @@
 Geometry checks: rays are unit length; depth is finite and > 0 where the mask is set and 0 elsewhere;
 pose rotations are orthonormal with determinant +1 and the last row is ``[0, 0, 0, 1]``; the
 covisibility matrix is ``(K, K)``, symmetric, in ``[0, 1]`` with ones on the diagonal; every level has
-the shape its factor gives.
+the shape its factor gives. Direct views (format version 3, generation-1 scenes): every view has the
+shape of its camera, its depth, mask and rays pass the same checks (rays only where the camera model
+has a ray; the mask is clear where it has none), its c2w is a rigid pose centred at its pose's centre,
+and the view covisibility is ``(V, V)``, symmetric, in ``[0, 1]`` with ones on the diagonal.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from lenscope.shards.reader import ShardReader
 
 RAY_NORM_TOL = 1e-4
 ROTATION_TOL = 1e-5
+#: largest distance (m) between a direct view's optical centre and its pose's centre
+CENTRE_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -66,18 +71,65 @@ def check_covisibility(cov: np.ndarray, k_count: int) -> str | None:
     return None
 
 
-def check_view(depth: np.ndarray, mask: np.ndarray, rays: np.ndarray | None) -> list[str]:
-    """Why one view's depth, mask and rays are inconsistent (empty if fine)."""
+def check_view(depth: np.ndarray, mask: np.ndarray, rays: np.ndarray | None,
+               valid: np.ndarray | None = None) -> list[str]:
+    """Why one view's depth, mask and rays are inconsistent (empty if fine). ``valid (H, W)`` bool, when
+    given, is where the camera model has a ray: rays are checked there only, and the mask must be clear
+    elsewhere."""
     out = []
     if not np.all(np.isfinite(depth[mask])) or np.any(depth[mask] <= 0):
         out.append("depth not finite and > 0 where the mask is set")
     if np.any(depth[~mask] != 0):
         out.append("depth not 0 where the mask is clear")
+    if valid is not None and np.any(mask & ~valid):
+        out.append("mask set where the camera has no ray")
     if rays is not None:
-        err = np.abs(np.linalg.norm(rays.astype(np.float64), axis=-1) - 1.0).max()
+        r = rays if valid is None else rays[valid]
+        err = np.abs(np.linalg.norm(r.astype(np.float64), axis=-1) - 1.0).max() if r.size else 0.0
         if not err <= RAY_NORM_TOL:
             out.append(f"rays not unit length (max error {err:.3g})")
     return out
+
+
+def _check_views(reader: ShardReader, scene: str, meta: dict) -> list[Problem]:
+    """The geometry of a scene's direct views and their covisibility (members already verified)."""
+    from lenscope.camera_models import camera_from_dict
+
+    url, probs = reader.url, []
+    views = meta.get("views", [])
+    meta_name = fmt.member_name(scene, "meta")
+    known = {(v["pose"], v["name"]) for v in views}
+    for e in reader.members(scene):
+        if e.get("view") is not None and (e["pose"], e["view"]) not in known:
+            probs.append(Problem(url, scene, e["name"], "member of a view that the metadata does not list"))
+    if not views:
+        return probs
+    why = check_covisibility(reader.view_covisibility(scene), len(views))
+    if why:
+        probs.append(Problem(url, scene, fmt.member_name(scene, "view_covisibility"), why))
+    for v in views:
+        depth_name = fmt.member_name(scene, "depth", v["pose"], 0, v["name"])
+        at = f"views[{v['index']}] ({v['name']} of pose {v['pose']})"
+        why = check_pose(np.asarray(v["c2w"]))
+        if why:
+            probs.append(Problem(url, scene, meta_name, f"{at}: {why}"))
+        elif np.abs(np.asarray(v["c2w"])[:3, 3] - np.asarray(meta["poses"][v["pose"]]["c2w"])[:3, 3]).max() > CENTRE_TOL:
+            probs.append(Problem(url, scene, meta_name, f"{at}: optical centre is not its pose's centre"))
+        try:
+            cam = camera_from_dict(v["camera"])
+        except ValueError as exc:
+            probs.append(Problem(url, scene, meta_name, f"{at}: not a camera record ({exc})"))
+            continue
+        if (cam.width, cam.height) != (v["width"], v["height"]):
+            probs.append(Problem(url, scene, meta_name, f"{at}: {v['width']}x{v['height']}, its camera is {cam.width}x{cam.height}"))
+        got = reader.read_views(scene, [v["index"]], ("depth", "mask", "rays"))
+        depth, mask, rays = got["depth"][0], got["mask"][0], got["rays"][0]
+        if depth.shape != (cam.height, cam.width) or mask.shape != depth.shape or rays.shape != (*depth.shape, 3):
+            probs.append(Problem(url, scene, depth_name, f"shape {depth.shape}, its camera needs {(cam.height, cam.width)}"))
+            continue
+        for why in check_view(depth, mask, rays, cam.ray_grid()[1]):
+            probs.append(Problem(url, scene, depth_name, why))
+    return probs
 
 
 def _check_tar_layout(reader: ShardReader) -> list[Problem]:
@@ -114,6 +166,7 @@ def verify_shard(path: str | os.PathLike, geometry: bool = True,
         try:
             meta = reader.metadata(scene)
             cov = reader.covisibility(scene)
+            reader.view_covisibility(scene)
             reader.verify_members(scene)
         except IntegrityError as exc:
             probs.append(Problem(url, scene, None, str(exc)))
@@ -139,4 +192,8 @@ def verify_shard(path: str | os.PathLike, geometry: bool = True,
                     probs.append(Problem(url, scene, fmt.member_name(scene, "depth", p, lv), why))
             if progress:
                 progress()
+        try:
+            probs += _check_views(reader, scene, meta)
+        except IntegrityError as exc:
+            probs.append(Problem(url, scene, None, str(exc)))
     return probs

@@ -1,10 +1,11 @@
 """Pack rendered scene directories into a shard (format: docs/shard_format.md).
 
 A scene directory (docs/architecture.md) holds ``poses.json``, ``renders/<iiii>/{rgb,depth,rays}.exr``
-and ``mask.png``, ``covisibility.npy`` and optionally ``scene.json``, ``manifest.json`` and ``mesh.npz``.
-The writer streams one pose at a time, so memory stays at a few poses whatever the scene size; it is
-atomic (the shard and its sidecar index appear under their final names only when complete) and
-deterministic (same inputs and software versions, same bytes). A full-resolution source EXR that already
+and ``mask.png``, ``covisibility.npy`` and optionally ``scene.json``, ``manifest.json`` and ``mesh.npz``;
+a generation-1 scene also has ``views.json`` and its direct views in ``renders/<iiii>/views/<name>/``.
+The writer streams one pose (or one view) at a time, so memory stays at a few poses whatever the scene
+size; it is atomic (the shard and its sidecar index appear under their final names only when complete)
+and deterministic (same inputs and software versions, same bytes). A full-resolution source EXR that already
 has the shard's compression, channels and dtype is copied into the shard as it is (after a full decode
 that validates it and feeds the low-resolution levels); any other is re-encoded.
 """
@@ -17,8 +18,8 @@ import logging
 import os
 import re
 import tempfile
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,13 @@ log = logging.getLogger(__name__)
 
 #: largest deviation (per component) between a stored ray and the analytic model to call it analytic
 RAY_TOLERANCE = 1e-6
+#: views.json: format tag and version
+VIEWS_FORMAT = "lenscope.views"
+VIEWS_VERSION = 1
+#: largest distance (m) between a direct view's optical centre and its pose's centre
+VIEW_CENTRE_TOLERANCE = 1e-6
+#: largest difference between the c2w of a view's camera.json and its views.json entry
+VIEW_C2W_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -65,27 +73,44 @@ def _load_json(path: Path, required: bool) -> dict | None:
         raise UserError(f"{path}: not readable JSON ({exc})") from None
 
 
-def _camera_model(record: dict, where: Path):
+def _camera_model(record: dict, where: Path, field_name: str = "camera"):
     from lenscope.camera_models import camera_from_dict
 
     try:
         return camera_from_dict(record)
     except Exception as exc:  # noqa: BLE001 - any malformed record is a user error here
-        raise UserError(f"{where}: field 'camera': not a camera record ({exc})") from None
+        raise UserError(f"{where}: field {field_name!r}: not a camera record ({exc})") from None
 
 
 def _is_equirectangular(cam) -> bool:
     return type(cam).__name__ == "Equirectangular"
 
 
-def _read_mask(path: Path, shape: tuple[int, int]) -> np.ndarray:
-    from PIL import Image
-
+def _read_source(path: Path, seen: dict[Path, str] | None = None) -> bytes:
+    """A source file's bytes. With ``seen``, the file's checksum is recorded on its first read and must
+    be the same on every later one (the writer reads some sources in more than one pass)."""
     try:
-        with Image.open(path) as im:
-            arr = np.asarray(im)
+        data = path.read_bytes()
     except FileNotFoundError:
         raise UserError(f"{path}: missing") from None
+    except OSError as exc:
+        raise UserError(f"{path}: not readable ({exc})") from None
+    if seen is not None:
+        digest = fmt.checksum(data)
+        if seen.setdefault(path, digest) != digest:
+            raise UserError(f"{path}: changed while the shard was being written")
+    return data
+
+
+def _read_mask(path: Path, shape: tuple[int, int], seen: dict[Path, str] | None = None) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    data = _read_source(path, seen)
+    try:
+        with Image.open(io.BytesIO(data)) as im:
+            arr = np.asarray(im)
     except OSError as exc:
         raise UserError(f"{path}: not a readable PNG ({exc})") from None
     if arr.ndim == 3:
@@ -95,15 +120,13 @@ def _read_mask(path: Path, shape: tuple[int, int]) -> np.ndarray:
     return arr > 127 if arr.dtype == np.uint8 else arr > 0.5
 
 
-def _load_source_exr(path: Path, kind: str, shape: tuple[int, int]) -> tuple[list[np.ndarray], bytes | None]:
+def _load_source_exr(path: Path, kind: str, shape: tuple[int, int],
+                     seen: dict[Path, str] | None = None) -> tuple[list[np.ndarray], bytes | None]:
     """A source image of ``kind`` (rgb, depth, rays), decoded and checked (shape, channels): its channels
     in array order, each ``(H, W)`` in the shard's dtype; and the file's bytes when the shard can store
     them as they are: one scanline part, exactly the kind's channels, all in the kind's dtype,
-    unsubsampled, compressed with the shard's codec."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise UserError(f"{path}: missing") from None
+    unsubsampled, compressed with the shard's codec. ``seen``: see :func:`_read_source`."""
+    data = _read_source(path, seen)
     names = list(fmt.EXR_CHANNELS[kind])
     ch, info = decode_exr(data, names, label=str(path))
     for c in names:
@@ -118,6 +141,15 @@ def _load_source_exr(path: Path, kind: str, shape: tuple[int, int]) -> tuple[lis
 
 def _stack(channels: list[np.ndarray]) -> np.ndarray:
     return channels[0] if len(channels) == 1 else np.stack(channels, axis=-1)
+
+
+def _level0_member(kind: str, shape: tuple[int, int], value, src: bytes | None) -> tuple[fmt.Encoded, bool]:
+    """A full-resolution image member of ``kind`` and image shape ``(H, W)``, and whether it is copied: a
+    conforming source's own bytes ``src`` (:func:`_load_source_exr`) when there are any, else ``value``
+    (the decoded channels of rgb, the array of the other kinds) encoded with the shard's codec."""
+    if src is not None:
+        return fmt.exr_member(kind, shape, src), True
+    return fmt.encode_member(kind, _stack(value) if kind == "rgb" else value), False
 
 
 def _floorplan(mesh_path: Path, height: float) -> np.ndarray | None:
@@ -170,15 +202,25 @@ class _SceneWriter:
     def add(self, kind: str, value, pose: int | None = None, level: int = 0) -> None:
         self.add_encoded(kind, fmt.encode_member(kind, value), pose, level)
 
-    def add_encoded(self, kind: str, enc: fmt.Encoded, pose: int | None, level: int, data: bytes | None = None) -> None:
+    def add_encoded(self, kind: str, enc: fmt.Encoded, pose: int | None, level: int, data: bytes | None = None,
+                    view: str | None = None) -> None:
         data = enc.data if data is None else data
-        name = fmt.member_name(self.key, kind, pose, level)
+        name = fmt.member_name(self.key, kind, pose, level, view)
         offset = self.tar.add(name, data)
-        entry = {"name": name, "scene": self.key, "kind": kind, "pose": pose, "level": level,
+        entry = {"name": name, "scene": self.key, "kind": kind, "pose": pose, "level": level, "view": view,
                  "offset": offset, "length": len(data), "codec": enc.codec,
                  fmt.CHECKSUM: fmt.checksum(data), "shape": enc.shape, "dtype": enc.dtype}
         entry.update(enc.extra)
         self.entries.append(entry)
+
+    def add_level0(self, kind: str, enc: fmt.Encoded, pose: int, copied: bool, data: bytes | None = None,
+                   view: str | None = None) -> None:
+        """A full-resolution member, counted as copied from its source or (an EXR) re-encoded."""
+        if copied:
+            self.copied += 1
+        elif enc.codec == "exr":
+            self.encoded += 1
+        self.add_encoded(kind, enc, pose, 0, data, view)
 
 
 def _read_poses(scene_dir: Path) -> tuple[dict, list[dict]]:
@@ -229,8 +271,8 @@ def _rays_are_analytic(cam, render_dirs: list[Path], shape: tuple[int, int]) -> 
                 for c, g in zip("XYZ", grid):  # channel by channel: no (H, W, 3) stack of the file
                     if ch[c].shape != shape:
                         raise UserError(f"{path}: channel {c} has shape {ch[c].shape}, expected {shape}")
-                    max_err = max(max_err, float(np.abs(ch[c] - g).max()))
-                if max_err > RAY_TOLERANCE:
+                    max_err = float(np.maximum(max_err, np.abs(ch[c] - g).max()))  # a NaN propagates
+                if not max_err <= RAY_TOLERANCE:
                     analytic = False
                     break
     if not analytic:
@@ -268,13 +310,13 @@ def _write_renders(sw: _SceneWriter, render_dirs: list[Path], shape: tuple[int, 
                                      ("rays", rays, rays_src)):
                 if value is None:
                     continue
-                if src is not None:
-                    full_members.append((p, kind, d / f"{kind}.exr", fmt.exr_member(kind, shape), fmt.checksum(src)))
+                enc, copied = _level0_member(kind, shape, value, src)
+                if copied:
+                    full_members.append((p, kind, d / f"{kind}.exr", replace(enc, data=b""), fmt.checksum(src)))
                     continue
-                enc = fmt.encode_member(kind, _stack(value) if kind == "rgb" else value)
                 path = Path(tmp) / f"{p:06d}.{kind}"
                 path.write_bytes(enc.data)
-                full_members.append((p, kind, path, fmt.Encoded(b"", enc.codec, enc.shape, enc.dtype, enc.extra), None))
+                full_members.append((p, kind, path, replace(enc, data=b""), None))
             del rgb, depth, mask, rays, rgb_src, depth_src, rays_src
             if progress:
                 progress()
@@ -287,13 +329,167 @@ def _write_renders(sw: _SceneWriter, render_dirs: list[Path], shape: tuple[int, 
                     sw.add("rays", r_l, p, lv)
         for p, kind, path, enc, seen in full_members:
             data = path.read_bytes()
-            if seen is not None:
-                if fmt.checksum(data) != seen:
-                    raise UserError(f"{path}: changed while the shard was being written")
-                sw.copied += 1
-            elif enc.codec == "exr":
-                sw.encoded += 1
-            sw.add_encoded(kind, enc, p, 0, data=data)
+            if seen is not None and fmt.checksum(data) != seen:
+                raise UserError(f"{path}: changed while the shard was being written")
+            sw.add_level0(kind, enc, p, seen is not None, data=data)
+
+
+# ------------------------------------------------------------------------------ direct views
+@dataclass
+class _View:
+    """One direct view of a generation-1 scene: its views.json entry, checked against its camera.json."""
+
+    index: int  #: position in views.json (the row of the view covisibility)
+    pose: int  #: position of its pose in the scene's pose list
+    name: str
+    kind: str
+    record: dict  #: the camera record, as in views.json
+    camera: object  #: the camera model (lenscope.camera_models)
+    c2w: np.ndarray  #: (4, 4) camera-to-world, world frame, metres
+    directory: Path
+    analytic: bool = True
+    max_err: float = 0.0
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """The image shape ``(H, W)`` of the view's camera."""
+        return int(self.camera.height), int(self.camera.width)
+
+
+def _finite_4x4(value, where: str) -> np.ndarray:
+    try:
+        c2w = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        c2w = np.zeros(0)
+    if c2w.shape != (4, 4) or not np.all(np.isfinite(c2w)):
+        raise UserError(f"{where} must be a finite 4x4 matrix")
+    return c2w
+
+
+def _read_views(scene_dir: Path, poses: list[dict]) -> list[_View] | None:
+    """views.json (None when the scene has none: generation 2), each view checked: its pose, name, kind,
+    camera record and c2w (centre at its pose's centre), views grouped by pose ascending, and its
+    camera.json identical to the entry. Raises UserError naming the file at fault."""
+    where = scene_dir / "views.json"
+    doc = _load_json(where, required=False)
+    if doc is None:
+        return None
+    if not isinstance(doc, dict) or doc.get("format") != VIEWS_FORMAT or doc.get("version") != VIEWS_VERSION \
+            or not isinstance(doc.get("views"), list):
+        raise UserError(f"{where}: expected {{'format': {VIEWS_FORMAT!r}, 'version': {VIEWS_VERSION}, 'views': [...]}}")
+    position = {p["index"]: i for i, p in enumerate(poses)}
+    views: list[_View] = []
+    for i, v in enumerate(doc["views"]):
+        at = f"{where}: views[{i}]"
+        if not isinstance(v, dict):
+            raise UserError(f"{at}: not an object")
+        pose = v.get("pose")
+        if isinstance(pose, bool) or not isinstance(pose, int) or pose not in position:
+            raise UserError(f"{at}.pose: {pose!r} is not a pose index of poses.json")
+        try:
+            name = fmt.check_view_name(v.get("name"))
+        except ValueError as exc:
+            raise UserError(f"{at}.name: {exc}") from None
+        kind = v.get("kind")
+        if kind not in fmt.VIEW_KINDS:
+            raise UserError(f"{at}.kind: {kind!r}, expected one of {sorted(fmt.VIEW_KINDS)}")
+        record = v.get("camera")
+        camera = _camera_model(record, where, f"views[{i}].camera")
+        if camera.model_name != fmt.VIEW_KINDS[kind]:
+            raise UserError(f"{at}.camera: model {camera.model_name!r}, a {kind} view needs {fmt.VIEW_KINDS[kind]!r}")
+        c2w = _finite_4x4(v.get("c2w"), f"{at}.c2w")
+        centre = np.asarray(poses[position[pose]]["c2w"])[:3, 3]
+        if np.abs(c2w[:3, 3] - centre).max() > VIEW_CENTRE_TOLERANCE:
+            raise UserError(f"{at}.c2w: optical centre {c2w[:3, 3].tolist()} is not its pose's centre {centre.tolist()}")
+        if views and position[pose] < views[-1].pose:
+            raise UserError(f"{at}.pose: views must be grouped by pose ascending ({pose} after a later pose)")
+        if any(w.pose == position[pose] and w.name == name for w in views):
+            raise UserError(f"{at}.name: {name!r} appears twice for pose {pose}")
+        d = scene_dir / "renders" / f"{pose:04d}" / "views" / name
+        views.append(_View(i, position[pose], name, kind, record, camera, c2w, d))
+        _check_camera_json(views[-1])
+    return views
+
+
+def _check_camera_json(view: _View) -> None:
+    """The view's camera.json must hold the camera and c2w of its views.json entry."""
+    where = view.directory / "camera.json"
+    doc = _load_json(where, required=True)
+    if not isinstance(doc, dict) or "camera" not in doc or "c2w" not in doc:
+        raise UserError(f"{where}: needs fields 'camera' and 'c2w'")
+    if _camera_model(doc["camera"], where) != view.camera:
+        raise UserError(f"{where}: field 'camera' differs from views.json (view {view.name} of pose {view.pose})")
+    c2w = _finite_4x4(doc["c2w"], f"{where}: field 'c2w'")
+    if np.abs(c2w - view.c2w).max() > VIEW_C2W_TOLERANCE:
+        raise UserError(f"{where}: field 'c2w' differs from views.json (view {view.name} of pose {view.pose})")
+
+
+def _view_rays(view: _View, seen: dict[Path, str]) -> np.ndarray:
+    """The rays ``(H, W, 3)`` float32 the shard gives the view (camera frame): its camera model's
+    (``ray_grid``, as the reader computes them) when rays.exr is absent or equals the model to
+    RAY_TOLERANCE where the model's grid is valid; else the file's. Sets ``view.analytic`` and
+    ``view.max_err``."""
+    grid, valid = view.camera.ray_grid()
+    path = view.directory / "rays.exr"
+    view.analytic, view.max_err = True, 0.0
+    if path.exists():
+        channels, _ = _load_source_exr(path, "rays", view.shape, seen)
+        if valid.any():
+            for c, ch in enumerate(channels):  # np.maximum: a NaN in the file makes the rays stored
+                view.max_err = float(np.maximum(view.max_err, np.abs(ch[valid] - grid[..., c][valid]).max()))
+        if not view.max_err <= RAY_TOLERANCE:
+            view.analytic = False
+            return _stack(channels)
+    return np.asarray(grid, dtype=np.float32)
+
+
+def _view_depth_mask(view: _View, seen: dict[Path, str]) -> tuple[np.ndarray, np.ndarray]:
+    (depth,), _ = _load_source_exr(view.directory / "depth.exr", "depth", view.shape, seen)
+    return depth, _read_mask(view.directory / "mask.png", view.shape, seen)
+
+
+def _scan_views(views: list[_View], seed: int, seen: dict[Path, str]) -> np.ndarray:
+    """The views' ``(V, V)`` covisibility (:func:`lenscope.shards.covisibility.view_covisibility`) in two
+    passes over the files, one view's arrays at a time: first each view's sampled world points (and its
+    rays' analytic check), then each view's depth and mask against the points of all views."""
+    from lenscope.shards.covisibility import sample_view_points, view_covisibility_from_points
+
+    points = []
+    for v in views:
+        rays = _view_rays(v, seen)
+        depth, mask = _view_depth_mask(v, seen)
+        points.append(sample_view_points(depth, mask, rays, v.c2w, v.index, seed=seed))
+        del rays, depth, mask
+
+    def targets() -> Iterator[tuple]:
+        for v in views:
+            yield (*_view_depth_mask(v, seen), v.c2w, v.camera)
+
+    return view_covisibility_from_points(points, targets())
+
+
+def _write_views(sw: _SceneWriter, views: list[_View], seen: dict[Path, str]) -> None:
+    """Every view's level-0 members (rgb, depth, mask, and rays when not analytic), one view at a time;
+    conforming source EXRs are copied as they are (:func:`_level0_member`)."""
+    for v in views:
+        d = v.directory
+        rgb, rgb_src = _load_source_exr(d / "rgb.exr", "rgb", v.shape)
+        (depth,), depth_src = _load_source_exr(d / "depth.exr", "depth", v.shape, seen)
+        mask = _read_mask(d / "mask.png", v.shape, seen)
+        rays, rays_src = (None, None) if v.analytic else _load_source_exr(d / "rays.exr", "rays", v.shape, seen)
+        for kind, value, src in (("rgb", rgb, rgb_src), ("depth", depth, depth_src), ("mask", mask, None),
+                                 ("rays", None if rays is None else _stack(rays), rays_src)):
+            if value is None:
+                continue
+            enc, copied = _level0_member(kind, v.shape, value, src)
+            sw.add_level0(kind, enc, v.pose, copied, view=v.name)
+        del rgb, depth, mask, rays, rgb_src, depth_src, rays_src
+
+
+def _view_meta(v: _View) -> dict:
+    return {"index": v.index, "pose": v.pose, "name": v.name, "kind": v.kind, "camera": v.record,
+            "c2w": v.c2w.tolist(), "width": v.shape[1], "height": v.shape[0], "rays_analytic": v.analytic,
+            "rays_max_abs_error": v.max_err if v.analytic else None}
 
 
 def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[[], None] | None) -> _SceneWriter:
@@ -308,6 +504,9 @@ def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[
     cov = _load_covisibility(scene_dir, poses, int(spec.get("seed", 0) or 0))
     render_dirs = [scene_dir / "renders" / f"{p['index']:04d}" for p in poses]
     analytic, max_err = _rays_are_analytic(cam, render_dirs, (height, width))
+    views = _read_views(scene_dir, poses)
+    seen: dict[Path, str] = {}  # checksums of the view sources read in more than one pass
+    view_cov = _scan_views(views, int(spec.get("seed", 0) or 0), seen) if views else None
     centre_z = float(np.mean([p["c2w"][2][3] for p in poses]))
     plan = _floorplan(scene_dir / "mesh.npz", centre_z)
     meta = {
@@ -324,15 +523,21 @@ def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[
                    for lv, f in sorted(fmt.LEVEL_FACTORS.items())],
         "reductions": fmt.REDUCTIONS,
         "floorplan": None if plan is None else {"z": round(centre_z, 6), "segments": int(plan.shape[0])},
+        "generation": 2 if views is None else 1,
+        "views": [_view_meta(v) for v in views or []],
         "writer": {"lenscope": lenscope.__version__, "exr_compression": fmt.EXR_COMPRESSION},
         "spec": spec, "scene_manifest": manifest,
     }
     sw = _SceneWriter(tar, key)
     sw.add("meta", meta)
     sw.add("covisibility", cov)
+    if view_cov is not None:
+        sw.add("view_covisibility", view_cov)
     if plan is not None:
         sw.add("floorplan", plan)
     _write_renders(sw, render_dirs, (height, width), analytic, progress)
+    if views:
+        _write_views(sw, views, seen)
     return sw
 
 

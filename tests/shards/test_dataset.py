@@ -105,7 +105,8 @@ def test_a_config_picks_a_split(folder, tmp_path):
     shutil.copytree(folder, edited)
     doc["splits"] = {"train": ["scene-a", "scene-b"], "val": [], "test": ["scene-c"]}
     (edited / "splits.json").write_text(json.dumps(doc))
-    assert _keys(resolve(str(edited), split="train")) == ["scene-a", "scene-b"]
+    # in the dataset's scene order (shards sorted by index digest), not the list's
+    assert _keys(resolve(str(edited), split="train")) == [k for k in _keys(resolve(str(edited))) if k != "scene-c"]
     with pytest.raises(UserError, match="'val' split"):
         resolve(str(edited), split="val")
 

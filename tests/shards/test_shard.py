@@ -174,3 +174,19 @@ def test_reader_pickles_for_worker_processes(shard_path) -> None:
     got = clone.read("scene-a", [1], ("depth", "mask"))
     np.testing.assert_array_equal(got["depth"], ref["depth"])
     assert clone.scenes() == r.scenes() and len(clone.cache) == 2
+
+
+def test_a_nan_ray_is_never_called_analytic(tmp_path):
+    from lenscope.shards.exr import read_exr, write_exr
+    from lenscope.shards.synthetic import make_scene_dir
+    from lenscope.shards.writer import write_shard
+    from lenscope.shards.reader import ShardReader
+
+    d = make_scene_dir(tmp_path, "nan", width=64, height=32, n_poses=2)
+    path = d / "renders" / "0001" / "rays.exr"
+    ch = read_exr(path)
+    ch["Y"][5, 7] = float("nan")
+    write_exr(path, ch)
+    write_shard([d], tmp_path / "nan.tar")
+    with ShardReader(tmp_path / "nan.tar") as r:
+        assert r.metadata("nan")["rays"]["analytic"] is False
