@@ -11,14 +11,14 @@ SEEDS  ?= 0-3
 CONFIG ?=
 
 .PHONY: setup assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
-        bench-render bench-shards bench-tuples bench-train bench-memory bench-gpu clean help
+        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-gpu clean help
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
 	@echo "make assets                fetch the CC0 asset library (part of setup)"
 	@echo "make test                  run the whole test suite"
-	@echo "make scene SEED=n [PRESET=test|preview|final] [DENSITY=sparse|dense] [CONFIG=scene.toml]"
-	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml]"
+	@echo "make scene SEED=n [PRESET=test|preview|final|gen1] [DENSITY=sparse|dense] [CONFIG=scene.toml] [GENERATION=1|2]"
+	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make pipeline-check        the paper's reproducibility check at a CPU-sized preset"
 	@echo "make addon                 build the Blender extension zip into dist/"
 	@echo "make bench                 every CPU benchmark; numbers go to docs/performance.md"
@@ -41,10 +41,10 @@ test:
 	$(BIN)/pytest -q tests
 
 scene:
-	$(BIN)/lenscope scene --seed $(SEED) --preset $(PRESET) --density $(DENSITY) --out $(OUT) $(if $(CONFIG),--config $(CONFIG))
+	$(BIN)/lenscope scene --seed $(SEED) --preset $(PRESET) --density $(DENSITY) --out $(OUT) $(if $(CONFIG),--config $(CONFIG)) $(if $(GENERATION),--generation $(GENERATION))
 
 farm:
-	$(BIN)/lenscope farm --seeds $(SEEDS) --preset $(PRESET) --density $(DENSITY) --out $(OUT) $(if $(CONFIG),--config $(CONFIG))
+	$(BIN)/lenscope farm --seeds $(SEEDS) --preset $(PRESET) --density $(DENSITY) --out $(OUT) $(if $(CONFIG),--config $(CONFIG)) $(if $(GENERATION),--generation $(GENERATION))
 
 pipeline-check:
 	$(BIN)/pytest -q tests/test_pipeline_check.py
@@ -52,7 +52,7 @@ pipeline-check:
 addon:
 	$(PY) -m lenscope.blender_addon.build --out dist
 
-bench: bench-cameras bench-scene bench-render bench-shards bench-tuples bench-train bench-memory
+bench: bench-cameras bench-scene bench-render bench-packs bench-shards bench-tuples bench-train bench-memory
 
 bench-cameras:
 	$(PY) benchmarks/bench_cameras.py
@@ -60,6 +60,8 @@ bench-scene:
 	$(PY) benchmarks/bench_scene.py
 bench-render:
 	$(PY) benchmarks/bench_render.py
+bench-packs:
+	$(PY) benchmarks/bench_packs.py
 bench-shards:
 	$(PY) benchmarks/bench_shards.py
 bench-tuples:

@@ -29,8 +29,8 @@ from . import preferences, runner
 COLLECTION = "Lenscope"
 POSES_COLLECTION = "Lenscope Poses"
 #: pipeline steps behind each button (generator/pipeline.py STEPS)
-GENERATE_STEPS = ("spec", "mesh", "poses", "plan", "blend")
-RENDER_STEPS = ("groundtruth", "render", "preview")
+GENERATE_STEPS = ("spec", "mesh", "poses", "views", "plan", "blend")
+RENDER_STEPS = ("groundtruth", "render", "preview", "contact")
 SHARD_STEPS = ("covisibility", "manifest", "shard")
 DEFAULT_OUT = "//lenscope_out"
 #: environment variable that sets the output folder when there are no add-on preferences (tests)
@@ -96,7 +96,8 @@ def make_job(context: bpy.types.Context):
 
     s = context.scene.lenscope
     job = pipeline.make_job(int(s.seed), density=s.density, preset=s.preset, out=output_root(context),
-                            device=render_device(context), config=scene_config(s.density, s.rooms, s.use_textures))
+                            device=render_device(context), config=scene_config(s.density, s.rooms, s.use_textures),
+                            generation=int(s.generation))
     return dataclasses.replace(job, texture_root=texture_root(context))
 
 
@@ -437,7 +438,8 @@ class LENSCOPE_OT_render_poses(bpy.types.Operator):
         config_path = folder / ".work" / "addon_config.json"
         write_json(config_path, job.config.to_dict())
         cmd = runner.scene_command(job.seed, density=job.density, preset=job.preset, out=job.out,
-                                   device=job.settings.device, steps=RENDER_STEPS, config=config_path)
+                                   device=job.settings.device, steps=RENDER_STEPS, config=config_path,
+                                   generation=job.generation)
         context.scene.lenscope.render_progress = 0.0
         _active_render = runner.ChildProcess(cmd, folder / ".logs" / "addon_render.log", env=child_env())
         return _active_render

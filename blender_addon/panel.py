@@ -22,6 +22,7 @@ class LENSCOPE_PT_main(bpy.types.Panel):
         row.operator("lenscope.reroll", text="", icon="FILE_REFRESH")
         layout.prop(s, "density")
         layout.prop(s, "rooms")
+        layout.prop(s, "generation")
         layout.prop(s, "use_textures")
         row = layout.row()
         row.enabled = s.use_textures

@@ -17,7 +17,13 @@ class LenscopeSettings(bpy.types.PropertyGroup):
     preset: bpy.props.EnumProperty(name="Preset", default="preview", items=[
         ("test", "Test", "64x32 at 4 samples"),
         ("preview", "Preview", "768x384 at 16 samples, denoised"),
-        ("final", "Final", "3072x1536 at 128 samples")])
+        ("final", "Final", "3072x1536, adaptive sampling to 16 samples + OpenImageDenoise"),
+        ("final-plain", "Final (plain)", "3072x1536 at 128 samples, no denoiser"),
+        ("gen1", "Gen1", "2160x1080, adaptive sampling to 8 samples + OpenImageDenoise"),
+        ("gen1-plain", "Gen1 (plain)", "2160x1080 at 64 samples, no denoiser")])
+    generation: bpy.props.EnumProperty(name="Generation", default="2", items=[
+        ("2", "Panoramas", "Second generation: one panorama per pose"),
+        ("1", "Render packs", "First generation: per pose the panorama, five pinhole and two fisheye views")])
     use_textures: bpy.props.BoolProperty(name="Textures", default=True,
                                          description="CC0 photo textures on texturable materials: the texture "
                                                      "folder's sets, else the asset library's catalog textures "

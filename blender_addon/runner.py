@@ -97,10 +97,11 @@ def child_pythonpath(paths: Iterable[str], exclude: Sequence[str] = ()) -> str:
 
 def scene_command(seed: int, *, density: str, preset: str, out: str | os.PathLike, device: str,
                   steps: Sequence[str], config: str | os.PathLike | None = None,
-                  python: str | None = None) -> list[str]:
+                  python: str | None = None, generation: int = 2) -> list[str]:
     """The ``python -m lenscope scene`` command line that runs ``steps`` of one scene."""
     cmd = [python or sys.executable, "-m", "lenscope", "scene", "--seed", str(int(seed)), "--density", density,
-           "--preset", preset, "--out", str(out), "--device", device, "--steps", ",".join(steps)]
+           "--preset", preset, "--out", str(out), "--device", device, "--steps", ",".join(steps),
+           "--generation", str(int(generation))]
     if config is not None:
         cmd += ["--config", str(config)]
     return cmd

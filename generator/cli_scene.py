@@ -22,6 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="out", help="output root; the scene goes to OUT/scenes/SEED (default out)")
     parser.add_argument("--device", default="auto", help=f"Cycles device: {', '.join(DEVICES)} (default auto)")
     parser.add_argument("--config", default=None, help="SceneConfig file (.toml, .yaml or .json)")
+    parser.add_argument("--generation", type=int, default=2,
+                        help="2: panoramas only (default); 1: panoramas plus direct pinhole and fisheye views")
     parser.add_argument("--steps", default=None,
                         help="comma-separated subset of the steps (default all; see docs/rendering.md)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -67,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     output_dir(args.out)
     steps = parse_steps(args.steps)
     job = make_job(args.seed, density=args.density, preset=args.preset, out=args.out, device=args.device,
-                   config=scene_config(args.config))
+                   config=scene_config(args.config), generation=args.generation)
     output_dir(job.scene_dir)
     t0 = time.perf_counter()
     results = run_scene(job, steps, show=not args.quiet)

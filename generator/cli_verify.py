@@ -36,16 +36,18 @@ CATEGORIES: dict[str, tuple[str, ...]] = {
     "spec": ("scene.json",),
     "meshes": ("mesh.npz",),
     "poses": ("poses.json",),
-    "depth": ("renders/*/depth.exr",),
-    "rays": ("renders/*/rays.exr",),
-    "masks": ("renders/*/mask.png",),
+    "views": ("views.json", "renders/*/views/*/camera.json"),
+    "depth": ("renders/*/depth.exr", "renders/*/views/*/depth.exr"),
+    "rays": ("renders/*/rays.exr", "renders/*/views/*/rays.exr"),
+    "masks": ("renders/*/mask.png", "renders/*/views/*/mask.png"),
     "covisibility": ("covisibility.npy",),
-    "rgb": ("renders/*/rgb.exr",),
+    "rgb": ("renders/*/rgb.exr", "renders/*/views/*/rgb.exr"),
     "preview": ("preview.png",),
+    "contact": ("contact.png",),
     "plan": ("plan.png",),
     "blend": ("scene.blend",),
 }
-IMAGES = ("rgb", "preview")
+IMAGES = ("rgb", "preview", "contact")
 INFO = ("plan", "blend")
 
 
@@ -89,6 +91,8 @@ def compare_scenes(original: Path, regenerated: Path, same_renderer: bool) -> li
     rows = []
     for cat, patterns in CATEGORIES.items():
         rels = sorted({r for r in set(ref) | set(new) if any(fnmatch.fnmatch(r, p) for p in patterns)})
+        if not rels and cat in ("views", "contact"):
+            continue  # a second-generation scene has no direct views
         same = 0
         missing = []
         worst = float("inf")
@@ -122,6 +126,7 @@ def _job_from_manifest(seed: int, man: dict, path: Path, out: Path) -> SceneJob:
     from lenscope.generator.pipeline import SceneJob
     from lenscope.generator.poses import PoseConfig
     from lenscope.generator.presets import RenderSettings
+    from lenscope.generator.views import ViewConfig
 
     for key, kind in (("outputs", dict), ("density", str), ("preset", str), ("settings", dict),
                       ("poses_config", dict), ("scene_config", dict), ("device", str), ("blender_version", str)):
@@ -134,10 +139,17 @@ def _job_from_manifest(seed: int, man: dict, path: Path, out: Path) -> SceneJob:
             fields[key] = cls(**man[key])
         except (TypeError, ValueError, UserError) as exc:
             raise UserError(f"{path}: {key}: {exc}") from None
+    generation = man.get("generation", 2)
+    if generation not in (1, 2) or (generation == 1 and not isinstance(man.get("views_config"), dict)):
+        raise UserError(f"{path}: generation: expected 2, or 1 with a views_config table")
+    try:
+        views = ViewConfig.from_dict(man["views_config"]) if generation == 1 else None
+    except (TypeError, ValueError, UserError) as exc:
+        raise UserError(f"{path}: views_config: {exc}") from None
     return SceneJob(seed=seed, density=man["density"], preset=man["preset"], settings=fields["settings"],
                     poses=fields["poses_config"], config=SceneConfig.from_dict(man["scene_config"],
                                                                             source=f"{path}: scene_config"),
-                    out=out)
+                    out=out, generation=generation, views=views)
 
 
 def assets_row(scene_dir: Path, config) -> Row | None:
@@ -169,7 +181,7 @@ def verify_scene(seed: int, out: str | Path = "out", *, workdir: str | Path | No
     second verify against the same ``workdir`` reuses what verifies there).
     """
     from lenscope.generator.manifest import check_outputs, load_manifest
-    from lenscope.generator.pipeline import run_scene
+    from lenscope.generator.pipeline import STEPS, run_scene
     from lenscope.generator.seeding import check_seed
 
     seed = check_seed(seed)
@@ -191,8 +203,7 @@ def verify_scene(seed: int, out: str | Path = "out", *, workdir: str | Path | No
     with tempfile.TemporaryDirectory(prefix="lenscope-verify-") as tmp:
         job = _job_from_manifest(seed, man, original / "manifest.json",
                                  Path(str(workdir) if workdir is not None else tmp))
-        run_scene(job, [s for s in ("spec", "mesh", "poses", "plan", "blend", "groundtruth", "render",
-                                    "preview", "covisibility", "manifest")], show=show)
+        run_scene(job, [s for s in STEPS if s != "shard"], show=show)
         new = load_manifest(job.scene_dir)
         same_renderer = new["device"] == man["device"] and new["blender_version"] == man["blender_version"]
         rows += compare_scenes(original, job.scene_dir, same_renderer)

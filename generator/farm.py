@@ -102,7 +102,8 @@ def job_to_dict(job: Any) -> dict:
     """A SceneJob as JSON (what a task process needs to rebuild it)."""
     return {"seed": job.seed, "density": job.density, "preset": job.preset, "settings": job.settings.to_dict(),
             "poses": job.poses.to_dict(), "config": job.config.to_dict(), "out": str(job.out),
-            "texture_root": job.texture_root}
+            "texture_root": job.texture_root, "generation": job.generation,
+            "views": None if job.views is None else job.views.to_dict()}
 
 
 def job_from_dict(d: dict) -> Any:
@@ -110,16 +111,18 @@ def job_from_dict(d: dict) -> Any:
     from lenscope.generator.pipeline import SceneJob
     from lenscope.generator.poses import PoseConfig
     from lenscope.generator.presets import RenderSettings
+    from lenscope.generator.views import ViewConfig
 
     return SceneJob(seed=int(d["seed"]), density=d["density"], preset=d["preset"],
                     settings=RenderSettings(**d["settings"]), poses=PoseConfig(**d["poses"]),
                     config=SceneConfig.from_dict(d["config"]), out=Path(d["out"]),
-                    texture_root=d.get("texture_root"))
+                    texture_root=d.get("texture_root"), generation=int(d.get("generation", 2)),
+                    views=None if d.get("views") is None else ViewConfig.from_dict(d["views"]))
 
 
 # ----------------------------------------------------------------------------- inside a task process
-BUILD_STEPS = ("spec", "mesh", "poses", "plan", "blend", "preview", "covisibility")
-FINISH_STEPS = ("manifest", "shard")
+BUILD_STEPS = ("spec", "mesh", "poses", "views", "plan", "blend", "preview", "covisibility")
+FINISH_STEPS = ("contact", "manifest", "shard")
 
 
 def execute(task: dict) -> dict:
@@ -131,7 +134,7 @@ def execute(task: dict) -> dict:
     scene = pipeline.Scene(job)
     results = []
     if task["kind"] == "build":
-        results = [pipeline.STEP_FUNCS[s](scene) for s in BUILD_STEPS]
+        results = [pipeline.STEP_FUNCS[s](scene) for s in pipeline.check_steps(BUILD_STEPS, job.generation)]
     elif task["kind"] == "render":
         block = [int(k) for k in task["poses"]]
         stall = int(os.environ.get(STALL_ENV, "0") or 0)
@@ -147,7 +150,7 @@ def execute(task: dict) -> dict:
 
         results = [pipeline.step_groundtruth(scene, block), pipeline.step_render(scene, block, on_pose=on_pose)]
     elif task["kind"] == "finish":
-        results = [pipeline.STEP_FUNCS[s](scene) for s in FINISH_STEPS]
+        results = [pipeline.STEP_FUNCS[s](scene) for s in pipeline.check_steps(FINISH_STEPS, job.generation)]
     else:
         raise ValueError(f"task kind: unknown {task['kind']!r}")
     ran = any(r.status != "skipped" for r in results)
@@ -287,6 +290,7 @@ def run_farm(
     block: int = DEFAULT_BLOCK,
     config: Any = None,
     show: bool = True,
+    generation: int = 2,
 ) -> FarmReport:
     """Build, render and shard ``seeds``; returns a report. Failures are reported, the others go on."""
     from tqdm import tqdm
@@ -296,7 +300,8 @@ def run_farm(
     if block < 1:
         raise UserError(f"block: must be at least 1, got {block}")
     out = Path(out).resolve()  # task processes may start in another working directory (Ray workers)
-    jobs = {s: job_to_dict(make_job(s, density=density, preset=preset, out=out, device=device, config=config))
+    jobs = {s: job_to_dict(make_job(s, density=density, preset=preset, out=out, device=device, config=config,
+                                    generation=generation))
             for s in seeds}
     workers = workers or max(1, (os.cpu_count() or 1))
     backend = RayBackend(ray_address, max_retries, workers) if ray_address else LocalBackend(workers)

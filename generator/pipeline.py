@@ -44,9 +44,12 @@ from lenscope.generator.presets import DEVICES, RenderSettings, preset as get_pr
 DENSITIES = ("sparse", "dense")
 #: the steps, in order; ``steps=`` of make_scene takes a subset
 STEPS: tuple[str, ...] = (
-    "spec", "mesh", "poses", "plan", "blend", "groundtruth", "render", "preview", "covisibility",
-    "manifest", "shard",
+    "spec", "mesh", "poses", "views", "plan", "blend", "groundtruth", "render", "preview", "contact",
+    "covisibility", "manifest", "shard",
 )
+#: the steps of first-generation scenes only (direct views and their contact sheet)
+GENERATION1_STEPS = ("views", "contact")
+GENERATIONS = (1, 2)
 #: size and samples of preview.png (never larger than the render itself)
 PREVIEW_WIDTH = 512
 PREVIEW_SAMPLES = 16
@@ -65,6 +68,8 @@ class SceneJob:
     config: Any  #: SceneConfig of the generator
     out: Path  #: output root (scenes/ and shards/ below it)
     texture_root: str | None = None  #: optional CC0 texture library
+    generation: int = 2  #: 2: panoramas only; 1: panoramas plus direct pinhole and fisheye views
+    views: Any = None  #: ViewConfig of the direct views (generation 1)
 
     @property
     def scene_dir(self) -> Path:
@@ -84,6 +89,8 @@ class SceneJob:
             "settings": self.settings.to_dict(),
             "poses_config": self.poses.to_dict(),
             "scene_config": self.config.to_dict(),
+            "generation": self.generation,
+            **({"views_config": self.views.to_dict()} if self.generation == 1 else {}),
         }
 
 
@@ -97,10 +104,12 @@ def make_job(
     config: Any = None,
     settings: RenderSettings | None = None,
     poses: PoseConfig | None = None,
+    generation: int = 2,
 ) -> SceneJob:
     """Validate the user's choices into a SceneJob; UserError names the first bad one."""
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.seeding import check_seed
+    from lenscope.generator.views import view_config_for
 
     seed = check_seed(seed)
     if density not in DENSITIES:
@@ -110,9 +119,12 @@ def make_job(
         raise UserError(f"device: unknown {device!r}, expected one of {', '.join(DEVICES)}")
     if isinstance(config, (str, os.PathLike)):
         config = SceneConfig.from_file(config)
+    if isinstance(generation, bool) or generation not in GENERATIONS:
+        raise UserError(f"generation: expected 1 or 2, got {generation!r}")
     config = (config or SceneConfig()).replace(density=density)
     return SceneJob(seed=seed, density=density, preset=preset, settings=base.replace(device=device),
-                    poses=poses or pose_config_for(preset), config=config, out=Path(out))
+                    poses=poses or pose_config_for(preset), config=config, out=Path(out), generation=generation,
+                    views=view_config_for(preset) if generation == 1 else None)
 
 
 # ---------------------------------------------------------------------------------------- helpers
@@ -249,6 +261,21 @@ class Scene:
     def c2w(self) -> np.ndarray:
         return load_poses(json.loads((self.dir / "poses.json").read_text()))
 
+    def views(self) -> list[dict]:
+        """The scene's direct views (``views.json``; none in generation 2)."""
+        if self.job.generation != 1:
+            return []
+        if "views" not in self._cache:
+            from lenscope.generator.views import load_views
+
+            path = self.dir / "views.json"
+            self._cache["views"] = load_views(json.loads(path.read_text()), path)
+        return self._cache["views"]
+
+    def views_of(self, k: int) -> list[dict]:
+        """The direct views of pose ``k``."""
+        return [v for v in self.views() if v["pose"] == k]
+
 
 # ------------------------------------------------------------------------------------------ steps
 def _single(scene: Scene, step: str, key_inputs: dict, outputs: list[str], fn: Callable[[], dict | None]) -> StepResult:
@@ -317,6 +344,23 @@ def step_poses(scene: Scene) -> StepResult:
     return _single(scene, "poses", inputs, ["poses.json"], run)
 
 
+def step_views(scene: Scene) -> StepResult:
+    """Draw the direct views of every pose (generation 1): ``views.json``."""
+    from lenscope.generator.seeding import stage_rng
+    from lenscope.generator.views import plan_views, views_record
+
+    job = scene.job
+
+    def run() -> dict:
+        views = plan_views(scene.c2w(), job.views, stage_rng(job.seed, "views"))
+        write_json(scene.dir / "views.json", views_record(views, job.views))
+        scene._cache.pop("views", None)
+        return {"count": len(views)}
+
+    return _single(scene, "views", {"poses.json": scene.sha("poses.json"), "views": job.views.to_dict()},
+                   ["views.json"], run)
+
+
 def step_plan(scene: Scene) -> StepResult:
     from lenscope.generator.plan import save_plan
 
@@ -351,6 +395,19 @@ def _pose_keys(scene: Scene, kind: str, indices: Sequence[int]) -> dict[int, str
     return {k: step_key({**base, "c2w": c2w[k].tolist()}) for k in indices}
 
 
+def _view_keys(scene: Scene, kind: str, views: Sequence[dict]) -> dict[str, str]:
+    if kind == "groundtruth":
+        base = {"mesh.npz": scene.sha("mesh.npz")}
+    else:
+        base = {"scene.blend": scene.sha("scene.blend"), "settings": scene.job.settings.to_dict()}
+    return {view_step(v): step_key({**base, "camera": v["camera"], "c2w": v["c2w"]}) for v in views}
+
+
+def view_step(view: dict) -> str:
+    """The receipt suffix of one direct view: ``<pppp>-<name>``."""
+    return f"{pose_name(view['pose'])}-{view['name']}"
+
+
 def pose_indices(scene: Scene, block: Sequence[int] | None = None) -> list[int]:
     n = len(scene.c2w())
     return list(range(n)) if block is None else [k for k in block if 0 <= k < n]
@@ -361,22 +418,38 @@ def step_groundtruth(scene: Scene, block: Sequence[int] | None = None, progress:
     from lenscope.generator.groundtruth import exact_groundtruth
     from lenscope.shards.exr import write_exr
 
+    from lenscope.camera_models import camera_from_dict
+    from lenscope.generator.views import view_dir
+
     indices = pose_indices(scene, block)
     keys = _pose_keys(scene, "groundtruth", indices)
-    todo = [k for k in indices if not scene.receipts.done(f"groundtruth-{pose_name(k)}", keys[k])]
+    views = [v for k in indices for v in scene.views_of(k)]
+    vkeys = _view_keys(scene, "groundtruth", views)
+    vtodo = {view_step(v) for v in views if not scene.receipts.done(f"groundtruth-{view_step(v)}", vkeys[view_step(v)])}
+    todo = [k for k in indices if not scene.receipts.done(f"groundtruth-{pose_name(k)}", keys[k])
+            or any(view_step(v) in vtodo for v in scene.views_of(k))]
     camera = camera_for(scene.job.settings)
     c2w = scene.c2w()
+
+    def cast(rel: str, matrix: np.ndarray, cam: Any, step: str, key: str, extra: list[str]) -> None:
+        with Timer() as tk:
+            depth, rays, mask = exact_groundtruth(scene.mesh(), matrix, cam, caster=scene.caster())
+            d = scene.dir / rel
+            write_exr(d / "depth.exr", {"Z": depth})
+            write_exr(d / "rays.exr", {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]})
+            write_bytes(d / "mask.png", mask_png_bytes(mask))
+        scene.receipts.write(step, key, [f"{rel}/depth.exr", f"{rel}/rays.exr", f"{rel}/mask.png", *extra], tk.seconds)
+
     with Timer() as t:
         for k in todo:
-            with Timer() as tk:
-                depth, rays, mask = exact_groundtruth(scene.mesh(), c2w[k], camera, caster=scene.caster())
-                d = scene.dir / "renders" / pose_name(k)
-                write_exr(d / "depth.exr", {"Z": depth})
-                write_exr(d / "rays.exr", {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]})
-                write_bytes(d / "mask.png", mask_png_bytes(mask))
-            rel = f"renders/{pose_name(k)}"
-            scene.receipts.write(f"groundtruth-{pose_name(k)}", keys[k],
-                                 [f"{rel}/depth.exr", f"{rel}/rays.exr", f"{rel}/mask.png"], tk.seconds)
+            if not scene.receipts.done(f"groundtruth-{pose_name(k)}", keys[k]):
+                cast(f"renders/{pose_name(k)}", c2w[k], camera, f"groundtruth-{pose_name(k)}", keys[k], [])
+            for v in scene.views_of(k):
+                if view_step(v) in vtodo:
+                    rel = view_dir(v)
+                    write_json(scene.dir / rel / "camera.json", {"camera": v["camera"], "c2w": v["c2w"]})
+                    cast(rel, np.asarray(v["c2w"], dtype=np.float64), camera_from_dict(v["camera"]),
+                         f"groundtruth-{view_step(v)}", vkeys[view_step(v)], [f"{rel}/camera.json"])
             if progress is not None:
                 progress(1)
     status = "skipped" if not todo else ("done" if len(todo) == len(indices) else "partial")
@@ -393,12 +466,27 @@ def step_render(scene: Scene, block: Sequence[int] | None = None, progress: Any 
     indices = pose_indices(scene, block)
     keys = _pose_keys(scene, "render", indices)
     todo = [k for k in indices if not scene.receipts.done(f"render-{pose_name(k)}", keys[k])]
-    if not todo:
+    views = [v for k in indices for v in scene.views_of(k)]
+    vkeys = _view_keys(scene, "render", views)
+    vtodo = [v for v in views if not scene.receipts.done(f"render-{view_step(v)}", vkeys[view_step(v)])]
+    if not todo and not vtodo:
         return StepResult("render", "skipped", 0.0, len(indices), 0)
+    with Timer() as t:
+        if todo:
+            _render_panoramas(scene, todo, keys, progress, on_pose)
+        if vtodo:
+            _render_views(scene, vtodo, vkeys)
+    ran = len(set(todo) | {v["pose"] for v in vtodo})
+    return StepResult("render", "done" if ran == len(indices) else "partial", t.seconds, len(indices), ran)
+
+
+def _render_panoramas(scene: Scene, todo: list[int], keys: dict[int, str], progress: Any,
+                      on_pose: Callable[[int], None] | None) -> None:
+    """The Cycles panoramas of poses ``todo`` in one Blender process, a receipt per finished pose."""
     c2w = scene.c2w()
     names = [pose_name(k) for k in todo]
     receipted: set[int] = set()
-    last = [0.0]
+    last = [time.perf_counter()]
 
     def finish(i: int, seconds: float) -> None:
         k = todo[i]
@@ -412,30 +500,62 @@ def step_render(scene: Scene, block: Sequence[int] | None = None, progress: Any 
         if on_pose is not None:
             on_pose(k)
 
-    with Timer() as t:
-        last[0] = time.perf_counter()
+    def on_line(line: str) -> None:
+        if line.startswith("progress "):
+            done = int(line.split()[1].split("/")[0])
+            now = time.perf_counter()
+            for i in range(len(receipted), min(done, len(todo))):
+                finish(i, now - last[0])
+            last[0] = now
 
-        def on_line(line: str) -> None:
-            if line.startswith("progress "):
-                done = int(line.split()[1].split("/")[0])
-                now = time.perf_counter()
-                for i in range(len(receipted), min(done, len(todo))):
-                    finish(i, now - last[0])
-                last[0] = now
+    result = scene.dir / ".work" / f"render-{names[0]}-{names[-1]}.result.json"
+    job = {"kind": "render", "blend": str(scene.dir / "scene.blend"), "poses": c2w[todo].tolist(),
+           "names": names, "out_dir": str(scene.dir / "renders"), "settings": scene.job.settings.to_dict(),
+           "result": str(result)}
+    run_worker(job, scene.dir, f"render-{names[0]}-{names[-1]}", on_line)
+    for i in range(len(todo)):
+        finish(i, 0.0)
+    _record_renderer(scene, result)
 
-        result = scene.dir / ".work" / f"render-{names[0]}-{names[-1]}.result.json"
-        job = {"kind": "render", "blend": str(scene.dir / "scene.blend"), "poses": c2w[todo].tolist(),
-               "names": names, "out_dir": str(scene.dir / "renders"), "settings": scene.job.settings.to_dict(),
-               "result": str(result)}
-        run_worker(job, scene.dir, f"render-{names[0]}-{names[-1]}", on_line)
-        for i in range(len(todo)):
-            finish(i, 0.0)
+
+def _record_renderer(scene: Scene, result: Path) -> None:
     info = json.loads(result.read_text())
     write_json(scene.dir / ".work" / "renderer.json",
                {"device": info.get("device", scene.job.settings.device),
                 "blender_version": info.get("blender_version", "unknown")})
-    return StepResult("render", "done" if len(todo) == len(indices) else "partial", t.seconds,
-                      len(indices), len(todo))
+
+
+def _render_views(scene: Scene, views: list[dict], keys: dict[str, str]) -> None:
+    """The Cycles direct views ``views`` in one Blender process, a receipt per finished view."""
+    from lenscope.generator.views import view_dir
+
+    receipted: set[int] = set()
+    last = [time.perf_counter()]
+
+    def finish(i: int, seconds: float) -> None:
+        if i in receipted:
+            return
+        v = views[i]
+        scene.receipts.write(f"render-{view_step(v)}", keys[view_step(v)], [f"{view_dir(v)}/rgb.exr"], seconds)
+        receipted.add(i)
+
+    def on_line(line: str) -> None:
+        if line.startswith("progress "):
+            done = int(line.split()[1].split("/")[0])
+            now = time.perf_counter()
+            for i in range(len(receipted), min(done, len(views))):
+                finish(i, now - last[0])
+            last[0] = now
+
+    first, final = view_step(views[0]), view_step(views[-1])
+    result = scene.dir / ".work" / f"views-{first}-{final}.result.json"
+    job = {"kind": "views", "blend": str(scene.dir / "scene.blend"), "out_dir": str(scene.dir),
+           "views": [{"dir": view_dir(v), "camera": v["camera"], "c2w": v["c2w"]} for v in views],
+           "settings": scene.job.settings.to_dict(), "result": str(result)}
+    run_worker(job, scene.dir, f"views-{first}-{final}", on_line)
+    for i in range(len(views)):
+        finish(i, 0.0)
+    _record_renderer(scene, result)
 
 
 def step_preview(scene: Scene) -> StepResult:
@@ -452,6 +572,20 @@ def step_preview(scene: Scene) -> StepResult:
     inputs = {"scene.blend": scene.sha("scene.blend"), "c2w": c2w.tolist(), "width": width, "samples": samples,
               "settings": job.settings.to_dict()}
     return _single(scene, "preview", inputs, ["preview.png"], run)
+
+
+def step_contact(scene: Scene) -> StepResult:
+    """The contact sheet of pose 0's pack (generation 1): ``contact.png``."""
+    from lenscope.generator.contact_sheet import write_contact_sheet
+    from lenscope.generator.views import view_dir
+
+    views = scene.views_of(0)
+    rgbs = [f"renders/{pose_name(0)}/rgb.exr"] + [f"{view_dir(v)}/rgb.exr" for v in views]
+
+    def run() -> None:
+        write_contact_sheet(scene.dir, views, scene.dir / "contact.png", pose=0)
+
+    return _single(scene, "contact", {rel: scene.sha(rel) for rel in rgbs}, ["contact.png"], run)
 
 
 def step_covisibility(scene: Scene) -> StepResult:
@@ -507,26 +641,28 @@ def step_shard(scene: Scene) -> StepResult:
 
 
 STEP_FUNCS: dict[str, Callable[..., StepResult]] = {
-    "spec": step_spec, "mesh": step_mesh, "poses": step_poses, "plan": step_plan, "blend": step_blend,
-    "groundtruth": step_groundtruth, "render": step_render, "preview": step_preview,
+    "spec": step_spec, "mesh": step_mesh, "poses": step_poses, "views": step_views, "plan": step_plan,
+    "blend": step_blend, "groundtruth": step_groundtruth, "render": step_render, "preview": step_preview,
+    "contact": step_contact,
     "covisibility": step_covisibility, "manifest": step_manifest, "shard": step_shard,
 }
 
 
-def check_steps(steps: Sequence[str] | None) -> tuple[str, ...]:
-    if steps is None:
-        return STEPS
-    bad = [s for s in steps if s not in STEPS]
-    if bad:
-        raise UserError(f"steps: unknown {bad}, expected some of {', '.join(STEPS)}")
-    return tuple(s for s in STEPS if s in steps)
+def check_steps(steps: Sequence[str] | None, generation: int = 2) -> tuple[str, ...]:
+    """The steps to run, in pipeline order (the first-generation steps only for generation 1)."""
+    if steps is not None:
+        bad = [s for s in steps if s not in STEPS]
+        if bad:
+            raise UserError(f"steps: unknown {bad}, expected some of {', '.join(STEPS)}")
+    return tuple(s for s in STEPS if (steps is None or s in steps)
+                 and (generation == 1 or s not in GENERATION1_STEPS))
 
 
 def run_scene(job: SceneJob, steps: Sequence[str] | None = None, *, show: bool = True) -> list[StepResult]:
     """Run ``steps`` (default all) of ``job`` in order; returns what each step did."""
     from tqdm import tqdm
 
-    steps = check_steps(steps)
+    steps = check_steps(steps, job.generation)
     created = not job.scene_dir.exists()
     job.scene_dir.mkdir(parents=True, exist_ok=True)
     scene = Scene(job)
@@ -584,12 +720,14 @@ def make_scene(
     config: Any = None,
     steps: Sequence[str] | None = None,
     show: bool = False,
+    generation: int = 2,
 ) -> Path:
     """Generate, render and shard one scene into ``<out>/scenes/<seed>/``; returns that directory.
 
     Idempotent: a finished scene is verified step by step and nothing that verifies is redone.
     Raises UserError (nothing written) for a bad seed, density, preset, device or config.
     """
-    job = make_job(seed, density=density, preset=preset, out=out, device=device, config=config)
+    job = make_job(seed, density=density, preset=preset, out=out, device=device, config=config,
+                   generation=generation)
     run_scene(job, steps, show=show)
     return job.scene_dir

@@ -73,12 +73,13 @@ PRESET_POSES: dict[str, PoseConfig] = {
     "test": PoseConfig(min_count=2, max_count=3),
     "preview": PoseConfig(min_count=4, max_count=8),
     "final": PoseConfig(),
+    "gen1": PoseConfig(min_count=4, max_count=8),  # the paper's first-generation packs: eight poses a room
 }
 
 
 def pose_config_for(preset_name: str) -> PoseConfig:
     """The default pose configuration of a render preset (``final`` for unknown names)."""
-    return PRESET_POSES.get(preset_name, PoseConfig())
+    return PRESET_POSES.get(preset_name.removesuffix("-plain"), PoseConfig())
 
 
 def spec_dict(spec: Any) -> dict:

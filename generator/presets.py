@@ -1,4 +1,5 @@
-"""Render settings and the named presets (`preview` for a CPU laptop, `final` for the dataset).
+"""Render settings and the named presets (`preview` for a CPU laptop, `final` for the dataset,
+`gen1` for first-generation render packs; `final-plain` and `gen1-plain` sample without the denoiser).
 
 Pure Python: the pipeline reads these without Blender; the Blender adapter applies them to Cycles.
 """
@@ -11,6 +12,9 @@ from dataclasses import dataclass
 from lenscope.errors import UserError
 
 DEVICES = ("auto", "OPTIX", "CUDA", "HIP", "METAL", "ONEAPI", "CPU")
+DENOISE_PASSES = ("RGB", "RGB_ALBEDO", "RGB_ALBEDO_NORMAL")
+DENOISE_PREFILTERS = ("NONE", "FAST", "ACCURATE")
+DENOISE_QUALITIES = ("HIGH", "BALANCED", "FAST")
 
 
 @dataclass(frozen=True)
@@ -22,7 +26,12 @@ class RenderSettings:
     samples: int = 128  #: samples per pixel (the upper bound when adaptive sampling is on)
     adaptive: bool = False  #: Cycles adaptive sampling
     adaptive_threshold: float = 0.01  #: noise threshold of adaptive sampling
+    adaptive_min_samples: int = 0  #: samples before adaptive sampling may stop a pixel (0: Cycles' automatic)
     denoise: bool = False  #: OpenImageDenoise on the final image
+    denoise_passes: str = "RGB_ALBEDO_NORMAL"  #: denoiser input passes: RGB, RGB_ALBEDO or RGB_ALBEDO_NORMAL
+    denoise_prefilter: str = "ACCURATE"  #: prefilter of the albedo and normal passes: NONE, FAST or ACCURATE
+    denoise_quality: str = "HIGH"  #: OpenImageDenoise quality: HIGH, BALANCED or FAST
+    light_tree: bool = True  #: Cycles light tree (many-light sampling); off is noisier in lit rooms
     max_bounces: int = 8  #: total light-path bounce limit
     diffuse_bounces: int = 4  #: diffuse bounce limit
     glossy_bounces: int = 4  #: glossy bounce limit
@@ -43,6 +52,15 @@ class RenderSettings:
             raise UserError(f"samples: must be at least 1, got {self.samples}")
         if self.device not in DEVICES:
             raise UserError(f"device: unknown {self.device!r}, expected one of {', '.join(DEVICES)}")
+        if not 0.0 < self.adaptive_threshold <= 1.0:
+            raise UserError(f"adaptive_threshold: must be in (0, 1], got {self.adaptive_threshold}")
+        if not 0 <= self.adaptive_min_samples <= self.samples:
+            raise UserError(f"adaptive_min_samples: must be in [0, samples={self.samples}], "
+                            f"got {self.adaptive_min_samples}")
+        for name, allowed in (("denoise_passes", DENOISE_PASSES), ("denoise_prefilter", DENOISE_PREFILTERS),
+                              ("denoise_quality", DENOISE_QUALITIES)):
+            if getattr(self, name) not in allowed:
+                raise UserError(f"{name}: unknown {getattr(self, name)!r}, expected one of {', '.join(allowed)}")
 
     def to_dict(self) -> dict:
         """JSON-safe record of the settings."""
@@ -56,7 +74,13 @@ class RenderSettings:
 PRESETS: dict[str, RenderSettings] = {
     "test": RenderSettings(width=64, height=32, samples=4),
     "preview": RenderSettings(width=768, height=384, samples=16, denoise=True),
-    "final": RenderSettings(width=3072, height=1536, samples=128),
+    # adaptive sampling + OpenImageDenoise (albedo + normal, accurate prefilter): at least the PSNR of the plain
+    # render in at most a third of its time (docs/rendering.md, "Sampling and denoising")
+    "final": RenderSettings(width=3072, height=1536, samples=16, adaptive=True, denoise=True),
+    "gen1": RenderSettings(width=2160, height=1080, samples=8, adaptive=True, denoise=True),
+    # plain sampling without the denoiser: the references the two presets above are measured against
+    "final-plain": RenderSettings(width=3072, height=1536, samples=128),
+    "gen1-plain": RenderSettings(width=2160, height=1080, samples=64),
 }
 
 

@@ -71,15 +71,17 @@ def select_device(scene: bpy.types.Scene, device: str) -> str:
             for d in devices:
                 d.use = d.type == backend
             scene.cycles.device = "GPU"
+            scene.cycles.denoising_use_gpu = True  # OpenImageDenoise on the GPU too (Cycles' default: the CPU)
             return backend
     if device not in ("auto", "CPU"):
         raise UserError(f"device: {device} is not available in this Blender (try --device auto or CPU)")
     scene.cycles.device = "CPU"
+    scene.cycles.denoising_use_gpu = False
     return "CPU"
 
 
 def apply_settings(scene: bpy.types.Scene, settings: RenderSettings) -> None:
-    """Apply RenderSettings to Cycles (size, samples, sampling seed, light paths, filter, output)."""
+    """Apply RenderSettings to Cycles (size, sampling, denoiser, light tree, seed, light paths, filter, output)."""
     r, c = scene.render, scene.cycles
     r.engine = "CYCLES"
     r.resolution_x, r.resolution_y, r.resolution_percentage = settings.width, settings.height, 100
@@ -92,9 +94,14 @@ def apply_settings(scene: bpy.types.Scene, settings: RenderSettings) -> None:
     c.samples = int(settings.samples)
     c.use_adaptive_sampling = bool(settings.adaptive)
     c.adaptive_threshold = float(settings.adaptive_threshold)
+    c.adaptive_min_samples = int(settings.adaptive_min_samples)
     c.use_denoising = bool(settings.denoise)
     if settings.denoise:
         c.denoiser = "OPENIMAGEDENOISE"
+    c.denoising_input_passes = str(settings.denoise_passes)
+    c.denoising_prefilter = str(settings.denoise_prefilter)
+    c.denoising_quality = str(settings.denoise_quality)
+    c.use_light_tree = bool(settings.light_tree)
     c.max_bounces = int(settings.max_bounces)
     c.diffuse_bounces = int(settings.diffuse_bounces)
     c.glossy_bounces = int(settings.glossy_bounces)
@@ -142,7 +149,64 @@ def blender_camera_matrix(c2w: np.ndarray) -> np.ndarray:
 
 def render_equirect(scene: bpy.types.Scene, c2w: np.ndarray, *, depth: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
     """Render the current scene from ``c2w`` (OpenCV): float32 RGB (H, W, 3) top row first, and Z (H, W) or None."""
+    ensure_camera(scene)
+    return render_current(scene, c2w, depth=depth)
+
+
+def configure_view_camera(scene: bpy.types.Scene, camera: dict) -> bpy.types.Object:
+    """Point the scene's camera at a direct-view camera record and set the render size to it.
+
+    ``camera`` is a ``lenscope.camera_models`` record: ``pinhole`` (square pixels, any principal point:
+    a Cycles perspective camera whose horizontal sensor fit gives ``fx``, its shift ``cx``/``cy``) or
+    ``fisheye624`` with every distortion coefficient zero on a square image, centred, whose image
+    circle of ``max_fov_deg`` touches the image sides (Cycles' equidistant fisheye). Any other record
+    is a ValueError: Cycles renders these two projections exactly (tests/generator/test_direct_views.py).
+    """
     cam = ensure_camera(scene)
+    d = cam.data
+    w, h = int(camera["width"]), int(camera["height"])
+    model = camera.get("model")
+    if model == "pinhole":
+        fx, fy = float(camera["fx"]), float(camera["fy"])
+        if abs(fx - fy) > 1e-9 * fx:
+            raise ValueError(f"camera: Cycles renders square pixels only, got fx={fx} fy={fy}")
+        d.type = "PERSP"
+        d.sensor_fit = "HORIZONTAL"
+        d.sensor_width = 36.0
+        d.lens = fx * d.sensor_width / w
+        # shifts are fractions of the fitted (horizontal) sensor side, the image width; Blender's y
+        # points up, the image's down
+        d.shift_x = ((w - 1) / 2.0 - float(camera["cx"])) / w
+        d.shift_y = (float(camera["cy"]) - (h - 1) / 2.0) / w
+    elif model == "fisheye624" and is_cycles_equidistant(camera):
+        d.type = "PANO"
+        d.panorama_type = "FISHEYE_EQUIDISTANT"
+        d.fisheye_fov = float(np.radians(camera["max_fov_deg"]))
+        d.shift_x = d.shift_y = 0.0
+    else:
+        raise ValueError(f"camera: Cycles has no exact projection for this record ({model})")
+    d.clip_start, d.clip_end = 1e-3, 1e4
+    scene.render.resolution_x, scene.render.resolution_y = w, h
+    scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
+    return cam
+
+
+def is_cycles_equidistant(camera: dict, tol: float = 1e-9) -> bool:
+    """Whether a ``fisheye624`` record is Cycles' equidistant fisheye: no distortion, a square image,
+    a centred principal point and ``fx = fy = W / max_fov`` (the image circle touches the sides)."""
+    w, h = int(camera["width"]), int(camera["height"])
+    coeffs = ("k0", "k1", "k2", "k3", "k4", "k5", "p0", "p1", "s0", "s1", "s2", "s3")
+    if w != h or any(abs(float(camera.get(k, 0.0))) > 0 for k in coeffs):
+        return False
+    f = w / np.radians(float(camera["max_fov_deg"]))
+    return (abs(float(camera["fx"]) - f) <= tol * f and abs(float(camera["fy"]) - f) <= tol * f
+            and abs(float(camera["cx"]) - (w - 1) / 2.0) <= 1e-6 and abs(float(camera["cy"]) - (h - 1) / 2.0) <= 1e-6)
+
+
+def render_current(scene: bpy.types.Scene, c2w: np.ndarray, *, depth: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+    """Render the scene's current camera from ``c2w`` (OpenCV): float32 RGB (H, W, 3) top row first,
+    and Cycles' Z pass (H, W) or None."""
+    cam = bpy.data.objects[CAMERA_NAME]
     cam.matrix_world = Matrix(blender_camera_matrix(c2w).tolist())
     scene.view_layers[0].use_pass_z = bool(depth)
     with tempfile.TemporaryDirectory(prefix="lenscope-render-") as tmp:
@@ -153,14 +217,47 @@ def render_equirect(scene: bpy.types.Scene, c2w: np.ndarray, *, depth: bool = Fa
         if not files:
             raise RuntimeError("Cycles wrote no image")
         ch = read_exr_parts(files[0])
+
     def find(suffix):
         names = [k for k in ch if k.endswith(suffix)]
         if not names:
             raise RuntimeError(f"render result lacks {suffix} (channels: {sorted(ch)})")
         return ch[sorted(names)[0]].astype(np.float32)
+
     rgb = np.stack([find("Combined.R"), find("Combined.G"), find("Combined.B")], axis=-1)
-    z = find("Depth.Z") if depth else None
-    return rgb, z
+    return rgb, (find("Depth.Z") if depth else None)
+
+
+def render_views(blend_path: str | os.PathLike, views: Sequence[dict], out_dir: str | os.PathLike,
+                 settings: RenderSettings, *, progress: Callable[[int, int], None] | None = None,
+                 cycles_depth: bool = False, info: dict | None = None) -> list[Path]:
+    """Render direct views into ``out_dir/<dir>/rgb.exr`` (and ``cycles_depth.exr`` when asked).
+
+    ``views`` are ``{"dir": relative output folder, "camera": camera record, "c2w": 4x4 OpenCV
+    camera-to-world}``; each view gets its camera's own size (``settings`` gives samples, device and
+    light paths; its width and height are the panorama's and are not used). Returns the RGB paths.
+    """
+    scene = open_blend(blend_path)
+    apply_settings(scene, settings)
+    device = select_device(scene, settings.device)
+    out_dir = Path(out_dir)
+    paths, seconds = [], []
+    for i, v in enumerate(views):
+        t0 = time.perf_counter()
+        configure_view_camera(scene, v["camera"])
+        rgb, z = render_current(scene, np.asarray(v["c2w"], dtype=np.float64), depth=cycles_depth)
+        vdir = out_dir / v["dir"]
+        vdir.mkdir(parents=True, exist_ok=True)
+        write_rgb_exr(vdir / "rgb.exr", rgb)
+        if cycles_depth:
+            write_exr(vdir / "cycles_depth.exr", {"Z": np.ascontiguousarray(z, dtype=np.float32)})
+        paths.append(vdir / "rgb.exr")
+        seconds.append(round(time.perf_counter() - t0, 4))
+        if progress is not None:
+            progress(i + 1, len(views))
+    if info is not None:
+        info.update({"device": device, "blender_version": bpy.app.version_string, "seconds_per_view": seconds})
+    return paths
 
 
 def write_rgb_exr(path: str | os.PathLike, rgb: np.ndarray) -> None:

@@ -7,6 +7,9 @@ Job kinds (JSON object):
   null: the default asset library, for catalog images and the HDRI)
 - ``{"kind": "render", "blend": "scene.blend", "poses": "poses.npy" | [[4x4], ...], "out_dir": "...",
   "settings": {RenderSettings fields}, "names": null, "cycles_depth": false, "result": "render.json"}``
+- ``{"kind": "views", "blend": "scene.blend", "views": [{"dir", "camera", "c2w"}, ...], "out_dir": "...",
+  "settings": {RenderSettings fields}, "cycles_depth": false, "result": "views.json"}`` (direct views,
+  each at its camera's size)
 - ``{"kind": "preview", "blend": "scene.blend", "c2w": null | [[4x4]], "out": "preview.png",
   "width": 256, "height": 128, "samples": 16, "device": "CPU"}``
 
@@ -63,6 +66,16 @@ def run_job(job: dict) -> dict:
         info["outputs"] = [str(p) for p in paths]
         print(f"device {info['device']}", flush=True)
         return info
+    if kind == "views":
+        from lenscope.generator.blender.render import render_views
+        from lenscope.generator.presets import RenderSettings
+
+        info = {}
+        paths = render_views(job["blend"], job["views"], job["out_dir"], RenderSettings(**job.get("settings", {})),
+                             progress=_progress, cycles_depth=bool(job.get("cycles_depth", False)), info=info)
+        info["outputs"] = [str(p) for p in paths]
+        print(f"device {info['device']}", flush=True)
+        return info
     if kind == "preview":
         from lenscope.generator.blender.render import render_preview
 
@@ -73,7 +86,7 @@ def run_job(job: dict) -> dict:
                        device=job.get("device", "CPU"), threads=int(job.get("threads", 0)))
         _progress(1, 1)
         return {"out": job["out"]}
-    raise ValueError(f"job kind: unknown {kind!r}, expected build, render or preview")
+    raise ValueError(f"job kind: unknown {kind!r}, expected build, render, views or preview")
 
 
 def run_in_subprocess(job: dict, workdir: str | Path, *, timeout: float | None = None,

@@ -16,13 +16,13 @@ from lenscope.generator.pipeline import check_steps
 
 def test_scene_command_is_what_lenscope_scene_parses():
     cmd = runner.scene_command(7, density="sparse", preset="test", out="/tmp/o", device="CPU",
-                               steps=("groundtruth", "render", "preview"), config="/tmp/c.json")
+                               steps=("groundtruth", "render", "preview"), config="/tmp/c.json", generation=1)
     assert cmd[:4] == [sys.executable, "-m", "lenscope", "scene"]
     parser = argparse.ArgumentParser()
     cli_scene.add_arguments(parser)
     args = parser.parse_args(cmd[4:])
-    assert (args.seed, args.density, args.preset, args.out, args.device, args.config) == \
-        (7, "sparse", "test", "/tmp/o", "CPU", "/tmp/c.json")
+    assert (args.seed, args.density, args.preset, args.out, args.device, args.config, args.generation) == \
+        (7, "sparse", "test", "/tmp/o", "CPU", "/tmp/c.json", 1)
     assert check_steps(args.steps.split(",")) == ("groundtruth", "render", "preview")
 
 

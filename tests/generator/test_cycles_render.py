@@ -174,3 +174,42 @@ def test_device_report_and_bad_jobs_fail_with_one_line(tmp_path, room):
     with pytest.raises(RuntimeError, match="unknown 'paint'"):
         run_in_subprocess({"kind": "paint"}, tmp_path / "bad2", timeout=300)
     assert not (tmp_path / "r2").exists()
+
+
+SAMPLING = r"""
+import json
+import bpy
+from lenscope.generator.blender.render import apply_settings
+from lenscope.generator.presets import RenderSettings, preset
+keys = ("samples", "use_adaptive_sampling", "adaptive_threshold", "adaptive_min_samples", "use_denoising",
+        "denoiser", "denoising_input_passes", "denoising_prefilter", "denoising_quality", "use_light_tree")
+out = {}
+scene = bpy.context.scene
+for name, s in (("final", preset("final")), ("final-plain", preset("final-plain")),
+                ("other", RenderSettings(width=64, height=32, samples=32, adaptive=True, adaptive_threshold=0.05,
+                                         adaptive_min_samples=8, denoise=True, denoise_passes="RGB",
+                                         denoise_prefilter="NONE", denoise_quality="FAST", light_tree=False))):
+    apply_settings(scene, s)
+    c = scene.cycles
+    out[name] = {k: getattr(c, k) for k in keys}
+print("RESULT " + json.dumps(out))
+"""
+
+
+def test_apply_settings_sets_sampling_and_denoiser():
+    """apply_settings maps the sampling and OpenImageDenoise fields to Cycles (no render)."""
+    p = subprocess.run([sys.executable, "-c", SAMPLING], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    out = json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")][-1][7:])
+    f = out["final"]
+    assert f["samples"] == 16 and f["use_adaptive_sampling"] and f["adaptive_min_samples"] == 0
+    assert f["use_denoising"] and f["denoiser"] == "OPENIMAGEDENOISE"
+    assert (f["denoising_input_passes"], f["denoising_prefilter"], f["denoising_quality"]) == (
+        "RGB_ALBEDO_NORMAL", "ACCURATE", "HIGH")
+    assert f["use_light_tree"]
+    assert out["final-plain"]["samples"] == 128
+    assert not out["final-plain"]["use_adaptive_sampling"] and not out["final-plain"]["use_denoising"]
+    o = out["other"]
+    assert o["adaptive_threshold"] == pytest.approx(0.05) and o["adaptive_min_samples"] == 8
+    assert (o["denoising_input_passes"], o["denoising_prefilter"], o["denoising_quality"]) == ("RGB", "NONE", "FAST")
+    assert not o["use_light_tree"]

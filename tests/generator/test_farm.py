@@ -29,6 +29,17 @@ def test_parse_seeds() -> None:
             parse_seeds(bad)
 
 
+def test_task_jobs_carry_the_generation() -> None:
+    from lenscope.generator.farm import job_from_dict, job_to_dict
+    from lenscope.generator.pipeline import make_job
+
+    for generation in (1, 2):
+        job = make_job(3, preset="test", out="o", generation=generation)
+        back = job_from_dict(job_to_dict(job))
+        assert back == job and back.meta() == job.meta()
+    assert job_from_dict(job_to_dict(make_job(3, preset="test", generation=1))).views.max_long_side == 48
+
+
 @pytest.fixture(scope="module")
 def killed(tmp_path_factory):
     """A farm run (local pool, one seed) whose render task hangs after one pose and is killed with the

@@ -21,7 +21,7 @@ from lenscope.errors import UserError
 from lenscope.generator.cli_verify import verify_scene
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.manifest import check_outputs, load_manifest
-from lenscope.generator.pipeline import STEPS, make_job, make_scene, run_scene
+from lenscope.generator.pipeline import GENERATION1_STEPS, STEPS, make_job, make_scene, run_scene
 from lenscope.shards.exr import read_exr, write_exr
 from lenscope.shards.reader import ShardReader
 
@@ -54,7 +54,8 @@ def _files(scene_dir: Path, hidden: bool = True) -> dict[str, tuple[int, str]]:
 def test_every_output_exists_and_verifies(built) -> None:
     j, results = built
     d = j.scene_dir
-    assert [r.step for r in results] == list(STEPS) and all(r.status == "done" for r in results)
+    assert [r.step for r in results] == [s for s in STEPS if s not in GENERATION1_STEPS]
+    assert all(r.status == "done" for r in results)
     poses = json.loads((d / "poses.json").read_text())
     k = len(poses["poses"])
     assert 2 <= k <= 3
