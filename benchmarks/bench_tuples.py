@@ -86,6 +86,7 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
     cache = PanoramaCache(2 << 30)
     make_tuple(reader, scene, np.random.default_rng(0), cfg, K=4, bucket=(392, 518), cache=cache)  # warm caches
     recs = []
+    parts = _instrument()
     c = time.process_time()
     t = time.perf_counter()
     for i in range(N_TUPLES):
@@ -93,6 +94,8 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
         recs.append(rec)
     engine = 4 * N_TUPLES / (time.perf_counter() - t)
     CPU["engine"] = (time.process_time() - c) / (4 * N_TUPLES)
+    _instrument(restore=parts)
+    inside = {k: v / (4 * N_TUPLES) for k, v in parts["cpu"].items()}
 
     arr = reader.read(scene, [0], level=0)
     pano_np = arr["rgb"][0]
@@ -132,6 +135,57 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
         return cv2.resize(big, (518, 392), interpolation=cv2.INTER_AREA)
 
     t_floor = _time(lookup2, 16, "floor")
+
+    # per camera model: the final resample against its own floor (the 2x RGB lookup alone with the
+    # model's exact 2x maps precomputed), same cameras for both
+    by_model: dict[str, list] = {}
+    mrng = np.random.default_rng(7)
+    for _ in range(2000):
+        d = sample_camera(mrng, long_side=518)
+        by_model.setdefault(d.camera.model_name, [])
+        if len(by_model[d.camera.model_name]) < 4:
+            by_model[d.camera.model_name].append(d.camera)
+    model_rows = []
+    for m in MODELS:
+        cams = by_model.get(m, [])
+        if not cams:
+            continue
+        k = [0]
+
+        def fin(cams=cams, k=k):
+            k[0] += 1
+            return rs.resample(pano, cams[k[0] % len(cams)], np.eye(3), supersample=2, with_rays=True)
+
+        _time(fin, 2 * len(cams), f"m_{m}")
+        maps = []
+        for cam in cams:
+            mp = rs.view_maps(cam.resized(2 * cam.width, 2 * cam.height), np.eye(3), pano.width, pano.height,
+                              exact=True, map_offset=1.0)[0]
+            maps.append((cv2.convertMaps(mp, None, cv2.CV_16SC2), (cam.width, cam.height)))
+
+        def flo(maps=maps, k=k):
+            k[0] += 1
+            (a, b), size = maps[k[0] % len(maps)]
+            return cv2.resize(cv2.remap(pano.rgb, a, b, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE), size,
+                              interpolation=cv2.INTER_AREA)
+
+        _time(flo, 2 * len(cams), f"f_{m}")
+        cm, cf = CPU[f"m_{m}"], CPU[f"f_{m}"]
+        sizes = sorted({f"{c.width}x{c.height}" for c in cams})
+        model_rows.append([m, ", ".join(sizes), f"{cm * 1e3:.1f}", f"{cf * 1e3:.1f}", f"{cm / cf:.1f}x"])
+
+    # component floors (what any implementation must do at least; one thread)
+    nvals = out["rgb"].size
+    grng = np.random.default_rng(2)
+    g3 = np.ones(3, np.float32)
+    _time(lambda: (grng.bytes(2 * nvals), out["rgb"] * g3), 8, "optics_floor")
+    _time(lambda: cv2.resize(out["rgb"], (518, 294), interpolation=cv2.INTER_AREA), 8, "bucket_floor")
+    _time(lambda: np.multiply(out["rays"], np.float32(2.0)), 8, "weights_floor")
+    low = rs.prepare_panorama(None, *[reader.read(scene, [0], ("depth", "mask"), level=1)[k][0] for k in ("depth", "mask")])
+    d96 = sample_camera(np.random.default_rng(3), long_side=96).camera
+    m96 = rs.view_maps(d96.resized(2 * d96.width, 2 * d96.height), np.eye(3), low.width, low.height, exact=True,
+                       map_offset=1.0)[0]
+    _time(lambda: cv2.remap(low.depth, m96, None, cv2.INTER_NEAREST), 16, "check_floor")
     e2p = 1.0 / t_e2p
     fallback = sum(r["fallback"] for r in recs) / len(recs)
     repaired = sum(v["repair_steps"] > 0 for r in recs for v in r["views"]) / (4 * len(recs))
@@ -142,6 +196,21 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
         return [what, f"{1 / wall:.2f}", f"{wall * 1e3:.1f}", f"{cpu * 1e3:.1f}",
                 f"{t_e2p / wall:.2f}x / {e2p_cpu / cpu:.2f}x" if ref else ""]
 
+    def part(what, key, floor=None):
+        cpu = inside.get(key, 0.0)
+        fl = f"{CPU[floor] * 1e3:.2f} ms ({cpu / CPU[floor]:.1f}x)" if floor else ""
+        return [what, f"{cpu * 1e3:.1f}", f"{CPU['e2p'] / cpu:.2f}x" if cpu else "", fl]
+
+    parts_rows = [
+        part("plan, cameras, 96 px check renders, Eq. 1, repair", "attempt", "check_floor"),
+        part("final resample (2x RGB, depth, mask, rays)", "final", "floor"),
+        part("optics", "optics", "optics_floor"),
+        part("bucket resize", "bucket", "bucket_floor"),
+        part("solid-angle weights", "weights", "weights_floor"),
+        ["rest (normalise, poses, scale, cache, records)",
+         f"{(CPU['engine'] - sum(inside.values())) * 1e3:.1f}", "", ""],
+        ["**whole view**", f"{CPU['engine'] * 1e3:.1f}", f"{CPU['e2p'] / CPU['engine']:.2f}x", ""],
+    ]
     rows = [
         row("engine, whole tuples (K=4, 518x392, check + repair + optics + bucket)", 1 / engine, "engine"),
         row("  final resample per view (manifold camera, 2x, RGB+depth+mask+rays)", t_final, "final"),
@@ -153,8 +222,103 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
         row("py360convert.e2p 518x392 RGB, 1x", t_e2p, "e2p"),
         row("py360convert.e2p 518x392 RGB, 2x supersampled", t_e2p2, "e2p2"),
     ]
-    return rows, {"floor_cpu": CPU["floor"], "fallback": fallback, "repaired_views": repaired, "engine": engine, "e2p": e2p,
+    return rows, {"parts": parts_rows, "models": model_rows, "floor_cpu": CPU["floor"], "fallback": fallback, "repaired_views": repaired, "engine": engine, "e2p": e2p,
                   "engine_cpu": CPU["engine"], "e2p_cpu": e2p_cpu}
+
+
+MODELS = ("pinhole", "opencv", "fisheye624", "eucm", "mei", "spherical_crop", "equirectangular")
+
+
+def _instrument(restore: dict | None = None) -> dict:
+    """Wrap the engine's stages (as ``make_tuple`` calls them) with CPU timers; ``restore`` undoes it."""
+    from lenscope.train import tuples as T
+
+    names = {"_attempt": "attempt", "apply_optics": "optics", "solid_angle_weights": "weights"}
+    if restore is not None:
+        for name, fn in restore["orig"].items():
+            setattr(T if name != "resize_view" else T.bk, name, fn)
+        return restore
+    cpu: dict[str, float] = {"attempt": 0.0, "final": 0.0, "optics": 0.0, "bucket": 0.0, "weights": 0.0}
+    orig = {n: getattr(T, n) for n in ("_attempt", "apply_optics", "solid_angle_weights", "resample")}
+    orig["resize_view"] = T.bk.resize_view
+
+    def timed(fn, key):
+        def wrap(*a, **kw):
+            c = time.process_time()
+            try:
+                return fn(*a, **kw)
+            finally:
+                cpu[key] += time.process_time() - c
+        return wrap
+
+    for n, key in names.items():
+        setattr(T, n, timed(orig[n], key))
+    T.bk.resize_view = timed(orig["resize_view"], "bucket")
+
+    def final_resample(*a, **kw):  # the final views: depth_mode "centre" (the check uses "supersample")
+        if kw.get("depth_mode", "centre") != "centre":
+            return orig["resample"](*a, **kw)
+        return timed(orig["resample"], "final")(*a, **kw)
+
+    T.resample = final_resample
+    return {"cpu": cpu, "orig": orig}
+
+
+def _stream_child(shard: str, workers: int, batches: int) -> None:
+    """Views/s of a StreamLoader with ``workers`` DataLoader workers (printed as JSON)."""
+    import json
+
+    import torch
+
+    from lenscope.train.stream import StreamConfig, StreamLoader, TupleStream
+
+    torch.set_num_threads(1)
+    cfg = StreamConfig(steps_per_epoch=batches + 2, image_budget=STREAM_BUDGET)
+    it = iter(StreamLoader(TupleStream([shard], cfg), num_workers=workers))
+    first = next(it)  # worker start-up and the first batch are not counted
+    n = 0
+    t = time.perf_counter()
+    for _ in range(batches):
+        b = next(it)
+        n += int(b["img"].shape[0] * b["img"].shape[1])
+    dt = time.perf_counter() - t
+    del first
+    print(json.dumps({"views_per_s": n / dt, "views": n}))
+
+
+STREAM_BUDGET = 16  #: images per batch of the stream measurement (4 tuples of K = 4 in epoch 0)
+
+
+def bench_stream(shard: Path, batches: int = 6) -> list[dict]:
+    """Views/s delivered with N = 1, 2 DataLoader workers (each one thread), in a fresh process each."""
+    import json
+    import subprocess
+
+    out = []
+    for workers in (1, 2):
+        r = subprocess.run([sys.executable, __file__, "--stream", str(shard), str(workers), str(batches)],
+                           capture_output=True, text=True, check=True)
+        out.append({"workers": workers, **json.loads(r.stdout.strip().splitlines()[-1])})
+    return out
+
+
+def trainer_consumption() -> tuple[float, str] | None:
+    """Views/s the trainer consumes at 48 images a step, from the tiny model's largest-N step time in
+    the 'train' section of docs/performance.md (bench_train.py), scaled linearly to 48 views."""
+    import re
+
+    doc = Path(__file__).resolve().parent.parent / "docs" / "performance.md"
+    text = doc.read_text() if doc.exists() else ""
+    sec = re.search(r"<!-- bench:train -->(.*?)<!-- /bench:train -->", text, re.S)
+    if not sec:
+        return None
+    rows = re.findall(r"^\| (\d+) \| ([\d.]+) \|", sec.group(1), re.M)
+    if not rows:
+        return None
+    n, ms = max((int(a), float(b)) for a, b in rows)
+    step48 = ms * 48.0 / n
+    return 48.0 / (step48 / 1e3), (f"bench_train.py's tiny model, {n} views {ms:.0f} ms a step (bucket 56x112, one "
+                                   f"thread), scaled to 48 views: {step48:.0f} ms a step")
 
 
 def bench_cuda(n: int = 50) -> tuple[list[list[object]], float]:
@@ -213,7 +377,10 @@ def bench_cuda(n: int = 50) -> tuple[list[list[object]], float]:
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="lenscope-bench-tuples-") as tmp:
         rows, info = bench_cpu(Path(tmp))
+        shard = next(Path(tmp).rglob("*.tar"))
+        stream = bench_stream(shard)
     load = os.getloadavg()
+    consume = trainer_consumption()
     body = [f"Machine: {machine()}; one core (torch and OpenCV at 1 thread); load average {load[0]:.1f} "
             f"(5 min {load[1]:.1f}) "
             "during the run (other jobs shared the cores: absolute numbers are pessimistic, the ratios "
@@ -226,11 +393,30 @@ def main() -> None:
             f"engine {info['engine_cpu'] * 1e3:.1f} ms, e2p {info['e2p_cpu'] * 1e3:.1f} ms). "
             f"10x e2p leaves {info['e2p_cpu'] * 100:.2f} ms of CPU per whole view; the 2x RGB lookup "
             f"alone (the floor row: no geometry, no depth, no optics) takes {info['floor_cpu'] * 1e3:.2f} ms, "
-            f"{info['floor_cpu'] / (info['e2p_cpu'] / 10):.1f}x that budget."]
+            f"{info['floor_cpu'] / (info['e2p_cpu'] / 10):.1f}x that budget. Target of this round: 0.5x e2p "
+            f"({2 * info['e2p_cpu'] * 1e3:.1f} ms a view); measured {info['e2p_cpu'] / info['engine_cpu']:.2f}x.", "",
+            "Where a whole view goes (CPU ms per view inside the same engine run, stages timed as `make_tuple` "
+            "calls them; each against a floor measured in the same run: check = one 2x nearest-depth lookup "
+            "of a 96 px check render with precomputed maps; final = the 2x RGB lookup alone; optics = the "
+            "noise's random bytes plus one float32 pass over the view; bucket = one area resize of the RGB; "
+            "weights = one float32 pass over the rays):", "",
+            table(["stage", "CPU ms/view", "e2p / stage", "floor (stage / floor)"], info["parts"]), "",
+            "Final resample per camera model (518 long side, 2x, RGB + depth + mask + rays, R = I, 4 manifold "
+            "draws each) against its own floor (the 2x RGB lookup with that model's exact 2x maps precomputed):", "",
+            table(["model", "sizes", "CPU ms/view", "floor ms", "ratio"], info["models"]), "",
+            f"The stream: views/s delivered by `StreamLoader` with N DataLoader workers (one thread each, "
+            f"forkserver; epoch 0, K = 4, {STREAM_BUDGET} images a batch, the ten buckets; after the first batch) "
+            f"on this {os.cpu_count()}-core machine:", "",
+            table(["workers N", "views/s delivered"] + (["trainer consumes (views/s)"] if consume else []),
+                  [[r["workers"], f"{r['views_per_s']:.1f}"] + ([f"{consume[0]:.1f}"] if consume else []) for r in stream]),
+            "", (f"Trainer consumption: {consume[1]}." if consume else "Trainer consumption: no bench-train section found.")]
     body += ["", "GPU path (`resample_torch`): `make bench-gpu`, section 'GPU' of this file."]
     write_section("tuples", "Tuple engine (make bench-tuples)", "\n".join(body))
     print("\n".join(body))
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 1 and sys.argv[1] == "--stream":
+        _stream_child(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))
+    else:
+        main()

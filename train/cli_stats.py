@@ -79,6 +79,7 @@ def summarise(records: list[dict]) -> dict:
         "pp": np.array([np.hypot(*v["pp_offset"]) for v, fb in views if not fb and v["model"] != "equirectangular"]),
         "modes": Counter(r["mode"] for r in records),
         "repaired": sum(1 for v, _ in views if v.get("repair_steps", 0) > 0),
+        "sources": Counter(v.get("source") or ("fallback" if fb else "resampled") for v, fb in views),
     }
 
 
@@ -185,5 +186,6 @@ def run(args: argparse.Namespace) -> int:
     share = ", ".join(f"{m} {100 * c / max(1, s['views']):.1f}%" for m, c in s["model_share"].items())
     print(f"{args.log}: {s['tuples']} tuples, {s['views']} views; {share}; fallback "
           f"{100 * s['fallback_views'] / max(1, s['views']):.1f}%; repaired views {s['repaired']}")
+    print("sources: " + ", ".join(f"{k} {100 * c / max(1, s['views']):.1f}%" for k, c in sorted(s["sources"].items())))
     print(f"wrote {args.png}")
     return 0

@@ -220,18 +220,68 @@ def world_points_gt(batch: dict) -> torch.Tensor:
     return torch.einsum("bkij,bkhwj->bkhwi", batch["cam_R"], p) + batch["cam_t"][:, :, None, None, :]
 
 
+DENSE_KEYS = ("rays", "depth", "mask", "weights")
+PRED_DENSE_KEYS = ("rays", "depth", "conf", "mask_logit", "cam_points", "world_points")
+
+
+def view_slices(pred: dict, batch: dict) -> list[tuple[dict, dict]]:
+    """(pred, batch) of each view position as K = 1 tensors (B, 1, h_i, w_i, ...): the dense keys of a
+    per-view-shape batch are lists of K tensors (B, h_i, w_i, ...); a one-bucket batch gives one slice
+    holding every view."""
+    if not isinstance(batch["rays"], (list, tuple)):
+        return [(pred, batch)]
+    out = []
+    for i in range(len(batch["rays"])):
+        b = {k: batch[k][i].unsqueeze(1) for k in DENSE_KEYS}
+        b.update(cam_R=batch["cam_R"][:, i:i + 1], cam_t=batch["cam_t"][:, i:i + 1])
+        out.append(({k: pred[k][i].unsqueeze(1) for k in PRED_DENSE_KEYS}, b))
+    return out
+
+
 def reconstruction_loss(pred: dict, batch: dict, cfg: LossConfig | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """Eq. 4 for one batch: the scalar total and each (weighted-free) term summed over view positions."""
+    """Eq. 4 for one batch: the scalar total and each (weighted-free) term summed over view positions.
+
+    A batch of one bucket holds (B, K, h, w, ...) tensors; a per-view-shape batch (Stage 2's per-view
+    buckets) holds lists of K (B, h_i, w_i, ...) tensors for its dense keys (and ``pred`` likewise):
+    every dense term is then taken per view, the scene normalisation over all views of a tuple.
+    """
     cfg = cfg or LossConfig()
     if cfg.ray not in ("vmf", "robust"):
         raise ValueError(f"ray: must be 'vmf' or 'robust', got {cfg.ray!r}")
-    mask = batch["mask"].bool()
-    b, k = mask.shape[:2]
+    k = batch["cam_t"].shape[1]
+    views = view_slices(pred, batch)
+    x_gts = [world_points_gt(bv) for _, bv in views]
+    masks = [bv["mask"].bool() for _, bv in views]
+
+    def norm(points: list[torch.Tensor]) -> torch.Tensor:
+        if len(points) == 1:
+            return scene_norm(points[0], masks[0])
+        num = sum((torch.linalg.vector_norm(p, dim=-1) * m).sum((1, 2, 3)) for p, m in zip(points, masks))
+        den = sum(m.to(points[0].dtype).sum((1, 2, 3)) for m in masks)
+        return (num / den.clamp_min(1.0)).clamp_min(1e-6)
+
+    n_gt = norm(x_gts)
+    n_pr = norm([pv["world_points"] for pv, _ in views])
+    dense = [_dense_terms(pv, bv, x_gt, mask, n_pr, n_gt, cfg) for (pv, bv), x_gt, mask in zip(views, x_gts, masks)]
+    terms = {key: torch.cat([d[key] for d in dense]).sum() for key in dense[0]}
+    quat, trans = pose_terms(pred["quat"], pred["trans"], batch["cam_quat"], batch["cam_t"], n_pr, n_gt,
+                             cfg.alpha, cfg.c)
+    scale = barron((torch.log(pred["scale"].clamp_min(1e-6)) - torch.log(batch["scale"].clamp_min(1e-6))) ** 2,
+                   cfg.alpha, cfg.c).mean()
+    terms = {"world": terms["world"], "cam": terms["cam"], "depth": terms["depth"], "quat": quat.sum(),
+             "trans": trans.sum(), "normal": terms["normal"], "grad": terms["grad"], "scale": scale,
+             "ray": terms["ray"], "mask": terms["mask"]}
+    total = (cfg.w_world * terms["world"] + cfg.w_cam * terms["cam"] + cfg.w_depth * terms["depth"] + cfg.w_quat * terms["quat"]
+             + cfg.w_trans * terms["trans"] + cfg.w_normal * terms["normal"] + cfg.w_grad * terms["grad"]
+             + cfg.w_scale * terms["scale"] + cfg.w_ray * terms["ray"] + cfg.w_mask * terms["mask"])
+    return total * (2.0 / k), terms
+
+
+def _dense_terms(pred: dict, batch: dict, x_gt: torch.Tensor, mask: torch.Tensor, n_pr: torch.Tensor,
+                 n_gt: torch.Tensor, cfg: LossConfig) -> dict[str, torch.Tensor]:
+    """The per-pixel terms of Eq. 4 for the views of one slice: each (K_slice,)."""
     w = batch["weights"] if cfg.solid_angle else torch.ones_like(batch["weights"])
     rays_gt, depth_gt = batch["rays"], batch["depth"]
-    x_gt = world_points_gt(batch)
-    n_gt = scene_norm(x_gt, mask)
-    n_pr = scene_norm(pred["world_points"], mask)
     s4 = (slice(None), None, None, None, None)
     s3 = (slice(None), None, None, None)
 
@@ -246,21 +296,10 @@ def reconstruction_loss(pred: dict, batch: dict, cfg: LossConfig | None = None) 
     cam = per_view_mean(rho_vec(p_pr, p_gt), mask, w)
     d_res = torch.log1p(pred["depth"] / n_pr[s3]) - torch.log1p(depth_gt / n_gt[s3])
     depth = per_view_mean(barron(d_res**2, cfg.alpha, cfg.c), mask, w)
-    quat, trans = pose_terms(pred["quat"], pred["trans"], batch["cam_quat"], batch["cam_t"], n_pr, n_gt,
-                             cfg.alpha, cfg.c)
-    normal = normal_term(p_pr, p_gt, mask)
-    grad = log_depth_grad_term(pred["depth"], depth_gt, mask)
-    scale = barron((torch.log(pred["scale"].clamp_min(1e-6)) - torch.log(batch["scale"].clamp_min(1e-6))) ** 2,
-                   cfg.alpha, cfg.c).mean()
     if cfg.ray == "vmf":
         ray = ray_term(pred["rays"], rays_gt, w, cfg.kappa)
     else:
         ray = robust_ray_term(pred["rays"], rays_gt, w, cfg.alpha, cfg.c)
-    msk = mask_term(pred["mask_logit"], mask)
-    terms = {"world": world.sum(), "cam": cam.sum(), "depth": depth.sum(), "quat": quat.sum(),
-             "trans": trans.sum(), "normal": normal.sum(), "grad": grad.sum(), "scale": scale,
-             "ray": ray.sum(), "mask": msk.sum()}
-    total = (cfg.w_world * terms["world"] + cfg.w_cam * terms["cam"] + cfg.w_depth * terms["depth"] + cfg.w_quat * terms["quat"]
-             + cfg.w_trans * terms["trans"] + cfg.w_normal * terms["normal"] + cfg.w_grad * terms["grad"]
-             + cfg.w_scale * terms["scale"] + cfg.w_ray * terms["ray"] + cfg.w_mask * terms["mask"])
-    return total * (2.0 / k), terms
+    return {"world": world, "cam": cam, "depth": depth, "normal": normal_term(p_pr, p_gt, mask),
+            "grad": log_depth_grad_term(pred["depth"], depth_gt, mask), "ray": ray,
+            "mask": mask_term(pred["mask_logit"], mask)}

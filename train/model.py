@@ -245,6 +245,51 @@ def quat_to_rotmat(q: torch.Tensor) -> torch.Tensor:
     return quaternion_to_matrix(q)
 
 
+def info_sharing_per_view_shapes(aat: MultiViewAlternatingAttentionTransformerIFR, grids: list[torch.Tensor],
+                                 view_tokens: list[torch.Tensor], global_tokens: torch.Tensor
+                                 ) -> tuple[list[torch.Tensor], list[list[torch.Tensor]], torch.Tensor]:
+    """uniception's alternating-attention forward (the IFR variant as MapAnything configures it: one
+    token per view, global tokens, the reference-view embedding, normalised intermediates) for views
+    whose token grids differ in shape, with the same modules and parameters.
+
+    ``grids``: K maps (B, C, ht_i, wt_i); ``view_tokens``: K (B, C, 1); ``global_tokens`` (B, C, T).
+    Global blocks attend over every token of the tuple; frame blocks over each view's tokens (its
+    grid and its own token). Returns the final view maps (B, dim, ht_i, wt_i), the intermediate maps
+    at the IFR's taps, and the final global tokens (B, dim, T). Equal shapes give uniception's result.
+    """
+    from uniception.models.utils.intermediate_feature_return import feature_take_indices
+
+    b = grids[0].shape[0]
+    sizes = [g.shape[-2] * g.shape[-1] + t.shape[-1] for g, t in zip(grids, view_tokens)]
+    x = torch.cat([torch.cat([g.reshape(b, g.shape[1], -1), t], dim=2) for g, t in zip(grids, view_tokens)]
+                  + [global_tokens], dim=2).transpose(1, 2)
+    x = aat.proj_embed(x)
+    n_views = sum(sizes)
+    ref = aat.view_pos_table[0].clone().detach().reshape(1, 1, aat.dim)
+    x = torch.cat([x[:, :sizes[0]] + ref, x[:, sizes[0]:]], dim=1)
+    take, _ = feature_take_indices(aat.depth, aat.indices)
+    taps = []
+    for d in range(aat.depth):
+        block = aat.self_attention_blocks[d]
+        if d % 2 == 0:
+            x = block(x, None)
+        else:
+            parts = list(x[:, :n_views].split(sizes, dim=1))
+            x = torch.cat([block(p.contiguous(), None) for p in parts] + [x[:, n_views:]], dim=1)
+        if d in take:
+            taps.append(aat.norm(x) if aat.norm_intermediate else x)
+
+    def split(y: torch.Tensor) -> list[torch.Tensor]:
+        out = []
+        for g, part in zip(grids, y[:, :n_views].split(sizes, dim=1)):
+            ht, wt = g.shape[-2:]
+            out.append(part[:, :ht * wt].transpose(1, 2).reshape(b, aat.dim, ht, wt).contiguous())
+        return out
+
+    final = aat.norm(x)
+    return split(final), [split(t) for t in taps], final[:, n_views:].transpose(1, 2).contiguous()
+
+
 def wrap_columns(x: torch.Tensor, n: int) -> torch.Tensor:
     """Pad the last axis of ``x`` circularly with ``n`` columns on each side."""
     return torch.cat([x[..., -n:], x, x[..., :n]], dim=-1)
@@ -321,7 +366,22 @@ class LenscopeMapAnything(nn.Module):
         out = self.dpt_regressor_head(self.dpt_feature_head(PredictionHeadLayeredInput(feats, (h, w)))).decoded_channels
         return out[..., n * p: w - n * p] if wrap else out
 
-    def forward(self, img: torch.Tensor, aspect: torch.Tensor, is_pano: torch.Tensor) -> dict[str, torch.Tensor]:
+    @staticmethod
+    def _decode_dense(out: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The dense head's six channels (..., 6) -> unit rays, depth > 0, confidence >= 1, mask logit."""
+        return {"rays": F.normalize(out[..., 0:3], dim=-1, eps=1e-8), "depth": torch.exp(out[..., 3].clamp(max=20.0)),
+                "conf": 1.0 + torch.exp(out[..., 4].clamp(max=20.0)), "mask_logit": out[..., 5]}
+
+    @staticmethod
+    def _decode_pose(pose: torch.Tensor, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Pose head (B, K, 7) and scale head outputs -> translation, quaternion (w, x, y, z), scale (B,)."""
+        quat = F.normalize(pose[..., [6, 3, 4, 5]], dim=-1, eps=1e-8)  # (x, y, z, w) -> (w, x, y, z)
+        return pose[..., :3], quat, torch.exp(s.decoded_channels[:, 0, 0].clamp(max=20.0))
+
+    def forward(self, img: torch.Tensor | list[torch.Tensor], aspect: torch.Tensor,
+                is_pano: torch.Tensor) -> dict[str, torch.Tensor | list[torch.Tensor]]:
+        if isinstance(img, (list, tuple)):
+            return self._forward_per_view(list(img), aspect, is_pano)
         if img.ndim != 5 or img.shape[2] != 3:
             raise ValueError(f"img must be (B, K, 3, h, w), got {tuple(img.shape)}")
         b, k, _, h, w = img.shape
@@ -354,23 +414,63 @@ class LenscopeMapAnything(nn.Module):
                     out = out.index_copy(0, idx, self._dense([f[idx] for f in feats], (h, w), wrap=flag))
             pose = self.pose_head(PredictionHeadInput(last_feature=feats[3])).decoded_channels  # (K*B, 3 + 4)
             s = self.scale_head(PredictionHeadInput(last_feature=final.additional_token_features.float()))
-        out = out.reshape(k, b, 6, h, w).permute(1, 0, 3, 4, 2)
-        rays = F.normalize(out[..., 0:3], dim=-1, eps=1e-8)
-        depth = torch.exp(out[..., 3].clamp(max=20.0))
-        conf = 1.0 + torch.exp(out[..., 4].clamp(max=20.0))
-        mask_logit = out[..., 5]
-        pose = pose.reshape(k, b, 7).transpose(0, 1)
-        trans = pose[..., :3]
-        quat = F.normalize(pose[..., [6, 3, 4, 5]], dim=-1, eps=1e-8)  # (x, y, z, w) -> (w, x, y, z)
-        scale = torch.exp(s.decoded_channels[:, 0, 0].clamp(max=20.0))
-        cam_points = depth.unsqueeze(-1) * rays
+        dense = self._decode_dense(out.reshape(k, b, 6, h, w).permute(1, 0, 3, 4, 2))
+        trans, quat, scale = self._decode_pose(pose.reshape(k, b, 7).transpose(0, 1), s)
+        cam_points = dense["depth"].unsqueeze(-1) * dense["rays"]
         rot = quat_to_rotmat(quat)
         world = torch.einsum("bkij,bkhwj->bkhwi", rot, cam_points) + trans[:, :, None, None, :]
         return {
-            "rays": rays, "depth": depth, "conf": conf, "mask_logit": mask_logit, "quat": quat, "trans": trans,
+            **dense, "quat": quat, "trans": trans,
             "cam_points": cam_points, "world_points": world, "scale": scale,
             "metric_world_points": scale[:, None, None, None, None] * world,
         }
+
+    def _forward_per_view(self, img: list[torch.Tensor], aspect: torch.Tensor,
+                          is_pano: torch.Tensor) -> dict[str, torch.Tensor | list[torch.Tensor]]:
+        """``forward`` for views of different shapes: ``img`` is K tensors (B, 3, h_i, w_i); the dense
+        outputs are lists of K per-view tensors ((B, h_i, w_i, ...)), the poses and scale tensors."""
+        k, p = len(img), self.cfg.patch_size
+        if k < 1 or any(t.ndim != 4 or t.shape[1] != 3 or t.shape[0] != img[0].shape[0] for t in img):
+            raise ValueError(f"img: expected K tensors (B, 3, h_i, w_i), got {[tuple(t.shape) for t in img]}")
+        b = img[0].shape[0]
+        if any(t.shape[2] % p or t.shape[3] % p for t in img):
+            raise ValueError(f"image sides must be multiples of {p}, got {[tuple(t.shape[2:]) for t in img]}")
+        if aspect.shape != (b, k) or is_pano.shape != (b, k):
+            raise ValueError("aspect and is_pano must be (B, K)")
+        grids, clss = [], []
+        for i, view in enumerate(img):
+            tok, cls = self.encoder(view)
+            tok = self.fusion_norm_layer(tok + self.aspect_encoder(aspect[:, i].to(tok.dtype)).unsqueeze(1))
+            grids.append(tok.transpose(1, 2).reshape(b, -1, view.shape[2] // p, view.shape[3] // p).contiguous())
+            clss.append(cls)
+        final, taps, glob = info_sharing_per_view_shapes(
+            self.info_sharing, grids, [c.unsqueeze(-1) for c in clss],
+            self.scale_token.to(grids[0].dtype).reshape(1, -1, 1).expand(b, -1, 1))
+        outs, poses = [], []
+        with torch.autocast(img[0].device.type, enabled=False):
+            for i, view in enumerate(img):
+                feats = [f.float() for f in (grids[i], taps[0][i], taps[1][i], final[i])]
+                size = tuple(view.shape[2:])
+                out = feats[0].new_zeros(b, 6, *size)
+                for flag in (False, True):
+                    idx = torch.nonzero(is_pano[:, i].bool() == flag).flatten()
+                    if idx.numel():
+                        out = out.index_copy(0, idx, self._dense([f[idx] for f in feats], size, wrap=flag))
+                outs.append(out.permute(0, 2, 3, 1))
+                poses.append(self.pose_head(PredictionHeadInput(last_feature=feats[3])).decoded_channels)
+            s = self.scale_head(PredictionHeadInput(last_feature=glob.float()))
+        trans, quat, scale = self._decode_pose(torch.stack(poses, dim=1), s)
+        rot = quat_to_rotmat(quat)
+        res: dict[str, list[torch.Tensor]] = {key: [] for key in ("rays", "depth", "conf", "mask_logit", "cam_points",
+                                                                   "world_points", "metric_world_points")}
+        for i, out in enumerate(outs):
+            dense = self._decode_dense(out)
+            cam = dense["depth"].unsqueeze(-1) * dense["rays"]
+            world = torch.einsum("bij,bhwj->bhwi", rot[:, i], cam) + trans[:, i, None, None, :]
+            for key, value in {**dense, "cam_points": cam, "world_points": world,
+                               "metric_world_points": scale[:, None, None, None] * world}.items():
+                res[key].append(value)
+        return {**res, "quat": quat, "trans": trans, "scale": scale}
 
 
 def build_model(cfg: ModelConfig | str = "tiny", seed: int = 0, device: str | torch.device = "cpu") -> LenscopeMapAnything:

@@ -15,7 +15,8 @@ pixels change. The steps, in the order a camera applies them:
 5. exposure: scene-linear times ``2^ev`` with ``ev`` auto-exposing the mean luminance to 0.18 plus
    a uniform offset in [-1.5, 1];
 6. sensor noise, Poisson-Gaussian on the exposed signal: variance ``a x + b``, ``a`` log-uniform in
-   [1e-4, 1e-2], ``b`` log-uniform in [1e-6, 1e-4];
+   [1e-4, 1e-2], ``b`` log-uniform in [1e-6, 1e-4]; the normal variates come from a 2^16-level
+   quantile table (:data:`NORMAL_LUT`) indexed by 16-bit draws;
 7. clip to [0, 1] and the sRGB transfer function (IEC 61966-2-1), ``lenscope.colour``.
 
 Every random value is returned in a JSON-safe record so the sampling log shows what each view got.
@@ -28,12 +29,11 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.special import ndtri
 
 from lenscope.colour import LUMA_709, to_display_srgb
 from lenscope.colour import srgb_oetf as srgb_encode
-
-#: end of the linear segment of the sRGB curve (IEC 61966-2-1), as in lenscope.colour
-#: the float32 sRGB curve above the linear limit at x = 1 (1.055 * 1^(1/2.4) - 0.055)
+from lenscope.train import _kernels
 
 #: Rec.709 luminance weights of scene-linear RGB, float32.
 LUMA = LUMA_709.astype(np.float32)
@@ -130,9 +130,23 @@ def white_balance_gains(rgb: np.ndarray, mask: np.ndarray, strength: float) -> n
     return gains.astype(np.float32)
 
 
-def sensor_noise(x: np.ndarray, shot: float, read: float, rng: np.random.Generator) -> np.ndarray:
-    """Poisson-Gaussian noise (variance ``shot * x + read``) on exposed linear values (a new float32 array)."""
-    noise = rng.standard_normal(x.shape, dtype=np.float32)
+#: the standard normal quantized to 2^16 equal-probability levels: ``NORMAL_LUT[k] = Phi^-1((k + 0.5) / 2^16)``
+#: (float32; |z| <= 4.17, variance 0.99984). The sensor noise draws one 16-bit index per value from
+#: the generator's raw bytes, ~4x cheaper than ``standard_normal(dtype=float32)``.
+NORMAL_LUT = ndtri((np.arange(1 << 16) + 0.5) / float(1 << 16)).astype(np.float32)
+_LINEAR_LIMIT = np.float32(0.0031308)
+#: what the float32 sRGB curve misses at x = 1 (lenscope.colour.srgb_oetf adds it there)
+_FIX_AT_ONE = np.float32(1.0) - (np.float32(1.055) * np.power(np.float32(1.0), np.float32(1.0 / 2.4)) - np.float32(0.055))
+
+
+def noise_draws(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``n`` uint16 indices into :data:`NORMAL_LUT` from ``rng``'s bytes (little-endian, platform independent)."""
+    return np.frombuffer(rng.bytes(2 * int(n)), dtype="<u2")
+
+
+def add_noise(x: np.ndarray, shot: float, read: float, draws: np.ndarray) -> np.ndarray:
+    """``x + NORMAL_LUT[draws] sqrt(shot max(x, 0) + read)`` (a new float32 array)."""
+    noise = NORMAL_LUT[draws].reshape(x.shape)
     sigma = np.maximum(x, np.float32(0.0))
     sigma *= np.float32(shot)
     sigma += np.float32(read)
@@ -140,6 +154,11 @@ def sensor_noise(x: np.ndarray, shot: float, read: float, rng: np.random.Generat
     noise *= sigma
     noise += x
     return noise
+
+
+def sensor_noise(x: np.ndarray, shot: float, read: float, rng: np.random.Generator) -> np.ndarray:
+    """Poisson-Gaussian noise (variance ``shot * x + read``) on exposed linear values (a new float32 array)."""
+    return add_noise(x, shot, read, noise_draws(rng, x.size))
 
 
 def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.random.Generator,
@@ -168,6 +187,11 @@ def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.ra
     x = vignetting(x, rays, rec["vignette"])
     gains = white_balance_gains(x, mask, rec["wb"])
     rec["wb_gains"] = [round(float(g), 5) for g in gains]
-    x = x * (gains * np.float32(2.0 ** rec["ev"]))  # white balance and exposure in one multiply
-    x = sensor_noise(x, rec["shot"], rec["read"], rng)
+    g = gains * np.float32(2.0 ** rec["ev"])  # white balance and exposure in one multiply
+    draws = noise_draws(rng, x.size)
+    if _kernels.AVAILABLE:  # gains, noise, clip and sRGB in one pass
+        if not x.flags.writeable or x is rgb or not x.flags.c_contiguous:
+            x = np.array(x, dtype=np.float32, order="C")
+        return _kernels.optics_tail(x, g, rec["shot"], rec["read"], draws, NORMAL_LUT, _LINEAR_LIMIT, _FIX_AT_ONE), rec
+    x = add_noise(x * g, rec["shot"], rec["read"], draws)
     return srgb_encode(x, inplace=True), rec

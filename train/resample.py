@@ -37,11 +37,11 @@ from typing import Any
 import cv2
 import numpy as np
 
+from lenscope.train import _kernels
+
 TWO_PI = 2.0 * np.pi
 #: refine a 2x cell from exact 1x samples when its predicted error is below this share of the tolerance
 REFINE_SAFETY = 0.5
-#: diagnostics of the last coarse map (share of pixels evaluated exactly), for the benchmark
-LAST_STATS: dict = {}
 
 
 @dataclass
@@ -106,7 +106,18 @@ def rays_to_equirect(rays: np.ndarray, width: int, height: int) -> tuple[np.ndar
 
 
 def _exact_map(camera: Any, R: np.ndarray, pix: np.ndarray, W: int, H: int):
-    """Exact (u_e, v_e, valid, camera-frame rays) at pixel coordinates ``pix`` (..., 2)."""
+    """Exact (u_e, v_e, valid, camera-frame rays) at pixel coordinates ``pix`` (..., 2).
+
+    The fused kernel (``_kernels.exact_map``: one pass per point, every model's unproject) when
+    numba is there and knows the model, else this numpy chain (its reference)."""
+    fused = _kernels.exact_map(camera, R, pix, W, H)
+    if fused is not None:
+        return fused
+    return _exact_map_numpy(camera, R, pix, W, H)
+
+
+def _exact_map_numpy(camera: Any, R: np.ndarray, pix: np.ndarray, W: int, H: int):
+    """The numpy reference of :func:`_exact_map`."""
     cam_rays, valid = camera.unproject(pix)
     cam_rays = np.asarray(cam_rays, dtype=np.float64)
     valid = np.asarray(valid, dtype=bool) & np.isfinite(cam_rays).all(-1)
@@ -286,9 +297,12 @@ def _grid_maps(lat: _Lattice, camera: Any, R: np.ndarray, W: int, H: int, factor
             muv[rs_, cs_, 0] = np.mod(ua + np.float32(0.5), np.float32(W)) + np.float32(map_offset - 0.5)
     if want_rays:
         rays = _upsample(lat, W, factor, slice(3, 6))
-        x, y, z = rays[..., 0], rays[..., 1], rays[..., 2]
-        inv = np.float32(1.0) / np.maximum(np.sqrt(x * x + y * y + z * z), np.float32(1e-12))
-        rays = rays * inv[..., None]
+        if _kernels.AVAILABLE:
+            rays = _kernels.normalise_rows(np.ascontiguousarray(rays))
+        else:
+            x, y, z = rays[..., 0], rays[..., 1], rays[..., 2]
+            inv = np.float32(1.0) / np.maximum(np.sqrt(x * x + y * y + z * z), np.float32(1e-12))
+            rays = rays * inv[..., None]
     valid = np.ones((h, w), dtype=bool) if lat.all_valid.all() else _expand(lat.all_valid, iv, iu)
     rows = cols = None
     if bad.any():
@@ -356,8 +370,7 @@ def view_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: int, ste
         return _exact_grid(camera, R, W, H, want_rays, want_maps, map_offset)
     lat = _lattice(camera, R, W, H, step, pole_deg, want_rays, tol_ray, map_offset)
     muv, valid, rays, rows, cols = _grid_maps(lat, camera, R, W, H, 1, tol_px, want_maps, want_rays, map_offset)
-    n_fix = _fill_exact(camera, R, W, H, [(muv, valid, rays, rows, cols, 1, map_offset)])
-    LAST_STATS["exact_fraction"] = n_fix / float(w * h)
+    _fill_exact(camera, R, W, H, [(muv, valid, rays, rows, cols, 1, map_offset)])
     if want_rays and not valid.all():
         rays[~valid] = 0.0
     return muv, valid, rays
@@ -370,7 +383,6 @@ def _exact_grid(camera: Any, R: np.ndarray, W: int, H: int, want_rays: bool, wan
     muv = np.stack([ue + map_offset, ve + map_offset], -1).astype(np.float32) if want_maps else None
     if want_rays:
         rays = np.where(valid[..., None], rays, 0.0).astype(np.float32)
-    LAST_STATS["exact_fraction"] = 1.0
     return muv, valid, (rays if want_rays else None)
 
 
@@ -457,7 +469,6 @@ def supersampled_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: 
             fu = np.where(_wrap_du(fa - ref, W) < _wrap_du(fu - ref, W), fa, fu)
             m2[fr, fc, 0] = fu + np.float32(map_offset)
             m2[fr, fc, 1] = fv + np.float32(map_offset)
-    LAST_STATS["exact_fraction"] = n / float(5 * w * h)
     if want_rays and not v1.all():
         r1[~v1] = 0.0
     return m1, v1, r1, m2, v2

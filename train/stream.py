@@ -59,6 +59,7 @@ class StreamConfig:
     scenes_per_batch: int = 2  #: scenes one batch draws its tuples from
     bucket_long_side: int = 518  #: long side of the ten buckets (multiple of 14)
     buckets: tuple[tuple[int, int], ...] = ()  #: (h, w) buckets replacing the ten (empty: the ten)
+    per_view_buckets: bool = False  #: Stage 2: view i of every tuple of a batch gets bucket (b + i) mod n
     cache_bytes: int = 1 << 30  #: per worker: decoded panorama cache (and the reader's)
     tuple: TupleConfig = field(default_factory=TupleConfig)  #: one tuple's parameters
 
@@ -207,7 +208,8 @@ class TupleStream(_Base):
         order = self.scene_order(epoch) if order is None else order
         brng = counter_rng(self.fingerprint, cfg.seed, epoch, "batch", g)
         K = int(K_VALUES[int(brng.choice(len(K_VALUES), p=k_probabilities(epoch, cfg)))])
-        bucket = self.buckets[int(brng.integers(len(self.buckets)))]
+        first = int(brng.integers(len(self.buckets)))
+        bucket = view_buckets(self.buckets, first, K) if cfg.per_view_buckets else self.buckets[first]
         B = max(1, cfg.image_budget // K)
         S = len(self.scenes)
         spb = max(1, min(cfg.scenes_per_batch, S))
@@ -245,10 +247,26 @@ class TupleStream(_Base):
             yield batch
 
 
+def view_buckets(buckets: list[tuple[int, int]], first: int, K: int) -> list[tuple[int, int]]:
+    """Stage 2's per-view buckets: view ``i`` of every tuple in the batch gets bucket ``(first + i) mod n``
+    of the list, a fixed pattern set by the batch's bucket and K."""
+    return [tuple(buckets[(first + i) % len(buckets)]) for i in range(K)]
+
+
+#: per-view arrays of the batch (lists of K per-view tensors when the views' shapes differ)
+DENSE_KEYS = ("img", "rays", "depth", "mask", "weights")
+
+
 def collate(tuples: list[list[dict]], metas: list[dict], torch: Any) -> dict:
-    """Stack B tuples of K views (all in one bucket) into the batch dict of CPU tensors (docs/tuples.md,
-    Output contract)."""
+    """Stack B tuples of K views into the batch dict of CPU tensors (docs/tuples.md, Output contract):
+    (B, K, ...) when every view has one bucket; with per-view buckets the dense keys (img, rays,
+    depth, mask, weights) are lists of K tensors (B, ...) of view i's shape."""
+    per_view = len({t[i]["depth"].shape for t in tuples for i in range(len(t))}) > 1
+
     def stack(key, dtype=None):
+        if per_view and key in DENSE_KEYS:
+            return [torch.from_numpy(np.stack([t[i][key] for t in tuples]).astype(dtype, copy=False))
+                    for i in range(len(tuples[0]))]  # every dense key has its dtype
         a = np.stack([np.stack([v[key] for v in t]) for t in tuples])
         return torch.from_numpy(a if dtype is None else a.astype(dtype))
 
@@ -272,10 +290,11 @@ def batch_digest(batch: dict) -> str:
     """sha256 of every tensor of a batch (key order fixed) and of its meta indices."""
     h = hashlib.sha256()
     for k in ("img", "aspect", "is_pano", "rays", "depth", "mask", "weights", "cam_R", "cam_quat", "cam_t", "scale"):
-        t = batch[k].contiguous()
-        h.update(k.encode())
-        h.update(str(tuple(t.shape)).encode())
-        h.update(t.numpy().tobytes())
+        for t in (batch[k] if isinstance(batch[k], list) else [batch[k]]):
+            t = t.contiguous()
+            h.update(k.encode())
+            h.update(str(tuple(t.shape)).encode())
+            h.update(t.numpy().tobytes())
     for m in batch["meta"]:
         h.update(repr((m["scene"], m["poses"], m["mode"], m["index"])).encode())
     return h.hexdigest()

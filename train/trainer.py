@@ -244,7 +244,15 @@ def param_groups(model: LenscopeMapAnything, lr: float, encoder_lr: float, weigh
 
 
 def batch_to(batch: dict, device: torch.device) -> dict:
-    return {k: (v.to(device, non_blocking=True) if torch.is_tensor(v) else v) for k, v in batch.items()}
+    """The batch's tensors (and lists of per-view tensors) on ``device``; other values as they are."""
+    def move(v):
+        if torch.is_tensor(v):
+            return v.to(device, non_blocking=True)
+        if isinstance(v, list) and v and torch.is_tensor(v[0]):
+            return [t.to(device, non_blocking=True) for t in v]
+        return v
+
+    return {k: move(v) for k, v in batch.items()}
 
 
 def _dist_env() -> tuple[int, int, int]:
@@ -400,7 +408,7 @@ class Trainer:
             loss = loss.detach().clone()
             torch.distributed.all_reduce(loss)
             loss /= self.world_size
-        row = {"step": self.step, "loss": loss.item(), "grad_norm": float(gnorm), "k": int(batch["img"].shape[1]),
+        row = {"step": self.step, "loss": loss.item(), "grad_norm": float(gnorm), "k": int(batch["cam_t"].shape[1]),
                "lr": self.optimizer.param_groups[-1]["lr"]}
         row.update({f"loss_{k}": v.item() for k, v in terms.items()})
         return row

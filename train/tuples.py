@@ -29,6 +29,7 @@ from lenscope.camera_models.manifold import (
     CameraDraw, ManifoldConfig, camera_rotation, sample_camera, with_resolution,
 )
 from lenscope.camera_models.rotations import look_at, matrix_to_quaternion
+from lenscope.train import _kernels
 from lenscope.train import buckets as bk
 from lenscope.train.covis_online import CheckView
 from lenscope.train.optics import OpticsConfig, apply_optics
@@ -60,6 +61,9 @@ class TupleConfig:
     step: int = 4  #: coarse-map lattice step (px of the native view; 8 px of its 2x grid) of the final views
     check_step: int = 4  #: coarse-map lattice step (px) of the 96 px check views
     resolution_floor: bool = True  #: no view finer (px/deg at the principal point) than its source panorama
+    direct_tuples: float = 0.0  #: probability that a tuple is made of direct views (first generation; Stage 1)
+    direct_views: float = 0.0  #: probability that a resampled view's slot takes one of its pose's direct views
+    direct_panoramas: float = 0.125  #: in a direct tuple, probability that a slot shows its pose's whole panorama
     manifold: ManifoldConfig = field(default_factory=ManifoldConfig)  #: the camera manifold
     optics: OpticsConfig = field(default_factory=OpticsConfig)  #: the optics layer
     weight_clip: tuple[float, float] = (0.05, 20.0)  #: clip of the solid-angle weights
@@ -203,7 +207,73 @@ def relative_pose(R0: np.ndarray, t0: np.ndarray, R: np.ndarray, t: np.ndarray) 
     return R0.T @ R, R0.T @ (t - t0)
 
 
+# -------------------------------------------------------------------------------- direct views
+def direct_draw(view: dict, index: int) -> CameraDraw:
+    """A manifold-style draw of the scene's direct view ``index`` (its recorded camera, no tilt or roll
+    of its own: its rotation is the view's); the record says ``"source": "direct"`` and names the view."""
+    from lenscope.camera_models import camera_from_dict
+
+    cam = camera_from_dict(view["camera"])
+    cx0, cy0 = (cam.width / 2.0 - 0.5, cam.height / 2.0 - 0.5)
+    model = view["camera"]["model"]
+    shape = {} if model == "pinhole" else {**{f"c{i}": 0.0 for i in range(6)},
+                                           **{n: 0.0 for n in ("p0", "p1", "s0", "s1", "s2", "s3")}}
+    rec = {"model": model, "fov_deg": float(cam.fov_deg), "width": int(cam.width), "height": int(cam.height),
+           "aspect": float(cam.width / cam.height),
+           "pp_offset": [float((cam.cx - cx0) / cam.width), float((cam.cy - cy0) / cam.height)],
+           "roll_deg": 0.0, "tilt_deg": 0.0, "tilt_azimuth_deg": 0.0, "params": cam.to_dict(), "shape": shape,
+           "aimed": False, "content_rotation": None, "source": "direct", "view": view["name"],
+           "view_index": int(index)}
+    return CameraDraw(cam, 0.0, 0.0, 0.0, None, rec)
+
+
+def read_direct(reader: Any, scene: str, view_indices: list[int], long_side: int) -> list[dict]:
+    """Native arrays of direct views, scaled (area RGB, bilinear rays, nearest depth and mask) so that
+    the long side is at most ``long_side``: ``rgb, rays, depth, mask, valid, camera`` as ``resample`` gives."""
+    from lenscope.camera_models import camera_from_dict
+
+    meta = reader.views(scene)
+    arrs = reader.read_views(scene, view_indices, ("rgb", "depth", "mask", "rays"))
+    out = []
+    for j, vi in enumerate(view_indices):
+        cam = camera_from_dict(meta[vi]["camera"])
+        valid = np.asarray(cam.ray_grid()[1], dtype=bool)
+        view = {"rgb": arrs["rgb"][j], "rays": arrs["rays"][j], "depth": arrs["depth"][j], "mask": arrs["mask"][j]}
+        H, W = view["depth"].shape
+        scale = long_side / max(H, W)
+        if scale < 1.0:
+            h, w = max(1, round(H * scale)), max(1, round(W * scale))
+            view = bk.resize_view(view, h, w)
+            valid = bk.resize_nearest(valid, h, w)
+            cam = cam.resized(w, h)
+        out.append({**view, "valid": valid, "camera": cam})
+    return out
+
+
+def _direct_plan(reader: Any, scene: str, rng: np.random.Generator, config: "TupleConfig", K: int) -> list[int] | None:
+    """K direct views of distinct poses forming a connected walk on their offline covisibility at the
+    fallback threshold, or None (no views, or no walk)."""
+    views = reader.views(scene)
+    if len(views) < K:
+        return None
+    cov = np.asarray(reader.view_covisibility(scene), dtype=np.float64)
+    centres = np.array([np.asarray(v["c2w"], dtype=np.float64)[:3, 3] for v in views])
+    return connected_walk(cov, centres, K, config.fallback_tau, rng)
+
+
 # -------------------------------------------------------------------------------- the tuple
+def panorama_draw(long_side: int, source: str | None = None) -> CameraDraw:
+    """The unaugmented full panorama at ``long_side`` (the fallback's and the packs' panorama view)."""
+    cam = Equirectangular(width=long_side, height=long_side // 2)
+    rec = {"model": "equirectangular", "fov_deg": 360.0, "width": cam.width, "height": cam.height,
+           "aspect": 2.0, "pp_offset": [0.0, 0.0], "roll_deg": 0.0, "tilt_deg": 0.0,
+           "tilt_azimuth_deg": 0.0, "params": cam.to_dict(), "shape": {}, "aimed": False,
+           "content_rotation": None}
+    if source is not None:
+        rec["source"] = source
+    return CameraDraw(cam, 0.0, 0.0, 0.0, None, rec)
+
+
 def _check_view(pano_low: Panorama, draw: CameraDraw, R_view: np.ndarray, pose: np.ndarray,
                 config: TupleConfig) -> CheckView:
     d96 = with_resolution(draw, config.check_long_side)
@@ -233,6 +303,15 @@ def _attempt(reader, scene, rng, config, K, poses, cov, cache) -> dict | None:
     draws = [sample_camera(rng, aimed=aimed, long_side=config.long_side, config=config.manifold, max_px_per_deg=floor)
              for _ in range(K)]
     rots = [view_rotation(d, plan, poses[k]) for d, k in zip(draws, plan.poses)]
+    if config.direct_views > 0:
+        views = reader.views(scene)
+        for i, k in enumerate(plan.poses):
+            own = [j for j, v in enumerate(views) if v["pose"] == k]
+            if own and rng.random() < config.direct_views:
+                j = own[int(rng.integers(len(own)))]
+                v = views[j]
+                draws[i] = direct_draw(v, j)
+                rots[i] = np.asarray(v["c2w"], dtype=np.float64)[:3, :3]
     lows = cache.get(reader, scene, plan.poses, config.check_level, rgb=False)
     checks = [_check_view(lows[i], draws[i], rots[i], poses[k], config) for i, k in enumerate(plan.poses)]
     def rerender(i: int, draw: CameraDraw) -> CheckView:
@@ -264,14 +343,7 @@ def _fallback(reader, scene, rng, config, K, poses, cov, cache) -> dict:
         while len(walk) < K:  # fewer distinct poses than K: repeat (logged)
             walk.append(walk[len(walk) % max(1, len(walk))])
     plan = Plan(poses=walk, mode="fallback", tau=config.fallback_tau, tries=[how])
-    cam = Equirectangular(width=config.long_side, height=config.long_side // 2)
-    draws = []
-    for _ in range(K):
-        rec = {"model": "equirectangular", "fov_deg": 360.0, "width": cam.width, "height": cam.height,
-               "aspect": 2.0, "pp_offset": [0.0, 0.0], "roll_deg": 0.0, "tilt_deg": 0.0,
-               "tilt_azimuth_deg": 0.0, "params": cam.to_dict(), "shape": {}, "aimed": False,
-               "content_rotation": None}
-        draws.append(CameraDraw(cam, 0.0, 0.0, 0.0, None, rec))
+    draws = [panorama_draw(config.long_side) for _ in range(K)]
     rots = [poses[k][:3, :3].copy() for k in walk]
     c = cov[np.ix_(walk, walk)].astype(np.float64)
     return {"plan": plan, "draws": draws, "rots": rots, "cov": c, "repair": [0] * K}
@@ -289,9 +361,12 @@ def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.G
     h, w = bucket if bucket is not None else (H, W)
     view = bk.resize_view(view, h, w)
     valid_rays = bk.resize_nearest(native["valid"], h, w)
-    img = ((view["rgb"] - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1)
+    if _kernels.AVAILABLE:
+        img = _kernels.normalise_chw(view["rgb"], IMAGENET_MEAN, IMAGENET_STD)
+    else:
+        img = np.ascontiguousarray(((view["rgb"] - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1), dtype=np.float32)
     return {
-        "img": np.ascontiguousarray(img, dtype=np.float32),
+        "img": img,
         "aspect": float(math.log(2.0) if is_pano else math.log(W / H)),
         "is_pano": bool(is_pano),
         "rays": view["rays"],
@@ -305,33 +380,51 @@ def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.G
 
 
 def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleConfig = TupleConfig(),
-               K: int = 4, bucket: tuple[int, int] | None = None, cache: PanoramaCache | None = None
-               ) -> tuple[list[dict], dict]:
+               K: int = 4, bucket: tuple[int, int] | list[tuple[int, int]] | None = None,
+               cache: PanoramaCache | None = None) -> tuple[list[dict], dict]:
     """One tuple of ``K`` views of ``scene``: ``(views, record)``.
 
-    ``views`` follow the per-view contract (module docstring) resized to ``bucket`` (h, w) (native
-    size when None); ``record`` is the tuple's sampling-log entry and holds ``"scale"`` (metres).
+    ``views`` follow the per-view contract (module docstring) resized to ``bucket`` (h, w), or view
+    ``i`` to ``bucket[i]`` when ``bucket`` is a list of K shapes (per-view buckets), or kept at native
+    size when None; ``record`` is the tuple's sampling-log entry and holds ``"scale"`` (metres).
     """
     if not 2 <= K <= 8:
         raise ValueError(f"K must be in [2, 8], got {K}")
-    if bucket is not None and (bucket[0] % 14 or bucket[1] % 14):
-        raise ValueError(f"bucket sides must be multiples of 14, got {bucket}")
+    per_view = bucket is not None and isinstance(bucket[0], (tuple, list))
+    shapes = [tuple(b) for b in bucket] if per_view else [bucket] * K
+    if per_view and len(shapes) != K:
+        raise ValueError(f"per-view buckets: expected {K} shapes, got {len(shapes)}")
+    for b in shapes:
+        if b is not None and (b[0] % 14 or b[1] % 14):
+            raise ValueError(f"bucket sides must be multiples of 14, got {b}")
     cache = cache if cache is not None else PanoramaCache(256 << 20)
     meta = reader.metadata(scene)
     poses = np.array([p["c2w"] for p in meta["poses"]], dtype=np.float64)
     cov = np.asarray(reader.covisibility(scene), dtype=np.float64)
     res, attempts = None, 0
-    for attempts in range(1, config.redraws + 2):
-        res = _attempt(reader, scene, rng, config, K, poses, cov, cache)
-        if res is not None:
-            break
+    direct = config.direct_tuples > 0 and rng.random() < config.direct_tuples
+    walk = _direct_plan(reader, scene, rng, config, K) if direct else None
+    if walk is not None:
+        res = _direct_tuple(reader, scene, walk, poses, rng, config)
+    else:
+        for attempts in range(1, config.redraws + 2):
+            res = _attempt(reader, scene, rng, config, K, poses, cov, cache)
+            if res is not None:
+                break
     fallback = res is None
     if fallback:
         res = _fallback(reader, scene, rng, config, K, poses, cov, cache)
     plan, draws, rots = res["plan"], res["draws"], res["rots"]
-    his = cache.get(reader, scene, plan.poses, config.final_level, rgb=True)
+    sources = [d.record.get("source") or ("fallback" if fallback else "resampled") for d in draws]
+    direct_ids = [d.record["view_index"] for d, src in zip(draws, sources) if src == "direct"]
+    directs = iter(read_direct(reader, scene, direct_ids, config.long_side) if direct_ids else [])
+    resampled = [i for i, src in enumerate(sources) if src != "direct"]
+    his = dict(zip(resampled, cache.get(reader, scene, [plan.poses[i] for i in resampled], config.final_level, rgb=True)))
     natives = []
     for i, k in enumerate(plan.poses):
+        if sources[i] == "direct":
+            natives.append(next(directs))
+            continue
         R = poses[k][:3, :3].T @ rots[i]
         out = resample(his[i], draws[i].camera, R, supersample=config.supersample, step=config.step, with_rays=True)
         out["camera"] = draws[i].camera
@@ -339,7 +432,7 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
     R0, t0 = rots[0], poses[plan.poses[0]][:3, 3]
     views, pts_sum, pts_n = [], 0.0, 0
     for i, k in enumerate(plan.poses):
-        v = finalise_view(natives[i], bucket, rng, config)
+        v = finalise_view(natives[i], shapes[i], rng, config)
         Rr, tr = relative_pose(R0, t0, rots[i], poses[k][:3, 3])
         v["cam_R"] = Rr.astype(np.float32)
         q = np.asarray(matrix_to_quaternion(Rr), dtype=np.float64)
@@ -361,15 +454,31 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
         "tau": plan.tau, "converge": bool(plan.converge) if plan.mode == "aimed" else None,
         "attempts": attempts, "fallback": fallback, "tries": plan.tries,
         "covisibility": np.round(res["cov"], 4).tolist(), "scale": scale,
-        "bucket": list(bucket) if bucket is not None else None,
-        "views": [_view_record(draws[i], res["repair"][i], views[i]) for i in range(K)],
+        "bucket": None if bucket is None else ([list(b) for b in shapes] if per_view else list(bucket)),
+        "views": [_view_record(draws[i], res["repair"][i], views[i], sources[i]) for i in range(K)],
     }
     return views, record
 
 
-def _view_record(draw: CameraDraw, repair_steps: int, view: dict) -> dict:
+def _direct_tuple(reader: Any, scene: str, walk: list[int], poses: np.ndarray, rng: np.random.Generator,
+                  config: TupleConfig) -> dict:
+    """The plan of a tuple of direct views ``walk`` (indices into the scene's views); a slot shows its
+    pose's whole panorama instead with probability ``config.direct_panoramas`` (the pack's eighth render)."""
+    views = reader.views(scene)
+    cov = np.asarray(reader.view_covisibility(scene), dtype=np.float64)
+    plan = Plan(poses=[int(views[j]["pose"]) for j in walk], mode="direct", tau=config.fallback_tau, tries=["direct"])
+    draws = [direct_draw(views[j], j) for j in walk]
+    rots = [np.asarray(views[j]["c2w"], dtype=np.float64)[:3, :3] for j in walk]
+    for i, k in enumerate(plan.poses):
+        if rng.random() < config.direct_panoramas:
+            draws[i], rots[i] = panorama_draw(config.long_side, "panorama"), poses[k][:3, :3].copy()
+    return {"plan": plan, "draws": draws, "rots": rots, "cov": cov[np.ix_(walk, walk)], "repair": [0] * len(walk)}
+
+
+def _view_record(draw: CameraDraw, repair_steps: int, view: dict, source: str) -> dict:
     r = draw.record
     return {
+        "source": source, "view": r.get("view"),
         "model": r["model"], "fov_deg": float(r["fov_deg"]), "roll_deg": float(r["roll_deg"]),
         "tilt_deg": float(r["tilt_deg"]), "pp_offset": [float(x) for x in r["pp_offset"]],
         "aspect": float(r["width"] / r["height"]), "width": int(r["width"]), "height": int(r["height"]),

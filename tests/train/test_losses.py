@@ -200,3 +200,22 @@ def test_the_stage_switches_of_the_objective():
     assert zero["ray"].item() == 0.0  # MapAnything's ray term vanishes on exact rays; the vMF one does not
     with pytest.raises(ValueError, match="ray"):
         L.reconstruction_loss(pred, b, L.LossConfig(ray="cosine"))
+
+
+def test_a_per_view_shape_batch_gives_the_one_bucket_loss_when_shapes_agree():
+    import numpy as np
+
+    from lenscope.train.losses import DENSE_KEYS, PRED_DENSE_KEYS, LossConfig, reconstruction_loss
+    from lenscope.train.model import build_model
+    from lenscope.train.trainer import box_room_batch
+
+    batch = box_room_batch(np.random.default_rng(1), 2, 3, (28, 42))
+    pred = build_model("tiny", 0)(batch["img"], batch["aspect"], batch["is_pano"])
+    listed = {**batch, **{k: list(batch[k].unbind(1)) for k in DENSE_KEYS}}
+    plist = {**pred, **{k: list(pred[k].unbind(1)) for k in PRED_DENSE_KEYS}}
+    for cfg in (LossConfig(), LossConfig(ray="robust", solid_angle=False)):
+        a, ta = reconstruction_loss(pred, batch, cfg)
+        b, tb = reconstruction_loss(plist, listed, cfg)
+        torch.testing.assert_close(b, a, rtol=1e-5, atol=1e-5)
+        for k in ta:
+            torch.testing.assert_close(tb[k], ta[k], rtol=1e-5, atol=1e-5)

@@ -191,3 +191,48 @@ def test_activation_checkpointing_recomputes_blocks_and_keeps_the_gradients():
     grads()
     assert len(calls) == 1
     hook.remove()
+
+
+def test_per_view_shapes_give_the_one_shape_outputs_when_shapes_agree():
+    from lenscope.train.model import info_sharing_per_view_shapes
+
+    model = build_model("tiny", 3).eval()
+    g = torch.Generator().manual_seed(0)
+    img = torch.randn(2, 3, 3, 28, 42, generator=g)
+    aspect = torch.randn(2, 3, generator=g)
+    pano = torch.tensor([[False, True, False], [True, False, False]])
+    with torch.no_grad():
+        one = model(img, aspect, pano)
+        per = model(list(img.unbind(1)), aspect, pano)
+        for key in ("rays", "depth", "conf", "mask_logit", "world_points"):
+            torch.testing.assert_close(torch.stack(per[key], 1), one[key], atol=1e-4, rtol=1e-4)
+        for key in ("quat", "trans", "scale"):
+            torch.testing.assert_close(per[key], one[key], atol=1e-5, rtol=1e-5)
+        # the transformer alone against uniception's forward
+        from uniception.models.info_sharing.base import MultiViewTransformerInput
+
+        grids = [torch.randn(2, model.cfg.enc_dim, 2, 3, generator=g) for _ in range(3)]
+        toks = [torch.randn(2, model.cfg.enc_dim, 1, generator=g) for _ in range(3)]
+        glob = torch.randn(2, model.cfg.enc_dim, 1, generator=g)
+        ref, inter = model.info_sharing(MultiViewTransformerInput(features=grids, additional_input_tokens=glob,
+                                                                  additional_input_tokens_per_view=toks))
+        final, taps, out_glob = info_sharing_per_view_shapes(model.info_sharing, grids, toks, glob)
+        for a, b in zip(final, ref.features):
+            torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
+        for tap, r in zip(taps, inter):
+            for a, b in zip(tap, r.features):
+                torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(out_glob, ref.additional_token_features, atol=1e-5, rtol=1e-5)
+
+
+def test_views_of_different_shapes_run_forward_and_backward():
+    model = build_model("tiny", 0)
+    shapes = [(28, 56), (42, 28), (28, 28)]
+    img = [torch.randn(2, 3, h, w) for h, w in shapes]
+    out = model(img, torch.zeros(2, 3), torch.tensor([[True, False, False], [False, False, True]]))
+    assert [tuple(t.shape) for t in out["depth"]] == [(2, h, w) for h, w in shapes]
+    assert out["quat"].shape == (2, 3, 4) and out["scale"].shape == (2,)
+    sum(t.sum() for t in out["world_points"]).backward()
+    assert model.info_sharing.self_attention_blocks[1].attn.qkv.weight.grad.abs().sum() > 0
+    with pytest.raises(ValueError, match="multiples of"):
+        model([torch.randn(2, 3, 30, 28)] * 2, torch.zeros(2, 2), torch.zeros(2, 2, dtype=torch.bool))

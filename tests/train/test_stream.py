@@ -181,3 +181,35 @@ def test_k_range_and_buckets_apply_to_the_shard_stream(shard):
             b = s.make_batch(e, g)
             K = b["img"].shape[1]
             assert 2 <= K <= 3 and b["img"].shape[0] == 6 // K and tuple(b["img"].shape[-2:]) == (28, 56)
+
+
+def test_per_view_buckets_follow_a_fixed_pattern_and_train(shard):
+    from lenscope.train.losses import reconstruction_loss
+    from lenscope.train.model import build_model
+    from lenscope.train.stream import view_buckets
+
+    buckets = ((28, 56), (42, 42), (56, 28), (42, 56))
+    assert view_buckets(list(buckets), 3, 3) == [(42, 56), (28, 56), (42, 42)]
+    cfg = StreamConfig(**{**CFG.__dict__, "k_min": 3, "k_max": 3, "image_budget": 6, "buckets": buckets,
+                          "per_view_buckets": True})
+    s = TupleStream([shard], cfg)
+    b = s.make_batch(1, 0)
+    K = len(b["img"])
+    assert K == 3 and all(len(b[k]) == K for k in ("img", "rays", "depth", "mask", "weights"))
+    shapes = [tuple(t.shape[-2:]) for t in b["img"]]
+    first = buckets.index(shapes[0])
+    assert shapes == view_buckets(list(buckets), first, K)
+    for i, (h, w) in enumerate(shapes):
+        assert b["img"][i].shape == (2, 3, h, w) and b["rays"][i].shape == (2, h, w, 3)
+        assert b["mask"][i].dtype == torch.bool and b["weights"][i].shape == (2, h, w)
+    assert b["cam_t"].shape == (2, K, 3) and b["aspect"].shape == (2, K)
+    for m in b["meta"]:
+        assert m["record"]["bucket"] == [list(x) for x in shapes]
+    assert batch_digest(b) == batch_digest(TupleStream([shard], cfg).make_batch(1, 0))  # a pure function
+    model = build_model("tiny", 0)
+    loss, _ = reconstruction_loss(model(b["img"], b["aspect"], b["is_pano"]), b)
+    loss.backward()
+    assert torch.isfinite(loss) and model.encoder.model.patch_embed.proj.weight.grad.abs().sum() > 0
+    # without the switch the same seeds give one bucket per batch, as before
+    one = TupleStream([shard], StreamConfig(**{**cfg.__dict__, "per_view_buckets": False})).make_batch(1, 0)
+    assert torch.is_tensor(one["img"]) and tuple(one["img"].shape[-2:]) == shapes[0]

@@ -91,6 +91,11 @@ def test_presets_carry_the_papers_numbers():
         assert (c.optim.lr, c.optim.encoder_lr, c.optim.weight_decay, c.run.bf16) == (1.6e-5, 8e-7, 0.05, True)
         assert c.optim.final_lr_fraction == 0.01 and c.model.preset == "mapanything"
     assert (s2.optim.epochs, s2.optim.warmup_epochs, s3.optim.warmup_epochs) == (100, 15, 1)
+    assert s2.data.options["per_view_buckets"] is True and "per_view_buckets" not in s3.data.options
+    s1 = load_config("configs/stage1.toml")
+    assert (s1.optim.lr, s1.optim.encoder_lr, s1.optim.epochs, s1.optim.warmup_epochs) == (1e-4, 5e-6, 35, 7)
+    assert s1.data.options["tuple"]["direct_tuples"] == 1.0
+    assert (s1.loss.solid_angle, s1.loss.ray, s1.loss.panorama_wrap) == (False, "robust", False)
 
 
 def test_bad_config_names_the_field(tmp_path):

@@ -1,0 +1,93 @@
+"""The fused numba kernels against the numpy reference they replace."""
+
+import numpy as np
+import pytest
+
+from lenscope.camera_models.manifold import sample_camera
+from lenscope.camera_models.rotations import random_rotation
+from lenscope.train import _kernels, optics as op
+from lenscope.train import resample as rs
+
+pytestmark = pytest.mark.skipif(not _kernels.AVAILABLE, reason="numba is not installed")
+MODELS = ("pinhole", "opencv", "fisheye624", "eucm", "mei", "spherical_crop", "equirectangular")
+
+
+def _cameras(n_each=4, seed=0):
+    rng = np.random.default_rng(seed)
+    out = {m: [] for m in MODELS}
+    for _ in range(3000):
+        d = sample_camera(rng, long_side=96, aimed=bool(rng.random() < 0.5))
+        if len(out[d.camera.model_name]) < n_each:
+            out[d.camera.model_name].append(d.camera)
+        if all(len(v) == n_each for v in out.values()):
+            break
+    return out
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fused_exact_map_equals_the_numpy_chain(model):
+    rng = np.random.default_rng(1)
+    for cam in _cameras()[model]:
+        R = random_rotation(rng)
+        pix = rng.uniform(-1.5, 1.0, (4000, 2)) * [cam.width, cam.height] + [cam.width * 0.25, cam.height * 0.25]
+        pix = np.concatenate([pix, cam.pixel_grid().reshape(-1, 2)])
+        ue, ve, va, ra = _kernels.exact_map(cam, R, pix, 3072, 1536)
+        nu, nv, nva, nra = rs._exact_map_numpy(cam, R, pix, 3072, 1536)
+        # validity equal except at the valid area's rim (Newton residuals at the tolerance)
+        assert (va != nva).mean() < 1e-3, model
+        both = va & nva
+        du = np.abs(np.mod(ue - nu + 1536, 3072) - 1536)[both]
+        assert du.max() < 1e-6 and np.abs(ve - nv)[both].max() < 1e-6, model
+        assert np.abs(ra - nra)[both].max() < 1e-9, model
+        np.testing.assert_array_equal(ra[~va], np.broadcast_to([0.0, 0.0, 1.0], ra[~va].shape))
+
+
+def test_fused_optics_tail_equals_the_numpy_steps():
+    rng = np.random.default_rng(3)
+    x = (rng.random((37, 29, 3)) ** 2 * 2).astype(np.float32)
+    gains = np.array([1.2, 0.9, 1.4], np.float32)
+    draws = op.noise_draws(np.random.default_rng(4), x.size)
+    ref = op.srgb_encode(op.add_noise(x * gains, 1e-3, 1e-5, draws))
+    got = _kernels.optics_tail(x.copy(), gains, 1e-3, 1e-5, draws, op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)
+    np.testing.assert_allclose(got, ref, atol=2e-7, rtol=0)
+
+
+def test_fused_row_and_image_normalisation_are_bit_identical():
+    rng = np.random.default_rng(7)
+    r = rng.normal(size=(50, 40, 3)).astype(np.float32)
+    x, y, z = r[..., 0], r[..., 1], r[..., 2]
+    ref = r * (np.float32(1.0) / np.maximum(np.sqrt(x * x + y * y + z * z), np.float32(1e-12)))[..., None]
+    np.testing.assert_array_equal(_kernels.normalise_rows(r.copy()), ref)
+    from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD
+    img = rng.random((30, 20, 3), dtype=np.float32)
+    ref = np.ascontiguousarray(((img - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1))
+    np.testing.assert_array_equal(_kernels.normalise_chw(img, IMAGENET_MEAN, IMAGENET_STD), ref)
+
+
+def test_tuples_with_and_without_the_kernels_have_the_same_geometry(tmp_path, monkeypatch):
+    """Same seeds with the fused kernels and with the numpy reference: same plan, cameras and poses,
+    rays within 1e-5, depth and masks equal up to 0.1 % of the pixels, the same optics parameters."""
+    from lenscope.shards.reader import ShardReader
+    from lenscope.train.tuples import TupleConfig, make_tuple
+    from tuple_scenes import make_shard
+
+    reader = ShardReader(make_shard(tmp_path, n_scenes=1, n_poses=4, width=256))
+    scene = reader.scenes()[0]
+    cfg = TupleConfig(long_side=112, check_long_side=48)
+    runs = []
+    for fused in (True, False):
+        monkeypatch.setattr(_kernels, "AVAILABLE", fused)
+        runs.append([make_tuple(reader, scene, np.random.default_rng(s), cfg, K=3, bucket=(84, 112)) for s in range(3)])
+    for (va, ra), (vb, rb) in zip(*runs):
+        assert ra["poses"] == rb["poses"] and ra["mode"] == rb["mode"]
+        for a, b, xa, xb in zip(va, vb, ra["views"], rb["views"]):
+            assert xa["model"] == xb["model"] and xa["fov_deg"] == xb["fov_deg"]
+            assert {k: v for k, v in xa["optics"].items() if k != "wb_gains"} == \
+                   {k: v for k, v in xb["optics"].items() if k != "wb_gains"}
+            np.testing.assert_array_equal(a["cam_R"], b["cam_R"])
+            np.testing.assert_array_equal(a["cam_t"], b["cam_t"])
+            assert np.abs(a["rays"] - b["rays"]).max() < 1e-5
+            assert (a["mask"] != b["mask"]).mean() <= 1e-3
+            both = a["mask"] & b["mask"]
+            assert (a["depth"][both] != b["depth"][both]).mean() <= 1e-3
+            assert np.abs(a["img"] - b["img"]).mean() < 1e-3
