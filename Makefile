@@ -16,7 +16,7 @@ CONFIG ?=
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
 	@echo "make assets                fetch the CC0 asset library (part of setup)"
-	@echo "make test                  run the whole test suite"
+	@echo "make test                  the linter (ruff) and the whole test suite"
 	@echo "make scene SEED=n [PRESET=test|preview|final|gen1] [DENSITY=sparse|dense] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make pipeline-check        the paper's reproducibility check at a CPU-sized preset"
@@ -38,6 +38,7 @@ assets:
 	$(BIN)/lenscope assets fetch || echo "lenscope setup: no CC0 asset library (docs/assets.md): procedural furniture only"
 
 test:
+	$(BIN)/ruff check .
 	$(BIN)/pytest -q tests
 
 scene:

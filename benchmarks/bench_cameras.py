@@ -14,9 +14,10 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import time  # noqa: E402
 
 import torch  # noqa: E402
-from _perf import machine, table, write_section  # noqa: E402
 
 from lenscope.camera_models import EUCM, Equirectangular, Fisheye624, Mei, OpenCV, Pinhole, SphericalCrop  # noqa: E402
+
+from _perf import machine, table, write_section  # noqa: E402
 
 W, H = 1036, 784
 

@@ -1,6 +1,6 @@
 """The GPU numbers in one run: the tuple resampler's torch path and the network's forward pass.
 
-``make bench-gpu`` (on a lent device machine: ``benchmarks/device_check.sh``) writes the section
+``make bench-gpu`` (on a GPU machine without network access: ``benchmarks/device_check.sh``) writes the section
 "gpu" of docs/performance.md:
 - ``bench_tuples.bench_cuda``: first the GPU resampler's agreement with the CPU path (masks and RGB
   within the CPU test's tolerances, else it stops), then views/s of ``resample_torch`` at 518x392,

@@ -16,14 +16,13 @@ block recomputed at a time. Parameters, gradients and AdamW's moments are fp32 (
 parameter). CUDA's own context, the allocator's fragmentation and the data pipeline are not counted:
 the fits leave 10% of the card free for them.
 
-``make bench-memory`` writes the section "memory" of docs/performance.md; where a GPU is lent,
+``make bench-memory`` writes the section "memory" of docs/performance.md; on a GPU machine,
 ``benchmarks/device_check.sh`` can check the prediction against ``torch.cuda.max_memory_allocated``.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 
 from _perf import machine, table, write_section
 

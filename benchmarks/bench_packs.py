@@ -19,13 +19,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from _perf import machine, table, write_section
-
 from lenscope.generator import pipeline
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.presets import preset
-from lenscope.generator.views import ViewConfig, plan_views, view_config_for
 from lenscope.generator.seeding import stage_rng
+from lenscope.generator.views import plan_views, view_config_for
+
+from _perf import machine, table, write_section
 
 ROOT = Path(__file__).resolve().parent.parent
 SEED = 0

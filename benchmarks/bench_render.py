@@ -24,12 +24,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _perf import PERF, machine, table, write_section
 
 from lenscope.generator import pipeline
 from lenscope.generator.farm import DEFAULT_BLOCK as pipeline_block
 from lenscope.generator.presets import RenderSettings, preset
 from lenscope.shards.exr import read_exr
+
+from _perf import PERF, machine, table, write_section
 
 SEED = 0
 POSES = 2
@@ -155,7 +156,7 @@ def quality_study(d: Path, blend: Path, c2w: np.ndarray) -> list[str]:
              table(["render", "PSNR dB", "seconds", "time / plain", "net time / plain"], rows), ""]
     for name, base in (("final", t128), ("gen1", t64)):
         plain, chosen = pairs[name]
-        (pp, tp), (pc, tc) = med[f"{name}-plain"], med[name]
+        (pp, _), (pc, tc) = med[f"{name}-plain"], med[name]
         ok = pc >= pp and tc <= GOAL_RATIO * base
         lines.append(f"- `{name}` ({describe(chosen)}) against `{name}-plain` ({plain.samples} samples): PSNR "
                      f"{pc:.2f} vs {pp:.2f} dB, time {tc / base:.2f}x (net {(tc - t_fixed) / (base - t_fixed):.2f}x)"
@@ -177,13 +178,10 @@ def write_quality_only(lines: list[str]) -> None:
 def worker_render(scene_dir: Path, blend: Path, c2w: np.ndarray, settings, tag: str) -> dict:
     """Render ``c2w`` with ``settings`` through the Blender worker; returns its info (seconds_per_pose...)."""
     out_dir = scene_dir / ".bench" / tag
-    result = scene_dir / ".work" / f"bench-{tag}.json"
     job = {"kind": "render", "blend": str(blend), "poses": np.asarray(c2w).tolist(),
-           "names": [f"{i:04d}" for i in range(len(c2w))], "out_dir": str(out_dir), "settings": settings.to_dict(),
-           "result": str(result)}
+           "names": [f"{i:04d}" for i in range(len(c2w))], "out_dir": str(out_dir), "settings": settings.to_dict()}
     t0 = time.perf_counter()
-    pipeline.run_worker(job, scene_dir, f"bench-{tag}")
-    info = json.loads(result.read_text())
+    info = pipeline.run_worker(job, scene_dir, f"bench-{tag}")
     info["wall"] = time.perf_counter() - t0
     info["rgb"] = [out_dir / f"{i:04d}" / "rgb.exr" for i in range(len(c2w))]
     return info

@@ -2,7 +2,7 @@
 
 Runs on ONE core (the process pins itself with sched_setaffinity). Test data: real renders under
 out/scenes/*/ when there are any, else synthetic 3072x1536 panoramas (ray-cast depth of a furnished
-two-room space, Lambert-shaded HDR RGB with sensor noise; lenscope.shards.synthetic), written with
+two-room space, Lambert-shaded HDR RGB with sensor noise; tests/fixtures/synthetic_scenes.py), written with
 zstd EXRs (the shard's codec, so the writer copies them) and, for the re-encode row, a copy with zip EXRs.
 """
 
@@ -20,6 +20,7 @@ import numpy as np
 from _perf import machine, table, write_section
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests" / "fixtures"))  # the synthetic test scenes
 
 
 def _best(fn, repeat: int = 3, clock=time.perf_counter) -> float:
@@ -40,13 +41,13 @@ def _scene_dirs(work: Path, width: int, height: int, n_poses: int) -> tuple[list
                   and (p / "renders").exists()) if (ROOT / "out" / "scenes").exists() else []
     if real:
         return real[:2], f"real renders: {', '.join(p.name for p in real[:2])}"
-    from lenscope.shards.synthetic import make_scene_dir
+    from synthetic_scenes import make_scene_dir
 
     t = time.perf_counter()
     d = make_scene_dir(work, "bench", width=width, height=height, n_poses=n_poses, seed=11, two_rooms=True,
                        exr_compression="zstd")
     print(f"synthetic scene {width}x{height} x {n_poses} poses in {time.perf_counter() - t:.1f} s", flush=True)
-    return [d], f"synthetic {width}x{height} panoramas (lenscope.shards.synthetic, {n_poses} poses)"
+    return [d], f"synthetic {width}x{height} panoramas (tests/fixtures/synthetic_scenes.py, {n_poses} poses)"
 
 
 def exr_table(scene_dir: Path) -> tuple[str, list[list]]:
@@ -72,7 +73,8 @@ def exr_table(scene_dir: Path) -> tuple[str, list[list]]:
 
 def covisibility_timing() -> list[list]:
     from lenscope.shards.covisibility import offline_covisibility
-    from lenscope.shards.synthetic import _free_centres, rooms_mesh
+
+    from synthetic_scenes import _free_centres, rooms_mesh
 
     mesh = rooms_mesh(8.0, 4.0, 2.6, wall_x=4.0, door=1.2, furniture=True)
     rows = []

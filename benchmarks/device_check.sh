@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The prepared GPU check for a lent device machine (one call of the `device` tool's run, ~5 min):
+# The GPU check for a machine with a GPU and no network access (one run of about 5 min):
 # installs lenscope without dependencies into /tmp/site over the machine's own Python (torch, numpy,
 # OpenCV, scipy are there; nothing can be fetched), runs benchmarks/bench_gpu.py, and leaves the log
 # and docs/performance.md under $OUT to merge here (section "gpu").

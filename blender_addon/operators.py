@@ -21,6 +21,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
+from lenscope import scene_folder as sf
 from lenscope.atomic import write_json
 from lenscope.errors import UserError
 
@@ -147,8 +148,8 @@ def scene_dir(context: bpy.types.Context, *needed: str) -> Path:
 
 def generated_scene(context: bpy.types.Context, job) -> Path:
     """The scene folder of ``job`` after checking that Generate made it with the panel's settings."""
-    folder = scene_dir(context, "scene.json", "scene.blend", "poses.json")
-    spec = json.loads((folder / "scene.json").read_text("utf-8"))
+    folder = scene_dir(context, sf.SPEC, sf.BLEND, sf.POSES)
+    spec = json.loads((folder / sf.SPEC).read_text("utf-8"))
     made = (spec.get("seed"), spec.get("density"), list(spec.get("config", {}).get("rooms", [])))
     wanted = (job.seed, job.density, list(job.config.rooms))
     if folder.resolve() != job.scene_dir.resolve() or made != wanted:
@@ -325,7 +326,7 @@ class LENSCOPE_OT_generate(bpy.types.Operator):
         finally:
             wm.progress_end()
         remove_collection(POSES_COLLECTION)  # the old pose markers belong to the old scene
-        coll = append_scene(context, job.scene_dir / "scene.blend")
+        coll = append_scene(context, job.scene_dir / sf.BLEND)
         s.scene_dir = str(job.scene_dir)
         s.shard_path = ""
         s.render_progress = 0.0
@@ -346,7 +347,7 @@ class LENSCOPE_OT_place_poses(bpy.types.Operator):
     def execute(self, context):
         from lenscope.generator.blender.render import blender_camera_matrix
 
-        path = scene_dir(context, "poses.json") / "poses.json"
+        path = scene_dir(context, sf.POSES) / sf.POSES
         record, c2w = load_pose_record(path)
         remove_collection(POSES_COLLECTION)
         coll = bpy.data.collections.new(POSES_COLLECTION)
@@ -429,19 +430,19 @@ class LENSCOPE_OT_render_poses(bpy.types.Operator):
             raise UserError("render: one is already running (ESC in the 3D view cancels it)")
         job = make_job(context)
         folder = generated_scene(context, job)
-        camera = json.loads((folder / "poses.json").read_text("utf-8"))["camera"]
+        camera = json.loads((folder / sf.POSES).read_text("utf-8"))["camera"]
         settings = preset(job.preset)
         if (camera.get("width"), camera.get("height")) != (settings.width, settings.height):
             raise UserError(f"preset: the poses were placed for {camera.get('width')}x{camera.get('height')} "
                             f"panoramas, preset {job.preset!r} renders {settings.width}x{settings.height}; "
                             "press Generate scene again")
-        config_path = folder / ".work" / "addon_config.json"
+        config_path = folder / sf.WORK / "addon_config.json"
         write_json(config_path, job.config.to_dict())
         cmd = runner.scene_command(job.seed, density=job.density, preset=job.preset, out=job.out,
                                    device=job.settings.device, steps=RENDER_STEPS, config=config_path,
                                    generation=job.generation)
         context.scene.lenscope.render_progress = 0.0
-        _active_render = runner.ChildProcess(cmd, folder / ".logs" / "addon_render.log", env=child_env())
+        _active_render = runner.ChildProcess(cmd, folder / sf.LOGS / "addon_render.log", env=child_env())
         return _active_render
 
     def finish(self, context, rc: int) -> set[str]:
@@ -533,8 +534,8 @@ class LENSCOPE_OT_write_shard(bpy.types.Operator):
 
         job = make_job(context)
         folder = generated_scene(context, job)
-        missing = [k for k in range(len(load_pose_record(folder / "poses.json")[1]))
-                   if not (folder / "renders" / f"{k:04d}" / "rgb.exr").is_file()]
+        missing = [k for k in range(len(load_pose_record(folder / sf.POSES)[1]))
+                   if not (folder / sf.pose_dir(k) / sf.RGB).is_file()]
         if missing:
             raise UserError(f"renders: {len(missing)} poses have no rgb.exr (first {missing[0]:04d}); "
                             "press Render poses first")

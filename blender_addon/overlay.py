@@ -7,6 +7,8 @@ from pathlib import Path
 import bpy
 import numpy as np
 
+from lenscope import scene_folder as sf
+
 THRESHOLD = 0.40
 POSES_COLLECTION = "Lenscope Poses"
 _handle = None
@@ -34,7 +36,7 @@ def covisibility_segments(positions: np.ndarray, cov: np.ndarray, threshold: flo
 
 
 def _covisibility(scene_dir: str) -> np.ndarray | None:
-    path = Path(bpy.path.abspath(scene_dir)) / "covisibility.npy"
+    path = Path(bpy.path.abspath(scene_dir)) / sf.COVISIBILITY
     if not path.is_file():
         return None
     mtime = path.stat().st_mtime

@@ -9,7 +9,15 @@ from .base import CameraModel, camera_from_dict
 from .equirectangular import Equirectangular
 from .eucm import EUCM
 from .fisheye624 import Fisheye624
-from .manifold import CameraDraw, ManifoldConfig, camera_rotation, is_invertible, repair_step, sample_camera, with_resolution
+from .manifold import (
+    CameraDraw,
+    ManifoldConfig,
+    camera_rotation,
+    is_invertible,
+    repair_step,
+    sample_camera,
+    with_resolution,
+)
 from .mei import Mei
 from .opencv import OpenCV
 from .pinhole import Pinhole

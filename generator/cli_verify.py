@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lenscope import scene_folder as sf
 from lenscope.atomic import sha256_file
 from lenscope.cli_checks import existing_dir, existing_file, output_dir, read_json, terse_errors
 from lenscope.errors import UserError
@@ -31,21 +32,22 @@ if TYPE_CHECKING:
 
 #: minimum PSNR (dB) of RGB across devices or Blender versions (the paper's figure)
 MIN_PSNR_DB = 75.0
-#: category -> glob patterns of scene-relative paths; order is the report's
+#: category -> fnmatch patterns of scene-relative paths (``*`` also matches ``/``: ``renders/*/depth.exr``
+#: covers the direct views' folders too); order is the report's
 CATEGORIES: dict[str, tuple[str, ...]] = {
-    "spec": ("scene.json",),
-    "meshes": ("mesh.npz",),
-    "poses": ("poses.json",),
-    "views": ("views.json", "renders/*/views/*/camera.json"),
-    "depth": ("renders/*/depth.exr", "renders/*/views/*/depth.exr"),
-    "rays": ("renders/*/rays.exr", "renders/*/views/*/rays.exr"),
-    "masks": ("renders/*/mask.png", "renders/*/views/*/mask.png"),
-    "covisibility": ("covisibility.npy",),
-    "rgb": ("renders/*/rgb.exr", "renders/*/views/*/rgb.exr"),
-    "preview": ("preview.png",),
-    "contact": ("contact.png",),
-    "plan": ("plan.png",),
-    "blend": ("scene.blend",),
+    "spec": (sf.SPEC,),
+    "meshes": (sf.MESH,),
+    "poses": (sf.POSES,),
+    "views": (sf.VIEWS, f"{sf.RENDERS}/*/views/*/{sf.CAMERA}"),
+    "depth": (f"{sf.RENDERS}/*/{sf.DEPTH}",),
+    "rays": (f"{sf.RENDERS}/*/{sf.RAYS}",),
+    "masks": (f"{sf.RENDERS}/*/{sf.MASK}",),
+    "covisibility": (sf.COVISIBILITY,),
+    "rgb": (f"{sf.RENDERS}/*/{sf.RGB}",),
+    "preview": (sf.PREVIEW,),
+    "contact": (sf.CONTACT,),
+    "plan": (sf.PLAN,),
+    "blend": (sf.BLEND,),
 }
 IMAGES = ("rgb", "preview", "contact")
 INFO = ("plan", "blend")
@@ -160,7 +162,7 @@ def assets_row(scene_dir: Path, config) -> Row | None:
     from lenscope.generator.catalog import resolve_library
 
     try:
-        spec = read_json(scene_dir / "scene.json")
+        spec = read_json(scene_dir / sf.SPEC)
     except UserError as exc:
         return Row("assets", 0, 0, "FAIL", str(exc))
     n = sum(1 for ob in spec.get("objects", []) if "asset" in ob)
@@ -187,11 +189,11 @@ def verify_scene(seed: int, out: str | Path = "out", *, workdir: str | Path | No
     seed = check_seed(seed)
     existing_dir(out, "output folder")
     original = existing_dir(Path(out) / "scenes" / str(seed), "scene folder")
-    read_json(existing_file(original / "manifest.json", "manifest"))
+    read_json(existing_file(original / sf.MANIFEST, "manifest"))
     if workdir is not None:
         output_dir(workdir)
     man = load_manifest(original)
-    recorded = _job_from_manifest(seed, man, original / "manifest.json", Path(out))
+    recorded = _job_from_manifest(seed, man, original / sf.MANIFEST, Path(out))
     bad = check_outputs(original)
     rows = [Row("receipts", len(man["outputs"]), len(man["outputs"]) - len(bad), "FAIL" if bad else "PASS",
                 "; ".join(bad[:3]) if bad else "every output hashes to manifest.json")]
@@ -201,7 +203,7 @@ def verify_scene(seed: int, out: str | Path = "out", *, workdir: str | Path | No
         if assets.status == "FAIL":  # the catalog furniture cannot be regenerated: nothing to compare
             return rows
     with tempfile.TemporaryDirectory(prefix="lenscope-verify-") as tmp:
-        job = _job_from_manifest(seed, man, original / "manifest.json",
+        job = _job_from_manifest(seed, man, original / sf.MANIFEST,
                                  Path(str(workdir) if workdir is not None else tmp))
         run_scene(job, [s for s in STEPS if s != "shard"], show=show)
         new = load_manifest(job.scene_dir)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lenscope import scene_folder as sf
 from lenscope.atomic import write_bytes
 from lenscope.colour import to_display_srgb8
 from lenscope.shards.exr import read_exr
@@ -43,9 +44,9 @@ def contact_sheet(scene_dir: str | os.PathLike, views: list[dict], pose: int = 0
 
     scene_dir = Path(scene_dir)
     own = [v for v in views if int(v["pose"]) == pose]
-    pano = _tile(_rgb(scene_dir / "renders" / f"{pose:04d}" / "rgb.exr"), SHEET_WIDTH // 2)
+    pano = _tile(_rgb(scene_dir / sf.pose_dir(pose) / sf.RGB), SHEET_WIDTH // 2)
     pano = pano.resize((SHEET_WIDTH, SHEET_WIDTH // 2), Image.Resampling.LANCZOS)
-    tiles = [(_tile(_rgb(scene_dir / "renders" / f"{pose:04d}" / "views" / v["name"] / "rgb.exr"), TILE_HEIGHT), v)
+    tiles = [(_tile(_rgb(scene_dir / sf.view_dir(pose, v["name"]) / sf.RGB), TILE_HEIGHT), v)
              for v in own]
     rows: list[list] = [[]]
     x = 0

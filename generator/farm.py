@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from lenscope import scene_folder as sf
 from lenscope.errors import UserError
 
 #: poses per render task
@@ -143,8 +144,8 @@ def execute(task: dict) -> dict:
         def on_pose(k: int) -> None:
             count[0] += 1
             if stall and count[0] >= stall:
-                (job.scene_dir / ".work").mkdir(exist_ok=True)
-                (job.scene_dir / ".work" / "stalled").write_text(f"{os.getpid()}\n")
+                (job.scene_dir / sf.WORK).mkdir(exist_ok=True)
+                (job.scene_dir / sf.WORK / "stalled").write_text(f"{os.getpid()}\n")
                 while True:  # a worker that hangs mid-task; the test kills it
                     time.sleep(1.0)
 
@@ -364,7 +365,7 @@ def run_farm(
 
 
 def _pose_count(out: Path, seed: int) -> int:
-    return len(json.loads((out / "scenes" / str(seed) / "poses.json").read_text())["poses"])
+    return len(json.loads((out / "scenes" / str(seed) / sf.POSES).read_text())["poses"])
 
 
 def _eta(mean: dict[str, list[float]], handles: dict) -> str:

@@ -246,7 +246,6 @@ def make_lights(rng: np.random.Generator, rooms: list[dict], objects: list[dict]
                 config: SceneConfig) -> list[dict]:
     """Every light of the scene with ids in order: ceiling lights per room, then lamps."""
     from .materials import blackbody_rgb
-
     from .meshes import furniture_size
     from .placement import placement_of
 

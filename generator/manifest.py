@@ -20,11 +20,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+from lenscope import scene_folder as sf
 from lenscope.atomic import dumps_json, sha256_bytes, sha256_file, write_json
 from lenscope.errors import IntegrityError
 
 MANIFEST_SCHEMA = "lenscope.manifest/1"
-RECEIPTS = ".receipts"
+RECEIPTS = sf.RECEIPTS
 
 
 def step_key(inputs: Any) -> str:
@@ -99,7 +100,7 @@ def scene_outputs(scene_dir: str | os.PathLike) -> dict[str, str]:
     out = {}
     for p in sorted(root.rglob("*")):
         rel = p.relative_to(root).as_posix()
-        if not p.is_file() or rel == "manifest.json" or any(part.startswith(".") for part in Path(rel).parts):
+        if not p.is_file() or rel == sf.MANIFEST or any(part.startswith(".") for part in Path(rel).parts):
             continue
         out[rel] = sha256_file(p)
     return out
@@ -113,7 +114,7 @@ def build_manifest(scene_dir: str | os.PathLike, meta: dict) -> dict:
 def write_manifest(scene_dir: str | os.PathLike, meta: dict) -> dict:
     """Write ``manifest.json`` atomically (unchanged bytes when nothing changed); returns it."""
     doc = build_manifest(scene_dir, meta)
-    path = Path(scene_dir) / "manifest.json"
+    path = Path(scene_dir) / sf.MANIFEST
     if not path.exists() or path.read_text() != dumps_json(doc):
         write_json(path, doc)
     return doc
@@ -121,7 +122,7 @@ def write_manifest(scene_dir: str | os.PathLike, meta: dict) -> dict:
 
 def load_manifest(scene_dir: str | os.PathLike) -> dict:
     """Read ``manifest.json``; IntegrityError naming the file when missing or unreadable."""
-    path = Path(scene_dir) / "manifest.json"
+    path = Path(scene_dir) / sf.MANIFEST
     try:
         doc = json.loads(path.read_text())
     except FileNotFoundError:

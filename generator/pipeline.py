@@ -35,11 +35,13 @@ from typing import Any
 import numpy as np
 
 from lenscope import __version__
+from lenscope import scene_folder as sf
 from lenscope.atomic import write_bytes, write_json, write_text
 from lenscope.errors import UserError
 from lenscope.generator.manifest import Receipts, Timer, step_key, write_manifest
 from lenscope.generator.poses import PoseConfig, load_poses, place_poses, pose_config_for, poses_record
-from lenscope.generator.presets import DEVICES, RenderSettings, preset as get_preset
+from lenscope.generator.presets import DEVICES, RenderSettings
+from lenscope.generator.presets import preset as get_preset
 
 DENSITIES = ("sparse", "dense")
 #: the steps, in order; ``steps=`` of make_scene takes a subset
@@ -151,39 +153,58 @@ def blender_version() -> str:
         return "unknown"
 
 
-def run_worker(job: dict, scene_dir: Path, name: str, on_line: Callable[[str], None] | None = None) -> str:
-    """Run one Blender worker job in a fresh process; its output goes to ``.logs/<name>.log``.
+def run_worker(job: dict, workdir: str | os.PathLike, name: str | None = None,
+               on_line: Callable[[str], None] | None = None, *, timeout: float | None = None,
+               env: dict | None = None) -> dict:
+    """Run one Blender worker job (:mod:`lenscope.generator.blender.worker`) in a fresh process.
 
-    Returns the log text; raises RuntimeError with the log's tail when the worker fails.
+    The one launcher of Blender work: the pipeline, the farm, the add-on (through ``LENSCOPE_BLENDER``,
+    :func:`bpy_command`), the benchmarks and the tests use it. The job goes to
+    ``<workdir>/.work/<name>.json`` (``name`` defaults to the job's kind), the worker's output to
+    ``<workdir>/.logs/<name>.log`` and, line by line, to ``on_line``. Returns the job's result record
+    (``job["result"]``, by default ``<workdir>/.work/<name>.result.json``). A failed or timed-out job
+    raises RuntimeError with the worker's ``error:`` line and the log's tail.
     """
-    work = scene_dir / ".work"
-    logs = scene_dir / ".logs"
+    import threading
+
+    workdir = Path(workdir)
+    name = name or str(job.get("kind", "job"))
+    work, logs = workdir / sf.WORK, workdir / sf.LOGS
     work.mkdir(parents=True, exist_ok=True)
     logs.mkdir(parents=True, exist_ok=True)
+    job = {**job, "result": str(job.get("result") or work / f"{name}.result.json")}
     job_path = work / f"{name}.json"
     write_json(job_path, job)
     log_path = logs / f"{name}.log"
     lines: list[str] = []
+    code = (f"import runpy, sys; sys.argv = ['worker', {str(job_path)!r}]; "
+            f"runpy.run_module({WORKER!r}, run_name='__main__')")
     with open(log_path, "w") as log:
-        code = f"import runpy, sys; sys.argv = ['worker', {str(job_path)!r}]; runpy.run_module({WORKER!r}, run_name='__main__')"
-        proc = subprocess.Popen(bpy_command(code), stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, bufsize=1)
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            log.write(line)
-            log.flush()
-            lines.append(line)
-            if on_line is not None:
-                on_line(line.rstrip("\n"))
-        rc = proc.wait()
+        proc = subprocess.Popen(bpy_command(code), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                bufsize=1, env=None if env is None else {**os.environ, **env})
+        timer = threading.Timer(timeout, proc.kill) if timeout else None
+        if timer is not None:
+            timer.start()
+        try:
+            assert proc.stdout is not None
+            for line in proc.stdout:
+                log.write(line)
+                log.flush()
+                lines.append(line)
+                if on_line is not None:
+                    on_line(line.rstrip("\n"))
+            rc = proc.wait()
+        finally:
+            if timer is not None:
+                timer.cancel()
     if rc != 0:
-        tail = "".join(lines[-20:])
-        raise RuntimeError(f"blender worker {name!r} failed with exit code {rc} (log {log_path}):\n{tail}")
-    return "".join(lines)
+        errors = [ln.strip() for ln in lines if ln.startswith("error:")]
+        why = errors[-1] if errors else (f"killed after {timeout} s" if timeout and rc < 0 else "no error line")
+        raise RuntimeError(f"blender worker {name!r} failed with exit code {rc}: {why} (log {log_path})\n"
+                           + "".join(lines[-20:]))
+    return json.loads(Path(job["result"]).read_text("utf-8"))
 
 
-def pose_name(k: int) -> str:
-    return f"{k:04d}"
 
 
 def npy_bytes(arr: np.ndarray) -> bytes:
@@ -241,14 +262,14 @@ class Scene:
 
     def spec(self) -> dict:
         if "spec" not in self._cache:
-            self._cache["spec"] = json.loads((self.dir / "scene.json").read_text())
+            self._cache["spec"] = json.loads((self.dir / sf.SPEC).read_text())
         return self._cache["spec"]
 
     def mesh(self):
         if "mesh" not in self._cache:
             from lenscope.generator.meshes import SceneMesh
 
-            self._cache["mesh"] = SceneMesh.load(self.dir / "mesh.npz")
+            self._cache["mesh"] = SceneMesh.load(self.dir / sf.MESH)
         return self._cache["mesh"]
 
     def caster(self):
@@ -259,7 +280,7 @@ class Scene:
         return self._cache["caster"]
 
     def c2w(self) -> np.ndarray:
-        return load_poses(json.loads((self.dir / "poses.json").read_text()))
+        return load_poses(json.loads((self.dir / sf.POSES).read_text()))
 
     def views(self) -> list[dict]:
         """The scene's direct views (``views.json``; none in generation 2)."""
@@ -268,7 +289,7 @@ class Scene:
         if "views" not in self._cache:
             from lenscope.generator.views import load_views
 
-            path = self.dir / "views.json"
+            path = self.dir / sf.VIEWS
             self._cache["views"] = load_views(json.loads(path.read_text()), path)
         return self._cache["views"]
 
@@ -306,12 +327,12 @@ def step_spec(scene: Scene) -> StepResult:
     def run() -> None:
         spec = generate_spec(job.seed, job.config, library=library,
                              textures=scene_textures(job.texture_root, library))
-        write_text(scene.dir / "scene.json", spec.to_json())
+        write_text(scene.dir / sf.SPEC, spec.to_json())
         scene._cache.pop("spec", None)
 
     return _single(scene, "spec", {"seed": job.seed, "config": job.config.to_dict(), "version": __version__,
                                    "assets": library_record(library), "texture_root": job.texture_root},
-                   ["scene.json"], run)
+                   [sf.SPEC], run)
 
 
 def step_mesh(scene: Scene) -> StepResult:
@@ -319,13 +340,13 @@ def step_mesh(scene: Scene) -> StepResult:
     from lenscope.generator.spec import SceneSpec
 
     def run() -> None:
-        spec = SceneSpec.from_json((scene.dir / "scene.json").read_text())
+        spec = SceneSpec.from_json((scene.dir / sf.SPEC).read_text())
         mesh = build_meshes(spec)
-        mesh.save(scene.dir / "mesh.npz")
+        mesh.save(scene.dir / sf.MESH)
         scene._cache.pop("mesh", None)
         scene._cache.pop("caster", None)
 
-    return _single(scene, "mesh", {"scene.json": scene.sha("scene.json")}, ["mesh.npz"], run)
+    return _single(scene, "mesh", {sf.SPEC: scene.sha(sf.SPEC)}, [sf.MESH], run)
 
 
 def step_poses(scene: Scene) -> StepResult:
@@ -336,12 +357,12 @@ def step_poses(scene: Scene) -> StepResult:
 
     def run() -> dict:
         c2w = place_poses(scene.spec(), scene.mesh(), job.poses, stage_rng(job.seed, "poses"))
-        write_json(scene.dir / "poses.json", poses_record(scene.spec(), c2w, camera))
+        write_json(scene.dir / sf.POSES, poses_record(scene.spec(), c2w, camera))
         return {"count": int(len(c2w))}
 
-    inputs = {"scene.json": scene.sha("scene.json"), "mesh.npz": scene.sha("mesh.npz"),
+    inputs = {sf.SPEC: scene.sha(sf.SPEC), sf.MESH: scene.sha(sf.MESH),
               "poses": job.poses.to_dict(), "camera": camera.to_dict()}
-    return _single(scene, "poses", inputs, ["poses.json"], run)
+    return _single(scene, "poses", inputs, [sf.POSES], run)
 
 
 def step_views(scene: Scene) -> StepResult:
@@ -353,22 +374,22 @@ def step_views(scene: Scene) -> StepResult:
 
     def run() -> dict:
         views = plan_views(scene.c2w(), job.views, stage_rng(job.seed, "views"))
-        write_json(scene.dir / "views.json", views_record(views, job.views))
+        write_json(scene.dir / sf.VIEWS, views_record(views, job.views))
         scene._cache.pop("views", None)
         return {"count": len(views)}
 
-    return _single(scene, "views", {"poses.json": scene.sha("poses.json"), "views": job.views.to_dict()},
-                   ["views.json"], run)
+    return _single(scene, "views", {sf.POSES: scene.sha(sf.POSES), "views": job.views.to_dict()},
+                   [sf.VIEWS], run)
 
 
 def step_plan(scene: Scene) -> StepResult:
     from lenscope.generator.plan import save_plan
 
     def run() -> None:
-        save_plan(scene.spec(), scene.dir / "plan.png", poses=scene.c2w())
+        save_plan(scene.spec(), scene.dir / sf.PLAN, poses=scene.c2w())
 
-    inputs = {"scene.json": scene.sha("scene.json"), "poses.json": scene.sha("poses.json")}
-    return _single(scene, "plan", inputs, ["plan.png"], run)
+    inputs = {sf.SPEC: scene.sha(sf.SPEC), sf.POSES: scene.sha(sf.POSES)}
+    return _single(scene, "plan", inputs, [sf.PLAN], run)
 
 
 def step_blend(scene: Scene) -> StepResult:
@@ -376,36 +397,36 @@ def step_blend(scene: Scene) -> StepResult:
 
     def run() -> None:
         library = scene_library(job.config)
-        run_worker({"kind": "build", "spec": str(scene.dir / "scene.json"), "mesh": str(scene.dir / "mesh.npz"),
-                    "out": str(scene.dir / "scene.blend"), "texture_root": job.texture_root,
+        run_worker({"kind": "build", "spec": str(scene.dir / sf.SPEC), "mesh": str(scene.dir / sf.MESH),
+                    "out": str(scene.dir / sf.BLEND), "texture_root": job.texture_root,
                     "asset_root": None if library is None else str(library.root)}, scene.dir, "blend")
 
-    inputs = {"scene.json": scene.sha("scene.json"), "mesh.npz": scene.sha("mesh.npz"),
+    inputs = {sf.SPEC: scene.sha(sf.SPEC), sf.MESH: scene.sha(sf.MESH),
               "texture_root": job.texture_root}
-    return _single(scene, "blend", inputs, ["scene.blend"], run)
+    return _single(scene, "blend", inputs, [sf.BLEND], run)
 
 
 def _pose_keys(scene: Scene, kind: str, indices: Sequence[int]) -> dict[int, str]:
     c2w = scene.c2w()
     job = scene.job
     if kind == "groundtruth":
-        base = {"mesh.npz": scene.sha("mesh.npz"), "camera": camera_for(job.settings).to_dict()}
+        base = {sf.MESH: scene.sha(sf.MESH), "camera": camera_for(job.settings).to_dict()}
     else:
-        base = {"scene.blend": scene.sha("scene.blend"), "settings": job.settings.to_dict()}
+        base = {sf.BLEND: scene.sha(sf.BLEND), "settings": job.settings.to_dict()}
     return {k: step_key({**base, "c2w": c2w[k].tolist()}) for k in indices}
 
 
 def _view_keys(scene: Scene, kind: str, views: Sequence[dict]) -> dict[str, str]:
     if kind == "groundtruth":
-        base = {"mesh.npz": scene.sha("mesh.npz")}
+        base = {sf.MESH: scene.sha(sf.MESH)}
     else:
-        base = {"scene.blend": scene.sha("scene.blend"), "settings": scene.job.settings.to_dict()}
+        base = {sf.BLEND: scene.sha(sf.BLEND), "settings": scene.job.settings.to_dict()}
     return {view_step(v): step_key({**base, "camera": v["camera"], "c2w": v["c2w"]}) for v in views}
 
 
 def view_step(view: dict) -> str:
     """The receipt suffix of one direct view: ``<pppp>-<name>``."""
-    return f"{pose_name(view['pose'])}-{view['name']}"
+    return f"{sf.pose_name(view['pose'])}-{view['name']}"
 
 
 def pose_indices(scene: Scene, block: Sequence[int] | None = None) -> list[int]:
@@ -415,18 +436,17 @@ def pose_indices(scene: Scene, block: Sequence[int] | None = None) -> list[int]:
 
 def step_groundtruth(scene: Scene, block: Sequence[int] | None = None, progress: Any = None) -> StepResult:
     """Exact depth, rays and mask of every pose (or of ``block``), in this process."""
-    from lenscope.generator.groundtruth import exact_groundtruth
-    from lenscope.shards.exr import write_exr
-
     from lenscope.camera_models import camera_from_dict
+    from lenscope.generator.groundtruth import exact_groundtruth
     from lenscope.generator.views import view_dir
+    from lenscope.shards.exr import write_exr
 
     indices = pose_indices(scene, block)
     keys = _pose_keys(scene, "groundtruth", indices)
     views = [v for k in indices for v in scene.views_of(k)]
     vkeys = _view_keys(scene, "groundtruth", views)
     vtodo = {view_step(v) for v in views if not scene.receipts.done(f"groundtruth-{view_step(v)}", vkeys[view_step(v)])}
-    todo = [k for k in indices if not scene.receipts.done(f"groundtruth-{pose_name(k)}", keys[k])
+    todo = [k for k in indices if not scene.receipts.done(f"groundtruth-{sf.pose_name(k)}", keys[k])
             or any(view_step(v) in vtodo for v in scene.views_of(k))]
     camera = camera_for(scene.job.settings)
     c2w = scene.c2w()
@@ -435,21 +455,21 @@ def step_groundtruth(scene: Scene, block: Sequence[int] | None = None, progress:
         with Timer() as tk:
             depth, rays, mask = exact_groundtruth(scene.mesh(), matrix, cam, caster=scene.caster())
             d = scene.dir / rel
-            write_exr(d / "depth.exr", {"Z": depth})
-            write_exr(d / "rays.exr", {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]})
-            write_bytes(d / "mask.png", mask_png_bytes(mask))
-        scene.receipts.write(step, key, [f"{rel}/depth.exr", f"{rel}/rays.exr", f"{rel}/mask.png", *extra], tk.seconds)
+            write_exr(d / sf.DEPTH, {"Z": depth})
+            write_exr(d / sf.RAYS, {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]})
+            write_bytes(d / sf.MASK, mask_png_bytes(mask))
+        scene.receipts.write(step, key, [f"{rel}/{name}" for name in sf.GROUND_TRUTH] + extra, tk.seconds)
 
     with Timer() as t:
         for k in todo:
-            if not scene.receipts.done(f"groundtruth-{pose_name(k)}", keys[k]):
-                cast(f"renders/{pose_name(k)}", c2w[k], camera, f"groundtruth-{pose_name(k)}", keys[k], [])
+            if not scene.receipts.done(f"groundtruth-{sf.pose_name(k)}", keys[k]):
+                cast(sf.pose_dir(k), c2w[k], camera, f"groundtruth-{sf.pose_name(k)}", keys[k], [])
             for v in scene.views_of(k):
                 if view_step(v) in vtodo:
                     rel = view_dir(v)
-                    write_json(scene.dir / rel / "camera.json", {"camera": v["camera"], "c2w": v["c2w"]})
+                    write_json(scene.dir / rel / sf.CAMERA, {"camera": v["camera"], "c2w": v["c2w"]})
                     cast(rel, np.asarray(v["c2w"], dtype=np.float64), camera_from_dict(v["camera"]),
-                         f"groundtruth-{view_step(v)}", vkeys[view_step(v)], [f"{rel}/camera.json"])
+                         f"groundtruth-{view_step(v)}", vkeys[view_step(v)], [f"{rel}/{sf.CAMERA}"])
             if progress is not None:
                 progress(1)
     status = "skipped" if not todo else ("done" if len(todo) == len(indices) else "partial")
@@ -465,7 +485,7 @@ def step_render(scene: Scene, block: Sequence[int] | None = None, progress: Any 
     """
     indices = pose_indices(scene, block)
     keys = _pose_keys(scene, "render", indices)
-    todo = [k for k in indices if not scene.receipts.done(f"render-{pose_name(k)}", keys[k])]
+    todo = [k for k in indices if not scene.receipts.done(f"render-{sf.pose_name(k)}", keys[k])]
     views = [v for k in indices for v in scene.views_of(k)]
     vkeys = _view_keys(scene, "render", views)
     vtodo = [v for v in views if not scene.receipts.done(f"render-{view_step(v)}", vkeys[view_step(v)])]
@@ -484,7 +504,7 @@ def _render_panoramas(scene: Scene, todo: list[int], keys: dict[int, str], progr
                       on_pose: Callable[[int], None] | None) -> None:
     """The Cycles panoramas of poses ``todo`` in one Blender process, a receipt per finished pose."""
     c2w = scene.c2w()
-    names = [pose_name(k) for k in todo]
+    names = [sf.pose_name(k) for k in todo]
     receipted: set[int] = set()
     last = [time.perf_counter()]
 
@@ -492,8 +512,8 @@ def _render_panoramas(scene: Scene, todo: list[int], keys: dict[int, str], progr
         k = todo[i]
         if k in receipted:
             return
-        rel = f"renders/{pose_name(k)}/rgb.exr"
-        scene.receipts.write(f"render-{pose_name(k)}", keys[k], [rel], seconds)
+        rel = f"{sf.pose_dir(k)}/{sf.RGB}"
+        scene.receipts.write(f"render-{sf.pose_name(k)}", keys[k], [rel], seconds)
         receipted.add(k)
         if progress is not None:
             progress(1)
@@ -508,9 +528,9 @@ def _render_panoramas(scene: Scene, todo: list[int], keys: dict[int, str], progr
                 finish(i, now - last[0])
             last[0] = now
 
-    result = scene.dir / ".work" / f"render-{names[0]}-{names[-1]}.result.json"
-    job = {"kind": "render", "blend": str(scene.dir / "scene.blend"), "poses": c2w[todo].tolist(),
-           "names": names, "out_dir": str(scene.dir / "renders"), "settings": scene.job.settings.to_dict(),
+    result = scene.dir / sf.WORK / f"render-{names[0]}-{names[-1]}.result.json"
+    job = {"kind": "render", "blend": str(scene.dir / sf.BLEND), "poses": c2w[todo].tolist(),
+           "names": names, "out_dir": str(scene.dir / sf.RENDERS), "settings": scene.job.settings.to_dict(),
            "result": str(result)}
     run_worker(job, scene.dir, f"render-{names[0]}-{names[-1]}", on_line)
     for i in range(len(todo)):
@@ -520,7 +540,7 @@ def _render_panoramas(scene: Scene, todo: list[int], keys: dict[int, str], progr
 
 def _record_renderer(scene: Scene, result: Path) -> None:
     info = json.loads(result.read_text())
-    write_json(scene.dir / ".work" / "renderer.json",
+    write_json(scene.dir / sf.WORK / "renderer.json",
                {"device": info.get("device", scene.job.settings.device),
                 "blender_version": info.get("blender_version", "unknown")})
 
@@ -536,7 +556,7 @@ def _render_views(scene: Scene, views: list[dict], keys: dict[str, str]) -> None
         if i in receipted:
             return
         v = views[i]
-        scene.receipts.write(f"render-{view_step(v)}", keys[view_step(v)], [f"{view_dir(v)}/rgb.exr"], seconds)
+        scene.receipts.write(f"render-{view_step(v)}", keys[view_step(v)], [f"{view_dir(v)}/{sf.RGB}"], seconds)
         receipted.add(i)
 
     def on_line(line: str) -> None:
@@ -548,8 +568,8 @@ def _render_views(scene: Scene, views: list[dict], keys: dict[str, str]) -> None
             last[0] = now
 
     first, final = view_step(views[0]), view_step(views[-1])
-    result = scene.dir / ".work" / f"views-{first}-{final}.result.json"
-    job = {"kind": "views", "blend": str(scene.dir / "scene.blend"), "out_dir": str(scene.dir),
+    result = scene.dir / sf.WORK / f"views-{first}-{final}.result.json"
+    job = {"kind": "views", "blend": str(scene.dir / sf.BLEND), "out_dir": str(scene.dir),
            "views": [{"dir": view_dir(v), "camera": v["camera"], "c2w": v["c2w"]} for v in views],
            "settings": scene.job.settings.to_dict(), "result": str(result)}
     run_worker(job, scene.dir, f"views-{first}-{final}", on_line)
@@ -565,13 +585,13 @@ def step_preview(scene: Scene) -> StepResult:
     c2w = scene.c2w()[0]
 
     def run() -> None:
-        run_worker({"kind": "preview", "blend": str(scene.dir / "scene.blend"), "c2w": c2w.tolist(),
-                    "out": str(scene.dir / "preview.png"), "width": width, "height": width // 2,
+        run_worker({"kind": "preview", "blend": str(scene.dir / sf.BLEND), "c2w": c2w.tolist(),
+                    "out": str(scene.dir / sf.PREVIEW), "width": width, "height": width // 2,
                     "samples": samples, "device": job.settings.device}, scene.dir, "preview")
 
-    inputs = {"scene.blend": scene.sha("scene.blend"), "c2w": c2w.tolist(), "width": width, "samples": samples,
+    inputs = {sf.BLEND: scene.sha(sf.BLEND), "c2w": c2w.tolist(), "width": width, "samples": samples,
               "settings": job.settings.to_dict()}
-    return _single(scene, "preview", inputs, ["preview.png"], run)
+    return _single(scene, "preview", inputs, [sf.PREVIEW], run)
 
 
 def step_contact(scene: Scene) -> StepResult:
@@ -580,12 +600,12 @@ def step_contact(scene: Scene) -> StepResult:
     from lenscope.generator.views import view_dir
 
     views = scene.views_of(0)
-    rgbs = [f"renders/{pose_name(0)}/rgb.exr"] + [f"{view_dir(v)}/rgb.exr" for v in views]
+    rgbs = [f"{sf.pose_dir(0)}/{sf.RGB}"] + [f"{view_dir(v)}/{sf.RGB}" for v in views]
 
     def run() -> None:
-        write_contact_sheet(scene.dir, views, scene.dir / "contact.png", pose=0)
+        write_contact_sheet(scene.dir, views, scene.dir / sf.CONTACT, pose=0)
 
-    return _single(scene, "contact", {rel: scene.sha(rel) for rel in rgbs}, ["contact.png"], run)
+    return _single(scene, "contact", {rel: scene.sha(rel) for rel in rgbs}, [sf.CONTACT], run)
 
 
 def step_covisibility(scene: Scene) -> StepResult:
@@ -594,17 +614,17 @@ def step_covisibility(scene: Scene) -> StepResult:
     def run() -> None:
         m = scene.mesh()
         cov = offline_covisibility(m.vertices, m.faces, m.face_solid, scene.c2w()[:, :3, 3])
-        write_bytes(scene.dir / "covisibility.npy", npy_bytes(cov.astype(np.float32)))
+        write_bytes(scene.dir / sf.COVISIBILITY, npy_bytes(cov.astype(np.float32)))
 
-    inputs = {"mesh.npz": scene.sha("mesh.npz"), "poses.json": scene.sha("poses.json")}
-    return _single(scene, "covisibility", inputs, ["covisibility.npy"], run)
+    inputs = {sf.MESH: scene.sha(sf.MESH), sf.POSES: scene.sha(sf.POSES)}
+    return _single(scene, "covisibility", inputs, [sf.COVISIBILITY], run)
 
 
 def manifest_meta(scene: Scene) -> dict:
     """Versions, device and settings recorded in manifest.json."""
     import trimesh
 
-    renderer = scene.dir / ".work" / "renderer.json"
+    renderer = scene.dir / sf.WORK / "renderer.json"
     if renderer.exists():
         info = json.loads(renderer.read_text())
     else:
@@ -621,7 +641,7 @@ def manifest_meta(scene: Scene) -> dict:
 
 def step_manifest(scene: Scene) -> StepResult:
     with Timer() as t:
-        path = scene.dir / "manifest.json"
+        path = scene.dir / sf.MANIFEST
         before = path.read_bytes() if path.exists() else None
         write_manifest(scene.dir, manifest_meta(scene))
     changed = before != path.read_bytes()
@@ -637,7 +657,7 @@ def step_shard(scene: Scene) -> StepResult:
     def run() -> None:
         write_shard([scene.dir], shard)
 
-    return _single(scene, "shard", {"manifest.json": scene.sha("manifest.json")}, [rel, rel + ".index.json"], run)
+    return _single(scene, "shard", {sf.MANIFEST: scene.sha(sf.MANIFEST)}, [rel, rel + ".index.json"], run)
 
 
 STEP_FUNCS: dict[str, Callable[..., StepResult]] = {

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from lenscope import scene_folder
 from lenscope.camera_models import Fisheye624, Pinhole, camera_from_dict
 from lenscope.camera_models.rotations import axis_angle
 from lenscope.errors import UserError
@@ -200,4 +201,4 @@ def load_views(doc: dict, where: Any = "views.json") -> list[dict]:
 
 def view_dir(view: dict) -> str:
     """The view's folder relative to the scene directory: ``renders/<pppp>/views/<name>``."""
-    return f"renders/{int(view['pose']):04d}/views/{view['name']}"
+    return scene_folder.view_dir(int(view["pose"]), view["name"])

@@ -9,12 +9,22 @@
 from __future__ import annotations
 
 import argparse
-import os
 import re
 from pathlib import Path
 
-from lenscope.cli_checks import existing_dir, existing_file, file_or_url, first_missing, is_url, output_dir
-from lenscope.cli_checks import output_file, read_json, reachable_url, terse_errors
+from lenscope import scene_folder as sf
+from lenscope.cli_checks import (
+    existing_dir,
+    existing_file,
+    file_or_url,
+    first_missing,
+    is_url,
+    output_dir,
+    output_file,
+    reachable_url,
+    read_json,
+    terse_errors,
+)
 from lenscope.errors import UserError
 
 
@@ -69,11 +79,11 @@ def _expand(paths: list[str]) -> tuple[list[str], list]:
 def _scene_poses(d: Path) -> int:
     """The number of poses of scene directory ``d`` (its poses.json checked for shape)."""
     existing_dir(d, "scene directory")
-    if not (d / "poses.json").exists():
-        raise UserError(f"{d}: not a scene directory (no poses.json)")
-    doc = read_json(existing_file(d / "poses.json", "poses file"))
+    if not (d / sf.POSES).exists():
+        raise UserError(f"{d}: not a scene directory (no {sf.POSES})")
+    doc = read_json(existing_file(d / sf.POSES, "poses file"))
     if not isinstance(doc.get("poses"), list) or not doc["poses"] or "camera" not in doc:
-        raise UserError(f"{d / 'poses.json'}: needs fields 'camera' and a non-empty 'poses' list")
+        raise UserError(f"{d / sf.POSES}: needs fields 'camera' and a non-empty 'poses' list")
     return len(doc["poses"])
 
 

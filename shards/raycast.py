@@ -7,7 +7,7 @@ are moved into the same frame. Distances come back in world metres (Embree's flo
 divided by ``scale``).
 
 Users: :mod:`lenscope.generator.groundtruth` (first hits, then float64 plane distances) and
-:mod:`lenscope.shards.covisibility` / :mod:`lenscope.shards.synthetic` (first hits and occlusion).
+:mod:`lenscope.shards.covisibility` and the test scenes of ``tests/fixtures/synthetic_scenes.py`` (first hits and occlusion).
 """
 
 from __future__ import annotations

@@ -12,9 +12,9 @@ Reads format versions 3 and 2 (version 2 is version 3 without direct views: ``vi
 
 from __future__ import annotations
 
+import copy
 import logging
 import os
-import copy
 import posixpath
 import threading
 from collections import OrderedDict

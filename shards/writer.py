@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import lenscope
+from lenscope import scene_folder as sf
 from lenscope.atomic import atomic_path, write_bytes
 from lenscope.errors import UserError
 from lenscope.shards import format as fmt
@@ -225,7 +226,7 @@ class _SceneWriter:
 
 def _read_poses(scene_dir: Path) -> tuple[dict, list[dict]]:
     """poses.json: the document and its validated pose list (index, room, c2w)."""
-    where = scene_dir / "poses.json"
+    where = scene_dir / sf.POSES
     doc = _load_json(where, required=True)
     if not isinstance(doc.get("poses"), list) or not doc["poses"] or "camera" not in doc:
         raise UserError(f"{where}: needs fields 'camera' and a non-empty 'poses' list")
@@ -240,15 +241,15 @@ def _read_poses(scene_dir: Path) -> tuple[dict, list[dict]]:
 
 def _load_covisibility(scene_dir: Path, poses: list[dict], seed: int) -> np.ndarray:
     """covisibility.npy, or computed from mesh.npz when the scene has none."""
-    path = scene_dir / "covisibility.npy"
+    path = scene_dir / sf.COVISIBILITY
     k_count = len(poses)
     if path.exists():
         cov = np.load(path, allow_pickle=False).astype(np.float32)
-    elif (scene_dir / "mesh.npz").exists():
+    elif (scene_dir / sf.MESH).exists():
         from lenscope.shards.covisibility import load_scene_mesh, offline_covisibility
 
         centres = np.array([p["c2w"] for p in poses])[:, :3, 3]
-        cov = offline_covisibility(*load_scene_mesh(scene_dir / "mesh.npz"), centres, seed=seed)
+        cov = offline_covisibility(*load_scene_mesh(scene_dir / sf.MESH), centres, seed=seed)
     else:
         raise UserError(f"{path}: missing (and no mesh.npz to compute it from)")
     if cov.shape != (k_count, k_count):
@@ -265,8 +266,8 @@ def _rays_are_analytic(cam, render_dirs: list[Path], shape: tuple[int, int]) -> 
         grid = cam.ray_grid()[0]
         grid = [np.ascontiguousarray(grid[..., i], dtype=np.float64) for i in range(3)]
         for d in render_dirs:
-            if (d / "rays.exr").exists():
-                path = d / "rays.exr"
+            if (d / sf.RAYS).exists():
+                path = d / sf.RAYS
                 ch = read_exr(path, ["X", "Y", "Z"])
                 for c, g in zip("XYZ", grid):  # channel by channel: no (H, W, 3) stack of the file
                     if ch[c].shape != shape:
@@ -276,7 +277,7 @@ def _rays_are_analytic(cam, render_dirs: list[Path], shape: tuple[int, int]) -> 
                     analytic = False
                     break
     if not analytic:
-        missing = [str(d / "rays.exr") for d in render_dirs if not (d / "rays.exr").exists()]
+        missing = [str(d / sf.RAYS) for d in render_dirs if not (d / sf.RAYS).exists()]
         if missing:
             raise UserError(f"{missing[0]}: missing (rays are not analytic for this camera)")
     return analytic, max_err
@@ -295,10 +296,10 @@ def _write_renders(sw: _SceneWriter, render_dirs: list[Path], shape: tuple[int, 
     low: dict[int, list[tuple]] = {lv: [] for lv in fmt.LEVEL_FACTORS if lv}
     with tempfile.TemporaryDirectory(prefix="lenscope-shard-") as tmp:
         for p, d in enumerate(render_dirs):
-            rgb, rgb_src = _load_source_exr(d / "rgb.exr", "rgb", shape)
-            (depth,), depth_src = _load_source_exr(d / "depth.exr", "depth", shape)
-            mask = _read_mask(d / "mask.png", shape)
-            rays, rays_src = (None, None) if analytic else _load_source_exr(d / "rays.exr", "rays", shape)
+            rgb, rgb_src = _load_source_exr(d / sf.RGB, "rgb", shape)
+            (depth,), depth_src = _load_source_exr(d / sf.DEPTH, "depth", shape)
+            mask = _read_mask(d / sf.MASK, shape)
+            rays, rays_src = (None, None) if analytic else _load_source_exr(d / sf.RAYS, "rays", shape)
             rays = None if rays is None else _stack(rays)
             for lv in low:
                 f = fmt.LEVEL_FACTORS[lv]
@@ -370,7 +371,7 @@ def _read_views(scene_dir: Path, poses: list[dict]) -> list[_View] | None:
     """views.json (None when the scene has none: generation 2), each view checked: its pose, name, kind,
     camera record and c2w (centre at its pose's centre), views grouped by pose ascending, and its
     camera.json identical to the entry. Raises UserError naming the file at fault."""
-    where = scene_dir / "views.json"
+    where = scene_dir / sf.VIEWS
     doc = _load_json(where, required=False)
     if doc is None:
         return None
@@ -405,7 +406,7 @@ def _read_views(scene_dir: Path, poses: list[dict]) -> list[_View] | None:
             raise UserError(f"{at}.pose: views must be grouped by pose ascending ({pose} after a later pose)")
         if any(w.pose == position[pose] and w.name == name for w in views):
             raise UserError(f"{at}.name: {name!r} appears twice for pose {pose}")
-        d = scene_dir / "renders" / f"{pose:04d}" / "views" / name
+        d = scene_dir / sf.view_dir(pose, name)
         views.append(_View(i, position[pose], name, kind, record, camera, c2w, d))
         _check_camera_json(views[-1])
     return views
@@ -413,7 +414,7 @@ def _read_views(scene_dir: Path, poses: list[dict]) -> list[_View] | None:
 
 def _check_camera_json(view: _View) -> None:
     """The view's camera.json must hold the camera and c2w of its views.json entry."""
-    where = view.directory / "camera.json"
+    where = view.directory / sf.CAMERA
     doc = _load_json(where, required=True)
     if not isinstance(doc, dict) or "camera" not in doc or "c2w" not in doc:
         raise UserError(f"{where}: needs fields 'camera' and 'c2w'")
@@ -430,7 +431,7 @@ def _view_rays(view: _View, seen: dict[Path, str]) -> np.ndarray:
     RAY_TOLERANCE where the model's grid is valid; else the file's. Sets ``view.analytic`` and
     ``view.max_err``."""
     grid, valid = view.camera.ray_grid()
-    path = view.directory / "rays.exr"
+    path = view.directory / sf.RAYS
     view.analytic, view.max_err = True, 0.0
     if path.exists():
         channels, _ = _load_source_exr(path, "rays", view.shape, seen)
@@ -444,8 +445,8 @@ def _view_rays(view: _View, seen: dict[Path, str]) -> np.ndarray:
 
 
 def _view_depth_mask(view: _View, seen: dict[Path, str]) -> tuple[np.ndarray, np.ndarray]:
-    (depth,), _ = _load_source_exr(view.directory / "depth.exr", "depth", view.shape, seen)
-    return depth, _read_mask(view.directory / "mask.png", view.shape, seen)
+    (depth,), _ = _load_source_exr(view.directory / sf.DEPTH, "depth", view.shape, seen)
+    return depth, _read_mask(view.directory / sf.MASK, view.shape, seen)
 
 
 def _scan_views(views: list[_View], seed: int, seen: dict[Path, str]) -> np.ndarray:
@@ -473,10 +474,10 @@ def _write_views(sw: _SceneWriter, views: list[_View], seen: dict[Path, str]) ->
     conforming source EXRs are copied as they are (:func:`_level0_member`)."""
     for v in views:
         d = v.directory
-        rgb, rgb_src = _load_source_exr(d / "rgb.exr", "rgb", v.shape)
-        (depth,), depth_src = _load_source_exr(d / "depth.exr", "depth", v.shape, seen)
-        mask = _read_mask(d / "mask.png", v.shape, seen)
-        rays, rays_src = (None, None) if v.analytic else _load_source_exr(d / "rays.exr", "rays", v.shape, seen)
+        rgb, rgb_src = _load_source_exr(d / sf.RGB, "rgb", v.shape)
+        (depth,), depth_src = _load_source_exr(d / sf.DEPTH, "depth", v.shape, seen)
+        mask = _read_mask(d / sf.MASK, v.shape, seen)
+        rays, rays_src = (None, None) if v.analytic else _load_source_exr(d / sf.RAYS, "rays", v.shape, seen)
         for kind, value, src in (("rgb", rgb, rgb_src), ("depth", depth, depth_src), ("mask", mask, None),
                                  ("rays", None if rays is None else _stack(rays), rays_src)):
             if value is None:
@@ -495,20 +496,20 @@ def _view_meta(v: _View) -> dict:
 def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[[], None] | None) -> _SceneWriter:
     """Write every member of one scene; returns its writer (index entries, copy counts)."""
     doc, poses = _read_poses(scene_dir)
-    spec = _load_json(scene_dir / "scene.json", required=False) or {}
-    manifest = _load_json(scene_dir / "manifest.json", required=False) or {}
-    cam = _camera_model(doc["camera"], scene_dir / "poses.json")
+    spec = _load_json(scene_dir / sf.SPEC, required=False) or {}
+    manifest = _load_json(scene_dir / sf.MANIFEST, required=False) or {}
+    cam = _camera_model(doc["camera"], scene_dir / sf.POSES)
     width, height = int(cam.width), int(cam.height)
     if width % 8 or height % 8:
         raise UserError(f"{scene_dir / 'poses.json'}: camera {width}x{height}: width and height must be multiples of 8")
     cov = _load_covisibility(scene_dir, poses, int(spec.get("seed", 0) or 0))
-    render_dirs = [scene_dir / "renders" / f"{p['index']:04d}" for p in poses]
+    render_dirs = [scene_dir / sf.pose_dir(p["index"]) for p in poses]
     analytic, max_err = _rays_are_analytic(cam, render_dirs, (height, width))
     views = _read_views(scene_dir, poses)
     seen: dict[Path, str] = {}  # checksums of the view sources read in more than one pass
     view_cov = _scan_views(views, int(spec.get("seed", 0) or 0), seen) if views else None
     centre_z = float(np.mean([p["c2w"][2][3] for p in poses]))
-    plan = _floorplan(scene_dir / "mesh.npz", centre_z)
+    plan = _floorplan(scene_dir / sf.MESH, centre_z)
     meta = {
         "format": fmt.FORMAT, "version": fmt.VERSION, "scene": key, "source": scene_dir.name,
         "seed": spec.get("seed", manifest.get("seed")),

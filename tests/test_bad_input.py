@@ -281,8 +281,9 @@ def make_inputs(root: Path, scene: Path) -> None:
 @pytest.fixture(scope="session")
 def good_shard(tmp_path_factory) -> tuple[Path, Path]:
     """A good synthetic scene directory and a shard of it (outside the cases' folders)."""
-    from lenscope.shards.synthetic import make_scene_dir
     from lenscope.shards.writer import write_shard
+
+    from synthetic_scenes import make_scene_dir
 
     root = tmp_path_factory.mktemp("good")
     scene = make_scene_dir(root, "scene-a", width=64, height=32, n_poses=3, seed=1)

@@ -321,8 +321,9 @@ def render_preview(blend_path: str | os.PathLike, c2w: np.ndarray | None, out_pn
     ``c2w`` None uses the scene's probe pose. The exposure rule is already in the scene's emitters;
     the PNG is ``lenscope.colour.to_display_srgb8`` (clip + sRGB transfer). Returns the scene-linear RGB (H, W, 3).
     """
-    from PIL import Image
     import io
+
+    from PIL import Image
 
     scene = open_blend(blend_path)
     settings = RenderSettings(width=width, height=height, samples=samples, denoise=samples >= 16,

@@ -14,7 +14,8 @@ Job kinds (JSON object):
   "width": 256, "height": 128, "samples": 16, "device": "CPU"}``
 
 Prints ``progress i/n`` lines on stdout; writes the optional ``result`` JSON atomically; exits 0, or
-prints one ``error: ...`` line on stderr and exits 1.
+prints one ``error: ...`` line on stderr and exits 1. It is started by
+:func:`lenscope.generator.pipeline.run_worker`, the one launcher of Blender work.
 """
 
 from __future__ import annotations
@@ -87,32 +88,6 @@ def run_job(job: dict) -> dict:
         _progress(1, 1)
         return {"out": job["out"]}
     raise ValueError(f"job kind: unknown {kind!r}, expected build, render, views or preview")
-
-
-def run_in_subprocess(job: dict, workdir: str | Path, *, timeout: float | None = None,
-                      env: dict | None = None) -> dict:
-    """Run ``job`` in a fresh ``python -m lenscope.generator.blender.worker`` process; return its result.
-
-    The job and its result JSON go to ``workdir``. A failed job raises RuntimeError with the worker's
-    one-line error. Pure Python (this process never imports bpy).
-    """
-    import os
-    import subprocess
-
-    workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)
-    kind = str(job.get("kind", "job"))
-    job = dict(job)
-    job.setdefault("result", str(workdir / f"{kind}_result.json"))
-    job_path = workdir / f"{kind}_job.json"
-    write_json(job_path, job)
-    proc = subprocess.run([sys.executable, "-m", "lenscope.generator.blender.worker", str(job_path)],
-                          capture_output=True, text=True, timeout=timeout, env={**os.environ, **(env or {})})
-    if proc.returncode != 0:
-        lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
-        tail = lines[-1] if lines else (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
-        raise RuntimeError(f"blender worker {kind} failed (exit {proc.returncode}): {tail}")
-    return json.loads(Path(job["result"]).read_text("utf-8"))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -73,8 +73,9 @@ def render_gallery(out_png: str | Path, seeds: int = 3, size: int = 160, names: 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from . import REGISTRY
     from lenscope.atomic import write_figure
+
+    from . import REGISTRY
 
     names = names or list(REGISTRY)
     cols = 6

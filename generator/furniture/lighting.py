@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 
-
 from . import _geometry as g
 from .base import METAL, FurnitureType, Part, bounds_of, centre_parts, choice, register, uniform
+
 
 def _shell(r0: float, r1: float, z0: float, z1: float, t: float, sections: int = 24):
     """Thin conical lampshade shell, open at both ends, wound outwards."""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 
-
 def test_generate_matches_lenscope_scene(addon_run):
     cli_dir = addon_run.cli_out / "scenes" / str(addon_run.seed)
     for name in ("scene.json", "mesh.npz", "poses.json"):

@@ -1,6 +1,7 @@
 """Fixtures of the camera-model tests: ``camera`` runs a test once per model."""
 
 import pytest
+
 from cm_helpers import CASES
 
 

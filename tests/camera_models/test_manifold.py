@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from cm_helpers import angle_between
 
 from lenscope.camera_models import (
     CameraDraw,
@@ -22,6 +21,8 @@ from lenscope.camera_models import (
 )
 from lenscope.camera_models.base import FisheyeModel
 from lenscope.camera_models.manifold import draw_parameters
+
+from cm_helpers import angle_between
 
 N = 20000
 FAST = ManifoldConfig(check_grid=9)  # the statistics do not depend on the lattice of the check

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 import torch
-from cm_helpers import CASES, angle_between, sphere_directions
 
 from lenscope.camera_models import (
     EUCM,
@@ -21,6 +20,8 @@ from lenscope.camera_models import (
     camera_from_dict,
 )
 from lenscope.camera_models.base import FisheyeModel
+
+from cm_helpers import CASES, angle_between, sphere_directions
 
 TOL = {np.float64: (1e-6, 1e-4), np.float32: (2e-5, 2e-3)}  # (ray angle rad, pixel px)
 

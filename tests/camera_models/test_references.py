@@ -8,11 +8,12 @@ import math
 import cv2
 import numpy as np
 import pytest
-from cm_helpers import CASES, angle_between, sphere_directions
 from projectaria_tools.core import calibration
 from projectaria_tools.core.sophus import SE3
 
 from lenscope.camera_models import EUCM, Fisheye624, Mei, OpenCV, Pinhole
+
+from cm_helpers import CASES, angle_between, sphere_directions
 
 
 def _front_points(n: int, max_theta_deg: float, seed: int) -> np.ndarray:

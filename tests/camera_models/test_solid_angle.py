@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import torch
-from cm_helpers import CASES
 
 from lenscope.camera_models import CameraModel, Equirectangular, Fisheye624, Pinhole, SphericalCrop
+
+from cm_helpers import CASES
 
 
 def _rect_solid_angle(x0, x1, y0, y1):

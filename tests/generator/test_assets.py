@@ -19,8 +19,7 @@ from PIL import Image
 from lenscope.atomic import sha256_bytes, sha256_file
 from lenscope.cli import main
 from lenscope.errors import IntegrityError, UserError
-from lenscope.generator.assets import AssetLibrary, default_library
-from lenscope.generator.assets import sources
+from lenscope.generator.assets import AssetLibrary, default_library, sources
 from lenscope.generator.assets.catalog import parse_licence, parse_properties
 from lenscope.generator.assets.convert import convex_hull_2d
 from lenscope.generator.assets.fetch import fetch

@@ -18,17 +18,26 @@ import numpy as np
 import pytest
 from shapely.geometry import MultiPoint, Polygon
 
-from asset_library import make_asset_library
 from lenscope.atomic import dumps_json, sha256_file
 from lenscope.errors import UserError
 from lenscope.generator.asset_check import check_assets
 from lenscope.generator.assets import AssetLibrary, default_library
-from lenscope.generator.catalog import (CATALOG_ONLY, NO_LIBRARY_NOTE, SCALE_TOLERANCE, Catalog, is_catalog,
-                                        lenscope_category, resolve_library, world_hull)
+from lenscope.generator.catalog import (
+    CATALOG_ONLY,
+    NO_LIBRARY_NOTE,
+    SCALE_TOLERANCE,
+    Catalog,
+    is_catalog,
+    lenscope_category,
+    resolve_library,
+    world_hull,
+)
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.furniture import REGISTRY
 from lenscope.generator.meshes import build_meshes
 from lenscope.generator.spec import generate_spec
+
+from asset_library import make_asset_library
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -396,16 +405,16 @@ np.savez(sys.argv[2], **out)
 @pytest.mark.blender
 @pytest.mark.timeout(600)
 def test_blend_geometry_equals_mesh_npz(small, tmp_path) -> None:
-    from lenscope.generator.blender.worker import run_in_subprocess
+    from lenscope.generator.pipeline import run_worker
 
     spec = generate_spec(4, SceneConfig(density="dense", rooms=(1, 2)), library=small)
     mesh = build_meshes(spec, library=small)
     assert _catalog_objects(spec)
     (tmp_path / "scene.json").write_text(spec.to_json())
     mesh.save(tmp_path / "mesh.npz")
-    run_in_subprocess({"kind": "build", "spec": str(tmp_path / "scene.json"), "mesh": str(tmp_path / "mesh.npz"),
-                       "out": str(tmp_path / "scene.blend"), "asset_root": str(small.root), "exposure": False},
-                      tmp_path, timeout=540)
+    run_worker({"kind": "build", "spec": str(tmp_path / "scene.json"), "mesh": str(tmp_path / "mesh.npz"),
+                "out": str(tmp_path / "scene.blend"), "asset_root": str(small.root), "exposure": False},
+               tmp_path, timeout=540)
     p = subprocess.run([sys.executable, "-c", _READ_BLEND, str(tmp_path / "scene.blend"), str(tmp_path / "blend.npz")],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]

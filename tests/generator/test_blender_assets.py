@@ -22,12 +22,13 @@ from lenscope.errors import IntegrityError
 from lenscope.generator.assets import AssetLibrary, default_library
 from lenscope.generator.assets.convert import npz_bytes
 from lenscope.generator.assets.ledger import write_ledger
-from lenscope.generator.blender.boxroom import box_room, save_inputs
-from lenscope.generator.blender.worker import run_in_subprocess
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.lights_spec import environment, hdri_stats, pick_hdri
+from lenscope.generator.pipeline import run_worker
 from lenscope.generator.seeding import stage_rng
 from lenscope.shards.exr import write_exr
+
+from boxroom import box_room, save_inputs
 
 #: the synthetic HDRI: a green sky, a brown ground, a sun of four pixels (az 61.875, el 30.9375)
 HDRI_W, HDRI_H = 128, 64
@@ -203,8 +204,8 @@ def _asset_room(lib: AssetLibrary) -> tuple[dict, dict]:
 def test_asset_materials_in_the_blend(tmp_path, assets):
     spec, mesh = _asset_room(assets)
     spec_path, mesh_path = save_inputs(tmp_path, spec, mesh)
-    run_in_subprocess({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(tmp_path / "scene.blend"),
-                       "asset_root": str(assets.root), "exposure": False}, tmp_path, timeout=300)
+    run_worker({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(tmp_path / "scene.blend"),
+                "asset_root": str(assets.root), "exposure": False}, tmp_path, timeout=300)
     p = subprocess.run([sys.executable, "-c", INSPECT, str(tmp_path / "scene.blend")], capture_output=True, text=True,
                        timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
@@ -229,8 +230,8 @@ def test_asset_materials_in_the_blend(tmp_path, assets):
     bad["materials"][n - 2] = dict(bad["materials"][n - 2], texture=dict(bad["materials"][n - 2]["texture"], sha256="0" * 64))
     spec_path, mesh_path = save_inputs(tmp_path / "bad", bad, mesh)
     with pytest.raises(RuntimeError, match="oak_wood.png"):
-        run_in_subprocess({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(tmp_path / "bad.blend"),
-                           "asset_root": str(assets.root), "exposure": False}, tmp_path / "bad", timeout=300)
+        run_worker({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(tmp_path / "bad.blend"),
+                    "asset_root": str(assets.root), "exposure": False}, tmp_path / "bad", timeout=300)
 
 
 RENDER = r"""

@@ -8,10 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from lenscope.generator.blender.boxroom import box_room, save_inputs
-from lenscope.generator.blender.worker import run_in_subprocess
 from lenscope.generator.materials import FAMILIES
+from lenscope.generator.pipeline import run_worker
 from lenscope.generator.textures import TextureLibrary, make_test_library
+
+from boxroom import box_room, save_inputs
 
 INSPECT = r"""
 import json, sys
@@ -81,8 +82,8 @@ def test_box_room_with_every_family_and_a_cc0_texture(tmp_path):
     spec["materials"][0]["texture"] = lib.pick("parquet", np.random.default_rng(1))  # the floor
     spec["provenance"] = lib.provenance(spec["materials"][0]["texture"])
     spec_path, mesh_path = save_inputs(tmp_path, spec, mesh)
-    res = run_in_subprocess({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(tmp_path / "scene.blend"),
-                             "texture_root": str(tmp_path / "lib"), "exposure": False}, tmp_path, timeout=300)
+    res = run_worker({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(tmp_path / "scene.blend"),
+                      "texture_root": str(tmp_path / "lib"), "exposure": False}, tmp_path, timeout=300)
     assert res["objects"] == 4 + len(FAMILIES) and res["materials"] == len(spec["materials"])
     assert not list(tmp_path.glob(".scene*"))  # no temporary file left behind
     info = inspect(tmp_path / "scene.blend")
@@ -107,8 +108,8 @@ def generated(tmp_path_factory):
     mesh = build_meshes(spec)
     (d / "scene.json").write_text(json.dumps(spec.data))
     mesh.save(d / "mesh.npz")
-    res = run_in_subprocess({"kind": "build", "spec": str(d / "scene.json"), "mesh": str(d / "mesh.npz"),
-                             "out": str(d / "scene.blend")}, d, timeout=300)
+    res = run_worker({"kind": "build", "spec": str(d / "scene.json"), "mesh": str(d / "mesh.npz"),
+                      "out": str(d / "scene.blend")}, d, timeout=300)
     return d, spec.data, mesh, res
 
 
@@ -126,8 +127,8 @@ def test_generated_scene_preview_is_well_exposed(generated):
 
     d, _, _, res = generated
     png = d / "preview.png"
-    run_in_subprocess({"kind": "preview", "blend": str(d / "scene.blend"), "c2w": None, "out": str(png),
-                       "width": 64, "height": 32, "samples": 4, "device": "CPU"}, d / "preview", timeout=300)
+    run_worker({"kind": "preview", "blend": str(d / "scene.blend"), "c2w": None, "out": str(png),
+                "width": 64, "height": 32, "samples": 4, "device": "CPU"}, d / "preview", timeout=300)
     srgb = np.asarray(Image.open(png).convert("RGB"), dtype=np.float64) / 255.0
     assert srgb.shape == (32, 64, 3)
     lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)

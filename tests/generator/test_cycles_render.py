@@ -11,11 +11,12 @@ import pytest
 import trimesh
 
 from lenscope.camera_models import Equirectangular
-from lenscope.generator.blender.boxroom import box_room, look_pose, save_inputs
-from lenscope.generator.blender.worker import run_in_subprocess
 from lenscope.generator.groundtruth import exact_groundtruth
+from lenscope.generator.pipeline import run_worker
 from lenscope.generator.presets import RenderSettings
 from lenscope.shards.exr import read_exr
+
+from boxroom import box_room, look_pose, save_inputs
 
 W, H = 128, 64
 
@@ -23,8 +24,8 @@ W, H = 128, 64
 def _build(tmp_path, name, spec, mesh, exposure=True):
     d = tmp_path / name
     spec_path, mesh_path = save_inputs(d, spec, mesh)
-    res = run_in_subprocess({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(d / "scene.blend"),
-                             "exposure": exposure}, d, timeout=300)
+    res = run_worker({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(d / "scene.blend"),
+                      "exposure": exposure}, d, timeout=300)
     return d / "scene.blend", res
 
 
@@ -54,9 +55,9 @@ def test_cycles_depth_matches_exact_radial_depth(tmp_path, room):
     blend, mesh = room
     c2w = look_pose([0.3, 0.2, 1.1], 200.0)  # the furniture box is in view: real depth edges
     settings = RenderSettings(width=W, height=H, samples=4, device="CPU")
-    run_in_subprocess({"kind": "render", "blend": str(blend), "poses": [c2w.tolist()], "names": ["p"],
-                       "out_dir": str(tmp_path / "r"), "settings": settings.to_dict(), "cycles_depth": True},
-                      tmp_path, timeout=300)
+    run_worker({"kind": "render", "blend": str(blend), "poses": [c2w.tolist()], "names": ["p"],
+                "out_dir": str(tmp_path / "r"), "settings": settings.to_dict(), "cycles_depth": True},
+               tmp_path, timeout=300)
     z = read_exr(tmp_path / "r" / "p" / "cycles_depth.exr")["Z"]
     assert z.dtype == np.float32 and z.shape == (H, W)
     exact = _exact_depth(mesh, c2w)
@@ -164,16 +165,22 @@ def test_exposure_rule_normalises_light_levels(tmp_path):
 def test_device_report_and_bad_jobs_fail_with_one_line(tmp_path, room):
     blend, _ = room
     settings = RenderSettings(width=16, height=8, samples=1, device="auto")
-    info = run_in_subprocess({"kind": "render", "blend": str(blend), "poses": [np.eye(4).tolist()],
-                              "out_dir": str(tmp_path / "r"), "settings": settings.to_dict()}, tmp_path, timeout=300)
+    info = run_worker({"kind": "render", "blend": str(blend), "poses": [np.eye(4).tolist()],
+                "out_dir": str(tmp_path / "r"), "settings": settings.to_dict()}, tmp_path, timeout=300)
     assert info["device"] in ("CPU", "OPTIX", "CUDA", "HIP", "METAL", "ONEAPI")
     assert info["blender_version"].startswith("5.")
     with pytest.raises(RuntimeError, match="no such .blend file"):
-        run_in_subprocess({"kind": "render", "blend": str(tmp_path / "missing.blend"), "poses": [np.eye(4).tolist()],
-                           "out_dir": str(tmp_path / "r2"), "settings": settings.to_dict()}, tmp_path / "bad", timeout=300)
+        run_worker({"kind": "render", "blend": str(tmp_path / "missing.blend"), "poses": [np.eye(4).tolist()],
+             "out_dir": str(tmp_path / "r2"), "settings": settings.to_dict()}, tmp_path / "bad", timeout=300)
     with pytest.raises(RuntimeError, match="unknown 'paint'"):
-        run_in_subprocess({"kind": "paint"}, tmp_path / "bad2", timeout=300)
+        run_worker({"kind": "paint"}, tmp_path / "bad2", timeout=300)
     assert not (tmp_path / "r2").exists()
+    # a job past its time limit is killed, and the error says so; its log names every line it printed
+    slow = RenderSettings(width=512, height=256, samples=100000, device="CPU")
+    with pytest.raises(RuntimeError, match="killed after 4 s"):
+        run_worker({"kind": "render", "blend": str(blend), "poses": [np.eye(4).tolist()],
+             "out_dir": str(tmp_path / "r3"), "settings": slow.to_dict()}, tmp_path / "slow", timeout=4)
+    assert (tmp_path / "slow" / ".logs" / "render.log").exists() and not (tmp_path / "r3" / "pose_0000").exists()
 
 
 SAMPLING = r"""

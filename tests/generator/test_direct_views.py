@@ -13,13 +13,14 @@ import pytest
 
 from lenscope.camera_models import Fisheye624, Pinhole, camera_from_dict
 from lenscope.errors import UserError
-from lenscope.generator.blender.boxroom import box_room, look_pose, save_inputs
-from lenscope.generator.blender.worker import run_in_subprocess
 from lenscope.generator.groundtruth import exact_groundtruth
+from lenscope.generator.pipeline import run_worker
 from lenscope.generator.poses import R_HORIZONTAL
 from lenscope.generator.presets import RenderSettings
 from lenscope.generator.views import ViewConfig, load_views, plan_views, view_config_for, view_rotation, views_record
 from lenscope.shards.exr import read_exr
+
+from boxroom import box_room, look_pose, save_inputs
 
 
 def _poses(n=3):
@@ -103,8 +104,8 @@ def test_cycles_renders_each_direct_projection_exactly(tmp_path):
     spec, mesh = box_room(furniture_box=True, seed=5)
     sp, mp = save_inputs(tmp_path, spec, mesh)
     blend = tmp_path / "scene.blend"
-    run_in_subprocess({"kind": "build", "spec": sp, "mesh": mp, "out": str(blend), "exposure": False},
-                      tmp_path, timeout=300)
+    run_worker({"kind": "build", "spec": sp, "mesh": mp, "out": str(blend), "exposure": False},
+               tmp_path, timeout=300)
     pose = look_pose([0.4, 0.7, 1.3], 30.0)
     cams = {
         # landscape, portrait and an off-centre principal point: focal, shift signs and pixel centres
@@ -117,8 +118,8 @@ def test_cycles_renders_each_direct_projection_exactly(tmp_path):
                          [np.zeros((1, 3)), np.ones((1, 1))]]) for i, n in enumerate(cams)}
     views = [{"dir": n, "camera": c.to_dict(), "c2w": c2ws[n].tolist()} for n, c in cams.items()]
     settings = RenderSettings(width=64, height=32, samples=1, device="CPU")
-    info = run_in_subprocess({"kind": "views", "blend": str(blend), "views": views, "out_dir": str(tmp_path / "v"),
-                              "settings": settings.to_dict(), "cycles_depth": True}, tmp_path, timeout=300)
+    info = run_worker({"kind": "views", "blend": str(blend), "views": views, "out_dir": str(tmp_path / "v"),
+                       "settings": settings.to_dict(), "cycles_depth": True}, tmp_path, timeout=300)
     assert len(info["seconds_per_view"]) == len(cams)
     for name, cam in cams.items():
         z = read_exr(tmp_path / "v" / name / "cycles_depth.exr")["Z"]
@@ -150,11 +151,11 @@ def test_cycles_refuses_a_projection_it_cannot_render_exactly(tmp_path):
     spec, mesh = box_room(seed=1)
     sp, mp = save_inputs(tmp_path, spec, mesh)
     blend = tmp_path / "scene.blend"
-    run_in_subprocess({"kind": "build", "spec": sp, "mesh": mp, "out": str(blend), "exposure": False},
-                      tmp_path, timeout=300)
+    run_worker({"kind": "build", "spec": sp, "mesh": mp, "out": str(blend), "exposure": False},
+               tmp_path, timeout=300)
     distorted = Fisheye624.from_fov(150.0, 32, 32).replace(k0=0.01)
     views = [{"dir": "d", "camera": distorted.to_dict(), "c2w": look_pose([0.4, 0.7, 1.3], 0.0).tolist()}]
     with pytest.raises(RuntimeError, match="no exact projection"):
-        run_in_subprocess({"kind": "views", "blend": str(blend), "views": views, "out_dir": str(tmp_path / "v"),
-                           "settings": RenderSettings(width=64, height=32, samples=1, device="CPU").to_dict()},
-                          tmp_path, timeout=300)
+        run_worker({"kind": "views", "blend": str(blend), "views": views, "out_dir": str(tmp_path / "v"),
+                    "settings": RenderSettings(width=64, height=32, samples=1, device="CPU").to_dict()},
+                   tmp_path, timeout=300)

@@ -108,3 +108,16 @@ def test_verify_regenerates_the_pack_and_the_shard_carries_it(built, tmp_path):
 def test_generation_is_checked():
     with pytest.raises(UserError, match="generation: expected 1 or 2"):
         make_job(1, preset="test", generation=3)
+
+
+def test_every_output_is_a_name_of_the_scene_folder_layout(built):
+    from lenscope import scene_folder as sf
+
+    j, _ = built
+    top = {sf.SPEC, sf.MESH, sf.BLEND, sf.PLAN, sf.PREVIEW, sf.CONTACT, sf.POSES, sf.VIEWS, sf.COVISIBILITY}
+    views = json.loads((j.scene_dir / sf.VIEWS).read_text())["views"]
+    k = len(json.loads((j.scene_dir / sf.POSES).read_text())["poses"])
+    per = {sf.RGB, *sf.GROUND_TRUTH}
+    expected = top | {f"{sf.pose_dir(i)}/{n}" for i in range(k) for n in per}
+    expected |= {f"{sf.view_dir(v['pose'], v['name'])}/{n}" for v in views for n in per | {sf.CAMERA}}
+    assert set(load_manifest(j.scene_dir)["outputs"]) == expected

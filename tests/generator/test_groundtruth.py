@@ -11,7 +11,8 @@ from trimesh.ray.ray_pyembree import RayMeshIntersector
 from lenscope.camera_models.equirectangular import Equirectangular
 from lenscope.generator.groundtruth import RayCaster, exact_groundtruth
 from lenscope.generator.poses import yaw_rotation
-from lenscope.shards.synthetic import rooms_mesh
+
+from synthetic_scenes import rooms_mesh
 
 LO = np.array([0.0, 0.0, 0.0])
 HI = np.array([4.0, 3.0, 2.5])

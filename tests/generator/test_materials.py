@@ -7,8 +7,14 @@ import numpy as np
 import pytest
 
 from lenscope.errors import UserError
-from lenscope.generator.materials import (ARCHITECTURE_SLOTS, FAMILIES, LUMA_709, blackbody_rgb, is_solid,
-                                          sample_material)
+from lenscope.generator.materials import (
+    ARCHITECTURE_SLOTS,
+    FAMILIES,
+    LUMA_709,
+    blackbody_rgb,
+    is_solid,
+    sample_material,
+)
 
 
 def _rng(seed):

@@ -121,9 +121,8 @@ def test_box_uv_in_metres():
 
 def test_furniture_follows_position_and_yaw(built):
     spec, m = built
-    from lenscope.generator.meshes import furniture_size
-
     from lenscope.generator.furniture import REGISTRY
+    from lenscope.generator.meshes import furniture_size
 
     for ob in spec.objects[:20]:
         sl = m.object_faces(f"obj{ob['id']}_{ob['category']}")

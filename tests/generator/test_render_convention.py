@@ -8,10 +8,11 @@ blends two faces.
 
 import numpy as np
 
-from lenscope.generator.blender.boxroom import FACE_COLOURS, box_room, equirect_rays, look_pose, save_inputs
-from lenscope.generator.blender.worker import run_in_subprocess
+from lenscope.generator.pipeline import run_worker
 from lenscope.generator.presets import RenderSettings
 from lenscope.shards.exr import read_exr
+
+from boxroom import FACE_COLOURS, box_room, equirect_rays, look_pose, save_inputs
 
 W, H = 64, 32
 LO, HI = np.array([-2.0, -1.5, 0.0]), np.array([3.0, 2.5, 2.6])
@@ -37,13 +38,13 @@ def test_colour_coded_walls_land_where_the_convention_says(tmp_path):
     spec, mesh = box_room(LO[0], HI[0], LO[1], HI[1], HI[2], emissive=True)
     spec_path, mesh_path = save_inputs(tmp_path, spec, mesh)
     blend = tmp_path / "scene.blend"
-    run_in_subprocess({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(blend), "exposure": False},
-                      tmp_path, timeout=300)
+    run_worker({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(blend), "exposure": False},
+               tmp_path, timeout=300)
     poses = np.stack([look_pose([0.4, 0.7, 1.3], 30.0), look_pose([-1.0, -0.5, 0.9], -120.0)])
     settings = RenderSettings(width=W, height=H, samples=4, device="CPU", persistent_data=True)
-    info = run_in_subprocess({"kind": "render", "blend": str(blend), "poses": poses.tolist(), "names": ["a", "b"],
-                              "out_dir": str(tmp_path / "renders"), "settings": settings.to_dict()},
-                             tmp_path, timeout=300)
+    info = run_worker({"kind": "render", "blend": str(blend), "poses": poses.tolist(), "names": ["a", "b"],
+                       "out_dir": str(tmp_path / "renders"), "settings": settings.to_dict()},
+                      tmp_path, timeout=300)
     assert info["device"] == "CPU"
     rays = equirect_rays(W, H)
     for name, c2w in zip(("a", "b"), poses):

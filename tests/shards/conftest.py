@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from lenscope.shards.exr import read_exr, write_exr
-from lenscope.shards.synthetic import make_scene_dir
 from lenscope.shards.writer import write_shard
+
+from synthetic_scenes import make_scene_dir
 
 WIDTH, HEIGHT = 64, 32
 

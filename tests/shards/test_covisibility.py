@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from lenscope.errors import UserError
-from lenscope.shards.covisibility import (fibonacci_sphere, load_scene_mesh, offline_covisibility,
-                                          sphere_directions)
-from lenscope.shards.synthetic import rooms_mesh
+from lenscope.shards.covisibility import fibonacci_sphere, load_scene_mesh, offline_covisibility, sphere_directions
+
+from synthetic_scenes import rooms_mesh
 
 #: one pose in each half of an 8 x 4 m room, 2 m from the middle
 CENTRES = np.array([[2.0, 2.0, 1.5], [6.0, 2.0, 1.5]])

@@ -13,8 +13,9 @@ from lenscope.errors import IntegrityError, UserError
 from lenscope.shards import format as fmt
 from lenscope.shards.exr import read_exr, write_exr
 from lenscope.shards.reader import ShardReader
-from lenscope.shards.synthetic import make_scene_dir
 from lenscope.shards.writer import write_shard
+
+from synthetic_scenes import make_scene_dir
 
 WIDTH, HEIGHT = 64, 32
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from http_range import serve
 
 from lenscope.errors import IntegrityError
 from lenscope.shards.reader import ShardReader
+
+from http_range import serve
 
 
 @pytest.fixture()

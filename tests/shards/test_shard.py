@@ -178,9 +178,10 @@ def test_reader_pickles_for_worker_processes(shard_path) -> None:
 
 def test_a_nan_ray_is_never_called_analytic(tmp_path):
     from lenscope.shards.exr import read_exr, write_exr
-    from lenscope.shards.synthetic import make_scene_dir
-    from lenscope.shards.writer import write_shard
     from lenscope.shards.reader import ShardReader
+    from lenscope.shards.writer import write_shard
+
+    from synthetic_scenes import make_scene_dir
 
     d = make_scene_dir(tmp_path, "nan", width=64, height=32, n_poses=2)
     path = d / "renders" / "0001" / "rays.exr"

@@ -20,13 +20,14 @@ from lenscope.shards.covisibility import points_seen_by_view, sample_view_points
 from lenscope.shards.exr import read_exr, write_exr
 from lenscope.shards.inspect import summary
 from lenscope.shards.reader import ShardReader
-from lenscope.shards.synthetic import make_scene_dir, render_view, rooms_mesh, yaw_pose
 from lenscope.shards.verify import check_covisibility, verify_shard
 from lenscope.shards.writer import _finish_index, _TarStream, write_shard
 
+from synthetic_scenes import make_scene_dir, render_view, rooms_mesh, yaw_pose
+
 SCENE = "scene-v"
 N_POSES = 2
-N_VIEWS = 3 * N_POSES  # two pinholes and a fisheye per pose (lenscope.shards.synthetic.view_cameras)
+N_VIEWS = 3 * N_POSES  # two pinholes and a fisheye per pose (synthetic_scenes.view_cameras)
 
 
 def _mask(path: Path) -> np.ndarray:
@@ -387,7 +388,7 @@ def test_verify_checks_the_view_geometry(g1, tmp_path) -> None:
     _edit_json(d / "renders" / "0000" / "views" / "pinhole1" / "camera.json", lambda doc: doc.update(c2w=c2w))
     # a fisheye mask (and depth) set outside the image circle
     fish = d / "renders" / "0001" / "views" / "fisheye0"
-    from lenscope.shards.synthetic import write_mask_png
+    from synthetic_scenes import write_mask_png
 
     write_mask_png(fish / "mask.png", np.ones((32, 32), bool))
     write_exr(fish / "depth.exr", {"Z": np.full((32, 32), 2.0, np.float32)}, "zstd")
