@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "train"))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "fixtures"))  # the shared scene helpers
 
 from _perf import machine, table, write_section  # noqa: E402
 

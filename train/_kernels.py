@@ -69,8 +69,59 @@ def camera_params(camera) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | No
     return None
 
 
+#: the sRGB exponent as the float32 curve uses it (``np.float32(1 / 2.4)``), in float64
+SRGB_EXPO = float(np.float32(1.0 / 2.4))
+_POW_BITS = 8  #: mantissa bits indexing the pow table
+_POW_MID = 0.5 + (np.arange(1 << _POW_BITS) + 0.5) / (2 << _POW_BITS)  #: bin centres of m in [0.5, 1)
+#: tables of :func:`_srgb_pow`: 1 / centre, centre^a, 2^(a e) for e = -30..1, the binomial series of (1 + t)^a
+POW_INV = 1.0 / _POW_MID
+POW_C = _POW_MID ** SRGB_EXPO
+POW_E2 = np.array([2.0 ** (SRGB_EXPO * e) for e in range(-30, 2)])
+_co = [1.0]
+for _k in range(1, 7):
+    _co.append(_co[-1] * (SRGB_EXPO - (_k - 1)) / _k)
+POW_SERIES = np.array(_co)
+del _co, _k
+
 if AVAILABLE:
     _jit = _nb.njit(cache=True, nogil=True, error_model="numpy")
+
+    from numba.core import types as _types
+    from numba.core.extending import intrinsic as _intrinsic
+
+    @_intrinsic
+    def _f32_bits(typingctx, x):
+        """The IEEE bits of a float32 as uint32 (a bitcast)."""
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], context.get_value_type(_types.uint32))
+        return _types.uint32(_types.float32), codegen
+
+    @_intrinsic
+    def _bits_f32(typingctx, x):
+        """The float32 of IEEE bits (a bitcast)."""
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], context.get_value_type(_types.float32))
+        return _types.float32(_types.uint32), codegen
+
+    @_jit
+    def _srgb_pow(y, inv, c, e2, co):
+        """``y ** float32(1 / 2.4)`` for a float32 y in [2^-30, 1], correctly rounded to float32.
+
+        y = m 2^e (m in [0.5, 1)); m^a = c_j (1 + t)^a with c_j the a-th power of the centre of m's
+        bin of width 2^-9 and |t| <= 2^-9 (binomial series to t^6), times 2^(a e); float64
+        throughout (relative error < 1e-15) and one rounding to float32. Checked exhaustively over
+        every float32 of the sRGB curve's power branch against the correctly rounded float64 pow
+        (tests/train/test_kernels.py). libm's ``powf`` (the numpy / previous kernel's power) is
+        within 1 ulp and off the correctly rounded value on 0.065 % of them; ~3x cheaper."""
+        b = _f32_bits(y)
+        e = np.int64(b >> np.uint32(23)) - 126
+        j = np.int64((b >> np.uint32(15)) & np.uint32(255))
+        m = np.float64(_bits_f32((b & np.uint32(0x7FFFFF)) | np.uint32(0x3F000000)))
+        t = m * inv[j] - 1.0
+        p = co[6]
+        for k in range(5, -1, -1):
+            p = p * t + co[k]
+        return np.float32(e2[e + 30] * c[j] * p)
 
     @_jit
     def _radtan(x, y, k1, k2, p1, p2, k3):
@@ -259,13 +310,13 @@ if AVAILABLE:
             ve[i] = H * (0.5 - math.asin(min(max(-y, -1.0), 1.0)) / math.pi) - 0.5
 
     @_jit
-    def _optics_tail_kernel(x, gains, shot, read, draws, lut, lin_limit, fix):
+    def _optics_tail_kernel(x, gains, shot, read, draws, lut, lin_limit, fix, pinv, pc, pe2, pco):
         """x (N, 3) float32 in place: times gains, plus noise lut[draws] sqrt(shot max(x, 0) + read),
-        then clip to [0, 1] and the sRGB curve of lenscope.colour.srgb_oetf (float32 throughout)."""
+        then clip to [0, 1] and the sRGB curve of lenscope.colour.srgb_oetf (float32 throughout; the
+        power by :func:`_srgb_pow`, correctly rounded)."""
         n = x.shape[0]
         zero = np.float32(0.0)
         one = np.float32(1.0)
-        expo = np.float32(1.0 / 2.4)
         a = np.float32(1.055)
         b = np.float32(0.055)
         c = np.float32(12.92)
@@ -280,7 +331,7 @@ if AVAILABLE:
                 if y <= lin_limit:
                     out = y * c
                 else:
-                    out = a * (y ** expo) - b
+                    out = a * _srgb_pow(y, pinv, pc, pe2, pco) - b
                 if y >= one:
                     out = out + fix
                 x[i, ch] = out
@@ -348,5 +399,163 @@ def optics_tail(x: np.ndarray, gains: np.ndarray, shot: float, read: float, draw
                 lin_limit: np.float32, fix: np.float32) -> np.ndarray:
     """In place on the float32 (H, W, 3) ``x``; see the kernel. Returns ``x``."""
     _optics_tail_kernel(x.reshape(-1, 3), np.ascontiguousarray(gains, dtype=np.float32), np.float32(shot),
-                        np.float32(read), draws, lut, np.float32(lin_limit), np.float32(fix))
+                        np.float32(read), draws, lut, np.float32(lin_limit), np.float32(fix),
+                        POW_INV, POW_C, POW_E2, POW_SERIES)
+    return x
+
+
+def srgb_pow(y: np.ndarray) -> np.ndarray:
+    """:func:`_srgb_pow` over a float32 array (values in [2^-30, 1]; tests)."""
+    out = np.empty(np.shape(y), dtype=np.float32)
+    _srgb_pow_array(np.ascontiguousarray(y, dtype=np.float32).reshape(-1), out.reshape(-1),
+                    POW_INV, POW_C, POW_E2, POW_SERIES)
+    return out
+
+
+if AVAILABLE:
+    @_jit
+    def _srgb_pow_array(y, out, inv, c, e2, co):
+        for i in range(y.shape[0]):
+            out[i] = _srgb_pow(y[i], inv, c, e2, co)
+
+    @_jit
+    def _pow_reference_mismatches(bits_lo, bits_hi, expo, inv, c, e2, co):
+        """Over the float32s with bits in [bits_lo, bits_hi]: how many :func:`_srgb_pow` values and
+        how many libm ``powf`` values differ from the correctly rounded ``float32(float64(y) ** expo)``."""
+        mine = 0
+        libm = 0
+        e32 = np.float32(expo)
+        for bb in range(bits_lo, bits_hi + 1):
+            y = _bits_f32(np.uint32(bb))
+            ref = np.float32(np.float64(y) ** expo)
+            if _srgb_pow(y, inv, c, e2, co) != ref:
+                mine += 1
+            if y ** e32 != ref:
+                libm += 1
+        return mine, libm
+
+
+if AVAILABLE:
+    @_jit
+    def _solid_angle_kernel(r, v, all_valid, area, good):
+        """|d_u r x d_v r| per pixel of float32 rays r (h, w, 3) (``tuples.solid_angle_weights``'s
+        arithmetic, float32, the same operation order: np.gradient when every pixel is valid, else
+        the masked one-sided/central differences); area 0 where not ``good`` (valid, area > 0).
+        Returns the count of good pixels."""
+        h, w = v.shape
+        zero = np.float32(0.0)
+        one = np.float32(1.0)
+        two = np.float32(2.0)
+        ng = 0
+        a = np.empty(3, dtype=np.float32)
+        b = np.empty(3, dtype=np.float32)
+        for i in range(h):
+            for j in range(w):
+                if all_valid:
+                    for c in range(3):
+                        if j == 0:
+                            a[c] = r[i, 1, c] - r[i, 0, c]
+                        elif j == w - 1:
+                            a[c] = r[i, w - 1, c] - r[i, w - 2, c]
+                        else:
+                            a[c] = (r[i, j + 1, c] - r[i, j - 1, c]) / two
+                        if i == 0:
+                            b[c] = r[1, j, c] - r[0, j, c]
+                        elif i == h - 1:
+                            b[c] = r[h - 1, j, c] - r[h - 2, j, c]
+                        else:
+                            b[c] = (r[i + 1, j, c] - r[i - 1, j, c]) / two
+                else:
+                    okr = np.float32(1.0) if (j < w - 1 and v[i, j] and v[i, j + 1]) else zero
+                    okl = np.float32(1.0) if (j > 0 and v[i, j - 1] and v[i, j]) else zero
+                    okd = np.float32(1.0) if (i < h - 1 and v[i, j] and v[i + 1, j]) else zero
+                    oku = np.float32(1.0) if (i > 0 and v[i - 1, j] and v[i, j]) else zero
+                    nu = max(okr + okl, one)
+                    nv = max(okd + oku, one)
+                    for c in range(3):
+                        acc = zero
+                        if j < w - 1:
+                            acc = acc + (r[i, j + 1, c] - r[i, j, c]) * okr
+                        if j > 0:
+                            acc = acc + (r[i, j, c] - r[i, j - 1, c]) * okl
+                        a[c] = acc / nu
+                        acc = zero
+                        if i < h - 1:
+                            acc = acc + (r[i + 1, j, c] - r[i, j, c]) * okd
+                        if i > 0:
+                            acc = acc + (r[i, j, c] - r[i - 1, j, c]) * oku
+                        b[c] = acc / nv
+                cx = a[1] * b[2] - a[2] * b[1]
+                cy = a[2] * b[0] - a[0] * b[2]
+                cz = a[0] * b[1] - a[1] * b[0]
+                s = np.float32(math.sqrt(np.float32(np.float32(cx * cx + cy * cy) + cz * cz)))
+                ok = v[i, j] and s > zero
+                good[i, j] = ok
+                if ok:
+                    area[i, j] = s
+                    ng += 1
+                else:
+                    area[i, j] = zero
+        return ng
+
+    @_jit
+    def _weights_scale_kernel(area, good, scale, lo, hi):
+        """In place: area * scale where good, else lo; then clipped to [lo, hi] (float32)."""
+        h, w = area.shape
+        for i in range(h):
+            for j in range(w):
+                x = area[i, j] * scale if good[i, j] else lo
+                area[i, j] = min(max(x, lo), hi)
+
+
+def solid_angle_weights(rays: np.ndarray, valid: np.ndarray, clip: tuple[float, float]) -> np.ndarray:
+    """The fused twin of ``tuples.solid_angle_weights`` (bit-identical; tests/train/test_kernels.py)."""
+    r = np.ascontiguousarray(rays, dtype=np.float32)
+    v = np.ascontiguousarray(valid, dtype=np.bool_)
+    h, w = v.shape
+    area = np.empty((h, w), dtype=np.float32)
+    good = np.empty((h, w), dtype=np.bool_)
+    ng = _solid_angle_kernel(r, v, bool(v.all()), area, good)
+    if ng == 0:
+        return np.ones((h, w), dtype=np.float32)
+    scale = np.float32(area.size / float(area.sum(dtype=np.float64)))
+    _weights_scale_kernel(area, good, scale, np.float32(clip[0]), np.float32(clip[1]))
+    return area
+
+
+if AVAILABLE:
+    @_jit
+    def _divide_rows_kernel(r):
+        """r (N, 3) float32 in place: r / max(sqrt(x x + y y + z z), 1e-12) (``buckets.resize_rays``'s arithmetic)."""
+        lo = np.float32(1e-12)
+        for i in range(r.shape[0]):
+            x, y, z = r[i, 0], r[i, 1], r[i, 2]
+            n = max(np.float32(math.sqrt(np.float32(np.float32(x * x + y * y) + z * z))), lo)
+            r[i, 0] = x / n
+            r[i, 1] = y / n
+            r[i, 2] = z / n
+
+
+def divide_rows(r: np.ndarray) -> np.ndarray:
+    """Unit rows of a C-contiguous float32 (..., 3) array, in place, by division (``r / max(|r|, 1e-12)``)."""
+    _divide_rows_kernel(r.reshape(-1, 3))
+    return r
+
+
+if AVAILABLE:
+    @_jit
+    def _zero_outside_kernel(x, valid):
+        """x (N, C) in place: rows where not valid set to 0."""
+        for i in range(valid.shape[0]):
+            if not valid[i]:
+                for c in range(x.shape[1]):
+                    x[i, c] = 0
+
+
+def zero_outside(x: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """``x[~valid] = 0`` in place (x (h, w[, C]) C-contiguous, valid (h, w) bool): one pass, no index arrays."""
+    if AVAILABLE and x.flags.c_contiguous:
+        _zero_outside_kernel(x.reshape(valid.size, -1), np.ascontiguousarray(valid, dtype=np.bool_).reshape(-1))
+    else:
+        x[~valid] = 0
     return x

@@ -33,6 +33,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from lenscope.train import _kernels
+
 #: (w, h) of the ten buckets at long side 518 (multiples of 14).
 BUCKETS_518: tuple[tuple[int, int], ...] = (
     (252, 518), (294, 518), (392, 518), (518, 518), (518, 392),
@@ -90,6 +92,8 @@ def resize_rays(rays: np.ndarray, h: int, w: int) -> np.ndarray:
     H, W = rays.shape[:2]
     mu, mv = _maps(h, w, H, W)
     out = cv2.remap(np.asarray(rays, dtype=np.float32), mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    if _kernels.AVAILABLE and out.flags.c_contiguous:  # the same arithmetic in one pass (bit-identical)
+        return _kernels.divide_rows(out)
     n = np.einsum("...i,...i->...", out, out)  # float32 squared norms in one pass
     np.sqrt(n, out=n)
     np.maximum(n, np.float32(1e-12), out=n)

@@ -22,8 +22,16 @@ import argparse
 import io
 from pathlib import Path
 
-from lenscope.cli_checks import (checkpoint_file, existing_dir, existing_file, in_range, loading, one_of, output_dir,
-                                 terse_errors)
+from lenscope.cli_checks import (
+    checkpoint_file,
+    existing_dir,
+    existing_file,
+    in_range,
+    loading,
+    one_of,
+    output_dir,
+    terse_errors,
+)
 from lenscope.errors import UserError
 
 #: a global_xyz residual above this (metres) is reported: the conventions do not match the data

@@ -28,8 +28,14 @@ from lenscope.atomic import write_bytes, write_json
 from lenscope.errors import UserError
 from lenscope.train import buckets as bk
 from lenscope.train.detector import PanoDetection, detect_panorama
-from lenscope.train.model import LenscopeMapAnything, ModelConfig, build_model, load_checkpoint_by_name, model_config
-from lenscope.train.model import quat_to_rotmat
+from lenscope.train.model import (
+    LenscopeMapAnything,
+    ModelConfig,
+    build_model,
+    load_checkpoint_by_name,
+    model_config,
+    quat_to_rotmat,
+)
 from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD
 
 log = logging.getLogger(__name__)

@@ -470,7 +470,7 @@ def supersampled_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: 
             m2[fr, fc, 0] = fu + np.float32(map_offset)
             m2[fr, fc, 1] = fv + np.float32(map_offset)
     if want_rays and not v1.all():
-        r1[~v1] = 0.0
+        _kernels.zero_outside(r1, v1)
     return m1, v1, r1, m2, v2
 
 
@@ -550,19 +550,19 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
             m1, m2 = cv2.convertMaps(muv2, None, cv2.CV_16SC2)
             big = cv2.remap(pano.rgb, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             if not valid2.all():
-                big[~valid2] = 0.0
+                _kernels.zero_outside(big, valid2)
             rgb = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
         if not valid.all():
-            rgb[~valid] = 0.0
+            _kernels.zero_outside(rgb, valid)
     if pano.depth is not None:
         if supersample == 2 and depth_mode == "supersample":
             big = cv2.remap(pano.depth, muv2, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
-            big[~valid2] = 0.0
+            _kernels.zero_outside(big, valid2)
             depth = downsample_depth2(big)
         else:
             depth = cv2.remap(pano.depth, muv1, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
         if not valid.all():
-            depth[~valid] = 0.0
+            _kernels.zero_outside(depth, valid)
     mask = depth > 0 if depth is not None else None
     return {"rgb": rgb, "depth": depth, "mask": mask, "valid": valid, "rays": rays}
 

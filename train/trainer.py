@@ -29,15 +29,25 @@ from lenscope.camera_models.base import centred
 from lenscope.camera_models.rotations import axis_angle, look_at, matrix_to_quaternion
 from lenscope.colour import srgb_oetf
 from lenscope.errors import UserError
-from lenscope.train.checkpoint import (check_fingerprint, checkpoint_path, latest_checkpoint, load_checkpoint,
-                                       prune_checkpoints, save_checkpoint)
+from lenscope.train.checkpoint import (
+    check_fingerprint,
+    checkpoint_path,
+    latest_checkpoint,
+    load_checkpoint,
+    prune_checkpoints,
+    save_checkpoint,
+)
 from lenscope.train.config import TrainConfig
 from lenscope.train.losses import reconstruction_loss, solid_angle_weights
-from lenscope.train.model import (LenscopeMapAnything, build_model, load_checkpoint_by_name, model_config,
-                                  set_activation_checkpointing)
+from lenscope.train.model import (
+    LenscopeMapAnything,
+    build_model,
+    load_checkpoint_by_name,
+    model_config,
+    set_activation_checkpointing,
+)
 from lenscope.train.schedule import warmup_cosine
 from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD
-
 
 # ----------------------------------------------------------------------------------------------------
 # Synthetic box rooms: exact ray-cast geometry for CPU training and tests

@@ -26,7 +26,11 @@ import numpy as np
 
 from lenscope.camera_models import Equirectangular
 from lenscope.camera_models.manifold import (
-    CameraDraw, ManifoldConfig, camera_rotation, sample_camera, with_resolution,
+    CameraDraw,
+    ManifoldConfig,
+    camera_rotation,
+    sample_camera,
+    with_resolution,
 )
 from lenscope.camera_models.rotations import look_at, matrix_to_quaternion
 from lenscope.train import _kernels
@@ -34,7 +38,13 @@ from lenscope.train import buckets as bk
 from lenscope.train.covis_online import CheckView
 from lenscope.train.optics import OpticsConfig, apply_optics
 from lenscope.train.plan import (
-    TAU_FALLBACK, Plan, aim, connected_walk, gaze_direction, pick_surface_point, plan_tuple,
+    TAU_FALLBACK,
+    Plan,
+    aim,
+    connected_walk,
+    gaze_direction,
+    pick_surface_point,
+    plan_tuple,
 )
 from lenscope.train.repair import repair
 from lenscope.train.resample import Panorama, prepare_panorama, resample
@@ -150,6 +160,8 @@ def solid_angle_weights(rays: np.ndarray, valid: np.ndarray, clip: tuple[float, 
     Derivatives are central differences where both neighbours are valid, one-sided next to the
     valid area's edge; pixels without a valid ray (outside a fisheye circle) get the lower clip.
     """
+    if _kernels.AVAILABLE and rays.ndim == 3 and min(valid.shape) >= 2:  # one fused pass, bit-identical
+        return _kernels.solid_angle_weights(rays, valid, clip)
     r = np.asarray(rays, dtype=np.float32)
     v = np.asarray(valid, dtype=bool)
 

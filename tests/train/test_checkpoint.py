@@ -4,8 +4,16 @@ import pytest
 import torch
 
 from lenscope.errors import IntegrityError, UserError
-from lenscope.train.checkpoint import (check_fingerprint, checkpoint_path, interpolate_state_dicts, latest_checkpoint,
-                                       list_checkpoints, load_checkpoint, prune_checkpoints, save_checkpoint)
+from lenscope.train.checkpoint import (
+    check_fingerprint,
+    checkpoint_path,
+    interpolate_state_dicts,
+    latest_checkpoint,
+    list_checkpoints,
+    load_checkpoint,
+    prune_checkpoints,
+    save_checkpoint,
+)
 
 
 def test_save_load_verify_and_detect_corruption(tmp_path):

@@ -6,10 +6,11 @@ import pytest
 
 from lenscope.camera_models import camera_from_dict
 from lenscope.shards.reader import ShardReader
-from lenscope.shards.synthetic import make_scene_dir
 from lenscope.shards.writer import write_shard
 from lenscope.train import tuples as tp
 from lenscope.train.resample import prepare_panorama, resample
+
+from synthetic_scenes import make_scene_dir
 
 LONG = 56
 

@@ -6,7 +6,6 @@ import math
 import cv2
 import numpy as np
 import pytest
-import torch
 import trimesh
 
 from lenscope.cli import main
@@ -14,7 +13,6 @@ from lenscope.train.checkpoint import save_checkpoint
 from lenscope.train.infer import choose_bucket, read_poses
 from lenscope.train.model import build_model
 from lenscope.train.trainer import BoxRoom, box_room_view, random_pose
-
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 

@@ -5,7 +5,8 @@ import pytest
 
 from lenscope.camera_models.manifold import sample_camera
 from lenscope.camera_models.rotations import random_rotation
-from lenscope.train import _kernels, optics as op
+from lenscope.train import _kernels
+from lenscope.train import optics as op
 from lenscope.train import resample as rs
 
 pytestmark = pytest.mark.skipif(not _kernels.AVAILABLE, reason="numba is not installed")
@@ -69,6 +70,7 @@ def test_tuples_with_and_without_the_kernels_have_the_same_geometry(tmp_path, mo
     rays within 1e-5, depth and masks equal up to 0.1 % of the pixels, the same optics parameters."""
     from lenscope.shards.reader import ShardReader
     from lenscope.train.tuples import TupleConfig, make_tuple
+
     from tuple_scenes import make_shard
 
     reader = ShardReader(make_shard(tmp_path, n_scenes=1, n_poses=4, width=256))
@@ -91,3 +93,66 @@ def test_tuples_with_and_without_the_kernels_have_the_same_geometry(tmp_path, mo
             both = a["mask"] & b["mask"]
             assert (a["depth"][both] != b["depth"][both]).mean() <= 1e-3
             assert np.abs(a["img"] - b["img"]).mean() < 1e-3
+
+
+def test_srgb_pow_is_correctly_rounded_on_every_float32_of_the_power_branch():
+    """Exhaustive: every float32 in (0.0031308, 1] (70M values); libm's powf misses on some."""
+    lo = int(np.array([0.0031308], np.float32).view(np.uint32)[0])
+    hi = int(np.array([1.0], np.float32).view(np.uint32)[0])
+    mine, libm = _kernels._pow_reference_mismatches(lo, hi, _kernels.SRGB_EXPO, _kernels.POW_INV, _kernels.POW_C,
+                                                    _kernels.POW_E2, _kernels.POW_SERIES)
+    assert mine == 0
+    assert libm < 1e-3 * (hi - lo + 1)  # the previous kernel's powf: 1 ulp off on ~0.065 %
+
+
+def test_fused_optics_tail_within_one_ulp_of_the_float32_chain():
+    rng = np.random.default_rng(5)
+    x = (rng.random((300, 200, 3)) ** 2 * 1.3).astype(np.float32)
+    gains = np.array([1.1, 1.0, 0.8], np.float32)
+    draws = op.noise_draws(np.random.default_rng(6), x.size)
+    ref = op.srgb_encode(op.add_noise(x * gains, 1e-3, 1e-5, draws))
+    got = _kernels.optics_tail(x.copy(), gains, 1e-3, 1e-5, draws, op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)
+    # the power is correctly rounded here, numpy's / libm's float32 power within 1 ulp of it: the
+    # sRGB values differ by at most 2 ulps (1.055 p - 0.055), on a small share of the values
+    assert np.abs(got - ref).max() <= 2 * np.spacing(np.float32(1.0))
+    assert (got != ref).mean() < 2e-3
+
+
+def _ray_grids(n=24, seed=0):
+    from lenscope.train.resample import fast_ray_grid
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        d = sample_camera(rng, long_side=int(rng.integers(40, 160)))
+        out.append(fast_ray_grid(d.camera))
+    r = rng.normal(size=(40, 50, 3)).astype(np.float32)
+    out += [(r, rng.random((40, 50)) > 0.3), (r, np.zeros((40, 50), bool)), (r, np.ones((40, 50), bool))]
+    return out
+
+
+def test_fused_solid_angle_weights_are_bit_identical(monkeypatch):
+    from lenscope.train import tuples as T
+    for r, v in _ray_grids():
+        a = T.solid_angle_weights(r, v)
+        monkeypatch.setattr(_kernels, "AVAILABLE", False)
+        b = T.solid_angle_weights(r, v)
+        monkeypatch.setattr(_kernels, "AVAILABLE", True)
+        assert a.dtype == b.dtype == np.float32
+        np.testing.assert_array_equal(a, b)
+
+
+def test_fused_bucket_rays_and_masking_are_bit_identical(monkeypatch):
+    from lenscope.train import buckets as bk
+    for r, v in _ray_grids(12, seed=3):
+        for hw in ((28, 42), (2 * r.shape[0], r.shape[1] + 14)):
+            a = bk.resize_rays(r, *hw)
+            monkeypatch.setattr(_kernels, "AVAILABLE", False)
+            b = bk.resize_rays(r, *hw)
+            monkeypatch.setattr(_kernels, "AVAILABLE", True)
+            np.testing.assert_array_equal(a, b)
+        x = r.copy()
+        x[~v] = 0.0
+        np.testing.assert_array_equal(_kernels.zero_outside(r.copy(), v), x)
+        d = r[..., 0].copy()
+        d[~v] = 0.0
+        np.testing.assert_array_equal(_kernels.zero_outside(r[..., 0].copy(), v), d)

@@ -7,7 +7,6 @@ import torch
 
 from lenscope.train import losses as L
 
-
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 
 

@@ -82,9 +82,18 @@ def test_single_view_tuples_have_undefined_pair_metrics():
 # ----------------------------------------------------------------------------------------------------
 # Pointmap metrics
 # ----------------------------------------------------------------------------------------------------
-from lenscope.train.metrics import (Sim3, accuracy, completeness, grid_normals, icp_refine,  # noqa: E402
-                                    nearest_neighbours, normal_consistency, pointmap_metrics,
-                                    pool_pointmap_metrics, resize_nearest)
+from lenscope.train.metrics import (  # noqa: E402
+    Sim3,
+    accuracy,
+    completeness,
+    grid_normals,
+    icp_refine,
+    nearest_neighbours,
+    normal_consistency,
+    pointmap_metrics,
+    pool_pointmap_metrics,
+    resize_nearest,
+)
 
 
 def _rot(axis, deg):

@@ -8,10 +8,15 @@ from pathlib import Path
 import pytest
 import torch
 
-from lenscope.train.model import (LenscopeMapAnything, build_model, count_parameters, load_checkpoint_by_name,
-                                  model_config, plan_load)
+from lenscope.train.model import (
+    LenscopeMapAnything,
+    build_model,
+    count_parameters,
+    load_checkpoint_by_name,
+    model_config,
+    plan_load,
+)
 from lenscope.train.trainer import SyntheticStream
-
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 

@@ -13,8 +13,15 @@ import pytest
 
 from lenscope.errors import UserError
 from lenscope.train import realdata
-from lenscope.train.realdata import (RealView, global_xyz_residual, load_2d3ds_tuples, read_2d3ds_depth,
-                                     read_2d3ds_pose, room_tuples, tuple_ground_truth)
+from lenscope.train.realdata import (
+    RealView,
+    global_xyz_residual,
+    load_2d3ds_tuples,
+    read_2d3ds_depth,
+    read_2d3ds_pose,
+    room_tuples,
+    tuple_ground_truth,
+)
 from lenscope.train.trainer import BoxRoom, box_room_view, random_pose
 
 H, W = 32, 64

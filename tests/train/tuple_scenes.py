@@ -16,7 +16,8 @@ import numpy as np
 from lenscope.atomic import write_json
 from lenscope.camera_models import Equirectangular
 from lenscope.camera_models.rotations import look_at
-from lenscope.shards.synthetic import write_render
+
+from synthetic_scenes import write_render
 
 ROOM = (np.array([-3.0, -2.0, 0.0]), np.array([3.0, 2.0, 2.6]))
 BOXES = [
