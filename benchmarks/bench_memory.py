@@ -38,9 +38,9 @@ def saved_bytes(n_views: int, enc_depth: int, info_depth: int, checkpoint: str =
     widths truncated to ``enc_depth`` / ``info_depth`` blocks, one tuple of ``n_views`` 518 px views."""
     import torch
 
+    from lenscope.train.box_rooms import SyntheticStream
     from lenscope.train.losses import reconstruction_loss
     from lenscope.train.model import build_model, model_config, set_activation_checkpointing
-    from lenscope.train.trainer import SyntheticStream
 
     torch.manual_seed(0)
     cfg = model_config("mapanything", enc_depth=enc_depth, info_depth=info_depth)

@@ -31,9 +31,10 @@ def _cpu_child(k: int, steps: int, warmup: int) -> dict:
 
     import torch
 
+    from lenscope.train.box_rooms import SyntheticStream
     from lenscope.train.losses import reconstruction_loss
     from lenscope.train.model import build_model
-    from lenscope.train.trainer import SyntheticStream, param_groups
+    from lenscope.train.trainer import param_groups
 
     torch.set_num_threads(1)
     model = build_model("tiny", seed=0)

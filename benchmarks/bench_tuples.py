@@ -73,10 +73,10 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
 
     from lenscope.camera_models.manifold import sample_camera
     from lenscope.shards.reader import ShardReader
-    from lenscope.train import resample as rs
-    from lenscope.train.buckets import resize_view
-    from lenscope.train.optics import apply_optics
-    from lenscope.train.tuples import PanoramaCache, TupleConfig, make_tuple, solid_angle_weights
+    from lenscope.train.engine import resample as rs
+    from lenscope.train.engine.buckets import resize_view
+    from lenscope.train.engine.optics import apply_optics
+    from lenscope.train.engine.tuples import PanoramaCache, TupleConfig, make_tuple, solid_angle_weights
 
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
@@ -232,7 +232,7 @@ MODELS = ("pinhole", "opencv", "fisheye624", "eucm", "mei", "spherical_crop", "e
 
 def _instrument(restore: dict | None = None) -> dict:
     """Wrap the engine's stages (as ``make_tuple`` calls them) with CPU timers; ``restore`` undoes it."""
-    from lenscope.train import tuples as T
+    from lenscope.train.engine import tuples as T
 
     names = {"_attempt": "attempt", "apply_optics": "optics", "solid_angle_weights": "weights"}
     if restore is not None:
@@ -271,7 +271,7 @@ def _stream_child(shard: str, workers: int, batches: int) -> None:
 
     import torch
 
-    from lenscope.train.stream import StreamConfig, StreamLoader, TupleStream
+    from lenscope.train.engine.stream import StreamConfig, StreamLoader, TupleStream
 
     torch.set_num_threads(1)
     cfg = StreamConfig(steps_per_epoch=batches + 2, image_budget=STREAM_BUDGET)
@@ -330,7 +330,7 @@ def bench_cuda(n: int = 50) -> tuple[list[list[object]], float]:
     import torch
 
     from lenscope.camera_models.manifold import sample_camera
-    from lenscope.train import resample as rs
+    from lenscope.train.engine import resample as rs
 
     if not torch.cuda.is_available():
         raise RuntimeError("bench_cuda needs a CUDA device")
@@ -389,13 +389,11 @@ def main() -> None:
             table(["what", "views/s (wall)", "ms/view wall", "ms/view CPU", "vs e2p 1x (wall / CPU)"], rows), "",
             f"Engine tuples: {N_TUPLES} x K=4 from one real shard of synthetic 3072x1536 panoramas; "
             f"fallback share {100 * info['fallback']:.0f}%, repaired views {100 * info['repaired_views']:.0f}%. "
-            f"Target: 10x e2p; measured {info['engine'] / info['e2p']:.2f}x for whole tuples by wall time, "
-            f"{info['e2p_cpu'] / info['engine_cpu']:.2f}x by CPU time (time.process_time per view: "
-            f"engine {info['engine_cpu'] * 1e3:.1f} ms, e2p {info['e2p_cpu'] * 1e3:.1f} ms). "
-            f"10x e2p leaves {info['e2p_cpu'] * 100:.2f} ms of CPU per whole view; the 2x RGB lookup "
-            f"alone (the floor row: no geometry, no depth, no optics) takes {info['floor_cpu'] * 1e3:.2f} ms, "
-            f"{info['floor_cpu'] / (info['e2p_cpu'] / 10):.1f}x that budget. Target of this round: 0.5x e2p "
-            f"({2 * info['e2p_cpu'] * 1e3:.1f} ms a view); measured {info['e2p_cpu'] / info['engine_cpu']:.2f}x.", "",
+            f"Target: whole views at 0.5x e2p ({2 * info['e2p_cpu'] * 1e3:.1f} ms a view); measured "
+            f"{info['engine'] / info['e2p']:.2f}x by wall time, {info['e2p_cpu'] / info['engine_cpu']:.2f}x by "
+            f"CPU time (time.process_time per view: engine {info['engine_cpu'] * 1e3:.1f} ms, e2p "
+            f"{info['e2p_cpu'] * 1e3:.1f} ms). The 2x RGB lookup alone (the floor row: no geometry, no depth, "
+            f"no optics) takes {info['floor_cpu'] * 1e3:.2f} ms.", "",
             "Where a whole view goes (CPU ms per view inside the same engine run, stages timed as `make_tuple` "
             "calls them; each against a floor measured in the same run: check = one 2x nearest-depth lookup "
             "of a 96 px check render with precomputed maps; final = the 2x RGB lookup alone; optics = the "

@@ -37,6 +37,7 @@ from lenscope.atomic import sha256_file
 from lenscope.errors import IntegrityError, UserError
 
 from .furniture.base import FurnitureType, Part, Surface
+from .records import Room, SceneObject
 from .seeding import stage_key
 
 if TYPE_CHECKING:
@@ -596,10 +597,10 @@ class AssetPicker:
     def __init__(self, catalog: Catalog, rng: np.random.Generator):
         self.catalog, self.rng = catalog, rng
 
-    def pick(self, category: str, room: dict) -> tuple[dict, tuple[float, float, float]] | None:
+    def pick(self, category: str, room: Room) -> tuple[dict, tuple[float, float, float]] | None:
         """Catalog params and size for a piece of ``category`` in ``room``, or None for a procedural
         piece: catalog-only categories always draw a model, the others with probability ``share``."""
-        room_type = room["type"]
+        room_type = room.type
         models = self.catalog.models_for(category, room_type)
         if not models:
             return None
@@ -612,17 +613,18 @@ class AssetPicker:
         return params, catalog_size(params)
 
 
-def _max_height(model: AssetFurniture, room: dict) -> float:
-    """Tallest a model may be in ``room``: under the ceiling with the furnisher's margins."""
+def _max_height(model: AssetFurniture, room: Room) -> float:
+    """Tallest a model may be in ``room``: under the ceiling with the furnisher's margins (metres)."""
     if model.placement == "wall_hung":
-        return room["height"] - 0.05 - model.elevation
-    return room["height"] - 0.05
+        return room.height - 0.05 - model.elevation
+    return room.height - 0.05
 
 
 # ------------------------------------------------------------------------------------------------
 # materials
 # ------------------------------------------------------------------------------------------------
-def asset_materials(objects: list[dict], catalog: Catalog, first_id: int) -> tuple[list[dict], list[dict]]:
+def asset_materials(objects: list[SceneObject], catalog: Catalog,
+                    first_id: int) -> tuple[list[dict], list[dict]]:
     """Spec materials (family ``asset``) of the catalog objects, ids from ``first_id`` on, one per
     model material group (shared by every piece of that model); fills each catalog object's
     ``materials`` (slot ``g000``... -> id) in place. Returns (materials, provenance records of the
@@ -631,9 +633,9 @@ def asset_materials(objects: list[dict], catalog: Catalog, first_id: int) -> tup
     ids: dict[tuple[str, int], int] = {}
     provenance: dict[str, dict] = {}
     for ob in objects:
-        if not is_catalog(ob["params"]):
+        if not is_catalog(ob.params):
             continue
-        model = catalog.model(ob["params"]["asset"])
+        model = catalog.model(ob.params["asset"])
         files = {f.path: f for f in model.entry.files}
         mesh_rec = mesh_file(model.entry)
         provenance[mesh_rec.path] = _provenance(model.entry, mesh_rec)
@@ -653,7 +655,7 @@ def asset_materials(objects: list[dict], catalog: Catalog, first_id: int) -> tup
                                   "params": {"base_color": srgb_to_linear(g.diffuse), "opacity": float(g.opacity),
                                              "roughness": 0.5}})
             slots[f"g{i:03d}"] = ids[key]
-        ob["materials"] = slots
+        ob.materials = slots
     return materials, [provenance[k] for k in sorted(provenance)]
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from lenscope.errors import UserError
 
 from .config import SceneConfig
+from .records import Building, FloorPlan, Leaf, Opening, Room, Wall, as_opening, as_room
 
 GRID = 0.05  #: wall centre lines snap to this grid, metres
 DOOR_MARGIN = 0.12  #: minimum distance of an opening from an interior corner, metres
@@ -165,7 +166,7 @@ def _spanning_connections(rng: np.random.Generator, n: int, types: list[str], ad
     return tree + extra
 
 
-def _make_opening(rng: np.random.Generator, e: Adjacency, types: list[str], config: SceneConfig) -> dict:
+def _make_opening(rng: np.random.Generator, e: Adjacency, types: list[str], config: SceneConfig) -> Opening:
     private = {"bathroom", "bedroom"} & {types[e.a], types[e.b]}
     portal = not private and rng.uniform() < config.portal_probability
     span = e.hi - e.lo - 2 * DOOR_MARGIN
@@ -176,20 +177,20 @@ def _make_opening(rng: np.random.Generator, e: Adjacency, types: list[str], conf
     leaf = None
     if not portal and rng.uniform() < config.leaf_probability:
         closed = rng.uniform() < config.closed_leaf_probability
-        leaf = {"open_deg": 0.0 if closed else round(_uniform(rng, config.leaf_open_deg), 1),
-                "hinge": "start" if rng.uniform() < 0.5 else "end",
-                "swing": 1 if rng.uniform() < 0.5 else -1}
-    return {"kind": "portal" if portal else "door", "rooms": [e.a, e.b], "axis": e.axis, "coord": e.coord,
-            "from": start, "to": start + width, "sill": 0.0, "top": top, "leaf": leaf}
+        open_deg = 0.0 if closed else round(_uniform(rng, config.leaf_open_deg), 1)
+        hinge = "start" if rng.uniform() < 0.5 else "end"
+        leaf = Leaf(open_deg=open_deg, hinge=hinge, swing=1 if rng.uniform() < 0.5 else -1)
+    return Opening(kind="portal" if portal else "door", rooms=(e.a, e.b), axis=e.axis, coord=e.coord,
+                   lo=start, hi=start + width, sill=0.0, top=top, leaf=leaf)
 
 
-def _windows(rng: np.random.Generator, rooms: list[dict], cells: list, footprint, sill: float, top: float,
-             config: SceneConfig) -> list[dict]:
+def _windows(rng: np.random.Generator, rooms: list[Room], cells: list, footprint, sill: float, top: float,
+             config: SceneConfig) -> list[Opening]:
     out = []
     fx0, fy0, fx1, fy1 = footprint
     prob = {"bathroom": 0.5, "corridor": 0.35}
     for i, (room, cell) in enumerate(zip(rooms, cells)):
-        r = room["rect"]
+        r = room.rect
         sides = []
         if abs(cell[0] - fx0) < EPS:
             sides.append(("x", cell[0], r[1], r[3]))
@@ -200,25 +201,27 @@ def _windows(rng: np.random.Generator, rooms: list[dict], cells: list, footprint
         if abs(cell[3] - fy1) < EPS:
             sides.append(("y", cell[3], r[0], r[2]))
         for axis, coord, lo, hi in sides:
-            if rng.uniform() >= config.window_probability * prob.get(room["type"], 1.0):
+            if rng.uniform() >= config.window_probability * prob.get(room.type, 1.0):
                 continue
             length = hi - lo
             count = 1 + int(rng.integers(0, max(1, int(length // 2.8))))
             slot = length / count
-            high = {"bathroom": 1.2, "kitchen": 1.05}.get(room["type"])  # above the washbasin / worktop
+            high = {"bathroom": 1.2, "kitchen": 1.05}.get(room.type)  # above the washbasin / worktop
             room_sill = max(sill, high) if high is not None and top - high >= 0.4 else sill
             for k in range(count):
                 width = min(_uniform(rng, config.window_width), slot - 2 * 0.25)
                 if width < config.window_width[0] * 0.999 or width < 0.3:
                     continue
                 c = lo + slot * (k + 0.5) + float(rng.uniform(-1, 1)) * (slot - width - 0.5) / 2 * 0.5
-                out.append({"kind": "window", "rooms": [i, -1], "axis": axis, "coord": round(float(coord), 6),
-                            "from": c - width / 2, "to": c + width / 2, "sill": room_sill, "top": top, "leaf": None})
+                out.append(Opening(kind="window", rooms=(i, -1), axis=axis, coord=round(float(coord), 6),
+                                   lo=c - width / 2, hi=c + width / 2, sill=room_sill, top=top, leaf=None))
     return out
 
 
-def plan_floor(rng: np.random.Generator, config: SceneConfig) -> dict:
-    """Draw a floor plan: ``{"building": {...}, "rooms": [...], "openings": [...]}`` (spec dicts).
+def plan_floor(rng: np.random.Generator, config: SceneConfig) -> FloorPlan:
+    """Draw a floor plan (world frame, metres): a :class:`FloorPlan` of a :class:`Building`, its
+    :class:`Room` records and their :class:`Opening` records (``to_dict()``: the spec's ``building``,
+    ``rooms`` and ``openings``; ``materials`` are not yet assigned).
 
     Rooms carry ``id, type, rect, floor_z, height``; openings ``id, kind, rooms, axis, coord, from, to,
     sill, top, leaf``. Raises UserError when no valid plan is found in ``config.max_attempts`` draws
@@ -256,34 +259,32 @@ def plan_floor(rng: np.random.Generator, config: SceneConfig) -> dict:
     else:
         raise UserError(f"config: no floor plan of {n} rooms with the given room_sizes after "
                         f"{config.max_attempts} attempts (widen room_sizes or change rooms)")
-    rooms = [{"id": i, "type": types[i], "rect": rects[i], "floor_z": 0.0, "height": height} for i in range(n)]
+    rooms = [Room(id=i, type=types[i], rect=tuple(rects[i]), floor_z=0.0, height=height) for i in range(n)]
     openings = [_make_opening(rng, e, types, config) for e in conns]
     sill = round(_uniform(rng, config.window_sill), 3)
     top = round(min(_uniform(rng, config.window_top), height - 0.15), 3)
     openings += _windows(rng, rooms, cells, footprint, sill, top, config)
     for k, o in enumerate(openings):
-        o["id"] = k
-    building = {"footprint": [float(v) for v in footprint], "wall_thickness": t,
-                "skirting_height": round(_uniform(rng, config.skirting_height), 3),
-                "skirting_depth": float(config.skirting_depth)}
-    return {"building": building, "rooms": rooms, "openings": openings}
+        o.id = k
+    building = Building(footprint=tuple(float(v) for v in footprint), wall_thickness=t,
+                        skirting_height=round(_uniform(rng, config.skirting_height), 3),
+                        skirting_depth=float(config.skirting_depth))
+    return FloorPlan(building=building, rooms=rooms, openings=openings)
 
 
 # ------------------------------------------------------------------------------------------------
 # queries on a plan (used by placement, meshes, tests)
 # ------------------------------------------------------------------------------------------------
-def room_walls(room: dict) -> list[tuple[str, float, float, float, int]]:
-    """The four interior wall faces of a room: (axis, coord, lo, hi, inward) with ``inward`` = +1/-1.
+def room_walls(room: Room | dict) -> list[Wall]:
+    """The four interior wall faces of a room (a Room or its spec record) as :class:`Wall` records
+    (world metres; ``inward`` = +1/-1, the sign of the room side along the wall's normal axis).
 
-    Order: south (y = y0), east (x = x1), north (y = y1), west (x = x0). ``inward`` is the sign of the
-    room side along the wall's normal axis.
+    Order: south (y = y0), east (x = x1), north (y = y1), west (x = x0).
     """
-    x0, y0, x1, y1 = room["rect"]
-    return [("y", y0, x0, x1, 1), ("x", x1, y0, y1, -1), ("y", y1, x0, x1, -1), ("x", x0, y0, y1, 1)]
+    return as_room(room).walls()
 
 
-def opening_side(opening: dict, room: dict) -> int:
-    """+1 if ``room`` lies on the increasing-coordinate side of the opening's wall line, else -1."""
-    x0, y0, x1, y1 = room["rect"]
-    c = (x0 + x1) / 2 if opening["axis"] == "x" else (y0 + y1) / 2
-    return 1 if c > opening["coord"] else -1
+def opening_side(opening: Opening | dict, room: Room | dict) -> int:
+    """+1 if ``room`` lies on the increasing-coordinate side of the opening's wall line, else -1
+    (records or their spec dicts)."""
+    return as_opening(opening).side_of(as_room(room))

@@ -38,6 +38,7 @@ import numpy as np
 from lenscope.atomic import atomic_path, dumps_json
 from lenscope.errors import IntegrityError, UserError
 
+from .records import FloorPlan, Leaf, Opening, Room, SceneObject
 from .semantics import semantic_id
 
 ARRAYS = ("vertices", "faces", "uv", "face_object", "face_material", "face_semantic", "face_solid")
@@ -286,56 +287,56 @@ def _rot_z(yaw_deg: float) -> np.ndarray:
 # ------------------------------------------------------------------------------------------------
 # architecture
 # ------------------------------------------------------------------------------------------------
-def _room_openings(spec: dict, room: dict, axis: str, face: float) -> list[dict]:
-    t = spec["building"]["wall_thickness"]
+def _room_openings(plan: FloorPlan, room: Room, axis: str, face: float) -> list[Opening]:
+    """The openings of ``room`` in its wall face ``axis = face`` (world metres), by id."""
+    t = plan.building.wall_thickness
     out = []
-    for o in spec["openings"]:
-        if room["id"] in o["rooms"] and o["axis"] == axis and abs(abs(o["coord"] - face) - t / 2) < 1e-4:
+    for o in plan.openings:
+        if room.id in o.rooms and o.axis == axis and abs(abs(o.coord - face) - t / 2) < 1e-4:
             out.append(o)
-    return sorted(out, key=lambda o: o["id"])
+    return sorted(out, key=lambda o: o.id)
 
 
-def _build_room(b: _Builder, spec: dict, room: dict) -> None:
-    from .layout import room_walls
-
-    t = spec["building"]["wall_thickness"]
+def _build_room(b: _Builder, plan: FloorPlan, room: Room) -> None:
+    t = plan.building.wall_thickness
     h = t / 2
-    x0, y0, x1, y1 = room["rect"]
-    z0 = room["floor_z"]
-    z1 = z0 + room["height"]
-    mats = room["materials"]
+    x0, y0, x1, y1 = room.rect
+    z0 = room.floor_z
+    z1 = z0 + room.height
+    mats = room.materials
     sem_floor, sem_wall, sem_ceil, sem_skirt = (semantic_id(n) for n in ("floor", "wall", "ceiling", "skirting"))
 
-    b.begin(f"room{room['id']}_floor", "floor", "floor")
+    b.begin(f"room{room.id}_floor", "floor", "floor")
     v, f = quad((x0 - h, y0 - h, z0), (x1 + h, y0 - h, z0), (x1 + h, y1 + h, z0), (x0 - h, y1 + h, z0))
     b.add(v, f, mats["floor"], sem_floor, True)
     b.end()
 
-    b.begin(f"room{room['id']}_ceiling", "ceiling", "ceiling")
+    b.begin(f"room{room.id}_ceiling", "ceiling", "ceiling")
     v, f = quad((x0 - h, y0 - h, z1), (x0 - h, y1 + h, z1), (x1 + h, y1 + h, z1), (x1 + h, y0 - h, z1))
     b.add(v, f, mats["ceiling"], sem_ceil, True)
     b.end()
 
-    b.begin(f"room{room['id']}_walls", "walls", "wall")
-    for axis, coord, lo, hi, inward in room_walls(room):
-        holes = [(o["from"], o["to"], z0 + o["sill"], z0 + o["top"]) for o in _room_openings(spec, room, axis, coord)]
-        v, f = wall_face(axis, coord, inward, lo - h, hi + h, z0, z1, holes)
+    b.begin(f"room{room.id}_walls", "walls", "wall")
+    for w in room.walls():
+        holes = [(o.lo, o.hi, z0 + o.sill, z0 + o.top) for o in _room_openings(plan, room, w.axis, w.coord)]
+        v, f = wall_face(w.axis, w.coord, w.inward, w.lo - h, w.hi + h, z0, z1, holes)
         b.add(v, f, mats["wall"], sem_wall, True)
     b.end()
 
-    sk_h = spec["building"]["skirting_height"]
-    sk_d = spec["building"]["skirting_depth"]
+    sk_h = plan.building.skirting_height
+    sk_d = plan.building.skirting_depth
     if sk_h > 0:
-        b.begin(f"room{room['id']}_skirting", "skirting", "skirting")
-        for axis, coord, lo, hi, inward in room_walls(room):
+        b.begin(f"room{room.id}_skirting", "skirting", "skirting")
+        for w in room.walls():
+            axis, coord, lo, hi, inward = w.axis, w.coord, w.lo, w.hi, w.inward
             if axis == "x":  # east/west boards stop at the south/north boards
                 lo, hi = lo + sk_d, hi - sk_d
             cuts = []
-            for o in _room_openings(spec, room, axis, coord):
-                if o["kind"] == "window" or o["sill"] > sk_h:
+            for o in _room_openings(plan, room, axis, coord):
+                if o.kind == "window" or o.sill > sk_h:
                     continue
-                pad = CASING_WIDTH if o["kind"] == "door" else 0.0
-                cuts.append((o["from"] - pad, o["to"] + pad))
+                pad = CASING_WIDTH if o.kind == "door" else 0.0
+                cuts.append((o.lo - pad, o.hi + pad))
             segs = _subtract(lo, hi, cuts)
             for a0, a1 in segs:
                 if a1 - a0 < 0.01:
@@ -361,21 +362,21 @@ def _subtract(lo: float, hi: float, cuts: list[tuple[float, float]]) -> list[tup
     return segs
 
 
-def _build_opening(b: _Builder, spec: dict, o: dict) -> None:
-    t = spec["building"]["wall_thickness"]
-    rooms = spec["rooms"]
-    axis, c, a0, a1 = o["axis"], o["coord"], o["from"], o["to"]
-    fz = rooms[o["rooms"][0]]["floor_z"]
-    s0, s1 = fz + o["sill"], fz + o["top"]
-    m = o["materials"]
+def _build_opening(b: _Builder, plan: FloorPlan, o: Opening) -> None:
+    t = plan.building.wall_thickness
+    rooms = plan.rooms
+    axis, c, a0, a1 = o.axis, o.coord, o.lo, o.hi
+    fz = rooms[o.rooms[0]].floor_z
+    s0, s1 = fz + o.sill, fz + o.top
+    m = o.materials
     frame_mat = m["frame"]
-    sem_frame = semantic_id("frame") if o["kind"] != "portal" else semantic_id("wall")
+    sem_frame = semantic_id("frame") if o.kind != "portal" else semantic_id("wall")
     cA, cB = c - t / 2, c + t / 2
 
     def P(along: float, across: float, z: float) -> tuple[float, float, float]:
         return (across, along, z) if axis == "x" else (along, across, z)
 
-    b.begin(f"opening{o['id']}_frame", "frame", "frame" if o["kind"] != "portal" else "wall")
+    b.begin(f"opening{o.id}_frame", "frame", "frame" if o.kind != "portal" else "wall")
     # reveals: the faces of the hole through the wall, facing into the hole
     v, f = quad(P(a0, cA, s0), P(a0, cB, s0), P(a0, cB, s1), P(a0, cA, s1))  # start jamb
     b.add(v, f if axis == "y" else f[:, ::-1], frame_mat, sem_frame, True)
@@ -383,20 +384,20 @@ def _build_opening(b: _Builder, spec: dict, o: dict) -> None:
     b.add(v, f if axis == "y" else f[:, ::-1], frame_mat, sem_frame, True)
     v, f = quad(P(a0, cA, s1), P(a0, cB, s1), P(a1, cB, s1), P(a1, cA, s1))  # head
     b.add(v, f if axis == "x" else f[:, ::-1], frame_mat, sem_frame, True)
-    if o["kind"] == "window":
+    if o.kind == "window":
         v, f = quad(P(a0, cA, s0), P(a1, cA, s0), P(a1, cB, s0), P(a0, cB, s0))  # sill of the hole
         b.add(v, f if axis == "x" else f[:, ::-1], frame_mat, sem_frame, True)
     else:
         v, f = _wall_box(axis, a0, a1, cA, cB, s0, s0 + THRESHOLD_HEIGHT)
         b.add(v, f, frame_mat, sem_frame, True)
-    if o["kind"] == "door":  # casings on both faces
+    if o.kind == "door":  # casings on both faces
         for face, sgn in ((cA, -1), (cB, 1)):
             out = face + sgn * CASING_DEPTH
             for v, f in (_wall_box(axis, a0 - CASING_WIDTH, a0, face, out, s0, s1 + CASING_WIDTH),
                          _wall_box(axis, a1, a1 + CASING_WIDTH, face, out, s0, s1 + CASING_WIDTH),
                          _wall_box(axis, a0, a1, face, out, s1, s1 + CASING_WIDTH)):
                 b.add(v, f, frame_mat, sem_frame, True)
-    if o["kind"] == "window":
+    if o.kind == "window":
         fw, fd = WINDOW_FRAME, WINDOW_FRAME_DEPTH
         bars = [(a0, a1, s0, s0 + fw), (a0, a1, s1 - fw, s1), (a0, a0 + fw, s0 + fw, s1 - fw),
                 (a1 - fw, a1, s0 + fw, s1 - fw)]
@@ -409,43 +410,43 @@ def _build_opening(b: _Builder, spec: dict, o: dict) -> None:
             v, f = _wall_box(axis, u0, u1, c - fd / 2, c + fd / 2, z0, z1)
             b.add(v, f, frame_mat, sem_frame, True)
         # interior sill board on the room side
-        room = rooms[o["rooms"][0]]
-        from .layout import opening_side
-
-        side = opening_side(o, room)
+        side = o.side_of(rooms[o.rooms[0]])
         face = c + side * t / 2
         v, f = _wall_box(axis, a0 - 0.05, a1 + 0.05, c + side * fd / 2, face + side * 0.04, s0 - 0.005, s0 + 0.02)
         b.add(v, f, frame_mat, sem_frame, True)
         b.end()
-        b.begin(f"opening{o['id']}_glass", "glass", "window")
+        b.begin(f"opening{o.id}_glass", "glass", "window")
         for u0, u1 in panes_u:
             v, f = _wall_box(axis, u0, u1, c - GLASS_THICKNESS / 2, c + GLASS_THICKNESS / 2, s0 + fw, s1 - fw)
             b.add(v, f, m["glass"], semantic_id("window"), False)
         b.end()
         return
     b.end()
-    leaf = o.get("leaf")
-    if o["kind"] == "door" and leaf:
-        b.begin(f"opening{o['id']}_leaf", "door_leaf", "door")
+    if o.kind == "door" and o.leaf:
+        b.begin(f"opening{o.id}_leaf", "door_leaf", "door")
         v, f = door_leaf_mesh(o, t, fz)
         b.add(v, f, m["leaf"], semantic_id("door"), True)
         b.end()
 
 
-def door_leaf_mesh(o: dict, t: float, floor_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """The door leaf of opening ``o`` as a box rotated ``open_deg`` about its hinge (world)."""
-    leaf = o["leaf"]
+def door_leaf_mesh(o: Opening | dict, t: float, floor_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The door leaf of opening ``o`` (an Opening or its spec record; wall thickness ``t`` and floor
+    height in metres) as a box rotated ``open_deg`` about its hinge: (vertices (8, 3) world, faces)."""
+    if isinstance(o, Opening):
+        axis, coord, lo, hi, top, leaf = o.axis, o.coord, o.lo, o.hi, o.top, o.leaf
+    else:  # a spec record, or the part of one a leaf needs (axis, coord, from, to, top, leaf)
+        axis, coord, lo, hi, top, leaf = o["axis"], o["coord"], o["from"], o["to"], o["top"], Leaf.from_dict(o["leaf"])
     gap = 0.005
-    a0, a1 = o["from"] + gap, o["to"] - gap
+    a0, a1 = lo + gap, hi - gap
     w = a1 - a0
-    s = int(leaf["swing"])
-    across = o["coord"] + s * t / 2  # the leaf closes flush with the wall face on the swing side
-    if leaf["hinge"] == "start":
+    s = int(leaf.swing)
+    across = coord + s * t / 2  # the leaf closes flush with the wall face on the swing side
+    if leaf.hinge == "start":
         hinge, L = np.array([a0, across]), np.array([1.0, 0.0])
     else:
         hinge, L = np.array([a1, across]), np.array([-1.0, 0.0])
     N = np.array([0.0, float(s)])
-    th = math.radians(leaf["open_deg"])
+    th = math.radians(leaf.open_deg)
     Lr = math.cos(th) * L + math.sin(th) * N
     T = -N
     # rotate T in the same sense as L -> Lr (the rotation that takes L to N by +90 degrees)
@@ -453,12 +454,12 @@ def door_leaf_mesh(o: dict, t: float, floor_z: float = 0.0) -> tuple[np.ndarray,
     rot = np.array([[math.cos(th), -cross * math.sin(th)], [cross * math.sin(th), math.cos(th)]])
     Tr = rot @ T
     corners2 = [hinge, hinge + w * Lr, hinge + w * Lr + LEAF_THICKNESS * Tr, hinge + LEAF_THICKNESS * Tr]
-    z0, z1 = floor_z + THRESHOLD_HEIGHT + gap, floor_z + o["top"] - gap
+    z0, z1 = floor_z + THRESHOLD_HEIGHT + gap, floor_z + top - gap
     pts = []
     for z in (z0, z1):
         for q in corners2:
             along, acr = float(q[0]), float(q[1])
-            pts.append((acr, along, z) if o["axis"] == "x" else (along, acr, z))
+            pts.append((acr, along, z) if axis == "x" else (along, acr, z))
     v = np.array(pts, dtype=np.float64)
     f = _BOX_FACES.copy()
     # make the winding outward whatever the handedness of (L, T)
@@ -508,45 +509,45 @@ def furniture_size(registry: dict, category: str, params: dict) -> tuple[float, 
     return (max(sx, float(fx)), max(sy, float(fy)), max(sz, float(fz)))
 
 
-def _build_object(b: _Builder, spec: dict, ob: dict, registry: dict, solid_family) -> None:
-    t = registry[ob["category"]]
-    parts = furniture_parts(registry, ob["category"], ob["params"])
-    R = _rot_z(ob["yaw_deg"])
-    pos = np.asarray(ob["position"], dtype=np.float64)
+def _build_object(b: _Builder, ob: SceneObject, registry: dict, solid_family) -> None:
+    t = registry[ob.category]
+    parts = furniture_parts(registry, ob.category, ob.params)
+    R = _rot_z(ob.yaw_deg)
+    pos = np.asarray(ob.position, dtype=np.float64)
     sem = semantic_id(t.semantic) if t.semantic else semantic_id("otherfurniture")
-    b.begin(f"obj{ob['id']}_{ob['category']}", ob["category"], t.semantic or "otherfurniture")
+    b.begin(f"obj{ob.id}_{ob.category}", ob.category, t.semantic or "otherfurniture")
     for slot, part_solid, emitter, local, faces in parts:
         world = local @ R.T + pos
-        mat = int(ob["materials"][slot])
+        mat = int(ob.materials[slot])
         solid = part_solid and not emitter and solid_family(mat)
         b.add(world, faces, mat, sem, solid, uv_vertices=local)
     b.end()
 
 
-def _build_catalog_object(b: _Builder, ob: dict, library, registry: dict, solid_family) -> None:
+def _build_catalog_object(b: _Builder, ob: SceneObject, library, registry: dict, solid_family) -> None:
     """A catalog piece: its model's groups scaled, turned by the yaw and moved to the position, with
     the model's UVs and one spec material per group."""
     from .catalog import catalog_semantic, load_verified_mesh
 
-    model = load_verified_mesh(library, ob["asset"], ob["asset_sha256"])
-    R = _rot_z(ob["yaw_deg"])
-    pos = np.asarray(ob["position"], dtype=np.float64)
-    scale = np.asarray(ob["scale"], dtype=np.float64)
-    semantic = catalog_semantic(ob["category"], registry)
+    model = load_verified_mesh(library, ob.asset, ob.asset_sha256)
+    R = _rot_z(ob.yaw_deg)
+    pos = np.asarray(ob.position, dtype=np.float64)
+    scale = np.asarray(ob.scale, dtype=np.float64)
+    semantic = catalog_semantic(ob.category, registry)
     sem = semantic_id(semantic)
-    b.begin(f"obj{ob['id']}_{ob['category']}", ob["category"], semantic, asset=ob["asset"])
+    b.begin(f"obj{ob.id}_{ob.category}", ob.category, semantic, asset=ob.asset)
     for i, g in enumerate(model.groups):
         world = (g.vertices.astype(np.float64) * scale) @ R.T + pos
         uv = g.uvs[g.faces] if g.uvs is not None else np.zeros((len(g.faces), 3, 2), np.float32)
-        mat = int(ob["materials"][f"g{i:03d}"])
+        mat = int(ob.materials[f"g{i:03d}"])
         b.add(world, g.faces, mat, sem, solid_family(mat), uv=uv)
     b.end()
 
 
-def _scene_library(data: dict, library):
+def _scene_library(data: dict, objects: list[SceneObject], library):
     """The asset library a spec's catalog objects come from: ``library`` when given, else the one its
     config names (IntegrityError naming the first catalog object when there is none)."""
-    catalog_objects = [ob for ob in data["objects"] if "asset" in ob]
+    catalog_objects = [ob for ob in objects if ob.is_catalog]
     if not catalog_objects or library is not None:
         return library
     from .catalog import resolve_library
@@ -554,7 +555,7 @@ def _scene_library(data: dict, library):
     library = resolve_library(data.get("config", {}).get("assets", "auto"))
     if library is None:
         ob = catalog_objects[0]
-        raise IntegrityError(f"object {ob['id']} ({ob['category']}) is catalog asset {ob['asset']!r}, but no "
+        raise IntegrityError(f"object {ob.id} ({ob.category}) is catalog asset {ob.asset!r}, but no "
                              "asset library is installed (lenscope assets fetch)")
     return library
 
@@ -570,20 +571,22 @@ def build_meshes(spec, *, registry: dict | None = None, library=None) -> SceneMe
         from .furniture import REGISTRY as registry  # noqa: N811
     from .materials import is_solid_material
 
-    library = _scene_library(data, library)
+    plan = FloorPlan.from_dict(data)
+    objects = [SceneObject.from_dict(ob) for ob in data["objects"]]
+    library = _scene_library(data, objects, library)
     materials = data["materials"]
 
     def solid_family(mid: int) -> bool:
         return is_solid_material(materials[mid])  # glass, emitters, see-through catalog materials: False
 
     b = _Builder()
-    for room in data["rooms"]:
-        _build_room(b, data, room)
-    for o in data["openings"]:
-        _build_opening(b, data, o)
-    for ob in data["objects"]:
-        if "asset" in ob:
+    for room in plan.rooms:
+        _build_room(b, plan, room)
+    for o in plan.openings:
+        _build_opening(b, plan, o)
+    for ob in objects:
+        if ob.is_catalog:
             _build_catalog_object(b, ob, library, registry, solid_family)
         else:
-            _build_object(b, data, ob, registry, solid_family)
+            _build_object(b, ob, registry, solid_family)
     return b.mesh()

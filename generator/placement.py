@@ -39,6 +39,7 @@ from .catalog import is_catalog, world_hull
 from .config import SceneConfig
 from .layout import opening_side, room_walls
 from .meshes import furniture_size
+from .records import Building, FloorPlan, Opening, Room, SceneObject, Wall
 
 TRIES = 24  #: position draws per piece before giving up on it
 FLAT = 0.03  #: objects lower than this (rugs) may lie on walkable paths
@@ -83,7 +84,7 @@ MULTIPLE = frozenset({"chair", "stool", "plant", "bookshelf", "office_cabinet", 
 class Placed:
     """A placed object and its world footprint."""
 
-    obj: dict  #: the spec record (id, category, room, position, yaw_deg, params, parent)
+    obj: SceneObject  #: the object record (id, category, room, position, yaw_deg, params, parent)
     poly: Polygon  #: oriented footprint box, world XY
     z0: float  #: bottom, world metres
     z1: float  #: top, world metres
@@ -100,11 +101,11 @@ class Placed:
 class RoomState:
     """What is known about one room while it is being furnished."""
 
-    room: dict
+    room: Room  #: the room being furnished
     inner: Polygon  #: where floor pieces may stand (interior minus skirting and wall gap)
     hung: Polygon  #: where wall-hung pieces may be (interior minus wall gap)
     keepout: list  #: (polygon, z0, z1, kind) zones no piece may enter ("door", "path", "window")
-    windows: list  #: window openings of this room
+    windows: list[Opening]  #: window openings of this room
     placed: list = field(default_factory=list)
 
 
@@ -148,46 +149,46 @@ def _norm_yaw(y: float) -> float:
 # ------------------------------------------------------------------------------------------------
 # room state
 # ------------------------------------------------------------------------------------------------
-def room_state(room: dict, openings: list[dict], building: dict, config: SceneConfig,
+def room_state(room: Room, openings: list[Opening], building: Building, config: SceneConfig,
                rng: np.random.Generator) -> RoomState:
-    """Interior polygons and keep-out zones of ``room``."""
-    x0, y0, x1, y1 = room["rect"]
-    inset = building["skirting_depth"] + config.wall_gap
+    """Interior polygons and keep-out zones of ``room`` (world XY, metres; zone heights above the floor)."""
+    x0, y0, x1, y1 = room.rect
+    inset = building.skirting_depth + config.wall_gap
     inner = box(x0 + inset, y0 + inset, x1 - inset, y1 - inset)
     hung = box(x0 + config.wall_gap, y0 + config.wall_gap, x1 - config.wall_gap, y1 - config.wall_gap)
-    t = building["wall_thickness"]
+    t = building.wall_thickness
     interior = box(x0, y0, x1, y1)
     keepout = []
     doors = []
     windows = []
     for o in openings:
-        if room["id"] not in o["rooms"]:
+        if room.id not in o.rooms:
             continue
         side = opening_side(o, room)
-        face = o["coord"] + side * t / 2  # the wall face on this room's side
-        if o["kind"] == "window":
+        face = o.coord + side * t / 2  # the wall face on this room's side
+        if o.kind == "window":
             depth = 0.35
-            zone = _zone(o["axis"], face, side, o["from"] - 0.05, o["to"] + 0.05, depth)
-            keepout.append((zone.intersection(interior), o["sill"] - 0.05, o["top"] + 0.1, "window"))
+            zone = _zone(o.axis, face, side, o.lo - 0.05, o.hi + 0.05, depth)
+            keepout.append((zone.intersection(interior), o.sill - 0.05, o.top + 0.1, "window"))
             windows.append(o)
             continue
         depth = config.door_clearance
-        leaf = o.get("leaf")
+        leaf = o.leaf
         pad0 = pad1 = 0.1
-        if leaf and leaf["swing"] == side:
-            w = o["to"] - o["from"]
+        if leaf and leaf.swing == side:
+            w = o.hi - o.lo
             depth = max(depth, w + 0.1)
             # a leaf opened past 90 degrees reaches behind its hinge
-            back = max(0.0, -w * math.cos(math.radians(leaf["open_deg"]))) + 0.1
-            if leaf["hinge"] == "start":
+            back = max(0.0, -w * math.cos(math.radians(leaf.open_deg))) + 0.1
+            if leaf.hinge == "start":
                 pad0 = max(pad0, back)
             else:
                 pad1 = max(pad1, back)
-        zone = _zone(o["axis"], face, side, o["from"] - pad0, o["to"] + pad1, depth)
+        zone = _zone(o.axis, face, side, o.lo - pad0, o.hi + pad1, depth)
         keepout.append((zone.intersection(interior), -1.0, 99.0, "door"))
-        mid = (o["from"] + o["to"]) / 2
+        mid = (o.lo + o.hi) / 2
         inside = face + side * min(depth, 0.5)
-        doors.append((o["axis"], mid, inside))
+        doors.append((o.axis, mid, inside))
     # walkable paths: join every door to the first one with an L-shaped corridor
     half = config.path_width / 2
     for k in range(1, len(doors)):
@@ -218,7 +219,7 @@ def _door_point(door) -> tuple[float, float]:
 
 def _fits(state: RoomState, poly: Polygon, z0: float, z1: float, *, region: Polygon, parent: int | None = None,
           flat: bool = False, ignore_windows: bool = False) -> bool:
-    if z1 > state.room["floor_z"] + state.room["height"] - 0.02:
+    if z1 > state.room.floor_z + state.room.height - 0.02:
         return False
     if not region.buffer(1e-9).contains(poly):
         return False
@@ -228,7 +229,7 @@ def _fits(state: RoomState, poly: Polygon, z0: float, z1: float, *, region: Poly
         if z0 < kz1 and z1 > kz0 and zone.intersects(poly) and zone.intersection(poly).area > 1e-9:
             return False
     for p in state.placed:
-        if parent is not None and p.obj["id"] == parent:
+        if parent is not None and p.obj.id == parent:
             continue
         if z0 < p.z1 + 1e-9 and z1 > p.z0 - 1e-9 and p.grown_poly().intersects(poly) \
                 and p.grown_poly().intersection(poly).area > 1e-12:
@@ -241,7 +242,7 @@ def _fits(state: RoomState, poly: Polygon, z0: float, z1: float, *, region: Poly
 # ------------------------------------------------------------------------------------------------
 class _Furnisher:
     def __init__(self, state: RoomState, rng: np.random.Generator, registry: dict, config: SceneConfig,
-                 building: dict, next_id: int, assets=None):
+                 building: Building, next_id: int, assets=None):
         self.s, self.rng, self.reg, self.cfg, self.b = state, rng, registry, config, building
         self.assets = assets  #: AssetPicker of the room, None for procedural furniture only
         self.next_id = next_id
@@ -252,11 +253,11 @@ class _Furnisher:
     # -- bookkeeping --------------------------------------------------------------------------
     def _add(self, cat: str, params: dict, size, xy, z: float, yaw: float, parent: int | None = None) -> Placed:
         yaw = _norm_yaw(yaw)
-        obj = {"id": self.next_id, "category": cat, "room": self.s.room["id"],
-               "position": [float(xy[0]), float(xy[1]), float(z)], "yaw_deg": yaw, "params": params,
-               "materials": {}, "parent": parent}
-        if is_catalog(params):
-            obj.update(self.reg[cat].record(params))
+        extra = self.reg[cat].record(params) if is_catalog(params) else {}
+        obj = SceneObject(id=self.next_id, category=cat, room=self.s.room.id,
+                          position=(float(xy[0]), float(xy[1]), float(z)), yaw_deg=yaw, params=params,
+                          materials={}, parent=parent, asset=extra.get("asset"),
+                          asset_sha256=extra.get("asset_sha256"), scale=extra.get("scale"))
         self.next_id += 1
         p = Placed(obj=obj, poly=self._poly(cat, params, size, xy, yaw), z0=z, z1=z + size[2], size=tuple(size))
         self.s.placed.append(p)
@@ -287,7 +288,7 @@ class _Furnisher:
             if picked is not None:
                 return picked
         t = self.reg[cat]
-        params = t.sample_params(self.rng, room_type=self.s.room["type"])
+        params = t.sample_params(self.rng, room_type=self.s.room.type)
         return params, tuple(float(v) for v in t.footprint(params))
 
     # -- single pieces by placement kind --------------------------------------------------------
@@ -321,14 +322,14 @@ class _Furnisher:
         return None
 
     def _floor_z(self) -> float:
-        return float(self.s.room["floor_z"])
+        return float(self.s.room.floor_z)
 
     def _free_intervals(self, size, inset: float, z0: float, ignore_windows: bool = False) -> list[tuple[tuple, float, float]]:
         """Per wall, the along-wall intervals where a piece of ``size`` backed against it is unblocked."""
         sx, sy, sz = size
         out = []
         for wall in room_walls(self.s.room):
-            axis, coord, lo, hi, inward = wall
+            axis, coord, lo, hi, inward = wall.axis, wall.coord, wall.lo, wall.hi, wall.inward
             c0, c1 = sorted((coord + inward * inset, coord + inward * (inset + sy)))
             band = box(c0, lo, c1, hi) if axis == "x" else box(lo, c0, hi, c1)
             blocked = []
@@ -351,7 +352,7 @@ class _Furnisher:
 
     def _cand_wall(self, cat, params, size, wall=None, along=None):
         sx, sy, _ = size
-        inset = self.b["skirting_depth"] + self.cfg.wall_gap + 1e-4
+        inset = self.b.skirting_depth + self.cfg.wall_gap + 1e-4
         if wall is None:
             cands = self._free_intervals(size, inset, self._floor_z(), ignore_windows=cat in UNDER_WINDOWS)
             if not cands:
@@ -365,7 +366,7 @@ class _Furnisher:
                 along = b - sx / 2 - 1e-4
             else:
                 along = float(self.rng.uniform(a + sx / 2, b - sx / 2))
-        axis, coord, lo, hi, inward = wall
+        axis, coord, lo, hi, inward = wall.axis, wall.coord, wall.lo, wall.hi, wall.inward
         if hi - lo < sx + 2 * inset:
             return None
         s = float(self.rng.uniform(lo + inset + sx / 2, hi - inset - sx / 2)) if along is None else along
@@ -376,16 +377,16 @@ class _Furnisher:
     def _cand_corner(self, cat, params, size):
         sx, sy, _ = size
         walls = room_walls(self.s.room)
-        k = int(self.rng.integers(4))
-        axis, coord, lo, hi, inward = walls[k]
-        inset = self.b["skirting_depth"] + self.cfg.wall_gap + 1e-4
+        w = walls[int(self.rng.integers(4))]
+        axis, coord, lo, hi, inward = w.axis, w.coord, w.lo, w.hi, w.inward
+        inset = self.b.skirting_depth + self.cfg.wall_gap + 1e-4
         s = lo + inset + sx / 2 if self.rng.uniform() < 0.5 else hi - inset - sx / 2
         d = coord + inward * (inset + sy / 2)
         xy = (s, d) if axis == "y" else (d, s)
         return xy, self._floor_z(), wall_yaw(axis, inward), None
 
     def _cand_free(self, cat, params, size):
-        x0, y0, x1, y1 = self.s.room["rect"]
+        x0, y0, x1, y1 = self.s.room.rect
         cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
         spread = 0.3 if size[0] * size[1] > 0.8 else 0.45
         x = cx + float(self.rng.normal(0, spread * (x1 - x0) / 2))
@@ -401,7 +402,8 @@ class _Furnisher:
         walls = room_walls(room)
         if "curtain" in cat and self.s.windows:
             return self._cand_curtain(size)
-        axis, coord, lo, hi, inward = walls[int(self.rng.integers(4))]
+        w = walls[int(self.rng.integers(4))]
+        axis, coord, lo, hi, inward = w.axis, w.coord, w.lo, w.hi, w.inward
         inset = self.cfg.wall_gap + 1e-4
         if hi - lo < sx + 2 * inset:
             return None
@@ -410,7 +412,7 @@ class _Furnisher:
         z = params.get("mount_z")
         if z is None:
             z = 1.5 - sz / 2 if sz < 1.2 else 0.9
-        z = float(min(max(z, self.b["skirting_height"] + 0.05), room["height"] - 0.05 - sz))
+        z = float(min(max(z, self.b.skirting_height + 0.05), room.height - 0.05 - sz))
         xy = (s, d) if axis == "y" else (d, s)
         return xy, self._floor_z() + z, wall_yaw(axis, inward), None
 
@@ -418,12 +420,12 @@ class _Furnisher:
         """Size a curtain pair to one of the room's windows (wider than the glass, rod above the top)."""
         w = self.s.windows[int(self.rng.integers(len(self.s.windows)))]
         room = self.s.room
-        top = min(w["top"] + 0.2, room["height"] - 0.04)
+        top = min(w.top + 0.2, room.height - 0.04)
         to_floor = self.rng.uniform() < 0.6
-        bottom = 0.02 if to_floor else max(w["sill"] - 0.1, self.b["skirting_height"] + 0.02)
-        width = (w["to"] - w["from"]) + float(self.rng.uniform(0.2, 0.6))
+        bottom = 0.02 if to_floor else max(w.sill - 0.1, self.b.skirting_height + 0.02)
+        width = (w.hi - w.lo) + float(self.rng.uniform(0.2, 0.6))
         params = self.reg[cat].fit(params, width=width, height=top - bottom, mount_z=bottom)
-        params["_window"] = w["id"]
+        params["_window"] = w.id
         size = furniture_size(self.reg, cat, {k: v for k, v in params.items() if k != "_window"})
         return params, size
 
@@ -432,47 +434,47 @@ class _Furnisher:
         room = self.s.room
         w = self.s.windows[int(self.rng.integers(len(self.s.windows)))]
         if self._curtain_window is not None:
-            w = next(o for o in self.s.windows if o["id"] == self._curtain_window)
-        t = self.b["wall_thickness"]
+            w = next(o for o in self.s.windows if o.id == self._curtain_window)
+        t = self.b.wall_thickness
         side = opening_side(w, room)
-        face = w["coord"] + side * t / 2
+        face = w.coord + side * t / 2
         inset = self.cfg.wall_gap + 0.04 + 1e-4  # clear of the window sill board
-        s = (w["from"] + w["to"]) / 2
+        s = (w.lo + w.hi) / 2
         d = face + side * (inset + sy / 2)
-        z = self._curtain_z if self._curtain_z is not None else max(min(w["top"] + 0.25, room["height"] - 0.03) - sz, 0.01)
+        z = self._curtain_z if self._curtain_z is not None else max(min(w.top + 0.25, room.height - 0.03) - sz, 0.01)
         inward = side
-        xy = (s, d) if w["axis"] == "y" else (d, s)
-        return xy, self._floor_z() + z, wall_yaw(w["axis"], inward), None
+        xy = (s, d) if w.axis == "y" else (d, s)
+        return xy, self._floor_z() + z, wall_yaw(w.axis, inward), None
 
     def _cand_ceiling(self, cat, params, size):
         room = self.s.room
-        x0, y0, x1, y1 = room["rect"]
-        anchors = [p for p in self.s.placed if p.obj["category"] in ("dining_table", "meeting_table", "coffee_table")]
+        x0, y0, x1, y1 = room.rect
+        anchors = [p for p in self.s.placed if p.obj.category in ("dining_table", "meeting_table", "coffee_table")]
         if anchors and self.rng.uniform() < 0.7:
-            c = anchors[int(self.rng.integers(len(anchors)))].obj["position"]
+            c = anchors[int(self.rng.integers(len(anchors)))].obj.position
             x, y = c[0], c[1]
         else:
             x = (x0 + x1) / 2 + float(self.rng.uniform(-0.15, 0.15)) * (x1 - x0)
             y = (y0 + y1) / 2 + float(self.rng.uniform(-0.15, 0.15)) * (y1 - y0)
-        z = room["floor_z"] + room["height"] - size[2] - 0.021
+        z = room.floor_z + room.height - size[2] - 0.021
         return (x, y), z, 90.0 * int(self.rng.integers(4)), None
 
     def _cand_surface(self, cat, params, size):
         hosts = []
         for p in self.s.placed:
-            if p.obj.get("parent") is not None:
+            if p.obj.parent is not None:
                 continue
-            if cat in FRONT_FACING and p.obj["category"] not in SCREEN_HOSTS:
+            if cat in FRONT_FACING and p.obj.category not in SCREEN_HOSTS:
                 continue
-            t = self.reg[p.obj["category"]]
-            for surf in t.surfaces(p.obj["params"]):
+            t = self.reg[p.obj.category]
+            for surf in t.surfaces(p.obj.params):
                 hosts.append((p, surf, t))
         if not hosts:
             return None
         p, surf, t = hosts[int(self.rng.integers(len(hosts)))]
         x0, y0, x1, y1 = surf.rect
         # clearance below the next surface of the same host above this one
-        above = [s2.z for s2 in t.surfaces(p.obj["params"]) if s2.z > surf.z + 1e-6
+        above = [s2.z for s2 in t.surfaces(p.obj.params) if s2.z > surf.z + 1e-6
                  and s2.rect[0] < x1 and s2.rect[2] > x0 and s2.rect[1] < y1 and s2.rect[3] > y0]
         clear = (min(above) - surf.z - 0.04) if above else 9.0
         if hasattr(surf, "clear"):  # a catalog model's top knows the free height above it
@@ -489,14 +491,14 @@ class _Furnisher:
             return None
         lx = float(self.rng.uniform(x0 - bx0, x1 - bx1))
         ly = float(self.rng.uniform(y0 - by0, y1 - by1))
-        pos = p.obj["position"]
-        wx, wy = local_to_world_xy(pos, p.obj["yaw_deg"], (lx, ly))
-        return (wx, wy), pos[2] + surf.z, p.obj["yaw_deg"] + yaw_local, p.obj["id"]
+        pos = p.obj.position
+        wx, wy = local_to_world_xy(pos, p.obj.yaw_deg, (lx, ly))
+        return (wx, wy), pos[2] + surf.z, p.obj.yaw_deg + yaw_local, p.obj.id
 
     # -- groups -----------------------------------------------------------------------------------
     def place_group(self, anchor: Placed) -> None:
-        for alts, arrangement in GROUPS.get(anchor.obj["category"], []):
-            cat = _first(alts, self.reg, self.s.room["type"], any_room=True)
+        for alts, arrangement in GROUPS.get(anchor.obj.category, []):
+            cat = _first(alts, self.reg, self.s.room.type, any_room=True)
             if cat is None:
                 continue
             if arrangement == "beside":
@@ -511,19 +513,18 @@ class _Furnisher:
     def _facing(self, anchor: Placed, cat: str) -> None:
         """A screen on the wall the anchor faces (wall-hung) or on a sideboard against that wall."""
         a = anchor.obj
-        fx, fy = front_dir(a["yaw_deg"])
+        fx, fy = front_dir(a.yaw_deg)
         walls = room_walls(self.s.room)
         # the wall whose inward normal points back at the anchor's front
-        target = None
+        target: Wall | None = None
         for w in walls:
-            axis, coord, lo, hi, inward = w
-            n = (0.0, float(inward)) if axis == "y" else (float(inward), 0.0)
+            n = (0.0, float(w.inward)) if w.axis == "y" else (float(w.inward), 0.0)
             if n[0] * fx + n[1] * fy < -0.99:
                 target = w
         if target is None:
             return
-        axis, coord, lo, hi, inward = target
-        along = a["position"][0] if axis == "y" else a["position"][1]
+        axis, coord, inward = target.axis, target.coord, target.inward
+        along = a.position[0] if axis == "y" else a.position[1]
         for _draw in range(3):
             params, size = self._sample(cat)
             kind = placement_of(self.reg[cat], params)
@@ -531,14 +532,14 @@ class _Furnisher:
                 inset = self.cfg.wall_gap + 1e-4
                 d = coord + inward * (inset + size[1] / 2)
                 z = params.get("mount_z", 1.0)
-                z = float(min(max(z, self.b["skirting_height"] + 0.05), self.s.room["height"] - 0.05 - size[2]))
+                z = float(min(max(z, self.b.skirting_height + 0.05), self.s.room.height - 0.05 - size[2]))
                 xy = (along, d) if axis == "y" else (d, along)
                 poly = self._poly(cat, params, size, xy, wall_yaw(axis, inward))
                 if _fits(self.s, poly, z, z + size[2], region=self.s.hung):
                     self._commit(cat, params, size, xy, z, wall_yaw(axis, inward), None, region=self.s.hung, flat=False)
                     return
             else:
-                stand = _first(("tv_stand", "sideboard"), self.reg, self.s.room["type"], any_room=True)
+                stand = _first(("tv_stand", "sideboard"), self.reg, self.s.room.type, any_room=True)
                 if stand is None:
                     return
                 sp, ss = self._sample(stand)
@@ -548,18 +549,18 @@ class _Furnisher:
                 host = self._try_at(stand, sp, ss, cand[0], cand[1], cand[2])
                 if host is None:
                     continue
-                surfs = self.reg[stand].surfaces(host.obj["params"])
+                surfs = self.reg[stand].surfaces(host.obj.params)
                 if not surfs:
                     return
                 top = max(surfs, key=lambda s_: s_.z)
                 x0, y0, x1, y1 = top.rect
                 if size[0] <= x1 - x0 and size[1] <= y1 - y0:
                     lx, ly = (x0 + x1) / 2, (y0 + y1) / 2
-                    xy = local_to_world_xy(host.obj["position"], host.obj["yaw_deg"], (lx, ly))
-                    z = host.obj["position"][2] + top.z
-                    poly = self._poly(cat, params, size, xy, host.obj["yaw_deg"])
-                    if _fits(self.s, poly, z, z + size[2], region=self.s.hung, parent=host.obj["id"]):
-                        self._commit(cat, params, size, xy, z, host.obj["yaw_deg"], host.obj["id"],
+                    xy = local_to_world_xy(host.obj.position, host.obj.yaw_deg, (lx, ly))
+                    z = host.obj.position[2] + top.z
+                    poly = self._poly(cat, params, size, xy, host.obj.yaw_deg)
+                    if _fits(self.s, poly, z, z + size[2], region=self.s.hung, parent=host.obj.id):
+                        self._commit(cat, params, size, xy, z, host.obj.yaw_deg, host.obj.id,
                                      region=self.s.hung, flat=False)
                 return
 
@@ -572,7 +573,7 @@ class _Furnisher:
     def _beside(self, anchor: Placed, cat: str) -> None:
         params, size = self._sample(cat)
         a = anchor.obj
-        c, yaw = a["position"], a["yaw_deg"]
+        c, yaw = a.position, a.yaw_deg
         for sign in (-1, 1):
             lx = sign * (anchor.size[0] / 2 + GAP + 0.01 + size[0] / 2)
             ly = -anchor.size[1] / 2 + size[1] / 2  # backs aligned
@@ -582,9 +583,9 @@ class _Furnisher:
     def _around(self, anchor: Placed, cat: str) -> None:
         params, size = self._sample(cat)
         a = anchor.obj
-        c, yaw = a["position"], a["yaw_deg"]
-        slots_fn = getattr(self.reg[a["category"]], "chair_slots", None)
-        slots = slots_fn(a["params"], offset=size[1] / 2 + 0.06) if slots_fn is not None else []
+        c, yaw = a.position, a.yaw_deg
+        slots_fn = getattr(self.reg[a.category], "chair_slots", None)
+        slots = slots_fn(a.params, offset=size[1] / 2 + 0.06) if slots_fn is not None else []
         if slots:
             for lx, ly, lyaw in slots:
                 self._try_at(cat, params, size, local_to_world_xy(c, yaw, (lx, ly)), c[2], yaw + lyaw)
@@ -606,13 +607,13 @@ class _Furnisher:
     def _front(self, anchor: Placed, cat: str) -> None:
         params, size = self._sample(cat)
         a = anchor.obj
-        c, yaw = a["position"], a["yaw_deg"]
+        c, yaw = a.position, a.yaw_deg
         if cat == "coffee_table":
             ly = anchor.size[1] / 2 + 0.4 + size[1] / 2
             self._try_at(cat, params, size, local_to_world_xy(c, yaw, (0.0, ly)), c[2], yaw)
             return
-        slots_fn = getattr(self.reg[a["category"]], "chair_slots", None)
-        slots = slots_fn(a["params"], offset=size[1] / 2 + 0.06) if slots_fn is not None else []
+        slots_fn = getattr(self.reg[a.category], "chair_slots", None)
+        slots = slots_fn(a.params, offset=size[1] / 2 + 0.06) if slots_fn is not None else []
         cands = [(lx, ly, yaw + lyaw) for lx, ly, lyaw in slots] or [
             (0.0, anchor.size[1] / 2 + GAP + 0.05 + size[1] / 2, yaw + 180.0)]
         for lx, ly, cyaw in cands:
@@ -656,26 +657,27 @@ def _first(alts: tuple[str, ...], registry: dict, room_type: str, *, any_room: b
 # ------------------------------------------------------------------------------------------------
 # rooms
 # ------------------------------------------------------------------------------------------------
-def furnish_room(rng: np.random.Generator, room: dict, openings: list[dict], building: dict,
-                 config: SceneConfig, registry: dict, next_id: int, assets=None) -> list[dict]:
-    """Place the furniture of one room; returns the object records (ids from ``next_id`` on).
+def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], building: Building,
+                 config: SceneConfig, registry: dict, next_id: int, assets=None) -> list[SceneObject]:
+    """Place the furniture of one room; returns its :class:`SceneObject` records (world frame,
+    metres, yaw in degrees; ids from ``next_id`` on, ``materials`` still empty).
 
     ``assets`` is the room's AssetPicker (catalog draws on their own stream) or None.
     """
     state = room_state(room, openings, building, config, rng)
     f = _Furnisher(state, rng, registry, config, building, next_id, assets)
     dens = config.furnishing
-    rtype = room["type"]
-    area = (room["rect"][2] - room["rect"][0]) * (room["rect"][3] - room["rect"][1])
+    rtype = room.type
+    area = (room.rect[2] - room.rect[0]) * (room.rect[3] - room.rect[1])
     target = float(rng.uniform(*dens.floor_fill)) * area
     max_pieces = max(1, int(round(dens.max_pieces_per_m2 * area)))
     floor_kinds = ("wall", "corner", "free")
 
     def covered() -> float:
-        return sum(p.poly.area for p in state.placed if p.obj["parent"] is None and p.z0 < 1.0)
+        return sum(p.poly.area for p in state.placed if p.obj.parent is None and p.z0 < 1.0)
 
     def n_floor() -> int:
-        return sum(1 for p in state.placed if p.obj["parent"] is None and p.z0 < 1.0)
+        return sum(1 for p in state.placed if p.obj.parent is None and p.z0 < 1.0)
 
     essentials = ESSENTIALS.get(rtype, [])
     if config.density == "sparse":
@@ -748,12 +750,14 @@ def check_satisfiable(config: SceneConfig, registry: dict) -> None:
                                 f"for a {cat} of {b:.2f} m x {a:.2f} m")
 
 
-def furnish(seed_rngs, plan: dict, config: SceneConfig, registry: dict, *, asset_pickers=None) -> list[dict]:
+def furnish(seed_rngs, plan: FloorPlan, config: SceneConfig, registry: dict, *,
+            asset_pickers=None) -> list[SceneObject]:
     """Furnish every room of ``plan``; ``seed_rngs(room_id)`` gives each room's Generator and
-    ``asset_pickers(room_id)`` (None: procedural only) its AssetPicker."""
-    objects: list[dict] = []
-    for room in plan["rooms"]:
-        picker = asset_pickers(room["id"]) if asset_pickers is not None else None
-        objects += furnish_room(seed_rngs(room["id"]), room, plan["openings"], plan["building"], config,
+    ``asset_pickers(room_id)`` (None: procedural only) its AssetPicker. Returns the
+    :class:`SceneObject` records of all rooms, ids in order."""
+    objects: list[SceneObject] = []
+    for room in plan.rooms:
+        picker = asset_pickers(room.id) if asset_pickers is not None else None
+        objects += furnish_room(seed_rngs(room.id), room, plan.openings, plan.building, config,
                                 registry, len(objects), picker)
     return objects

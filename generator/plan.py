@@ -15,17 +15,20 @@ import numpy as np
 
 from lenscope.atomic import write_bytes, write_figure
 
+from .records import FloorPlan, SceneObject
+
 ROOM_COLOURS = {"living_room": "#f3e6c8", "kitchen": "#d8ecd2", "bedroom": "#dfe3f5", "bathroom": "#d4eef2",
                 "office": "#efe0ec", "corridor": "#ececec", "meeting_room": "#f5dcd0"}
 
 
-def _footprint_corners(ob: dict, size) -> np.ndarray:
+def _footprint_corners(ob: SceneObject, size) -> np.ndarray:
+    """World XY corners (4, 2) of an object's oriented footprint box of ``size`` (sx, sy) metres."""
     sx, sy = size[0], size[1]
-    th = math.radians(ob["yaw_deg"])
+    th = math.radians(ob.yaw_deg)
     c, s = math.cos(th), math.sin(th)
     loc = np.array([[-sx / 2, -sy / 2], [sx / 2, -sy / 2], [sx / 2, sy / 2], [-sx / 2, sy / 2]])
     R = np.array([[c, -s], [s, c]])
-    return loc @ R.T + np.asarray(ob["position"][:2])
+    return loc @ R.T + np.asarray(ob.position[:2])
 
 
 def draw_plan(spec, ax=None, poses: np.ndarray | None = None, *, registry: dict | None = None,
@@ -42,30 +45,32 @@ def draw_plan(spec, ax=None, poses: np.ndarray | None = None, *, registry: dict 
     from matplotlib.patches import Arc, Polygon, Rectangle
 
     data = spec.data if hasattr(spec, "data") else spec
+    plan = FloorPlan.from_dict(data)
+    objects = [SceneObject.from_dict(ob) for ob in data["objects"]]
     if registry is None:
         from .furniture import REGISTRY as registry  # noqa: N811
     if ax is None:
-        fp = data["building"]["footprint"]
+        fp = plan.building.footprint
         w, h = fp[2] - fp[0], fp[3] - fp[1]
         scale = 9.0 / max(w, h)
         _fig, ax = plt.subplots(figsize=(max(4.0, w * scale + 1.0), max(4.0, h * scale + 1.0)), dpi=110)
-    t = data["building"]["wall_thickness"]
-    fp = data["building"]["footprint"]
+    t = plan.building.wall_thickness
+    fp = plan.building.footprint
     # walls: the footprint grown by half a wall, rooms cut out of it
     ax.add_patch(Rectangle((fp[0] - t / 2, fp[1] - t / 2), fp[2] - fp[0] + t, fp[3] - fp[1] + t,
                            facecolor="#444444", edgecolor="none", zorder=0))
-    for r in data["rooms"]:
-        x0, y0, x1, y1 = r["rect"]
-        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor=ROOM_COLOURS.get(r["type"], "white"),
+    for r in plan.rooms:
+        x0, y0, x1, y1 = r.rect
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor=ROOM_COLOURS.get(r.type, "white"),
                                edgecolor="none", zorder=1))
         if labels:
-            ax.text((x0 + x1) / 2, y1 - 0.25, f"{r['type'].replace('_', ' ')} {r['id']}\n{(x1 - x0) * (y1 - y0):.1f} m²",
+            ax.text((x0 + x1) / 2, y1 - 0.25, f"{r.type.replace('_', ' ')} {r.id}\n{(x1 - x0) * (y1 - y0):.1f} m²",
                     ha="center", va="top", fontsize=7, weight="bold", zorder=6)
-    for o in data["openings"]:
-        a0, a1, c = o["from"], o["to"], o["coord"]
+    for o in plan.openings:
+        a0, a1, c = o.lo, o.hi, o.coord
         def P(along, across):
-            return (across, along) if o["axis"] == "x" else (along, across)
-        if o["kind"] == "window":
+            return (across, along) if o.axis == "x" else (along, across)
+        if o.kind == "window":
             for off in (-t / 4, t / 4):
                 xs, ys = zip(P(a0, c + off), P(a1, c + off))
                 ax.plot(xs, ys, color="#3b8fd9", lw=1.2, zorder=3)
@@ -76,14 +81,14 @@ def draw_plan(spec, ax=None, poses: np.ndarray | None = None, *, registry: dict 
             continue
         lo, hi = P(a0, c - t / 2), P(a1, c + t / 2)
         ax.add_patch(Rectangle((min(lo[0], hi[0]), min(lo[1], hi[1])), abs(hi[0] - lo[0]), abs(hi[1] - lo[1]),
-                               facecolor="white" if o["kind"] == "door" else "#f8f8f8", edgecolor="none", zorder=2))
-        leaf = o.get("leaf")
-        if o["kind"] == "door" and leaf:
-            s = leaf["swing"]
+                               facecolor="white" if o.kind == "door" else "#f8f8f8", edgecolor="none", zorder=2))
+        leaf = o.leaf
+        if o.kind == "door" and leaf:
+            s = leaf.swing
             across = c + s * t / 2
-            hinge_a, sign_l = (a0, 1.0) if leaf["hinge"] == "start" else (a1, -1.0)
+            hinge_a, sign_l = (a0, 1.0) if leaf.hinge == "start" else (a1, -1.0)
             w = a1 - a0
-            th = math.radians(leaf["open_deg"])
+            th = math.radians(leaf.open_deg)
             tip = (hinge_a + sign_l * w * math.cos(th), across + s * w * math.sin(th))
             hx, hy = P(hinge_a, across)
             tx, ty = P(*tip)
@@ -96,21 +101,21 @@ def draw_plan(spec, ax=None, poses: np.ndarray | None = None, *, registry: dict 
                 a_lo, a_hi = a_hi, a_lo + 360
             ax.add_patch(Arc((hx, hy), 2 * w, 2 * w, theta1=a_lo, theta2=a_hi, color="#8a5a2b", lw=0.6,
                              ls="--", zorder=4))
-    for ob in data["objects"]:
-        typ = registry.get(ob["category"])
+    for ob in objects:
+        typ = registry.get(ob.category)
         if typ is None:
             continue
         from .meshes import furniture_size
 
-        size = furniture_size(registry, ob["category"], ob["params"])
+        size = furniture_size(registry, ob.category, ob.params)
         corners = _footprint_corners(ob, size)
-        on_top = ob.get("parent") is not None
+        on_top = ob.parent is not None
         hung = typ.placement in ("wall_hung", "ceiling")
         ax.add_patch(Polygon(corners, closed=True, facecolor="none" if hung else ("#ffffff" if on_top else "#b9a58a"),
                              edgecolor="#5b4a35", lw=0.5, ls=":" if hung else "-", alpha=0.9, zorder=5 if on_top else 4))
         if labels and not on_top:
             cx, cy = corners.mean(axis=0)
-            ax.text(cx, cy, ob["category"].replace("_", " "), fontsize=4.5, ha="center", va="center", zorder=7,
+            ax.text(cx, cy, ob.category.replace("_", " "), fontsize=4.5, ha="center", va="center", zorder=7,
                     color="#2b2116")
     if poses is not None:
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)

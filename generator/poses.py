@@ -33,6 +33,8 @@ import trimesh
 
 from lenscope.errors import UserError
 
+from .records import Room
+
 #: the horizontal OpenCV camera looking along world +X (camera x = -Y, y = -Z, z = +X)
 R_HORIZONTAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
@@ -93,6 +95,13 @@ def spec_dict(spec: Any) -> dict:
     raise TypeError(f"spec: expected a SceneSpec or dict, got {type(spec).__name__}")
 
 
+def spec_rooms(spec: Any) -> list[Room]:
+    """The :class:`Room` records of a SceneSpec or its dict (world frame, metres). Poses need only a
+    room's geometry (``id, rect, floor_z, height``): a partial room dict reads with an empty type."""
+    return [Room(id=r["id"], type=r.get("type", ""), rect=tuple(r["rect"]), floor_z=r["floor_z"], height=r["height"],
+                 materials=r.get("materials")) for r in spec_dict(spec)["rooms"]]
+
+
 def yaw_rotation(yaw: float) -> np.ndarray:
     """Camera-to-world rotation of a gravity-aligned camera with yaw ``yaw`` (radians) about world +Z."""
     c, s = np.cos(yaw), np.sin(yaw)
@@ -144,9 +153,9 @@ def _standing(boxes: np.ndarray, floor_z: float) -> np.ndarray:
 
 def free_floor_area(spec: Any, mesh: Any) -> float:
     """Floor area of all rooms minus the footprints of furniture standing on a floor, m^2."""
-    rooms = spec_dict(spec)["rooms"]
-    area = sum((r["rect"][2] - r["rect"][0]) * (r["rect"][3] - r["rect"][1]) for r in rooms)
-    floor_z = min(r["floor_z"] for r in rooms) if rooms else 0.0
+    rooms = spec_rooms(spec)
+    area = sum(r.area for r in rooms)
+    floor_z = min(r.floor_z for r in rooms) if rooms else 0.0
     boxes = _furniture_boxes(mesh)
     hulls = _catalog_hulls(mesh)
     for j in np.flatnonzero(_standing(boxes, floor_z)):
@@ -194,13 +203,13 @@ def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generat
     Raises:
         UserError: fewer than ``config.min_count`` poses fit in the scene's free space.
     """
-    rooms = spec_dict(spec)["rooms"]
+    rooms = spec_rooms(spec)
     if not rooms:
         raise UserError("poses: the scene has no rooms")
     want = pose_count(spec, mesh, config)
-    rects = np.array([r["rect"] for r in rooms], dtype=np.float64)
-    floors = np.array([r["floor_z"] for r in rooms], dtype=np.float64)
-    ceilings = floors + np.array([r["height"] for r in rooms], dtype=np.float64)
+    rects = np.array([r.rect for r in rooms], dtype=np.float64)
+    floors = np.array([r.floor_z for r in rooms], dtype=np.float64)
+    ceilings = floors + np.array([r.height for r in rooms], dtype=np.float64)
     area = (rects[:, 2] - rects[:, 0]) * (rects[:, 3] - rects[:, 1])
     prob = area / area.sum()
     boxes = _furniture_boxes(mesh).copy()
@@ -258,14 +267,14 @@ def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generat
 
 def pose_rooms(spec: Any, c2w: np.ndarray) -> list[int]:
     """The id of the room whose rectangle holds each pose's optical centre (-1 if none)."""
-    rooms = spec_dict(spec)["rooms"]
+    rooms = spec_rooms(spec)
     out = []
     for t in np.asarray(c2w)[:, :3, 3]:
         rid = -1
         for r in rooms:
-            x0, y0, x1, y1 = r["rect"]
-            if x0 <= t[0] <= x1 and y0 <= t[1] <= y1 and r["floor_z"] <= t[2] <= r["floor_z"] + r["height"]:
-                rid = int(r["id"])
+            x0, y0, x1, y1 = r.rect
+            if x0 <= t[0] <= x1 and y0 <= t[1] <= y1 and r.floor_z <= t[2] <= r.floor_z + r.height:
+                rid = int(r.id)
                 break
         out.append(rid)
     return out

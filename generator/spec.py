@@ -20,6 +20,7 @@ from lenscope.atomic import dumps_json, write_text
 from lenscope.errors import UserError
 
 from .config import ROOM_TYPES, SceneConfig
+from .records import Building, FloorPlan, Opening, Room, SceneObject
 from .seeding import check_seed, stage_rng
 
 SCHEMA = "lenscope.scene/1"
@@ -97,6 +98,27 @@ class SceneSpec:
     def building(self) -> dict:
         return self.data["building"]
 
+    # -- typed records, read from the JSON document (they share its params and materials dicts) --
+    def plan(self) -> FloorPlan:
+        """The building, rooms and openings as :class:`~lenscope.generator.records.FloorPlan` records."""
+        return FloorPlan.from_dict(self.data)
+
+    def building_record(self) -> Building:
+        """The building shell as a :class:`~lenscope.generator.records.Building`."""
+        return Building.from_dict(self.data["building"])
+
+    def room_records(self) -> list[Room]:
+        """The rooms as :class:`~lenscope.generator.records.Room` records (world frame, metres)."""
+        return [Room.from_dict(r) for r in self.data["rooms"]]
+
+    def opening_records(self) -> list[Opening]:
+        """The openings as :class:`~lenscope.generator.records.Opening` records (world frame, metres)."""
+        return [Opening.from_dict(o) for o in self.data["openings"]]
+
+    def object_records(self) -> list[SceneObject]:
+        """The objects as :class:`~lenscope.generator.records.SceneObject` records (world, metres, degrees)."""
+        return [SceneObject.from_dict(ob) for ob in self.data["objects"]]
+
     def __getitem__(self, key: str) -> Any:
         return self.data[key]
 
@@ -118,7 +140,16 @@ class SceneSpec:
             raise UserError(f"{source}: not valid JSON ({exc})") from None
         spec = cls(data)
         spec.validate(source=source)
+        spec._read_records(source)
         return spec
+
+    def _read_records(self, source: str) -> None:
+        """Read every building, room, opening and object record back (UserError naming a bad field)."""
+        try:
+            self.plan()
+            self.object_records()
+        except (KeyError, TypeError, ValueError) as exc:
+            raise UserError(f"{source}: {exc}") from None
 
     @classmethod
     def from_dict(cls, data: dict, *, source: str = "spec") -> "SceneSpec":
@@ -262,9 +293,11 @@ class _MaterialBook:
         return self.new(families[int(self.rng.integers(len(families)))])
 
 
-def assign_materials(rng: np.random.Generator, tex_rng: np.random.Generator, plan: dict, objects: list[dict],
-                     registry: dict, config: SceneConfig, textures=None) -> tuple[list[dict], list[dict]]:
-    """Fill ``materials`` of rooms, openings and objects in place; returns (materials, provenance)."""
+def assign_materials(rng: np.random.Generator, tex_rng: np.random.Generator, plan: FloorPlan,
+                     objects: list[SceneObject], registry: dict, config: SceneConfig,
+                     textures=None) -> tuple[list[dict], list[dict]]:
+    """Fill ``materials`` of the plan's rooms and openings and of ``objects`` (records) in place;
+    returns (material records, provenance records)."""
     from .materials import ARCHITECTURE_SLOTS
 
     book = _MaterialBook(rng, tex_rng, textures, config)
@@ -274,32 +307,32 @@ def assign_materials(rng: np.random.Generator, tex_rng: np.random.Generator, pla
     door_leaf = book.pick(ARCHITECTURE_SLOTS["door_leaf"])
     window_frame = book.pick(ARCHITECTURE_SLOTS["window_frame"])
     glass = book.pick(ARCHITECTURE_SLOTS["glass"])
-    for room in plan["rooms"]:
+    for room in plan.rooms:
         allowed_f = ARCHITECTURE_SLOTS["floor"]
         allowed_w = ARCHITECTURE_SLOTS["wall"]
-        fl = tuple(f for f in FLOOR_PREF.get(room["type"], allowed_f) if f in allowed_f) or allowed_f
-        wl = tuple(f for f in WALL_PREF.get(room["type"], allowed_w) if f in allowed_w) or allowed_w
-        room["materials"] = {"floor": book.pick(fl, reuse=0.25), "wall": book.pick(wl, reuse=0.35),
+        fl = tuple(f for f in FLOOR_PREF.get(room.type, allowed_f) if f in allowed_f) or allowed_f
+        wl = tuple(f for f in WALL_PREF.get(room.type, allowed_w) if f in allowed_w) or allowed_w
+        room.materials = {"floor": book.pick(fl, reuse=0.25), "wall": book.pick(wl, reuse=0.35),
                              "ceiling": ceiling, "skirting": skirting}
-    for o in plan["openings"]:
-        if o["kind"] == "window":
-            o["materials"] = {"frame": window_frame, "glass": glass}
-        elif o["kind"] == "door":
-            o["materials"] = {"frame": door_frame, "leaf": door_leaf}
+    for o in plan.openings:
+        if o.kind == "window":
+            o.materials = {"frame": window_frame, "glass": glass}
+        elif o.kind == "door":
+            o.materials = {"frame": door_frame, "leaf": door_leaf}
         else:
-            o["materials"] = {"frame": plan["rooms"][o["rooms"][0]]["materials"]["wall"]}
+            o.materials = {"frame": plan.rooms[o.rooms[0]].materials["wall"]}
     shared: dict[tuple, int] = {}
     for ob in objects:
-        t = registry[ob["category"]]
+        t = registry[ob.category]
         mats = {}
         for slot in sorted(t.slots):
-            key = (ob["room"], ob["category"], slot)
+            key = (ob.room, ob.category, slot)
             if key in shared and rng.uniform() < 0.9:  # a set of chairs shares its upholstery
                 mats[slot] = shared[key]
                 continue
             mats[slot] = book.pick(t.slots[slot], reuse=0.3)
             shared[key] = mats[slot]
-        ob["materials"] = mats
+        ob.materials = mats
     prov = [book.provenance[k] for k in sorted(book.provenance)]
     return book.items, prov
 
@@ -330,15 +363,15 @@ def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None
         from .furniture import REGISTRY as registry  # noqa: N811
     check_satisfiable(config, registry)
     plan = plan_floor(stage_rng(seed, "floorplan"), config)
-    plan = round_floats(plan)
+    plan = FloorPlan.from_dict(round_floats(plan.to_dict()))  # the plan as its JSON form holds it
     catalog = Catalog(library, registry, config.asset_share) if library is not None else None
     scene_registry = catalog.registry if catalog is not None else registry
     pickers = None if catalog is None else (
         lambda room_id: catalog.picker(stage_rng(seed, "furniture", room_id, ASSET_STREAM)))
     objects = furnish(lambda room_id: stage_rng(seed, "furniture", room_id), plan, config, scene_registry,
                       asset_pickers=pickers)
-    objects = round_floats(objects)
-    procedural = [ob for ob in objects if not is_catalog(ob["params"])]
+    objects = [SceneObject.from_dict(ob) for ob in round_floats([ob.to_dict() for ob in objects])]
+    procedural = [ob for ob in objects if not is_catalog(ob.params)]
     materials, provenance = assign_materials(stage_rng(seed, "materials"), stage_rng(seed, "materials", 1),
                                              plan, procedural, registry, config, textures)
     if catalog is not None:
@@ -346,10 +379,11 @@ def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None
         listed = {rec["asset"] for rec in provenance}  # an image may also be a texture set's
         materials = materials + catalog_materials
         provenance = provenance + [rec for rec in catalog_provenance if rec["asset"] not in listed]
-    lights = make_lights(stage_rng(seed, "lights"), plan["rooms"], objects, scene_registry, config)
+    lights = make_lights(stage_rng(seed, "lights"), plan.rooms, objects, scene_registry, config)
     env = environment(stage_rng(seed, "environment"), config, library)
     data = {"schema": SCHEMA, "generator_version": GENERATOR_VERSION, "seed": seed, "density": config.density,
-            "config": config.to_dict(), "building": plan["building"], "rooms": plan["rooms"],
-            "openings": plan["openings"], "objects": objects, "materials": materials, "lights": lights,
+            "config": config.to_dict(), "building": plan.building.to_dict(),
+            "rooms": [r.to_dict() for r in plan.rooms], "openings": [o.to_dict() for o in plan.openings],
+            "objects": [ob.to_dict() for ob in objects], "materials": materials, "lights": lights,
             "environment": env, "provenance": provenance, "assets": library_record(library)}
     return SceneSpec.from_dict(data, source=f"seed {seed}")

@@ -1,7 +1,7 @@
 """Colour: Rec.709 luminance and the one conversion from scene-linear Rec.709 to display sRGB.
 
 docs/conventions.md: renders are scene-linear Rec.709 HDR; the trainer's optics layer
-(``lenscope.train.optics``) converts them to display sRGB with :func:`to_display_srgb`, and every
+(``lenscope.train.engine.optics``) converts them to display sRGB with :func:`to_display_srgb`, and every
 preview (the scene preview PNG, shard contact sheets, tuple previews) uses the same function.
 Pure numpy (no OpenCV), so that the generator, the shards and the Blender add-on can use it.
 """

@@ -38,7 +38,7 @@ def test_luminance_is_rec709():
 
 def test_every_part_uses_the_same_function():
     from lenscope.shards import inspect
-    from lenscope.train import optics
+    from lenscope.train.engine import optics
 
     assert optics.to_display_srgb is lc.to_display_srgb and optics.srgb_encode is lc.srgb_oetf
     assert inspect.to_display_srgb is lc.to_display_srgb

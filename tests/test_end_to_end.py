@@ -42,7 +42,7 @@ def config(tmp: Path, out_dir: str) -> Path:
 def test_farm_train_resume_infer_eval(tmp_path: Path) -> None:
     from lenscope.colour import to_display_srgb8
     from lenscope.shards.exr import read_exr
-    from lenscope.train.sampling_log import read_log
+    from lenscope.train.engine.sampling_log import read_log
 
     scene_cfg = Path(__file__).parents[1] / "configs" / "scene_one_room.toml"
     farm = lenscope("farm", "--seeds", SEEDS, "--preset", "test", "--density", "sparse", "--out", "out",

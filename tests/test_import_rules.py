@@ -88,12 +88,36 @@ def test_only_the_blender_part_imports_bpy() -> None:
 
 def test_trainer_imports_without_blender() -> None:
     """Importing every train module must not pull in bpy (a trainer installs without Blender)."""
-    modules = sorted(f"lenscope.train.{p.stem}" for p in (ROOT / "train").glob("*.py") if p.stem != "__init__")
+    modules = sorted(_module_name(p) for p in (ROOT / "train").rglob("*.py"))
     code = (
         "import importlib, sys\n"
         f"for m in {modules!r}: importlib.import_module(m)\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('bpy', 'lenscope.generator'))\n"
         "bad += sorted(m for m in sys.modules if m.startswith('lenscope.generator'))\n"
+        "assert not bad, bad\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+def _module_name(path: Path) -> str:
+    """``train/engine/stream.py`` -> ``lenscope.train.engine.stream`` (a package's ``__init__`` -> the package)."""
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(["lenscope", *parts])
+
+
+def test_the_tuple_engine_imports_without_torch() -> None:
+    """``lenscope.train.engine`` (plans, resampling, optics, covisibility, repair, buckets, the stream)
+    imports with torch made unimportable, and never imports the trainer's modules."""
+    modules = sorted(_module_name(p) for p in (ROOT / "train" / "engine").rglob("*.py"))
+    assert "lenscope.train.engine.stream" in modules and "lenscope.train.engine.resample.gpu" in modules
+    code = (
+        "import importlib, sys\n"
+        "sys.modules['torch'] = None  # any import of torch now raises ImportError\n"
+        f"for m in {modules!r}: importlib.import_module(m)\n"
+        "trainer = ('model', 'losses', 'trainer', 'batch', 'checkpoint', 'infer', 'metrics', 'schedule')\n"
+        "bad = sorted(m for m in sys.modules if m.startswith('lenscope.train.') and m.split('.')[2] in trainer)\n"
         "assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)

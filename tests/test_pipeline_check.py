@@ -52,8 +52,8 @@ def test_scene_is_complete_and_reproducible(scene: tuple[Path, Path]) -> None:
 def test_tuple_and_ten_training_steps(scene: tuple[Path, Path], tmp_path: Path) -> None:
     from lenscope.shards.reader import ShardReader
     from lenscope.train.config import TrainConfig
+    from lenscope.train.engine.tuples import TupleConfig, make_tuple
     from lenscope.train.trainer import Trainer
-    from lenscope.train.tuples import TupleConfig, make_tuple
 
     _, shard = scene
     reader = ShardReader(shard)
@@ -105,8 +105,8 @@ def test_detector_on_views_of_the_projects_own_renders(scene: tuple[Path, Path])
     from lenscope.colour import to_display_srgb
     from lenscope.shards.reader import ShardReader
     from lenscope.train.detector import detect_panorama
-    from lenscope.train.optics import auto_exposure_ev
-    from lenscope.train.resample import prepare_panorama, resample
+    from lenscope.train.engine.optics import auto_exposure_ev
+    from lenscope.train.engine.resample import prepare_panorama, resample
 
     _, shard = scene
     reader = ShardReader(shard)

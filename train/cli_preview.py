@@ -33,8 +33,8 @@ def run(args: argparse.Namespace) -> int:
     from lenscope.atomic import write_figure
     from lenscope.errors import UserError
     from lenscope.shards.dataset import resolve
-    from lenscope.train.rng import counter_rng
-    from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD, TupleConfig, make_tuple
+    from lenscope.train.engine.rng import counter_rng
+    from lenscope.train.engine.tuples import IMAGENET_MEAN, IMAGENET_STD, TupleConfig, make_tuple
 
     in_range("--k", args.k, 2, 8)
     in_range("--tuples", args.tuples, 1, 64)

@@ -4,7 +4,7 @@ Panels: camera-model share (with the fallback bar), FoV density per model, tuple
 aspect, roll and tilt, principal-point offset (log density where the tails matter).
 
 ``lenscope stats --optics-probe DATA [--tuples N]``: the mutual information between FoV and
-sharpness with the optics layer off and on (:mod:`lenscope.train.optics_probe`).
+sharpness with the optics layer off and on (:mod:`lenscope.train.engine.optics_probe`).
 """
 
 from __future__ import annotations
@@ -141,8 +141,8 @@ def run_probe(args: argparse.Namespace) -> int:
     """``--optics-probe DATA``: print (and with --out write) the probe's numbers."""
     from lenscope.atomic import write_json
     from lenscope.shards.dataset import resolve
-    from lenscope.train.optics_probe import probe
-    from lenscope.train.tuples import TupleConfig
+    from lenscope.train.engine.optics_probe import probe
+    from lenscope.train.engine.tuples import TupleConfig
 
     if args.log is not None or args.png is not None:
         raise UserError("--optics-probe: takes no LOG and no --png")
@@ -165,7 +165,7 @@ def run_probe(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lenscope.train.sampling_log import read_log
+    from lenscope.train.engine.sampling_log import read_log
 
     if args.optics_probe is not None:
         return run_probe(args)

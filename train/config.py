@@ -25,7 +25,7 @@ class ModelSection:
 
 @dataclass
 class DataSection:
-    source: str = "synthetic"  #: "synthetic" (ray-cast box rooms) or "shards" (lenscope.train.stream)
+    source: str = "synthetic"  #: "synthetic" (ray-cast box rooms) or "shards" (lenscope.train.engine.stream)
     shards: list = field(default_factory=list)  #: shards: shard files, dataset folders, manifests, globs or URLs
     split: str = "all"  #: shards: "all", "train", "val" or "test" (the dataset's splits.json, else computed)
     image_budget: int = 48  #: images per batch per rank: floor(image_budget / K) tuples of K views
@@ -164,7 +164,7 @@ class TrainConfig:
         if d.pool < 0:
             raise bad("data.pool", d.pool, "must be >= 0")
         if d.source == "shards":
-            from lenscope.train.stream import stream_config
+            from lenscope.train.engine.stream import stream_config
 
             stream_config(self, origin)  # refuses unknown or misplaced data.options keys
         if self.loss.ray not in ("vmf", "robust"):

@@ -26,8 +26,10 @@ import torch
 
 from lenscope.atomic import write_bytes, write_json
 from lenscope.errors import UserError
-from lenscope.train import buckets as bk
+from lenscope.train.batch import Batch
 from lenscope.train.detector import PanoDetection, detect_panorama
+from lenscope.train.engine import buckets as bk
+from lenscope.train.engine.tuples import IMAGENET_MEAN, IMAGENET_STD
 from lenscope.train.model import (
     LenscopeMapAnything,
     ModelConfig,
@@ -36,7 +38,6 @@ from lenscope.train.model import (
     model_config,
     quat_to_rotmat,
 )
-from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD
 
 log = logging.getLogger(__name__)
 
@@ -99,7 +100,7 @@ def native_aspect(img: np.ndarray, detection: PanoDetection) -> float:
 
 
 def choose_bucket(aspects, scale: float = 1.0) -> tuple[int, int]:
-    """The bucket (h, w) of the tuple engine's ten (``lenscope.train.buckets``, long side 518 px, or
+    """The bucket (h, w) of the tuple engine's ten (``lenscope.train.engine.buckets``, long side 518 px, or
     ``518 * scale`` rounded to a multiple of 14 for small CPU runs) whose log(w/h) is closest to the
     mean of the log aspects ``aspects``."""
     long_side = max(14, 14 * int(round(518 * scale / 14)))
@@ -107,8 +108,10 @@ def choose_bucket(aspects, scale: float = 1.0) -> tuple[int, int]:
     return min(bk.buckets(long_side), key=lambda b: abs(math.log(b[1] / b[0]) - mean))
 
 
-def prepare(images: list[np.ndarray], bucket: tuple[int, int] | None = None, bucket_scale: float = 1.0) -> dict:
-    """Detector, a_i, bucket and the normalised (1, N, 3, h, w) tensor of a tuple of display images."""
+def prepare(images: list[np.ndarray], bucket: tuple[int, int] | None = None, bucket_scale: float = 1.0) -> Batch:
+    """The network's input :class:`~lenscope.train.batch.Batch` of one tuple of display images: the
+    normalised (1, N, 3, h, w) images, a_i and the detector's panorama flags; no ground truth. Its
+    one ``meta`` record holds the detections, the bucket and the resized display images."""
     if not images:
         raise ValueError("images must hold at least one image")
     dets = [detect_panorama(im) for im in images]
@@ -116,10 +119,10 @@ def prepare(images: list[np.ndarray], bucket: tuple[int, int] | None = None, buc
     h, w = bucket or choose_bucket(aspects, scale=bucket_scale)
     resized = [cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA) for im in images]
     img = np.stack([(r - IMAGENET_MEAN) / IMAGENET_STD for r in resized]).transpose(0, 3, 1, 2)
-    return {"img": torch.from_numpy(np.ascontiguousarray(img)).float()[None],
-            "aspect": torch.tensor([aspects], dtype=torch.float32),
-            "is_pano": torch.tensor([[d.is_pano for d in dets]]),
-            "detections": dets, "bucket": (h, w), "rgb": np.stack(resized)}
+    return Batch(img=torch.from_numpy(np.ascontiguousarray(img)).float()[None],
+                 aspect=torch.tensor([aspects], dtype=torch.float32),
+                 is_pano=torch.tensor([[d.is_pano for d in dets]]),
+                 meta=[{"detections": dets, "bucket": (h, w), "rgb": np.stack(resized)}])
 
 
 def load_inference_model(checkpoint: str | Path, preset: str | None = None, device: str = "cpu") -> LenscopeMapAnything:
@@ -146,19 +149,20 @@ def load_inference_model(checkpoint: str | Path, preset: str | None = None, devi
 def reconstruct(model: torch.nn.Module, images: list[np.ndarray], bucket=None, bucket_scale: float = 1.0,
                 device: str = "cpu") -> dict:
     """One forward pass: metric points (N, h, w, 3) in view 0's frame, colours, validity, c2w (N, 4, 4)."""
-    inp = prepare(images, bucket, bucket_scale)
     dev = torch.device(device)
+    inp = prepare(images, bucket, bucket_scale).to(dev)
+    info = inp.meta[0]
     use_amp = dev.type == "cuda"
     with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=use_amp):
-        out = model(inp["img"].to(dev), inp["aspect"].to(dev), inp["is_pano"].to(dev))
+        out = model(inp.img, inp.aspect, inp.is_pano)
     scale = out["scale"][0].float()
     c2w = torch.eye(4).repeat(len(images), 1, 1)
     c2w[:, :3, :3] = quat_to_rotmat(out["quat"][0].float()).cpu()
     c2w[:, :3, 3] = (out["trans"][0].float() * scale).cpu()
     valid = (torch.sigmoid(out["mask_logit"][0].float()) > 0.5).cpu().numpy()
-    return {"points": out["metric_world_points"][0].float().cpu().numpy(), "rgb": inp["rgb"], "valid": valid,
+    return {"points": out["metric_world_points"][0].float().cpu().numpy(), "rgb": info["rgb"], "valid": valid,
             "conf": out["conf"][0].float().cpu().numpy(), "c2w": c2w.numpy(), "scale": float(scale),
-            "detections": inp["detections"], "aspect": inp["aspect"][0].tolist(), "bucket": inp["bucket"]}
+            "detections": info["detections"], "aspect": inp.aspect[0].tolist(), "bucket": info["bucket"]}
 
 
 def ply_bytes(points: np.ndarray, rgb: np.ndarray) -> bytes:

@@ -73,17 +73,6 @@ class LossConfig:
 # ----------------------------------------------------------------------------------------------------
 # Building blocks
 # ----------------------------------------------------------------------------------------------------
-def solid_angle_weights(rays: torch.Tensor, lo: float = 0.05, hi: float = 20.0) -> torch.Tensor:
-    """Eq. 2: ``|dr/du x dr/dv|`` of a ray field (..., H, W, 3) normalised to mean 1 over each view's
-    pixels, then clipped to ``[lo, hi]``. Central differences inside, one-sided at the borders."""
-    if rays.shape[-1] != 3 or rays.ndim < 3:
-        raise ValueError(f"rays must be (..., H, W, 3), got {tuple(rays.shape)}")
-    dv, du = torch.gradient(rays, dim=(-3, -2))
-    area = torch.linalg.vector_norm(torch.cross(du, dv, dim=-1), dim=-1)
-    area = area / area.mean(dim=(-2, -1), keepdim=True).clamp_min(1e-20)
-    return area.clamp(lo, hi)
-
-
 def barron(sq: torch.Tensor, alpha: float = 0.5, c: float = 0.05) -> torch.Tensor:
     """Barron's general robust penalty of residuals with squared norm ``sq``."""
     a2 = abs(alpha - 2.0)

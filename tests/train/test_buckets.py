@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lenscope.camera_models import Fisheye624, Pinhole
-from lenscope.train import buckets as bk
+from lenscope.train.engine import buckets as bk
 
 
 def test_ten_buckets_multiples_of_14_and_ratio_range():

@@ -6,8 +6,8 @@ import numpy as np
 
 from lenscope.camera_models import Equirectangular, Pinhole
 from lenscope.camera_models.rotations import look_at
-from lenscope.train import covis_online as co
-from lenscope.train.resample import prepare_panorama, resample
+from lenscope.train.engine import covis_online as co
+from lenscope.train.engine.resample import prepare_panorama, resample
 
 from tuple_scenes import render_panorama
 

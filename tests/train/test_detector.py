@@ -3,8 +3,8 @@ and squeezed), pinhole views and circular fisheyes with black corners."""
 
 import numpy as np
 
+from lenscope.train.box_rooms import BoxRoom, box_room_view, random_pose
 from lenscope.train.detector import detect_panorama, edge_guard, pole_ratio, seam_ratio
-from lenscope.train.trainer import BoxRoom, box_room_view, random_pose
 
 
 def _views(seed, n):

@@ -7,8 +7,8 @@ import pytest
 from lenscope.camera_models import camera_from_dict
 from lenscope.shards.reader import ShardReader
 from lenscope.shards.writer import write_shard
-from lenscope.train import tuples as tp
-from lenscope.train.resample import prepare_panorama, resample
+from lenscope.train.engine import tuples as tp
+from lenscope.train.engine.resample import prepare_panorama, resample
 
 from synthetic_scenes import make_scene_dir
 

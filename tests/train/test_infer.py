@@ -9,10 +9,10 @@ import pytest
 import trimesh
 
 from lenscope.cli import main
+from lenscope.train.box_rooms import BoxRoom, box_room_view, random_pose
 from lenscope.train.checkpoint import save_checkpoint
 from lenscope.train.infer import choose_bucket, read_poses
 from lenscope.train.model import build_model
-from lenscope.train.trainer import BoxRoom, box_room_view, random_pose
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 

@@ -5,9 +5,9 @@ import pytest
 
 from lenscope.camera_models.manifold import sample_camera
 from lenscope.camera_models.rotations import random_rotation
-from lenscope.train import _kernels
-from lenscope.train import optics as op
-from lenscope.train import resample as rs
+from lenscope.train.engine import _kernels
+from lenscope.train.engine import optics as op
+from lenscope.train.engine.resample import lattice
 
 pytestmark = pytest.mark.skipif(not _kernels.AVAILABLE, reason="numba is not installed")
 MODELS = ("pinhole", "opencv", "fisheye624", "eucm", "mei", "spherical_crop", "equirectangular")
@@ -33,7 +33,7 @@ def test_fused_exact_map_equals_the_numpy_chain(model):
         pix = rng.uniform(-1.5, 1.0, (4000, 2)) * [cam.width, cam.height] + [cam.width * 0.25, cam.height * 0.25]
         pix = np.concatenate([pix, cam.pixel_grid().reshape(-1, 2)])
         ue, ve, va, ra = _kernels.exact_map(cam, R, pix, 3072, 1536)
-        nu, nv, nva, nra = rs._exact_map_numpy(cam, R, pix, 3072, 1536)
+        nu, nv, nva, nra = lattice._exact_map_numpy(cam, R, pix, 3072, 1536)
         # validity equal except at the valid area's rim (Newton residuals at the tolerance)
         assert (va != nva).mean() < 1e-3, model
         both = va & nva
@@ -59,7 +59,7 @@ def test_fused_row_and_image_normalisation_are_bit_identical():
     x, y, z = r[..., 0], r[..., 1], r[..., 2]
     ref = r * (np.float32(1.0) / np.maximum(np.sqrt(x * x + y * y + z * z), np.float32(1e-12)))[..., None]
     np.testing.assert_array_equal(_kernels.normalise_rows(r.copy()), ref)
-    from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD
+    from lenscope.train.engine.tuples import IMAGENET_MEAN, IMAGENET_STD
     img = rng.random((30, 20, 3), dtype=np.float32)
     ref = np.ascontiguousarray(((img - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1))
     np.testing.assert_array_equal(_kernels.normalise_chw(img, IMAGENET_MEAN, IMAGENET_STD), ref)
@@ -69,7 +69,7 @@ def test_tuples_with_and_without_the_kernels_have_the_same_geometry(tmp_path, mo
     """Same seeds with the fused kernels and with the numpy reference: same plan, cameras and poses,
     rays within 1e-5, depth and masks equal up to 0.1 % of the pixels, the same optics parameters."""
     from lenscope.shards.reader import ShardReader
-    from lenscope.train.tuples import TupleConfig, make_tuple
+    from lenscope.train.engine.tuples import TupleConfig, make_tuple
 
     from tuple_scenes import make_shard
 
@@ -119,19 +119,19 @@ def test_fused_optics_tail_within_one_ulp_of_the_float32_chain():
 
 
 def _ray_grids(n=24, seed=0):
-    from lenscope.train.resample import fast_ray_grid
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(n):
         d = sample_camera(rng, long_side=int(rng.integers(40, 160)))
-        out.append(fast_ray_grid(d.camera))
+        _, valid, rays = lattice.view_maps(d.camera, np.eye(3), 2, 1, step=8, want_rays=True, want_maps=False)
+        out.append((rays, valid))
     r = rng.normal(size=(40, 50, 3)).astype(np.float32)
     out += [(r, rng.random((40, 50)) > 0.3), (r, np.zeros((40, 50), bool)), (r, np.ones((40, 50), bool))]
     return out
 
 
 def test_fused_solid_angle_weights_are_bit_identical(monkeypatch):
-    from lenscope.train import tuples as T
+    from lenscope.train.engine import tuples as T
     for r, v in _ray_grids():
         a = T.solid_angle_weights(r, v)
         monkeypatch.setattr(_kernels, "AVAILABLE", False)
@@ -142,7 +142,7 @@ def test_fused_solid_angle_weights_are_bit_identical(monkeypatch):
 
 
 def test_fused_bucket_rays_and_masking_are_bit_identical(monkeypatch):
-    from lenscope.train import buckets as bk
+    from lenscope.train.engine import buckets as bk
     for r, v in _ray_grids(12, seed=3):
         for hw in ((28, 42), (2 * r.shape[0], r.shape[1] + 14)):
             a = bk.resize_rays(r, *hw)

@@ -6,6 +6,15 @@ import pytest
 import torch
 
 from lenscope.train import losses as L
+from lenscope.train.engine.tuples import solid_angle_weights
+
+
+def engine_weights(rays: torch.Tensor) -> torch.Tensor:
+    """The tuple engine's Eq. 2 weights of (B, K, h, w, 3) rays (every ray valid), as a tensor."""
+    r = rays.numpy().astype("float32")
+    valid = r[..., 0] == r[..., 0]
+    out = [[solid_angle_weights(r[i, j], valid[i, j]) for j in range(r.shape[1])] for i in range(r.shape[0])]
+    return torch.tensor(__import__("numpy").array(out))
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 
@@ -32,19 +41,6 @@ def test_log_vec_by_hand():
     out = L.log_vec(torch.tensor([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]]))
     assert torch.allclose(out[0], torch.tensor([0.6, 0.8, 0.0]) * math.log(6.0))
     assert torch.equal(out[1], torch.zeros(3))
-
-
-def test_solid_angle_weights_follow_cos_latitude_on_a_panorama():
-    h, w = 16, 32
-    lat = math.pi * (0.5 - (torch.arange(h, dtype=torch.float64) + 0.5) / h)
-    lon = 2 * math.pi * ((torch.arange(w, dtype=torch.float64) + 0.5) / w - 0.5)
-    la, lo = torch.meshgrid(lat, lon, indexing="ij")
-    rays = torch.stack([la.cos() * lo.sin(), -la.sin(), la.cos() * lo.cos()], -1)
-    wts = L.solid_angle_weights(rays)
-    # interior rows: ratio of weights = ratio of cos(latitude)
-    for v1, v2 in ((3, 8), (5, 12), (1, 7)):
-        assert math.isclose(wts[v1, 5].item() / wts[v2, 9].item(), math.cos(lat[v1]) / math.cos(lat[v2]), rel_tol=1e-9)
-    assert wts.min() >= 0.05 and wts.max() <= 20.0
 
 
 def test_ray_term_by_hand():
@@ -123,7 +119,7 @@ def test_mask_term_by_hand():
 
 
 def _perfect(k=2, conf=2.0):
-    from lenscope.train.trainer import SyntheticStream
+    from lenscope.train.box_rooms import SyntheticStream
 
     b = SyntheticStream(seed=1, image_budget=2 * k, k_min=k, k_max=k, buckets=[(14, 28)]).batch(0)
     b["weights"] = torch.ones_like(b["weights"])
@@ -185,7 +181,7 @@ def test_the_stage_switches_of_the_objective():
     """[loss] solid_angle and ray: Stage 2 trains without Eqs. 2-3, Stage 3 with them."""
     pred, b = _perfect(2)
     pred["rays"] = torch.nn.functional.normalize(pred["rays"] + 0.05 * torch.randn_like(pred["rays"]), dim=-1)
-    b["weights"] = L.solid_angle_weights(b["rays"])
+    b["weights"] = engine_weights(b["rays"])
     _, full = L.reconstruction_loss(pred, b)
     _, uniform = L.reconstruction_loss(pred, b, L.LossConfig(solid_angle=False))
     ones = {**b, "weights": torch.ones_like(b["weights"])}
@@ -204,9 +200,9 @@ def test_the_stage_switches_of_the_objective():
 def test_a_per_view_shape_batch_gives_the_one_bucket_loss_when_shapes_agree():
     import numpy as np
 
+    from lenscope.train.box_rooms import box_room_batch
     from lenscope.train.losses import DENSE_KEYS, PRED_DENSE_KEYS, LossConfig, reconstruction_loss
     from lenscope.train.model import build_model
-    from lenscope.train.trainer import box_room_batch
 
     batch = box_room_batch(np.random.default_rng(1), 2, 3, (28, 42))
     pred = build_model("tiny", 0)(batch["img"], batch["aspect"], batch["is_pano"])

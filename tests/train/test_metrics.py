@@ -106,7 +106,7 @@ def _rot(axis, deg):
 
 def _box_pointmaps(h=24, w=48, views=2, seed=3):
     """Exact panorama pointmaps (V, h, w, 3) of a ray-cast box room in view 0's frame, metres."""
-    from lenscope.train.trainer import BoxRoom, box_room_view, random_pose
+    from lenscope.train.box_rooms import BoxRoom, box_room_view, random_pose
 
     rng = np.random.default_rng(seed)
     room = BoxRoom.random(rng)

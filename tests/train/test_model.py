@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from lenscope.train.box_rooms import SyntheticStream
 from lenscope.train.model import (
     LenscopeMapAnything,
     build_model,
@@ -16,7 +17,6 @@ from lenscope.train.model import (
     model_config,
     plan_load,
 )
-from lenscope.train.trainer import SyntheticStream
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 

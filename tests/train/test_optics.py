@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from lenscope.camera_models import Pinhole
-from lenscope.train import optics as op
+from lenscope.train.engine import optics as op
 
 
 def test_srgb_matches_colour_science():

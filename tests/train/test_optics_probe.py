@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from lenscope.train.optics_probe import equal_frequency_bins, mutual_information_bits, probe, sharpness
+from lenscope.train.engine.optics_probe import equal_frequency_bins, mutual_information_bits, probe, sharpness
 
 from tuple_scenes import make_shard
 
@@ -44,7 +44,7 @@ def test_the_mutual_information_estimator():
 def test_the_probe_on_a_real_shard(tmp_path, capsys):
     from lenscope.cli import main
     from lenscope.shards.dataset import resolve
-    from lenscope.train.tuples import TupleConfig
+    from lenscope.train.engine.tuples import TupleConfig
 
     shard = make_shard(tmp_path, n_scenes=1, n_poses=5, width=256)
     cfg = TupleConfig(long_side=56, check_long_side=48, check_level=0)

@@ -13,6 +13,7 @@ import pytest
 
 from lenscope.errors import UserError
 from lenscope.train import realdata
+from lenscope.train.box_rooms import BoxRoom, box_room_view, random_pose
 from lenscope.train.realdata import (
     RealView,
     global_xyz_residual,
@@ -22,7 +23,6 @@ from lenscope.train.realdata import (
     room_tuples,
     tuple_ground_truth,
 )
-from lenscope.train.trainer import BoxRoom, box_room_view, random_pose
 
 H, W = 32, 64
 ROOMS = ("office_1", "conferenceRoom_1")

@@ -6,9 +6,9 @@ import numpy as np
 
 from lenscope.camera_models.manifold import CameraDraw, ManifoldConfig, _build_checked, _draw, camera_rotation
 from lenscope.camera_models.rotations import look_at
-from lenscope.train import repair as rp
-from lenscope.train.covis_online import CheckView, covisibility_matrix, is_connected
-from lenscope.train.resample import prepare_panorama, resample
+from lenscope.train.engine import repair as rp
+from lenscope.train.engine.covis_online import CheckView, covisibility_matrix, is_connected
+from lenscope.train.engine.resample import prepare_panorama, resample
 
 from tuple_scenes import render_panorama
 

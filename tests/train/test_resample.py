@@ -7,9 +7,21 @@ import torch
 from lenscope.camera_models import EUCM, Equirectangular, Fisheye624, OpenCV, Pinhole, SphericalCrop
 from lenscope.camera_models.manifold import sample_camera
 from lenscope.camera_models.rotations import look_at, roll_tilt_matrix
-from lenscope.train import resample as rs
+from lenscope.train.engine import resample as rs
 
 from tuple_scenes import cast, render_panorama
+
+
+def equirect_maps(camera, R, pano_width, pano_height, **kw):
+    """``(map_u, map_v, valid)``: ``view_maps`` (no rays) split into (h, w) float32 maps."""
+    muv, va, _ = rs.view_maps(camera, R, pano_width, pano_height, **kw)
+    return np.ascontiguousarray(muv[..., 0]), np.ascontiguousarray(muv[..., 1]), va
+
+
+def fast_ray_grid(camera, step=8, tol_ray=None):
+    """``camera.ray_grid()`` through the coarse-lattice path: ``(rays (h, w, 3) float32, valid)``."""
+    _, valid, rays = rs.view_maps(camera, np.eye(3), 2, 1, step=step, tol_ray=tol_ray, want_rays=True, want_maps=False)
+    return rays, valid
 
 
 def _cameras():
@@ -27,8 +39,8 @@ def _cameras():
 def test_coarse_maps_match_exact(cam):
     W, H = 1024, 512
     R = roll_tilt_matrix(7.0, 9.0, -90.0)
-    mu, mv, va = rs.equirect_maps(cam, R, W, H, step=8, tol_px=0.05)
-    eu, ev, eva = rs.equirect_maps(cam, R, W, H, exact=True)
+    mu, mv, va = equirect_maps(cam, R, W, H, step=8, tol_px=0.05)
+    eu, ev, eva = equirect_maps(cam, R, W, H, exact=True)
     np.testing.assert_array_equal(va, eva)
     du = np.abs(mu - eu)
     du = np.minimum(du, W - du)
@@ -41,8 +53,8 @@ def test_coarse_maps_with_random_manifold_draws():
     for _ in range(6):
         d = sample_camera(rng, long_side=96)
         R = look_at(rng.normal(size=3))
-        mu, mv, va = rs.equirect_maps(d.camera, R, 768, 384, step=8, tol_px=0.1)
-        eu, ev, eva = rs.equirect_maps(d.camera, R, 768, 384, exact=True)
+        mu, mv, va = equirect_maps(d.camera, R, 768, 384, step=8, tol_px=0.1)
+        eu, ev, eva = equirect_maps(d.camera, R, 768, 384, exact=True)
         assert (va != eva).mean() < 1e-3
         du = np.minimum(np.abs(mu - eu), 768 - np.abs(mu - eu))
         assert np.hypot(du, mv - ev)[va & eva].max() <= 0.11
@@ -50,12 +62,12 @@ def test_coarse_maps_with_random_manifold_draws():
 
 def test_fast_ray_grid_matches_camera():
     for cam in _cameras():
-        rays, valid = rs.fast_ray_grid(cam, step=8, tol_ray=1e-4)
+        rays, valid = fast_ray_grid(cam, step=8, tol_ray=1e-4)
         ref, rvalid = cam.ray_grid()
         np.testing.assert_array_equal(valid, rvalid)
         assert np.abs(rays[valid] - ref[valid]).max() < 2e-4
         # default tolerance: a twentieth of the pixel pitch (checked against a tenth)
-        rays, valid = rs.fast_ray_grid(cam, step=8)
+        rays, valid = fast_ray_grid(cam, step=8)
         pitch = np.median(np.linalg.norm(np.diff(ref, axis=1), axis=-1)[rvalid[:, 1:] & rvalid[:, :-1]])
         assert np.linalg.norm(rays[valid] - ref[valid], axis=-1).max() < 0.1 * pitch
 
@@ -158,7 +170,7 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="W = 2H"):
         rs.prepare_panorama(np.zeros((8, 8, 3), np.float32))
     with pytest.raises(ValueError, match="R must be"):
-        rs.equirect_maps(Pinhole.from_fov(60.0, 8, 8), np.eye(4), 16, 8)
+        equirect_maps(Pinhole.from_fov(60.0, 8, 8), np.eye(4), 16, 8)
 
 
 def test_torch_path_matches_numpy():

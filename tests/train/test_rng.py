@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from lenscope.train.rng import child_rng, counter_key, counter_rng
+from lenscope.train.engine.rng import child_rng, counter_key, counter_rng
 
 
 def test_same_arguments_same_numbers():
@@ -46,7 +46,7 @@ def test_child_rng_is_deterministic_and_named():
 
 
 def test_independent_of_hash_seed_and_process():
-    code = "from lenscope.train.rng import counter_rng; print(counter_rng('fp', 7, 2, 'tuple', 9).integers(0, 2**62))"
+    code = "from lenscope.train.engine.rng import counter_rng; print(counter_rng('fp', 7, 2, 'tuple', 9).integers(0, 2**62))"
     outs = []
     for hs in ("0", "12345"):
         env = dict(os.environ, PYTHONHASHSEED=hs)

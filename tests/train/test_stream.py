@@ -4,9 +4,15 @@ import numpy as np
 import pytest
 import torch
 
-from lenscope.train.sampling_log import read_log
-from lenscope.train.stream import K_TARGET, StreamConfig, StreamLoader, TupleStream, batch_digest, k_probabilities
-from lenscope.train.tuples import TupleConfig
+from lenscope.train.engine.sampling_log import read_log
+from lenscope.train.engine.stream import (
+    K_TARGET,
+    StreamConfig,
+    StreamLoader,
+    TupleStream,
+    k_probabilities,
+)
+from lenscope.train.engine.tuples import TupleConfig
 
 from http_range import serve
 from tuple_scenes import make_shard
@@ -48,7 +54,7 @@ def test_batch_contract(shard):
 def _run(loader, n=None):
     out = []
     for b in loader:
-        out.append(batch_digest(b))
+        out.append(b.digest())
         if n is not None and len(out) == n:
             break
     return out
@@ -99,7 +105,7 @@ def test_ranks_split_the_batches(shard):
     assert len(list(r0)) == len(list(r1)) == 2  # the same number of batches on every rank
     assert {tuple(x) for x in i0}.isdisjoint({tuple(x) for x in i1})
     assert [x[1] for x in i0] == [0, 2] and [x[1] for x in i1] == [1, 3]
-    assert batch_digest(single.make_batch(0, 1)) == batch_digest(next(iter(r1)))
+    assert single.make_batch(0, 1).digest() == next(iter(r1)).digest()
 
 
 def test_state_dict_checks_dataset_and_seed(shard, tmp_path):
@@ -163,7 +169,7 @@ def test_worker_pools_start_and_stop_many_times_without_a_deadlock(shard):
     for i in range(20):
         cv2.resize(img, (700, 700), interpolation=cv2.INTER_CUBIC)  # OpenCV's pool busy before each start
         torch.ones(256, 256) @ torch.ones(256, 256)
-        digest = batch_digest(next(iter(loader)))  # start the pool, take one batch, drop the pool
+        digest = next(iter(loader)).digest()  # start the pool, take one batch, drop the pool
         first = first or digest
         assert digest == first, i
         loader.load_state_dict({**loader.state_dict(), "cursor": 0})
@@ -184,9 +190,9 @@ def test_k_range_and_buckets_apply_to_the_shard_stream(shard):
 
 
 def test_per_view_buckets_follow_a_fixed_pattern_and_train(shard):
+    from lenscope.train.engine.stream import view_buckets
     from lenscope.train.losses import reconstruction_loss
     from lenscope.train.model import build_model
-    from lenscope.train.stream import view_buckets
 
     buckets = ((28, 56), (42, 42), (56, 28), (42, 56))
     assert view_buckets(list(buckets), 3, 3) == [(42, 56), (28, 56), (42, 42)]
@@ -205,7 +211,7 @@ def test_per_view_buckets_follow_a_fixed_pattern_and_train(shard):
     assert b["cam_t"].shape == (2, K, 3) and b["aspect"].shape == (2, K)
     for m in b["meta"]:
         assert m["record"]["bucket"] == [list(x) for x in shapes]
-    assert batch_digest(b) == batch_digest(TupleStream([shard], cfg).make_batch(1, 0))  # a pure function
+    assert b.digest() == TupleStream([shard], cfg).make_batch(1, 0).digest()  # a pure function
     model = build_model("tiny", 0)
     loss, _ = reconstruction_loss(model(b["img"], b["aspect"], b["is_pano"]), b)
     loss.backward()

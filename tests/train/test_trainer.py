@@ -9,11 +9,12 @@ import torch
 
 from lenscope.cli import main
 from lenscope.errors import UserError
+from lenscope.train.box_rooms import SyntheticStream
 from lenscope.train.config import TrainConfig, load_config
+from lenscope.train.engine.sampling_log import read_log
 from lenscope.train.model import build_model
-from lenscope.train.sampling_log import read_log
 from lenscope.train.schedule import lr_factor
-from lenscope.train.trainer import SyntheticStream, Trainer, param_groups
+from lenscope.train.trainer import Trainer, param_groups
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/train/conftest.py
 

@@ -7,7 +7,7 @@ import pytest
 
 from lenscope.camera_models.rotations import quaternion_to_matrix
 from lenscope.shards.reader import ShardReader
-from lenscope.train import tuples as tp
+from lenscope.train.engine import tuples as tp
 
 from tuple_scenes import make_shard
 

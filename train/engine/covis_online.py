@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from lenscope.train.resample import rotate_rows
+from lenscope.train.engine.resample import rotate_rows
 
 ANGLE_DEG = 3.6
 ABS_TOL = 0.10

@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from lenscope.camera_models.manifold import CameraDraw, ManifoldConfig, repair_step
-from lenscope.train.covis_online import EDGE, CheckView, components, covisibility_matrix
+from lenscope.train.engine.covis_online import EDGE, CheckView, components, covisibility_matrix
 
 FRACTIONS = (0.5, 0.8, 1.0)
 

@@ -23,17 +23,19 @@ this rank's batches of the epoch already consumed (kept up to date by :class:`St
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Any, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Iterator, Sequence
 
 import numpy as np
 
-from lenscope.train import buckets as bk
-from lenscope.train.rng import counter_rng
-from lenscope.train.tuples import PanoramaCache, TupleConfig, make_tuple
+from lenscope.train.engine import buckets as bk
+from lenscope.train.engine.rng import counter_rng
+from lenscope.train.engine.tuples import PanoramaCache, TupleConfig, make_tuple
+
+if TYPE_CHECKING:  # the batches need torch; the engine itself does not
+    from lenscope.train.batch import Batch
 
 K_VALUES = (2, 3, 4, 5, 6, 7, 8)
 K_TARGET = (0.08, 0.12, 0.15, 0.18, 0.18, 0.15, 0.14)
@@ -198,9 +200,9 @@ class TupleStream(_Base):
         """The epoch's permutation of the scene list."""
         return counter_rng(self.fingerprint, self.config.seed, epoch, "scenes").permutation(len(self.scenes))
 
-    def make_batch(self, epoch: int, g: int, order: np.ndarray | None = None) -> dict:
+    def make_batch(self, epoch: int, g: int, order: np.ndarray | None = None) -> Batch:
         """Global batch ``g`` of ``epoch`` (a pure function of fingerprint, seed, epoch and g)."""
-        import torch
+        from lenscope.train.batch import Batch
 
         cfg = self.config
         if self._cache is None:
@@ -223,7 +225,7 @@ class TupleStream(_Base):
             tuples.append(views)
             metas.append({"scene": scene, "poses": rec["poses"], "mode": rec["mode"],
                           "views": [v["camera"] for v in views], "index": [epoch, g, j], "record": rec})
-        return collate(tuples, metas, torch)
+        return Batch.from_views(tuples, metas, [m["record"]["scale"] for m in metas])
 
     def _local_positions(self) -> list[int]:
         positions = list(range(self.cursor, self.config.steps_per_epoch))
@@ -237,12 +239,12 @@ class TupleStream(_Base):
             positions = positions[info.id::info.num_workers]
         return positions
 
-    def __iter__(self) -> Iterator[dict]:
+    def __iter__(self) -> Iterator[Batch]:
         epoch = self.epoch
         order = self.scene_order(epoch)
         for local in self._local_positions():
             batch = self.make_batch(epoch, local * self.world_size + self.rank, order)
-            for m in batch["meta"]:
+            for m in batch.meta:
                 m["position"] = local
             yield batch
 
@@ -253,55 +255,8 @@ def view_buckets(buckets: list[tuple[int, int]], first: int, K: int) -> list[tup
     return [tuple(buckets[(first + i) % len(buckets)]) for i in range(K)]
 
 
-#: per-view arrays of the batch (lists of K per-view tensors when the views' shapes differ)
-DENSE_KEYS = ("img", "rays", "depth", "mask", "weights")
-
-
-def collate(tuples: list[list[dict]], metas: list[dict], torch: Any) -> dict:
-    """Stack B tuples of K views into the batch dict of CPU tensors (docs/tuples.md, Output contract):
-    (B, K, ...) when every view has one bucket; with per-view buckets the dense keys (img, rays,
-    depth, mask, weights) are lists of K tensors (B, ...) of view i's shape."""
-    per_view = len({t[i]["depth"].shape for t in tuples for i in range(len(t))}) > 1
-
-    def stack(key, dtype=None):
-        if per_view and key in DENSE_KEYS:
-            return [torch.from_numpy(np.stack([t[i][key] for t in tuples]).astype(dtype, copy=False))
-                    for i in range(len(tuples[0]))]  # every dense key has its dtype
-        a = np.stack([np.stack([v[key] for v in t]) for t in tuples])
-        return torch.from_numpy(a if dtype is None else a.astype(dtype))
-
-    return {
-        "img": stack("img", np.float32),
-        "aspect": torch.tensor([[v["aspect"] for v in t] for t in tuples], dtype=torch.float32),
-        "is_pano": torch.tensor([[v["is_pano"] for v in t] for t in tuples], dtype=torch.bool),
-        "rays": stack("rays", np.float32),
-        "depth": stack("depth", np.float32),
-        "mask": stack("mask", np.bool_),
-        "weights": stack("weights", np.float32),
-        "cam_R": stack("cam_R", np.float32),
-        "cam_quat": stack("cam_quat", np.float32),
-        "cam_t": stack("cam_t", np.float32),
-        "scale": torch.tensor([m["record"]["scale"] for m in metas], dtype=torch.float32),
-        "meta": metas,
-    }
-
-
-def batch_digest(batch: dict) -> str:
-    """sha256 of every tensor of a batch (key order fixed) and of its meta indices."""
-    h = hashlib.sha256()
-    for k in ("img", "aspect", "is_pano", "rays", "depth", "mask", "weights", "cam_R", "cam_quat", "cam_t", "scale"):
-        for t in (batch[k] if isinstance(batch[k], list) else [batch[k]]):
-            t = t.contiguous()
-            h.update(k.encode())
-            h.update(str(tuple(t.shape)).encode())
-            h.update(t.numpy().tobytes())
-    for m in batch["meta"]:
-        h.update(repr((m["scene"], m["poses"], m["mode"], m["index"])).encode())
-    return h.hexdigest()
-
-
 #: modules imported once by the forkserver, so that each worker forks with them already loaded
-WORKER_PRELOAD = ("lenscope.train.stream",)
+WORKER_PRELOAD = ("lenscope.train.engine.stream",)
 
 
 def worker_context():
@@ -349,7 +304,7 @@ class StreamLoader:
         self.prefetch_factor = prefetch_factor
         self.log = None
         if log_path is not None:
-            from lenscope.train.sampling_log import SamplingLog
+            from lenscope.train.engine.sampling_log import SamplingLog
 
             self.log = SamplingLog(log_path)
 
@@ -362,7 +317,7 @@ class StreamLoader:
     def __len__(self) -> int:
         return self.stream.config.steps_per_epoch - self.stream.cursor
 
-    def __iter__(self) -> Iterator[dict]:
+    def __iter__(self) -> Iterator[Batch]:
         from torch.utils.data import DataLoader
 
         kw: dict = {"batch_size": None, "num_workers": self.num_workers}
@@ -372,9 +327,9 @@ class StreamLoader:
             kw["multiprocessing_context"] = worker_context()
         loader = DataLoader(self.stream, **kw)
         for batch in loader:
-            self.stream.cursor = int(batch["meta"][0]["position"]) + 1
+            self.stream.cursor = int(batch.meta[0]["position"]) + 1
             if self.log is not None:
-                self.log.write([m["record"] for m in batch["meta"]])
+                self.log.write([m["record"] for m in batch.meta])
             yield batch
         if self.stream.cursor >= self.stream.config.steps_per_epoch:
             self.stream.set_epoch(self.stream.epoch + 1)

@@ -33,11 +33,11 @@ from lenscope.camera_models.manifold import (
     with_resolution,
 )
 from lenscope.camera_models.rotations import look_at, matrix_to_quaternion
-from lenscope.train import _kernels
-from lenscope.train import buckets as bk
-from lenscope.train.covis_online import CheckView
-from lenscope.train.optics import OpticsConfig, apply_optics
-from lenscope.train.plan import (
+from lenscope.train.engine import _kernels
+from lenscope.train.engine import buckets as bk
+from lenscope.train.engine.covis_online import CheckView
+from lenscope.train.engine.optics import OpticsConfig, apply_optics
+from lenscope.train.engine.plan import (
     TAU_FALLBACK,
     Plan,
     aim,
@@ -46,8 +46,8 @@ from lenscope.train.plan import (
     pick_surface_point,
     plan_tuple,
 )
-from lenscope.train.repair import repair
-from lenscope.train.resample import Panorama, prepare_panorama, resample
+from lenscope.train.engine.repair import repair
+from lenscope.train.engine.resample import Panorama, prepare_panorama, resample
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
@@ -442,25 +442,13 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
         out["camera"] = draws[i].camera
         natives.append(out)
     R0, t0 = rots[0], poses[plan.poses[0]][:3, 3]
-    views, pts_sum, pts_n = [], 0.0, 0
+    views, rel = [], []
     for i, k in enumerate(plan.poses):
         v = finalise_view(natives[i], shapes[i], rng, config)
-        Rr, tr = relative_pose(R0, t0, rots[i], poses[k][:3, 3])
-        v["cam_R"] = Rr.astype(np.float32)
-        q = np.asarray(matrix_to_quaternion(Rr), dtype=np.float64)
-        v["cam_quat"] = (q if q[0] >= 0 else -q).astype(np.float32)
-        v["cam_t"] = tr.astype(np.float32)
-        m = v["mask"]
-        # |R d r + t| = sqrt(d^2 + 2 d <r, R^T t> + |t|^2) for unit r: no per-pixel 3-vectors
-        d = v["depth"]
-        a = (Rr.T @ tr).astype(np.float32)
-        r = v["rays"]
-        q = r[..., 0] * a[0] + r[..., 1] * a[1] + r[..., 2] * a[2]
-        n2 = d * (d + np.float32(2.0) * q) + np.float32(tr @ tr)
-        pts_sum += float(np.sqrt(np.maximum(n2[m], np.float32(0.0))).sum(dtype=np.float64))
-        pts_n += int(np.count_nonzero(m))
+        rel.append(relative_pose(R0, t0, rots[i], poses[k][:3, 3]))
+        v.update(view_pose(*rel[-1]))
         views.append(v)
-    scale = pts_sum / pts_n if pts_n else 1.0
+    scale = tuple_scale(views, rel)
     record = {
         "scene": scene, "poses": [int(k) for k in plan.poses], "mode": plan.mode, "K": K,
         "tau": plan.tau, "converge": bool(plan.converge) if plan.mode == "aimed" else None,
@@ -470,6 +458,32 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
         "views": [_view_record(draws[i], res["repair"][i], views[i], sources[i]) for i in range(K)],
     }
     return views, record
+
+
+def view_pose(R: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
+    """A view's pose in the tuple's frame (camera-to-world rotation ``R`` (3, 3), translation ``t`` (3,),
+    metres): ``cam_R``, ``cam_quat`` (w, x, y, z with w >= 0) and ``cam_t``, float32."""
+    q = np.asarray(matrix_to_quaternion(R), dtype=np.float64)
+    return {"cam_R": R.astype(np.float32), "cam_quat": (q if q[0] >= 0 else -q).astype(np.float32),
+            "cam_t": t.astype(np.float32)}
+
+
+def tuple_scale(views: list[dict], poses: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """The tuple's metric scale: the mean distance to the origin (the first view's centre) of every
+    valid world point ``R d r + t`` of its views (``poses``: float64 ``(R, t)`` of each view in the
+    tuple's frame), metres; 1 when no pixel is valid."""
+    pts_sum, pts_n = 0.0, 0
+    for v, (R, t) in zip(views, poses):
+        m = v["mask"]
+        # |R d r + t| = sqrt(d^2 + 2 d <r, R^T t> + |t|^2) for unit r: no per-pixel 3-vectors
+        d = v["depth"]
+        a = (R.T @ t).astype(np.float32)
+        r = v["rays"]
+        q = r[..., 0] * a[0] + r[..., 1] * a[1] + r[..., 2] * a[2]
+        n2 = d * (d + np.float32(2.0) * q) + np.float32(t @ t)
+        pts_sum += float(np.sqrt(np.maximum(n2[m], np.float32(0.0))).sum(dtype=np.float64))
+        pts_n += int(np.count_nonzero(m))
+    return pts_sum / pts_n if pts_n else 1.0
 
 
 def _direct_tuple(reader: Any, scene: str, walk: list[int], poses: np.ndarray, rng: np.random.Generator,

@@ -33,7 +33,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from lenscope.train import _kernels
+from lenscope.train.engine import _kernels
 
 #: (w, h) of the ten buckets at long side 518 (multiples of 14).
 BUCKETS_518: tuple[tuple[int, int], ...] = (

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from lenscope.train.tuples import IMAGENET_MEAN, IMAGENET_STD, TupleConfig, make_tuple
+from lenscope.train.engine.tuples import IMAGENET_MEAN, IMAGENET_STD, TupleConfig, make_tuple
 
 
 def sharpness(img: np.ndarray, mask: np.ndarray | None = None) -> float:
@@ -77,7 +77,7 @@ class ProbeResult:
 
 
 def _views(data, n_tuples: int, seed: int, config: TupleConfig, k: int, bucket) -> tuple[list, list]:
-    from lenscope.train.rng import counter_rng
+    from lenscope.train.engine.rng import counter_rng
 
     fovs, sharp = [], []
     for t in range(n_tuples):

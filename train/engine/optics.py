@@ -33,7 +33,7 @@ from scipy.special import ndtri
 
 from lenscope.colour import LUMA_709, to_display_srgb
 from lenscope.colour import srgb_oetf as srgb_encode
-from lenscope.train import _kernels
+from lenscope.train.engine import _kernels
 
 #: Rec.709 luminance weights of scene-linear RGB, float32.
 LUMA = LUMA_709.astype(np.float32)

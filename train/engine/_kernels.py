@@ -2,7 +2,7 @@
 
 - :func:`exact_map`: pixel -> camera ray (every camera model's ``unproject``, the Newton inverses
   included) -> rotation into the panorama frame -> equirect pixel, in one pass per point, the same
-  arithmetic as :func:`lenscope.train.resample._exact_map` (tests/train/test_kernels.py compares
+  arithmetic as :func:`lenscope.train.engine.resample.lattice._exact_map` (tests/train/test_kernels.py compares
   them model by model);
 - :func:`optics_tail`: white balance and exposure gains, Poisson-Gaussian noise from a normal
   quantile table indexed by 16-bit random draws, clip and the float32 sRGB curve, in one pass.
@@ -375,7 +375,7 @@ def normalise_chw(rgb: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndar
 
 
 def exact_map(camera, R: np.ndarray, pix: np.ndarray, W: int, H: int):
-    """The fused twin of ``resample._exact_map``: ``(ue, ve, valid, cam_rays)`` (float64, bool,
+    """The fused twin of ``resample.lattice._exact_map``: ``(ue, ve, valid, cam_rays)`` (float64, bool,
     float64 (N, 3) with (0, 0, 1) where invalid) at pixel coordinates ``pix`` (..., 2); None when
     numba is missing or the camera's model is not one of the kernel's."""
     if not AVAILABLE:

@@ -1,0 +1,133 @@
+"""The batch contract: one typed batch of ``B`` tuples of ``K`` views (docs/tuples.md, "Batches").
+
+Every batch the trainer sees is a :class:`Batch` built by one producer, :meth:`Batch.from_views`,
+from per-view records in the tuple engine's contract (``lenscope.train.engine.tuples.finalise_view``
+and ``view_pose``): the shard stream and the synthetic box rooms both go through it, so both carry
+the same fields, dtypes and solid-angle weights. The losses, the trainer and inference read it.
+
+Frames and units: rays are unit vectors in each view's OpenCV camera frame; depth is radial (along
+the ray), metres, 0 where the mask is clear; poses are camera-to-world in the frame of the tuple's
+first view (quaternions w, x, y, z with w >= 0); ``scale`` is the tuple's mean distance of valid
+world points to the first view's centre, metres.
+
+One bucket per batch gives (B, K, ...) tensors. With per-view buckets (Stage 2) the dense fields
+(``img, rays, depth, mask, weights``) are lists of K tensors (B, ...), view ``i`` at its own shape.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+import torch
+from jaxtyping import Bool, Float
+from torch import Tensor
+
+#: the per-pixel fields (lists of K per-view tensors when the views' shapes differ)
+DENSE = ("img", "rays", "depth", "mask", "weights")
+#: the fields with a ground truth (absent at inference)
+TARGETS = ("rays", "depth", "mask", "weights", "cam_R", "cam_quat", "cam_t", "scale")
+_DTYPES = {"img": np.float32, "rays": np.float32, "depth": np.float32, "mask": np.bool_, "weights": np.float32,
+           "cam_R": np.float32, "cam_quat": np.float32, "cam_t": np.float32}
+
+
+@dataclass
+class Batch:
+    """``B`` tuples of ``K`` views: network inputs, ground truth and what the sampling log needs."""
+
+    img: Float[Tensor, "B K 3 h w"] | list[Float[Tensor, "B 3 hi wi"]]  #: display sRGB, ImageNet-normalised
+    aspect: Float[Tensor, "B K"]  #: a_i = log(W_i / H_i) of the native view (log 2 for a full panorama)
+    is_pano: Bool[Tensor, "B K"]  #: the view is a full panorama (the dense head's wrap)
+    rays: Float[Tensor, "B K h w 3"] | list | None = None  #: unit rays, camera frame
+    depth: Float[Tensor, "B K h w"] | list | None = None  #: radial depth, metres, 0 where invalid
+    mask: Bool[Tensor, "B K h w"] | list | None = None  #: valid ground truth
+    weights: Float[Tensor, "B K h w"] | list | None = None  #: Eq. 2 solid-angle weights (mean 1, clipped)
+    cam_R: Float[Tensor, "B K 3 3"] | None = None  #: camera-to-world rotation in the first view's frame
+    cam_quat: Float[Tensor, "B K 4"] | None = None  #: the same rotation, (w, x, y, z), w >= 0
+    cam_t: Float[Tensor, "B K 3"] | None = None  #: camera centre in the first view's frame, metres
+    scale: Float[Tensor, "B"] | None = None  #: metric scale of each tuple, metres  # noqa: F821
+    meta: list[dict] = field(default_factory=list)  #: per tuple: scene, poses, mode, views, index, record
+
+    # ------------------------------------------------------------------ the one producer
+    @classmethod
+    def from_views(cls, tuples: list[list[dict]], metas: list[dict], scales: list[float]) -> "Batch":
+        """Stack ``B`` tuples of ``K`` per-view records (``img`` (3, h, w), ``aspect``, ``is_pano``,
+        ``rays`` (h, w, 3), ``depth``, ``mask``, ``weights`` (h, w), ``cam_R``, ``cam_quat``, ``cam_t``)
+        with each tuple's ``scales`` (metres) and ``metas``; per-view lists when the shapes differ."""
+        if not tuples or len(tuples) != len(metas) or len(tuples) != len(scales):
+            raise ValueError(f"from_views: need matching tuples, metas and scales, got {len(tuples)}, "
+                             f"{len(metas)}, {len(scales)}")
+        k = len(tuples[0])
+        if any(len(t) != k for t in tuples):
+            raise ValueError(f"from_views: every tuple needs {k} views, got {[len(t) for t in tuples]}")
+        per_view = len({t[i]["depth"].shape for t in tuples for i in range(k)}) > 1
+
+        def stack(key: str):
+            dtype = _DTYPES[key]
+            if per_view and key in DENSE:
+                return [torch.from_numpy(np.stack([t[i][key] for t in tuples]).astype(dtype, copy=False))
+                        for i in range(k)]
+            return torch.from_numpy(np.stack([np.stack([v[key] for v in t]) for t in tuples]).astype(dtype, copy=False))
+
+        return cls(
+            img=stack("img"),
+            aspect=torch.tensor([[v["aspect"] for v in t] for t in tuples], dtype=torch.float32),
+            is_pano=torch.tensor([[v["is_pano"] for v in t] for t in tuples], dtype=torch.bool),
+            rays=stack("rays"), depth=stack("depth"), mask=stack("mask"), weights=stack("weights"),
+            cam_R=stack("cam_R"), cam_quat=stack("cam_quat"), cam_t=stack("cam_t"),
+            scale=torch.tensor(scales, dtype=torch.float32), meta=list(metas))
+
+    # ------------------------------------------------------------------ access
+    @property
+    def k(self) -> int:
+        """Views per tuple."""
+        return int(self.aspect.shape[1])
+
+    @property
+    def per_view(self) -> bool:
+        """Whether the dense fields are per-view lists (each view its own bucket)."""
+        return isinstance(self.img, list)
+
+    def __getitem__(self, key: str) -> Any:
+        """Mapping-style access to a field (``batch["depth"]``), for scripts and tests."""
+        if key not in self.keys():
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __setitem__(self, key: str, value: Any) -> None:
+        """Mapping-style replacement of a field (``batch["weights"] = ...``)."""
+        if key not in self.keys():
+            raise KeyError(key)
+        setattr(self, key, value)
+
+    def keys(self) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(self))
+
+    def to(self, device: torch.device | str) -> "Batch":
+        """The batch with every tensor (and per-view list of tensors) on ``device``."""
+        def move(v: Any) -> Any:
+            if torch.is_tensor(v):
+                return v.to(device, non_blocking=True)
+            if isinstance(v, list) and v and torch.is_tensor(v[0]):
+                return [t.to(device, non_blocking=True) for t in v]
+            return v
+
+        return replace(self, **{f.name: move(getattr(self, f.name)) for f in fields(self) if f.name != "meta"})
+
+    def digest(self) -> str:
+        """sha256 of every tensor (field order fixed) and of the tuples' meta indices."""
+        h = hashlib.sha256()
+        for name in ("img", "aspect", "is_pano", *TARGETS):
+            value = getattr(self, name)
+            for t in (value if isinstance(value, list) else [value]):
+                if t is None:
+                    continue
+                t = t.contiguous()
+                h.update(name.encode())
+                h.update(str(tuple(t.shape)).encode())
+                h.update(t.cpu().numpy().tobytes())
+        for m in self.meta:
+            h.update(repr((m["scene"], m["poses"], m["mode"], m["index"])).encode())
+        return h.hexdigest()
