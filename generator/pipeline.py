@@ -505,37 +505,45 @@ def _render_panoramas(scene: Scene, todo: list[int], keys: dict[int, str], progr
     """The Cycles panoramas of poses ``todo`` in one Blender process, a receipt per finished pose."""
     c2w = scene.c2w()
     names = [sf.pose_name(k) for k in todo]
-    receipted: set[int] = set()
-    last = [time.perf_counter()]
 
-    def finish(i: int, seconds: float) -> None:
+    def receipt(i: int, seconds: float) -> None:
         k = todo[i]
-        if k in receipted:
-            return
-        rel = f"{sf.pose_dir(k)}/{sf.RGB}"
-        scene.receipts.write(f"render-{sf.pose_name(k)}", keys[k], [rel], seconds)
-        receipted.add(k)
+        scene.receipts.write(f"render-{sf.pose_name(k)}", keys[k], [f"{sf.pose_dir(k)}/{sf.RGB}"], seconds)
         if progress is not None:
             progress(1)
         if on_pose is not None:
             on_pose(k)
 
-    def on_line(line: str) -> None:
-        if line.startswith("progress "):
-            done = int(line.split()[1].split("/")[0])
-            now = time.perf_counter()
-            for i in range(len(receipted), min(done, len(todo))):
-                finish(i, now - last[0])
-            last[0] = now
-
     result = scene.dir / sf.WORK / f"render-{names[0]}-{names[-1]}.result.json"
     job = {"kind": "render", "blend": str(scene.dir / sf.BLEND), "poses": c2w[todo].tolist(),
            "names": names, "out_dir": str(scene.dir / sf.RENDERS), "settings": scene.job.settings.to_dict(),
            "result": str(result)}
-    run_worker(job, scene.dir, f"render-{names[0]}-{names[-1]}", on_line)
-    for i in range(len(todo)):
-        finish(i, 0.0)
+    _run_with_receipts(scene, job, f"render-{names[0]}-{names[-1]}", len(todo), receipt)
     _record_renderer(scene, result)
+
+
+def _run_with_receipts(scene: Scene, job: dict, name: str, n: int, receipt: Callable[[int, float], None]) -> None:
+    """Run a Blender job of ``n`` units, calling ``receipt(i, seconds)`` once per unit as soon as the
+    worker's ``progress i/n`` line says it is finished (a killed job keeps the units it completed)."""
+    done: set[int] = set()
+    last = [time.perf_counter()]
+
+    def finish(i: int, seconds: float) -> None:
+        if i not in done:
+            receipt(i, seconds)
+            done.add(i)
+
+    def on_line(line: str) -> None:
+        if line.startswith("progress "):
+            count = int(line.split()[1].split("/")[0])
+            now = time.perf_counter()
+            for i in range(len(done), min(count, n)):
+                finish(i, now - last[0])
+            last[0] = now
+
+    run_worker(job, scene.dir, name, on_line)
+    for i in range(n):
+        finish(i, 0.0)
 
 
 def _record_renderer(scene: Scene, result: Path) -> None:
@@ -549,32 +557,16 @@ def _render_views(scene: Scene, views: list[dict], keys: dict[str, str]) -> None
     """The Cycles direct views ``views`` in one Blender process, a receipt per finished view."""
     from lenscope.generator.views import view_dir
 
-    receipted: set[int] = set()
-    last = [time.perf_counter()]
-
-    def finish(i: int, seconds: float) -> None:
-        if i in receipted:
-            return
+    def receipt(i: int, seconds: float) -> None:
         v = views[i]
         scene.receipts.write(f"render-{view_step(v)}", keys[view_step(v)], [f"{view_dir(v)}/{sf.RGB}"], seconds)
-        receipted.add(i)
-
-    def on_line(line: str) -> None:
-        if line.startswith("progress "):
-            done = int(line.split()[1].split("/")[0])
-            now = time.perf_counter()
-            for i in range(len(receipted), min(done, len(views))):
-                finish(i, now - last[0])
-            last[0] = now
 
     first, final = view_step(views[0]), view_step(views[-1])
     result = scene.dir / sf.WORK / f"views-{first}-{final}.result.json"
     job = {"kind": "views", "blend": str(scene.dir / sf.BLEND), "out_dir": str(scene.dir),
            "views": [{"dir": view_dir(v), "camera": v["camera"], "c2w": v["c2w"]} for v in views],
            "settings": scene.job.settings.to_dict(), "result": str(result)}
-    run_worker(job, scene.dir, f"views-{first}-{final}", on_line)
-    for i in range(len(views)):
-        finish(i, 0.0)
+    _run_with_receipts(scene, job, f"views-{first}-{final}", len(views), receipt)
     _record_renderer(scene, result)
 
 

@@ -402,25 +402,8 @@ class ShardReader:
         if any(p < 0 or p >= k_count for p in poses):
             raise ValueError(f"poses: indices must be in [0, {k_count}), got {poses}")
         analytic = meta["rays"]["analytic"]
-        have: dict[tuple, np.ndarray] = {}
-        want: list[tuple] = []
-        for m in modalities:
-            if m == "rays" and analytic:
-                continue
-            for p in poses:
-                key = (scene, m, p, level)
-                if key in have or key in want:
-                    continue
-                hit = self.cache.get((self.url, *key))
-                if hit is None:
-                    want.append(key)
-                else:
-                    have[key] = hit
-        if want:
-            values = self._fetch([self._entry(*k) for k in want])
-            for k, v in zip(want, values):
-                self.cache.put((self.url, *k), v)
-                have[k] = v
+        have = self._cached([(scene, m, p, level) for m in modalities if not (m == "rays" and analytic)
+                             for p in poses], lambda key: self._entry(*key))
         out: dict[str, np.ndarray] = {}
         for m in modalities:
             if m == "rays" and analytic:
@@ -460,6 +443,23 @@ class ShardReader:
             self.cache.put(key, arr)
         return arr.copy()
 
+    def _cached(self, keys: list[tuple], entry_of) -> dict[tuple, np.ndarray]:
+        """The decoded members named by ``keys`` (each once): from the cache, else fetched (verified)
+        through their index entries ``entry_of(key)`` in one batch and cached."""
+        have: dict[tuple, np.ndarray] = {}
+        want: list[tuple] = []
+        for key in dict.fromkeys(keys):
+            hit = self.cache.get((self.url, *key))
+            if hit is None:
+                want.append(key)
+            else:
+                have[key] = hit
+        if want:
+            for k, v in zip(want, self._fetch([entry_of(k) for k in want])):
+                self.cache.put((self.url, *k), v)
+                have[k] = v
+        return have
+
     def _analytic_view_rays(self, scene: str, view: dict) -> np.ndarray:
         key = (self.url, scene, "view-rays-analytic", view["index"])
         arr = self.cache.get(key)
@@ -489,26 +489,9 @@ class ShardReader:
         indices = [int(i) for i in indices]
         if any(i < 0 or i >= len(views) for i in indices):
             raise ValueError(f"indices: view indices must be in [0, {len(views)}), got {indices}")
-        have: dict[tuple, np.ndarray] = {}
-        want: list[tuple] = []
-        for m in modalities:
-            for i in indices:
-                v = views[i]
-                if m == "rays" and v["rays_analytic"]:
-                    continue
-                key = (scene, "view", m, i)
-                if key in have or key in want:
-                    continue
-                hit = self.cache.get((self.url, *key))
-                if hit is None:
-                    want.append(key)
-                else:
-                    have[key] = hit
-        if want:
-            values = self._fetch([self._entry(scene, m, views[i]["pose"], 0, views[i]["name"]) for _, _, m, i in want])
-            for k, v in zip(want, values):
-                self.cache.put((self.url, *k), v)
-                have[k] = v
+        have = self._cached([(scene, "view", m, i) for m in modalities for i in indices
+                             if not (m == "rays" and views[i]["rays_analytic"])],
+                            lambda key: self._entry(scene, key[2], views[key[3]]["pose"], 0, views[key[3]]["name"]))
         out: dict[str, list[np.ndarray]] = {}
         for m in modalities:
             arrays = []

@@ -246,12 +246,7 @@ def render_views(blend_path: str | os.PathLike, views: Sequence[dict], out_dir: 
         t0 = time.perf_counter()
         configure_view_camera(scene, v["camera"])
         rgb, z = render_current(scene, np.asarray(v["c2w"], dtype=np.float64), depth=cycles_depth)
-        vdir = out_dir / v["dir"]
-        vdir.mkdir(parents=True, exist_ok=True)
-        write_rgb_exr(vdir / "rgb.exr", rgb)
-        if cycles_depth:
-            write_exr(vdir / "cycles_depth.exr", {"Z": np.ascontiguousarray(z, dtype=np.float32)})
-        paths.append(vdir / "rgb.exr")
+        paths.append(write_render(out_dir / v["dir"], rgb, z))
         seconds.append(round(time.perf_counter() - t0, 4))
         if progress is not None:
             progress(i + 1, len(views))
@@ -264,6 +259,15 @@ def write_rgb_exr(path: str | os.PathLike, rgb: np.ndarray) -> None:
     """Write scene-linear RGB (H, W, 3) as a half-float EXR (R, G, B), clipped to the half range."""
     h = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=HALF_MAX), 0.0, HALF_MAX).astype(np.float16)
     write_exr(path, {"R": h[..., 0], "G": h[..., 1], "B": h[..., 2]})
+
+
+def write_render(folder: Path, rgb: np.ndarray, z: np.ndarray | None) -> Path:
+    """``folder/rgb.exr`` (and ``folder/cycles_depth.exr`` when ``z`` is given), atomically; the RGB's path."""
+    folder.mkdir(parents=True, exist_ok=True)
+    write_rgb_exr(folder / "rgb.exr", rgb)
+    if z is not None:
+        write_exr(folder / "cycles_depth.exr", {"Z": np.ascontiguousarray(z, dtype=np.float32)})
+    return folder / "rgb.exr"
 
 
 def render_panoramas(blend_path: str | os.PathLike, poses: np.ndarray, out_dir: str | os.PathLike,
@@ -290,12 +294,7 @@ def render_panoramas(blend_path: str | os.PathLike, poses: np.ndarray, out_dir: 
     for i, (c2w, name) in enumerate(zip(poses, names)):
         t0 = time.perf_counter()
         rgb, z = render_equirect(scene, c2w, depth=cycles_depth)
-        pose_dir = out_dir / name
-        pose_dir.mkdir(parents=True, exist_ok=True)
-        write_rgb_exr(pose_dir / "rgb.exr", rgb)
-        if cycles_depth:
-            write_exr(pose_dir / "cycles_depth.exr", {"Z": np.ascontiguousarray(z, dtype=np.float32)})
-        paths.append(pose_dir / "rgb.exr")
+        paths.append(write_render(out_dir / name, rgb, z))
         seconds.append(round(time.perf_counter() - t0, 4))
         if progress is not None:
             progress(i + 1, n)
