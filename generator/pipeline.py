@@ -290,6 +290,8 @@ class Scene:
             from lenscope.generator.views import load_views
 
             path = self.dir / sf.VIEWS
+            if not path.is_file():
+                raise UserError(f"{path}: missing: a first-generation scene needs its views step first")
             self._cache["views"] = load_views(json.loads(path.read_text()), path)
         return self._cache["views"]
 

@@ -121,3 +121,10 @@ def test_every_output_is_a_name_of_the_scene_folder_layout(built):
     expected = top | {f"{sf.pose_dir(i)}/{n}" for i in range(k) for n in per}
     expected |= {f"{sf.view_dir(v['pose'], v['name'])}/{n}" for v in views for n in per | {sf.CAMERA}}
     assert set(load_manifest(j.scene_dir)["outputs"]) == expected
+
+
+def test_a_pack_step_without_its_views_is_a_clear_error(tmp_path):
+    j = job(tmp_path)
+    run_scene(j, ["spec", "mesh", "poses"], show=False)
+    with pytest.raises(UserError, match="views.json: missing"):
+        run_scene(j, ["groundtruth"], show=False)
