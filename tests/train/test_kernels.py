@@ -156,3 +156,73 @@ def test_fused_bucket_rays_and_masking_are_bit_identical(monkeypatch):
         d = r[..., 0].copy()
         d[~v] = 0.0
         np.testing.assert_array_equal(_kernels.zero_outside(r[..., 0].copy(), v), d)
+
+
+def _check_views(n=6, seed=0):
+    """Check views (96 px, 2x supersampled depth) of manifold cameras from two poses of a box room."""
+    from lenscope.train.engine.covis_online import CheckView
+    from lenscope.train.engine.resample import prepare_panorama, resample
+
+    from tuple_scenes import render_panorama
+
+    rng = np.random.default_rng(seed)
+    poses = []
+    for centre in ([0.0, 0.0, 1.4], [0.5, 0.3, 1.3]):
+        c2w = np.eye(4)
+        c2w[:3, 3] = centre
+        poses.append((c2w, prepare_panorama(*render_panorama(c2w, 256))))
+    views = []
+    for k in range(n):
+        c2w, pano = poses[k % 2]
+        cam = sample_camera(rng, long_side=96).camera
+        R = random_rotation(rng) if k % 3 else np.eye(3)
+        out = resample(pano, cam, c2w[:3, :3].T @ R, supersample=2, with_rays=True, depth_mode="supersample")
+        views.append(CheckView(cam, out["rays"], out["depth"], out["mask"], R, c2w[:3, 3].copy()))
+    return views
+
+
+def test_fused_covisibility_equals_the_numpy_path(monkeypatch):
+    from lenscope.train.engine import covis_online as co
+
+    views = _check_views()
+    got = {}
+    for fused in (True, False):
+        monkeypatch.setattr(_kernels, "AVAILABLE", fused)
+        got[fused] = [co.directional_covisibility(a, b) for a in views for b in views]
+    assert got[True] == got[False]
+    assert any(0.0 < c < 1.0 for c in got[True])
+
+
+def test_fused_ca_and_vignetting_are_bit_identical():
+    rng = np.random.default_rng(3)
+    for H, W in ((392, 518), (37, 61), (518, 294)):
+        rgb = rng.uniform(0.0, 2.0, (H, W, 3)).astype(np.float32)
+        rgb[rng.uniform(size=(H, W)) < 0.01] = np.nan
+        rays = rng.normal(size=(H, W, 3))
+        rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
+        for dtype in (np.float32, np.float64):
+            for ca, s in ((0.003, 0.4), (0.001, 0.0)):
+                red, blue = op._ca_planes(rgb, ca)
+                ref = op.vignetting(op.lateral_ca(rgb, ca), rays.astype(dtype), s)
+                out = _kernels.ca_vignette(rgb, red, blue, rays.astype(dtype), s)
+                assert out.tobytes() == ref.tobytes()
+                x = rgb.copy()  # in place
+                assert _kernels.ca_vignette(x, red, blue, rays.astype(dtype), s, out=x).tobytes() == ref.tobytes()
+
+
+def test_apply_optics_with_the_fused_ca_and_vignetting_is_unchanged(monkeypatch):
+    """apply_optics with the fused CA merge + vignetting against the same call with the numpy merge
+    and vignetting in its place: the same bytes and record; the input is not written."""
+    rng = np.random.default_rng(4)
+    rgb = rng.uniform(0.0, 2.0, (60, 80, 3)).astype(np.float32)
+    rays = rng.normal(size=(60, 80, 3)).astype(np.float32)
+    rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
+    mask = rng.uniform(size=(60, 80)) < 0.9
+    keep = rgb.copy()
+    fused = [op.apply_optics(rgb, rays, mask, np.random.default_rng(s), is_pano=s == 3) for s in range(6)]
+    assert rgb.tobytes() == keep.tobytes()
+    monkeypatch.setattr(_kernels, "ca_vignette", lambda x, red, blue, rays, s, out=None:
+                        op.vignetting(np.stack([red, x[..., 1], blue], -1), rays, s))
+    for s, (a, ra) in enumerate(fused):
+        b, rb = op.apply_optics(rgb, rays, mask, np.random.default_rng(s), is_pano=s == 3)
+        assert ra == rb and a.tobytes() == b.tobytes()

@@ -559,3 +559,146 @@ def zero_outside(x: np.ndarray, valid: np.ndarray) -> np.ndarray:
     else:
         x[~valid] = 0
     return x
+
+
+if AVAILABLE:
+    @_jit
+    def _covis_points_kernel(rays, depth, mask, Ri, ti, Rj, tj, Y, ny):
+        """The valid pixels of view i (row-major, as ``rays[mask]``) in view j's frame:
+        ``Y = R_j^T ((R_i (d r) + t_i) - t_j)`` and ``|Y|`` (float64; ``covis_online``'s arithmetic,
+        ``rotate_rows``'s operation order). Returns the number of points."""
+        h, w = mask.shape
+        k = 0
+        for a in range(h):
+            for b in range(w):
+                if not mask[a, b]:
+                    continue
+                d = np.float64(depth[a, b])
+                p0 = np.float64(rays[a, b, 0]) * d
+                p1 = np.float64(rays[a, b, 1]) * d
+                p2 = np.float64(rays[a, b, 2]) * d
+                x0 = (Ri[0, 0] * p0 + Ri[0, 1] * p1 + Ri[0, 2] * p2) + ti[0]
+                x1 = (Ri[1, 0] * p0 + Ri[1, 1] * p1 + Ri[1, 2] * p2) + ti[1]
+                x2 = (Ri[2, 0] * p0 + Ri[2, 1] * p1 + Ri[2, 2] * p2) + ti[2]
+                x0 = x0 - tj[0]
+                x1 = x1 - tj[1]
+                x2 = x2 - tj[2]
+                y0 = Rj[0, 0] * x0 + Rj[1, 0] * x1 + Rj[2, 0] * x2
+                y1 = Rj[0, 1] * x0 + Rj[1, 1] * x1 + Rj[2, 1] * x2
+                y2 = Rj[0, 2] * x0 + Rj[1, 2] * x1 + Rj[2, 2] * x2
+                Y[k, 0] = y0
+                Y[k, 1] = y1
+                Y[k, 2] = y2
+                ny[k] = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+                k += 1
+        return k
+
+    @_jit
+    def _dot3_einsum(r, v, u, y0, y1, y2):
+        """``np.einsum("ij,ij->i")`` of one ray (as float64) with (y0, y1, y2): numpy's SIMD
+        sum of the three products, (p0 + p2) + p1."""
+        return (np.float64(r[v, u, 0]) * y0 + np.float64(r[v, u, 2]) * y2) + np.float64(r[v, u, 1]) * y1
+
+    @_jit
+    def _covis_count_kernel(Y, ny, pix, okp, rays, mask, depth, gate, abs_tol, rel_tol):
+        """How many points ``Y`` (projected by view j's camera to ``pix``, ``okp``) pass the test of
+        ``covis_online.directional_covisibility``: the nearest valid ray of j within the gate (the
+        projection's rounded pixel, else the best of its 3x3 neighbourhood, first maximum in row order)
+        and the depth agreement. The same float64 arithmetic as the numpy path."""
+        h, w = mask.shape
+        n = Y.shape[0]
+        count = 0
+        for k in range(n):
+            nk = ny[k]
+            if not (okp[k] and nk > 1e-9):
+                continue
+            pu, pv = pix[k, 0], pix[k, 1]
+            if not (math.isfinite(pu) and math.isfinite(pv) and abs(pu) < 1e7 and abs(pv) < 1e7):
+                continue
+            qu = min(max(np.int64(np.rint(pu)), 0), w - 1)
+            qv = min(max(np.int64(np.rint(pv)), 0), h - 1)
+            s = max(nk, 1e-12)
+            y0, y1, y2 = Y[k, 0] / s, Y[k, 1] / s, Y[k, 2] / s
+            bu, bv = qu, qv
+            best = _dot3_einsum(rays, qv, qu, y0, y1, y2) if mask[qv, qu] else -2.0
+            if best < gate:
+                for dv in range(-1, 2):
+                    cv = min(max(qv + dv, 0), h - 1)
+                    for du in range(-1, 2):
+                        cu = min(max(qu + du, 0), w - 1)
+                        c = _dot3_einsum(rays, cv, cu, y0, y1, y2) if mask[cv, cu] else -2.0
+                        if c > best:
+                            best, bu, bv = c, cu, cv
+            if not best >= gate:
+                continue
+            dq = np.float64(depth[bv, bu])
+            if abs(nk - dq) <= abs_tol + rel_tol * dq:
+                count += 1
+        return count
+
+
+def covis_points(rays: np.ndarray, depth: np.ndarray, mask: np.ndarray, Ri: np.ndarray, ti: np.ndarray,
+                 Rj: np.ndarray, tj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(Y, |Y|)``: the valid pixels of view i (``rays``, ``depth``, ``mask``; pose ``Ri, ti``) in the
+    frame of view j (pose ``Rj, tj``), float64 (n, 3) and (n,), bit-identical to ``covis_online``'s numpy."""
+    m = np.ascontiguousarray(mask, dtype=np.bool_)
+    n = int(np.count_nonzero(m))
+    Y, ny = np.empty((n, 3)), np.empty(n)
+    f64 = np.float64
+    _covis_points_kernel(np.ascontiguousarray(rays), np.ascontiguousarray(depth), m,
+                         np.ascontiguousarray(Ri, dtype=f64), np.ascontiguousarray(ti, dtype=f64),
+                         np.ascontiguousarray(Rj, dtype=f64), np.ascontiguousarray(tj, dtype=f64), Y, ny)
+    return Y, ny
+
+
+def covis_count(Y: np.ndarray, ny: np.ndarray, pix: np.ndarray, ok: np.ndarray, rays: np.ndarray, mask: np.ndarray,
+                depth: np.ndarray, gate: float, abs_tol: float, rel_tol: float) -> int:
+    """The number of points of ``Y`` covisible in view j (``rays``, ``mask``, ``depth``); see the kernel."""
+    return int(_covis_count_kernel(Y, ny, np.ascontiguousarray(pix, dtype=np.float64),
+                                   np.ascontiguousarray(ok, dtype=np.bool_).reshape(-1),
+                                   np.ascontiguousarray(rays), np.ascontiguousarray(mask, dtype=np.bool_),
+                                   np.ascontiguousarray(depth), float(gate), float(abs_tol),
+                                   float(rel_tol)))
+
+
+if AVAILABLE:
+    @_jit
+    def _ca_vignette_kernel(x, red, blue, rz, strength, one_minus, lo, hi, gain, out):
+        """out (H, W, 3) float32 = (red, x's green, blue) times the cos^4 vignetting gain of ``rz`` (the
+        rays' z) when ``gain``: ``optics.lateral_ca``'s merge and ``optics.vignetting``'s float32
+        arithmetic (clip to [lo, hi], c^2, (c^2 s) c^2 + (1 - s)) in one pass; ``out`` may be ``x``."""
+        h, w = rz.shape
+        for i in range(h):
+            for j in range(w):
+                r, g, b = red[i, j], x[i, j, 1], blue[i, j]
+                if gain:
+                    c = rz[i, j]
+                    if c < lo:
+                        c = lo
+                    if c > hi:
+                        c = hi
+                    c = c * c
+                    f = c * strength
+                    f = f * c
+                    f = f + one_minus
+                    r, g, b = r * f, g * f, b * f
+                out[i, j, 0] = r
+                out[i, j, 1] = g
+                out[i, j, 2] = b
+
+
+def ca_vignette(x: np.ndarray, red: np.ndarray, blue: np.ndarray, rays: np.ndarray, strength: float,
+                out: np.ndarray | None = None) -> np.ndarray:
+    """``optics.vignetting(merge(red, x[..., 1], blue), rays, strength)`` in one pass (bit-identical);
+    ``strength <= 0``: the merge alone. ``out`` (a float32 (H, W, 3) C array, may be ``x``) or a new array."""
+    if out is None:
+        out = np.empty(x.shape, dtype=np.float32)
+    f32 = np.float32
+    rz = rays[..., 2]
+    if rz.dtype != f32:  # float32 first, as optics.vignetting
+        rz = rz.astype(f32)
+    _ca_vignette_kernel(x, np.ascontiguousarray(red, dtype=f32), np.ascontiguousarray(blue, dtype=f32),
+                        rz, f32(strength), f32(1.0 - strength), f32(math.cos(math.radians(80.0))), f32(1.0),
+                        bool(strength > 0), out)
+    return out
+
