@@ -43,13 +43,19 @@ def test_fused_exact_map_equals_the_numpy_chain(model):
         np.testing.assert_array_equal(ra[~va], np.broadcast_to([0.0, 0.0, 1.0], ra[~va].shape))
 
 
-def test_fused_optics_tail_equals_the_numpy_steps():
-    rng = np.random.default_rng(3)
-    x = (rng.random((37, 29, 3)) ** 2 * 2).astype(np.float32)
-    gains = np.array([1.2, 0.9, 1.4], np.float32)
-    draws = op.noise_draws(np.random.default_rng(4), x.size)
+def _optics_tail_pair(shape, scale, gains, seed):
+    """The fused optics tail and the step-by-step float32 numpy chain on one random image."""
+    rng = np.random.default_rng(seed)
+    x = (rng.random(shape) ** 2 * scale).astype(np.float32)
+    gains = np.array(gains, np.float32)
+    draws = op.noise_draws(np.random.default_rng(seed + 1), x.size)
     ref = op.srgb_encode(op.add_noise(x * gains, 1e-3, 1e-5, draws))
     got = _kernels.optics_tail(x.copy(), gains, 1e-3, 1e-5, draws, op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)
+    return got, ref
+
+
+def test_fused_optics_tail_equals_the_numpy_steps():
+    got, ref = _optics_tail_pair((37, 29, 3), 2.0, [1.2, 0.9, 1.4], 3)
     np.testing.assert_allclose(got, ref, atol=2e-7, rtol=0)
 
 
@@ -106,12 +112,7 @@ def test_srgb_pow_is_correctly_rounded_on_every_float32_of_the_power_branch():
 
 
 def test_fused_optics_tail_within_one_ulp_of_the_float32_chain():
-    rng = np.random.default_rng(5)
-    x = (rng.random((300, 200, 3)) ** 2 * 1.3).astype(np.float32)
-    gains = np.array([1.1, 1.0, 0.8], np.float32)
-    draws = op.noise_draws(np.random.default_rng(6), x.size)
-    ref = op.srgb_encode(op.add_noise(x * gains, 1e-3, 1e-5, draws))
-    got = _kernels.optics_tail(x.copy(), gains, 1e-3, 1e-5, draws, op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)
+    got, ref = _optics_tail_pair((300, 200, 3), 1.3, [1.1, 1.0, 0.8], 5)
     # the power is correctly rounded here, numpy's / libm's float32 power within 1 ulp of it: the
     # sRGB values differ by at most 2 ulps (1.055 p - 0.055), on a small share of the values
     assert np.abs(got - ref).max() <= 2 * np.spacing(np.float32(1.0))
