@@ -7,6 +7,7 @@ from lenscope.camera_models.manifold import sample_camera
 from lenscope.camera_models.rotations import random_rotation
 from lenscope.train.engine import _kernels
 from lenscope.train.engine import optics as op
+from lenscope.train.engine.resample import fused as fused_kernels
 from lenscope.train.engine.resample import lattice
 
 pytestmark = pytest.mark.skipif(not _kernels.AVAILABLE, reason="numba is not installed")
@@ -32,7 +33,7 @@ def test_fused_exact_map_equals_the_numpy_chain(model):
         R = random_rotation(rng)
         pix = rng.uniform(-1.5, 1.0, (4000, 2)) * [cam.width, cam.height] + [cam.width * 0.25, cam.height * 0.25]
         pix = np.concatenate([pix, cam.pixel_grid().reshape(-1, 2)])
-        ue, ve, va, ra = _kernels.exact_map(cam, R, pix, 3072, 1536)
+        ue, ve, va, ra = fused_kernels.exact_map(cam, R, pix, 3072, 1536)
         nu, nv, nva, nra = lattice._exact_map_numpy(cam, R, pix, 3072, 1536)
         # validity equal except at the valid area's rim (Newton residuals at the tolerance)
         assert (va != nva).mean() < 1e-3, model
@@ -73,7 +74,8 @@ def test_fused_row_and_image_normalisation_are_bit_identical():
 
 def test_tuples_with_and_without_the_kernels_have_the_same_geometry(tmp_path, monkeypatch):
     """Same seeds with the fused kernels and with the numpy reference: same plan, cameras and poses,
-    rays within 1e-5, depth and masks equal up to 0.1 % of the pixels, the same optics parameters."""
+    rays within the lattice's ray tolerance, depth and masks equal up to 0.1 % of the pixels, the same optics parameters
+    (the metered exposure within 1e-3 EV)."""
     from lenscope.shards.reader import ShardReader
     from lenscope.train.engine.tuples import TupleConfig, make_tuple
 
@@ -90,11 +92,16 @@ def test_tuples_with_and_without_the_kernels_have_the_same_geometry(tmp_path, mo
         assert ra["poses"] == rb["poses"] and ra["mode"] == rb["mode"]
         for a, b, xa, xb in zip(va, vb, ra["views"], rb["views"]):
             assert xa["model"] == xb["model"] and xa["fov_deg"] == xb["fov_deg"]
-            assert {k: v for k, v in xa["optics"].items() if k != "wb_gains"} == \
-                   {k: v for k, v in xb["optics"].items() if k != "wb_gains"}
+            # the exposure is metered on RGB whose lookups differ by the maps' rounding (float64 in the kernel)
+            assert {k: v for k, v in xa["optics"].items() if k not in ("wb_gains", "ev")} == \
+                   {k: v for k, v in xb["optics"].items() if k not in ("wb_gains", "ev")}
+            assert abs(xa["optics"]["ev"] - xb["optics"]["ev"]) < 1e-3
             np.testing.assert_array_equal(a["cam_R"], b["cam_R"])
             np.testing.assert_array_equal(a["cam_t"], b["cam_t"])
-            assert np.abs(a["rays"] - b["rays"]).max() < 1e-5
+            # rays: the same where both interpolate; the view kernel is exact in every cell it
+            # refines, where the reference interpolates within its ray tolerance (0.05 px of angle)
+            dr = np.abs(a["rays"] - b["rays"]).max(-1)
+            assert np.mean(dr < 1e-5) > 0.9 and dr.max() < 1e-3
             assert (a["mask"] != b["mask"]).mean() <= 1e-3
             both = a["mask"] & b["mask"]
             assert (a["depth"][both] != b["depth"][both]).mean() <= 1e-3

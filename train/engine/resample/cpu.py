@@ -8,7 +8,8 @@ import cv2
 import numpy as np
 
 from lenscope.train.engine import _kernels
-from lenscope.train.engine.resample.lattice import supersampled_maps, view_maps
+from lenscope.train.engine.resample import fused
+from lenscope.train.engine.resample.lattice import REFINE_SAFETY, supersampled_maps, view_maps
 from lenscope.train.engine.resample.panorama import Panorama
 
 
@@ -58,6 +59,10 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     tol1 = 0.1 if (supersample == 1 and pano.rgb is not None) else 0.25
     tol2 = 0.1 if pano.rgb is not None else 0.25
     muv2 = valid2 = None
+    if need2 and not exact:
+        out = _fused_resample(pano, camera, R, step, tol1, tol2, with_rays, depth_mode == "supersample")
+        if out is not None:
+            return out
     if need2:
         muv1, valid, rays, muv2, valid2 = supersampled_maps(camera, R, W, H, step=step, tol1_px=tol1, tol2_px=tol2,
                                                             want_rays=with_rays, map_offset=1.0, exact=exact)
@@ -88,3 +93,31 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
             _kernels.zero_outside(depth, valid)
     mask = depth > 0 if depth is not None else None
     return {"rgb": rgb, "depth": depth, "mask": mask, "valid": valid, "rays": rays}
+
+
+def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1: float, tol2: float,
+                    with_rays: bool, depth_ss: bool) -> dict | None:
+    """:func:`resample` at ``supersample=2`` in one fused pass (``fused.fused_view``) from the same
+    lattice and tolerances as :func:`supersampled_maps`; None where that kernel does not apply
+    (no numba, a model it does not know, an odd step, a view too small for a lattice)."""
+    w, h = int(camera.width), int(camera.height)
+    if not _kernels.AVAILABLE or step % 2 or (-(-w // step) + 2) * (-(-h // step) + 2) * 4 >= w * h \
+            or fused.camera_params(camera) is None:
+        return None
+    R = np.asarray(R, dtype=np.float64)
+    nodes_u, nodes_v, node_rays, m1, m2 = fused.lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,
+                                                              with_rays, refine_safety=REFINE_SAFETY)
+    out = fused.fused_view(camera, R, pano.width, pano.height, step, nodes_u, nodes_v, node_rays, m1, m2,
+                           pano.rgb is not None, pano.depth, depth_ss)
+    if out is None:
+        return None
+    valid, rgb = out["valid"], None
+    if pano.rgb is not None:
+        # every tap of a valid sample lies inside the padded panorama; invalid samples (all four under
+        # an invalid pixel) point outside it and read 0, so the box mean is 0 there with no masking pass
+        big = cv2.remap(pano.rgb, out["map_xy"], out["map_frac"], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                        borderValue=0)
+        rgb = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
+    depth = out["depth"]
+    return {"rgb": rgb, "depth": depth, "mask": depth > 0 if depth is not None else None,
+            "valid": valid, "rays": out["rays"] if with_rays else None}

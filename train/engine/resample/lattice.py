@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 
 from lenscope.train.engine import _kernels
+from lenscope.train.engine.resample import fused as fused_kernels
 from lenscope.train.engine.resample.panorama import rays_to_equirect, rotate_rows
 
 #: refine a 2x cell from exact 1x samples when its predicted error is below this share of the tolerance
@@ -19,9 +20,9 @@ REFINE_SAFETY = 0.5
 def _exact_map(camera: Any, R: np.ndarray, pix: np.ndarray, W: int, H: int):
     """Exact (u_e, v_e, valid, camera-frame rays) at pixel coordinates ``pix`` (..., 2).
 
-    The fused kernel (``_kernels.exact_map``: one pass per point, every model's unproject) when
+    The fused kernel (``fused.exact_map``: one pass per point, every model's unproject) when
     numba is there and knows the model, else this numpy chain (its reference)."""
-    fused = _kernels.exact_map(camera, R, pix, W, H)
+    fused = fused_kernels.exact_map(camera, R, pix, W, H)
     if fused is not None:
         return fused
     return _exact_map_numpy(camera, R, pix, W, H)
@@ -66,6 +67,9 @@ class _Lattice:
     err: np.ndarray  #: panorama px
     rerr: np.ndarray | None  #: radians
     tol_ray: float
+    nodes_u: np.ndarray  #: (my, mx) float64 exact u_e at the lattice nodes (no map_offset)
+    nodes_v: np.ndarray  #: (my, mx) float64 exact v_e
+    node_rays: np.ndarray  #: (my, mx, 3) float64 camera-frame rays ((0, 0, 1) where invalid)
 
 
 def _lattice(camera: Any, R: np.ndarray, W: int, H: int, step: int, pole_deg: float,
@@ -137,7 +141,8 @@ def _lattice(camera: Any, R: np.ndarray, W: int, H: int, step: int, pole_deg: fl
         rerr = np.maximum(rerr, ang(ra[:-1, 1:] + ra[1:, 1:], vra[:, 1:]))
     ch = [ue + map_offset, ve + map_offset, ua] + ([ra[..., 0], ra[..., 1], ra[..., 2]] if want_rays else [])
     coarse = np.ascontiguousarray(np.stack(ch, -1).astype(np.float32))
-    return _Lattice(step, w, h, coarse, seam, struct_bad, geo_bad, both_cut, all_valid, err, rerr, float(tol_ray or 0.0))
+    return _Lattice(step, w, h, coarse, seam, struct_bad, geo_bad, both_cut, all_valid, err, rerr, float(tol_ray or 0.0),
+                    ue, ve, np.ascontiguousarray(ra))
 
 
 def _cell_index(n: int, factor: int, step: int) -> np.ndarray:
@@ -186,6 +191,29 @@ def _bad_cells(lat: _Lattice, tol_px: float, want_maps: bool, want_rays: bool) -
     if want_rays:
         bad |= lat.all_valid & ~(lat.rerr <= lat.tol_ray)
     return bad
+
+
+def _refine_cells(lat: _Lattice, bad2: np.ndarray, tol2_px: float) -> np.ndarray:
+    """The 2x cells that miss the tolerance but are smooth (valid, no pole, and so is the 1 px ring
+    around them: every neighbour cell is valid and holds no pole) and whose error scaled by
+    (1 / step)^2 stays within ``REFINE_SAFETY`` of it: bilinear from exact 1x pixel centres."""
+    smooth = lat.all_valid & ~lat.both_cut
+    inner = cv2.erode(smooth.astype(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    return bad2 & inner & (lat.err <= REFINE_SAFETY * tol2_px * lat.step * lat.step)
+
+
+def cell_modes(lat: _Lattice, tol1_px: float, tol2_px: float, want_rays: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Per lattice cell, how the fused kernel (``fused.fused_view``) fills it: ``(m1, m2)`` int8
+    (my - 1, mx - 1). ``m1`` (1x centre maps, validity, rays at ``tol1_px`` / the ray tolerance):
+    0 interpolated (every sample valid), 1 invalid (no sample valid), 2 exact. ``m2`` (the 2x
+    samples at ``tol2_px``): the same, and 3 refined from exact 1x centres (:func:`_refine_cells`)."""
+    bad1 = _bad_cells(lat, tol1_px, True, want_rays)
+    bad2 = _bad_cells(lat, tol2_px, True, False)
+    base = np.where(lat.all_valid, 0, 1).astype(np.int8)
+    m1 = np.where(bad1, np.int8(2), base)
+    m2 = np.where(bad2, np.int8(2), base)
+    m2[_refine_cells(lat, bad2, tol2_px)] = 3
+    return np.ascontiguousarray(m1), np.ascontiguousarray(m2)
 
 
 def _grid_maps(lat: _Lattice, camera: Any, R: np.ndarray, W: int, H: int, factor: int, tol_px: float,
@@ -322,11 +350,7 @@ def supersampled_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: 
     # instead of evaluated at every 2x pixel: bilinear from the exact 1x pixel centres around
     # them, whose interpolation error is the cell's error scaled by (1 / step)^2.
     bad2 = _bad_cells(lat, tol2_px, True, False)
-    # (the 1 px ring around a refined cell must be valid too: its neighbour cells are all valid)
-    # and hold no pole: no neighbour cell crosses both longitude cuts)
-    smooth = lat.all_valid & ~lat.both_cut
-    inner = cv2.erode(smooth.astype(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
-    refine = bad2 & inner & (lat.err <= REFINE_SAFETY * tol2_px * step * step)
+    refine = _refine_cells(lat, bad2, tol2_px)
     m2, v2, _, rows2, cols2 = _grid_maps(lat, camera, R, W, H, 2, tol2_px, True, False, map_offset, bad=bad2 & ~refine)
     # exact 1x pixels (padded 1x grid): the 1x output's exact cells, the refine cells, and the 1 px
     # ring around them where it is neither good at the 2x tolerance nor inside the image

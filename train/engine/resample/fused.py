@@ -1,0 +1,833 @@
+"""The resampler's numba kernels: every camera model's exact map and the whole final view in one pass.
+
+- :func:`exact_map`: pixel -> camera ray (every camera model's ``unproject``, the Newton inverses
+  included) -> rotation into the panorama frame -> equirect pixel, one pass per point, the same
+  arithmetic as :func:`lenscope.train.engine.resample.lattice._exact_map_numpy` (tests/train/test_kernels.py
+  compares them model by model);
+- :func:`fused_view`: a whole view from a lattice (:mod:`.lattice`), cell by cell: the 1x and 2x maps
+  interpolated or evaluated exactly per the lattice's error bounds, the 2x RGB lookups and their box
+  mean, depth (the 1x centre's nearest panorama pixel, or the 2x valid-aware reduction), validity
+  and rays, without materialising any map.
+
+``lenscope.train.engine._kernels.AVAILABLE`` is False when numba does not import; callers then
+take the numpy + OpenCV path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lenscope.train.engine import _kernels
+
+if _kernels.AVAILABLE:
+    import numba as _nb
+
+
+#: the 2x map's pixel for an invalid sample: both bilinear taps outside the padded panorama
+OUTSIDE = -4
+#: model ids of :func:`exact_map`
+PINHOLE, OPENCV, MEI, EUCM, FISHEYE624, SPHERICAL = range(6)
+_EPS = float(np.finfo(np.float64).eps)
+_TINY = float(np.finfo(np.float64).tiny)
+#: newton_tolerance(numpy float64): 1e-2 sqrt(eps)
+_NEWTON_TOL = 1e-2 * math.sqrt(_EPS)
+NEWTON_ITERS = 20
+
+
+def camera_params(camera) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
+    """(model id, float64 parameters, table, table step) of a camera, or None when the kernel does
+    not know its model (the caller takes the numpy path); Fisheye624's table is theta at uniform
+    r_d steps (the start of its theta solve), the other models' is unused."""
+    from lenscope import camera_models as cm
+    from lenscope.camera_models.fisheye624 import THETA_TABLE
+    from lenscope.camera_models.spherical_crop import SphericalModel
+
+    empty = np.zeros(1)
+    t = type(camera)
+    if t is cm.Pinhole:
+        return PINHOLE, np.array([camera.fx, camera.fy, camera.cx, camera.cy]), empty, empty
+    if t is cm.OpenCV:
+        return OPENCV, np.array([camera.fx, camera.fy, camera.cx, camera.cy, camera.k1, camera.k2, camera.p1,
+                                 camera.p2, camera.k3, camera.fold_r2]), empty, empty
+    if t is cm.Mei:
+        return MEI, np.array([camera.fx, camera.fy, camera.cx, camera.cy, camera.k1, camera.k2, camera.p1,
+                              camera.p2, 0.0, camera.fold_r2, camera.xi, camera.w,
+                              math.cos(camera.theta_max) - 1e-12]), empty, empty
+    if t is cm.EUCM:
+        return EUCM, np.array([camera.fx, camera.fy, camera.cx, camera.cy, camera.alpha, camera.beta,
+                               math.cos(camera.theta_max) - 1e-12]), empty, empty
+    if t is cm.Fisheye624:
+        lim = camera.theta_limit
+        has_tan = float(any(c != 0.0 for c in (camera.p0, camera.p1, camera.s0, camera.s1, camera.s2, camera.s3)))
+        no_radial = float(all(k == 0.0 for k in camera.radial))
+        p = np.array([camera.fx, camera.fy, camera.cx, camera.cy, *camera.radial, camera.p0, camera.p1,
+                      camera.s0, camera.s1, camera.s2, camera.s3, lim, camera.theta_max, has_tan, no_radial])
+        # the theta solve's start: theta tabulated at uniform r_d (the inverse of the increasing
+        # th_r on [0, theta_limit]), read in O(1); one Newton step from it is already converged
+        th = np.linspace(0.0, lim, THETA_TABLE + 1)
+        r_of_th, _ = camera._theta_poly(th)
+        r_max = float(r_of_th[-1])
+        r_uni = np.linspace(0.0, r_max, THETA_TABLE + 1)
+        return FISHEYE624, p, np.interp(r_uni, np.asarray(r_of_th, dtype=np.float64), th), np.array([r_max / THETA_TABLE])
+    if isinstance(camera, SphericalModel):
+        lon_min, lon_max, lat_min, lat_max = camera._window()
+        return SPHERICAL, np.array([float(camera.width), float(camera.height), lon_min, lon_max, lat_min, lat_max]), empty, empty
+    return None
+
+
+if _kernels.AVAILABLE:
+    _jit = _nb.njit(cache=True, nogil=True, error_model="numpy")
+    _jit_inline = _nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+    @_jit_inline
+    def _radtan(x, y, k1, k2, p1, p2, k3):
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        g = 2.0 * k1 + r2 * (4.0 * k2 + 6.0 * k3 * r2)
+        xy = x * y
+        xd = x * radial + 2.0 * p1 * xy + p2 * (r2 + 2.0 * x * x)
+        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * xy
+        j11 = radial + g * x * x + 2.0 * p1 * y + 6.0 * p2 * x
+        j12 = g * xy + 2.0 * p1 * x + 2.0 * p2 * y
+        j22 = radial + g * y * y + 6.0 * p1 * y + 2.0 * p2 * x
+        return xd, yd, j11, j12, j12, j22
+
+    @_jit_inline
+    def _undistort(tu, tv, k1, k2, p1, p2, k3, fold_r2, stop):
+        """OpenCV's radial-tangential inverse by Newton, as ``opencv.undistort_radtan``: (x, y, ok)."""
+        x, y = tu, tv
+        clamp = math.isfinite(fold_r2)
+        rmax2 = fold_r2 * (1.0 - 1e-9)
+        res = 0.0
+        for _ in range(NEWTON_ITERS):
+            fu, fv, a, b, c, d = _radtan(x, y, k1, k2, p1, p2, k3)
+            det = a * d - b * c
+            if not abs(det) > _TINY:
+                det = _TINY
+            ru, rv = tu - fu, tv - fv
+            inv = 1.0 / det
+            x, y = x + (d * ru - b * rv) * inv, y + (a * rv - c * ru) * inv
+            if clamp:
+                r2 = x * x + y * y
+                if r2 > rmax2:
+                    s = math.sqrt(rmax2 / r2)
+                    x, y = x * s, y * s
+            res = abs(ru) + abs(rv)
+            if res <= stop:
+                break
+        return x, y, res <= _NEWTON_TOL * (1.0 + abs(tu) + abs(tv))
+
+    @_jit_inline
+    def _tangential(p0, p1, s0, s1, s2, s3, xr, yr):
+        r2 = xr * xr + yr * yr
+        t = 2.0 * (p0 * xr + p1 * yr)
+        xd = xr * (1.0 + t) + p0 * r2 + s0 * r2 + s1 * r2 * r2
+        yd = yr * (1.0 + t) + p1 * r2 + s2 * r2 + s3 * r2 * r2
+        gx = 2.0 * (s0 + 2.0 * s1 * r2)
+        gy = 2.0 * (s2 + 2.0 * s3 * r2)
+        j11 = 1.0 + t + 4.0 * p0 * xr + gx * xr
+        j12 = 2.0 * p1 * xr + 2.0 * p0 * yr + gx * yr
+        j21 = 2.0 * p0 * yr + 2.0 * p1 * xr + gy * xr
+        j22 = 1.0 + t + 4.0 * p1 * yr + gy * yr
+        return xd, yd, j11, j12, j21, j22
+
+    @_jit_inline
+    def _theta_poly(p, th):
+        t2 = th * th
+        poly = 0.0 * t2 + p[9]
+        dpoly = 0.0 * t2 + 13.0 * p[9]
+        for i in range(4, -1, -1):
+            poly = poly * t2 + p[4 + i]
+            dpoly = dpoly * t2 + (2 * i + 3) * p[4 + i]
+        return th * (1.0 + t2 * poly), 1.0 + t2 * dpoly
+
+    @_jit_inline
+    def _theta_start(rd, th_uni, dr):
+        """theta at r_d, linear in the table of theta at uniform r_d steps ``dr`` (clamped at its end)."""
+        t = rd / dr[0]
+        n = th_uni.shape[0] - 1
+        if not t < n:
+            return th_uni[n]
+        k = int(t)
+        return th_uni[k] + (t - k) * (th_uni[k + 1] - th_uni[k])
+
+    @_jit_inline
+    def _unproject(model, p, tab, r_tab, u, v, stop, stop_t):
+        """One pixel -> (rx, ry, rz, valid), the camera models' ``unproject`` (base.py and the model files)."""
+        if model == SPHERICAL:
+            lon = p[2] + (u + 0.5) / p[0] * (p[3] - p[2])
+            lat = p[5] - (v + 0.5) / p[1] * (p[5] - p[4])
+            cl = math.cos(lat)
+            ok = lat >= -math.pi / 2 - 1e-12 and lat <= math.pi / 2 + 1e-12
+            return cl * math.sin(lon), -math.sin(lat), cl * math.cos(lon), ok
+        mx = (u - p[2]) / p[0]
+        my = (v - p[3]) / p[1]
+        if model == PINHOLE:
+            n = 1.0 / math.sqrt(max(mx * mx + my * my + 1.0, _TINY))
+            return mx * n, my * n, n, math.isfinite(mx)
+        if model == OPENCV or model == MEI:
+            x, y, ok = _undistort(mx, my, p[4], p[5], p[6], p[7], p[8], p[9], stop)
+            r2 = x * x + y * y
+            if model == OPENCV:
+                ok = ok and r2 < p[9]
+                n = math.sqrt(max(r2 + 1.0, _TINY))
+                return x / n, y / n, 1.0 / n, ok
+            xi = p[10]
+            disc = 1.0 + (1.0 - xi * xi) * r2
+            ok = ok and disc >= 0 and r2 < p[9]
+            factor = (xi + math.sqrt(max(max(disc, 0.0), _TINY))) / (1.0 + r2)
+            rz = factor - xi
+            ok = ok and rz > -p[11] and rz >= p[12]
+            return factor * x, factor * y, rz, ok
+        if model == EUCM:
+            a, b = p[4], p[5]
+            r2 = mx * mx + my * my
+            if a > 0.5:
+                ok = r2 < 1.0 / ((2.0 * a - 1.0) * b)
+            else:
+                ok = math.isfinite(r2)
+            disc = max(1.0 - (2.0 * a - 1.0) * b * r2, 0.0)
+            k = (1.0 - a * a * b * r2) / (a * math.sqrt(max(disc, _TINY)) + (1.0 - a))
+            n = math.sqrt(max(r2 + k * k, _TINY))
+            rz = k / n
+            return mx / n, my / n, rz, ok and rz >= p[6]
+        # FISHEYE624
+        if p[18] != 0.0:
+            xr, yr = mx, my
+            res = 0.0
+            for _ in range(NEWTON_ITERS):
+                fu, fv, a, b, c, d = _tangential(p[10], p[11], p[12], p[13], p[14], p[15], xr, yr)
+                det = a * d - b * c
+                if not abs(det) > _TINY:
+                    det = _TINY
+                ru, rv = mx - fu, my - fv
+                inv = 1.0 / det
+                xr, yr = xr + (d * ru - b * rv) * inv, yr + (a * rv - c * ru) * inv
+                res = abs(ru) + abs(rv)
+                if res <= stop:
+                    break
+            ok = res <= _NEWTON_TOL * (1.0 + abs(mx) + abs(my))
+        else:
+            xr, yr, ok = mx, my, math.isfinite(mx)
+        rd = math.sqrt(max(xr * xr + yr * yr, _TINY))
+        lim = p[16]
+        if p[19] != 0.0:
+            th = rd
+            ok_t = math.isfinite(rd)
+        else:
+            th = _theta_start(rd, tab, r_tab)
+            res = 0.0
+            for _ in range(NEWTON_ITERS):
+                f, df = _theta_poly(p, th)
+                res = abs(f - rd)
+                ta = th
+                th = min(max(th - (f - rd) / df, 0.0), lim)
+                if res <= stop_t or (ta >= lim and f < rd):
+                    break
+            ok_t = res <= _NEWTON_TOL * (1.0 + rd)
+        s = math.sin(th) / rd
+        return xr * s, yr * s, math.cos(th), ok and ok_t and th <= p[17] + 1e-9
+
+    # Cephes' atan (S. L. Moshier): range reduction to |x| <= 0.66 and a (4, 5) rational, relative
+    # error ~2e-16; with the division of atan2 a few ulp, ~3x cheaper than libm's atan2 and asin
+    _AP = (-8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1,
+           -1.228866684490136173410e2, -6.485021904942025371773e1)
+    _AQ = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
+           4.853903996359136964868e2, 1.945506571482613964425e2)
+    _MOREBITS = 6.123233995736765886130e-17
+    _INV_2PI = 0.5 / math.pi
+    _INV_PI = 1.0 / math.pi
+    _T3P8 = 2.41421356237309504880
+
+    @_jit_inline
+    def _atan_pos(x):
+        """atan(x) for x >= 0 (Cephes' reduction and rational)."""
+        if x > _T3P8:
+            y0, more, x = 0.5 * math.pi, _MOREBITS, -1.0 / x
+        elif x > 0.66:
+            y0, more, x = 0.25 * math.pi, 0.5 * _MOREBITS, (x - 1.0) / (x + 1.0)
+        else:
+            y0, more = 0.0, 0.0
+        z = x * x
+        num = (((_AP[0] * z + _AP[1]) * z + _AP[2]) * z + _AP[3]) * z + _AP[4]
+        den = ((((z + _AQ[0]) * z + _AQ[1]) * z + _AQ[2]) * z + _AQ[3]) * z + _AQ[4]
+        return y0 + ((x * (z * num / den) + x) + more)
+
+    @_jit_inline
+    def _atan2(y, x):
+        """atan2(y, x) in (-pi, pi] from :func:`_atan_pos` (finite inputs; atan2(0, 0) = 0)."""
+        ay, ax = abs(y), abs(x)
+        if ax == 0.0 and ay == 0.0:
+            t = 0.0
+        elif ay <= ax:
+            t = _atan_pos(ay / ax)
+        else:
+            t = 0.5 * math.pi - _atan_pos(ax / ay)
+        if x < 0.0:
+            t = math.pi - t
+        return -t if y < 0.0 else t
+
+    @_jit
+    def _newton_stop(model, p, umin, umax, vmin, vmax):
+        """The Newton stop of a batch whose pixels lie in [umin, umax] x [vmin, vmax] (newton2d:
+        4 eps (1 + max |tu| + |tv|); the theta solve uses the same bound): |mx| + |my| is convex, so
+        its maximum is at a corner."""
+        if not (model == OPENCV or model == MEI or model == FISHEYE624):
+            return 0.0
+        mxs = 0.0
+        for u in (umin, umax):
+            for v in (vmin, vmax):
+                s = abs((u - p[2]) / p[0]) + abs((v - p[3]) / p[1])
+                if s > mxs:
+                    mxs = s
+        return 4.0 * _EPS * (1.0 + mxs)
+
+    @_jit_inline
+    def _exact_point(model, p, tab, r_tab, R, W, H, u, v, stop):
+        """Pixel (u, v) -> (u_e, v_e, valid, rx, ry, rz): the camera ray ((0, 0, 1) where invalid),
+        rotated by R into the panorama frame, as equirect pixel coordinates."""
+        rx, ry, rz, ok = _unproject(model, p, tab, r_tab, u, v, stop, stop)
+        ok = ok and math.isfinite(rx) and math.isfinite(ry) and math.isfinite(rz)
+        if not ok:
+            rx, ry, rz = 0.0, 0.0, 1.0
+        x = R[0, 0] * rx + R[0, 1] * ry + R[0, 2] * rz
+        y = R[1, 0] * rx + R[1, 1] * ry + R[1, 2] * rz
+        z = R[2, 0] * rx + R[2, 1] * ry + R[2, 2] * rz
+        # (atan2 is scale-free: the rotated ray needs no normalising; asin(-y) of the unit ray is
+        # atan2(-y, |(x, z)|), better conditioned near the poles)
+        ue = W * (_atan2(x, z) * _INV_2PI + 0.5) - 0.5
+        ve = H * (0.5 - _atan2(-y, math.sqrt(x * x + z * z)) * _INV_PI) - 0.5
+        return ue, ve, ok, rx, ry, rz
+
+    @_jit
+    def _exact_map_kernel(model, p, tab, r_tab, R, pix, W, H, ue, ve, valid, rays):
+        n = pix.shape[0]
+        stop = 0.0
+        if model == OPENCV or model == MEI or model == FISHEYE624:
+            # the batch's Newton stop (newton2d: 4 eps (1 + max |tu| + |tv|); the theta solve: 4 eps (1 + max rd))
+            mxs = 0.0
+            for i in range(n):
+                s = abs((pix[i, 0] - p[2]) / p[0]) + abs((pix[i, 1] - p[3]) / p[1])
+                if s > mxs:
+                    mxs = s
+            stop = 4.0 * _EPS * (1.0 + mxs)
+        for i in range(n):
+            ue[i], ve[i], valid[i], rays[i, 0], rays[i, 1], rays[i, 2] = _exact_point(
+                model, p, tab, r_tab, R, W, H, pix[i, 0], pix[i, 1], stop)
+
+
+def exact_map(camera, R: np.ndarray, pix: np.ndarray, W: int, H: int):
+    """The fused twin of ``resample.lattice._exact_map``: ``(ue, ve, valid, cam_rays)`` (float64, bool,
+    float64 (N, 3) with (0, 0, 1) where invalid) at pixel coordinates ``pix`` (..., 2); None when
+    numba is missing or the camera's model is not one of the kernel's."""
+    if not _kernels.AVAILABLE:
+        return None
+    spec = camera_params(camera)
+    if spec is None:
+        return None
+    model, p, tab, r_tab = spec
+    shape = pix.shape[:-1]
+    flat = np.ascontiguousarray(pix, dtype=np.float64).reshape(-1, 2)
+    n = flat.shape[0]
+    ue, ve = np.empty(n), np.empty(n)
+    valid = np.empty(n, dtype=np.bool_)
+    rays = np.empty((n, 3))
+    _exact_map_kernel(model, p, tab, r_tab, np.ascontiguousarray(R, dtype=np.float64), flat, float(W), float(H),
+                      ue, ve, valid, rays)
+    return ue.reshape(shape), ve.reshape(shape), valid.reshape(shape), rays.reshape(*shape, 3)
+
+
+if _kernels.AVAILABLE:
+    @_jit
+    def _lerp2(c00, c01, c10, c11, tx, ty):
+        """Bilinear interpolation in a cell (corners row-major, fractions tx, ty in [0, 1])."""
+        return (1.0 - ty) * ((1.0 - tx) * c00 + tx * c01) + ty * ((1.0 - tx) * c10 + tx * c11)
+
+    @_jit
+    def _unwrap(u, ref, W):
+        """Longitude ``u`` (panorama px) moved by a full turn to within half a turn of ``ref``."""
+        if u - ref > 0.5 * W:
+            return u - W
+        if u - ref < -0.5 * W:
+            return u + W
+        return u
+
+    @_jit
+    def _wrap(u, W):
+        """Longitude back into [-0.5, W - 0.5) (the equirect pixel range)."""
+        if u < -0.5 or u >= W - 0.5:
+            return (u + 0.5) % W - 0.5
+        return u
+
+    @_jit
+    def _nearest(img, X, Y):
+        """The padded panorama's value at the pixel nearest (X, Y), rounded to float32 first (the
+        maps' precision) and then to even, as cv2.remap's INTER_NEAREST with float32 maps (an exact
+        tie, e.g. an unrotated equirect view, picks the same pixel), edges replicated."""
+        hp, wp = img.shape[0], img.shape[1]
+        xi = min(max(int(np.rint(np.float32(X))), 0), wp - 1)
+        yi = min(max(int(np.rint(np.float32(Y))), 0), hp - 1)
+        return img[yi, xi]
+
+    @_jit
+    def _reduce_depth2(a, b, c, d, agree_factor):
+        """``cpu.downsample_depth2`` of one 2x2 block (a, b top row; 0 = invalid), float32."""
+        inf = np.float32(np.inf)
+        zero = np.float32(0.0)
+        fa, fb, fc, fd = a > zero, b > zero, c > zero, d > zero
+        a, b, c, d = (a if fa else inf), (b if fb else inf), (c if fc else inf), (d if fd else inf)
+        lo1, hi1 = min(a, b), max(a, b)
+        lo2, hi2 = min(c, d), max(c, d)
+        first = min(lo1, lo2)
+        second = min(max(lo1, lo2), min(hi1, hi2))
+        cnt = int(fa) + int(fb) + int(fc) + int(fd)
+        if cnt < 2:
+            return zero
+        total = (((a if fa else zero) + (b if fb else zero)) + (c if fc else zero)) + (d if fd else zero)
+        last = max(max(a if fa else zero, b if fb else zero), max(c if fc else zero, d if fd else zero))
+        if last <= first * agree_factor:
+            return total / np.float32(cnt)
+        return second if cnt >= 3 else first
+
+    @_jit
+    def _smooth_cell(u00, u01, u10, u11, v00, v01, v10, v11, nr, cy, cx, W, inv_step, bx, by, x0, x1, y0, y1,
+                     dep_img, has_rgb, has_depth, depth_ss, agree_factor, map_xy, map_frac, out_depth,
+                     out_valid, out_rays, wrap):
+        """A cell whose 1x and 2x samples are all interpolated and valid: the bilinear map as
+        ``P + Q t_x`` per row (``P``, ``Q`` linear in ``t_y``); ``wrap`` when the cell's longitudes
+        were unwrapped across the seam."""
+        bu, cu_, du = u01 - u00, u10 - u00, u11 - u01 - u10 + u00
+        bv, cv_, dv = v01 - v00, v10 - v00, v11 - v01 - v10 + v00
+        a0, b0, c0, d0 = nr[cy, cx, 0], nr[cy, cx + 1, 0], nr[cy + 1, cx, 0], nr[cy + 1, cx + 1, 0]
+        a1, b1, c1, d1 = nr[cy, cx, 1], nr[cy, cx + 1, 1], nr[cy + 1, cx, 1], nr[cy + 1, cx + 1, 1]
+        a2, b2, c2, d2 = nr[cy, cx, 2], nr[cy, cx + 1, 2], nr[cy + 1, cx, 2], nr[cy + 1, cx + 1, 2]
+        for y in range(y0, y1):
+            ty = (y - by) * inv_step
+            pu, qu = u00 + cu_ * ty, bu + du * ty
+            pv, qv = v00 + cv_ * ty, bv + dv * ty
+            p0, q0 = a0 + (c0 - a0) * ty, (b0 - a0) + (d0 - b0 - c0 + a0) * ty
+            p1, q1 = a1 + (c1 - a1) * ty, (b1 - a1) + (d1 - b1 - c1 + a1) * ty
+            p2, q2 = a2 + (c2 - a2) * ty, (b2 - a2) + (d2 - b2 - c2 + a2) * ty
+            for x in range(x0, x1):
+                tx = (x - bx) * inv_step
+                rx, ry, rz = p0 + q0 * tx, p1 + q1 * tx, p2 + q2 * tx
+                inv = 1.0 / max(math.sqrt(rx * rx + ry * ry + rz * rz), 1e-12)
+                out_valid[y, x] = True
+                out_rays[y, x, 0] = np.float32(rx * inv)
+                out_rays[y, x, 1] = np.float32(ry * inv)
+                out_rays[y, x, 2] = np.float32(rz * inv)
+                if has_depth:
+                    if depth_ss:
+                        d = np.empty(4, dtype=np.float32)
+                        for s in range(4):
+                            txs = tx + (0.25 if s & 1 else -0.25) * inv_step
+                            tys = ty + (0.25 if s & 2 else -0.25) * inv_step
+                            us = u00 + bu * txs + cu_ * tys + du * txs * tys
+                            if wrap:
+                                us = _wrap(us, W)
+                            d[s] = _nearest(dep_img, us + 1.0, v00 + bv * txs + cv_ * tys + dv * txs * tys + 1.0)
+                        out_depth[y, x] = _reduce_depth2(d[0], d[1], d[2], d[3], agree_factor)
+                    else:
+                        uc = pu + qu * tx
+                        if wrap:
+                            uc = _wrap(uc, W)
+                        out_depth[y, x] = _nearest(dep_img, uc + 1.0, pv + qv * tx + 1.0)
+        if not has_rgb:
+            return
+        f32, k32 = np.float32, np.float32(32.0)
+        dt = 0.5 * inv_step
+        for yy in range(2 * y0, 2 * y1):
+            ty = ((yy + 0.5) * 0.5 - 0.5 - by) * inv_step
+            pu, qu = u00 + cu_ * ty, bu + du * ty
+            pv, qv = v00 + cv_ * ty, bv + dv * ty
+            row_xy = map_xy[yy]
+            row_f = map_frac[yy]
+            tx0 = ((2 * x0 + 0.5) * 0.5 - 0.5 - bx) * inv_step
+            for k in range(2 * (x1 - x0)):
+                tx = tx0 + k * dt
+                us = pu + qu * tx
+                if wrap:
+                    us = _wrap(us, W)
+                # cv2.convertMaps(float32 map, CV_16SC2): 1/32 px fixed point, rounded to even
+                ix = int(np.rint(f32(us + 1.0) * k32))
+                iy = int(np.rint(f32(pv + qv * tx + 1.0) * k32))
+                xx = 2 * x0 + k
+                row_xy[2 * xx] = ix >> 5
+                row_xy[2 * xx + 1] = iy >> 5
+                row_f[xx] = (iy & 31) * 32 + (ix & 31)
+
+    @_jit
+    def _fused_view_kernel(model, p, tab, r_tab, R, W, H, step, off, stop, nu, nv, nr, m1, m2,
+                           dep_img, has_rgb, has_depth, depth_ss, agree_factor,
+                           map_xy, map_frac, out_depth, out_valid, out_rays):
+        """The whole view, cell by cell of the lattice (nodes ``nu``, ``nv`` panorama px and ``nr``
+        camera rays at base positions ``(k - 1) step + off``). Cell modes: ``m1`` (1x centre maps,
+        validity, rays) 0 = interpolated, every sample valid; 1 = no sample valid; 2 = exact per
+        pixel (so is the 1x centre of a cell exact at 2x). ``m2`` (the 2x RGB / depth samples at +-0.25 px) the same, plus 3 = refined: bilinear
+        (weights 1/4, 3/4) from exact 1x pixel centres over the cell and a 1 px ring. Longitudes
+        are interpolated unwrapped against the cell's first corner and wrapped back."""
+        h, w = out_valid.shape
+        ncy, ncx = m1.shape
+        zero = np.float32(0.0)
+        L = step + 2
+        lu = np.empty((L, L))
+        lv = np.empty((L, L))
+        lr = np.empty((L, L, 3))
+        ds = np.zeros(4, dtype=np.float32)
+        inv_step = 1.0 / step
+        # exact 1x values (1 px ring included), each evaluated once: refined neighbours share their rings
+        gu = np.empty((h + 2, w + 2))
+        gv = np.empty((h + 2, w + 2))
+        gr = np.empty((h + 2, w + 2, 3))
+        gok = np.empty((h + 2, w + 2), dtype=np.bool_)
+        gdone = np.zeros((h + 2, w + 2), dtype=np.bool_)
+        nq = L * L + 4 * step * step
+        qx, qy = np.empty(nq), np.empty(nq)
+        qd = np.empty(nq, dtype=np.int64)
+        su, sv = np.empty(4 * step * step), np.empty(4 * step * step)
+        sok = np.empty(4 * step * step, dtype=np.bool_)
+        for cy in range(ncy):
+            y0 = max(int(math.ceil((cy - 1) * step + off)), 0)
+            y1 = min(int(math.ceil(cy * step + off)), h)
+            if y0 >= y1:
+                continue
+            by = (cy - 1) * step + off
+            for cx in range(ncx):
+                x0 = max(int(math.ceil((cx - 1) * step + off)), 0)
+                x1 = min(int(math.ceil(cx * step + off)), w)
+                if x0 >= x1:
+                    continue
+                bx = (cx - 1) * step + off
+                a = m1[cy, cx]
+                b = m2[cy, cx]
+                u00 = nu[cy, cx]
+                u01 = _unwrap(nu[cy, cx + 1], u00, W)
+                u10 = _unwrap(nu[cy + 1, cx], u00, W)
+                u11 = _unwrap(nu[cy + 1, cx + 1], u00, W)
+                v00, v01, v10, v11 = nv[cy, cx], nv[cy, cx + 1], nv[cy + 1, cx], nv[cy + 1, cx + 1]
+                if a == 0 and b == 0:
+                    wrap = u01 != nu[cy, cx + 1] or u10 != nu[cy + 1, cx] or u11 != nu[cy + 1, cx + 1]
+                    _smooth_cell(u00, u01, u10, u11, v00, v01, v10, v11, nr, cy, cx, W, inv_step, bx, by, x0, x1,
+                                 y0, y1, dep_img, has_rgb, has_depth, depth_ss, agree_factor, map_xy, map_frac,
+                                 out_depth, out_valid, out_rays, wrap)
+                    continue
+                lx0, ly0 = x0 - 1, y0 - 1
+                nw = x1 - x0
+                # the cell's exact points, gathered and evaluated in one loop (one inlined call site):
+                # 1x grid points (the refine ring included) once each, then its 2x samples; a refined
+                # cell whose ring holds an invalid point falls back to exact 2x samples (second round)
+                rnd = 0
+                while True:
+                    cnt = 0
+                    if rnd == 0 and (b == 3 or a == 2 or b == 2):
+                        ring = 1 if b == 3 else 0
+                        for gy in range(y0 + 1 - ring, y1 + 1 + ring):
+                            for gx in range(x0 + 1 - ring, x1 + 1 + ring):
+                                if not gdone[gy, gx]:
+                                    qx[cnt], qy[cnt], qd[cnt] = gx - 1.0, gy - 1.0, -1 - (gy * (w + 2) + gx)
+                                    gdone[gy, gx] = True
+                                    cnt += 1
+                    if b == 2:
+                        for y in range(y0, y1):
+                            for x in range(x0, x1):
+                                for s in range(4):
+                                    qx[cnt] = x + (0.25 if s & 1 else -0.25)
+                                    qy[cnt] = y + (0.25 if s & 2 else -0.25)
+                                    qd[cnt] = ((y - y0) * nw + (x - x0)) * 4 + s
+                                    cnt += 1
+                    for k in range(cnt):
+                        ue, ve, ok, rx, ry, rz = _exact_point(model, p, tab, r_tab, R, W, H, qx[k], qy[k], stop)
+                        d = qd[k]
+                        if d < 0:
+                            gy, gx = (-1 - d) // (w + 2), (-1 - d) % (w + 2)
+                            gu[gy, gx], gv[gy, gx], gok[gy, gx] = ue, ve, ok
+                            gr[gy, gx, 0], gr[gy, gx, 1], gr[gy, gx, 2] = rx, ry, rz
+                        else:
+                            su[d], sv[d], sok[d] = ue, ve, ok
+                    if b != 3:
+                        break
+                    allok = True
+                    for j in range(y1 - y0 + 2):
+                        for i in range(nw + 2):
+                            gy, gx = ly0 + j + 1, lx0 + i + 1
+                            lu[j, i] = _unwrap(gu[gy, gx], u00, W)
+                            lv[j, i] = gv[gy, gx]
+                            lr[j, i, 0], lr[j, i, 1], lr[j, i, 2] = gr[gy, gx, 0], gr[gy, gx, 1], gr[gy, gx, 2]
+                            allok = allok and gok[gy, gx]
+                    if allok:
+                        break
+                    b = 2
+                    rnd = 1
+                for y in range(y0, y1):
+                    ty = (y - by) * inv_step
+                    for x in range(x0, x1):
+                        tx = (x - bx) * inv_step
+                        if b == 3:
+                            i, j = x - lx0, y - ly0
+                            uc, vc, ok1 = _wrap(lu[j, i], W), lv[j, i], True
+                            rx, ry, rz = lr[j, i, 0], lr[j, i, 1], lr[j, i, 2]
+                        elif a == 2 or b == 2:  # exact at 1x wherever the 2x samples are
+                            uc, vc, ok1 = gu[y + 1, x + 1], gv[y + 1, x + 1], gok[y + 1, x + 1]
+                            rx, ry, rz = gr[y + 1, x + 1, 0], gr[y + 1, x + 1, 1], gr[y + 1, x + 1, 2]
+                        elif a == 1:
+                            uc, vc, ok1, rx, ry, rz = 0.0, 0.0, False, 0.0, 0.0, 0.0
+                        else:
+                            uc = _wrap(_lerp2(u00, u01, u10, u11, tx, ty), W)
+                            vc = _lerp2(v00, v01, v10, v11, tx, ty)
+                            ok1 = True
+                            rx = _lerp2(nr[cy, cx, 0], nr[cy, cx + 1, 0], nr[cy + 1, cx, 0], nr[cy + 1, cx + 1, 0], tx, ty)
+                            ry = _lerp2(nr[cy, cx, 1], nr[cy, cx + 1, 1], nr[cy + 1, cx, 1], nr[cy + 1, cx + 1, 1], tx, ty)
+                            rz = _lerp2(nr[cy, cx, 2], nr[cy, cx + 1, 2], nr[cy + 1, cx, 2], nr[cy + 1, cx + 1, 2], tx, ty)
+                            n = max(math.sqrt(rx * rx + ry * ry + rz * rz), 1e-12)
+                            rx, ry, rz = rx / n, ry / n, rz / n
+                        out_valid[y, x] = ok1
+                        if not ok1:
+                            if has_rgb:
+                                for s in range(4):
+                                    map_xy[2 * y + (s >> 1), 2 * (2 * x + (s & 1))] = OUTSIDE
+                                    map_xy[2 * y + (s >> 1), 2 * (2 * x + (s & 1)) + 1] = OUTSIDE
+                                    map_frac[2 * y + (s >> 1), 2 * x + (s & 1)] = 0
+                            if has_depth:
+                                out_depth[y, x] = zero
+                            out_rays[y, x, 0] = zero
+                            out_rays[y, x, 1] = zero
+                            out_rays[y, x, 2] = zero
+                            continue
+                        out_rays[y, x, 0] = np.float32(rx)
+                        out_rays[y, x, 1] = np.float32(ry)
+                        out_rays[y, x, 2] = np.float32(rz)
+                        if has_depth and not depth_ss:
+                            out_depth[y, x] = _nearest(dep_img, uc + 1.0, vc + 1.0)
+                        if not (has_rgb or (has_depth and depth_ss)):
+                            continue
+                        for s in range(4):
+                            sx = x + (0.25 if s & 1 else -0.25)
+                            sy = y + (0.25 if s & 2 else -0.25)
+                            if b == 0:
+                                us = _wrap(_lerp2(u00, u01, u10, u11, (sx - bx) * inv_step, (sy - by) * inv_step), W)
+                                vs = _lerp2(v00, v01, v10, v11, (sx - bx) * inv_step, (sy - by) * inv_step)
+                                ok2 = True
+                            elif b == 1:
+                                us, vs, ok2 = 0.0, 0.0, False
+                            elif b == 2:
+                                k = ((y - y0) * nw + (x - x0)) * 4 + s
+                                us, vs, ok2 = su[k], sv[k], sok[k]
+                            else:
+                                fxl, fyl = sx - lx0, sy - ly0
+                                i0, j0 = int(math.floor(fxl)), int(math.floor(fyl))
+                                wx, wy = fxl - i0, fyl - j0
+                                us = _wrap(_lerp2(lu[j0, i0], lu[j0, i0 + 1], lu[j0 + 1, i0], lu[j0 + 1, i0 + 1], wx, wy), W)
+                                vs = _lerp2(lv[j0, i0], lv[j0, i0 + 1], lv[j0 + 1, i0], lv[j0 + 1, i0 + 1], wx, wy)
+                                ok2 = True
+                            if has_rgb:
+                                yy, xx = 2 * y + (s >> 1), 2 * x + (s & 1)
+                                if ok2:
+                                    # cv2.convertMaps(float32 map, CV_16SC2): 1/32 px fixed point, rounded to even
+                                    ix = int(np.rint(np.float32(us + 1.0) * np.float32(32.0)))
+                                    iy = int(np.rint(np.float32(vs + 1.0) * np.float32(32.0)))
+                                    map_xy[yy, 2 * xx] = ix >> 5
+                                    map_xy[yy, 2 * xx + 1] = iy >> 5
+                                    map_frac[yy, xx] = (iy & 31) * 32 + (ix & 31)
+                                else:
+                                    map_xy[yy, 2 * xx] = OUTSIDE
+                                    map_xy[yy, 2 * xx + 1] = OUTSIDE
+                                    map_frac[yy, xx] = 0
+                            if depth_ss:
+                                ds[s] = _nearest(dep_img, us + 1.0, vs + 1.0) if ok2 else zero
+                        if has_depth and depth_ss:
+                            out_depth[y, x] = _reduce_depth2(ds[0], ds[1], ds[2], ds[3], agree_factor)
+
+
+def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.ndarray, nodes_v: np.ndarray,
+               node_rays: np.ndarray, m1: np.ndarray, m2: np.ndarray, want_rgb: bool,
+               depth: np.ndarray | None, depth_ss: bool, rel_tol: float = 0.05) -> dict | None:
+    """One view's geometry from its lattice and cell modes (see the kernel): ``{"valid": (h, w)
+    bool, "rays": (h, w, 3) float32, "depth": (h, w) float32 (0 invalid) or None, and with
+    ``want_rgb`` the 2x grid's fixed-point lookup maps "map_xy" (2h, 2w, 2) int16, "map_frac"
+    (2h, 2w) uint16 (``cv2.convertMaps``' CV_16SC2 pair, padded-panorama pixels; an invalid sample,
+    and every sample under an invalid 1x pixel, points at ``OUTSIDE``, which ``cv2.remap`` with
+    ``BORDER_CONSTANT`` reads as 0)}``. ``depth`` is the padded panorama's; ``depth_ss``: depth from the four 2x
+    samples reduced valid-aware (``rel_tol`` as ``cpu.downsample_depth2``), else the centre's
+    nearest pixel. None when numba is missing or the model is not one of the kernel's."""
+    if not _kernels.AVAILABLE or step % 2:
+        return None
+    spec = camera_params(camera)
+    if spec is None:
+        return None
+    model, p, tab, r_tab = spec
+    w, h = int(camera.width), int(camera.height)
+    off = (step - 1) / 2.0
+    my, mx = nodes_u.shape
+    stop = _newton_stop(model, p, -step + off, (mx - 2) * step + off, -step + off, (my - 2) * step + off)
+    s2 = (2 * h, 2 * w) if want_rgb else (1, 1)
+    map_xy = np.empty(s2 + (2,), dtype=np.int16)
+    map_frac = np.empty(s2, dtype=np.uint16)
+    out_depth = np.empty((h, w) if depth is not None else (1, 1), dtype=np.float32)
+    out_valid = np.empty((h, w), dtype=np.bool_)
+    out_rays = np.empty((h, w, 3), dtype=np.float32)
+    _fused_view_kernel(model, p, tab, r_tab, np.ascontiguousarray(R, dtype=np.float64), float(W), float(H), int(step),
+                       off, stop, nodes_u, nodes_v, node_rays, m1, m2,
+                       depth if depth is not None else np.zeros((1, 1), dtype=np.float32),
+                       bool(want_rgb), depth is not None, bool(depth_ss), np.float32(1.0 + rel_tol),
+                       map_xy.reshape(s2[0], -1), map_frac, out_depth, out_valid, out_rays)
+    out = {"valid": out_valid, "rays": out_rays, "depth": out_depth if depth is not None else None}
+    if want_rgb:
+        out.update(map_xy=map_xy, map_frac=map_frac)
+    return out
+
+
+if _kernels.AVAILABLE:
+    @_jit
+    def _wrap_du(a, W):
+        """|a| modulo a full turn of ``W`` panorama px (``lattice._wrap_du``)."""
+        return abs((a + 0.5 * W) % W - 0.5 * W)
+
+    @_jit
+    def _alt_u(u, W):
+        return u + W if u < 0.5 * W - 0.5 else u
+
+    @_jit
+    def _ang(ax, ay, az, bx, by, bz):
+        """Sine of the angle between ``a`` and the unit ``b`` (``lattice._lattice``'s ``ang``)."""
+        n = max(math.sqrt(ax * ax + ay * ay + az * az), 1e-12)
+        c = (ax * bx + ay * by + az * bz) / n
+        return math.sqrt(max(0.0, 1.0 - c * c))
+
+    @_jit
+    def _lattice_kernel(model, p, tab, r_tab, R, W, H, step, off, nx, ny, pole_deg, tol1, tol2, want_rays,
+                        refine_safety, nu, nv, nr, m1, m2):
+        """``lattice._lattice`` + ``lattice.cell_modes`` in one pass: the exact nodes (``nu``, ``nv``,
+        ``nr``) and the cell modes ``m1``, ``m2`` of :func:`_fused_view_kernel`."""
+        my, mx = ny + 2, nx + 2
+        stop = _newton_stop(model, p, -step + off, nx * step + off, -step + off, ny * step + off)
+        nva = np.empty((my, mx), dtype=np.bool_)
+        cu = np.empty((my - 1, mx - 1))
+        cv = np.empty((my - 1, mx - 1))
+        cva = np.empty((my - 1, mx - 1), dtype=np.bool_)
+        cr = np.empty((my - 1, mx - 1, 3))
+        hu = np.empty((my, mx - 1))
+        hv = np.empty((my, mx - 1))
+        hva = np.empty((my, mx - 1), dtype=np.bool_)
+        hr = np.empty((my, mx - 1, 3))
+        vu = np.empty((my - 1, mx))
+        vv = np.empty((my - 1, mx))
+        vva = np.empty((my - 1, mx), dtype=np.bool_)
+        vr = np.empty((my - 1, mx, 3))
+        # nodes, horizontal and vertical edge midpoints, centres: one loop, one (inlined) call site
+        for j in range(my):
+            for i in range(mx):
+                for kind in range(4):
+                    hx, hy = kind & 1, kind >> 1
+                    if (hx and i == mx - 1) or (hy and j == my - 1):
+                        continue
+                    ue, ve, ok, rx, ry, rz = _exact_point(model, p, tab, r_tab, R, W, H, (i - 1 + 0.5 * hx) * step + off,
+                                                          (j - 1 + 0.5 * hy) * step + off, stop)
+                    if kind == 0:
+                        nu[j, i], nv[j, i], nva[j, i], nr[j, i, 0], nr[j, i, 1], nr[j, i, 2] = ue, ve, ok, rx, ry, rz
+                    elif kind == 1:
+                        hu[j, i], hv[j, i], hva[j, i], hr[j, i, 0], hr[j, i, 1], hr[j, i, 2] = ue, ve, ok, rx, ry, rz
+                    elif kind == 2:
+                        vu[j, i], vv[j, i], vva[j, i], vr[j, i, 0], vr[j, i, 1], vr[j, i, 2] = ue, ve, ok, rx, ry, rz
+                    else:
+                        cu[j, i], cv[j, i], cva[j, i], cr[j, i, 0], cr[j, i, 1], cr[j, i, 2] = ue, ve, ok, rx, ry, rz
+        tol_ray = 0.0
+        if want_rays:
+            angs = np.empty(my * (mx - 1))
+            k = 0
+            for j in range(my):
+                for i in range(mx - 1):
+                    if nva[j, i] and nva[j, i + 1]:
+                        dx = nr[j, i + 1, 0] - nr[j, i, 0]
+                        dy = nr[j, i + 1, 1] - nr[j, i, 1]
+                        dz = nr[j, i + 1, 2] - nr[j, i, 2]
+                        angs[k] = math.sqrt(dx * dx + dy * dy + dz * dz)
+                        k += 1
+            tol_ray = 0.05 * np.median(angs[:k]) / step if k else 1e-4
+        pole_v = H * (0.5 - math.radians(pole_deg) / math.pi) - 0.5
+        smooth = np.zeros((my + 1, mx + 1), dtype=np.bool_)  # padded by one cell each side (erosion border 0)
+        err = np.empty((my - 1, mx - 1))
+        for j in range(my - 1):
+            for i in range(mx - 1):
+                a00, a01, a10, a11 = nva[j, i], nva[j, i + 1], nva[j + 1, i], nva[j + 1, i + 1]
+                c_ok = (a00, a01, a10, a11, cva[j, i], hva[j, i], hva[j + 1, i], vva[j, i], vva[j, i + 1])
+                n_ok = 0
+                for o in c_ok:
+                    n_ok += o
+                all_valid = n_ok == 9
+                struct_bad = 0 < n_ok < 9
+                u00, u01, u10, u11 = nu[j, i], nu[j, i + 1], nu[j + 1, i], nu[j + 1, i + 1]
+                v00, v01, v10, v11 = nv[j, i], nv[j, i + 1], nv[j + 1, i], nv[j + 1, i + 1]
+                seam = max(max(u00, u01), max(u10, u11)) - min(min(u00, u01), min(u10, u11)) > W / 4.0
+                both_cut = False
+                if seam:
+                    u00, u01, u10, u11 = _alt_u(u00, W), _alt_u(u01, W), _alt_u(u10, W), _alt_u(u11, W)
+                    both_cut = max(max(u00, u01), max(u10, u11)) - min(min(u00, u01), min(u10, u11)) > W / 4.0
+                vmin = min(min(v00, v01), min(v10, v11))
+                vmax = max(max(v00, v01), max(v10, v11))
+                geo_bad = both_cut or vmin < pole_v or vmax > H - 1 - pole_v
+                e = math.hypot(_wrap_du(0.25 * (u00 + u01 + u10 + u11) - cu[j, i], W),
+                               0.25 * (v00 + v01 + v10 + v11) - cv[j, i])
+                e = max(e, math.hypot(_wrap_du(0.5 * (u00 + u01) - hu[j, i], W), 0.5 * (v00 + v01) - hv[j, i]))
+                e = max(e, math.hypot(_wrap_du(0.5 * (u10 + u11) - hu[j + 1, i], W), 0.5 * (v10 + v11) - hv[j + 1, i]))
+                e = max(e, math.hypot(_wrap_du(0.5 * (u00 + u10) - vu[j, i], W), 0.5 * (v00 + v10) - vv[j, i]))
+                e = max(e, math.hypot(_wrap_du(0.5 * (u01 + u11) - vu[j, i + 1], W), 0.5 * (v01 + v11) - vv[j, i + 1]))
+                if not math.isfinite(e):
+                    e = np.inf
+                err[j, i] = e
+                ray_bad = False
+                if want_rays and all_valid:
+                    re = _ang(nr[j, i, 0] + nr[j, i + 1, 0] + nr[j + 1, i, 0] + nr[j + 1, i + 1, 0],
+                              nr[j, i, 1] + nr[j, i + 1, 1] + nr[j + 1, i, 1] + nr[j + 1, i + 1, 1],
+                              nr[j, i, 2] + nr[j, i + 1, 2] + nr[j + 1, i, 2] + nr[j + 1, i + 1, 2],
+                              cr[j, i, 0], cr[j, i, 1], cr[j, i, 2])
+                    for (q, r, s, t) in ((j, i, j, i + 1), (j + 1, i, j + 1, i + 1)):
+                        hh = q  # the horizontal midpoint row of this edge
+                        re = max(re, _ang(nr[q, r, 0] + nr[s, t, 0], nr[q, r, 1] + nr[s, t, 1], nr[q, r, 2] + nr[s, t, 2],
+                                          hr[hh, i, 0], hr[hh, i, 1], hr[hh, i, 2]))
+                    for (q, r, s, t) in ((j, i, j + 1, i), (j, i + 1, j + 1, i + 1)):
+                        vc = r  # the vertical midpoint column of this edge
+                        re = max(re, _ang(nr[q, r, 0] + nr[s, t, 0], nr[q, r, 1] + nr[s, t, 1], nr[q, r, 2] + nr[s, t, 2],
+                                          vr[j, vc, 0], vr[j, vc, 1], vr[j, vc, 2]))
+                    ray_bad = not re <= tol_ray
+                base = 0 if all_valid else 1
+                hard = struct_bad or geo_bad
+                m1[j, i] = 2 if (hard or (all_valid and (not e <= tol1 or ray_bad))) else base
+                m2[j, i] = 2 if (hard or (all_valid and not e <= tol2)) else base
+                smooth[j + 1, i + 1] = all_valid and not both_cut
+        lim = refine_safety * tol2 * step * step
+        for j in range(my - 1):
+            for i in range(mx - 1):
+                if m2[j, i] != 2 or not err[j, i] <= lim:
+                    continue
+                inner = True
+                for dj in range(3):
+                    for di in range(3):
+                        inner = inner and smooth[j + dj, i + di]
+                if inner:
+                    m2[j, i] = 3
+
+
+def lattice_modes(camera, R: np.ndarray, W: int, H: int, step: int, tol1_px: float, tol2_px: float,
+                  want_rays: bool, pole_deg: float = 80.0, refine_safety: float = 0.5):
+    """``(nodes_u, nodes_v, node_rays, m1, m2)`` of ``lattice._lattice`` + ``lattice.cell_modes``
+    (their numpy reference; tests/train/test_fused_view.py) in one compiled pass, or None when
+    numba is missing or the model is not one of the kernel's."""
+    if not _kernels.AVAILABLE:
+        return None
+    spec = camera_params(camera)
+    if spec is None:
+        return None
+    model, p, tab, r_tab = spec
+    w, h = int(camera.width), int(camera.height)
+    nx, ny = -(-w // step), -(-h // step)
+    my, mx = ny + 2, nx + 2
+    nu, nv = np.empty((my, mx)), np.empty((my, mx))
+    nr = np.empty((my, mx, 3))
+    m1 = np.empty((my - 1, mx - 1), dtype=np.int8)
+    m2 = np.empty((my - 1, mx - 1), dtype=np.int8)
+    _lattice_kernel(model, p, tab, r_tab, np.ascontiguousarray(R, dtype=np.float64), float(W), float(H), int(step),
+                    (step - 1) / 2.0, nx, ny, float(pole_deg), float(tol1_px), float(tol2_px), bool(want_rays),
+                    float(refine_safety), nu, nv, nr, m1, m2)
+    return nu, nv, nr, m1, m2
