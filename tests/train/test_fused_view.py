@@ -48,16 +48,26 @@ def _reference(pano, cam, R, depth_mode="centre"):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_compiled_lattice_equals_the_numpy_lattice(model):
-    for cam, R in _draws(3, 96, 0)[model]:
+    agree_blocked = []
+    for cam, R in _draws(2, 384, 0)[model]:
         for want_rays in (True, False):
             lat = lattice._lattice(cam, R, 1536, 768, 4, 80.0, want_rays, None)
             a1, a2 = lattice.cell_modes(lat, 0.25, 0.1, want_rays)
-            nu, nv, nr, b1, b2 = fused.lattice_modes(cam, R, 1536, 768, 4, 0.25, 0.1, want_rays)
+            nu, nv, nr, b1, b2, blocked = fused.lattice_modes(cam, R, 1536, 768, 4, 0.25, 0.1, want_rays, coarse=False)
             assert nu.tobytes() == lat.nodes_u.tobytes() and nv.tobytes() == lat.nodes_v.tobytes()
             assert nr.tobytes() == lat.node_rays.tobytes()
             np.testing.assert_array_equal(b1, a1)
             np.testing.assert_array_equal(b2, a2)
-            assert set(np.unique(b2)) <= {0, 1, 2, 3}
+            assert set(np.unique(b2)) <= {0, 1, 2, 3} and not blocked.any()
+            # coarse blocks: the same nodes; a passing block's cells are interpolated (the numpy
+            # reference, testing each cell on its own checks, agrees: they pass too)
+            cu, cvv, cr, c1, c2, blocked = fused.lattice_modes(cam, R, 1536, 768, 4, 0.25, 0.1, want_rays)
+            assert cu.tobytes() == nu.tobytes() and cr.tobytes() == nr.tobytes()
+            assert np.all(c1[blocked] == 0) and np.all(c2[blocked] == 0)
+            agree_blocked.append(np.concatenate([a1[blocked] == 0, a2[blocked] == 0]))
+            assert np.mean(c2[~blocked] == a2[~blocked]) > 0.99
+    agree = np.concatenate(agree_blocked)
+    assert agree.size > 200 and agree.mean() > 0.99, (agree.size, agree.mean())
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -86,8 +96,8 @@ def test_fused_view_matches_the_lattice_path(pano, model):
 def test_fused_2x_maps_are_within_tolerance_of_the_exact_maps(model):
     # the kernel's fixed-point 2x maps decoded back to panorama px against the exact 2x maps
     W, H = 1536, 768
-    for cam, R in _draws(2, 96, 2)[model]:
-        nu, nv, nr, m1, m2 = fused.lattice_modes(cam, R, W, H, 4, 0.25, 0.1, True)
+    for cam, R in _draws(1, 96, 2)[model] + _draws(1, 320, 4)[model]:  # 320 px: coarse blocks pass
+        nu, nv, nr, m1, m2, _ = fused.lattice_modes(cam, R, W, H, 4, 0.25, 0.1, True)
         out = fused.fused_view(cam, R, W, H, 4, nu, nv, nr, m1, m2, True, None, False)
         e, ev, er = rs.view_maps(cam.resized(2 * cam.width, 2 * cam.height), R, W, H, exact=True, map_offset=1.0)
         got = out["map_xy"].astype(np.float64) + np.stack([out["map_frac"] % 32, out["map_frac"] // 32], -1) / 32.0

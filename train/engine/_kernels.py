@@ -1,13 +1,13 @@
 """Fused per-pixel kernels of the tuple engine (numba; the numpy code they replace stays the reference).
 
-- :func:`exact_map`: pixel -> camera ray (every camera model's ``unproject``, the Newton inverses
-  included) -> rotation into the panorama frame -> equirect pixel, in one pass per point, the same
-  arithmetic as :func:`lenscope.train.engine.resample.lattice._exact_map` (tests/train/test_kernels.py compares
-  them model by model);
 - :func:`optics_tail`: white balance and exposure gains, Poisson-Gaussian noise from a normal
-  quantile table indexed by 16-bit random draws, clip and the float32 sRGB curve, in one pass.
+  quantile table indexed by 16-bit random draws, clip and the float32 sRGB curve;
+- the solid-angle weights, the row and ImageNet normalisations, the zeroing outside the valid area,
+  Eq. 1's covisibility passes and the optics' CA + vignetting merge, bit-identical to numpy.
 
-``AVAILABLE`` is False when numba does not import; callers then take the numpy path.
+The camera maps and the whole-view pass of the resampler are in
+:mod:`lenscope.train.engine.resample.fused`. ``AVAILABLE`` is False when numba does not import;
+callers then take the numpy path.
 """
 
 from __future__ import annotations

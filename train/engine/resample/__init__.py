@@ -29,8 +29,10 @@ There are two paths with the same result: numpy + OpenCV on the CPU (:func:`resa
 ``grid_sample`` on any device, CUDA included (:func:`resample_torch`).
 
 Parts: :mod:`.panorama` (the padded panorama and the direction -> panorama-pixel mapping),
-:mod:`.lattice` (the exact per-pixel map and the lattice accelerator), :mod:`.cpu` (the numpy +
-OpenCV lookups) and :mod:`.gpu` (the torch lookups, any device).
+:mod:`.lattice` (the exact per-pixel map and the lattice accelerator, numpy), :mod:`.fused` (numba:
+every model's exact map, and the lattice, the cell modes and a whole view's maps, validity, rays and
+depth in one compiled pass), :mod:`.cpu` (the lookups: the compiled pass + OpenCV's remap, or numpy
++ OpenCV) and :mod:`.gpu` (the torch lookups, any device).
 """
 
 from lenscope.train.engine.resample.cpu import downsample_depth2, resample

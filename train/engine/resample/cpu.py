@@ -105,7 +105,7 @@ def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1:
             or fused.camera_params(camera) is None:
         return None
     R = np.asarray(R, dtype=np.float64)
-    nodes_u, nodes_v, node_rays, m1, m2 = fused.lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,
+    nodes_u, nodes_v, node_rays, m1, m2, _ = fused.lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,
                                                               with_rays, refine_safety=REFINE_SAFETY)
     out = fused.fused_view(camera, R, pano.width, pano.height, step, nodes_u, nodes_v, node_rays, m1, m2,
                            pano.rgb is not None, pano.depth, depth_ss)

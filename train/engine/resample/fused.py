@@ -302,6 +302,14 @@ if _kernels.AVAILABLE:
         return ue, ve, ok, rx, ry, rz
 
     @_jit
+    def _eval_batch(model, p, tab, r_tab, R, W, H, px, py, n, stop, ue, ve, valid, rays):
+        """:func:`_exact_point` at the first ``n`` points (``px``, ``py``): the one compiled copy of
+        the camera maps every kernel calls."""
+        for i in range(n):
+            ue[i], ve[i], valid[i], rays[i, 0], rays[i, 1], rays[i, 2] = _exact_point(
+                model, p, tab, r_tab, R, W, H, px[i], py[i], stop)
+
+    @_jit
     def _exact_map_kernel(model, p, tab, r_tab, R, pix, W, H, ue, ve, valid, rays):
         n = pix.shape[0]
         stop = 0.0
@@ -313,9 +321,7 @@ if _kernels.AVAILABLE:
                 if s > mxs:
                     mxs = s
             stop = 4.0 * _EPS * (1.0 + mxs)
-        for i in range(n):
-            ue[i], ve[i], valid[i], rays[i, 0], rays[i, 1], rays[i, 2] = _exact_point(
-                model, p, tab, r_tab, R, W, H, pix[i, 0], pix[i, 1], stop)
+        _eval_batch(model, p, tab, r_tab, R, W, H, pix[:, 0], pix[:, 1], n, stop, ue, ve, valid, rays)
 
 
 def exact_map(camera, R: np.ndarray, pix: np.ndarray, W: int, H: int):
@@ -486,6 +492,9 @@ if _kernels.AVAILABLE:
         nq = L * L + 4 * step * step
         qx, qy = np.empty(nq), np.empty(nq)
         qd = np.empty(nq, dtype=np.int64)
+        qu, qv = np.empty(nq), np.empty(nq)
+        qok = np.empty(nq, dtype=np.bool_)
+        qr = np.empty((nq, 3))
         su, sv = np.empty(4 * step * step), np.empty(4 * step * step)
         sok = np.empty(4 * step * step, dtype=np.bool_)
         for cy in range(ncy):
@@ -537,15 +546,15 @@ if _kernels.AVAILABLE:
                                     qy[cnt] = y + (0.25 if s & 2 else -0.25)
                                     qd[cnt] = ((y - y0) * nw + (x - x0)) * 4 + s
                                     cnt += 1
+                    _eval_batch(model, p, tab, r_tab, R, W, H, qx, qy, cnt, stop, qu, qv, qok, qr)
                     for k in range(cnt):
-                        ue, ve, ok, rx, ry, rz = _exact_point(model, p, tab, r_tab, R, W, H, qx[k], qy[k], stop)
                         d = qd[k]
                         if d < 0:
                             gy, gx = (-1 - d) // (w + 2), (-1 - d) % (w + 2)
-                            gu[gy, gx], gv[gy, gx], gok[gy, gx] = ue, ve, ok
-                            gr[gy, gx, 0], gr[gy, gx, 1], gr[gy, gx, 2] = rx, ry, rz
+                            gu[gy, gx], gv[gy, gx], gok[gy, gx] = qu[k], qv[k], qok[k]
+                            gr[gy, gx, 0], gr[gy, gx, 1], gr[gy, gx, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
                         else:
-                            su[d], sv[d], sok[d] = ue, ve, ok
+                            su[d], sv[d], sok[d] = qu[k], qv[k], qok[k]
                     if b != 3:
                         break
                     allok = True
@@ -696,42 +705,76 @@ if _kernels.AVAILABLE:
         return math.sqrt(max(0.0, 1.0 - c * c))
 
     @_jit
+    def _cell_test(nu, nv, nva, nr, cj0, ci0, cj1, ci1, mu, mv, mva, mr, mj, mi, hu, hv, hva, hr, hj0, hj1, hi,
+                   vu, vv, vva, vr, vj, vi0, vi1, W, H, pole_v, want_rays, tol_ray):
+        """One cell's tests (``lattice._lattice``'s): corners ``n*[cj0|cj1, ci0|ci1]``, the centre
+        ``m*[mj, mi]``, the top / bottom edge midpoints ``h*[hj0|hj1, hi]``, the left / right ones
+        ``v*[vj, vi0|vi1]``. Returns (all_valid, struct_bad, both_cut, geo_bad, err px, ray_bad)."""
+        n_ok = (int(nva[cj0, ci0]) + int(nva[cj0, ci1]) + int(nva[cj1, ci0]) + int(nva[cj1, ci1]) + int(mva[mj, mi])
+                + int(hva[hj0, hi]) + int(hva[hj1, hi]) + int(vva[vj, vi0]) + int(vva[vj, vi1]))
+        all_valid = n_ok == 9
+        struct_bad = 0 < n_ok < 9
+        u00, u01, u10, u11 = nu[cj0, ci0], nu[cj0, ci1], nu[cj1, ci0], nu[cj1, ci1]
+        v00, v01, v10, v11 = nv[cj0, ci0], nv[cj0, ci1], nv[cj1, ci0], nv[cj1, ci1]
+        seam = max(max(u00, u01), max(u10, u11)) - min(min(u00, u01), min(u10, u11)) > W / 4.0
+        both_cut = False
+        if seam:
+            u00, u01, u10, u11 = _alt_u(u00, W), _alt_u(u01, W), _alt_u(u10, W), _alt_u(u11, W)
+            both_cut = max(max(u00, u01), max(u10, u11)) - min(min(u00, u01), min(u10, u11)) > W / 4.0
+        vmin = min(min(v00, v01), min(v10, v11))
+        vmax = max(max(v00, v01), max(v10, v11))
+        geo_bad = both_cut or vmin < pole_v or vmax > H - 1 - pole_v
+        e = math.hypot(_wrap_du(0.25 * (u00 + u01 + u10 + u11) - mu[mj, mi], W),
+                       0.25 * (v00 + v01 + v10 + v11) - mv[mj, mi])
+        e = max(e, math.hypot(_wrap_du(0.5 * (u00 + u01) - hu[hj0, hi], W), 0.5 * (v00 + v01) - hv[hj0, hi]))
+        e = max(e, math.hypot(_wrap_du(0.5 * (u10 + u11) - hu[hj1, hi], W), 0.5 * (v10 + v11) - hv[hj1, hi]))
+        e = max(e, math.hypot(_wrap_du(0.5 * (u00 + u10) - vu[vj, vi0], W), 0.5 * (v00 + v10) - vv[vj, vi0]))
+        e = max(e, math.hypot(_wrap_du(0.5 * (u01 + u11) - vu[vj, vi1], W), 0.5 * (v01 + v11) - vv[vj, vi1]))
+        if not math.isfinite(e):
+            e = np.inf
+        ray_bad = False
+        if want_rays and all_valid:
+            r00, r01, r10, r11 = nr[cj0, ci0], nr[cj0, ci1], nr[cj1, ci0], nr[cj1, ci1]
+            re = _ang(r00[0] + r01[0] + r10[0] + r11[0], r00[1] + r01[1] + r10[1] + r11[1],
+                      r00[2] + r01[2] + r10[2] + r11[2], mr[mj, mi, 0], mr[mj, mi, 1], mr[mj, mi, 2])
+            re = max(re, _ang(r00[0] + r01[0], r00[1] + r01[1], r00[2] + r01[2], hr[hj0, hi, 0], hr[hj0, hi, 1], hr[hj0, hi, 2]))
+            re = max(re, _ang(r10[0] + r11[0], r10[1] + r11[1], r10[2] + r11[2], hr[hj1, hi, 0], hr[hj1, hi, 1], hr[hj1, hi, 2]))
+            re = max(re, _ang(r00[0] + r10[0], r00[1] + r10[1], r00[2] + r10[2], vr[vj, vi0, 0], vr[vj, vi0, 1], vr[vj, vi0, 2]))
+            re = max(re, _ang(r01[0] + r11[0], r01[1] + r11[1], r01[2] + r11[2], vr[vj, vi1, 0], vr[vj, vi1, 1], vr[vj, vi1, 2]))
+            ray_bad = not re <= tol_ray
+        return all_valid, struct_bad, both_cut, geo_bad, e, ray_bad
+
+    @_jit
     def _lattice_kernel(model, p, tab, r_tab, R, W, H, step, off, nx, ny, pole_deg, tol1, tol2, want_rays,
-                        refine_safety, nu, nv, nr, m1, m2):
-        """``lattice._lattice`` + ``lattice.cell_modes`` in one pass: the exact nodes (``nu``, ``nv``,
-        ``nr``) and the cell modes ``m1``, ``m2`` of :func:`_fused_view_kernel`."""
+                        refine_safety, coarse, nu, nv, nr, m1, m2, blocked):
+        """``lattice._lattice`` + ``lattice.cell_modes``: the exact nodes (``nu``, ``nv``, ``nr``) and
+        the cell modes ``m1``, ``m2`` of :func:`_fused_view_kernel`. With ``coarse``, every 2 x 2 block
+        of cells is first tested as one cell of twice the step, its checks being the nodes inside it:
+        a block that passes both tolerances (every sample valid, no pole) interpolates its four
+        cells from their exact nodes, whose error is about a quarter of the block's, so they need no
+        checks of their own (``blocked``); the other cells are tested on their own checks as in the
+        numpy reference."""
         my, mx = ny + 2, nx + 2
+        ncy, ncx = my - 1, mx - 1
         stop = _newton_stop(model, p, -step + off, nx * step + off, -step + off, ny * step + off)
         nva = np.empty((my, mx), dtype=np.bool_)
-        cu = np.empty((my - 1, mx - 1))
-        cv = np.empty((my - 1, mx - 1))
-        cva = np.empty((my - 1, mx - 1), dtype=np.bool_)
-        cr = np.empty((my - 1, mx - 1, 3))
-        hu = np.empty((my, mx - 1))
-        hv = np.empty((my, mx - 1))
-        hva = np.empty((my, mx - 1), dtype=np.bool_)
-        hr = np.empty((my, mx - 1, 3))
-        vu = np.empty((my - 1, mx))
-        vv = np.empty((my - 1, mx))
-        vva = np.empty((my - 1, mx), dtype=np.bool_)
-        vr = np.empty((my - 1, mx, 3))
-        # nodes, horizontal and vertical edge midpoints, centres: one loop, one (inlined) call site
+        n = max(my * mx, 3 * my * mx)
+        px, py = np.empty(n), np.empty(n)
+        qu, qv = np.empty(n), np.empty(n)
+        qok = np.empty(n, dtype=np.bool_)
+        qr = np.empty((n, 3))
+        k = 0
         for j in range(my):
             for i in range(mx):
-                for kind in range(4):
-                    hx, hy = kind & 1, kind >> 1
-                    if (hx and i == mx - 1) or (hy and j == my - 1):
-                        continue
-                    ue, ve, ok, rx, ry, rz = _exact_point(model, p, tab, r_tab, R, W, H, (i - 1 + 0.5 * hx) * step + off,
-                                                          (j - 1 + 0.5 * hy) * step + off, stop)
-                    if kind == 0:
-                        nu[j, i], nv[j, i], nva[j, i], nr[j, i, 0], nr[j, i, 1], nr[j, i, 2] = ue, ve, ok, rx, ry, rz
-                    elif kind == 1:
-                        hu[j, i], hv[j, i], hva[j, i], hr[j, i, 0], hr[j, i, 1], hr[j, i, 2] = ue, ve, ok, rx, ry, rz
-                    elif kind == 2:
-                        vu[j, i], vv[j, i], vva[j, i], vr[j, i, 0], vr[j, i, 1], vr[j, i, 2] = ue, ve, ok, rx, ry, rz
-                    else:
-                        cu[j, i], cv[j, i], cva[j, i], cr[j, i, 0], cr[j, i, 1], cr[j, i, 2] = ue, ve, ok, rx, ry, rz
+                px[k], py[k] = (i - 1) * step + off, (j - 1) * step + off
+                k += 1
+        _eval_batch(model, p, tab, r_tab, R, W, H, px, py, k, stop, qu, qv, qok, qr)
+        k = 0
+        for j in range(my):
+            for i in range(mx):
+                nu[j, i], nv[j, i], nva[j, i] = qu[k], qv[k], qok[k]
+                nr[j, i, 0], nr[j, i, 1], nr[j, i, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
+                k += 1
         tol_ray = 0.0
         if want_rays:
             angs = np.empty(my * (mx - 1))
@@ -747,58 +790,89 @@ if _kernels.AVAILABLE:
             tol_ray = 0.05 * np.median(angs[:k]) / step if k else 1e-4
         pole_v = H * (0.5 - math.radians(pole_deg) / math.pi) - 0.5
         smooth = np.zeros((my + 1, mx + 1), dtype=np.bool_)  # padded by one cell each side (erosion border 0)
-        err = np.empty((my - 1, mx - 1))
-        for j in range(my - 1):
-            for i in range(mx - 1):
-                a00, a01, a10, a11 = nva[j, i], nva[j, i + 1], nva[j + 1, i], nva[j + 1, i + 1]
-                c_ok = (a00, a01, a10, a11, cva[j, i], hva[j, i], hva[j + 1, i], vva[j, i], vva[j, i + 1])
-                n_ok = 0
-                for o in c_ok:
-                    n_ok += o
-                all_valid = n_ok == 9
-                struct_bad = 0 < n_ok < 9
-                u00, u01, u10, u11 = nu[j, i], nu[j, i + 1], nu[j + 1, i], nu[j + 1, i + 1]
-                v00, v01, v10, v11 = nv[j, i], nv[j, i + 1], nv[j + 1, i], nv[j + 1, i + 1]
-                seam = max(max(u00, u01), max(u10, u11)) - min(min(u00, u01), min(u10, u11)) > W / 4.0
-                both_cut = False
-                if seam:
-                    u00, u01, u10, u11 = _alt_u(u00, W), _alt_u(u01, W), _alt_u(u10, W), _alt_u(u11, W)
-                    both_cut = max(max(u00, u01), max(u10, u11)) - min(min(u00, u01), min(u10, u11)) > W / 4.0
-                vmin = min(min(v00, v01), min(v10, v11))
-                vmax = max(max(v00, v01), max(v10, v11))
-                geo_bad = both_cut or vmin < pole_v or vmax > H - 1 - pole_v
-                e = math.hypot(_wrap_du(0.25 * (u00 + u01 + u10 + u11) - cu[j, i], W),
-                               0.25 * (v00 + v01 + v10 + v11) - cv[j, i])
-                e = max(e, math.hypot(_wrap_du(0.5 * (u00 + u01) - hu[j, i], W), 0.5 * (v00 + v01) - hv[j, i]))
-                e = max(e, math.hypot(_wrap_du(0.5 * (u10 + u11) - hu[j + 1, i], W), 0.5 * (v10 + v11) - hv[j + 1, i]))
-                e = max(e, math.hypot(_wrap_du(0.5 * (u00 + u10) - vu[j, i], W), 0.5 * (v00 + v10) - vv[j, i]))
-                e = max(e, math.hypot(_wrap_du(0.5 * (u01 + u11) - vu[j, i + 1], W), 0.5 * (v01 + v11) - vv[j, i + 1]))
-                if not math.isfinite(e):
-                    e = np.inf
+        err = np.full((ncy, ncx), np.inf)
+        blocked[:, :] = False
+        if coarse:
+            tol = min(tol1, tol2)
+            for J in range(ncy // 2):
+                for I in range(ncx // 2):
+                    j, i = 2 * J, 2 * I
+                    av, sb, bc, gb, e, rb = _cell_test(nu, nv, nva, nr, j, i, j + 2, i + 2, nu, nv, nva, nr, j + 1, i + 1,
+                                                       nu, nv, nva, nr, j, j + 2, i + 1, nu, nv, nva, nr, j + 1, i, i + 2,
+                                                       W, H, pole_v, want_rays, tol_ray)
+                    if av and not gb and e <= tol and not rb:
+                        for dj in range(2):
+                            for di in range(2):
+                                blocked[j + dj, i + di] = True
+                                m1[j + dj, i + di] = 0
+                                m2[j + dj, i + di] = 0
+                                err[j + dj, i + di] = 0.25 * e
+                                smooth[j + dj + 1, i + di + 1] = True
+        # the other cells' checks (centres, horizontal and vertical edge midpoints), each point once
+        need_c = np.zeros((ncy, ncx), dtype=np.bool_)
+        need_h = np.zeros((my, ncx), dtype=np.bool_)
+        need_v = np.zeros((ncy, mx), dtype=np.bool_)
+        for j in range(ncy):
+            for i in range(ncx):
+                if not blocked[j, i]:
+                    need_c[j, i] = True
+                    need_h[j, i] = True
+                    need_h[j + 1, i] = True
+                    need_v[j, i] = True
+                    need_v[j, i + 1] = True
+        k = 0
+        for j in range(my):
+            for i in range(mx):
+                if j < ncy and i < ncx and need_c[j, i]:
+                    px[k], py[k] = (i - 0.5) * step + off, (j - 0.5) * step + off
+                    k += 1
+                if i < ncx and need_h[j, i]:
+                    px[k], py[k] = (i - 0.5) * step + off, (j - 1) * step + off
+                    k += 1
+                if j < ncy and need_v[j, i]:
+                    px[k], py[k] = (i - 1) * step + off, (j - 0.5) * step + off
+                    k += 1
+        _eval_batch(model, p, tab, r_tab, R, W, H, px, py, k, stop, qu, qv, qok, qr)
+        cu, cv = np.empty((ncy, ncx)), np.empty((ncy, ncx))
+        cva = np.zeros((ncy, ncx), dtype=np.bool_)
+        cr = np.empty((ncy, ncx, 3))
+        hu, hv = np.empty((my, ncx)), np.empty((my, ncx))
+        hva = np.zeros((my, ncx), dtype=np.bool_)
+        hr = np.empty((my, ncx, 3))
+        vu, vv = np.empty((ncy, mx)), np.empty((ncy, mx))
+        vva = np.zeros((ncy, mx), dtype=np.bool_)
+        vr = np.empty((ncy, mx, 3))
+        k = 0
+        for j in range(my):
+            for i in range(mx):
+                if j < ncy and i < ncx and need_c[j, i]:
+                    cu[j, i], cv[j, i], cva[j, i] = qu[k], qv[k], qok[k]
+                    cr[j, i, 0], cr[j, i, 1], cr[j, i, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
+                    k += 1
+                if i < ncx and need_h[j, i]:
+                    hu[j, i], hv[j, i], hva[j, i] = qu[k], qv[k], qok[k]
+                    hr[j, i, 0], hr[j, i, 1], hr[j, i, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
+                    k += 1
+                if j < ncy and need_v[j, i]:
+                    vu[j, i], vv[j, i], vva[j, i] = qu[k], qv[k], qok[k]
+                    vr[j, i, 0], vr[j, i, 1], vr[j, i, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
+                    k += 1
+        for j in range(ncy):
+            for i in range(ncx):
+                if blocked[j, i]:
+                    continue
+                av, sb, bc, gb, e, rb = _cell_test(nu, nv, nva, nr, j, i, j + 1, i + 1, cu, cv, cva, cr, j, i,
+                                                   hu, hv, hva, hr, j, j + 1, i, vu, vv, vva, vr, j, i, i + 1,
+                                                   W, H, pole_v, want_rays, tol_ray)
                 err[j, i] = e
-                ray_bad = False
-                if want_rays and all_valid:
-                    re = _ang(nr[j, i, 0] + nr[j, i + 1, 0] + nr[j + 1, i, 0] + nr[j + 1, i + 1, 0],
-                              nr[j, i, 1] + nr[j, i + 1, 1] + nr[j + 1, i, 1] + nr[j + 1, i + 1, 1],
-                              nr[j, i, 2] + nr[j, i + 1, 2] + nr[j + 1, i, 2] + nr[j + 1, i + 1, 2],
-                              cr[j, i, 0], cr[j, i, 1], cr[j, i, 2])
-                    for (q, r, s, t) in ((j, i, j, i + 1), (j + 1, i, j + 1, i + 1)):
-                        hh = q  # the horizontal midpoint row of this edge
-                        re = max(re, _ang(nr[q, r, 0] + nr[s, t, 0], nr[q, r, 1] + nr[s, t, 1], nr[q, r, 2] + nr[s, t, 2],
-                                          hr[hh, i, 0], hr[hh, i, 1], hr[hh, i, 2]))
-                    for (q, r, s, t) in ((j, i, j + 1, i), (j, i + 1, j + 1, i + 1)):
-                        vc = r  # the vertical midpoint column of this edge
-                        re = max(re, _ang(nr[q, r, 0] + nr[s, t, 0], nr[q, r, 1] + nr[s, t, 1], nr[q, r, 2] + nr[s, t, 2],
-                                          vr[j, vc, 0], vr[j, vc, 1], vr[j, vc, 2]))
-                    ray_bad = not re <= tol_ray
-                base = 0 if all_valid else 1
-                hard = struct_bad or geo_bad
-                m1[j, i] = 2 if (hard or (all_valid and (not e <= tol1 or ray_bad))) else base
-                m2[j, i] = 2 if (hard or (all_valid and not e <= tol2)) else base
-                smooth[j + 1, i + 1] = all_valid and not both_cut
+                base = 0 if av else 1
+                hard = sb or gb
+                m1[j, i] = 2 if (hard or (av and (not e <= tol1 or rb))) else base
+                m2[j, i] = 2 if (hard or (av and not e <= tol2)) else base
+                smooth[j + 1, i + 1] = av and not bc
         lim = refine_safety * tol2 * step * step
-        for j in range(my - 1):
-            for i in range(mx - 1):
+        for j in range(ncy):
+            for i in range(ncx):
                 if m2[j, i] != 2 or not err[j, i] <= lim:
                     continue
                 inner = True
@@ -810,10 +884,12 @@ if _kernels.AVAILABLE:
 
 
 def lattice_modes(camera, R: np.ndarray, W: int, H: int, step: int, tol1_px: float, tol2_px: float,
-                  want_rays: bool, pole_deg: float = 80.0, refine_safety: float = 0.5):
-    """``(nodes_u, nodes_v, node_rays, m1, m2)`` of ``lattice._lattice`` + ``lattice.cell_modes``
-    (their numpy reference; tests/train/test_fused_view.py) in one compiled pass, or None when
-    numba is missing or the model is not one of the kernel's."""
+                  want_rays: bool, pole_deg: float = 80.0, refine_safety: float = 0.5, coarse: bool = True):
+    """``(nodes_u, nodes_v, node_rays, m1, m2, blocked)``: the lattice of ``lattice._lattice`` and
+    the cell modes of ``lattice.cell_modes`` (their numpy reference; with ``coarse=False`` the
+    same nodes and modes, tests/train/test_fused_view.py) in one compiled pass; ``coarse``: cells
+    inside a 2 x 2 block that passes as one cell are interpolated without checks of their own
+    (``blocked``, see the kernel). None when numba is missing or the model is not one of the kernel's."""
     if not _kernels.AVAILABLE:
         return None
     spec = camera_params(camera)
@@ -827,7 +903,8 @@ def lattice_modes(camera, R: np.ndarray, W: int, H: int, step: int, tol1_px: flo
     nr = np.empty((my, mx, 3))
     m1 = np.empty((my - 1, mx - 1), dtype=np.int8)
     m2 = np.empty((my - 1, mx - 1), dtype=np.int8)
+    blocked = np.empty((my - 1, mx - 1), dtype=np.bool_)
     _lattice_kernel(model, p, tab, r_tab, np.ascontiguousarray(R, dtype=np.float64), float(W), float(H), int(step),
                     (step - 1) / 2.0, nx, ny, float(pole_deg), float(tol1_px), float(tol2_px), bool(want_rays),
-                    float(refine_safety), nu, nv, nr, m1, m2)
-    return nu, nv, nr, m1, m2
+                    float(refine_safety), bool(coarse), nu, nv, nr, m1, m2, blocked)
+    return nu, nv, nr, m1, m2, blocked
