@@ -129,6 +129,12 @@ def test_fused_check_render_depth_is_the_valid_aware_reduction(pano, model):
         both = a["valid"] & b["valid"]
         assert (a["depth"] != b["depth"])[both].mean() < 5e-3, model
         assert (a["mask"] != b["mask"])[both].mean() < 5e-3, model
+        # the rays of a check render are those of a final view of the same camera (to rounding)
+        c = rs.resample(low, cam, R, supersample=2, with_rays=True)
+        np.testing.assert_allclose(a["rays"], c["rays"], rtol=0, atol=1e-6)
+        _, ev, er = rs.view_maps(cam, R, low.width, low.height, exact=True, want_rays=True)
+        ok = both & ev
+        assert np.abs(a["rays"] - er)[ok].max() <= np.abs(b["rays"] - er)[ok].max() + 1e-6, model
 
 
 def test_exact_ties_round_as_the_float32_maps():

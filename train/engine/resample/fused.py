@@ -398,6 +398,14 @@ if _kernels.AVAILABLE:
         return second if cnt >= 3 else first
 
     @_jit
+    def _depth_sample(dep_img, u00, bu, cu, du, v00, bv, cv, dv, tx, ty, W, wrap):
+        """The nearest depth at the cell fraction (tx, ty) of a bilinear cell ``u00 + bu tx + cu ty + du tx ty``."""
+        us = u00 + bu * tx + cu * ty + du * tx * ty
+        if wrap:
+            us = _wrap(us, W)
+        return _nearest(dep_img, us + 1.0, v00 + bv * tx + cv * ty + dv * tx * ty + 1.0)
+
+    @_jit
     def _smooth_cell(u00, u01, u10, u11, v00, v01, v10, v11, nr, cy, cx, W, inv_step, bx, by, x0, x1, y0, y1,
                      dep_img, has_rgb, has_depth, depth_ss, agree_factor, map_xy, map_frac, out_depth,
                      out_valid, out_rays, wrap):
@@ -426,15 +434,12 @@ if _kernels.AVAILABLE:
                 out_rays[y, x, 2] = np.float32(rz * inv)
                 if has_depth:
                     if depth_ss:
-                        d = np.empty(4, dtype=np.float32)
-                        for s in range(4):
-                            txs = tx + (0.25 if s & 1 else -0.25) * inv_step
-                            tys = ty + (0.25 if s & 2 else -0.25) * inv_step
-                            us = u00 + bu * txs + cu_ * tys + du * txs * tys
-                            if wrap:
-                                us = _wrap(us, W)
-                            d[s] = _nearest(dep_img, us + 1.0, v00 + bv * txs + cv_ * tys + dv * txs * tys + 1.0)
-                        out_depth[y, x] = _reduce_depth2(d[0], d[1], d[2], d[3], agree_factor)
+                        q = 0.25 * inv_step
+                        s0 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx - q, ty - q, W, wrap)
+                        s1 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx + q, ty - q, W, wrap)
+                        s2 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx - q, ty + q, W, wrap)
+                        s3 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx + q, ty + q, W, wrap)
+                        out_depth[y, x] = _reduce_depth2(s0, s1, s2, s3, agree_factor)
                     else:
                         uc = pu + qu * tx
                         if wrap:
