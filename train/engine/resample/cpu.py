@@ -101,7 +101,7 @@ def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1:
     lattice and tolerances as :func:`supersampled_maps`; None where that kernel does not apply
     (no numba, a model it does not know, an odd step, a view too small for a lattice)."""
     w, h = int(camera.width), int(camera.height)
-    if not _kernels.AVAILABLE or step % 2 or (-(-w // step) + 2) * (-(-h // step) + 2) * 4 >= w * h \
+    if step % 2 or (-(-w // step) + 2) * (-(-h // step) + 2) * 4 >= w * h \
             or fused.camera_params(camera) is None:
         return None
     R = np.asarray(R, dtype=np.float64)

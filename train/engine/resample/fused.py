@@ -37,9 +37,11 @@ NEWTON_ITERS = 20
 
 
 def camera_params(camera) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
-    """(model id, float64 parameters, table, table step) of a camera, or None when the kernel does
-    not know its model (the caller takes the numpy path); Fisheye624's table is theta at uniform
-    r_d steps (the start of its theta solve), the other models' is unused."""
+    """(model id, float64 parameters, table, table step) of a camera, or None when numba is missing
+    or the kernel does not know its model (the caller takes the numpy path); Fisheye624's table is
+    theta at uniform r_d steps (the start of its theta solve), the other models' is unused."""
+    if not _kernels.AVAILABLE:
+        return None
     from lenscope import camera_models as cm
     from lenscope.camera_models.fisheye624 import THETA_TABLE
     from lenscope.camera_models.spherical_crop import SphericalModel
@@ -95,6 +97,17 @@ if _kernels.AVAILABLE:
         return xd, yd, j11, j12, j12, j22
 
     @_jit_inline
+    def _newton_step(tu, tv, x, y, fu, fv, a, b, c, d):
+        """One Newton step of ``f(x, y) = (tu, tv)`` from ``f = (fu, fv)`` and its Jacobian
+        ``[[a, b], [c, d]]`` at (x, y): the new (x, y) and the residual ``|tu - fu| + |tv - fv|``."""
+        det = a * d - b * c
+        if not abs(det) > _TINY:
+            det = _TINY
+        ru, rv = tu - fu, tv - fv
+        inv = 1.0 / det
+        return x + (d * ru - b * rv) * inv, y + (a * rv - c * ru) * inv, abs(ru) + abs(rv)
+
+    @_jit_inline
     def _undistort(tu, tv, k1, k2, p1, p2, k3, fold_r2, stop):
         """OpenCV's radial-tangential inverse by Newton, as ``opencv.undistort_radtan``: (x, y, ok)."""
         x, y = tu, tv
@@ -103,18 +116,12 @@ if _kernels.AVAILABLE:
         res = 0.0
         for _ in range(NEWTON_ITERS):
             fu, fv, a, b, c, d = _radtan(x, y, k1, k2, p1, p2, k3)
-            det = a * d - b * c
-            if not abs(det) > _TINY:
-                det = _TINY
-            ru, rv = tu - fu, tv - fv
-            inv = 1.0 / det
-            x, y = x + (d * ru - b * rv) * inv, y + (a * rv - c * ru) * inv
+            x, y, res = _newton_step(tu, tv, x, y, fu, fv, a, b, c, d)
             if clamp:
                 r2 = x * x + y * y
                 if r2 > rmax2:
                     s = math.sqrt(rmax2 / r2)
                     x, y = x * s, y * s
-            res = abs(ru) + abs(rv)
             if res <= stop:
                 break
         return x, y, res <= _NEWTON_TOL * (1.0 + abs(tu) + abs(tv))
@@ -199,13 +206,7 @@ if _kernels.AVAILABLE:
             res = 0.0
             for _ in range(NEWTON_ITERS):
                 fu, fv, a, b, c, d = _tangential(p[10], p[11], p[12], p[13], p[14], p[15], xr, yr)
-                det = a * d - b * c
-                if not abs(det) > _TINY:
-                    det = _TINY
-                ru, rv = mx - fu, my - fv
-                inv = 1.0 / det
-                xr, yr = xr + (d * ru - b * rv) * inv, yr + (a * rv - c * ru) * inv
-                res = abs(ru) + abs(rv)
+                xr, yr, res = _newton_step(mx, my, xr, yr, fu, fv, a, b, c, d)
                 if res <= stop:
                     break
             ok = res <= _NEWTON_TOL * (1.0 + abs(mx) + abs(my))
@@ -328,8 +329,6 @@ def exact_map(camera, R: np.ndarray, pix: np.ndarray, W: int, H: int):
     """The fused twin of ``resample.lattice._exact_map``: ``(ue, ve, valid, cam_rays)`` (float64, bool,
     float64 (N, 3) with (0, 0, 1) where invalid) at pixel coordinates ``pix`` (..., 2); None when
     numba is missing or the camera's model is not one of the kernel's."""
-    if not _kernels.AVAILABLE:
-        return None
     spec = camera_params(camera)
     if spec is None:
         return None
@@ -665,10 +664,8 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
     ``BORDER_CONSTANT`` reads as 0)}``. ``depth`` is the padded panorama's; ``depth_ss``: depth from the four 2x
     samples reduced valid-aware (``rel_tol`` as ``cpu.downsample_depth2``), else the centre's
     nearest pixel. None when numba is missing or the model is not one of the kernel's."""
-    if not _kernels.AVAILABLE or step % 2:
-        return None
     spec = camera_params(camera)
-    if spec is None:
+    if spec is None or step % 2:
         return None
     model, p, tab, r_tab = spec
     w, h = int(camera.width), int(camera.height)
@@ -895,8 +892,6 @@ def lattice_modes(camera, R: np.ndarray, W: int, H: int, step: int, tol1_px: flo
     same nodes and modes, tests/train/test_fused_view.py) in one compiled pass; ``coarse``: cells
     inside a 2 x 2 block that passes as one cell are interpolated without checks of their own
     (``blocked``, see the kernel). None when numba is missing or the model is not one of the kernel's."""
-    if not _kernels.AVAILABLE:
-        return None
     spec = camera_params(camera)
     if spec is None:
         return None
