@@ -25,8 +25,9 @@ grid, so ``depth * rays`` is the exact surface point and the check costs a quart
 pixel is valid when at least two of its four samples are; its depth is their mean when they agree
 within 5 %, else their lower median, one of the samples), never blending across an edge.
 
-There are two paths with the same result: numpy + OpenCV on the CPU (:func:`resample`) and torch
-``grid_sample`` on any device, CUDA included (:func:`resample_torch`).
+There are two paths with the same result: the CPU's (:func:`resample`: the compiled view pass where
+numba is installed, else numpy, each with OpenCV's lookups) and torch ``grid_sample`` on any
+device, CUDA included (:func:`resample_torch`).
 
 Parts: :mod:`.panorama` (the padded panorama and the direction -> panorama-pixel mapping),
 :mod:`.lattice` (the exact per-pixel map and the lattice accelerator, numpy), :mod:`.fused` (numba:
