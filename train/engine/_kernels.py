@@ -158,20 +158,7 @@ def optics_tail(x: np.ndarray, gains: np.ndarray, shot: float, read: float, draw
     return x
 
 
-def srgb_pow(y: np.ndarray) -> np.ndarray:
-    """:func:`_srgb_pow` over a float32 array (values in [2^-30, 1]; tests)."""
-    out = np.empty(np.shape(y), dtype=np.float32)
-    _srgb_pow_array(np.ascontiguousarray(y, dtype=np.float32).reshape(-1), out.reshape(-1),
-                    POW_INV, POW_C, POW_E2, POW_SERIES)
-    return out
-
-
 if AVAILABLE:
-    @_jit
-    def _srgb_pow_array(y, out, inv, c, e2, co):
-        for i in range(y.shape[0]):
-            out[i] = _srgb_pow(y[i], inv, c, e2, co)
-
     @_jit
     def _pow_reference_mismatches(bits_lo, bits_hi, expo, inv, c, e2, co):
         """Over the float32s with bits in [bits_lo, bits_hi]: how many :func:`_srgb_pow` values and
