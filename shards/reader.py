@@ -353,11 +353,8 @@ class ShardReader:
     def covisibility(self, scene: str) -> np.ndarray:
         """The ``(K, K)`` float32 offline covisibility matrix."""
         self._check_scene(scene)
-        arr = self.cache.get((self.url, scene, "covisibility"))
-        if arr is None:
-            arr = self._fetch([self._entry(scene, "covisibility")])[0]
-            self.cache.put((self.url, scene, "covisibility"), arr)
-        return arr.copy()
+        return self._memo((self.url, scene, "covisibility"),
+                          lambda: self._fetch([self._entry(scene, "covisibility")])[0]).copy()
 
     def floorplan(self, scene: str) -> np.ndarray | None:
         """Segments ``(M, 2, 2)`` (x, y metres) of a horizontal cut through the scene mesh, if stored."""
@@ -365,10 +362,16 @@ class ShardReader:
         e = self._by_key.get((scene, "floorplan", None, 0, None))
         return None if e is None else self._fetch([e])[0]
 
-    def _analytic_rays(self, scene: str, level: int) -> np.ndarray:
-        key = (self.url, scene, "rays-analytic", level)
+    def _memo(self, key: tuple, make) -> np.ndarray:
+        """The cached array of ``key``, made by ``make()`` and cached on a miss."""
         arr = self.cache.get(key)
         if arr is None:
+            arr = make()
+            self.cache.put(key, arr)
+        return arr
+
+    def _analytic_rays(self, scene: str, level: int) -> np.ndarray:
+        def make() -> np.ndarray:
             from lenscope.camera_models import camera_from_dict
 
             meta = self.metadata(scene)
@@ -376,9 +379,9 @@ class ShardReader:
             cam = camera_from_dict(meta["camera"])
             if (lv["width"], lv["height"]) != (cam.width, cam.height):
                 cam = cam.resized(lv["width"], lv["height"])
-            arr = np.asarray(cam.ray_grid()[0], dtype=np.float32)
-            self.cache.put(key, arr)
-        return arr
+            return np.asarray(cam.ray_grid()[0], dtype=np.float32)
+
+        return self._memo((self.url, scene, "rays-analytic", level), make)
 
     def read(
         self,
@@ -436,12 +439,8 @@ class ShardReader:
         self._check_scene(scene)
         if not self.metadata(scene).get("views"):
             return np.zeros((0, 0), np.float32)
-        key = (self.url, scene, "view_covisibility")
-        arr = self.cache.get(key)
-        if arr is None:
-            arr = self._fetch([self._entry(scene, "view_covisibility")])[0]
-            self.cache.put(key, arr)
-        return arr.copy()
+        return self._memo((self.url, scene, "view_covisibility"),
+                          lambda: self._fetch([self._entry(scene, "view_covisibility")])[0]).copy()
 
     def _cached(self, keys: list[tuple], entry_of) -> dict[tuple, np.ndarray]:
         """The decoded members named by ``keys`` (each once): from the cache, else fetched (verified)
@@ -461,14 +460,12 @@ class ShardReader:
         return have
 
     def _analytic_view_rays(self, scene: str, view: dict) -> np.ndarray:
-        key = (self.url, scene, "view-rays-analytic", view["index"])
-        arr = self.cache.get(key)
-        if arr is None:
+        def make() -> np.ndarray:
             from lenscope.camera_models import camera_from_dict
 
-            arr = np.asarray(camera_from_dict(view["camera"]).ray_grid()[0], dtype=np.float32)
-            self.cache.put(key, arr)
-        return arr
+            return np.asarray(camera_from_dict(view["camera"]).ray_grid()[0], dtype=np.float32)
+
+        return self._memo((self.url, scene, "view-rays-analytic", view["index"]), make)
 
     def read_views(
         self,
