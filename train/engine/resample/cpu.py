@@ -109,8 +109,6 @@ def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1:
                                                               with_rays, refine_safety=REFINE_SAFETY)
     out = fused.fused_view(camera, R, pano.width, pano.height, step, nodes_u, nodes_v, node_rays, m1, m2,
                            pano.rgb is not None, pano.depth, depth_ss)
-    if out is None:
-        return None
     valid, rgb = out["valid"], None
     if pano.rgb is not None:
         # every tap of a valid sample lies inside the padded panorama; invalid samples (all four under
