@@ -1,5 +1,6 @@
 """The fused view kernel (resample.fused) against the lattice + OpenCV path it replaces and the exact maps."""
 
+import cv2
 import numpy as np
 import pytest
 
@@ -98,7 +99,7 @@ def test_fused_2x_maps_are_within_tolerance_of_the_exact_maps(model):
     W, H = 1536, 768
     for cam, R in _draws(1, 96, 2)[model] + _draws(1, 320, 4)[model]:  # 320 px: coarse blocks pass
         nu, nv, nr, m1, m2, _ = fused.lattice_modes(cam, R, W, H, 4, 0.25, 0.1, True)
-        out = fused.fused_view(cam, R, W, H, 4, nu, nv, nr, m1, m2, True, None, False)
+        out = fused.fused_view(cam, R, W, H, 4, nu, nv, nr, m1, m2, None, None, False, want_maps=True)
         e, ev, er = rs.view_maps(cam.resized(2 * cam.width, 2 * cam.height), R, W, H, exact=True, map_offset=1.0)
         got = out["map_xy"].astype(np.float64) + np.stack([out["map_frac"] % 32, out["map_frac"] // 32], -1) / 32.0
         # (under an invalid 1x pixel, whose RGB is zero, the kernel marks every 2x sample invalid)
@@ -114,6 +115,35 @@ def test_fused_2x_maps_are_within_tolerance_of_the_exact_maps(model):
         assert (out["valid"] != ev1).mean() < 1e-3
         ok = out["valid"] & ev1
         np.testing.assert_allclose(out["rays"][ok], er1[ok], atol=1e-3)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fused_rgb_is_opencvs_lookup_of_its_own_maps(pano, model):
+    # the kernel's RGB, looked up cell row by cell row, against cv2.remap of the same fixed-point
+    # 2x maps and cv2.resize(INTER_AREA): the same bits
+    for cam, R in _draws(2, 96, 5)[model]:
+        nu, nv, nr, m1, m2, _ = fused.lattice_modes(cam, R, pano.width, pano.height, 4, 0.25, 0.1, True)
+        out = fused.fused_view(cam, R, pano.width, pano.height, 4, nu, nv, nr, m1, m2, pano.rgb, pano.depth, False,
+                               want_maps=True)
+        big = cv2.remap(pano.rgb, out["map_xy"], out["map_frac"], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                        borderValue=0)
+        ref = cv2.resize(big, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
+        assert out["rgb"].tobytes() == ref.tobytes(), model
+        assert fused.lookup2(pano.rgb, out["map_xy"], out["map_frac"]).tobytes() == ref.tobytes(), model
+
+
+def test_lookup2_is_remap_and_area_bit_for_bit():
+    # random fixed-point maps reaching past every border (taps partly or wholly outside read 0)
+    rng = np.random.default_rng(0)
+    img = rng.uniform(0, 4, (37, 53, 3)).astype(np.float32)
+    h, w = 29, 41
+    xy = np.stack([rng.integers(-3, 56, (2 * h, 2 * w)), rng.integers(-3, 40, (2 * h, 2 * w))], -1).astype(np.int16)
+    frac = rng.integers(0, 1024, (2 * h, 2 * w)).astype(np.uint16)
+    big = cv2.remap(img, xy, frac, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    ref = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
+    assert fused.lookup2(img, xy, frac).tobytes() == ref.tobytes()
+    with pytest.raises(ValueError, match="maps must be"):
+        fused.lookup2(img, xy[:, :-1], frac)
 
 
 @pytest.mark.parametrize("model", MODELS)

@@ -108,14 +108,7 @@ def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1:
     nodes_u, nodes_v, node_rays, m1, m2, _ = fused.lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,
                                                               with_rays, refine_safety=REFINE_SAFETY)
     out = fused.fused_view(camera, R, pano.width, pano.height, step, nodes_u, nodes_v, node_rays, m1, m2,
-                           pano.rgb is not None, pano.depth, depth_ss)
-    valid, rgb = out["valid"], None
-    if pano.rgb is not None:
-        # every tap of a valid sample lies inside the padded panorama; invalid samples (all four under
-        # an invalid pixel) point outside it and read 0, so the box mean is 0 there with no masking pass
-        big = cv2.remap(pano.rgb, out["map_xy"], out["map_frac"], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                        borderValue=0)
-        rgb = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
+                           pano.rgb, pano.depth, depth_ss)
     depth = out["depth"]
-    return {"rgb": rgb, "depth": depth, "mask": depth > 0 if depth is not None else None,
-            "valid": valid, "rays": out["rays"] if with_rays else None}
+    return {"rgb": out["rgb"], "depth": depth, "mask": depth > 0 if depth is not None else None,
+            "valid": out["valid"], "rays": out["rays"] if with_rays else None}

@@ -377,6 +377,76 @@ if _kernels.AVAILABLE:
         return img[yi, xi]
 
     @_jit
+    def _fixed(X):
+        """A map value in cv2.convertMaps(float32 map, CV_16SC2)'s 1/32 px fixed point: rounded to
+        float32, times 32, rounded to even."""
+        return int(np.rint(np.float32(X) * np.float32(32.0)))
+
+    @_jit_inline
+    def _tap(img, x, y, c):
+        """``img[y, x, c]``, 0 outside the image (cv2's BORDER_CONSTANT with value 0)."""
+        if 0 <= x < img.shape[1] and 0 <= y < img.shape[0]:
+            return img[y, x, c]
+        return np.float32(0.0)
+
+    @_jit_inline
+    def _bilinear3_edge(img, ix, iy):
+        """:func:`_bilinear3` where a tap falls outside the image (taps outside read 0)."""
+        sx, sy = ix >> 5, iy >> 5
+        z = np.float32(0.0)
+        if sx >= img.shape[1] or sx + 1 < 0 or sy >= img.shape[0] or sy + 1 < 0:
+            return z, z, z
+        one, s32 = np.float32(1.0), np.float32(1.0 / 32.0)
+        ax, ay = np.float32(ix & 31) * s32, np.float32(iy & 31) * s32
+        w0, w1 = (one - ay) * (one - ax), (one - ay) * ax
+        w2, w3 = ay * (one - ax), ay * ax
+        t0 = (_tap(img, sx, sy, 0) * w0 + _tap(img, sx + 1, sy, 0) * w1 + _tap(img, sx, sy + 1, 0) * w2
+              + _tap(img, sx + 1, sy + 1, 0) * w3)
+        t1 = (_tap(img, sx, sy, 1) * w0 + _tap(img, sx + 1, sy, 1) * w1 + _tap(img, sx, sy + 1, 1) * w2
+              + _tap(img, sx + 1, sy + 1, 1) * w3)
+        t2 = (_tap(img, sx, sy, 2) * w0 + _tap(img, sx + 1, sy, 2) * w1 + _tap(img, sx, sy + 1, 2) * w2
+              + _tap(img, sx + 1, sy + 1, 2) * w3)
+        return t0, t1, t2
+
+    @_jit_inline
+    def _bilinear3(img, ix, iy):
+        """cv2.remap's INTER_LINEAR of a float32 (H, W, 3) image at the fixed-point position (ix, iy)
+        (1/32 px) with BORDER_CONSTANT 0, bit for bit: the weights are OpenCV's table entries
+        ``(1 - a_y)(1 - a_x), (1 - a_y) a_x, a_y (1 - a_x), a_y a_x`` (exact in float32), the four
+        products summed left to right in float32."""
+        sx, sy = ix >> 5, iy >> 5
+        if sx < 0 or sy < 0 or sx + 1 >= img.shape[1] or sy + 1 >= img.shape[0]:
+            return _bilinear3_edge(img, ix, iy)
+        one, s32 = np.float32(1.0), np.float32(1.0 / 32.0)
+        ax, ay = np.float32(ix & 31) * s32, np.float32(iy & 31) * s32
+        w0, w1 = (one - ay) * (one - ax), (one - ay) * ax
+        w2, w3 = ay * (one - ax), ay * ax
+        t0 = img[sy, sx, 0] * w0 + img[sy, sx + 1, 0] * w1 + img[sy + 1, sx, 0] * w2 + img[sy + 1, sx + 1, 0] * w3
+        t1 = img[sy, sx, 1] * w0 + img[sy, sx + 1, 1] * w1 + img[sy + 1, sx, 1] * w2 + img[sy + 1, sx + 1, 1] * w3
+        t2 = img[sy, sx, 2] * w0 + img[sy, sx + 1, 2] * w1 + img[sy + 1, sx, 2] * w2 + img[sy + 1, sx + 1, 2] * w3
+        return t0, t1, t2
+
+    @_jit
+    def _gather_rows(img, qix, qiy, y0, y1, out):
+        """out[y0:y1] (float32, 3 channels): each pixel the box mean of its four 2x samples' bilinear
+        lookups (:func:`_bilinear3`), the samples' fixed-point positions in ``qix``, ``qiy`` (row
+        ``2 (y - y0) + dy``, column ``2 x + dx``); summed in cv2.resize(INTER_AREA)'s order. Row by row,
+        as cv2.remap walks its maps (the panorama is read along its rows)."""
+        z, q = np.float32(0.0), np.float32(0.25)
+        for y in range(y0, y1):
+            r = 2 * (y - y0)
+            for x in range(out.shape[1]):
+                a0, a1, a2 = _bilinear3(img, qix[r, 2 * x], qiy[r, 2 * x])
+                t0, t1, t2 = _bilinear3(img, qix[r, 2 * x + 1], qiy[r, 2 * x + 1])
+                a0, a1, a2 = a0 + t0, a1 + t1, a2 + t2
+                t0, t1, t2 = _bilinear3(img, qix[r + 1, 2 * x], qiy[r + 1, 2 * x])
+                a0, a1, a2 = a0 + t0, a1 + t1, a2 + t2
+                t0, t1, t2 = _bilinear3(img, qix[r + 1, 2 * x + 1], qiy[r + 1, 2 * x + 1])
+                out[y, x, 0] = (z + (a0 + t0)) * q
+                out[y, x, 1] = (z + (a1 + t1)) * q
+                out[y, x, 2] = (z + (a2 + t2)) * q
+
+    @_jit
     def _reduce_depth2(a, b, c, d, agree_factor):
         """``cpu.downsample_depth2`` of one 2x2 block (a, b top row; 0 = invalid), float32."""
         inf = np.float32(np.inf)
@@ -406,8 +476,8 @@ if _kernels.AVAILABLE:
 
     @_jit
     def _smooth_cell(u00, u01, u10, u11, v00, v01, v10, v11, nr, cy, cx, W, inv_step, bx, by, x0, x1, y0, y1,
-                     dep_img, has_rgb, has_depth, depth_ss, agree_factor, map_xy, map_frac, out_depth,
-                     out_valid, out_rays, wrap):
+                     dep_img, want2, has_depth, depth_ss, agree_factor, qix, qiy, out_depth, out_valid,
+                     out_rays, wrap):
         """A cell whose 1x and 2x samples are all interpolated and valid: the bilinear map as
         ``P + Q t_x`` per row (``P``, ``Q`` linear in ``t_y``); ``wrap`` when the cell's longitudes
         were unwrapped across the seam."""
@@ -444,34 +514,26 @@ if _kernels.AVAILABLE:
                         if wrap:
                             uc = _wrap(uc, W)
                         out_depth[y, x] = _nearest(dep_img, uc + 1.0, pv + qv * tx + 1.0)
-        if not has_rgb:
+        if not want2:
             return
-        f32, k32 = np.float32, np.float32(32.0)
         dt = 0.5 * inv_step
-        for yy in range(2 * y0, 2 * y1):
-            ty = ((yy + 0.5) * 0.5 - 0.5 - by) * inv_step
+        tx0 = ((2 * x0 + 0.5) * 0.5 - 0.5 - bx) * inv_step
+        for r in range(2 * (y1 - y0)):
+            ty = ((2 * y0 + r + 0.5) * 0.5 - 0.5 - by) * inv_step
             pu, qu = u00 + cu_ * ty, bu + du * ty
             pv, qv = v00 + cv_ * ty, bv + dv * ty
-            row_xy = map_xy[yy]
-            row_f = map_frac[yy]
-            tx0 = ((2 * x0 + 0.5) * 0.5 - 0.5 - bx) * inv_step
             for k in range(2 * (x1 - x0)):
                 tx = tx0 + k * dt
                 us = pu + qu * tx
                 if wrap:
                     us = _wrap(us, W)
-                # cv2.convertMaps(float32 map, CV_16SC2): 1/32 px fixed point, rounded to even
-                ix = int(np.rint(f32(us + 1.0) * k32))
-                iy = int(np.rint(f32(pv + qv * tx + 1.0) * k32))
-                xx = 2 * x0 + k
-                row_xy[2 * xx] = ix >> 5
-                row_xy[2 * xx + 1] = iy >> 5
-                row_f[xx] = (iy & 31) * 32 + (ix & 31)
+                qix[r, 2 * x0 + k] = _fixed(us + 1.0)
+                qiy[r, 2 * x0 + k] = _fixed(pv + qv * tx + 1.0)
 
     @_jit
     def _fused_view_kernel(model, p, tab, r_tab, R, W, H, step, off, stop, nu, nv, nr, m1, m2,
-                           dep_img, has_rgb, has_depth, depth_ss, agree_factor,
-                           map_xy, map_frac, out_depth, out_valid, out_rays):
+                           dep_img, rgb_img, has_rgb, has_maps, has_depth, depth_ss, agree_factor,
+                           map_xy, map_frac, out_rgb, out_depth, out_valid, out_rays):
         """The whole view, cell by cell of the lattice (nodes ``nu``, ``nv`` panorama px and ``nr``
         camera rays at base positions ``(k - 1) step + off``). Cell modes: ``m1`` (1x centre maps,
         validity, rays) 0 = interpolated, every sample valid; 1 = no sample valid; 2 = exact per
@@ -501,6 +563,10 @@ if _kernels.AVAILABLE:
         qr = np.empty((nq, 3))
         su, sv = np.empty(4 * step * step), np.empty(4 * step * step)
         sok = np.empty(4 * step * step, dtype=np.bool_)
+        # one cell row's 2x sample positions (1/32 px fixed point), then looked up together
+        want2 = has_rgb or has_maps
+        qix = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int64)
+        qiy = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int64)
         for cy in range(ncy):
             y0 = max(int(math.ceil((cy - 1) * step + off)), 0)
             y1 = min(int(math.ceil(cy * step + off)), h)
@@ -523,8 +589,8 @@ if _kernels.AVAILABLE:
                 if a == 0 and b == 0:
                     wrap = u01 != nu[cy, cx + 1] or u10 != nu[cy + 1, cx] or u11 != nu[cy + 1, cx + 1]
                     _smooth_cell(u00, u01, u10, u11, v00, v01, v10, v11, nr, cy, cx, W, inv_step, bx, by, x0, x1,
-                                 y0, y1, dep_img, has_rgb, has_depth, depth_ss, agree_factor, map_xy, map_frac,
-                                 out_depth, out_valid, out_rays, wrap)
+                                 y0, y1, dep_img, want2, has_depth, depth_ss, agree_factor, qix, qiy, out_depth,
+                                 out_valid, out_rays, wrap)
                     continue
                 lx0, ly0 = x0 - 1, y0 - 1
                 nw = x1 - x0
@@ -597,11 +663,10 @@ if _kernels.AVAILABLE:
                             rx, ry, rz = rx / n, ry / n, rz / n
                         out_valid[y, x] = ok1
                         if not ok1:
-                            if has_rgb:
+                            if want2:
                                 for s in range(4):
-                                    map_xy[2 * y + (s >> 1), 2 * (2 * x + (s & 1))] = OUTSIDE
-                                    map_xy[2 * y + (s >> 1), 2 * (2 * x + (s & 1)) + 1] = OUTSIDE
-                                    map_frac[2 * y + (s >> 1), 2 * x + (s & 1)] = 0
+                                    qix[2 * (y - y0) + (s >> 1), 2 * x + (s & 1)] = 32 * OUTSIDE
+                                    qiy[2 * (y - y0) + (s >> 1), 2 * x + (s & 1)] = 32 * OUTSIDE
                             if has_depth:
                                 out_depth[y, x] = zero
                             out_rays[y, x, 0] = zero
@@ -613,7 +678,7 @@ if _kernels.AVAILABLE:
                         out_rays[y, x, 2] = np.float32(rz)
                         if has_depth and not depth_ss:
                             out_depth[y, x] = _nearest(dep_img, uc + 1.0, vc + 1.0)
-                        if not (has_rgb or (has_depth and depth_ss)):
+                        if not (want2 or (has_depth and depth_ss)):
                             continue
                         for s in range(4):
                             sx = x + (0.25 if s & 1 else -0.25)
@@ -634,36 +699,41 @@ if _kernels.AVAILABLE:
                                 us = _wrap(_lerp2(lu[j0, i0], lu[j0, i0 + 1], lu[j0 + 1, i0], lu[j0 + 1, i0 + 1], wx, wy), W)
                                 vs = _lerp2(lv[j0, i0], lv[j0, i0 + 1], lv[j0 + 1, i0], lv[j0 + 1, i0 + 1], wx, wy)
                                 ok2 = True
-                            if has_rgb:
-                                yy, xx = 2 * y + (s >> 1), 2 * x + (s & 1)
-                                if ok2:
-                                    # cv2.convertMaps(float32 map, CV_16SC2): 1/32 px fixed point, rounded to even
-                                    ix = int(np.rint(np.float32(us + 1.0) * np.float32(32.0)))
-                                    iy = int(np.rint(np.float32(vs + 1.0) * np.float32(32.0)))
-                                    map_xy[yy, 2 * xx] = ix >> 5
-                                    map_xy[yy, 2 * xx + 1] = iy >> 5
-                                    map_frac[yy, xx] = (iy & 31) * 32 + (ix & 31)
-                                else:
-                                    map_xy[yy, 2 * xx] = OUTSIDE
-                                    map_xy[yy, 2 * xx + 1] = OUTSIDE
-                                    map_frac[yy, xx] = 0
+                            if want2:
+                                # a sample outside the camera's valid area points outside the padded panorama
+                                r, xx = 2 * (y - y0) + (s >> 1), 2 * x + (s & 1)
+                                qix[r, xx] = _fixed(us + 1.0) if ok2 else 32 * OUTSIDE
+                                qiy[r, xx] = _fixed(vs + 1.0) if ok2 else 32 * OUTSIDE
                             if depth_ss:
                                 ds[s] = _nearest(dep_img, us + 1.0, vs + 1.0) if ok2 else zero
                         if has_depth and depth_ss:
                             out_depth[y, x] = _reduce_depth2(ds[0], ds[1], ds[2], ds[3], agree_factor)
+            # the cell row's 2x samples, looked up row by row
+            if has_rgb:
+                _gather_rows(rgb_img, qix, qiy, y0, y1, out_rgb)
+            if has_maps:
+                for r in range(2 * (y1 - y0)):
+                    for xx in range(2 * w):
+                        ix, iy = qix[r, xx], qiy[r, xx]
+                        map_xy[2 * y0 + r, 2 * xx] = ix >> 5
+                        map_xy[2 * y0 + r, 2 * xx + 1] = iy >> 5
+                        map_frac[2 * y0 + r, xx] = (iy & 31) * 32 + (ix & 31)
 
 
 def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.ndarray, nodes_v: np.ndarray,
-               node_rays: np.ndarray, m1: np.ndarray, m2: np.ndarray, want_rgb: bool,
-               depth: np.ndarray | None, depth_ss: bool, rel_tol: float = 0.05) -> dict | None:
-    """One view's geometry from its lattice and cell modes (see the kernel): ``{"valid": (h, w)
-    bool, "rays": (h, w, 3) float32, "depth": (h, w) float32 (0 invalid) or None, and with
-    ``want_rgb`` the 2x grid's fixed-point lookup maps "map_xy" (2h, 2w, 2) int16, "map_frac"
-    (2h, 2w) uint16 (``cv2.convertMaps``' CV_16SC2 pair, padded-panorama pixels; an invalid sample,
-    and every sample under an invalid 1x pixel, points at ``OUTSIDE``, which ``cv2.remap`` with
-    ``BORDER_CONSTANT`` reads as 0)}``. ``depth`` is the padded panorama's; ``depth_ss``: depth from the four 2x
-    samples reduced valid-aware (``rel_tol`` as ``cpu.downsample_depth2``), else the centre's
-    nearest pixel. None when numba is missing or the model is not one of the kernel's."""
+               node_rays: np.ndarray, m1: np.ndarray, m2: np.ndarray, rgb: np.ndarray | None,
+               depth: np.ndarray | None, depth_ss: bool, rel_tol: float = 0.05, want_maps: bool = False) -> dict | None:
+    """One view from its lattice and cell modes (see the kernel): ``{"valid": (h, w) bool, "rays":
+    (h, w, 3) float32, "rgb": (h, w, 3) float32 or None, "depth": (h, w) float32 (0 invalid) or None}``.
+
+    ``rgb`` and ``depth`` are the padded panorama's (:class:`.panorama.Panorama`). RGB is the box mean
+    of the four 2x samples' bilinear lookups, bit for bit what ``cv2.remap`` of the 2x fixed-point
+    maps followed by ``cv2.resize(INTER_AREA)`` gives (:func:`lookup2`); a sample outside the valid
+    area, and every sample under an invalid 1x pixel, reads 0. ``depth_ss``: depth from the four 2x
+    samples reduced valid-aware (``rel_tol`` as ``cpu.downsample_depth2``), else the centre's nearest
+    pixel. ``want_maps`` adds those 2x maps: "map_xy" (2h, 2w, 2) int16 and "map_frac" (2h, 2w) uint16
+    (``cv2.convertMaps``' CV_16SC2 pair in padded-panorama pixels, ``OUTSIDE`` for the samples that
+    read 0). None when numba is missing or the model is not one of the kernel's."""
     spec = camera_params(camera)
     if spec is None or step % 2:
         return None
@@ -672,20 +742,40 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
     off = (step - 1) / 2.0
     my, mx = nodes_u.shape
     stop = _newton_stop(model, p, -step + off, (mx - 2) * step + off, -step + off, (my - 2) * step + off)
-    s2 = (2 * h, 2 * w) if want_rgb else (1, 1)
+    s2 = (2 * h, 2 * w) if want_maps else (1, 1)
     map_xy = np.empty(s2 + (2,), dtype=np.int16)
     map_frac = np.empty(s2, dtype=np.uint16)
+    out_rgb = np.empty((h, w, 3) if rgb is not None else (1, 1, 3), dtype=np.float32)
     out_depth = np.empty((h, w) if depth is not None else (1, 1), dtype=np.float32)
     out_valid = np.empty((h, w), dtype=np.bool_)
     out_rays = np.empty((h, w, 3), dtype=np.float32)
     _fused_view_kernel(model, p, tab, r_tab, np.ascontiguousarray(R, dtype=np.float64), float(W), float(H), int(step),
                        off, stop, nodes_u, nodes_v, node_rays, m1, m2,
                        depth if depth is not None else np.zeros((1, 1), dtype=np.float32),
-                       bool(want_rgb), depth is not None, bool(depth_ss), np.float32(1.0 + rel_tol),
-                       map_xy.reshape(s2[0], -1), map_frac, out_depth, out_valid, out_rays)
-    out = {"valid": out_valid, "rays": out_rays, "depth": out_depth if depth is not None else None}
-    if want_rgb:
+                       rgb if rgb is not None else np.zeros((1, 1, 3), dtype=np.float32),
+                       rgb is not None, bool(want_maps), depth is not None, bool(depth_ss), np.float32(1.0 + rel_tol),
+                       map_xy.reshape(s2[0], -1), map_frac, out_rgb, out_depth, out_valid, out_rays)
+    out = {"valid": out_valid, "rays": out_rays, "rgb": out_rgb if rgb is not None else None,
+           "depth": out_depth if depth is not None else None}
+    if want_maps:
         out.update(map_xy=map_xy, map_frac=map_frac)
+    return out
+
+
+def lookup2(img: np.ndarray, map_xy: np.ndarray, map_frac: np.ndarray) -> np.ndarray:
+    """The 2x lookup of a float32 (H, W, 3) image through fixed-point maps (``map_xy`` (2h, 2w, 2)
+    int16, ``map_frac`` (2h, 2w) uint16, ``cv2.convertMaps``' CV_16SC2 pair), reduced by its 2x2
+    box mean: (h, w, 3) float32, bit for bit ``cv2.resize(cv2.remap(img, map_xy, map_frac,
+    INTER_LINEAR, BORDER_CONSTANT 0), (w, h), INTER_AREA)`` in one pass without the 2x image."""
+    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.float32:
+        raise ValueError(f"img must be float32 (H, W, 3), got {img.dtype} {img.shape}")
+    if map_xy.shape[:2] != map_frac.shape or map_xy.shape[2:] != (2,) or map_frac.shape[0] % 2 or map_frac.shape[1] % 2:
+        raise ValueError(f"maps must be (2h, 2w, 2) and (2h, 2w), got {map_xy.shape} and {map_frac.shape}")
+    out = np.empty((map_frac.shape[0] // 2, map_frac.shape[1] // 2, 3), dtype=np.float32)
+    frac = map_frac.astype(np.int64)
+    qix = map_xy[..., 0].astype(np.int64) * 32 + (frac & 31)
+    qiy = map_xy[..., 1].astype(np.int64) * 32 + (frac >> 5)
+    _gather_rows(np.ascontiguousarray(img), qix, qiy, 0, out.shape[0], out)
     return out
 
 
