@@ -158,6 +158,18 @@ def test_fused_bucket_rays_and_masking_are_bit_identical(monkeypatch):
             b = bk.resize_rays(r, *hw)
             monkeypatch.setattr(_kernels, "AVAILABLE", True)
             np.testing.assert_array_equal(a, b)
+        # the whole bucket resize (rays, nearest depth / mask / validity) in one pass
+        rng = np.random.default_rng(r.shape[0])
+        view = {"rgb": rng.random(r.shape, dtype=np.float32), "rays": np.where(v[..., None], r, 0).astype(np.float32),
+                "depth": rng.uniform(0.5, 9, v.shape).astype(np.float32), "mask": v & (rng.random(v.shape) < 0.9),
+                "valid": v}
+        for hw in ((28, 42), (2 * r.shape[0], r.shape[1] + 14), r.shape[:2]):
+            a = bk.resize_view(view, *hw)
+            monkeypatch.setattr(_kernels, "AVAILABLE", False)
+            b = bk.resize_view(view, *hw)
+            monkeypatch.setattr(_kernels, "AVAILABLE", True)
+            for k in ("rgb", "rays", "depth", "mask", "valid"):
+                assert a[k].dtype == b[k].dtype and a[k].tobytes() == b[k].tobytes(), (k, hw)
         x = r.copy()
         x[~v] = 0.0
         np.testing.assert_array_equal(_kernels.zero_outside(r.copy(), v), x)
@@ -209,13 +221,10 @@ def test_fused_ca_and_vignetting_are_bit_identical():
         rays = rng.normal(size=(H, W, 3))
         rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
         for dtype in (np.float32, np.float64):
-            for ca, s in ((0.003, 0.4), (0.001, 0.0)):
-                red, blue = op._ca_planes(rgb, ca)
+            for ca, s in ((0.003, 0.4), (0.001, 0.0), (0.004, 0.25), (float(rng.uniform(0, 0.004)), 0.1)):
                 ref = op.vignetting(op.lateral_ca(rgb, ca), rays.astype(dtype), s)
-                out = _kernels.ca_vignette(rgb, red, blue, rays.astype(dtype), s)
-                assert out.tobytes() == ref.tobytes()
-                x = rgb.copy()  # in place
-                assert _kernels.ca_vignette(x, red, blue, rays.astype(dtype), s, out=x).tobytes() == ref.tobytes()
+                out = _kernels.ca_vignette(rgb, ca, rays.astype(dtype), s)
+                assert out.tobytes() == ref.tobytes(), (H, W, dtype, ca, s)
 
 
 def test_apply_optics_with_the_fused_ca_and_vignetting_is_unchanged(monkeypatch):
@@ -229,8 +238,21 @@ def test_apply_optics_with_the_fused_ca_and_vignetting_is_unchanged(monkeypatch)
     keep = rgb.copy()
     fused = [op.apply_optics(rgb, rays, mask, np.random.default_rng(s), is_pano=s == 3) for s in range(6)]
     assert rgb.tobytes() == keep.tobytes()
-    monkeypatch.setattr(_kernels, "ca_vignette", lambda x, red, blue, rays, s, out=None:
-                        op.vignetting(np.stack([red, x[..., 1], blue], -1), rays, s))
+    monkeypatch.setattr(_kernels, "ca_vignette", lambda x, ca, rays, s: op.vignetting(op.lateral_ca(x, ca), rays, s))
     for s, (a, ra) in enumerate(fused):
         b, rb = op.apply_optics(rgb, rays, mask, np.random.default_rng(s), is_pano=s == 3)
         assert ra == rb and a.tobytes() == b.tobytes()
+
+
+def test_fused_tuple_scale_is_bit_identical(monkeypatch):
+    from lenscope.train.engine import tuples as T
+    rng = np.random.default_rng(4)
+    views, poses = [], []
+    for r, v in _ray_grids(6, seed=5):
+        depth = rng.uniform(0.3, 12.0, v.shape).astype(np.float32)
+        views.append({"rays": r, "depth": depth, "mask": v & (rng.random(v.shape) < 0.8)})
+        poses.append((random_rotation(rng), rng.normal(size=3)))
+    a = T.tuple_scale(views, poses)
+    monkeypatch.setattr(_kernels, "AVAILABLE", False)
+    b = T.tuple_scale(views, poses)
+    assert a == b and a > 0

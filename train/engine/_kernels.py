@@ -41,6 +41,7 @@ del _co, _k
 
 if AVAILABLE:
     _jit = _nb.njit(cache=True, nogil=True, error_model="numpy")
+    _jit_inline = _nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
     from numba.core import types as _types
     from numba.core.extending import intrinsic as _intrinsic
@@ -178,6 +179,18 @@ if AVAILABLE:
 
 if AVAILABLE:
     @_jit
+    def _masked_diff(r, i0, j0, i1, j1, i2, j2, c, ok_hi, ok_lo, has_hi, has_lo, n):
+        """``((r[1] - r[0]) ok_hi + (r[0] - r[2]) ok_lo) / n`` of channel c at the pixel ``(i0, j0)``, its
+        next ``(i1, j1)`` and previous ``(i2, j2)`` neighbours along one axis, the terms present at
+        the image's edge only (the numpy reference's masked differences, its operation order)."""
+        acc = np.float32(0.0)
+        if has_hi:
+            acc = acc + (r[i1, j1, c] - r[i0, j0, c]) * ok_hi
+        if has_lo:
+            acc = acc + (r[i0, j0, c] - r[i2, j2, c]) * ok_lo
+        return acc / n
+
+    @_jit
     def _solid_angle_kernel(r, v, all_valid, area, good):
         """|d_u r x d_v r| per pixel of float32 rays r (h, w, 3) (``tuples.solid_angle_weights``'s
         arithmetic, float32, the same operation order: np.gradient when every pixel is valid, else
@@ -186,49 +199,68 @@ if AVAILABLE:
         h, w = v.shape
         zero = np.float32(0.0)
         one = np.float32(1.0)
-        two = np.float32(2.0)
+        half = np.float32(0.5)  # np.gradient's central difference / 2, the same value as * 0.5
         ng = 0
-        a = np.empty(3, dtype=np.float32)
-        b = np.empty(3, dtype=np.float32)
         for i in range(h):
+            # np.gradient's neighbours and scale along the rows
+            iu, idn, sv = (i - 1, i + 1, half) if 0 < i < h - 1 else ((0, 1, one) if i == 0 else (h - 2, h - 1, one))
+            if all_valid and 0 < i < h - 1:
+                # the row's inner pixels: central differences both ways, a branch-free loop
+                for j in range(1, w - 1):
+                    a0 = (r[i, j + 1, 0] - r[i, j - 1, 0]) * half
+                    a1 = (r[i, j + 1, 1] - r[i, j - 1, 1]) * half
+                    a2 = (r[i, j + 1, 2] - r[i, j - 1, 2]) * half
+                    b0 = (r[i + 1, j, 0] - r[i - 1, j, 0]) * half
+                    b1 = (r[i + 1, j, 1] - r[i - 1, j, 1]) * half
+                    b2 = (r[i + 1, j, 2] - r[i - 1, j, 2]) * half
+                    cx = a1 * b2 - a2 * b1
+                    cy = a2 * b0 - a0 * b2
+                    cz = a0 * b1 - a1 * b0
+                    # float32 sqrt: the same correctly rounded value as math.sqrt's via float64
+                    sq = np.sqrt(np.float32(np.float32(cx * cx + cy * cy) + cz * cz))
+                    ok = sq > zero
+                    good[i, j] = ok
+                    area[i, j] = sq if ok else zero
+                    ng += np.int64(ok)
             for j in range(w):
+                inner = 0 < j < w - 1 and 0 < i < h - 1
+                if all_valid and inner:
+                    continue
                 if all_valid:
-                    for c in range(3):
-                        if j == 0:
-                            a[c] = r[i, 1, c] - r[i, 0, c]
-                        elif j == w - 1:
-                            a[c] = r[i, w - 1, c] - r[i, w - 2, c]
-                        else:
-                            a[c] = (r[i, j + 1, c] - r[i, j - 1, c]) / two
-                        if i == 0:
-                            b[c] = r[1, j, c] - r[0, j, c]
-                        elif i == h - 1:
-                            b[c] = r[h - 1, j, c] - r[h - 2, j, c]
-                        else:
-                            b[c] = (r[i + 1, j, c] - r[i - 1, j, c]) / two
+                    jl, jr, su = (j - 1, j + 1, half) if 0 < j < w - 1 else ((0, 1, one) if j == 0 else (w - 2, w - 1, one))
+                    a0 = (r[i, jr, 0] - r[i, jl, 0]) * su
+                    a1 = (r[i, jr, 1] - r[i, jl, 1]) * su
+                    a2 = (r[i, jr, 2] - r[i, jl, 2]) * su
+                    b0 = (r[idn, j, 0] - r[iu, j, 0]) * sv
+                    b1 = (r[idn, j, 1] - r[iu, j, 1]) * sv
+                    b2 = (r[idn, j, 2] - r[iu, j, 2]) * sv
+                elif inner and v[i, j] and v[i, j - 1] and v[i, j + 1] and v[i - 1, j] and v[i + 1, j]:
+                    # every neighbour valid: both masked terms, weight 1 each, over 2 (the reference's
+                    # sum of one-sided differences; the sign of a zero never reaches the area, a square)
+                    a0 = ((r[i, j + 1, 0] - r[i, j, 0]) + (r[i, j, 0] - r[i, j - 1, 0])) * half
+                    a1 = ((r[i, j + 1, 1] - r[i, j, 1]) + (r[i, j, 1] - r[i, j - 1, 1])) * half
+                    a2 = ((r[i, j + 1, 2] - r[i, j, 2]) + (r[i, j, 2] - r[i, j - 1, 2])) * half
+                    b0 = ((r[i + 1, j, 0] - r[i, j, 0]) + (r[i, j, 0] - r[i - 1, j, 0])) * half
+                    b1 = ((r[i + 1, j, 1] - r[i, j, 1]) + (r[i, j, 1] - r[i - 1, j, 1])) * half
+                    b2 = ((r[i + 1, j, 2] - r[i, j, 2]) + (r[i, j, 2] - r[i - 1, j, 2])) * half
                 else:
-                    okr = np.float32(1.0) if (j < w - 1 and v[i, j] and v[i, j + 1]) else zero
-                    okl = np.float32(1.0) if (j > 0 and v[i, j - 1] and v[i, j]) else zero
-                    okd = np.float32(1.0) if (i < h - 1 and v[i, j] and v[i + 1, j]) else zero
-                    oku = np.float32(1.0) if (i > 0 and v[i - 1, j] and v[i, j]) else zero
+                    vij = v[i, j]
+                    hr, hl, hd, hu = j < w - 1, j > 0, i < h - 1, i > 0
+                    okr = one if (hr and vij and v[i, j + 1]) else zero
+                    okl = one if (hl and v[i, j - 1] and vij) else zero
+                    okd = one if (hd and vij and v[i + 1, j]) else zero
+                    oku = one if (hu and v[i - 1, j] and vij) else zero
                     nu = max(okr + okl, one)
                     nv = max(okd + oku, one)
-                    for c in range(3):
-                        acc = zero
-                        if j < w - 1:
-                            acc = acc + (r[i, j + 1, c] - r[i, j, c]) * okr
-                        if j > 0:
-                            acc = acc + (r[i, j, c] - r[i, j - 1, c]) * okl
-                        a[c] = acc / nu
-                        acc = zero
-                        if i < h - 1:
-                            acc = acc + (r[i + 1, j, c] - r[i, j, c]) * okd
-                        if i > 0:
-                            acc = acc + (r[i, j, c] - r[i - 1, j, c]) * oku
-                        b[c] = acc / nv
-                cx = a[1] * b[2] - a[2] * b[1]
-                cy = a[2] * b[0] - a[0] * b[2]
-                cz = a[0] * b[1] - a[1] * b[0]
+                    a0 = _masked_diff(r, i, j, i, j + 1, i, j - 1, 0, okr, okl, hr, hl, nu)
+                    a1 = _masked_diff(r, i, j, i, j + 1, i, j - 1, 1, okr, okl, hr, hl, nu)
+                    a2 = _masked_diff(r, i, j, i, j + 1, i, j - 1, 2, okr, okl, hr, hl, nu)
+                    b0 = _masked_diff(r, i, j, i + 1, j, i - 1, j, 0, okd, oku, hd, hu, nv)
+                    b1 = _masked_diff(r, i, j, i + 1, j, i - 1, j, 1, okd, oku, hd, hu, nv)
+                    b2 = _masked_diff(r, i, j, i + 1, j, i - 1, j, 2, okd, oku, hd, hu, nv)
+                cx = a1 * b2 - a2 * b1
+                cy = a2 * b0 - a0 * b2
+                cz = a0 * b1 - a1 * b0
                 s = np.float32(math.sqrt(np.float32(np.float32(cx * cx + cy * cy) + cz * cz)))
                 ok = v[i, j] and s > zero
                 good[i, j] = ok
@@ -281,6 +313,84 @@ def divide_rows(r: np.ndarray) -> np.ndarray:
     """Unit rows of a C-contiguous float32 (..., 3) array, in place, by division (``r / max(|r|, 1e-12)``)."""
     _divide_rows_kernel(r.reshape(-1, 3))
     return r
+
+
+if AVAILABLE:
+    @_jit
+    def _bucket_kernel(rays, depth, mask, valid, ix, iy, ju, jv, o_rays, o_depth, o_mask, o_valid):
+        """A native view's rays, depth, mask and validity in a bucket (h, w), in one pass.
+
+        Rays: ``cv2.remap(INTER_LINEAR, BORDER_REPLICATE)`` at the bucket map's positions in its
+        1/32 px fixed point (``ix`` per bucket column, ``iy`` per row; OpenCV's table weights, taps
+        clamped into the image, products summed left to right in float32), then
+        :func:`_divide_rows_kernel`'s renormalisation; depth, mask and validity at the nearest pixel
+        (column ``ju``, row ``jv``), depth 0 outside the mask."""
+        H, W = mask.shape
+        h, w = o_mask.shape
+        one, s32, lo, zero = np.float32(1.0), np.float32(1.0 / 32.0), np.float32(1e-12), np.float32(0.0)
+        for i in range(h):
+            sy = iy[i] >> 5
+            ay = np.float32(iy[i] & 31) * s32
+            ya, yb = min(max(sy, 0), H - 1), min(max(sy + 1, 0), H - 1)
+            vi = jv[i]
+            for j in range(w):
+                sx = ix[j] >> 5
+                ax = np.float32(ix[j] & 31) * s32
+                xa, xb = min(max(sx, 0), W - 1), min(max(sx + 1, 0), W - 1)
+                w0, w1 = (one - ay) * (one - ax), (one - ay) * ax
+                w2, w3 = ay * (one - ax), ay * ax
+                x = rays[ya, xa, 0] * w0 + rays[ya, xb, 0] * w1 + rays[yb, xa, 0] * w2 + rays[yb, xb, 0] * w3
+                y = rays[ya, xa, 1] * w0 + rays[ya, xb, 1] * w1 + rays[yb, xa, 1] * w2 + rays[yb, xb, 1] * w3
+                z = rays[ya, xa, 2] * w0 + rays[ya, xb, 2] * w1 + rays[yb, xa, 2] * w2 + rays[yb, xb, 2] * w3
+                n = max(np.float32(math.sqrt(np.float32(np.float32(x * x + y * y) + z * z))), lo)
+                o_rays[i, j, 0] = x / n
+                o_rays[i, j, 1] = y / n
+                o_rays[i, j, 2] = z / n
+                uj = ju[j]
+                m = mask[vi, uj]
+                o_mask[i, j] = m
+                o_depth[i, j] = depth[vi, uj] if m else zero
+                o_valid[i, j] = valid[vi, uj]
+
+
+def bucket_geometry(rays: np.ndarray, depth: np.ndarray, mask: np.ndarray, valid: np.ndarray, ix: np.ndarray,
+                    iy: np.ndarray, ju: np.ndarray, jv: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``(rays, depth, mask, valid)`` of a native view (float32 (H, W, 3), float32, bool, bool) in the
+    bucket whose fixed-point bilinear positions are ``ix`` (w,), ``iy`` (h,) and nearest pixels
+    ``ju`` (w,), ``jv`` (h,) (int64); see the kernel."""
+    h, w = len(iy), len(ix)
+    o_rays = np.empty((h, w, 3), dtype=np.float32)
+    o_depth = np.empty((h, w), dtype=np.float32)
+    o_mask = np.empty((h, w), dtype=np.bool_)
+    o_valid = np.empty((h, w), dtype=np.bool_)
+    _bucket_kernel(rays, depth, mask, valid, ix, iy, ju, jv, o_rays, o_depth, o_mask, o_valid)
+    return o_rays, o_depth, o_mask, o_valid
+
+
+if AVAILABLE:
+    @_jit
+    def _centre_distance_kernel(rays, depth, mask, a, tt, out):
+        """``sqrt(max(d (d + 2 <r, a>) + tt, 0))`` of the masked pixels, row-major into ``out``
+        (``tuples.tuple_scale``'s float32 arithmetic and order). Returns their count."""
+        h, w = mask.shape
+        two, zero = np.float32(2.0), np.float32(0.0)
+        n = 0
+        for i in range(h):
+            for j in range(w):
+                if mask[i, j]:
+                    d = depth[i, j]
+                    q = rays[i, j, 0] * a[0] + rays[i, j, 1] * a[1] + rays[i, j, 2] * a[2]
+                    out[n] = np.sqrt(max(d * (d + two * q) + tt, zero))
+                    n += 1
+        return n
+
+
+def centre_distances(rays: np.ndarray, depth: np.ndarray, mask: np.ndarray, a: np.ndarray, tt: np.float32) -> np.ndarray:
+    """float32 distances of a view's masked points to the tuple origin (see the kernel), row-major."""
+    out = np.empty(mask.size, dtype=np.float32)
+    n = _centre_distance_kernel(np.ascontiguousarray(rays, dtype=np.float32), np.ascontiguousarray(depth, dtype=np.float32),
+                                np.ascontiguousarray(mask, dtype=np.bool_), a, np.float32(tt), out)
+    return out[:n]
 
 
 if AVAILABLE:
@@ -403,15 +513,33 @@ def covis_count(Y: np.ndarray, ny: np.ndarray, pix: np.ndarray, ok: np.ndarray, 
 
 
 if AVAILABLE:
+    @_jit_inline
+    def _warp_sample(x, c, i, j, ya, yb, wy, xa, xb, wx):
+        """cv2.warpAffine's INTER_LINEAR sample of channel c of x for output pixel (i, j) of a
+        separable warp: source rows ``ya[i]``, ``yb[i]`` and columns ``xa[j]``, ``xb[j]`` (reflected
+        into the image), fractions ``wy[i]``, ``wx[j]`` (k / 32); OpenCV's table weights
+        ``(1 - a_y)(1 - a_x), (1 - a_y) a_x, a_y (1 - a_x), a_y a_x``, the four products summed left
+        to right in float32."""
+        one = np.float32(1.0)
+        ax, ay = wx[j], wy[i]
+        return (x[ya[i], xa[j], c] * ((one - ay) * (one - ax)) + x[ya[i], xb[j], c] * ((one - ay) * ax)
+                + x[yb[i], xa[j], c] * (ay * (one - ax)) + x[yb[i], xb[j], c] * (ay * ax))
+
     @_jit
     def _ca_vignette_kernel(x, red, blue, rz, strength, one_minus, lo, hi, gain, out):
-        """out (H, W, 3) float32 = (red, x's green, blue) times the cos^4 vignetting gain of ``rz`` (the
-        rays' z) when ``gain``: ``optics.lateral_ca``'s merge and ``optics.vignetting``'s float32
-        arithmetic (clip to [lo, hi], c^2, (c^2 s) c^2 + (1 - s)) in one pass; ``out`` may be ``x``."""
+        """out (H, W, 3) float32: red and blue of x warped as cv2.warpAffine does (``red``, ``blue``:
+        each plane's source rows, row fractions, columns and column fractions), green as it is, times
+        the cos^4 vignetting gain of ``rz`` (the rays' z) when ``gain``: ``optics.lateral_ca`` and
+        ``optics.vignetting``'s float32 arithmetic (clip to [lo, hi], c^2, (c^2 s) c^2 + (1 - s)) in
+        one pass. ``out`` must not be ``x``."""
+        rya, ryb, rwy, rxa, rxb, rwx = red
+        bya, byb, bwy, bxa, bxb, bwx = blue
         h, w = rz.shape
         for i in range(h):
             for j in range(w):
-                r, g, b = red[i, j], x[i, j, 1], blue[i, j]
+                r = _warp_sample(x, 0, i, j, rya, ryb, rwy, rxa, rxb, rwx)
+                b = _warp_sample(x, 2, i, j, bya, byb, bwy, bxa, bxb, bwx)
+                g = x[i, j, 1]
                 if gain:
                     c = rz[i, j]
                     if c < lo:
@@ -428,18 +556,46 @@ if AVAILABLE:
                 out[i, j, 2] = b
 
 
-def ca_vignette(x: np.ndarray, red: np.ndarray, blue: np.ndarray, rays: np.ndarray, strength: float,
-                out: np.ndarray | None = None) -> np.ndarray:
-    """``optics.vignetting(merge(red, x[..., 1], blue), rays, strength)`` in one pass (bit-identical);
-    ``strength <= 0``: the merge alone. ``out`` (a float32 (H, W, 3) C array, may be ``x``) or a new array."""
-    if out is None:
-        out = np.empty(x.shape, dtype=np.float32)
+def _reflect(k: np.ndarray, n: int) -> np.ndarray:
+    """cv2's BORDER_REFLECT of indices into [0, n) (``-1 -> 0``, ``n -> n - 1``)."""
+    k = np.where(k < 0, -k - 1, np.where(k >= n, 2 * n - k - 1, k))
+    return np.clip(k, 0, n - 1)
+
+
+def _warp_taps(scale: float, H: int, W: int) -> tuple[np.ndarray, ...]:
+    """cv2.warpAffine's taps for ``getRotationMatrix2D(centre, 0, scale)`` as (rows, rows + 1, row
+    fractions, columns, columns + 1, column fractions): its inverse as warpAffine computes it, the
+    fixed-point positions ``(round(X0 2^10) + 16 + round(dx x 2^10)) >> 5`` (1/32 px, rounded half
+    to even as ``saturate_cast<int>``), split into pixel and fraction; taps reflected. The warp is
+    separable (no rotation), so a row's and a column's positions are shared by all its pixels."""
+    import cv2
+
+    m = [float(v) for v in cv2.getRotationMatrix2D(((W - 1) / 2.0, (H - 1) / 2.0), 0.0, scale).ravel()]
+    d = m[0] * m[4] - m[1] * m[3]
+    d = 1.0 / d if d != 0 else 0.0
+    a11, a22 = m[4] * d, m[0] * d
+    m[0], m[1], m[3], m[4] = a11, m[1] * -d, m[3] * -d, a22
+    m[2], m[5] = -m[0] * m[2] - m[1] * m[5], -m[3] * m[2] - m[4] * m[5]
+    if m[1] != 0.0 or m[3] != 0.0:
+        raise ValueError("the CA warp must be a pure scale")
+    xs, ys = np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64)
+    X = (np.rint(m[2] * 1024.0).astype(np.int64) + 16 + np.rint(m[0] * xs * 1024.0).astype(np.int64)) >> 5
+    Y = (np.rint((m[4] * ys + m[5]) * 1024.0).astype(np.int64) + 16) >> 5
+    f = np.float32(1.0 / 32.0)
+    return (_reflect(Y >> 5, H), _reflect((Y >> 5) + 1, H), (Y & 31).astype(np.float32) * f,
+            _reflect(X >> 5, W), _reflect((X >> 5) + 1, W), (X & 31).astype(np.float32) * f)
+
+
+def ca_vignette(x: np.ndarray, ca: float, rays: np.ndarray, strength: float) -> np.ndarray:
+    """``optics.vignetting(optics.lateral_ca(x, ca), rays, strength)`` of a float32 (H, W, 3) C array in
+    one pass, bit-identical (OpenCV 4.10's fixed-point warpAffine; tests/train/test_kernels.py);
+    ``ca > 0``, ``strength <= 0``: the CA alone. A new array."""
+    H, W = x.shape[:2]
     f32 = np.float32
     rz = rays[..., 2]
     if rz.dtype != f32:  # float32 first, as optics.vignetting
         rz = rz.astype(f32)
-    _ca_vignette_kernel(x, np.ascontiguousarray(red, dtype=f32), np.ascontiguousarray(blue, dtype=f32),
-                        rz, f32(strength), f32(1.0 - strength), f32(math.cos(math.radians(80.0))), f32(1.0),
-                        bool(strength > 0), out)
+    out = np.empty(x.shape, dtype=f32)
+    _ca_vignette_kernel(x, _warp_taps(1.0 + ca, H, W), _warp_taps(1.0 - ca, H, W), rz, f32(strength),
+                        f32(1.0 - strength), f32(math.cos(math.radians(80.0))), f32(1.0), bool(strength > 0), out)
     return out
-

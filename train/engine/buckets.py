@@ -76,6 +76,14 @@ def _nearest_index(h: int, w: int, H: int, W: int) -> tuple[np.ndarray, np.ndarr
     return iv, iu
 
 
+@lru_cache(maxsize=64)
+def _fixed_index(h: int, w: int, H: int, W: int) -> tuple[np.ndarray, np.ndarray]:
+    """The bucket map's columns and rows in cv2.remap's 1/32 px fixed point (the float32 map times
+    32, rounded to even)."""
+    mu, mv = _maps(h, w, H, W)
+    return (np.rint(mu[0] * np.float32(32.0)).astype(np.int64), np.rint(mv[:, 0] * np.float32(32.0)).astype(np.int64))
+
+
 def resize_rgb(rgb: np.ndarray, h: int, w: int) -> np.ndarray:
     """RGB (H, W, 3) float32 -> (h, w, 3): area filter where a side shrinks, bilinear otherwise."""
     if rgb.ndim != 3 or rgb.shape[2] != 3:
@@ -108,11 +116,28 @@ def resize_nearest(x: np.ndarray, h: int, w: int) -> np.ndarray:
 
 
 def resize_view(view: dict, h: int, w: int) -> dict:
-    """Resize the arrays ``rgb``, ``rays``, ``depth``, ``mask`` of a native view into bucket (h, w)."""
+    """Resize the arrays ``rgb``, ``rays``, ``depth``, ``mask`` and, when present, ``valid`` of a
+    native view into bucket (h, w) (depth 0 outside the mask)."""
     out = dict(view)
     out["rgb"] = resize_rgb(view["rgb"], h, w)
+    H, W = view["mask"].shape
+    valid = view.get("valid")
+    if _kernels.AVAILABLE and view["rays"].dtype == np.float32 and view["depth"].dtype == np.float32:
+        # rays, depth, mask and validity in one pass, bit-identical to the calls below
+        ix, iy = _fixed_index(h, w, H, W)
+        iv, iu = _nearest_index(h, w, H, W)
+        mask = np.ascontiguousarray(view["mask"], dtype=bool)
+        rays, depth, mask, v = _kernels.bucket_geometry(
+            np.ascontiguousarray(view["rays"]), np.ascontiguousarray(view["depth"]), mask,
+            mask if valid is None else np.ascontiguousarray(valid, dtype=bool), ix, iy, iu, iv)
+        out.update(rays=rays, depth=depth, mask=mask)
+        if valid is not None:
+            out["valid"] = v
+        return out
     out["rays"] = resize_rays(view["rays"], h, w)
     out["depth"] = resize_nearest(view["depth"], h, w)
     out["mask"] = resize_nearest(view["mask"], h, w)
     out["depth"] = np.where(out["mask"], out["depth"], 0.0).astype(np.float32)
+    if valid is not None:
+        out["valid"] = resize_nearest(valid, h, w)
     return out

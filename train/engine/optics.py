@@ -106,18 +106,6 @@ def lateral_ca(rgb: np.ndarray, ca: float) -> np.ndarray:
     return cv2.merge(planes)
 
 
-def _ca_planes(rgb: np.ndarray, ca: float) -> tuple[np.ndarray, np.ndarray]:
-    """The red and blue planes of :func:`lateral_ca` (``ca > 0``), float32 (H, W) each."""
-    H, W = rgb.shape[:2]
-    c = ((W - 1) / 2.0, (H - 1) / 2.0)
-    out = []
-    for ch, s in ((0, 1.0 + ca), (2, 1.0 - ca)):
-        m = cv2.getRotationMatrix2D(c, 0.0, s)
-        out.append(cv2.warpAffine(cv2.extractChannel(rgb, ch), m, (W, H), flags=cv2.INTER_LINEAR,
-                                  borderMode=cv2.BORDER_REFLECT))
-    return out[0], out[1]
-
-
 def vignetting(rgb: np.ndarray, rays: np.ndarray, strength: float) -> np.ndarray:
     """Multiply by ``1 - s + s cos^4(theta)``, theta = angle of the ray to +z, clipped at 80 deg."""
     if strength <= 0:
@@ -195,10 +183,8 @@ def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.ra
     rec["read"] = _loguniform(rng, *config.read)
     rec["wb"] = float(rng.uniform(*config.wb_strength))
     x = mtf(x, rec["mtf"])
-    if _kernels.AVAILABLE and rec["ca"] > 0:  # the CA's merge and the vignetting in one pass
-        red, blue = _ca_planes(x, rec["ca"])
-        out = x if x is not rgb and x.flags.writeable and x.flags.c_contiguous else None
-        x = _kernels.ca_vignette(x, red, blue, rays, rec["vignette"], out)
+    if _kernels.AVAILABLE and rec["ca"] > 0 and x.flags.c_contiguous:  # the CA and the vignetting in one pass
+        x = _kernels.ca_vignette(x, rec["ca"], rays, rec["vignette"])
     else:
         x = lateral_ca(x, rec["ca"])
         x = vignetting(x, rays, rec["vignette"])

@@ -250,15 +250,15 @@ def read_direct(reader: Any, scene: str, view_indices: list[int], long_side: int
     for j, vi in enumerate(view_indices):
         cam = camera_from_dict(meta[vi]["camera"])
         valid = np.asarray(cam.ray_grid()[1], dtype=bool)
-        view = {"rgb": arrs["rgb"][j], "rays": arrs["rays"][j], "depth": arrs["depth"][j], "mask": arrs["mask"][j]}
+        view = {"rgb": arrs["rgb"][j], "rays": arrs["rays"][j], "depth": arrs["depth"][j], "mask": arrs["mask"][j],
+                "valid": valid}
         H, W = view["depth"].shape
         scale = long_side / max(H, W)
         if scale < 1.0:
             h, w = max(1, round(H * scale)), max(1, round(W * scale))
             view = bk.resize_view(view, h, w)
-            valid = bk.resize_nearest(valid, h, w)
             cam = cam.resized(w, h)
-        out.append({**view, "valid": valid, "camera": cam})
+        out.append({**view, "camera": cam})
     return out
 
 
@@ -369,10 +369,10 @@ def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.G
     span = azimuth_span_deg(native["rays"], native["valid"])
     is_pano = span > 350.0
     srgb, optics_rec = apply_optics(native["rgb"], native["rays"], native["mask"], rng, config.optics, is_pano=is_pano)
-    view = {"rgb": srgb, "rays": native["rays"], "depth": native["depth"], "mask": native["mask"]}
+    view = {"rgb": srgb, "rays": native["rays"], "depth": native["depth"], "mask": native["mask"],
+            "valid": native["valid"]}
     h, w = bucket if bucket is not None else (H, W)
     view = bk.resize_view(view, h, w)
-    valid_rays = bk.resize_nearest(native["valid"], h, w)
     if _kernels.AVAILABLE:
         img = _kernels.normalise_chw(view["rgb"], IMAGENET_MEAN, IMAGENET_STD)
     else:
@@ -384,7 +384,7 @@ def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.G
         "rays": view["rays"],
         "depth": view["depth"],
         "mask": view["mask"],
-        "weights": solid_angle_weights(view["rays"], valid_rays, config.weight_clip),
+        "weights": solid_angle_weights(view["rays"], view["valid"], config.weight_clip),
         "camera": cam.to_dict(),
         "optics": optics_rec,
         "azimuth_span_deg": span,
@@ -479,10 +479,14 @@ def tuple_scale(views: list[dict], poses: list[tuple[np.ndarray, np.ndarray]]) -
         d = v["depth"]
         a = (R.T @ t).astype(np.float32)
         r = v["rays"]
-        q = r[..., 0] * a[0] + r[..., 1] * a[1] + r[..., 2] * a[2]
-        n2 = d * (d + np.float32(2.0) * q) + np.float32(t @ t)
-        pts_sum += float(np.sqrt(np.maximum(n2[m], np.float32(0.0))).sum(dtype=np.float64))
-        pts_n += int(np.count_nonzero(m))
+        if _kernels.AVAILABLE:  # the same float32 values in one pass, summed by numpy as below
+            dist = _kernels.centre_distances(r, d, m, a, np.float32(t @ t))
+        else:
+            q = r[..., 0] * a[0] + r[..., 1] * a[1] + r[..., 2] * a[2]
+            n2 = d * (d + np.float32(2.0) * q) + np.float32(t @ t)
+            dist = np.sqrt(np.maximum(n2[m], np.float32(0.0)))
+        pts_sum += float(dist.sum(dtype=np.float64))
+        pts_n += int(dist.size)
     return pts_sum / pts_n if pts_n else 1.0
 
 
