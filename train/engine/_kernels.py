@@ -130,11 +130,13 @@ if AVAILABLE:
     def _normalise_chw_kernel(rgb, mean, std, out):
         """out[c, i, j] = (rgb[i, j, c] - mean[c]) / std[c] (float32)."""
         h, w = rgb.shape[0], rgb.shape[1]
-        for c in range(3):
-            m, s = mean[c], std[c]
-            for i in range(h):
-                for j in range(w):
-                    out[c, i, j] = (rgb[i, j, c] - m) / s
+        m0, m1, m2 = mean[0], mean[1], mean[2]
+        s0, s1, s2 = std[0], std[1], std[2]
+        for i in range(h):  # one pass over the interleaved input, three planes out
+            for j in range(w):
+                out[0, i, j] = (rgb[i, j, 0] - m0) / s0
+                out[1, i, j] = (rgb[i, j, 1] - m1) / s1
+                out[2, i, j] = (rgb[i, j, 2] - m2) / s2
 
 
 def normalise_rows(r: np.ndarray) -> np.ndarray:
@@ -328,15 +330,19 @@ if AVAILABLE:
         H, W = mask.shape
         h, w = o_mask.shape
         one, s32, lo, zero = np.float32(1.0), np.float32(1.0 / 32.0), np.float32(1e-12), np.float32(0.0)
+        cxa, cxb = np.empty(w, dtype=np.int64), np.empty(w, dtype=np.int64)
+        cax = np.empty(w, dtype=np.float32)
+        for j in range(w):  # the map is separable: each column's taps and fraction once
+            sx = ix[j] >> 5
+            cax[j] = np.float32(ix[j] & 31) * s32
+            cxa[j], cxb[j] = min(max(sx, 0), W - 1), min(max(sx + 1, 0), W - 1)
         for i in range(h):
             sy = iy[i] >> 5
             ay = np.float32(iy[i] & 31) * s32
             ya, yb = min(max(sy, 0), H - 1), min(max(sy + 1, 0), H - 1)
             vi = jv[i]
             for j in range(w):
-                sx = ix[j] >> 5
-                ax = np.float32(ix[j] & 31) * s32
-                xa, xb = min(max(sx, 0), W - 1), min(max(sx + 1, 0), W - 1)
+                xa, xb, ax = cxa[j], cxb[j], cax[j]
                 w0, w1 = (one - ay) * (one - ax), (one - ay) * ax
                 w2, w3 = ay * (one - ax), ay * ax
                 x = rays[ya, xa, 0] * w0 + rays[ya, xb, 0] * w1 + rays[yb, xa, 0] * w2 + rays[yb, xb, 0] * w3
