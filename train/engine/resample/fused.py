@@ -372,9 +372,14 @@ if _kernels.AVAILABLE:
         maps' precision) and then to even, as cv2.remap's INTER_NEAREST with float32 maps (an exact
         tie, e.g. an unrotated equirect view, picks the same pixel), edges replicated."""
         hp, wp = img.shape[0], img.shape[1]
+        return img.ravel()[_nearest_flat(hp, wp, X, Y)]
+
+    @_jit
+    def _nearest_flat(hp, wp, X, Y):
+        """The row-major index of :func:`_nearest`'s pixel in an (hp, wp) image."""
         xi = min(max(int(np.rint(np.float32(X))), 0), wp - 1)
         yi = min(max(int(np.rint(np.float32(Y))), 0), hp - 1)
-        return img[yi, xi]
+        return yi * wp + xi
 
     @_jit
     def _fixed(X):
@@ -476,7 +481,7 @@ if _kernels.AVAILABLE:
 
     @_jit
     def _smooth_cell(u00, u01, u10, u11, v00, v01, v10, v11, nr, cy, cx, W, inv_step, bx, by, x0, x1, y0, y1,
-                     dep_img, want2, has_depth, depth_ss, agree_factor, qix, qiy, out_depth, out_valid,
+                     dep_img, want2, has_depth, depth_ss, agree_factor, qix, qiy, qdep, out_depth, out_valid,
                      out_rays, wrap):
         """A cell whose 1x and 2x samples are all interpolated and valid: the bilinear map as
         ``P + Q t_x`` per row (``P``, ``Q`` linear in ``t_y``); ``wrap`` when the cell's longitudes
@@ -513,7 +518,7 @@ if _kernels.AVAILABLE:
                         uc = pu + qu * tx
                         if wrap:
                             uc = _wrap(uc, W)
-                        out_depth[y, x] = _nearest(dep_img, uc + 1.0, pv + qv * tx + 1.0)
+                        qdep[y - y0, x] = _nearest_flat(dep_img.shape[0], dep_img.shape[1], uc + 1.0, pv + qv * tx + 1.0)
         if not want2:
             return
         dt = 0.5 * inv_step
@@ -567,6 +572,7 @@ if _kernels.AVAILABLE:
         want2 = has_rgb or has_maps
         qix = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int64)
         qiy = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int64)
+        qdep = np.empty((step, w), dtype=np.int64)  #: the cell row's nearest depth pixels (-1: none)
         for cy in range(ncy):
             y0 = max(int(math.ceil((cy - 1) * step + off)), 0)
             y1 = min(int(math.ceil(cy * step + off)), h)
@@ -589,8 +595,8 @@ if _kernels.AVAILABLE:
                 if a == 0 and b == 0:
                     wrap = u01 != nu[cy, cx + 1] or u10 != nu[cy + 1, cx] or u11 != nu[cy + 1, cx + 1]
                     _smooth_cell(u00, u01, u10, u11, v00, v01, v10, v11, nr, cy, cx, W, inv_step, bx, by, x0, x1,
-                                 y0, y1, dep_img, want2, has_depth, depth_ss, agree_factor, qix, qiy, out_depth,
-                                 out_valid, out_rays, wrap)
+                                 y0, y1, dep_img, want2, has_depth, depth_ss, agree_factor, qix, qiy, qdep,
+                                 out_depth, out_valid, out_rays, wrap)
                     continue
                 lx0, ly0 = x0 - 1, y0 - 1
                 nw = x1 - x0
@@ -668,7 +674,10 @@ if _kernels.AVAILABLE:
                                     qix[2 * (y - y0) + (s >> 1), 2 * x + (s & 1)] = 32 * OUTSIDE
                                     qiy[2 * (y - y0) + (s >> 1), 2 * x + (s & 1)] = 32 * OUTSIDE
                             if has_depth:
-                                out_depth[y, x] = zero
+                                if depth_ss:
+                                    out_depth[y, x] = zero
+                                else:
+                                    qdep[y - y0, x] = -1
                             out_rays[y, x, 0] = zero
                             out_rays[y, x, 1] = zero
                             out_rays[y, x, 2] = zero
@@ -677,7 +686,7 @@ if _kernels.AVAILABLE:
                         out_rays[y, x, 1] = np.float32(ry)
                         out_rays[y, x, 2] = np.float32(rz)
                         if has_depth and not depth_ss:
-                            out_depth[y, x] = _nearest(dep_img, uc + 1.0, vc + 1.0)
+                            qdep[y - y0, x] = _nearest_flat(dep_img.shape[0], dep_img.shape[1], uc + 1.0, vc + 1.0)
                         if not (want2 or (has_depth and depth_ss)):
                             continue
                         for s in range(4):
@@ -708,7 +717,13 @@ if _kernels.AVAILABLE:
                                 ds[s] = _nearest(dep_img, us + 1.0, vs + 1.0) if ok2 else zero
                         if has_depth and depth_ss:
                             out_depth[y, x] = _reduce_depth2(ds[0], ds[1], ds[2], ds[3], agree_factor)
-            # the cell row's 2x samples, looked up row by row
+            # the cell row's lookups, row by row (the panorama read along its rows)
+            if has_depth and not depth_ss:
+                flat = dep_img.ravel()
+                for y in range(y0, y1):
+                    for x in range(w):
+                        k = qdep[y - y0, x]
+                        out_depth[y, x] = flat[k] if k >= 0 else zero
             if has_rgb:
                 _gather_rows(rgb_img, qix, qiy, y0, y1, out_rgb)
             if has_maps:
