@@ -60,12 +60,13 @@ def test_compiled_lattice_equals_the_numpy_lattice(model):
             np.testing.assert_array_equal(b1, a1)
             np.testing.assert_array_equal(b2, a2)
             assert set(np.unique(b2)) <= {0, 1, 2, 3} and not blocked.any()
-            # coarse blocks: the same nodes; a passing block's cells are interpolated (the numpy
-            # reference, testing each cell on its own checks, agrees: they pass too)
+            # coarse blocks: the same nodes; a passing block's cells are interpolated, a block with no
+            # valid point leaves its cells invalid (the numpy reference, testing each cell on its own
+            # checks, agrees)
             cu, cvv, cr, c1, c2, blocked = fused.lattice_modes(cam, R, 1536, 768, 4, 0.25, 0.1, want_rays)
             assert cu.tobytes() == nu.tobytes() and cr.tobytes() == nr.tobytes()
-            assert np.all(c1[blocked] == 0) and np.all(c2[blocked] == 0)
-            agree_blocked.append(np.concatenate([a1[blocked] == 0, a2[blocked] == 0]))
+            assert np.all((c1[blocked] == 0) | (c1[blocked] == 1)) and np.all(c2[blocked] == c1[blocked])
+            agree_blocked.append(np.concatenate([a1[blocked] == c1[blocked], a2[blocked] == c2[blocked]]))
             assert np.mean(c2[~blocked] == a2[~blocked]) > 0.99
     agree = np.concatenate(agree_blocked)
     assert agree.size > 200 and agree.mean() > 0.99, (agree.size, agree.mean())

@@ -859,8 +859,9 @@ if _kernels.AVAILABLE:
         of cells is first tested as one cell of twice the step, its checks being the nodes inside it:
         a block that passes both tolerances (every sample valid, no pole) interpolates its four
         cells from their exact nodes, whose error is about a quarter of the block's, so they need no
-        checks of their own (``blocked``); the other cells are tested on their own checks as in the
-        numpy reference."""
+        checks of their own (``blocked``), and a block none of whose nine points is valid (beyond a
+        fisheye's circle) leaves its four cells invalid unchecked; the other cells are tested on
+        their own checks as in the numpy reference."""
         my, mx = ny + 2, nx + 2
         ncy, ncx = my - 1, mx - 1
         stop = _newton_stop(model, p, -step + off, nx * step + off, -step + off, ny * step + off)
@@ -915,6 +916,12 @@ if _kernels.AVAILABLE:
                                 m2[j + dj, i + di] = 0
                                 err[j + dj, i + di] = 0.25 * e
                                 smooth[j + dj + 1, i + di + 1] = True
+                    elif not av and not sb:  # none of the block's nine points valid: its cells are invalid
+                        for dj in range(2):
+                            for di in range(2):
+                                blocked[j + dj, i + di] = True
+                                m1[j + dj, i + di] = 1
+                                m2[j + dj, i + di] = 1
         # the other cells' checks (centres, horizontal and vertical edge midpoints), each point once
         need_c = np.zeros((ncy, ncx), dtype=np.bool_)
         need_h = np.zeros((my, ncx), dtype=np.bool_)
