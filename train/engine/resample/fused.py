@@ -371,15 +371,21 @@ if _kernels.AVAILABLE:
         """The padded panorama's value at the pixel nearest (X, Y), rounded to float32 first (the
         maps' precision) and then to even, as cv2.remap's INTER_NEAREST with float32 maps (an exact
         tie, e.g. an unrotated equirect view, picks the same pixel), edges replicated."""
-        hp, wp = img.shape[0], img.shape[1]
-        return img.ravel()[_nearest_flat(hp, wp, X, Y)]
+        yi, xi = _nearest_pix(img.shape[0], img.shape[1], X, Y)
+        return img[yi, xi]
 
     @_jit
     def _nearest_flat(hp, wp, X, Y):
         """The row-major index of :func:`_nearest`'s pixel in an (hp, wp) image."""
+        yi, xi = _nearest_pix(hp, wp, X, Y)
+        return yi * wp + xi
+
+    @_jit
+    def _nearest_pix(hp, wp, X, Y):
+        """(row, column) of :func:`_nearest`'s pixel in an (hp, wp) image."""
         xi = min(max(int(np.rint(np.float32(X))), 0), wp - 1)
         yi = min(max(int(np.rint(np.float32(Y))), 0), hp - 1)
-        return yi * wp + xi
+        return yi, xi
 
     @_jit
     def _fixed(X):
