@@ -23,10 +23,34 @@ from lenscope.train.engine import _kernels
 
 if _kernels.AVAILABLE:
     import numba as _nb
+    from llvmlite import ir as _ir
+    from numba.core import cgutils as _cgutils
+    from numba.core import types as _types
+    from numba.core.extending import intrinsic as _intrinsic
+
+    @_intrinsic
+    def _prefetch(typingctx, arr, i, j):
+        """A hint that ``arr[i, j]`` (its first channel when 3-D) will be read soon (LLVM's prefetch,
+        read, high locality); it changes no value. The wide views' panorama lookups are scattered
+        along curves that the hardware prefetcher does not follow."""
+        def codegen(context, builder, signature, args):
+            aryty = signature.args[0]
+            ary = context.make_array(aryty)(context, builder, args[0])
+            idx = [args[1], args[2]] + [context.get_constant(_types.intp, 0)] * (aryty.ndim - 2)
+            ptr = _cgutils.get_item_pointer(context, builder, aryty, ary, idx, wraparound=False)
+            i8p, i32 = _ir.IntType(8).as_pointer(), _ir.IntType(32)
+            fn = _cgutils.get_or_insert_function(builder.module, _ir.FunctionType(_ir.VoidType(), [i8p, i32, i32, i32]),
+                                                 "llvm.prefetch.p0i8")
+            builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])
+            return context.get_dummy_value()
+        return _types.void(arr, _types.intp, _types.intp), codegen
 
 
 #: the 2x map's pixel for an invalid sample: both bilinear taps outside the padded panorama
 OUTSIDE = -4
+#: pixels ahead whose panorama taps the lookups of a sparse view prefetch (measured, caches cold:
+#: 8 takes a 518 px Fisheye624 view's lookups from 12 to 8.6 ms; a pinhole's gain nothing)
+_AHEAD = 8
 #: model ids of :func:`exact_map`
 PINHOLE, OPENCV, MEI, EUCM, FISHEYE624, SPHERICAL = range(6)
 _EPS = float(np.finfo(np.float64).eps)
@@ -438,15 +462,23 @@ if _kernels.AVAILABLE:
         return t0, t1, t2
 
     @_jit
-    def _gather_rows(img, qix, qiy, y0, y1, out):
+    def _gather_rows(img, qix, qiy, y0, y1, out, ahead):
         """out[y0:y1] (float32, 3 channels): each pixel the box mean of its four 2x samples' bilinear
         lookups (:func:`_bilinear3`), the samples' fixed-point positions in ``qix``, ``qiy`` (row
         ``2 (y - y0) + dy``, column ``2 x + dx``); summed in cv2.resize(INTER_AREA)'s order. Row by row,
-        as cv2.remap walks its maps (the panorama is read along its rows)."""
+        as cv2.remap walks its maps (the panorama is read along its rows), the taps of the pixel
+        ``ahead`` to the right prefetched (0: none)."""
         z, q = np.float32(0.0), np.float32(0.25)
+        hp, wp, w = img.shape[0], img.shape[1], out.shape[1]
         for y in range(y0, y1):
             r = 2 * (y - y0)
-            for x in range(out.shape[1]):
+            for x in range(w):
+                if ahead and x + ahead < w:  # the taps of a pixel a few ahead, both sample rows
+                    for rr in range(2):
+                        sx, sy = qix[r + rr, 2 * (x + ahead)] >> 5, qiy[r + rr, 2 * (x + ahead)] >> 5
+                        if 0 <= sx < wp - 1 and 0 <= sy < hp - 1:
+                            _prefetch(img, sy, sx)
+                            _prefetch(img, sy + 1, sx)
                 a0, a1, a2 = _bilinear3(img, qix[r, 2 * x], qiy[r, 2 * x])
                 t0, t1, t2 = _bilinear3(img, qix[r, 2 * x + 1], qiy[r, 2 * x + 1])
                 a0, a1, a2 = a0 + t0, a1 + t1, a2 + t2
@@ -544,7 +576,7 @@ if _kernels.AVAILABLE:
     @_jit
     def _fused_view_kernel(model, p, tab, r_tab, R, W, H, step, off, stop, nu, nv, nr, m1, m2,
                            dep_img, rgb_img, has_rgb, has_maps, has_depth, depth_ss, agree_factor,
-                           map_xy, map_frac, out_rgb, out_depth, out_valid, out_rays):
+                           map_xy, map_frac, out_rgb, out_depth, out_valid, out_rays, ahead):
         """The whole view, cell by cell of the lattice (nodes ``nu``, ``nv`` panorama px and ``nr``
         camera rays at base positions ``(k - 1) step + off``). Cell modes: ``m1`` (1x centre maps,
         validity, rays) 0 = interpolated, every sample valid; 1 = no sample valid; 2 = exact per
@@ -731,7 +763,7 @@ if _kernels.AVAILABLE:
                         k = qdep[y - y0, x]
                         out_depth[y, x] = flat[k] if k >= 0 else zero
             if has_rgb:
-                _gather_rows(rgb_img, qix, qiy, y0, y1, out_rgb)
+                _gather_rows(rgb_img, qix, qiy, y0, y1, out_rgb, ahead)
             if has_maps:
                 for r in range(2 * (y1 - y0)):
                     for xx in range(2 * w):
@@ -775,12 +807,21 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
                        depth if depth is not None else np.zeros((1, 1), dtype=np.float32),
                        rgb if rgb is not None else np.zeros((1, 1, 3), dtype=np.float32),
                        rgb is not None, bool(want_maps), depth is not None, bool(depth_ss), np.float32(1.0 + rel_tol),
-                       map_xy.reshape(s2[0], -1), map_frac, out_rgb, out_depth, out_valid, out_rays)
+                       map_xy.reshape(s2[0], -1), map_frac, out_rgb, out_depth, out_valid, out_rays,
+                       _AHEAD if _sparse(nodes_u, W, step) else 0)
     out = {"valid": out_valid, "rays": out_rays, "rgb": out_rgb if rgb is not None else None,
            "depth": out_depth if depth is not None else None}
     if want_maps:
         out.update(map_xy=map_xy, map_frac=map_frac)
     return out
+
+
+def _sparse(nodes_u: np.ndarray, W: int, step: int) -> bool:
+    """Whether a view samples the panorama sparsely (a median of more than two panorama px per view
+    px along its rows, e.g. a wide fisheye): there prefetching the lookups' taps pays."""
+    du = np.abs(np.diff(nodes_u, axis=1))
+    du = np.minimum(du, W - du)
+    return bool(np.median(du) > 2.0 * step) if du.size else False
 
 
 def lookup2(img: np.ndarray, map_xy: np.ndarray, map_frac: np.ndarray) -> np.ndarray:
@@ -796,7 +837,7 @@ def lookup2(img: np.ndarray, map_xy: np.ndarray, map_frac: np.ndarray) -> np.nda
     frac = map_frac.astype(np.int64)
     qix = map_xy[..., 0].astype(np.int64) * 32 + (frac & 31)
     qiy = map_xy[..., 1].astype(np.int64) * 32 + (frac >> 5)
-    _gather_rows(np.ascontiguousarray(img), qix, qiy, 0, out.shape[0], out)
+    _gather_rows(np.ascontiguousarray(img), qix, qiy, 0, out.shape[0], out, 0)
     return out
 
 
