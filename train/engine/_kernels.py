@@ -27,14 +27,15 @@ except Exception:  # pragma: no cover - exercised only without numba
 
 #: the sRGB exponent as the float32 curve uses it (``np.float32(1 / 2.4)``), in float64
 SRGB_EXPO = float(np.float32(1.0 / 2.4))
-_POW_BITS = 8  #: mantissa bits indexing the pow table
+_POW_BITS = 12  #: mantissa bits indexing the pow table (2 x 32 KiB of float64)
 _POW_MID = 0.5 + (np.arange(1 << _POW_BITS) + 0.5) / (2 << _POW_BITS)  #: bin centres of m in [0.5, 1)
-#: tables of :func:`_srgb_pow`: 1 / centre, centre^a, 2^(a e) for e = -30..1, the binomial series of (1 + t)^a
+#: tables of :func:`_srgb_pow`: 1 / centre, centre^a, 2^(a e) for e = -30..1, the binomial series of
+#: (1 + t)^a to t^3 (|t| <= 2^-13: the next term is below 1e-17 relative)
 POW_INV = 1.0 / _POW_MID
 POW_C = _POW_MID ** SRGB_EXPO
 POW_E2 = np.array([2.0 ** (SRGB_EXPO * e) for e in range(-30, 2)])
 _co = [1.0]
-for _k in range(1, 7):
+for _k in range(1, 4):
     _co.append(_co[-1] * (SRGB_EXPO - (_k - 1)) / _k)
 POW_SERIES = np.array(_co)
 del _co, _k
@@ -65,19 +66,17 @@ if AVAILABLE:
         """``y ** float32(1 / 2.4)`` for a float32 y in [2^-30, 1], correctly rounded to float32.
 
         y = m 2^e (m in [0.5, 1)); m^a = c_j (1 + t)^a with c_j the a-th power of the centre of m's
-        bin of width 2^-9 and |t| <= 2^-9 (binomial series to t^6), times 2^(a e); float64
+        bin of width 2^-13 and |t| <= 2^-13 (binomial series to t^3), times 2^(a e); float64
         throughout (relative error < 1e-15) and one rounding to float32. Checked exhaustively over
         every float32 of the sRGB curve's power branch against the correctly rounded float64 pow
         (tests/train/test_kernels.py). libm's ``powf`` (the numpy / previous kernel's power) is
         within 1 ulp and off the correctly rounded value on 0.065 % of them; ~3x cheaper."""
         b = _f32_bits(y)
         e = np.int64(b >> np.uint32(23)) - 126
-        j = np.int64((b >> np.uint32(15)) & np.uint32(255))
+        j = np.int64((b >> np.uint32(11)) & np.uint32(4095))  # the top _POW_BITS mantissa bits
         m = np.float64(_bits_f32((b & np.uint32(0x7FFFFF)) | np.uint32(0x3F000000)))
         t = m * inv[j] - 1.0
-        p = co[6]
-        for k in range(5, -1, -1):
-            p = p * t + co[k]
+        p = ((co[3] * t + co[2]) * t + co[1]) * t + co[0]
         return np.float32(e2[e + 30] * c[j] * p)
 
     @_jit
