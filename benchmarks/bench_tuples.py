@@ -86,24 +86,40 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
     cfg = TupleConfig()
     cache = PanoramaCache(2 << 30)
     make_tuple(reader, scene, np.random.default_rng(0), cfg, K=4, bucket=(392, 518), cache=cache)  # warm caches
+    arr = reader.read(scene, [0], level=0)
+    pano_np = arr["rgb"][0]
+    pin, (hf, vf) = reference_pinhole()
+
+    def e2p_view():
+        return py360convert.e2p(pano_np, (hf, vf), 0.0, 0.0, (392, 518))
+
+    e2p_view()
+    # the engine's tuples and e2p interleaved (two e2p views after each tuple), so that both meet the
+    # same load on this shared machine and their ratio is steadier than two separate runs'
     recs = []
     parts = _instrument()
-    c = time.process_time()
-    t = time.perf_counter()
+    sums = {"engine_wall": 0.0, "engine_cpu": 0.0, "e2p_wall": 0.0, "e2p_cpu": 0.0}
     for i in range(N_TUPLES):
+        c, t = time.process_time(), time.perf_counter()
         _, rec = make_tuple(reader, scene, np.random.default_rng(1000 + i), cfg, K=4, bucket=(392, 518), cache=cache)
+        sums["engine_wall"] += time.perf_counter() - t
+        sums["engine_cpu"] += time.process_time() - c
         recs.append(rec)
-    engine = 4 * N_TUPLES / (time.perf_counter() - t)
-    CPU["engine"] = (time.process_time() - c) / (4 * N_TUPLES)
+        c, t = time.process_time(), time.perf_counter()
+        e2p_view()
+        e2p_view()
+        sums["e2p_wall"] += time.perf_counter() - t
+        sums["e2p_cpu"] += time.process_time() - c
+    engine = 4 * N_TUPLES / sums["engine_wall"]
+    CPU["engine"] = sums["engine_cpu"] / (4 * N_TUPLES)
+    t_e2p = sums["e2p_wall"] / (2 * N_TUPLES)
+    CPU["e2p"] = sums["e2p_cpu"] / (2 * N_TUPLES)
     _instrument(restore=parts)
     inside = {k: v / (4 * N_TUPLES) for k, v in parts["cpu"].items()}
 
-    arr = reader.read(scene, [0], level=0)
-    pano_np = arr["rgb"][0]
     pano = rs.prepare_panorama(pano_np, arr["depth"][0], arr["mask"][0])
     rng = np.random.default_rng(5)
     draws = [sample_camera(rng, long_side=518) for _ in range(16)]
-    pin, (hf, vf) = reference_pinhole()
     fr = [0]
 
     def final():
@@ -118,7 +134,7 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
     view = {"rgb": out["rgb"], "rays": out["rays"], "depth": out["depth"], "mask": out["mask"]}
     t_bucket = _time(lambda: resize_view(view, 294, 518), 8, "bucket")
     t_w = _time(lambda: solid_angle_weights(out["rays"], out["valid"]), 8, "weights")
-    t_e2p = _time(lambda: py360convert.e2p(pano_np, (hf, vf), 0.0, 0.0, (392, 518)), 4, "e2p")
+    t_e2p_warm = _time(e2p_view, 8, "e2p_warm")  # the same view over and over: its panorama rows stay cached
 
     def e2p_ss():
         big = py360convert.e2p(pano_np, (hf, vf), 0.0, 0.0, (784, 1036))
@@ -220,11 +236,12 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
         row("  bucket resize per view", t_bucket, "bucket", False),
         row("  solid-angle weights per view", t_w, "weights", False),
         row("  floor: 2x RGB lookup alone (precomputed pinhole maps, remap + 2x2 mean)", t_floor, "floor"),
-        row("py360convert.e2p 518x392 RGB, 1x", t_e2p, "e2p"),
+        row("py360convert.e2p 518x392 RGB, 1x (interleaved with the engine's tuples)", t_e2p, "e2p"),
+        row("  the same, one view in a tight loop (its panorama rows stay cached)", t_e2p_warm, "e2p_warm"),
         row("py360convert.e2p 518x392 RGB, 2x supersampled", t_e2p2, "e2p2"),
     ]
     return rows, {"parts": parts_rows, "models": model_rows, "floor_cpu": CPU["floor"], "fallback": fallback, "repaired_views": repaired, "engine": engine, "e2p": e2p,
-                  "engine_cpu": CPU["engine"], "e2p_cpu": e2p_cpu}
+                  "engine_cpu": CPU["engine"], "e2p_cpu": e2p_cpu, "e2p_warm_cpu": CPU["e2p_warm"]}
 
 
 MODELS = ("pinhole", "opencv", "fisheye624", "eucm", "mei", "spherical_crop", "equirectangular")
@@ -385,14 +402,17 @@ def main() -> None:
     body = [f"Machine: {machine()}; one core (torch and OpenCV at 1 thread); load average {load[0]:.1f} "
             f"(5 min {load[1]:.1f}) "
             "during the run (other jobs shared the cores: absolute numbers are pessimistic, the ratios "
-            "to e2p come from the same run).", "",
+            "to e2p come from the same run; e2p is timed interleaved with the engine's tuples, two views "
+            "after each, so that both meet the same load).", "",
             table(["what", "views/s (wall)", "ms/view wall", "ms/view CPU", "vs e2p 1x (wall / CPU)"], rows), "",
             f"Engine tuples: {N_TUPLES} x K=4 from one real shard of synthetic 3072x1536 panoramas; "
             f"fallback share {100 * info['fallback']:.0f}%, repaired views {100 * info['repaired_views']:.0f}%. "
             f"Target: whole views at 0.5x e2p ({2 * info['e2p_cpu'] * 1e3:.1f} ms a view); measured "
             f"{info['engine'] / info['e2p']:.2f}x by wall time, {info['e2p_cpu'] / info['engine_cpu']:.2f}x by "
             f"CPU time (time.process_time per view: engine {info['engine_cpu'] * 1e3:.1f} ms, e2p "
-            f"{info['e2p_cpu'] * 1e3:.1f} ms). The 2x RGB lookup alone (the floor row: no geometry, no depth, "
+            f"{info['e2p_cpu'] * 1e3:.1f} ms); against e2p repeating one view with warm caches "
+            f"({info['e2p_warm_cpu'] * 1e3:.1f} ms) {info['e2p_warm_cpu'] / info['engine_cpu']:.2f}x. "
+            f"The 2x RGB lookup alone (the floor row: no geometry, no depth, "
             f"no optics) takes {info['floor_cpu'] * 1e3:.2f} ms.", "",
             "Where a whole view goes (CPU ms per view inside the same engine run, stages timed as `make_tuple` "
             "calls them; each against a floor measured in the same run: check = one 2x nearest-depth lookup "
