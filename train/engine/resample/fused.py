@@ -808,7 +808,7 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
                        rgb if rgb is not None else np.zeros((1, 1, 3), dtype=np.float32),
                        rgb is not None, bool(want_maps), depth is not None, bool(depth_ss), np.float32(1.0 + rel_tol),
                        map_xy.reshape(s2[0], -1), map_frac, out_rgb, out_depth, out_valid, out_rays,
-                       _AHEAD if _sparse(nodes_u, W, step) else 0)
+                       _AHEAD if rgb is not None and _sparse(nodes_u, W, step) else 0)
     out = {"valid": out_valid, "rays": out_rays, "rgb": out_rgb if rgb is not None else None,
            "depth": out_depth if depth is not None else None}
     if want_maps:
@@ -819,7 +819,7 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
 def _sparse(nodes_u: np.ndarray, W: int, step: int) -> bool:
     """Whether a view samples the panorama sparsely (a median of more than two panorama px per view
     px along its rows, e.g. a wide fisheye): there prefetching the lookups' taps pays."""
-    du = np.abs(np.diff(nodes_u, axis=1))
+    du = np.abs(np.diff(nodes_u[::4], axis=1))  # every fourth row of nodes is plenty
     du = np.minimum(du, W - du)
     return bool(np.median(du) > 2.0 * step) if du.size else False
 
