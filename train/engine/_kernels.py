@@ -44,6 +44,14 @@ if AVAILABLE:
     _jit = _nb.njit(cache=True, nogil=True, error_model="numpy")
     _jit_inline = _nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
+    @_jit_inline
+    def table_weights(ax, ay):
+        """OpenCV's INTER_LINEAR table weights ``(1 - a_y)(1 - a_x), (1 - a_y) a_x, a_y (1 - a_x),
+        a_y a_x`` for float32 fractions in 1/32 steps (exact in float32): the bilinear weights of
+        every lookup here that reproduces cv2.remap / cv2.warpAffine."""
+        one = np.float32(1.0)
+        return (one - ay) * (one - ax), (one - ay) * ax, ay * (one - ax), ay * ax
+
     from numba.core import types as _types
     from numba.core.extending import intrinsic as _intrinsic
 
@@ -328,7 +336,7 @@ if AVAILABLE:
         (column ``ju``, row ``jv``), depth 0 outside the mask."""
         H, W = mask.shape
         h, w = o_mask.shape
-        one, s32, lo, zero = np.float32(1.0), np.float32(1.0 / 32.0), np.float32(1e-12), np.float32(0.0)
+        s32, lo, zero = np.float32(1.0 / 32.0), np.float32(1e-12), np.float32(0.0)
         cxa, cxb = np.empty(w, dtype=np.int64), np.empty(w, dtype=np.int64)
         cax = np.empty(w, dtype=np.float32)
         for j in range(w):  # the map is separable: each column's taps and fraction once
@@ -342,8 +350,7 @@ if AVAILABLE:
             vi = jv[i]
             for j in range(w):
                 xa, xb, ax = cxa[j], cxb[j], cax[j]
-                w0, w1 = (one - ay) * (one - ax), (one - ay) * ax
-                w2, w3 = ay * (one - ax), ay * ax
+                w0, w1, w2, w3 = table_weights(ax, ay)
                 x = rays[ya, xa, 0] * w0 + rays[ya, xb, 0] * w1 + rays[yb, xa, 0] * w2 + rays[yb, xb, 0] * w3
                 y = rays[ya, xa, 1] * w0 + rays[ya, xb, 1] * w1 + rays[yb, xa, 1] * w2 + rays[yb, xb, 1] * w3
                 z = rays[ya, xa, 2] * w0 + rays[ya, xb, 2] * w1 + rays[yb, xa, 2] * w2 + rays[yb, xb, 2] * w3
@@ -523,12 +530,9 @@ if AVAILABLE:
         """cv2.warpAffine's INTER_LINEAR sample of channel c of x for output pixel (i, j) of a
         separable warp: source rows ``ya[i]``, ``yb[i]`` and columns ``xa[j]``, ``xb[j]`` (reflected
         into the image), fractions ``wy[i]``, ``wx[j]`` (k / 32); OpenCV's table weights
-        ``(1 - a_y)(1 - a_x), (1 - a_y) a_x, a_y (1 - a_x), a_y a_x``, the four products summed left
-        to right in float32."""
-        one = np.float32(1.0)
-        ax, ay = wx[j], wy[i]
-        return (x[ya[i], xa[j], c] * ((one - ay) * (one - ax)) + x[ya[i], xb[j], c] * ((one - ay) * ax)
-                + x[yb[i], xa[j], c] * (ay * (one - ax)) + x[yb[i], xb[j], c] * (ay * ax))
+        (:func:`table_weights`), the four products summed left to right in float32."""
+        w0, w1, w2, w3 = table_weights(wx[j], wy[i])
+        return x[ya[i], xa[j], c] * w0 + x[ya[i], xb[j], c] * w1 + x[yb[i], xa[j], c] * w2 + x[yb[i], xb[j], c] * w3
 
     @_jit
     def _ca_vignette_kernel(x, red, blue, rz, strength, one_minus, lo, hi, gain, out):

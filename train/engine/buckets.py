@@ -69,10 +69,13 @@ def _maps(h: int, w: int, H: int, W: int) -> tuple[np.ndarray, np.ndarray]:
     return mu, mv
 
 
+@lru_cache(maxsize=64)
 def _nearest_index(h: int, w: int, H: int, W: int) -> tuple[np.ndarray, np.ndarray]:
     mu, mv = _maps(h, w, H, W)
     iu = np.clip(np.rint(mu[0]).astype(np.int64), 0, W - 1)
     iv = np.clip(np.rint(mv[:, 0]).astype(np.int64), 0, H - 1)
+    iu.setflags(write=False)
+    iv.setflags(write=False)
     return iv, iu
 
 
@@ -81,7 +84,10 @@ def _fixed_index(h: int, w: int, H: int, W: int) -> tuple[np.ndarray, np.ndarray
     """The bucket map's columns and rows in cv2.remap's 1/32 px fixed point (the float32 map times
     32, rounded to even)."""
     mu, mv = _maps(h, w, H, W)
-    return (np.rint(mu[0] * np.float32(32.0)).astype(np.int64), np.rint(mv[:, 0] * np.float32(32.0)).astype(np.int64))
+    ix, iy = np.rint(mu[0] * np.float32(32.0)).astype(np.int64), np.rint(mv[:, 0] * np.float32(32.0)).astype(np.int64)
+    ix.setflags(write=False)
+    iy.setflags(write=False)
+    return ix, iy
 
 
 def resize_rgb(rgb: np.ndarray, h: int, w: int) -> np.ndarray:

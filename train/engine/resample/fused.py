@@ -431,10 +431,8 @@ if _kernels.AVAILABLE:
         z = np.float32(0.0)
         if sx >= img.shape[1] or sx + 1 < 0 or sy >= img.shape[0] or sy + 1 < 0:
             return z, z, z
-        one, s32 = np.float32(1.0), np.float32(1.0 / 32.0)
-        ax, ay = np.float32(ix & 31) * s32, np.float32(iy & 31) * s32
-        w0, w1 = (one - ay) * (one - ax), (one - ay) * ax
-        w2, w3 = ay * (one - ax), ay * ax
+        s32 = np.float32(1.0 / 32.0)
+        w0, w1, w2, w3 = _kernels.table_weights(np.float32(ix & 31) * s32, np.float32(iy & 31) * s32)
         t0 = (_tap(img, sx, sy, 0) * w0 + _tap(img, sx + 1, sy, 0) * w1 + _tap(img, sx, sy + 1, 0) * w2
               + _tap(img, sx + 1, sy + 1, 0) * w3)
         t1 = (_tap(img, sx, sy, 1) * w0 + _tap(img, sx + 1, sy, 1) * w1 + _tap(img, sx, sy + 1, 1) * w2
@@ -446,16 +444,13 @@ if _kernels.AVAILABLE:
     @_jit_inline
     def _bilinear3(img, ix, iy):
         """cv2.remap's INTER_LINEAR of a float32 (H, W, 3) image at the fixed-point position (ix, iy)
-        (1/32 px) with BORDER_CONSTANT 0, bit for bit: the weights are OpenCV's table entries
-        ``(1 - a_y)(1 - a_x), (1 - a_y) a_x, a_y (1 - a_x), a_y a_x`` (exact in float32), the four
-        products summed left to right in float32."""
+        (1/32 px) with BORDER_CONSTANT 0, bit for bit: OpenCV's table weights
+        (``_kernels.table_weights``), the four products summed left to right in float32."""
         sx, sy = ix >> 5, iy >> 5
         if sx < 0 or sy < 0 or sx + 1 >= img.shape[1] or sy + 1 >= img.shape[0]:
             return _bilinear3_edge(img, ix, iy)
-        one, s32 = np.float32(1.0), np.float32(1.0 / 32.0)
-        ax, ay = np.float32(ix & 31) * s32, np.float32(iy & 31) * s32
-        w0, w1 = (one - ay) * (one - ax), (one - ay) * ax
-        w2, w3 = ay * (one - ax), ay * ax
+        s32 = np.float32(1.0 / 32.0)
+        w0, w1, w2, w3 = _kernels.table_weights(np.float32(ix & 31) * s32, np.float32(iy & 31) * s32)
         t0 = img[sy, sx, 0] * w0 + img[sy, sx + 1, 0] * w1 + img[sy + 1, sx, 0] * w2 + img[sy + 1, sx + 1, 0] * w3
         t1 = img[sy, sx, 1] * w0 + img[sy, sx + 1, 1] * w1 + img[sy + 1, sx, 1] * w2 + img[sy + 1, sx + 1, 1] * w3
         t2 = img[sy, sx, 2] * w0 + img[sy, sx + 1, 2] * w1 + img[sy + 1, sx, 2] * w2 + img[sy + 1, sx + 1, 2] * w3
@@ -611,6 +606,7 @@ if _kernels.AVAILABLE:
         qix = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int64)
         qiy = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int64)
         qdep = np.empty((step, w), dtype=np.int64)  #: the cell row's nearest depth pixels (-1: none)
+        flat = dep_img.ravel()  # (a view: the padded panorama is C-contiguous)
         for cy in range(ncy):
             y0 = max(int(math.ceil((cy - 1) * step + off)), 0)
             y1 = min(int(math.ceil(cy * step + off)), h)
@@ -757,7 +753,6 @@ if _kernels.AVAILABLE:
                             out_depth[y, x] = _reduce_depth2(ds[0], ds[1], ds[2], ds[3], agree_factor)
             # the cell row's lookups, row by row (the panorama read along its rows)
             if has_depth and not depth_ss:
-                flat = dep_img.ravel()
                 for y in range(y0, y1):
                     for x in range(w):
                         k = qdep[y - y0, x]
