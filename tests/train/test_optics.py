@@ -65,6 +65,32 @@ def test_sensor_noise_variance():
     np.testing.assert_allclose(y.mean(), 0.3, atol=1e-3)
 
 
+_BITGENS = {
+    "pcg64": lambda: np.random.PCG64(5),
+    "pcg64dxsm": lambda: np.random.PCG64DXSM(5),
+    "philox": lambda: np.random.Philox(key=np.array([3, 4], dtype=np.uint64)),
+    "sfc64": lambda: np.random.SFC64(5),
+    "mt19937": lambda: np.random.MT19937(5),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_BITGENS))
+@pytest.mark.parametrize("n", [0, 1, 4096, 4097, 4098, 4099])
+@pytest.mark.parametrize("half_buffered", [False, True])
+def test_noise_draws_are_the_generators_bytes_and_leave_the_same_state(name, n, half_buffered):
+    a, b = np.random.Generator(_BITGENS[name]()), np.random.Generator(_BITGENS[name]())
+    for g in (a, b):
+        g.random()
+        if half_buffered:  # one 32-bit draw leaves half of a 64-bit word buffered
+            g.integers(0, 2**32, dtype=np.uint32)
+    got = op.noise_draws(a, n)
+    assert got.dtype == np.dtype("<u2") and got.shape == (n,)
+    np.testing.assert_array_equal(got, np.frombuffer(b.bytes(2 * n), dtype="<u2"))
+    # every kind of later draw continues the same stream
+    assert a.integers(0, 2**32, size=5, dtype=np.uint32).tolist() == b.integers(0, 2**32, size=5, dtype=np.uint32).tolist()
+    assert a.random() == b.random() and a.integers(7) == b.integers(7)
+
+
 def test_apply_optics_deterministic_logged_and_in_range():
     cam = Pinhole.from_fov(80.0, 48, 36)
     rays, _ = cam.ray_grid()

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from lenscope.train.engine import _kernels
+from lenscope.train.engine.projection import project_points
 from lenscope.train.engine.resample import rotate_rows
 
 ANGLE_DEG = 3.6
@@ -56,7 +57,8 @@ def directional_covisibility(vi: CheckView, vj: CheckView, angle_deg: float = AN
         return 0.0
     if _kernels.AVAILABLE:  # the same arithmetic in two compiled passes around j's projection
         Y, ny = _kernels.covis_points(vi.rays, vi.depth, m, vi.R, vi.t, vj.R, vj.t)
-        pix, ok = vj.camera.project(Y)
+        proj = project_points(vj.camera, Y)
+        pix, ok = proj if proj is not None else vj.camera.project(Y)
         gate = math.cos(math.radians(angle_deg))
         return float(_kernels.covis_count(Y, ny, pix, ok, vj.rays, vj.mask, vj.depth, gate, abs_tol, rel_tol)) / n
     P = vi.rays[m].astype(np.float64) * vi.depth[m, None].astype(np.float64)

@@ -139,9 +139,30 @@ _LINEAR_LIMIT = np.float32(0.0031308)
 _FIX_AT_ONE = np.float32(1.0) - (np.float32(1.055) * np.power(np.float32(1.0), np.float32(1.0 / 2.4)) - np.float32(0.055))
 
 
+#: bit generators whose 32-bit stream is each 64-bit output's low then high half (numpy's buffered
+#: ``next_uint32``), so that their raw 64-bit words are ``Generator.bytes``' bytes
+_HALVING = (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64)
+
+
 def noise_draws(rng: np.random.Generator, n: int) -> np.ndarray:
-    """``n`` uint16 indices into :data:`NORMAL_LUT` from ``rng``'s bytes (little-endian, platform independent)."""
-    return np.frombuffer(rng.bytes(2 * int(n)), dtype="<u2")
+    """``n`` uint16 indices into :data:`NORMAL_LUT`: ``rng.bytes(2 n)`` read little-endian.
+
+    Where the bit generator halves its 64-bit words (:data:`_HALVING`) and has no half-word
+    buffered, the same bytes come straight from its raw words (no 32-bit pass and no copies, ~3x
+    cheaper), and the generator is left as ``bytes`` leaves it: with the last word's high half
+    buffered when ``bytes`` drew an odd number of 32-bit values.
+    """
+    n = int(n)
+    bg = rng.bit_generator
+    state = bg.state if isinstance(bg, _HALVING) else None
+    if state is None or state.get("has_uint32", 1) or n == 0:  # (bytes(0) draws one 32-bit value)
+        return np.frombuffer(rng.bytes(2 * n), dtype="<u2")
+    words = bg.random_raw(-(-n // 4)).astype("<u8", copy=False)
+    if -(-n // 2) % 2:  # bytes drew ceil(n / 2) 32-bit values: the last word's high half stays buffered
+        state = bg.state
+        state["has_uint32"], state["uinteger"] = 1, int(words[-1] >> np.uint64(32))
+        bg.state = state
+    return words.view("<u2")[:n]
 
 
 def add_noise(x: np.ndarray, shot: float, read: float, draws: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ take the numpy + OpenCV path.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -63,9 +64,28 @@ NEWTON_ITERS = 20
 def camera_params(camera) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
     """(model id, float64 parameters, table, table step) of a camera, or None when numba is missing
     or the kernel does not know its model (the caller takes the numpy path); Fisheye624's table is
-    theta at uniform r_d steps (the start of its theta solve), the other models' is unused."""
+    theta at uniform r_d steps (the start of its theta solve), the other models' is unused.
+
+    The arrays are shared between calls for equal cameras (read them, never write them): a view's
+    camera meets every kernel several times, and a Fisheye624's table costs a few hundred us."""
     if not _kernels.AVAILABLE:
         return None
+    try:
+        return _cached_params(camera)
+    except TypeError:  # not hashable
+        return _camera_params(camera)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_params(camera):
+    spec = _camera_params(camera)
+    if spec is not None:
+        for a in spec[1:]:
+            a.setflags(write=False)
+    return spec
+
+
+def _camera_params(camera):
     from lenscope import camera_models as cm
     from lenscope.camera_models.fisheye624 import THETA_TABLE
     from lenscope.camera_models.spherical_crop import SphericalModel
@@ -83,7 +103,7 @@ def camera_params(camera) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | No
                               math.cos(camera.theta_max) - 1e-12]), empty, empty
     if t is cm.EUCM:
         return EUCM, np.array([camera.fx, camera.fy, camera.cx, camera.cy, camera.alpha, camera.beta,
-                               math.cos(camera.theta_max) - 1e-12]), empty, empty
+                               math.cos(camera.theta_max) - 1e-12, camera.w]), empty, empty
     if t is cm.Fisheye624:
         lim = camera.theta_limit
         has_tan = float(any(c != 0.0 for c in (camera.p0, camera.p1, camera.s0, camera.s1, camera.s2, camera.s3)))
