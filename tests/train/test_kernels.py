@@ -126,6 +126,24 @@ def test_fused_optics_tail_within_one_ulp_of_the_float32_chain():
     assert (got != ref).mean() < 2e-3
 
 
+def test_fused_optics_tail_blocks_equal_the_per_value_path():
+    """The tail's blocks of 24 values and its per-value remainder give the same bits: the whole
+    image at once (blocks) against each pixel alone (3 values, the per-value path)."""
+    rng = np.random.default_rng(8)
+    x = (rng.random((9, 13, 3)) ** 2 * 1.6).astype(np.float32)  # 351 values: 14 blocks and 15 left
+    x[0, :4] = [[0.0, 1.0, 2.0], [0.003, 0.0031308, 0.0032], [1e-30, 0.5, 0.999], [3.0, -0.1, 0.25]]
+    gains = np.array([1.3, 0.95, 1.1], np.float32)
+    draws = op.noise_draws(np.random.default_rng(9), x.size)
+    args = (gains, 2e-3, 1e-5)
+    whole = _kernels.optics_tail(x.copy(), *args, draws, op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)
+    flat_x, flat_d = x.reshape(-1, 3), draws.reshape(-1, 3)
+    each = np.stack([_kernels.optics_tail(flat_x[i:i + 1].copy(), *args, np.ascontiguousarray(flat_d[i]),
+                                          op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)[0]
+                     for i in range(flat_x.shape[0])]).reshape(x.shape)
+    np.testing.assert_array_equal(whole, each)
+    assert whole.min() >= 0.0 and whole.max() <= 1.0 and (whole == 1.0).any() and (whole == 0.0).any()
+
+
 def _ray_grids(n=24, seed=0):
     rng = np.random.default_rng(seed)
     out = []

@@ -79,46 +79,88 @@ if AVAILABLE:
         every float32 of the sRGB curve's power branch against the correctly rounded float64 pow
         (tests/train/test_kernels.py). libm's ``powf`` (the numpy / previous kernel's power) is
         within 1 ulp and off the correctly rounded value on 0.065 % of them; ~3x cheaper."""
+        m, j, e = _pow_split(y)
+        return _pow_finish(m, inv[j], e2[e + 30] * c[j], co[0], co[1], co[2], co[3])
+
+    @_jit_inline
+    def _pow_split(y):
+        """:func:`_srgb_pow`'s split of y: (m in [0.5, 1) as float64, the table index j, the exponent e)."""
         b = _f32_bits(y)
         e = np.int64(b >> np.uint32(23)) - 126
         j = np.int64((b >> np.uint32(11)) & np.uint32(4095))  # the top _POW_BITS mantissa bits
-        m = np.float64(_bits_f32((b & np.uint32(0x7FFFFF)) | np.uint32(0x3F000000)))
-        t = m * inv[j] - 1.0
-        p = ((co[3] * t + co[2]) * t + co[1]) * t + co[0]
-        return np.float32(e2[e + 30] * c[j] * p)
+        return np.float64(_bits_f32((b & np.uint32(0x7FFFFF)) | np.uint32(0x3F000000))), j, e
+
+    @_jit_inline
+    def _pow_finish(m, inv_j, scale, c0, c1, c2, c3):
+        """:func:`_srgb_pow` from m, ``inv[j]`` and ``e2[e + 30] c[j]``: the series and one rounding."""
+        t = m * inv_j - 1.0
+        p = ((c3 * t + c2) * t + c1) * t + c0
+        return np.float32(scale * p)
 
     @_jit
     def _optics_tail_kernel(x, gains, shot, read, draws, lut, lin_limit, fix, pinv, pc, pe2, pco):
         """x (N, 3) float32 in place: times gains, plus noise lut[draws] sqrt(shot max(x, 0) + read),
         then clip to [0, 1] and the sRGB curve of lenscope.colour.srgb_oetf (float32 throughout; the
-        power by :func:`_srgb_pow`, correctly rounded)."""
-        n = x.shape[0]
+        power by :func:`_srgb_pow`, correctly rounded).
+
+        Two passes over the flat values in blocks of 24 (8 pixels): the table reads of a block
+        first (the noise variates; the power's split and tables), then its arithmetic, branch-free
+        loops the compiler vectorises; ~30 % faster than per value, the same operations on every
+        value (the last values past a whole block take the per-value path)."""
+        f = x.reshape(-1)
+        n = f.shape[0]
         zero = np.float32(0.0)
         one = np.float32(1.0)
         a = np.float32(1.055)
         b = np.float32(0.055)
         c = np.float32(12.92)
-        # two passes (gains + noise + clip, then the curve): each loop body stays small enough for
-        # the compiler to schedule well, ~30 % faster than one pass, the same values
-        k = 0
-        for i in range(n):
-            for ch in range(3):
-                y = x[i, ch] * gains[ch]
+        B = 24
+        nblk = n // B
+        g = np.empty(B, dtype=np.float32)
+        for t in range(B):
+            g[t] = gains[t % 3]
+        z = np.empty(B, dtype=np.float32)
+        for blk in range(nblk):
+            base = blk * B
+            for t in range(B):
+                z[t] = lut[draws[base + t]]
+            for t in range(B):
+                y = f[base + t] * g[t]
                 sig = max(y, zero) * shot + read
-                y = lut[draws[k]] * math.sqrt(sig) + y
-                k += 1
-                x[i, ch] = min(max(y, zero), one)
-        for i in range(n):
-            for ch in range(3):
-                y = x[i, ch]
+                y = z[t] * math.sqrt(sig) + y
+                f[base + t] = min(max(y, zero), one)
+        for k in range(nblk * B, n):
+            y = f[k] * gains[k % 3]
+            sig = max(y, zero) * shot + read
+            y = lut[draws[k]] * math.sqrt(sig) + y
+            f[k] = min(max(y, zero), one)
+        c0, c1, c2, c3 = pco[0], pco[1], pco[2], pco[3]
+        mm = np.empty(B)
+        ti = np.empty(B)
+        sc = np.empty(B)
+        for blk in range(nblk):
+            base = blk * B
+            for t in range(B):
+                y = f[base + t]
+                m, j, e = _pow_split(y if y > lin_limit else lin_limit)  # (the linear branch's values unused)
+                mm[t], ti[t], sc[t] = m, pinv[j], pe2[e + 30] * pc[j]
+            for t in range(B):
+                y = f[base + t]
+                out = a * _pow_finish(mm[t], ti[t], sc[t], c0, c1, c2, c3) - b
                 if y <= lin_limit:
                     out = y * c
-                else:
-                    out = a * _srgb_pow(y, pinv, pc, pe2, pco) - b
                 if y >= one:
                     out = out + fix
-                x[i, ch] = out
-
+                f[base + t] = out
+        for k in range(nblk * B, n):
+            y = f[k]
+            if y <= lin_limit:
+                out = y * c
+            else:
+                out = a * _srgb_pow(y, pinv, pc, pe2, pco) - b
+            if y >= one:
+                out = out + fix
+            f[k] = out
 
 if AVAILABLE:
     @_jit
@@ -535,14 +577,14 @@ if AVAILABLE:
         return x[ya[i], xa[j], c] * w0 + x[ya[i], xb[j], c] * w1 + x[yb[i], xa[j], c] * w2 + x[yb[i], xb[j], c] * w3
 
     @_jit
-    def _ca_vignette_kernel(x, red, blue, rz, strength, one_minus, lo, hi, gain, out):
-        """out (H, W, 3) float32: red and blue of x warped as cv2.warpAffine does (``red``, ``blue``:
-        each plane's source rows, row fractions, columns and column fractions), green as it is, times
-        the cos^4 vignetting gain of ``rz`` (the rays' z) when ``gain``: ``optics.lateral_ca`` and
-        ``optics.vignetting``'s float32 arithmetic (clip to [lo, hi], c^2, (c^2 s) c^2 + (1 - s)) in
-        one pass. ``out`` must not be ``x``."""
-        rya, ryb, rwy, rxa, rxb, rwx = red
-        bya, byb, bwy, bxa, bxb, bwx = blue
+    def _ca_vignette_kernel(x, rya, ryb, rwy, rxa, rxb, rwx, bya, byb, bwy, bxa, bxb, bwx, rz, strength, one_minus,
+                            lo, hi, gain, out):
+        """out (H, W, 3) float32: red and blue of x warped as cv2.warpAffine does (``r*``, ``b*``:
+        each plane's source rows, row fractions, columns and column fractions, :func:`_warp_taps`),
+        green as it is, times the cos^4 vignetting gain of ``rz`` (the rays' z) when ``gain``:
+        ``optics.lateral_ca`` and ``optics.vignetting``'s float32 arithmetic (clip to [lo, hi], c^2,
+        (c^2 s) c^2 + (1 - s)) in one pass. ``out`` must not be ``x``. (The taps are separate
+        arguments: numba types a tuple of arrays in Python, ~0.2 ms a call.)"""
         h, w = rz.shape
         for i in range(h):
             for j in range(w):
@@ -565,10 +607,28 @@ if AVAILABLE:
                 out[i, j, 2] = b
 
 
-def _reflect(k: np.ndarray, n: int) -> np.ndarray:
-    """cv2's BORDER_REFLECT of indices into [0, n) (``-1 -> 0``, ``n -> n - 1``)."""
-    k = np.where(k < 0, -k - 1, np.where(k >= n, 2 * n - k - 1, k))
-    return np.clip(k, 0, n - 1)
+if AVAILABLE:
+    @_jit_inline
+    def _reflect(k, n):
+        """cv2's BORDER_REFLECT of an index into [0, n) (``-1 -> 0``, ``n -> n - 1``)."""
+        if k < 0:
+            k = -k - 1
+        elif k >= n:
+            k = 2 * n - k - 1
+        return min(max(k, 0), n - 1)
+
+    @_jit
+    def _warp_taps_kernel(m0, m2, m4, m5, ya, yb, wy, xa, xb, wx):
+        """The taps of :func:`_warp_taps` from the inverse's scale ``m0``, ``m4`` and shift ``m2``, ``m5``."""
+        f = np.float32(1.0 / 32.0)
+        H, W = ya.shape[0], xa.shape[0]
+        x0 = np.int64(np.rint(m2 * 1024.0))
+        for j in range(W):
+            X = (x0 + 16 + np.int64(np.rint(m0 * np.float64(j) * 1024.0))) >> 5
+            xa[j], xb[j], wx[j] = _reflect(X >> 5, W), _reflect((X >> 5) + 1, W), np.float32(X & 31) * f
+        for i in range(H):
+            Y = (np.int64(np.rint((m4 * np.float64(i) + m5) * 1024.0)) + 16) >> 5
+            ya[i], yb[i], wy[i] = _reflect(Y >> 5, H), _reflect((Y >> 5) + 1, H), np.float32(Y & 31) * f
 
 
 def _warp_taps(scale: float, H: int, W: int) -> tuple[np.ndarray, ...]:
@@ -587,12 +647,10 @@ def _warp_taps(scale: float, H: int, W: int) -> tuple[np.ndarray, ...]:
     m[2], m[5] = -m[0] * m[2] - m[1] * m[5], -m[3] * m[2] - m[4] * m[5]
     if m[1] != 0.0 or m[3] != 0.0:
         raise ValueError("the CA warp must be a pure scale")
-    xs, ys = np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64)
-    X = (np.rint(m[2] * 1024.0).astype(np.int64) + 16 + np.rint(m[0] * xs * 1024.0).astype(np.int64)) >> 5
-    Y = (np.rint((m[4] * ys + m[5]) * 1024.0).astype(np.int64) + 16) >> 5
-    f = np.float32(1.0 / 32.0)
-    return (_reflect(Y >> 5, H), _reflect((Y >> 5) + 1, H), (Y & 31).astype(np.float32) * f,
-            _reflect(X >> 5, W), _reflect((X >> 5) + 1, W), (X & 31).astype(np.float32) * f)
+    ya, yb, xa, xb = (np.empty(n, dtype=np.int64) for n in (H, H, W, W))
+    wy, wx = np.empty(H, dtype=np.float32), np.empty(W, dtype=np.float32)
+    _warp_taps_kernel(m[0], m[2], m[4], m[5], ya, yb, wy, xa, xb, wx)
+    return ya, yb, wy, xa, xb, wx
 
 
 def ca_vignette(x: np.ndarray, ca: float, rays: np.ndarray, strength: float) -> np.ndarray:
@@ -605,6 +663,6 @@ def ca_vignette(x: np.ndarray, ca: float, rays: np.ndarray, strength: float) -> 
     if rz.dtype != f32:  # float32 first, as optics.vignetting
         rz = rz.astype(f32)
     out = np.empty(x.shape, dtype=f32)
-    _ca_vignette_kernel(x, _warp_taps(1.0 + ca, H, W), _warp_taps(1.0 - ca, H, W), rz, f32(strength),
+    _ca_vignette_kernel(x, *_warp_taps(1.0 + ca, H, W), *_warp_taps(1.0 - ca, H, W), rz, f32(strength),
                         f32(1.0 - strength), f32(math.cos(math.radians(80.0))), f32(1.0), bool(strength > 0), out)
     return out

@@ -623,8 +623,8 @@ if _kernels.AVAILABLE:
         sok = np.empty(4 * step * step, dtype=np.bool_)
         # one cell row's 2x sample positions (1/32 px fixed point), then looked up together
         want2 = has_rgb or has_maps
-        qix = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int64)
-        qiy = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int64)
+        qix = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int32)
+        qiy = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int32)
         qdep = np.empty((step, w), dtype=np.int64)  #: the cell row's nearest depth pixels (-1: none)
         flat = dep_img.ravel()  # (a view: the padded panorama is C-contiguous)
         for cy in range(ncy):
