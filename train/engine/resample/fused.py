@@ -859,8 +859,12 @@ def lookup2(img: np.ndarray, map_xy: np.ndarray, map_frac: np.ndarray) -> np.nda
 if _kernels.AVAILABLE:
     @_jit
     def _wrap_du(a, W):
-        """|a| modulo a full turn of ``W`` panorama px (``lattice._wrap_du``)."""
-        return abs((a + 0.5 * W) % W - 0.5 * W)
+        """|a| modulo a full turn of ``W`` panorama px (``lattice._wrap_du``; the modulo only where
+        it changes the value: x % W is x for x in [0, W))."""
+        t = a + 0.5 * W
+        if not 0.0 <= t < W:
+            t = t % W
+        return abs(t - 0.5 * W)
 
     @_jit
     def _alt_u(u, W):
