@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from camera_draws import MODELS, manifold_cameras
 
 from lenscope.camera_models.manifold import sample_camera
 from lenscope.camera_models.rotations import random_rotation
@@ -11,25 +12,12 @@ from lenscope.train.engine.resample import fused as fused_kernels
 from lenscope.train.engine.resample import lattice
 
 pytestmark = pytest.mark.skipif(not _kernels.AVAILABLE, reason="numba is not installed")
-MODELS = ("pinhole", "opencv", "fisheye624", "eucm", "mei", "spherical_crop", "equirectangular")
-
-
-def _cameras(n_each=4, seed=0):
-    rng = np.random.default_rng(seed)
-    out = {m: [] for m in MODELS}
-    for _ in range(3000):
-        d = sample_camera(rng, long_side=96, aimed=bool(rng.random() < 0.5))
-        if len(out[d.camera.model_name]) < n_each:
-            out[d.camera.model_name].append(d.camera)
-        if all(len(v) == n_each for v in out.values()):
-            break
-    return out
 
 
 @pytest.mark.parametrize("model", MODELS)
 def test_fused_exact_map_equals_the_numpy_chain(model):
     rng = np.random.default_rng(1)
-    for cam in _cameras()[model]:
+    for cam in manifold_cameras()[model]:
         R = random_rotation(rng)
         pix = rng.uniform(-1.5, 1.0, (4000, 2)) * [cam.width, cam.height] + [cam.width * 0.25, cam.height * 0.25]
         pix = np.concatenate([pix, cam.pixel_grid().reshape(-1, 2)])

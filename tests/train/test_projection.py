@@ -2,26 +2,13 @@
 
 import numpy as np
 import pytest
+from camera_draws import MODELS, manifold_cameras
 
 from lenscope.camera_models import Equirectangular, Pinhole
-from lenscope.camera_models.manifold import sample_camera
 from lenscope.train.engine import _kernels
 from lenscope.train.engine.projection import project_points
 
 pytestmark = pytest.mark.skipif(not _kernels.AVAILABLE, reason="numba is not installed")
-MODELS = ("pinhole", "opencv", "fisheye624", "eucm", "mei", "spherical_crop", "equirectangular")
-
-
-def _cameras(n_each=4, seed=3):
-    rng = np.random.default_rng(seed)
-    out = {m: [] for m in MODELS}
-    for _ in range(3000):
-        d = sample_camera(rng, long_side=96, aimed=bool(rng.random() < 0.5))
-        if len(out[d.camera.model_name]) < n_each:
-            out[d.camera.model_name].append(d.camera)
-        if all(len(v) == n_each for v in out.values()):
-            break
-    return out
 
 
 def _points(rng, cam, n=6000):
@@ -38,7 +25,7 @@ def _points(rng, cam, n=6000):
 @pytest.mark.parametrize("model", MODELS)
 def test_compiled_projection_is_bit_identical_to_numpy(model):
     rng = np.random.default_rng(11)
-    cams = _cameras()[model]
+    cams = manifold_cameras(seed=3)[model]
     assert cams, model
     for cam in cams:
         Y = _points(rng, cam)
