@@ -82,6 +82,7 @@ if _kernels.AVAILABLE:
 
     @_kernels._jit
     def _project_kernel(model, p, pts, pix, valid):
+        """``CameraModel.project`` of every row of ``pts`` (N, 3) into ``pix`` (N, 2), ``valid`` (N,)."""
         for i in range(pts.shape[0]):
             u, v, ok = _project_point(model, p, pts[i, 0], pts[i, 1], pts[i, 2])
             ok = ok and math.isfinite(u) and math.isfinite(v)
