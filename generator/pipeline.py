@@ -36,7 +36,7 @@ import numpy as np
 
 from lenscope import __version__
 from lenscope import scene_folder as sf
-from lenscope.atomic import write_bytes, write_json, write_text
+from lenscope.atomic import sweep_temporaries, write_bytes, write_json, write_text
 from lenscope.errors import UserError
 from lenscope.generator.manifest import Receipts, Timer, step_key, write_manifest
 from lenscope.generator.poses import PoseConfig, load_poses, place_poses, pose_config_for, poses_record
@@ -634,7 +634,10 @@ def manifest_meta(scene: Scene) -> dict:
 
 
 def step_manifest(scene: Scene) -> StepResult:
+    """``manifest.json`` of the finished scene; first the temporary files of writes that were
+    killed mid-write are removed (every task of the scene is over when it finishes)."""
     with Timer() as t:
+        sweep_temporaries(scene.dir)
         path = scene.dir / sf.MANIFEST
         before = path.read_bytes() if path.exists() else None
         write_manifest(scene.dir, manifest_meta(scene))

@@ -10,9 +10,32 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+#: what every temporary name holds: ``.<name>.tmp-<pid>`` (hidden, so no manifest lists it)
+TMP_MARK = ".tmp-"
+
 
 def _tmp_name(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    return path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}")
+
+
+def is_temporary(path: str | os.PathLike) -> bool:
+    """True for a file name of a write in flight: hidden and holding :data:`TMP_MARK`."""
+    name = Path(path).name
+    return name.startswith(".") and TMP_MARK in name
+
+
+def sweep_temporaries(root: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files under ``root`` (:func:`is_temporary`) and return them.
+
+    A write killed between its temporary file and the rename (SIGKILL, a lost machine) leaves the
+    temporary behind; call this only where no writer is active under ``root`` (a scene's finish).
+    """
+    gone = []
+    for p in sorted(Path(root).rglob(f"*{TMP_MARK}*")):
+        if p.is_file() and is_temporary(p):
+            p.unlink(missing_ok=True)
+            gone.append(p)
+    return gone
 
 
 @contextlib.contextmanager

@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+from lenscope.atomic import TMP_MARK, is_temporary
 from lenscope.errors import UserError
 from lenscope.generator.farm import STALL_ENV, parse_seeds, run_farm
 from lenscope.generator.manifest import Receipts, check_outputs, load_manifest
@@ -79,7 +80,9 @@ def test_a_killed_render_task_leaves_finished_poses_and_no_partial_file(killed) 
     assert not (scene / "manifest.json").exists()
     for p in scene.rglob("*.exr"):  # no partial file under a final name: every EXR decodes
         read_exr(p)
-    assert not list(scene.rglob("*.tmp-*"))
+    # the Blender worker renders ahead of the receipts: a write cut off by the kill is left only
+    # under its hidden temporary name, outside every manifest (the scene's finish sweeps it)
+    assert all(is_temporary(p) for p in scene.rglob("*") if p.is_file() and TMP_MARK in p.name)
 
 
 def test_ray_farm_resumes_the_killed_scene_and_builds_another(killed) -> None:
@@ -89,6 +92,9 @@ def test_ray_farm_resumes_the_killed_scene_and_builds_another(killed) -> None:
 
     out, scene = killed["out"], killed["scene"]
     seeds = [KILLED - 1, KILLED]
+    stale = scene / "renders" / "0001" / f".rgb.exr{TMP_MARK}99999999"  # a write killed mid-way, for sure
+    stale.parent.mkdir(parents=True, exist_ok=True)
+    stale.write_bytes(b"partial")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         report = run_farm(seeds, preset="test", density="sparse", out=out, device="CPU", ray_address="auto",
@@ -106,6 +112,7 @@ def test_ray_farm_resumes_the_killed_scene_and_builds_another(killed) -> None:
     for seed in seeds:
         d = out / "scenes" / str(seed)
         assert check_outputs(d) == []
+        assert not [p for p in d.rglob("*") if TMP_MARK in p.name]  # the finish swept the killed writes
         renders = [r for r in load_manifest(d)["outputs"] if r.endswith("/rgb.exr")]
         assert len(renders) == len(list((d / "renders").iterdir())) >= 2
         assert ShardReader(out / "shards" / f"scene-{seed}.tar").scenes() == [str(seed)]
