@@ -114,9 +114,9 @@ def test_fused_optics_tail_within_one_ulp_of_the_float32_chain():
     assert (got != ref).mean() < 2e-3
 
 
-def test_fused_optics_tail_blocks_equal_the_per_value_path():
-    """The tail's blocks of 24 values and its per-value remainder give the same bits: the whole
-    image at once (blocks) against each pixel alone (3 values, the per-value path)."""
+def test_fused_optics_tail_blocks_equal_each_value_alone():
+    """The tail's blocks of 24 values give every value the same bits wherever it sits: the whole
+    image at once (whole blocks and a padded last one) against each pixel alone (a padded block)."""
     rng = np.random.default_rng(8)
     x = (rng.random((9, 13, 3)) ** 2 * 1.6).astype(np.float32)  # 351 values: 14 blocks and 15 left
     x[0, :4] = [[0.0, 1.0, 2.0], [0.003, 0.0031308, 0.0032], [1e-30, 0.5, 0.999], [3.0, -0.1, 0.25]]

@@ -97,70 +97,72 @@ if AVAILABLE:
         p = ((c3 * t + c2) * t + c1) * t + c0
         return np.float32(scale * p)
 
+    @_jit_inline
+    def _noise_block(v, d, o, g, z, lut, shot, read):
+        """Values ``v[o:o + 24]`` in place: times the gains ``g`` (24, the channels' pattern), plus the
+        noise ``lut[d[o + t]] sqrt(shot max(x, 0) + read)``, clipped to [0, 1]; ``z`` scratch (24)."""
+        zero = np.float32(0.0)
+        one = np.float32(1.0)
+        for t in range(24):
+            z[t] = lut[d[o + t]]
+        for t in range(24):
+            y = v[o + t] * g[t]
+            sig = max(y, zero) * shot + read
+            y = z[t] * math.sqrt(sig) + y
+            v[o + t] = min(max(y, zero), one)
+
+    @_jit_inline
+    def _srgb_block(v, o, mm, ti, sc, lin_limit, fix, pinv, pc, pe2, c0, c1, c2, c3):
+        """Values ``v[o:o + 24]`` (in [0, 1]) in place: the sRGB curve, the power by :func:`_srgb_pow`'s
+        two halves (the table reads of the block first, into the scratch ``mm``, ``ti``, ``sc``)."""
+        one = np.float32(1.0)
+        a = np.float32(1.055)
+        b = np.float32(0.055)
+        c = np.float32(12.92)
+        for t in range(24):
+            y = v[o + t]
+            m, j, e = _pow_split(y if y > lin_limit else lin_limit)  # (the linear branch's values unused)
+            mm[t], ti[t], sc[t] = m, pinv[j], pe2[e + 30] * pc[j]
+        for t in range(24):
+            y = v[o + t]
+            out = a * _pow_finish(mm[t], ti[t], sc[t], c0, c1, c2, c3) - b
+            if y <= lin_limit:
+                out = y * c
+            if y >= one:
+                out = out + fix
+            v[o + t] = out
+
     @_jit
     def _optics_tail_kernel(x, gains, shot, read, draws, lut, lin_limit, fix, pinv, pc, pe2, pco):
         """x (N, 3) float32 in place: times gains, plus noise lut[draws] sqrt(shot max(x, 0) + read),
         then clip to [0, 1] and the sRGB curve of lenscope.colour.srgb_oetf (float32 throughout; the
         power by :func:`_srgb_pow`, correctly rounded).
 
-        Two passes over the flat values in blocks of 24 (8 pixels): the table reads of a block
-        first (the noise variates; the power's split and tables), then its arithmetic, branch-free
-        loops the compiler vectorises; ~30 % faster than per value, the same operations on every
-        value (the last values past a whole block take the per-value path)."""
+        Two passes over the flat values in blocks of 24 (8 pixels; the last values padded into one
+        more block): a block's table reads first (the noise variates; the power's split and tables),
+        then its arithmetic in fixed-length branch-free loops the compiler vectorises, ~30 % faster
+        than value by value and the same operations on every value."""
         f = x.reshape(-1)
         n = f.shape[0]
-        zero = np.float32(0.0)
-        one = np.float32(1.0)
-        a = np.float32(1.055)
-        b = np.float32(0.055)
-        c = np.float32(12.92)
-        B = 24
-        nblk = n // B
-        g = np.empty(B, dtype=np.float32)
-        for t in range(B):
+        nblk, r = n // 24, n % 24
+        g = np.empty(24, dtype=np.float32)
+        for t in range(24):
             g[t] = gains[t % 3]
-        z = np.empty(B, dtype=np.float32)
+        z = np.empty(24, dtype=np.float32)
+        last = np.zeros(24, dtype=np.float32)  # the values past the whole blocks, padded
+        last_d = np.zeros(24, dtype=draws.dtype)
+        for t in range(r):
+            last[t], last_d[t] = f[24 * nblk + t], draws[24 * nblk + t]
         for blk in range(nblk):
-            base = blk * B
-            for t in range(B):
-                z[t] = lut[draws[base + t]]
-            for t in range(B):
-                y = f[base + t] * g[t]
-                sig = max(y, zero) * shot + read
-                y = z[t] * math.sqrt(sig) + y
-                f[base + t] = min(max(y, zero), one)
-        for k in range(nblk * B, n):
-            y = f[k] * gains[k % 3]
-            sig = max(y, zero) * shot + read
-            y = lut[draws[k]] * math.sqrt(sig) + y
-            f[k] = min(max(y, zero), one)
+            _noise_block(f, draws, 24 * blk, g, z, lut, shot, read)
+        _noise_block(last, last_d, 0, g, z, lut, shot, read)
+        mm, ti, sc = np.empty(24), np.empty(24), np.empty(24)
         c0, c1, c2, c3 = pco[0], pco[1], pco[2], pco[3]
-        mm = np.empty(B)
-        ti = np.empty(B)
-        sc = np.empty(B)
         for blk in range(nblk):
-            base = blk * B
-            for t in range(B):
-                y = f[base + t]
-                m, j, e = _pow_split(y if y > lin_limit else lin_limit)  # (the linear branch's values unused)
-                mm[t], ti[t], sc[t] = m, pinv[j], pe2[e + 30] * pc[j]
-            for t in range(B):
-                y = f[base + t]
-                out = a * _pow_finish(mm[t], ti[t], sc[t], c0, c1, c2, c3) - b
-                if y <= lin_limit:
-                    out = y * c
-                if y >= one:
-                    out = out + fix
-                f[base + t] = out
-        for k in range(nblk * B, n):
-            y = f[k]
-            if y <= lin_limit:
-                out = y * c
-            else:
-                out = a * _srgb_pow(y, pinv, pc, pe2, pco) - b
-            if y >= one:
-                out = out + fix
-            f[k] = out
+            _srgb_block(f, 24 * blk, mm, ti, sc, lin_limit, fix, pinv, pc, pe2, c0, c1, c2, c3)
+        _srgb_block(last, 0, mm, ti, sc, lin_limit, fix, pinv, pc, pe2, c0, c1, c2, c3)
+        for t in range(r):
+            f[24 * nblk + t] = last[t]
 
 if AVAILABLE:
     @_jit
