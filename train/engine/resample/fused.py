@@ -70,10 +70,9 @@ def camera_params(camera) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | No
     camera meets every kernel several times, and a Fisheye624's table costs a few hundred us."""
     if not _kernels.AVAILABLE:
         return None
-    try:
-        return _cached_params(camera)
-    except TypeError:  # not hashable
+    if type(camera).__hash__ is None:  # an unhashable camera type: no cache
         return _camera_params(camera)
+    return _cached_params(camera)
 
 
 @functools.lru_cache(maxsize=64)
