@@ -32,6 +32,44 @@ def test_fused_exact_map_equals_the_numpy_chain(model):
         np.testing.assert_array_equal(ra[~va], np.broadcast_to([0.0, 0.0, 1.0], ra[~va].shape))
 
 
+def _bits(*arrays) -> bytes:
+    return b"".join(np.ascontiguousarray(a).tobytes() for a in arrays)
+
+
+def _eval(spec, R, pix, stop):
+    """The kernels' exact map of the points ``pix`` (N, 2) with a given Newton stop, as one batch."""
+    model, p, tab, r_tab = spec
+    n = len(pix)
+    out = (np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_), np.empty((n, 3)))
+    fused_kernels._eval_batch(model, p, tab, r_tab, R, 3072.0, 1536.0, np.ascontiguousarray(pix[:, 0]),
+                              np.ascontiguousarray(pix[:, 1]), n, stop, *out)
+    return out
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fused_exact_map_blocks_equal_each_point_alone(model):
+    """The exact map steps its points in blocks side by side (each point's Newton solve stopping on
+    its own test): every point's bits are those of the point evaluated alone, wherever it sits."""
+    from lenscope.camera_models import Fisheye624
+
+    rng = np.random.default_rng(5)
+    cams = list(manifold_cameras()[model])
+    if model == "fisheye624":  # the solve's short cuts: no tangential / thin-prism terms, no radial ones
+        cams += [Fisheye624.from_fov(150.0, 96, 96, k0=0.02, k1=-0.003), Fisheye624.from_fov(150.0, 96, 96)]
+    for cam in cams:
+        spec = fused_kernels.camera_params(cam)
+        R = random_rotation(rng)
+        # 37 points (two whole blocks and a part one), inside, on the rim and outside the valid area
+        pix = rng.uniform(-0.6, 1.6, (37, 2)) * [cam.width, cam.height]
+        stop = fused_kernels._newton_stop(spec[0], spec[1], pix[:, 0].min(), pix[:, 0].max(), pix[:, 1].min(),
+                                          pix[:, 1].max())
+        whole = _eval(spec, R, pix, stop)
+        for i in range(len(pix)):
+            assert _bits(*(a[i] for a in whole)) == _bits(*_eval(spec, R, pix[i:i + 1], stop)), (model, i)
+        order = rng.permutation(len(pix))
+        assert _bits(*(a[order] for a in whole)) == _bits(*_eval(spec, R, pix[order], stop)), model
+
+
 def _optics_tail_pair(shape, scale, gains, seed):
     """The fused optics tail and the step-by-step float32 numpy chain on one random image."""
     rng = np.random.default_rng(seed)

@@ -1,7 +1,7 @@
 """The resampler's numba kernels: every camera model's exact map and the whole final view in one pass.
 
 - :func:`exact_map`: pixel -> camera ray (every camera model's ``unproject``, the Newton inverses
-  included) -> rotation into the panorama frame -> equirect pixel, one pass per point, the same
+  included) -> rotation into the panorama frame -> equirect pixel, in blocks of points, the same
   arithmetic as :func:`lenscope.train.engine.resample.lattice._exact_map_numpy` (tests/train/test_kernels.py
   compares them model by model);
 - :func:`fused_view`: a whole view from a lattice (:mod:`.lattice`), cell by cell: the 1x and 2x maps
@@ -52,6 +52,8 @@ OUTSIDE = -4
 #: pixels ahead whose panorama taps the lookups of a sparse view prefetch (measured, caches cold:
 #: 8 takes a 518 px Fisheye624 view's lookups from 12 to 8.6 ms; a pinhole's gain nothing)
 _AHEAD = 8
+#: points :func:`_eval_batch` takes through each stage together
+_BLOCK = 16
 #: model ids of :func:`exact_map`
 PINHOLE, OPENCV, MEI, EUCM, FISHEYE624, SPHERICAL = range(6)
 _EPS = float(np.finfo(np.float64).eps)
@@ -151,23 +153,31 @@ if _kernels.AVAILABLE:
         return x + (d * ru - b * rv) * inv, y + (a * rv - c * ru) * inv, abs(ru) + abs(rv)
 
     @_jit_inline
-    def _undistort(tu, tv, k1, k2, p1, p2, k3, fold_r2, stop):
-        """OpenCV's radial-tangential inverse by Newton, as ``opencv.undistort_radtan``: (x, y, ok)."""
-        x, y = tu, tv
+    def _undistort_block(tu, tv, m, k1, k2, p1, p2, k3, fold_r2, stop, x, y, ok, res, act):
+        """OpenCV's radial-tangential inverse by Newton, as ``opencv.undistort_radtan``, for the
+        first ``m`` points of a block side by side: (``x``, ``y``, ``ok``) from (``tu``, ``tv``)."""
         clamp = math.isfinite(fold_r2)
         rmax2 = fold_r2 * (1.0 - 1e-9)
-        res = 0.0
+        for l in range(m):
+            x[l], y[l], res[l], act[l] = tu[l], tv[l], 0.0, True
         for _ in range(NEWTON_ITERS):
-            fu, fv, a, b, c, d = _radtan(x, y, k1, k2, p1, p2, k3)
-            x, y, res = _newton_step(tu, tv, x, y, fu, fv, a, b, c, d)
-            if clamp:
-                r2 = x * x + y * y
-                if r2 > rmax2:
-                    s = math.sqrt(rmax2 / r2)
-                    x, y = x * s, y * s
-            if res <= stop:
+            more = False
+            for l in range(m):
+                if act[l]:
+                    fu, fv, a, b, c, d = _radtan(x[l], y[l], k1, k2, p1, p2, k3)
+                    xl, yl, res[l] = _newton_step(tu[l], tv[l], x[l], y[l], fu, fv, a, b, c, d)
+                    if clamp:
+                        r2 = xl * xl + yl * yl
+                        if r2 > rmax2:
+                            sc = math.sqrt(rmax2 / r2)
+                            xl, yl = xl * sc, yl * sc
+                    x[l], y[l] = xl, yl
+                    act[l] = not res[l] <= stop
+                    more = more or act[l]
+            if not more:
                 break
-        return x, y, res <= _NEWTON_TOL * (1.0 + abs(tu) + abs(tv))
+        for l in range(m):
+            ok[l] = res[l] <= _NEWTON_TOL * (1.0 + abs(tu[l]) + abs(tv[l]))
 
     @_jit_inline
     def _tangential(p0, p1, s0, s1, s2, s3, xr, yr):
@@ -204,8 +214,9 @@ if _kernels.AVAILABLE:
         return th_uni[k] + (t - k) * (th_uni[k + 1] - th_uni[k])
 
     @_jit_inline
-    def _unproject(model, p, tab, r_tab, u, v, stop, stop_t):
-        """One pixel -> (rx, ry, rz, valid), the camera models' ``unproject`` (base.py and the model files)."""
+    def _closed_form(model, p, u, v):
+        """One pixel -> (rx, ry, rz, valid) for the models without an iterative inverse (pinhole,
+        EUCM, spherical), their ``unproject`` (base.py and the model files)."""
         if model == SPHERICAL:
             lon = p[2] + (u + 0.5) / p[0] * (p[3] - p[2])
             lat = p[5] - (v + 0.5) / p[1] * (p[5] - p[4])
@@ -217,62 +228,92 @@ if _kernels.AVAILABLE:
         if model == PINHOLE:
             n = 1.0 / math.sqrt(max(mx * mx + my * my + 1.0, _TINY))
             return mx * n, my * n, n, math.isfinite(mx)
+        # EUCM
+        a, b = p[4], p[5]
+        r2 = mx * mx + my * my
+        if a > 0.5:
+            ok = r2 < 1.0 / ((2.0 * a - 1.0) * b)
+        else:
+            ok = math.isfinite(r2)
+        disc = max(1.0 - (2.0 * a - 1.0) * b * r2, 0.0)
+        k = (1.0 - a * a * b * r2) / (a * math.sqrt(max(disc, _TINY)) + (1.0 - a))
+        n = math.sqrt(max(r2 + k * k, _TINY))
+        rz = k / n
+        return mx / n, my / n, rz, ok and rz >= p[6]
+
+    @_jit_inline
+    def _unproject_block(model, p, tab, r_tab, u, v, m, stop, rx, ry, rz, ok, f, act):
+        """The block's first ``m`` pixels (``u``, ``v``) -> camera rays (``rx``, ``ry``, ``rz``) and
+        validity ``ok``, the camera models' ``unproject`` (base.py and the model files). The Newton
+        inverses step all points side by side, each point stopping on its own test, so every point
+        meets the arithmetic of a one-point solve; ``f`` (5, block) and ``act`` are scratch."""
+        if model == PINHOLE or model == EUCM or model == SPHERICAL:
+            for l in range(m):
+                rx[l], ry[l], rz[l], ok[l] = _closed_form(model, p, u[l], v[l])
+            return
+        mx, my, x, y, res = f[0], f[1], f[2], f[3], f[4]
+        for l in range(m):
+            mx[l] = (u[l] - p[2]) / p[0]
+            my[l] = (v[l] - p[3]) / p[1]
         if model == OPENCV or model == MEI:
-            x, y, ok = _undistort(mx, my, p[4], p[5], p[6], p[7], p[8], p[9], stop)
-            r2 = x * x + y * y
-            if model == OPENCV:
-                ok = ok and r2 < p[9]
-                n = math.sqrt(max(r2 + 1.0, _TINY))
-                return x / n, y / n, 1.0 / n, ok
-            xi = p[10]
-            disc = 1.0 + (1.0 - xi * xi) * r2
-            ok = ok and disc >= 0 and r2 < p[9]
-            factor = (xi + math.sqrt(max(max(disc, 0.0), _TINY))) / (1.0 + r2)
-            rz = factor - xi
-            ok = ok and rz > -p[11] and rz >= p[12]
-            return factor * x, factor * y, rz, ok
-        if model == EUCM:
-            a, b = p[4], p[5]
-            r2 = mx * mx + my * my
-            if a > 0.5:
-                ok = r2 < 1.0 / ((2.0 * a - 1.0) * b)
-            else:
-                ok = math.isfinite(r2)
-            disc = max(1.0 - (2.0 * a - 1.0) * b * r2, 0.0)
-            k = (1.0 - a * a * b * r2) / (a * math.sqrt(max(disc, _TINY)) + (1.0 - a))
-            n = math.sqrt(max(r2 + k * k, _TINY))
-            rz = k / n
-            return mx / n, my / n, rz, ok and rz >= p[6]
-        # FISHEYE624
+            _undistort_block(mx, my, m, p[4], p[5], p[6], p[7], p[8], p[9], stop, x, y, ok, res, act)
+            for l in range(m):
+                r2 = x[l] * x[l] + y[l] * y[l]
+                if model == OPENCV:
+                    n = math.sqrt(max(r2 + 1.0, _TINY))
+                    rx[l], ry[l], rz[l], ok[l] = x[l] / n, y[l] / n, 1.0 / n, ok[l] and r2 < p[9]
+                    continue
+                xi = p[10]
+                disc = 1.0 + (1.0 - xi * xi) * r2
+                factor = (xi + math.sqrt(max(max(disc, 0.0), _TINY))) / (1.0 + r2)
+                z = factor - xi
+                rx[l], ry[l], rz[l] = factor * x[l], factor * y[l], z
+                ok[l] = ok[l] and disc >= 0 and r2 < p[9] and z > -p[11] and z >= p[12]
+            return
+        # FISHEYE624: the tangential / thin-prism inverse, then theta from r_d
+        for l in range(m):
+            x[l], y[l], res[l], act[l] = mx[l], my[l], 0.0, True
         if p[18] != 0.0:
-            xr, yr = mx, my
-            res = 0.0
             for _ in range(NEWTON_ITERS):
-                fu, fv, a, b, c, d = _tangential(p[10], p[11], p[12], p[13], p[14], p[15], xr, yr)
-                xr, yr, res = _newton_step(mx, my, xr, yr, fu, fv, a, b, c, d)
-                if res <= stop:
+                more = False
+                for l in range(m):
+                    if act[l]:
+                        fu, fv, a, b, c, d = _tangential(p[10], p[11], p[12], p[13], p[14], p[15], x[l], y[l])
+                        x[l], y[l], res[l] = _newton_step(mx[l], my[l], x[l], y[l], fu, fv, a, b, c, d)
+                        act[l] = not res[l] <= stop
+                        more = more or act[l]
+                if not more:
                     break
-            ok = res <= _NEWTON_TOL * (1.0 + abs(mx) + abs(my))
+            for l in range(m):
+                ok[l] = res[l] <= _NEWTON_TOL * (1.0 + abs(mx[l]) + abs(my[l]))
         else:
-            xr, yr, ok = mx, my, math.isfinite(mx)
-        rd = math.sqrt(max(xr * xr + yr * yr, _TINY))
+            for l in range(m):
+                ok[l] = math.isfinite(mx[l])
+        rd = mx  # (mx, my are spent: r_d and theta take their rows)
+        th = my
         lim = p[16]
-        if p[19] != 0.0:
-            th = rd
-            ok_t = math.isfinite(rd)
-        else:
-            th = _theta_start(rd, tab, r_tab)
-            res = 0.0
+        for l in range(m):
+            rd[l] = math.sqrt(max(x[l] * x[l] + y[l] * y[l], _TINY))
+            th[l] = rd[l] if p[19] != 0.0 else _theta_start(rd[l], tab, r_tab)
+            res[l], act[l] = 0.0, True
+        if p[19] == 0.0:
             for _ in range(NEWTON_ITERS):
-                f, df = _theta_poly(p, th)
-                res = abs(f - rd)
-                ta = th
-                th = min(max(th - (f - rd) / df, 0.0), lim)
-                if res <= stop_t or (ta >= lim and f < rd):
+                more = False
+                for l in range(m):
+                    if act[l]:
+                        fr, df = _theta_poly(p, th[l])
+                        res[l] = abs(fr - rd[l])
+                        ta = th[l]
+                        th[l] = min(max(ta - (fr - rd[l]) / df, 0.0), lim)
+                        act[l] = not (res[l] <= stop or (ta >= lim and fr < rd[l]))
+                        more = more or act[l]
+                if not more:
                     break
-            ok_t = res <= _NEWTON_TOL * (1.0 + rd)
-        s = math.sin(th) / rd
-        return xr * s, yr * s, math.cos(th), ok and ok_t and th <= p[17] + 1e-9
+        for l in range(m):
+            ok_t = math.isfinite(rd[l]) if p[19] != 0.0 else res[l] <= _NEWTON_TOL * (1.0 + rd[l])
+            sc = math.sin(th[l]) / rd[l]
+            rx[l], ry[l], rz[l] = x[l] * sc, y[l] * sc, math.cos(th[l])
+            ok[l] = ok[l] and ok_t and th[l] <= p[17] + 1e-9
 
     # Cephes' atan (S. L. Moshier): range reduction to |x| <= 0.66 and a (4, 5) rational, relative
     # error ~2e-16; with the division of atan2 a few ulp, ~3x cheaper than libm's atan2 and asin
@@ -328,30 +369,48 @@ if _kernels.AVAILABLE:
                     mxs = s
         return 4.0 * _EPS * (1.0 + mxs)
 
-    @_jit_inline
-    def _exact_point(model, p, tab, r_tab, R, W, H, u, v, stop):
-        """Pixel (u, v) -> (u_e, v_e, valid, rx, ry, rz): the camera ray ((0, 0, 1) where invalid),
-        rotated by R into the panorama frame, as equirect pixel coordinates."""
-        rx, ry, rz, ok = _unproject(model, p, tab, r_tab, u, v, stop, stop)
-        ok = ok and math.isfinite(rx) and math.isfinite(ry) and math.isfinite(rz)
-        if not ok:
-            rx, ry, rz = 0.0, 0.0, 1.0
-        x = R[0, 0] * rx + R[0, 1] * ry + R[0, 2] * rz
-        y = R[1, 0] * rx + R[1, 1] * ry + R[1, 2] * rz
-        z = R[2, 0] * rx + R[2, 1] * ry + R[2, 2] * rz
-        # (atan2 is scale-free: the rotated ray needs no normalising; asin(-y) of the unit ray is
-        # atan2(-y, |(x, z)|), better conditioned near the poles)
-        ue = W * (_atan2(x, z) * _INV_2PI + 0.5) - 0.5
-        ve = H * (0.5 - _atan2(-y, math.sqrt(x * x + z * z)) * _INV_PI) - 0.5
-        return ue, ve, ok, rx, ry, rz
-
     @_jit
     def _eval_batch(model, p, tab, r_tab, R, W, H, px, py, n, stop, ue, ve, valid, rays):
-        """:func:`_exact_point` at the first ``n`` points (``px``, ``py``): the one compiled copy of
-        the camera maps every kernel calls."""
-        for i in range(n):
-            ue[i], ve[i], valid[i], rays[i, 0], rays[i, 1], rays[i, 2] = _exact_point(
-                model, p, tab, r_tab, R, W, H, px[i], py[i], stop)
+        """The exact map at the first ``n`` pixels (``px``, ``py``): the camera ray ((0, 0, 1) where
+        invalid), rotated by R into the panorama frame, as equirect pixel coordinates (``ue``, ``ve``),
+        with ``valid`` and the camera-frame ``rays``. The one compiled copy of the camera maps every
+        kernel calls. Points go in blocks of ``_BLOCK``, each stage (the unprojection and each of its
+        Newton steps, the rotation, each atan2) over the whole block before the next: independent
+        chains the core overlaps, where one point's chain alone is latency-bound (a Fisheye624 point
+        1.7x faster, OpenCV and Mei 1.4x, the others 1.1-1.2x); every point's arithmetic is a
+        one-point evaluation's, op for op."""
+        B = _BLOCK
+        u, v = np.empty(B), np.empty(B)
+        rx, ry, rz = np.empty(B), np.empty(B), np.empty(B)
+        ok = np.empty(B, dtype=np.bool_)
+        act = np.empty(B, dtype=np.bool_)
+        f = np.empty((5, B))
+        X, Y, Z, A = f[0], f[1], f[2], f[3]  # (the unprojection's scratch rows, free again after it)
+        for b0 in range(0, n, B):
+            m = min(B, n - b0)
+            for l in range(m):
+                u[l], v[l] = px[b0 + l], py[b0 + l]
+            _unproject_block(model, p, tab, r_tab, u, v, m, stop, rx, ry, rz, ok, f, act)
+            for l in range(m):
+                o = ok[l] and math.isfinite(rx[l]) and math.isfinite(ry[l]) and math.isfinite(rz[l])
+                if not o:
+                    rx[l], ry[l], rz[l] = 0.0, 0.0, 1.0
+                k = b0 + l
+                valid[k] = o
+                rays[k, 0], rays[k, 1], rays[k, 2] = rx[l], ry[l], rz[l]
+                X[l] = R[0, 0] * rx[l] + R[0, 1] * ry[l] + R[0, 2] * rz[l]
+                Y[l] = R[1, 0] * rx[l] + R[1, 1] * ry[l] + R[1, 2] * rz[l]
+                Z[l] = R[2, 0] * rx[l] + R[2, 1] * ry[l] + R[2, 2] * rz[l]
+            for l in range(m):
+                A[l] = _atan2(X[l], Z[l])
+            for l in range(m):
+                ue[b0 + l] = W * (A[l] * _INV_2PI + 0.5) - 0.5
+            # (atan2 is scale-free: the rotated ray needs no normalising; asin(-y) of the unit ray
+            # is atan2(-y, |(x, z)|), better conditioned near the poles)
+            for l in range(m):
+                A[l] = _atan2(-Y[l], math.sqrt(X[l] * X[l] + Z[l] * Z[l]))
+            for l in range(m):
+                ve[b0 + l] = H * (0.5 - A[l] * _INV_PI) - 0.5
 
     @_jit
     def _exact_map_kernel(model, p, tab, r_tab, R, pix, W, H, ue, ve, valid, rays):
@@ -822,7 +881,7 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
                        rgb if rgb is not None else np.zeros((1, 1, 3), dtype=np.float32),
                        rgb is not None, bool(want_maps), depth is not None, bool(depth_ss), np.float32(1.0 + rel_tol),
                        map_xy.reshape(s2[0], -1), map_frac, out_rgb, out_depth, out_valid, out_rays,
-                       _AHEAD if rgb is not None and _sparse(nodes_u, W, step) else 0)
+                       _AHEAD if rgb is not None and _sparse(nodes_u, nodes_v, W, step) else 0)
     out = {"valid": out_valid, "rays": out_rays, "rgb": out_rgb if rgb is not None else None,
            "depth": out_depth if depth is not None else None}
     if want_maps:
@@ -830,12 +889,14 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
     return out
 
 
-def _sparse(nodes_u: np.ndarray, W: int, step: int) -> bool:
-    """Whether a view samples the panorama sparsely (a median of more than two panorama px per view
-    px along its rows, e.g. a wide fisheye): there prefetching the lookups' taps pays."""
+def _sparse(nodes_u: np.ndarray, nodes_v: np.ndarray, W: int, step: int) -> bool:
+    """Whether a view samples the panorama sparsely (a median of more than 1.5 panorama px per view
+    px along its rows, measured in both panorama directions: a wide fisheye, or a wide view whose
+    rows cross the panorama's rows); there prefetching the lookups' taps pays."""
     du = np.abs(np.diff(nodes_u[::4], axis=1))  # every fourth row of nodes is plenty
     du = np.minimum(du, W - du)
-    return bool(np.median(du) > 2.0 * step) if du.size else False
+    dv = np.diff(nodes_v[::4], axis=1)
+    return bool(np.median(np.hypot(du, dv)) > 1.5 * step) if du.size else False
 
 
 def lookup2(img: np.ndarray, map_xy: np.ndarray, map_frac: np.ndarray) -> np.ndarray:
