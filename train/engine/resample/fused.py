@@ -665,12 +665,16 @@ if _kernels.AVAILABLE:
         lr = np.empty((L, L, 3))
         ds = np.zeros(4, dtype=np.float32)
         inv_step = 1.0 / step
-        # exact 1x values (1 px ring included), each evaluated once: refined neighbours share their rings
-        gu = np.empty((h + 2, w + 2))
-        gv = np.empty((h + 2, w + 2))
-        gr = np.empty((h + 2, w + 2, 3))
-        gok = np.empty((h + 2, w + 2), dtype=np.bool_)
-        gdone = np.zeros((h + 2, w + 2), dtype=np.bool_)
+        # exact 1x values (1 px ring included), each evaluated once: refined neighbours share their
+        # rings. A cell row reads the padded grid's rows y0 .. y1 + 1, the first two shared with the
+        # row before, so the rows live in a ring of step + 2 (``slot``): ~100 kB that stay in cache
+        M = step + 2
+        slot = np.arange(h + 2) % M
+        gu = np.empty((M, w + 2))
+        gv = np.empty((M, w + 2))
+        gr = np.empty((M, w + 2, 3))
+        gok = np.empty((M, w + 2), dtype=np.bool_)
+        gdone = np.zeros((M, w + 2), dtype=np.bool_)
         nq = L * L + 4 * step * step
         qx, qy = np.empty(nq), np.empty(nq)
         qd = np.empty(nq, dtype=np.int64)
@@ -691,6 +695,8 @@ if _kernels.AVAILABLE:
             if y0 >= y1:
                 continue
             by = (cy - 1) * step + off
+            for gy in range(y0 + 2, y1 + 2):  # the rows new to this cell row (the ring's oldest slots)
+                gdone[slot[gy], :] = False
             for cx in range(ncx):
                 x0 = max(int(math.ceil((cx - 1) * step + off)), 0)
                 x1 = min(int(math.ceil(cx * step + off)), w)
@@ -722,9 +728,9 @@ if _kernels.AVAILABLE:
                         ring = 1 if b == 3 else 0
                         for gy in range(y0 + 1 - ring, y1 + 1 + ring):
                             for gx in range(x0 + 1 - ring, x1 + 1 + ring):
-                                if not gdone[gy, gx]:
-                                    qx[cnt], qy[cnt], qd[cnt] = gx - 1.0, gy - 1.0, -1 - (gy * (w + 2) + gx)
-                                    gdone[gy, gx] = True
+                                if not gdone[slot[gy], gx]:
+                                    qx[cnt], qy[cnt], qd[cnt] = gx - 1.0, gy - 1.0, -1 - (slot[gy] * (w + 2) + gx)
+                                    gdone[slot[gy], gx] = True
                                     cnt += 1
                     if b == 2:
                         for y in range(y0, y1):
@@ -738,9 +744,9 @@ if _kernels.AVAILABLE:
                     for k in range(cnt):
                         d = qd[k]
                         if d < 0:
-                            gy, gx = (-1 - d) // (w + 2), (-1 - d) % (w + 2)
-                            gu[gy, gx], gv[gy, gx], gok[gy, gx] = qu[k], qv[k], qok[k]
-                            gr[gy, gx, 0], gr[gy, gx, 1], gr[gy, gx, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
+                            g, gx = (-1 - d) // (w + 2), (-1 - d) % (w + 2)
+                            gu[g, gx], gv[g, gx], gok[g, gx] = qu[k], qv[k], qok[k]
+                            gr[g, gx, 0], gr[g, gx, 1], gr[g, gx, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
                         else:
                             su[d], sv[d], sok[d] = qu[k], qv[k], qok[k]
                     if b != 3:
@@ -748,7 +754,7 @@ if _kernels.AVAILABLE:
                     allok = True
                     for j in range(y1 - y0 + 2):
                         for i in range(nw + 2):
-                            gy, gx = ly0 + j + 1, lx0 + i + 1
+                            gy, gx = slot[ly0 + j + 1], lx0 + i + 1
                             lu[j, i] = _unwrap(gu[gy, gx], u00, W)
                             lv[j, i] = gv[gy, gx]
                             lr[j, i, 0], lr[j, i, 1], lr[j, i, 2] = gr[gy, gx, 0], gr[gy, gx, 1], gr[gy, gx, 2]
@@ -766,8 +772,9 @@ if _kernels.AVAILABLE:
                             uc, vc, ok1 = _wrap(lu[j, i], W), lv[j, i], True
                             rx, ry, rz = lr[j, i, 0], lr[j, i, 1], lr[j, i, 2]
                         elif a == 2 or b == 2:  # exact at 1x wherever the 2x samples are
-                            uc, vc, ok1 = gu[y + 1, x + 1], gv[y + 1, x + 1], gok[y + 1, x + 1]
-                            rx, ry, rz = gr[y + 1, x + 1, 0], gr[y + 1, x + 1, 1], gr[y + 1, x + 1, 2]
+                            g = slot[y + 1]
+                            uc, vc, ok1 = gu[g, x + 1], gv[g, x + 1], gok[g, x + 1]
+                            rx, ry, rz = gr[g, x + 1, 0], gr[g, x + 1, 1], gr[g, x + 1, 2]
                         elif a == 1:
                             uc, vc, ok1, rx, ry, rz = 0.0, 0.0, False, 0.0, 0.0, 0.0
                         else:
@@ -992,23 +999,12 @@ if _kernels.AVAILABLE:
         ncy, ncx = my - 1, mx - 1
         stop = _newton_stop(model, p, -step + off, nx * step + off, -step + off, ny * step + off)
         nva = np.empty((my, mx), dtype=np.bool_)
-        n = max(my * mx, 3 * my * mx)
-        px, py = np.empty(n), np.empty(n)
-        qu, qv = np.empty(n), np.empty(n)
-        qok = np.empty(n, dtype=np.bool_)
-        qr = np.empty((n, 3))
-        k = 0
-        for j in range(my):
-            for i in range(mx):
-                px[k], py[k] = (i - 1) * step + off, (j - 1) * step + off
-                k += 1
-        _eval_batch(model, p, tab, r_tab, R, W, H, px, py, k, stop, qu, qv, qok, qr)
-        k = 0
-        for j in range(my):
-            for i in range(mx):
-                nu[j, i], nv[j, i], nva[j, i] = qu[k], qv[k], qok[k]
-                nr[j, i, 0], nr[j, i, 1], nr[j, i, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
-                k += 1
+        px, py = np.empty(mx), np.empty(mx)
+        for i in range(mx):
+            px[i] = (i - 1) * step + off
+        for j in range(my):  # the nodes, row by row straight into the outputs
+            py[:] = (j - 1) * step + off
+            _eval_batch(model, p, tab, r_tab, R, W, H, px, py, mx, stop, nu[j], nv[j], nva[j], nr[j])
         tol_ray = 0.0
         if want_rays:
             angs = np.empty(my * (mx - 1))
@@ -1024,7 +1020,7 @@ if _kernels.AVAILABLE:
             tol_ray = 0.05 * np.median(angs[:k]) / step if k else 1e-4
         pole_v = H * (0.5 - math.radians(pole_deg) / math.pi) - 0.5
         smooth = np.zeros((my + 1, mx + 1), dtype=np.bool_)  # padded by one cell each side (erosion border 0)
-        err = np.full((ncy, ncx), np.inf)
+        err = np.empty((ncy, ncx))  # (read only where m2 = 2: the cells tested on their own)
         blocked[:, :] = False
         if coarse:
             tol = min(tol1, tol2)
@@ -1040,7 +1036,6 @@ if _kernels.AVAILABLE:
                                 blocked[j + dj, i + di] = True
                                 m1[j + dj, i + di] = 0
                                 m2[j + dj, i + di] = 0
-                                err[j + dj, i + di] = 0.25 * e
                                 smooth[j + dj + 1, i + di + 1] = True
                     elif not av and not sb:  # none of the block's nine points valid: its cells are invalid
                         for dj in range(2):
@@ -1048,61 +1043,51 @@ if _kernels.AVAILABLE:
                                 blocked[j + dj, i + di] = True
                                 m1[j + dj, i + di] = 1
                                 m2[j + dj, i + di] = 1
-        # the other cells' checks (centres, horizontal and vertical edge midpoints), each point once
-        need_c = np.zeros((ncy, ncx), dtype=np.bool_)
-        need_h = np.zeros((my, ncx), dtype=np.bool_)
-        need_v = np.zeros((ncy, mx), dtype=np.bool_)
+        # the other cells' checks (centres, horizontal and vertical edge midpoints), each point once:
+        # numbered in the order they are evaluated, their values kept in that compact order
+        ic = np.full((ncy, ncx), -1, dtype=np.int32)
+        ih = np.full((my, ncx), -1, dtype=np.int32)
+        iv = np.full((ncy, mx), -1, dtype=np.int32)
         for j in range(ncy):
             for i in range(ncx):
                 if not blocked[j, i]:
-                    need_c[j, i] = True
-                    need_h[j, i] = True
-                    need_h[j + 1, i] = True
-                    need_v[j, i] = True
-                    need_v[j, i + 1] = True
+                    ic[j, i] = ih[j, i] = ih[j + 1, i] = iv[j, i] = iv[j, i + 1] = 0
         k = 0
         for j in range(my):
             for i in range(mx):
-                if j < ncy and i < ncx and need_c[j, i]:
-                    px[k], py[k] = (i - 0.5) * step + off, (j - 0.5) * step + off
-                    k += 1
-                if i < ncx and need_h[j, i]:
-                    px[k], py[k] = (i - 0.5) * step + off, (j - 1) * step + off
-                    k += 1
-                if j < ncy and need_v[j, i]:
-                    px[k], py[k] = (i - 1) * step + off, (j - 0.5) * step + off
-                    k += 1
+                if j < ncy and i < ncx and ic[j, i] == 0:
+                    ic[j, i] = k = k + 1
+                if i < ncx and ih[j, i] == 0:
+                    ih[j, i] = k = k + 1
+                if j < ncy and iv[j, i] == 0:
+                    iv[j, i] = k = k + 1
+        px, py = np.empty(k), np.empty(k)
+        qu, qv = np.empty(k), np.empty(k)
+        qok = np.empty(k, dtype=np.bool_)
+        qr = np.empty((k, 3))
+        for j in range(my):
+            for i in range(mx):
+                if j < ncy and i < ncx and ic[j, i] > 0:
+                    c = ic[j, i] = ic[j, i] - 1
+                    px[c], py[c] = (i - 0.5) * step + off, (j - 0.5) * step + off
+                if i < ncx and ih[j, i] > 0:
+                    c = ih[j, i] = ih[j, i] - 1
+                    px[c], py[c] = (i - 0.5) * step + off, (j - 1) * step + off
+                if j < ncy and iv[j, i] > 0:
+                    c = iv[j, i] = iv[j, i] - 1
+                    px[c], py[c] = (i - 1) * step + off, (j - 0.5) * step + off
         _eval_batch(model, p, tab, r_tab, R, W, H, px, py, k, stop, qu, qv, qok, qr)
-        cu, cv = np.empty((ncy, ncx)), np.empty((ncy, ncx))
-        cva = np.zeros((ncy, ncx), dtype=np.bool_)
-        cr = np.empty((ncy, ncx, 3))
-        hu, hv = np.empty((my, ncx)), np.empty((my, ncx))
-        hva = np.zeros((my, ncx), dtype=np.bool_)
-        hr = np.empty((my, ncx, 3))
-        vu, vv = np.empty((ncy, mx)), np.empty((ncy, mx))
-        vva = np.zeros((ncy, mx), dtype=np.bool_)
-        vr = np.empty((ncy, mx, 3))
-        k = 0
-        for j in range(my):
-            for i in range(mx):
-                if j < ncy and i < ncx and need_c[j, i]:
-                    cu[j, i], cv[j, i], cva[j, i] = qu[k], qv[k], qok[k]
-                    cr[j, i, 0], cr[j, i, 1], cr[j, i, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
-                    k += 1
-                if i < ncx and need_h[j, i]:
-                    hu[j, i], hv[j, i], hva[j, i] = qu[k], qv[k], qok[k]
-                    hr[j, i, 0], hr[j, i, 1], hr[j, i, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
-                    k += 1
-                if j < ncy and need_v[j, i]:
-                    vu[j, i], vv[j, i], vva[j, i] = qu[k], qv[k], qok[k]
-                    vr[j, i, 0], vr[j, i, 1], vr[j, i, 2] = qr[k, 0], qr[k, 1], qr[k, 2]
-                    k += 1
+        # the compact values as a column (centres, horizontal edges: row = index) and as a row
+        # (vertical edges: column = index), the shapes the cell test reads
+        cu, cv, cva, cr = qu.reshape(k, 1), qv.reshape(k, 1), qok.reshape(k, 1), qr.reshape(k, 1, 3)
+        ru, rv, rva, rr = qu.reshape(1, k), qv.reshape(1, k), qok.reshape(1, k), qr.reshape(1, k, 3)
         for j in range(ncy):
             for i in range(ncx):
                 if blocked[j, i]:
                     continue
-                av, sb, bc, gb, e, rb = _cell_test(nu, nv, nva, nr, j, i, j + 1, i + 1, cu, cv, cva, cr, j, i,
-                                                   hu, hv, hva, hr, j, j + 1, i, vu, vv, vva, vr, j, i, i + 1,
+                av, sb, bc, gb, e, rb = _cell_test(nu, nv, nva, nr, j, i, j + 1, i + 1, cu, cv, cva, cr, ic[j, i], 0,
+                                                   cu, cv, cva, cr, ih[j, i], ih[j + 1, i], 0,
+                                                   ru, rv, rva, rr, 0, iv[j, i], iv[j, i + 1],
                                                    W, H, pole_v, want_rays, tol_ray)
                 err[j, i] = e
                 base = 0 if av else 1
