@@ -70,6 +70,20 @@ def test_fused_exact_map_blocks_equal_each_point_alone(model):
         assert _bits(*(a[order] for a in whole)) == _bits(*_eval(spec, R, pix[order], stop)), model
 
 
+@pytest.mark.parametrize("model", ["spherical_crop", "equirectangular"])
+def test_fused_spherical_tables_change_no_bit(model):
+    """The spherical models' sines and cosines come from per-camera tables at quarter pixels (every
+    lattice node, check, 1x centre and 2x sample): the same bits as libm's at those positions."""
+    rng = np.random.default_rng(6)
+    for cam in manifold_cameras()[model]:
+        spec = fused_kernels.camera_params(cam)
+        bare = (spec[0], spec[1], np.zeros(0), np.zeros(0))  # no table: libm everywhere
+        R = random_rotation(rng)
+        q = rng.integers(-4 * 12, 4 * (max(cam.width, cam.height) + 12), (500, 2)) / 4.0  # quarter px, past the edges
+        pix = np.concatenate([q, rng.uniform(-3.0, cam.width + 3.0, (50, 2))])  # and others (no entry)
+        assert _bits(*_eval(spec, R, pix, 0.0)) == _bits(*_eval(bare, R, pix, 0.0)), model
+
+
 def _optics_tail_pair(shape, scale, gains, seed):
     """The fused optics tail and the step-by-step float32 numpy chain on one random image."""
     rng = np.random.default_rng(seed)

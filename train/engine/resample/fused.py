@@ -66,7 +66,8 @@ NEWTON_ITERS = 20
 def camera_params(camera) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
     """(model id, float64 parameters, table, table step) of a camera, or None when numba is missing
     or the kernel does not know its model (the caller takes the numpy path); Fisheye624's table is
-    theta at uniform r_d steps (the start of its theta solve), the other models' is unused.
+    theta at uniform r_d steps (the start of its theta solve), the spherical models' are the (sin,
+    cos) of their columns' longitudes and rows' latitudes at quarter pixels, the other models' unused.
 
     The arrays are shared between calls for equal cameras (read them, never write them): a view's
     camera meets every kernel several times, and a Fisheye624's table costs a few hundred us."""
@@ -120,13 +121,55 @@ def _camera_params(camera):
         return FISHEYE624, p, np.interp(r_uni, np.asarray(r_of_th, dtype=np.float64), th), np.array([r_max / THETA_TABLE])
     if isinstance(camera, SphericalModel):
         lon_min, lon_max, lat_min, lat_max = camera._window()
-        return SPHERICAL, np.array([float(camera.width), float(camera.height), lon_min, lon_max, lat_min, lat_max]), empty, empty
+        p = np.array([float(camera.width), float(camera.height), lon_min, lon_max, lat_min, lat_max])
+        # (sin, cos) of each column's longitude and each row's latitude at quarter pixels, the
+        # positions every kernel's samples take
+        lon_t, lat_t = np.empty(2 * _quarters(camera.width)), np.empty(2 * _quarters(camera.height))
+        _spherical_tables(p, lon_t, lat_t)
+        return SPHERICAL, p, lon_t, lat_t
     return None
+
+
+#: quarter pixels the spherical models' trigonometric tables reach beyond each image edge
+_TRIG_PAD = 16
+
+
+def _quarters(n: int) -> int:
+    """Entries of a spherical table for an image side of ``n`` px: quarter pixels in [-pad, n + pad)."""
+    return 4 * (n + 2 * _TRIG_PAD)
 
 
 if _kernels.AVAILABLE:
     _jit = _nb.njit(cache=True, nogil=True, error_model="numpy")
     _jit_inline = _nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+    @_jit_inline
+    def _spherical_angles(p, u, v):
+        """A spherical model's (longitude, latitude) of pixel (u, v), radians (spherical_crop.py)."""
+        return p[2] + (u + 0.5) / p[0] * (p[3] - p[2]), p[5] - (v + 0.5) / p[1] * (p[5] - p[4])
+
+    @_jit
+    def _spherical_tables(p, lon_t, lat_t):
+        """(sin, cos) pairs of the longitude of every quarter-pixel column and the latitude of every
+        quarter-pixel row in [-pad, side + pad), by the kernels' own angles and libm, so a table entry
+        is bit for bit what the kernels compute at that position."""
+        for k in range(lon_t.shape[0] // 2):
+            lon, _ = _spherical_angles(p, k * 0.25 - _TRIG_PAD, 0.0)
+            lon_t[2 * k], lon_t[2 * k + 1] = math.sin(lon), math.cos(lon)
+        for k in range(lat_t.shape[0] // 2):
+            _, lat = _spherical_angles(p, 0.0, k * 0.25 - _TRIG_PAD)
+            lat_t[2 * k], lat_t[2 * k + 1] = math.sin(lat), math.cos(lat)
+
+    @_jit_inline
+    def _sin_cos(t, x, a):
+        """(sin a, cos a) of the angle ``a`` at pixel position ``x``: the table ``t``'s entry where x
+        is one of its quarter pixels (the same bits), else from libm."""
+        q = (x + _TRIG_PAD) * 4.0
+        if 0.0 <= q < t.shape[0] // 2:
+            k = int(q)
+            if k == q:
+                return t[2 * k], t[2 * k + 1]
+        return math.sin(a), math.cos(a)
 
     @_jit_inline
     def _radtan(x, y, k1, k2, p1, p2, k3):
@@ -214,15 +257,16 @@ if _kernels.AVAILABLE:
         return th_uni[k] + (t - k) * (th_uni[k + 1] - th_uni[k])
 
     @_jit_inline
-    def _closed_form(model, p, u, v):
+    def _closed_form(model, p, tab, r_tab, u, v):
         """One pixel -> (rx, ry, rz, valid) for the models without an iterative inverse (pinhole,
-        EUCM, spherical), their ``unproject`` (base.py and the model files)."""
+        EUCM, spherical: its sines and cosines from the tables ``tab``, ``r_tab`` where they hold
+        the pixel), their ``unproject`` (base.py and the model files)."""
         if model == SPHERICAL:
-            lon = p[2] + (u + 0.5) / p[0] * (p[3] - p[2])
-            lat = p[5] - (v + 0.5) / p[1] * (p[5] - p[4])
-            cl = math.cos(lat)
+            lon, lat = _spherical_angles(p, u, v)
+            sl, cl = _sin_cos(r_tab, v, lat)
+            so, co = _sin_cos(tab, u, lon)
             ok = lat >= -math.pi / 2 - 1e-12 and lat <= math.pi / 2 + 1e-12
-            return cl * math.sin(lon), -math.sin(lat), cl * math.cos(lon), ok
+            return cl * so, -sl, cl * co, ok
         mx = (u - p[2]) / p[0]
         my = (v - p[3]) / p[1]
         if model == PINHOLE:
@@ -249,7 +293,7 @@ if _kernels.AVAILABLE:
         meets the arithmetic of a one-point solve; ``f`` (5, block) and ``act`` are scratch."""
         if model == PINHOLE or model == EUCM or model == SPHERICAL:
             for l in range(m):
-                rx[l], ry[l], rz[l], ok[l] = _closed_form(model, p, u[l], v[l])
+                rx[l], ry[l], rz[l], ok[l] = _closed_form(model, p, tab, r_tab, u[l], v[l])
             return
         mx, my, x, y, res = f[0], f[1], f[2], f[3], f[4]
         for l in range(m):
