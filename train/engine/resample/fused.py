@@ -49,8 +49,9 @@ if _kernels.AVAILABLE:
 
 #: the 2x map's pixel for an invalid sample: both bilinear taps outside the padded panorama
 OUTSIDE = -4
-#: pixels ahead whose panorama taps the lookups of a sparse view prefetch (measured, caches cold:
-#: 8 takes a 518 px Fisheye624 view's lookups from 12 to 8.6 ms; a pinhole's gain nothing)
+#: pixels ahead whose panorama taps (all four 2x samples') the lookups of a sparse view prefetch
+#: (measured: 8 takes a 518 px Fisheye624 view's lookups from 12 to 8.6 ms, 4 to 16 do as well;
+#: the four samples rather than the two of one column, a rotated equirect view's 10 % faster)
 _AHEAD = 8
 #: points :func:`_eval_batch` takes through each stage together
 _BLOCK = 16
@@ -590,9 +591,10 @@ if _kernels.AVAILABLE:
         for y in range(y0, y1):
             r = 2 * (y - y0)
             for x in range(w):
-                if ahead and x + ahead < w:  # the taps of a pixel a few ahead, both sample rows
-                    for rr in range(2):
-                        sx, sy = qix[r + rr, 2 * (x + ahead)] >> 5, qiy[r + rr, 2 * (x + ahead)] >> 5
+                if ahead and x + ahead < w:  # the taps of a pixel a few ahead, all four samples
+                    for s in range(4):
+                        rs, cs = r + (s >> 1), 2 * (x + ahead) + (s & 1)
+                        sx, sy = qix[rs, cs] >> 5, qiy[rs, cs] >> 5
                         if 0 <= sx < wp - 1 and 0 <= sy < hp - 1:
                             _prefetch(img, sy, sx)
                             _prefetch(img, sy + 1, sx)
