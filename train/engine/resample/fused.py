@@ -1098,30 +1098,26 @@ if _kernels.AVAILABLE:
             for i in range(ncx):
                 if not blocked[j, i]:
                     ic[j, i] = ih[j, i] = ih[j + 1, i] = iv[j, i] = iv[j, i + 1] = 0
-        k = 0
-        for j in range(my):
-            for i in range(mx):
-                if j < ncy and i < ncx and ic[j, i] == 0:
-                    ic[j, i] = k = k + 1
-                if i < ncx and ih[j, i] == 0:
-                    ih[j, i] = k = k + 1
-                if j < ncy and iv[j, i] == 0:
-                    iv[j, i] = k = k + 1
+        k = int(np.sum(ic == 0) + np.sum(ih == 0) + np.sum(iv == 0))
         px, py = np.empty(k), np.empty(k)
         qu, qv = np.empty(k), np.empty(k)
         qok = np.empty(k, dtype=np.bool_)
         qr = np.empty((k, 3))
+        c = 0
         for j in range(my):
             for i in range(mx):
-                if j < ncy and i < ncx and ic[j, i] > 0:
-                    c = ic[j, i] = ic[j, i] - 1
+                if j < ncy and i < ncx and ic[j, i] == 0:
+                    ic[j, i] = c
                     px[c], py[c] = (i - 0.5) * step + off, (j - 0.5) * step + off
-                if i < ncx and ih[j, i] > 0:
-                    c = ih[j, i] = ih[j, i] - 1
+                    c += 1
+                if i < ncx and ih[j, i] == 0:
+                    ih[j, i] = c
                     px[c], py[c] = (i - 0.5) * step + off, (j - 1) * step + off
-                if j < ncy and iv[j, i] > 0:
-                    c = iv[j, i] = iv[j, i] - 1
+                    c += 1
+                if j < ncy and iv[j, i] == 0:
+                    iv[j, i] = c
                     px[c], py[c] = (i - 1) * step + off, (j - 0.5) * step + off
+                    c += 1
         _eval_batch(model, p, tab, r_tab, R, W, H, px, py, k, stop, qu, qv, qok, qr)
         # the compact values as a column (centres, horizontal edges: row = index) and as a row
         # (vertical edges: column = index), the shapes the cell test reads
