@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from lenscope.camera_models.manifold import sample_camera
@@ -10,8 +12,10 @@ from lenscope.camera_models.manifold import sample_camera
 MODELS = ("pinhole", "opencv", "fisheye624", "eucm", "mei", "spherical_crop", "equirectangular")
 
 
-def manifold_cameras(n_each: int = 4, seed: int = 0, long_side: int = 96) -> dict[str, list]:
-    """Up to ``n_each`` cameras of each of :data:`MODELS` from the manifold (aimed and native draws)."""
+@functools.lru_cache(maxsize=None)
+def manifold_cameras(n_each: int = 4, seed: int = 0, long_side: int = 96) -> dict[str, tuple]:
+    """Up to ``n_each`` cameras of each of :data:`MODELS` from the manifold (aimed and native draws);
+    drawn once per argument set (each draw takes ~0.2 s and every model's test asks for all)."""
     rng = np.random.default_rng(seed)
     out: dict[str, list] = {m: [] for m in MODELS}
     for _ in range(3000):
@@ -20,4 +24,4 @@ def manifold_cameras(n_each: int = 4, seed: int = 0, long_side: int = 96) -> dic
             out[d.camera.model_name].append(d.camera)
         if all(len(v) == n_each for v in out.values()):
             break
-    return out
+    return {m: tuple(v) for m, v in out.items()}
