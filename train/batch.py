@@ -69,7 +69,9 @@ class Batch:
             if per_view and key in DENSE:
                 return [torch.from_numpy(np.stack([t[i][key] for t in tuples]).astype(dtype, copy=False))
                         for i in range(k)]
-            return torch.from_numpy(np.stack([np.stack([v[key] for v in t]) for t in tuples]).astype(dtype, copy=False))
+            # one copy: the B*K views stacked flat, then viewed as (B, K, ...)
+            flat = np.stack([v[key] for t in tuples for v in t]).astype(dtype, copy=False)
+            return torch.from_numpy(flat.reshape(len(tuples), k, *flat.shape[1:]))
 
         return cls(
             img=stack("img"),
