@@ -33,6 +33,20 @@ _DTYPES = {"img": np.float32, "rays": np.float32, "depth": np.float32, "mask": n
            "cam_R": np.float32, "cam_quat": np.float32, "cam_t": np.float32}
 
 
+def _stacked(arrays: list[np.ndarray], lead: tuple[int, ...], dtype: type, shared: bool) -> Tensor:
+    """``arrays`` (all one shape S) stacked into one tensor (*lead, *S) of ``dtype``, with one copy;
+    in shared memory when ``shared`` (what the DataLoader would otherwise copy them into)."""
+    shape = (*lead, *np.shape(arrays[0]))
+    if shared:
+        n = int(np.prod(shape))
+        storage = torch.UntypedStorage._new_shared(n * np.dtype(dtype).itemsize)
+        out = torch.empty(0, dtype=torch.from_numpy(np.empty(0, dtype)).dtype).set_(storage, 0, (n,)).view(shape)
+    else:  # numpy's allocation: large arrays get huge pages (torch.empty's fault page by page)
+        out = torch.from_numpy(np.empty(shape, dtype))
+    np.stack(arrays, out=out.numpy().reshape(len(arrays), *shape[len(lead):]))
+    return out
+
+
 @dataclass
 class Batch:
     """``B`` tuples of ``K`` views: network inputs, ground truth and what the sampling log needs."""
@@ -52,10 +66,14 @@ class Batch:
 
     # ------------------------------------------------------------------ the one producer
     @classmethod
-    def from_views(cls, tuples: list[list[dict]], metas: list[dict], scales: list[float]) -> "Batch":
+    def from_views(cls, tuples: list[list[dict]], metas: list[dict], scales: list[float],
+                   shared: bool = False) -> "Batch":
         """Stack ``B`` tuples of ``K`` per-view records (``img`` (3, h, w), ``aspect``, ``is_pano``,
         ``rays`` (h, w, 3), ``depth``, ``mask``, ``weights`` (h, w), ``cam_R``, ``cam_quat``, ``cam_t``)
-        with each tuple's ``scales`` (metres) and ``metas``; per-view lists when the shapes differ."""
+        with each tuple's ``scales`` (metres) and ``metas``; per-view lists when the shapes differ.
+
+        ``shared`` stacks the arrays straight into shared memory: a DataLoader worker's batch then
+        crosses to the trainer as it is, where it would otherwise be copied there once more."""
         if not tuples or len(tuples) != len(metas) or len(tuples) != len(scales):
             raise ValueError(f"from_views: need matching tuples, metas and scales, got {len(tuples)}, "
                              f"{len(metas)}, {len(scales)}")
@@ -65,13 +83,9 @@ class Batch:
         per_view = len({t[i]["depth"].shape for t in tuples for i in range(k)}) > 1
 
         def stack(key: str):
-            dtype = _DTYPES[key]
             if per_view and key in DENSE:
-                return [torch.from_numpy(np.stack([t[i][key] for t in tuples]).astype(dtype, copy=False))
-                        for i in range(k)]
-            # one copy: the B*K views stacked flat, then viewed as (B, K, ...)
-            flat = np.stack([v[key] for t in tuples for v in t]).astype(dtype, copy=False)
-            return torch.from_numpy(flat.reshape(len(tuples), k, *flat.shape[1:]))
+                return [_stacked([t[i][key] for t in tuples], (len(tuples),), _DTYPES[key], shared) for i in range(k)]
+            return _stacked([v[key] for t in tuples for v in t], (len(tuples), k), _DTYPES[key], shared)
 
         return cls(
             img=stack("img"),

@@ -48,3 +48,19 @@ def test_from_views_rejects_ragged_input():
         Batch.from_views([[_view(rng, 4, 4)]], [], [1.0])
     with pytest.raises(ValueError, match="every tuple needs 2 views"):
         Batch.from_views([[_view(rng, 4, 4)] * 2, [_view(rng, 4, 4)]], [{}] * 2, [1.0] * 2)
+
+
+@pytest.mark.parametrize("per_view", [False, True])
+def test_from_views_shared_stacks_into_shared_memory(per_view):
+    rng = np.random.default_rng(3)
+    shapes = [(5, 7), (6, 4)] if per_view else [(5, 7), (5, 7)]
+    tuples = [[_view(rng, *shapes[i]) for i in range(2)] for _ in range(3)]
+    metas = [{"scene": "s", "poses": [0, 1], "mode": "test", "index": [0, 0, j]} for j in range(3)]
+    private = Batch.from_views(tuples, metas, [1.0] * 3)
+    shared = Batch.from_views(tuples, metas, [1.0] * 3, shared=True)
+    assert shared.digest() == private.digest()
+    for key in (*DENSE, "cam_R", "cam_quat", "cam_t"):
+        for s, p in zip(*(v if isinstance(v, list) else [v] for v in (shared[key], private[key]))):
+            # a DataLoader worker's pickler moves a tensor whose storage is not shared into shared memory
+            assert s.is_shared() and not p.is_shared(), key
+            assert s.dtype == p.dtype and s.shape == p.shape and s.is_contiguous(), key

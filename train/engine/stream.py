@@ -225,16 +225,11 @@ class TupleStream(_Base):
             tuples.append(views)
             metas.append({"scene": scene, "poses": rec["poses"], "mode": rec["mode"],
                           "views": [v["camera"] for v in views], "index": [epoch, g, j], "record": rec})
-        return Batch.from_views(tuples, metas, [m["record"]["scale"] for m in metas])
+        return Batch.from_views(tuples, metas, [m["record"]["scale"] for m in metas], shared=_in_worker())
 
     def _local_positions(self) -> list[int]:
         positions = list(range(self.cursor, self.config.steps_per_epoch))
-        try:
-            from torch.utils.data import get_worker_info
-
-            info = get_worker_info()
-        except ImportError:  # pragma: no cover
-            info = None
+        info = _worker_info()
         if info is not None:
             positions = positions[info.id::info.num_workers]
         return positions
@@ -247,6 +242,20 @@ class TupleStream(_Base):
             for m in batch.meta:
                 m["position"] = local
             yield batch
+
+
+def _worker_info():
+    """torch's DataLoader worker info in a worker process, else None."""
+    try:
+        from torch.utils.data import get_worker_info
+    except ImportError:  # pragma: no cover
+        return None
+    return get_worker_info()
+
+
+def _in_worker() -> bool:
+    """Whether this process is a DataLoader worker (its batches cross to the trainer)."""
+    return _worker_info() is not None
 
 
 def view_buckets(buckets: list[tuple[int, int]], first: int, K: int) -> list[tuple[int, int]]:
