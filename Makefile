@@ -31,6 +31,7 @@ setup: $(PY)
 	$(PY) -m pip install --upgrade "pip>=24"
 	$(PY) -m pip install -e ".[render,train,farm,dev]"
 	$(MAKE) assets
+	$(PY) -m lenscope.train.engine.warmup
 	$(PY) -c "import bpy, torch, OpenEXR, trimesh, embreex, lenscope; print('lenscope setup ok: bpy', bpy.app.version_string, 'torch', torch.__version__)"
 
 # the CC0 asset library (docs/assets.md); without it scenes use procedural furniture only

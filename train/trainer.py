@@ -137,6 +137,8 @@ class Trainer:
                                            betas=tuple(o.betas))
         self.scheduler = warmup_cosine(self.optimizer, o.warmup_steps, o.total_steps, o.final_lr_fraction)
         self.stream = stream if stream is not None else build_stream(cfg, self.rank, self.world_size)
+        if stream is None and cfg.data.source == "shards":
+            self._warm_up_engine()
         self.step = 0
         self.resumed_from: Path | None = None
         self._resume()
@@ -150,6 +152,16 @@ class Trainer:
     def _say(self, msg: str) -> None:
         if self.is_main:
             print(f"lenscope train: {msg}", file=sys.stderr)
+
+    def _warm_up_engine(self) -> None:
+        """Compile the tuple engine's passes here, announced, before the DataLoader workers start:
+        they then load them from numba's cache instead of each compiling them inside its first batch."""
+        from lenscope.train.engine import warmup
+
+        self._say(warmup.ANNOUNCE)
+        res = warmup.warm_up(self.stream.stream.config.tuple, seed=self.cfg.run.seed)
+        if res is not None:
+            self._say(res.summary())
 
     def _resume(self) -> None:
         path = latest_checkpoint(self.out_dir)

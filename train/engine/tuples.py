@@ -286,8 +286,11 @@ def panorama_draw(long_side: int, source: str | None = None) -> CameraDraw:
     return CameraDraw(cam, 0.0, 0.0, 0.0, None, rec)
 
 
-def _check_view(pano_low: Panorama, draw: CameraDraw, R_view: np.ndarray, pose: np.ndarray,
-                config: TupleConfig) -> CheckView:
+def check_view(pano_low: Panorama, draw: CameraDraw, R_view: np.ndarray, pose: np.ndarray,
+               config: TupleConfig) -> CheckView:
+    """The 96 px check render (``config.check_long_side``) of ``draw`` from the low-resolution
+    panorama of the pose ``pose`` (camera-to-world 4x4, metres), the view's camera-to-world rotation
+    ``R_view``."""
     d96 = with_resolution(draw, config.check_long_side)
     R = pose[:3, :3].T @ R_view
     # the paper's check: 96 px, 2x supersampled depth/mask (valid-aware reduction, no blending)
@@ -325,10 +328,10 @@ def _attempt(reader, scene, rng, config, K, poses, cov, cache) -> dict | None:
                 draws[i] = direct_draw(v, j)
                 rots[i] = np.asarray(v["c2w"], dtype=np.float64)[:3, :3]
     lows = cache.get(reader, scene, plan.poses, config.check_level, rgb=False)
-    checks = [_check_view(lows[i], draws[i], rots[i], poses[k], config) for i, k in enumerate(plan.poses)]
+    checks = [check_view(lows[i], draws[i], rots[i], poses[k], config) for i, k in enumerate(plan.poses)]
     def rerender(i: int, draw: CameraDraw) -> CheckView:
         rots[i] = view_rotation(draw, plan, poses[plan.poses[i]])
-        return _check_view(lows[i], draw, rots[i], poses[plan.poses[i]], config)
+        return check_view(lows[i], draw, rots[i], poses[plan.poses[i]], config)
 
     ok, c, steps, draws, checks = repair(checks, draws, rerender, config.repair_fractions, config.edge, config.manifold)
     if not ok:
