@@ -116,6 +116,8 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
     CPU["e2p"] = sums["e2p_cpu"] / (2 * N_TUPLES)
     _instrument(restore=parts)
     inside = {k: v / (4 * N_TUPLES) for k, v in parts["cpu"].items()}
+    inside["attempt"] -= inside["draws"] + inside["checks"]  # both run inside _attempt: its own share
+    checks_per_view = parts["calls"]["checks"] / (4 * N_TUPLES)
 
     pano = rs.prepare_panorama(pano_np, arr["depth"][0], arr["mask"][0])
     rng = np.random.default_rng(5)
@@ -203,6 +205,7 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
     m96 = rs.view_maps(d96.resized(2 * d96.width, 2 * d96.height), np.eye(3), low.width, low.height, exact=True,
                        map_offset=1.0)[0]
     _time(lambda: cv2.remap(low.depth, m96, None, cv2.INTER_NEAREST), 16, "check_floor")
+    CPU["check_floor"] *= checks_per_view  # one lookup per check render, renders per view as counted
     e2p = 1.0 / t_e2p
     fallback = sum(r["fallback"] for r in recs) / len(recs)
     repaired = sum(v["repair_steps"] > 0 for r in recs for v in r["views"]) / (4 * len(recs))
@@ -219,7 +222,10 @@ def bench_cpu(root: Path) -> tuple[list[list[object]], dict]:
         return [what, f"{cpu * 1e3:.1f}", f"{CPU['e2p'] / cpu:.2f}x" if cpu else "", fl]
 
     parts_rows = [
-        part("plan, cameras, 96 px check renders, Eq. 1, repair", "attempt", "check_floor"),
+        part("camera draws (manifold priors, invertibility checks, resolution floor)", "draws"),
+        part(f"96 px check renders ({checks_per_view:.2f} a view: K a tuple, and each repair step's)", "checks",
+             "check_floor"),
+        part("plan, Eq. 1, repair steps", "attempt"),
         part("final resample (2x RGB, depth, mask, rays)", "final", "floor"),
         part("optics", "optics", "optics_floor"),
         part("bucket resize", "bucket", "bucket_floor"),
@@ -251,13 +257,16 @@ def _instrument(restore: dict | None = None) -> dict:
     """Wrap the engine's stages (as ``make_tuple`` calls them) with CPU timers; ``restore`` undoes it."""
     from lenscope.train.engine import tuples as T
 
-    names = {"_attempt": "attempt", "apply_optics": "optics", "solid_angle_weights": "weights"}
+    names = {"_attempt": "attempt", "sample_camera": "draws", "check_view": "checks", "apply_optics": "optics",
+             "solid_angle_weights": "weights"}
     if restore is not None:
         for name, fn in restore["orig"].items():
             setattr(T if name != "resize_view" else T.bk, name, fn)
         return restore
-    cpu: dict[str, float] = {"attempt": 0.0, "final": 0.0, "optics": 0.0, "bucket": 0.0, "weights": 0.0}
-    orig = {n: getattr(T, n) for n in ("_attempt", "apply_optics", "solid_angle_weights", "resample")}
+    cpu: dict[str, float] = {"attempt": 0.0, "draws": 0.0, "checks": 0.0, "final": 0.0, "optics": 0.0, "bucket": 0.0,
+                             "weights": 0.0}
+    calls: dict[str, int] = {k: 0 for k in cpu}
+    orig = {n: getattr(T, n) for n in (*names, "resample")}
     orig["resize_view"] = T.bk.resize_view
 
     def timed(fn, key):
@@ -267,6 +276,7 @@ def _instrument(restore: dict | None = None) -> dict:
                 return fn(*a, **kw)
             finally:
                 cpu[key] += time.process_time() - c
+                calls[key] += 1
         return wrap
 
     for n, key in names.items():
@@ -279,7 +289,7 @@ def _instrument(restore: dict | None = None) -> dict:
         return timed(orig["resample"], "final")(*a, **kw)
 
     T.resample = final_resample
-    return {"cpu": cpu, "orig": orig}
+    return {"cpu": cpu, "calls": calls, "orig": orig}
 
 
 def _stream_child(shard: str, workers: int, batches: int) -> None:
@@ -416,7 +426,7 @@ def main() -> None:
             f"no optics) takes {info['floor_cpu'] * 1e3:.2f} ms.", "",
             "Where a whole view goes (CPU ms per view inside the same engine run, stages timed as `make_tuple` "
             "calls them; each against a floor measured in the same run: check = one 2x nearest-depth lookup "
-            "of a 96 px check render with precomputed maps; final = the 2x RGB lookup alone; optics = the "
+            "of a 96 px check render with precomputed maps per check render; final = the 2x RGB lookup alone; optics = the "
             "noise's random bytes plus one float32 pass over the view; bucket = one area resize of the RGB; "
             "weights = one float32 pass over the rays):", "",
             table(["stage", "CPU ms/view", "e2p / stage", "floor (stage / floor)"], info["parts"]), "",
