@@ -40,7 +40,7 @@ def _stacked(arrays: list[np.ndarray], lead: tuple[int, ...], dtype: type, share
     if shared:
         n = int(np.prod(shape))
         storage = torch.UntypedStorage._new_shared(n * np.dtype(dtype).itemsize)
-        out = torch.empty(0, dtype=torch.from_numpy(np.empty(0, dtype)).dtype).set_(storage, 0, (n,)).view(shape)
+        out = torch.from_numpy(np.empty(0, dtype)).set_(storage, 0, (n,)).view(shape)  # (the dtype numpy maps to)
     else:  # numpy's allocation: large arrays get huge pages (torch.empty's fault page by page)
         out = torch.from_numpy(np.empty(shape, dtype))
     np.stack(arrays, out=out.numpy().reshape(len(arrays), *shape[len(lead):]))
