@@ -17,7 +17,13 @@ from lenscope.errors import UserError
 
 #: Room types the floor planner knows.
 ROOM_TYPES: tuple[str, ...] = ("living_room", "kitchen", "bedroom", "bathroom", "office", "corridor",
-                               "meeting_room")
+                               "meeting_room", "open_office", "lobby", "wc")
+#: Room types of homes (the default ``room_types``).
+HOME_ROOM_TYPES: tuple[str, ...] = ("living_room", "kitchen", "bedroom", "bathroom", "office", "corridor",
+                                    "meeting_room")
+#: Room types of office floors.
+OFFICE_ROOM_TYPES: tuple[str, ...] = ("office", "open_office", "meeting_room", "corridor", "lobby", "wc",
+                                      "kitchen")
 DENSITIES: tuple[str, ...] = ("sparse", "dense")
 
 #: Realistic room sizes per type: (min side, max side, min area, max area), metres / m^2.
@@ -29,12 +35,15 @@ DEFAULT_ROOM_SIZES: dict[str, tuple[float, float, float, float]] = {
     "office": (2.6, 5.5, 8.0, 20.0),
     "corridor": (1.2, 8.0, 3.0, 14.0),
     "meeting_room": (3.0, 7.5, 12.0, 32.0),
+    "open_office": (4.5, 12.0, 30.0, 110.0),
+    "lobby": (3.0, 9.0, 12.0, 45.0),
+    "wc": (1.3, 2.6, 2.0, 6.0),
 }
 
 #: Relative frequency of each room type when a building's rooms are drawn.
 DEFAULT_ROOM_WEIGHTS: dict[str, float] = {
     "living_room": 1.2, "kitchen": 1.0, "bedroom": 1.2, "bathroom": 0.9, "office": 0.9,
-    "corridor": 0.5, "meeting_room": 0.6,
+    "corridor": 0.5, "meeting_room": 0.6, "open_office": 0.8, "lobby": 0.4, "wc": 0.6,
 }
 
 
@@ -63,7 +72,7 @@ class SceneConfig:
 
     density: str = "dense"  #: furnishing preset: "sparse" (first generation) or "dense" (second)
     rooms: tuple[int, int] = (1, 6)  #: number of rooms per building (min, max), 1-6
-    room_types: tuple[str, ...] = ROOM_TYPES  #: room types a building may contain
+    room_types: tuple[str, ...] = HOME_ROOM_TYPES  #: room types a building may contain
     room_weights: dict = field(default_factory=lambda: dict(DEFAULT_ROOM_WEIGHTS))  #: relative frequency per type
     room_sizes: dict = field(default_factory=lambda: dict(DEFAULT_ROOM_SIZES))  #: type -> (min side, max side, min area, max area)
     ceiling_height: tuple[float, float] = (2.4, 3.5)  #: ceiling height range, metres
