@@ -11,7 +11,7 @@ SEEDS  ?= 0-3
 CONFIG ?=
 
 .PHONY: setup assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
-        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-gpu clean help
+        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-gpu clean help
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
@@ -54,12 +54,14 @@ pipeline-check:
 addon:
 	$(PY) -m lenscope.blender_addon.build --out dist
 
-bench: bench-cameras bench-scene bench-render bench-packs bench-shards bench-tuples bench-train bench-memory
+bench: bench-cameras bench-scene bench-world bench-render bench-packs bench-shards bench-tuples bench-train bench-memory
 
 bench-cameras:
 	$(PY) benchmarks/bench_cameras.py
 bench-scene:
 	$(PY) benchmarks/bench_scene.py
+bench-world:
+	$(PY) benchmarks/bench_world.py
 bench-render:
 	$(PY) benchmarks/bench_render.py
 bench-packs:

@@ -24,6 +24,7 @@ import argparse  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+
 from _perf import machine, table, write_section  # noqa: E402
 
 #: classes that are the building, not what furnishes it
