@@ -61,7 +61,7 @@ bench-cameras:
 bench-scene:
 	$(PY) benchmarks/bench_scene.py
 bench-world:
-	$(PY) benchmarks/bench_world.py
+	$(PY) benchmarks/bench_world.py --write
 bench-render:
 	$(PY) benchmarks/bench_render.py
 bench-packs:

@@ -8,9 +8,10 @@ class (``face_semantic``) is not architecture (wall, floor, ceiling, door, windo
 other structure, unlabelled); a miss (the sky through a window) counts as architecture.
 
 Also per seed: rooms whose ``polygon`` is not a rectangle, rooms with a textured floor, wall and
-ceiling (a material whose ``texture`` is recorded). Writes the ``world`` section of docs/performance.md.
+ceiling (a material whose ``texture`` is recorded). With ``--write`` (``make bench-world``) the numbers
+replace the ``world`` section of docs/performance.md.
 
-    python benchmarks/bench_world.py [--seeds 0-11] [--no-cast] [--no-write] [--density dense]
+    python benchmarks/bench_world.py [--seeds 0-11] [--no-cast] [--write] [--density dense]
 """
 
 from __future__ import annotations
@@ -125,7 +126,7 @@ def main() -> int:
     ap.add_argument("--seeds", default="0-11")
     ap.add_argument("--density", choices=("dense", "sparse", "both"), default="both")
     ap.add_argument("--no-cast", action="store_true", help="skip the panorama casts (room shapes and finishes only)")
-    ap.add_argument("--no-write", action="store_true", help="print only; leave docs/performance.md alone")
+    ap.add_argument("--write", action="store_true", help="write the numbers into docs/performance.md (make bench-world)")
     args = ap.parse_args()
     seeds = parse_seeds(args.seeds)
     densities = ("dense", "sparse") if args.density == "both" else (args.density,)
@@ -154,7 +155,7 @@ def main() -> int:
                         f"{sum(r['wall_tex'] for r in rs) / n_rooms:.0%}",
                         f"{sum(r['ceiling_tex'] for r in rs) / n_rooms:.0%}"])
         print(summary[-1])
-    if args.no_write:
+    if not args.write:
         return 0
     body = (f"Machine: {machine()}. Default config, seeds {args.seeds}, the installed CC0 library; poses of the "
             f"final preset (1.5 per m² of free floor). Each pose casts a {GRID_W}x{GRID_W // 2} equirectangular "
