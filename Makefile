@@ -11,7 +11,7 @@ SEEDS  ?= 0-3
 CONFIG ?=
 
 .PHONY: setup assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
-        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-gpu clean help
+        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-gpu gallery clean help
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
@@ -20,6 +20,7 @@ help:
 	@echo "make scene SEED=n [PRESET=test|preview|final|gen1] [DENSITY=sparse|dense] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make pipeline-check        the paper's reproducibility check at a CPU-sized preset"
+	@echo "make gallery [SEEDS=0-11]  previews and plans of many seeds in docs/world_gallery.png"
 	@echo "make addon                 build the Blender extension zip into dist/"
 	@echo "make bench                 every CPU benchmark; numbers go to docs/performance.md"
 	@echo "make bench-gpu             the GPU numbers (on a GPU machine: benchmarks/device_check.sh)"
@@ -50,6 +51,9 @@ farm:
 
 pipeline-check:
 	$(BIN)/pytest -q tests/test_pipeline_check.py
+
+gallery:
+	$(PY) -m lenscope.generator.world_gallery docs/world_gallery.png --seeds $(if $(filter 0-3,$(SEEDS)),0-11,$(SEEDS))
 
 addon:
 	$(PY) -m lenscope.blender_addon.build --out dist
