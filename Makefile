@@ -9,6 +9,7 @@ DENSITY ?= dense
 OUT    ?= out
 SEEDS  ?= 0-3
 CONFIG ?=
+GALLERY_SEEDS ?= 0-11
 
 .PHONY: setup assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
         bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-gpu gallery clean help
@@ -20,7 +21,7 @@ help:
 	@echo "make scene SEED=n [PRESET=test|preview|final|gen1] [DENSITY=sparse|dense] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make pipeline-check        the paper's reproducibility check at a CPU-sized preset"
-	@echo "make gallery [SEEDS=0-11]  previews and plans of many seeds in docs/world_gallery.png"
+	@echo "make gallery [GALLERY_SEEDS=0-11]previews and plans of many seeds in docs/world_gallery.png"
 	@echo "make addon                 build the Blender extension zip into dist/"
 	@echo "make bench                 every CPU benchmark; numbers go to docs/performance.md"
 	@echo "make bench-gpu             the GPU numbers (on a GPU machine: benchmarks/device_check.sh)"
@@ -53,7 +54,7 @@ pipeline-check:
 	$(BIN)/pytest -q tests/test_pipeline_check.py
 
 gallery:
-	$(PY) -m lenscope.generator.world_gallery docs/world_gallery.png --seeds $(if $(filter 0-3,$(SEEDS)),0-11,$(SEEDS))
+	$(PY) -m lenscope.generator.world_gallery docs/world_gallery.png --seeds $(GALLERY_SEEDS)
 
 addon:
 	$(PY) -m lenscope.blender_addon.build --out dist
