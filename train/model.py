@@ -414,11 +414,12 @@ class LenscopeMapAnything(nn.Module):
                     out = out.index_copy(0, idx, self._dense([f[idx] for f in feats], (h, w), wrap=flag))
             pose = self.pose_head(PredictionHeadInput(last_feature=feats[3])).decoded_channels  # (K*B, 3 + 4)
             s = self.scale_head(PredictionHeadInput(last_feature=final.additional_token_features.float()))
-        dense = self._decode_dense(out.reshape(k, b, 6, h, w).permute(1, 0, 3, 4, 2))
-        trans, quat, scale = self._decode_pose(pose.reshape(k, b, 7).transpose(0, 1), s)
-        cam_points = dense["depth"].unsqueeze(-1) * dense["rays"]
-        rot = quat_to_rotmat(quat)
-        world = torch.einsum("bkij,bkhwj->bkhwi", rot, cam_points) + trans[:, :, None, None, :]
+            # decoding and every geometric composition in float32 too (an autocast einsum would run in bf16)
+            dense = self._decode_dense(out.reshape(k, b, 6, h, w).permute(1, 0, 3, 4, 2))
+            trans, quat, scale = self._decode_pose(pose.reshape(k, b, 7).transpose(0, 1), s)
+            cam_points = dense["depth"].unsqueeze(-1) * dense["rays"]
+            rot = quat_to_rotmat(quat)
+            world = torch.einsum("bkij,bkhwj->bkhwi", rot, cam_points) + trans[:, :, None, None, :]
         return {
             **dense, "quat": quat, "trans": trans,
             "cam_points": cam_points, "world_points": world, "scale": scale,
@@ -459,17 +460,18 @@ class LenscopeMapAnything(nn.Module):
                 outs.append(out.permute(0, 2, 3, 1))
                 poses.append(self.pose_head(PredictionHeadInput(last_feature=feats[3])).decoded_channels)
             s = self.scale_head(PredictionHeadInput(last_feature=glob.float()))
-        trans, quat, scale = self._decode_pose(torch.stack(poses, dim=1), s)
-        rot = quat_to_rotmat(quat)
-        res: dict[str, list[torch.Tensor]] = {key: [] for key in ("rays", "depth", "conf", "mask_logit", "cam_points",
-                                                                   "world_points", "metric_world_points")}
-        for i, out in enumerate(outs):
-            dense = self._decode_dense(out)
-            cam = dense["depth"].unsqueeze(-1) * dense["rays"]
-            world = torch.einsum("bij,bhwj->bhwi", rot[:, i], cam) + trans[:, i, None, None, :]
-            for key, value in {**dense, "cam_points": cam, "world_points": world,
-                               "metric_world_points": scale[:, None, None, None] * world}.items():
-                res[key].append(value)
+            trans, quat, scale = self._decode_pose(torch.stack(poses, dim=1), s)
+            rot = quat_to_rotmat(quat)
+            res: dict[str, list[torch.Tensor]] = {key: [] for key in ("rays", "depth", "conf", "mask_logit",
+                                                                       "cam_points", "world_points",
+                                                                       "metric_world_points")}
+            for i, out in enumerate(outs):
+                dense = self._decode_dense(out)
+                cam = dense["depth"].unsqueeze(-1) * dense["rays"]
+                world = torch.einsum("bij,bhwj->bhwi", rot[:, i], cam) + trans[:, i, None, None, :]
+                for key, value in {**dense, "cam_points": cam, "world_points": world,
+                                   "metric_world_points": scale[:, None, None, None] * world}.items():
+                    res[key].append(value)
         return {**res, "quat": quat, "trans": trans, "scale": scale}
 
 
@@ -665,6 +667,12 @@ class OfficialMapAnythingAdapter(nn.Module):
         b, k = img.shape[:2]
         views = [{"img": img[:, i], "data_norm_type": ["dinov2"] * b} for i in range(k)]
         preds = self.net(views)
+        with torch.autocast(img.device.type, enabled=False):  # the geometry in float32, as MapAnything composes it
+            return self._compose([{n: v.float() if torch.is_tensor(v) else v for n, v in p.items()} for p in preds], b)
+
+    @staticmethod
+    def _compose(preds: list[dict], b: int) -> dict[str, torch.Tensor]:
+        """The official per-view predictions -> this module's outputs (normalised depth and translations)."""
         scale = preds[0]["metric_scaling_factor"].reshape(b)
         # the official depth and translations come out metric (times the scale); ours are normalised
         rays = torch.stack([p["ray_directions"] for p in preds], 1)

@@ -241,3 +241,35 @@ def test_views_of_different_shapes_run_forward_and_backward():
     assert model.info_sharing.self_attention_blocks[1].attn.qkv.weight.grad.abs().sum() > 0
     with pytest.raises(ValueError, match="multiples of"):
         model([torch.randn(2, 3, 30, 28)] * 2, torch.zeros(2, 2), torch.zeros(2, 2, dtype=torch.bool))
+
+
+def _relative_error_of_world_points(out: dict, per_view: bool) -> float:
+    """max |world - R (d r) + t| / max |world|, the reference composed in float64 from the outputs."""
+    from lenscope.train.model import quat_to_rotmat
+
+    rot = quat_to_rotmat(out["quat"].double())
+    if per_view:
+        ref = [torch.einsum("bij,bhwj->bhwi", rot[:, i], c.double()) + out["trans"][:, i, None, None].double()
+               for i, c in enumerate(out["cam_points"])]
+        got = out["world_points"]
+        assert all(w.dtype == torch.float32 for w in got)
+        return max(float((w.double() - r).abs().max() / r.abs().max()) for w, r in zip(got, ref))
+    ref = torch.einsum("bkij,bkhwj->bkhwi", rot, out["cam_points"].double()) + out["trans"][:, :, None, None].double()
+    assert out["world_points"].dtype == torch.float32
+    return float((out["world_points"].double() - ref).abs().max() / ref.abs().max())
+
+
+def test_world_points_are_composed_in_float32_under_bf16_autocast():
+    model = build_model("tiny", 5).eval()
+    g = torch.Generator().manual_seed(1)
+    img = torch.randn(2, 3, 3, 28, 42, generator=g)
+    aspect = torch.randn(2, 3, generator=g)
+    pano = torch.tensor([[False, True, False], [True, False, False]])
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        one = model(img, aspect, pano)
+        per = model(list(img.unbind(1)), aspect, pano)
+    for out, per_view in ((one, False), (per, True)):
+        for key in ("trans", "quat", "scale"):
+            assert out[key].dtype == torch.float32, key
+        # bf16 composition puts 0.3-0.6 % on them; float32 composition leaves float32 rounding only
+        assert _relative_error_of_world_points(out, per_view) < 1e-5
