@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "interpolate": ("lenscope.train.cli_interpolate", "interpolate the weights of two checkpoints"),
     "infer": ("lenscope.train.cli_infer", "reconstruct pointmaps and poses from images"),
     "eval": ("lenscope.train.cli_eval", "pose and pointmap metrics of predictions against ground truth"),
+    "eval-scene": ("lenscope.train.cli_eval_scene", "pose and pointmap metrics on tuples drawn from one rendered scene"),
     "eval-real": ("lenscope.train.cli_eval_real", "inference and metrics on a local folder of 2D3DS panoramas"),
     "assets": ("lenscope.generator.assets.cli", "fetch and list the CC0 asset library"),
 }

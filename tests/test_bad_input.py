@@ -193,6 +193,15 @@ CASES: list[tuple[str, list[str], str]] = [
     ("eval-pointmaps-missing", ["eval", "poses_pm_missing.json", "poses_pm_missing.json"], "nowhere.npz"),
     ("eval-pointmaps-broken", ["eval", "poses_pm_broken.json", "poses_pm_broken.json"], "notes.txt"),
     ("eval-pointmaps-field", ["eval", "poses_pm_field.json", "poses_pm_field.json"], "pointmaps"),
+    # lenscope eval-scene
+    ("eval-scene-missing", ["eval-scene", "nowhere", "--checkpoint", "fake.pt", "--out", "o"], "nowhere"),
+    ("eval-scene-not-a-scene", ["eval-scene", "empty", "--checkpoint", "fake.pt", "--out", "o"], "empty"),
+    ("eval-scene-no-renders", ["eval-scene", "badposes", "--checkpoint", "fake.pt", "--out", "o"], "no renders"),
+    ("eval-scene-not-a-shard", ["eval-scene", "text.tar", "--checkpoint", "fake.pt", "--out", "o"], "text.tar"),
+    ("eval-scene-cameras", ["eval-scene", "empty", "--checkpoint", "fake.pt", "--out", "o", "--cameras", "sonar"],
+     "--cameras"),
+    ("eval-scene-views", ["eval-scene", "empty", "--checkpoint", "fake.pt", "--out", "o", "--views", "9"], "--views"),
+    ("eval-scene-checkpoint", ["eval-scene", "empty", "--checkpoint", "missing.pt", "--out", "o"], "missing.pt"),
     # lenscope eval-real
     ("eval-real-root-missing", ["eval-real", "nowhere", "--checkpoint", "fake.pt", "--out", "o"], "nowhere"),
     ("eval-real-root-is-a-file", ["eval-real", "notes.txt", "--checkpoint", "fake.pt", "--out", "o"], "notes.txt"),
