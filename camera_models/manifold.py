@@ -26,6 +26,17 @@ from .spherical_crop import SphericalCrop
 
 RECTILINEAR = ("opencv", "pinhole")
 FISHEYE = ("fisheye624", "eucm", "mei")
+#: camera families by the models they hold (what a user names: ``lenscope eval-scene --cameras``, ``lenscope stats``)
+FAMILIES: dict[str, tuple[str, ...]] = {"pinhole": RECTILINEAR, "fisheye": FISHEYE, "crop": ("spherical_crop",),
+                                        "panorama": ("equirectangular",)}
+
+
+def camera_family(model: str) -> str:
+    """The family (:data:`FAMILIES`) of a camera model name; ValueError for an unknown model."""
+    for family, models in FAMILIES.items():
+        if model in models:
+            return family
+    raise ValueError(f"camera model: unknown {model!r}")
 
 
 def _d(**kw):

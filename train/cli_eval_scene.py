@@ -31,14 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
+from lenscope.camera_models.manifold import FAMILIES
 from lenscope.cli_checks import checkpoint_file, in_range, loading, one_of, output_dir, terse_errors
 from lenscope.errors import UserError
-
-#: --cameras family -> the manifold's camera models it draws from
-FAMILIES: dict[str, tuple[str, ...]] = {
-    "panorama": ("equirectangular",), "pinhole": ("pinhole", "opencv"),
-    "fisheye": ("fisheye624", "eucm", "mei"), "crop": ("spherical_crop",),
-}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

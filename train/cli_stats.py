@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lenscope.camera_models.manifold import FAMILIES, camera_family
 from lenscope.cli_checks import existing_file, in_range, output_file, terse_errors
 from lenscope.errors import UserError
 
@@ -57,6 +58,8 @@ def check_records(records: list, log: Path) -> None:
             for key, kind in VIEW_FIELDS.items():
                 if not isinstance(v.get(key), kind) or isinstance(v.get(key), bool):
                     raise UserError(f"{where}: views[{j}]: field {key!r} missing or of the wrong type")
+            if v["model"] not in MODELS:
+                raise UserError(f"{where}: views[{j}]: unknown camera model {v['model']!r}")
             pp = v["pp_offset"]
             if len(pp) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in pp):
                 raise UserError(f"{where}: views[{j}]: field 'pp_offset' must hold two numbers")
@@ -80,7 +83,16 @@ def summarise(records: list[dict]) -> dict:
         "modes": Counter(r["mode"] for r in records),
         "repaired": sum(1 for v, _ in views if v.get("repair_steps", 0) > 0),
         "sources": Counter(v.get("source") or ("fallback" if fb else "resampled") for v, fb in views),
+        "families": Counter(camera_family(v["model"]) for v, _ in views),
+        "direct_families": Counter(camera_family(v["model"]) for r in records if r["mode"] == "direct"
+                                   for v in r["views"]),
     }
+
+
+def family_shares(counts: Counter) -> str:
+    """``pinhole 57.3%, fisheye 29.7%, ...``: each camera family's share of the counted views."""
+    n = max(1, sum(counts.values()))
+    return ", ".join(f"{f} {100 * counts.get(f, 0) / n:.1f}%" for f in FAMILIES if counts.get(f, 0))
 
 
 def plot(summary: dict, png: Path, dpi: int = 110) -> None:
@@ -187,5 +199,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.log}: {s['tuples']} tuples, {s['views']} views; {share}; fallback "
           f"{100 * s['fallback_views'] / max(1, s['views']):.1f}%; repaired views {s['repaired']}")
     print("sources: " + ", ".join(f"{k} {100 * c / max(1, s['views']):.1f}%" for k, c in sorted(s["sources"].items())))
+    print("camera families: " + family_shares(s["families"]))
+    if s["direct_families"]:
+        print("camera families of direct tuples: " + family_shares(s["direct_families"]))
     print(f"wrote {args.png}")
     return 0

@@ -124,3 +124,42 @@ def test_without_direct_views_the_stream_is_unchanged(reader, tmp_path):
     b = tp.make_tuple(reader, scene, np.random.default_rng(5), tp.TupleConfig(long_side=LONG, direct_views=0.0,
                                                                                 direct_tuples=0.0), K=2, bucket=(42, 56))[1]
     assert a == b
+
+
+@pytest.fixture(scope="module")
+def pack_reader(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("packs")
+    d = make_scene_dir(tmp, "s0", width=256, height=128, n_poses=6, views=True)
+    write_shard([d], tmp / "s.tar")
+    return ShardReader(tmp / "s.tar")
+
+
+def _family_shares(reader, cfg, n):
+    scene = reader.scenes()[0]
+    counts = {"pinhole": 0, "fisheye": 0, "panorama": 0}
+    for s in range(n):
+        rec = tp.make_tuple(reader, scene, np.random.default_rng(s), cfg, K=2 + s % 3, bucket=None)[1]
+        assert rec["mode"] == "direct"
+        for v in rec["views"]:
+            counts["panorama" if v["source"] == "panorama" else ("pinhole" if v["model"] == "pinhole" else "fisheye")] += 1
+    total = sum(counts.values())
+    return {k: c / total for k, c in counts.items()}
+
+
+@pytest.mark.timeout(300)
+def test_direct_walks_serve_the_packs_mix_of_cameras(pack_reader):
+    # fisheyes see more of a room, so a plain walk on the covisibility picks them more often than
+    # the pack renders them; the balanced walk serves each kind at the pack's share
+    kinds = [v["kind"] for v in pack_reader.views(pack_reader.scenes()[0])]
+    p = 0.125
+    target = {"pinhole": (1 - p) * kinds.count("pinhole") / len(kinds),
+              "fisheye": (1 - p) * kinds.count("fisheye") / len(kinds), "panorama": p}
+    shares = _family_shares(pack_reader, tp.TupleConfig(long_side=56, direct_tuples=1.0, direct_panoramas=p), 1000)
+    for kind in target:
+        assert abs(shares[kind] - target[kind]) < 0.05, (kind, shares, target)
+    # a configured mix
+    cfg = tp.TupleConfig(long_side=56, direct_tuples=1.0, direct_panoramas=0.0, direct_mix={"pinhole": 1, "fisheye": 1})
+    shares = _family_shares(pack_reader, cfg, 300)
+    assert abs(shares["fisheye"] - 0.5) < 0.05 and shares["panorama"] == 0.0
+    with pytest.raises(ValueError, match="direct_mix"):
+        tp.TupleConfig(direct_mix={"pinhole": -1})

@@ -39,6 +39,30 @@ def test_walk_fails_without_a_chain():
     assert pl.connected_walk(c, _centres(6), 7, 0.0, rng) is None
 
 
+def test_balanced_walk_is_connected_and_serves_the_mix():
+    # nodes 0-3 (group 1) are joined to everything, nodes 4-11 (group 0) only to them and a neighbour:
+    # a plain walk over-draws the hubs; drawing the group first serves the asked shares
+    rng = np.random.default_rng(0)
+    n = 12
+    c = _chain(n, 0.0)
+    c[:4, :] = c[:, :4] = 0.9
+    for i in range(4, n - 1):
+        c[i, i + 1] = c[i + 1, i] = 0.5
+    np.fill_diagonal(c, 1.0)
+    groups = np.array([1] * 4 + [0] * 8)
+    mix = np.array([2.0, 1.0])
+    plain = [g for _ in range(400) for g in groups[pl.connected_walk(c, _centres(n), 3, 0.4, rng)]]
+    walks = [pl.connected_walk(c, _centres(n), 3, 0.4, rng, groups=groups, mix=mix) for _ in range(400)]
+    for w in walks:
+        assert w is not None and len(set(w)) == 3
+        for k in range(1, 3):
+            assert max(c[w[k], w[j]] for j in range(k)) >= 0.4
+    share = np.mean([groups[i] for w in walks for i in w])
+    assert abs(share - 1 / 3) < 0.05 < abs(np.mean(plain) - 1 / 3)
+    with pytest.raises(ValueError, match="groups"):
+        pl.connected_walk(c, _centres(n), 3, 0.4, rng, groups=groups[:5], mix=mix)
+
+
 def test_walk_skips_shared_optical_centres():
     rng = np.random.default_rng(0)
     c = np.ones((3, 3))

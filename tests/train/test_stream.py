@@ -142,7 +142,8 @@ def test_stats_cli_plots_a_real_log(shard, tmp_path, capsys):
     png = tmp_path / "stats.png"
     assert main(["stats", str(log), "--png", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "3 tuples, 12 views" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "3 tuples, 12 views" in printed and "camera families: " in printed
     from lenscope.train.cli_stats import summarise
 
     s = summarise(read_log(log))

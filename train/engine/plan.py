@@ -40,10 +40,15 @@ class Plan:
 
 
 def connected_walk(cov: np.ndarray, centres: np.ndarray, K: int, tau: float,
-                   rng: np.random.Generator, starts: int = 8) -> list[int] | None:
+                   rng: np.random.Generator, starts: int = 8, groups: np.ndarray | None = None,
+                   mix: np.ndarray | None = None) -> list[int] | None:
     """K pose indices forming a connected walk at threshold ``tau``, or None when none was found.
 
-    ``cov`` (P, P) offline covisibility, ``centres`` (P, 3) optical centres (metres).
+    ``cov`` (P, P) offline covisibility, ``centres`` (P, 3) optical centres (metres). With ``groups``
+    (P,) int labels in [0, G) and ``mix`` (G,) target shares, every member's group is drawn from
+    ``mix`` first and the member among the reachable nodes of that group (:func:`balanced_walk`), so
+    that well-connected groups are not over-represented (the plain walk follows where that finds no
+    chain); without them the walk is the plain one.
     """
     cov = np.asarray(cov)
     P = cov.shape[0]
@@ -54,6 +59,10 @@ def connected_walk(cov: np.ndarray, centres: np.ndarray, K: int, tau: float,
     if K > P:
         return None
     dist = np.linalg.norm(centres[:, None] - centres[None], axis=-1)
+    if groups is not None:
+        walk = balanced_walk(cov, dist, K, tau, rng, starts, np.asarray(groups), np.asarray(mix, dtype=np.float64))
+        if walk is not None:
+            return walk
     order = rng.permutation(P)[: min(starts, P)]
     for s in order:
         walk = [int(s)]
@@ -70,6 +79,45 @@ def connected_walk(cov: np.ndarray, centres: np.ndarray, K: int, tau: float,
             nxt = int(cand[rng.integers(cand.size)])
             walk.append(nxt)
             cur = nxt
+        if len(walk) == K:
+            return walk
+    return None
+
+
+def balanced_walk(cov: np.ndarray, dist: np.ndarray, K: int, tau: float, rng: np.random.Generator, starts: int,
+                  groups: np.ndarray, mix: np.ndarray) -> list[int] | None:
+    """:func:`connected_walk` with each member's group drawn from ``mix`` (shares over the groups
+    0..G-1 of ``groups``; ``dist`` (P, P) centre distances, metres): None when ``starts`` random
+    starts end before K members. A group with no node joined to the walk is left out of that draw
+    (the others keep their proportions)."""
+    P = cov.shape[0]
+    if groups.shape != (P,) or mix.ndim != 1 or groups.min() < 0 or groups.max() >= len(mix):
+        raise ValueError(f"groups must be (P,) labels of the {len(mix)} shares of mix, got {groups.shape}")
+    if not np.all(mix >= 0) or mix.sum() <= 0:
+        raise ValueError(f"mix: expected non-negative shares with a positive sum, got {mix.tolist()}")
+    onehot = groups[:, None] == np.arange(len(mix))[None]
+
+    def draw(allowed: np.ndarray) -> int | None:
+        w = mix * allowed
+        return None if w.sum() <= 0 else int(rng.choice(len(mix), p=w / w.sum()))
+
+    for _ in range(min(starts, P)):
+        g = draw(onehot.any(axis=0))
+        if g is None:
+            return None
+        members = np.nonzero(groups == g)[0]
+        walk = [int(members[rng.integers(members.size)])]
+        while len(walk) < K:
+            far = np.all(dist[:, walk] > MIN_CENTRE_DISTANCE, axis=1)
+            reach = np.any(cov[walk] >= tau, axis=0) & far  # nodes joined to some member
+            g = draw((onehot & reach[:, None]).any(axis=0))
+            if g is None:
+                break
+            # from a random member that reaches group g, to a random node of g it reaches
+            froms = [a for a in walk if np.any((cov[a] >= tau) & far & (groups == g))]
+            cur = froms[int(rng.integers(len(froms)))]
+            cand = np.nonzero((cov[cur] >= tau) & far & (groups == g))[0]
+            walk.append(int(cand[rng.integers(cand.size)]))
         if len(walk) == K:
             return walk
     return None

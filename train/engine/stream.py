@@ -96,7 +96,7 @@ def stream_config(cfg: Any, origin: str = "config") -> StreamConfig:
             raise UserError(f"{origin}: data.options.tuple: must be a table of TupleConfig fields")
         try:
             opts["tuple"] = TupleConfig(**opts["tuple"])
-        except TypeError as exc:
+        except (TypeError, ValueError) as exc:
             raise UserError(f"{origin}: data.options.tuple: {exc}") from None
     try:
         return StreamConfig(seed=cfg.run.seed, steps_per_epoch=cfg.optim.steps_per_epoch,

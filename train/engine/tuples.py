@@ -74,9 +74,20 @@ class TupleConfig:
     direct_tuples: float = 0.0  #: probability that a tuple is made of direct views (first generation; Stage 1)
     direct_views: float = 0.0  #: probability that a resampled view's slot takes one of its pose's direct views
     direct_panoramas: float = 0.125  #: in a direct tuple, probability that a slot shows its pose's whole panorama
+    #: target shares of a direct tuple's views by kind of render ({"pinhole": 5, "fisheye": 2}; normalised);
+    #: None: the scene's own mix of direct views (a pack's five pinholes and two fisheyes)
+    direct_mix: dict | None = None
     manifold: ManifoldConfig = field(default_factory=ManifoldConfig)  #: the camera manifold
     optics: OpticsConfig = field(default_factory=OpticsConfig)  #: the optics layer
     weight_clip: tuple[float, float] = (0.05, 20.0)  #: clip of the solid-angle weights
+
+    def __post_init__(self) -> None:
+        mix = self.direct_mix
+        if mix is not None and (not isinstance(mix, dict) or not mix or any(
+                isinstance(w, bool) or not isinstance(w, (int, float)) or w < 0 for w in mix.values())
+                or sum(mix.values()) <= 0):
+            raise ValueError(f"direct_mix: expected a table of non-negative shares per kind of view "
+                             f"(e.g. {{pinhole = 5, fisheye = 2}}), got {mix!r}")
 
 
 class PanoramaCache:
@@ -270,7 +281,23 @@ def _direct_plan(reader: Any, scene: str, rng: np.random.Generator, config: "Tup
         return None
     cov = np.asarray(reader.view_covisibility(scene), dtype=np.float64)
     centres = np.array([np.asarray(v["c2w"], dtype=np.float64)[:3, 3] for v in views])
-    return connected_walk(cov, centres, K, config.fallback_tau, rng)
+    groups, mix = direct_groups(views, config.direct_mix)
+    return connected_walk(cov, centres, K, config.fallback_tau, rng, groups=groups, mix=mix)
+
+
+def direct_groups(views: list[dict], direct_mix: dict | None) -> tuple[np.ndarray, np.ndarray]:
+    """Each direct view's kind as a group label (kinds in sorted order) and the target share of each
+    kind: ``direct_mix`` normalised, or the views' own counts (ValueError naming a kind the mix lacks
+    or a share that is negative)."""
+    kinds = sorted({str(v["kind"]) for v in views})
+    groups = np.array([kinds.index(str(v["kind"])) for v in views], dtype=np.int64)
+    if direct_mix is None:
+        return groups, np.bincount(groups, minlength=len(kinds)).astype(np.float64)
+    missing = [k for k in kinds if k not in direct_mix]
+    if missing or any(float(w) < 0 for w in direct_mix.values()):
+        raise ValueError(f"direct_mix: expected a non-negative share for each kind of view ({', '.join(kinds)}), "
+                         f"got {direct_mix}")
+    return groups, np.array([float(direct_mix[k]) for k in kinds])
 
 
 # -------------------------------------------------------------------------------- the tuple
