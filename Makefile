@@ -32,6 +32,11 @@ $(PY):
 setup: $(PY)
 	$(PY) -m pip install --upgrade "pip>=24"
 	$(PY) -m pip install -e ".[render,train,farm,dev]"
+	@# uniception declares torchvision and torchaudio; PyPI has only their CUDA builds, which do not load
+	@# beside a CPU torch (an import raises instead of failing cleanly): remove them where they do not load
+	@for m in torchvision torchaudio; do $(PY) -c "import $$m" 2>/dev/null || \
+	  { echo "lenscope setup: $$m does not load beside torch $$($(PY) -c 'import torch; print(torch.__version__)'): removed"; \
+	    $(PY) -m pip uninstall -y -q $$m; }; done
 	$(MAKE) assets
 	$(PY) -m lenscope.train.engine.warmup
 	$(PY) -c "import bpy, torch, OpenEXR, trimesh, embreex, lenscope; print('lenscope setup ok: bpy', bpy.app.version_string, 'torch', torch.__version__)"
