@@ -78,18 +78,26 @@ MODEL_CATEGORIES: dict[str, str] = {
     "cissors_swap": "prop", "kalender": "prop", "ruler": "prop", "textMarker": "prop", "deer": "prop",
     "briefcase": "prop", "cardGame": "prop", "cartoon_biplane": "prop", "handbag": "prop", "housePuzzle": "prop",
     "teddyBear": "prop",
+    "headphones": "prop", "iphone": "prop", "speaker2": "prop", "speaker3": "prop", "tableFan": "prop",
+    "televisionCabinet": "sideboard", "pianoBench": "stool",
+}
+#: rooms of props whose catalog category (``Miscellaneous``) says none
+MODEL_ROOMS: dict[str, tuple[str, ...]] = {
+    "headphones": ("living_room", "bedroom", "office"), "iphone": ("living_room", "bedroom", "office", "meeting_room"),
+    "speaker2": ("living_room", "bedroom", "office"), "speaker3": ("living_room", "bedroom"),
+    "tableFan": ("living_room", "bedroom", "office"),
 }
 #: models of the pinned catalog deliberately left out: no close Lenscope category (props, appliances,
 #: toys, vehicles, radiators), or a role the generator has no place for (shower heads, towel rails)
 LEFT_OUT: frozenset[str] = frozenset("""
-    ammoBox babyRockingBed barrel basketball bench bidet bootie box caballito ceilingFan chicken childHut
-    childSwing crate cuckooClock deckChair doubleOven dustbin electricGuitar emergencySign fence
-    fireExtinguisher flowerBox foldingChair forkLift headphones horse2 iphone lantern lockedLocker
-    mano_cooktop mofx_mailbox motorbike numberLock oven pallet peterbilt pianoAQueue pianoBench plantie
-    poolTable potty radiator radiator1 radiator2 radiator3 rangeHood relaxChair riggedFan rock1 rock2
-    rock3 seesaw shippingContainer shower showerDoor slippers speaker2 speaker3 spiralStaircase
-    stoneLantern stove tableFan table_football televisionCabinet tennisRacket toiletBrush
-    toiletPaperDispenser towel2 towel3 umbrella umbrellaFolded urinal wheelbarrow
+    ammoBox babyRockingBed barrel basketball bench bidet bootie box caballito ceilingFan chicken
+    childHut childSwing crate cuckooClock deckChair doubleOven dustbin electricGuitar emergencySign
+    fence fireExtinguisher flowerBox foldingChair forkLift horse2 lantern lockedLocker mano_cooktop
+    mofx_mailbox motorbike numberLock oven pallet peterbilt pianoAQueue plantie poolTable potty radiator
+    radiator1 radiator2 radiator3 rangeHood relaxChair riggedFan rock1 rock2 rock3 seesaw
+    shippingContainer shower showerDoor slippers spiralStaircase stoneLantern stove table_football
+    tennisRacket toiletBrush toiletPaperDispenser towel2 towel3 umbrella umbrellaFolded urinal
+    wheelbarrow
 """.split())
 #: room types of each catalog category, for models whose Lenscope category does not say (props)
 CATALOG_ROOMS: dict[str, tuple[str, ...]] = {
@@ -556,7 +564,8 @@ class Catalog:
             spec = CATALOG_ONLY.get(cat)
             semantic = base.semantic if base is not None else spec.semantic
             placement = model_placement(cat, base.placement if base is not None else spec.placement, e)
-            rooms = tuple(base.rooms) if base is not None else (spec.rooms or CATALOG_ROOMS.get(e.category.lower(), ()))
+            rooms = tuple(base.rooms) if base is not None else (
+                spec.rooms or MODEL_ROOMS.get(e.id) or CATALOG_ROOMS.get(e.category.lower(), ()))
             if rooms:
                 by_category.setdefault(cat, {})[e.id] = AssetFurniture(library, e, cat, semantic, placement, rooms)
         self.by_category = {c: dict(sorted(m.items())) for c, m in sorted(by_category.items())}

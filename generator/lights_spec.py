@@ -100,10 +100,19 @@ def lamp_lights(rng: np.random.Generator, objects: list[SceneObject], registry: 
 # ------------------------------------------------------------------------------------------------
 # environment: sky, sun and the HDRI seen through the windows
 # ------------------------------------------------------------------------------------------------
-#: Mood of the asset library's HDRIs (Blender's studio-light set, by entry name). ``interior`` and
-#: ``studio`` are photographs of rooms, never a view out of a window, so they are not used.
-HDRI_MOODS: dict[str, str] = {"city": "day", "courtyard": "day", "forest": "day", "sunrise": "low",
-                              "sunset": "low", "night": "night"}
+#: Mood of the asset library's outdoor HDRIs, by asset id: Blender's studio-light set (``hdri_<name>``)
+#: and @pmndrs/assets (``hdri_pmndrs_<name>``); a day one where the sun (or the sky's brightest
+#: region) stands above LOW_SUN_DEG, a low one below. Photographs of rooms and halls are never a
+#: view out of a window and are not used: Blender's ``interior`` and ``studio``, pmndrs's
+#: ``apartment``, ``bridge`` (a glazed skyway, seen from inside), ``esplanade`` (a shopping mall),
+#: ``hall``, ``lab``, ``lobby``, ``studio``, ``warehouse`` and ``workshop``.
+HDRI_MOODS: dict[str, str] = {
+    "hdri_city": "day", "hdri_courtyard": "day", "hdri_forest": "day", "hdri_sunrise": "low", "hdri_sunset": "low",
+    "hdri_night": "night",
+    "hdri_pmndrs_city": "day", "hdri_pmndrs_forest": "day", "hdri_pmndrs_sky": "day",
+    "hdri_pmndrs_dawn": "low", "hdri_pmndrs_park": "low", "hdri_pmndrs_sunrise": "low", "hdri_pmndrs_sunset": "low",
+    "hdri_pmndrs_venice": "low", "hdri_pmndrs_night": "night",
+}
 #: Sun elevations (degrees): below LOW_SUN_DEG the sunrise/sunset HDRIs, below 0 the night one.
 LOW_SUN_DEG = 20.0
 #: Horizontal irradiance of Blender 5.0's single-scattering sky at strength 1 (no sun disc, air and
@@ -205,7 +214,7 @@ def pick_hdri(rng: np.random.Generator, library, env: dict) -> dict | None:
     from .textures import licence_ok
 
     mood = hdri_mood(env["sun_elevation_deg"])
-    cands = [e for e in library.hdris() if HDRI_MOODS.get(e.name) == mood and licence_ok(e.licence)
+    cands = [e for e in library.hdris() if HDRI_MOODS.get(e.id) == mood and licence_ok(e.licence)
              and any(f.path.endswith(".exr") for f in e.files)]
     if not cands:
         return None

@@ -27,6 +27,7 @@ COMPRESSIONS: dict[str, object] = {
     "piz": OpenEXR.PIZ_COMPRESSION,
     "zstd": OpenEXR.ZSTD_COMPRESSION,
     "htj2k": OpenEXR.HTJ2K256_COMPRESSION,
+    "dwab": OpenEXR.DWAB_COMPRESSION,  # lossy; the HDRIs of @pmndrs/assets come so
 }
 _DTYPES = (np.dtype(np.float16), np.dtype(np.float32))
 _BUFFERS = (bytes, bytearray, memoryview)

@@ -26,6 +26,10 @@ _SPACE = re.compile(r"\s+")
 _LICENCE_NAME = re.compile(
     r"(?:released under|under the following license:)\s*(creative commons [a-z-]+(?: [0-9.]+)?)", re.IGNORECASE)
 _URL = re.compile(r"https?://(?:www\.)?blendswap\.com/blends/view/\d+")
+#: a model's own catalog fields that may state its licence (Sweet Home 3D's ``license#N`` and
+#: ``information#N``), and what counts as stating CC0 there
+EVIDENCE_FIELDS = ("license", "information")
+_CC0_STATEMENT = re.compile(r"\bCC[- ]?0\b|creative\s+commons\s+zero|publicdomain/zero", re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -221,3 +225,15 @@ def _title_author(raw: str, text: str) -> tuple[str | None, str | None]:
 
 def _clean(s: str) -> str:
     return _SPACE.sub(" ", s).strip()
+
+
+def licence_evidence(model: CatalogModel) -> str | None:
+    """The catalog's own statement that one model is CC0, for a model without a licence file:
+    ``"PluginFurnitureCatalog.properties: license#N=CC0 ..."`` from the first of its
+    :data:`EVIDENCE_FIELDS` that names CC0 (Creative Commons Zero), else None. Catalog-wide fields
+    and the creator say nothing about one model's licence and are not read."""
+    for key in EVIDENCE_FIELDS:
+        value = model.properties.get(key, "")
+        if _CC0_STATEMENT.search(value):
+            return f"{CATALOG_NAME}: {key}#{model.index}={_clean(value)}"
+    return None

@@ -20,11 +20,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--deb", default=None,
                    help="use this local sweethome3d-furniture .deb instead of `apt-get download`")
     p.add_argument("--deb-sha256", default=None, help="the sha256 expected of --deb (default: the pinned one)")
+    p.add_argument("--npm-tgz", default=None,
+                   help="use this local @pmndrs/assets 1.7.0 tarball instead of `npm pack`")
+    p.add_argument("--npm-integrity", default=None,
+                   help="the npm sha512 integrity expected of --npm-tgz (default: the pinned one)")
+    p.add_argument("--no-npm", action="store_true", help="leave out the HDRIs of @pmndrs/assets")
+    p.add_argument("--strict", action="store_true",
+                   help="fail (exit 2) when a source cannot be fetched (no npm, no network) instead of leaving it out")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p = sub.add_parser("ls", help="list the library's assets")
     p.add_argument("--dir", default=None, help=dir_help)
     p.add_argument("--json", action="store_true", help="print the ledger entries as JSON")
     p.add_argument("--kind", default=None, help="only this kind (furniture or hdri)")
+    p.add_argument("--excluded", action="store_true",
+                   help="list the catalog models left out and why, instead of the assets")
     p = sub.add_parser("gallery", help="a contact-sheet PNG of every furniture model")
     p.add_argument("--dir", default=None, help=dir_help)
     p.add_argument("--png", required=True, help="PNG to write")
@@ -48,12 +57,14 @@ def _root(args: argparse.Namespace):
 def _fetch(args: argparse.Namespace) -> int:
     from .fetch import fetch
 
-    r = fetch(_root(args), deb=args.deb, deb_sha256=args.deb_sha256, show=not args.quiet)
+    r = fetch(_root(args), deb=args.deb, deb_sha256=args.deb_sha256, npm=not args.no_npm, npm_tgz=args.npm_tgz,
+              npm_integrity=args.npm_integrity, strict=args.strict, show=not args.quiet)
     size = f"{r.files} files, {r.bytes / 1e6:.1f} MB"
+    hdris = f"{r.hdris} HDRIs ({r.npm_hdris} from @pmndrs/assets)"
     if r.up_to_date:
-        print(f"{r.root}: up to date ({r.furniture} furniture, {r.hdris} HDRIs, {size} verified in {r.seconds:.1f} s)")
+        print(f"{r.root}: up to date ({r.furniture} furniture, {hdris}, {size} verified in {r.seconds:.1f} s)")
         return 0
-    print(f"{r.root}: {r.furniture} CC0 furniture models, {r.hdris} HDRIs, {size} "
+    print(f"{r.root}: {r.furniture} CC0 furniture models, {hdris}, {size} "
           f"({len(r.excluded)} catalog models excluded, {len(r.failed)} failed to convert"
           + (f", {len(r.rebuilt)} files rebuilt" if r.rebuilt else "") + f") in {r.seconds:.1f} s")
     for e in r.excluded:
@@ -70,7 +81,19 @@ def _ls(args: argparse.Namespace) -> int:
 
     if args.kind is not None and args.kind not in ("furniture", "hdri"):
         raise UserError(f"--kind {args.kind}: use furniture or hdri")
-    lib = AssetLibrary.open(_root(args))
+    root = _root(args)
+    if args.excluded:
+        from .ledger import read_ledger
+
+        excluded = read_ledger(root).get("excluded", [])
+        if args.json:
+            print(json.dumps(excluded, indent=2, sort_keys=True))
+        else:
+            width = max([len(e["id"]) for e in excluded] + [2])
+            print("\n".join([f"{e['id']:<{width}}  {e['reason']}" for e in excluded]
+                            + [f"{len(excluded)} catalog models excluded"]))
+        return 0
+    lib = AssetLibrary.open(root)
     entries = [e for e in lib.entries if args.kind is None or e.kind == args.kind]
     if args.json:
         print(json.dumps([e.record for e in entries], indent=2, sort_keys=True))

@@ -1,8 +1,10 @@
 """The CC0 asset library: a fake Debian package built here (ar + data.tar.xz + sh3f zip) stands in for
-Debian's sweethome3d-furniture, so these tests never need the network."""
+Debian's sweethome3d-furniture, and a fake npm tarball (package/hdri/*.js data-URI modules) for
+@pmndrs/assets, so these tests never need the network."""
 
 from __future__ import annotations
 
+import base64
 import io
 import json
 import shutil
@@ -19,10 +21,11 @@ from PIL import Image
 from lenscope.atomic import sha256_bytes, sha256_file
 from lenscope.cli import main
 from lenscope.errors import IntegrityError, UserError
-from lenscope.generator.assets import AssetLibrary, default_library, sources
+from lenscope.generator.assets import AssetLibrary, default_library, npm_hdris, sources
 from lenscope.generator.assets.catalog import parse_licence, parse_properties
 from lenscope.generator.assets.convert import convex_hull_2d
 from lenscope.generator.assets.fetch import fetch
+from lenscope.shards.exr import encode_exr, read_exr
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -88,6 +91,16 @@ width#4=40
 depth#4=40
 height#4=45
 creator#4=Nobody
+
+id#5=Blend Swap CC-0#evidenced
+name#5=Evidenced stool
+category#5=Office
+model#5=/blendswap-cc-0/evidenced/evidenced.obj
+width#5=40
+depth#5=40
+height#5=45
+creator#5=Somebody
+license#5=CC0 (Creative Commons Zero)
 """
 
 
@@ -127,6 +140,7 @@ def _sh3f() -> bytes:
         "blendswap-cc-0/attributed/attributed.obj": _obj(box, box_f, "a.mtl", [("A", box_f)], uvs=False),
         "blendswap-cc-0/attributed/303 - LICENSE.html": BY_HTML.format(title="Chair", n=303).encode(),
         "blendswap-cc-0/unlicensed/unlicensed.obj": _obj(box, box_f, "u.mtl", [("U", box_f)], uvs=False),
+        "blendswap-cc-0/evidenced/evidenced.obj": _obj(box, box_f, "e.mtl", [("E", box_f)], uvs=False),
     }
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w") as zf:
@@ -143,6 +157,39 @@ def _tar_xz(members: dict[str, bytes]) -> bytes:
             info.size = len(data)
             tar.addfile(info, io.BytesIO(data))
     return buf.getvalue()
+
+
+def _exr(compression: str, seed: int) -> bytes:
+    """A small equirectangular HDR image (half-float RGB, 32 x 16) with a bright spot."""
+    rgb = np.random.default_rng(seed).uniform(0.1, 1.0, (16, 32, 3)).astype(np.float32)
+    rgb[4, 8] = 500.0
+    return encode_exr({c: rgb[..., i].astype(np.float16) for i, c in enumerate("RGB")}, compression)
+
+
+def _js(data: bytes, media: str, comment: str = "") -> bytes:
+    """An ES module of @pmndrs/assets' shape: ``export default 'data:<media>;base64,...'``."""
+    return (comment + f"export default 'data:{media};base64," + base64.b64encode(data).decode() + "'\n").encode()
+
+
+def _npm_tgz(members: dict[str, bytes]) -> bytes:
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+        for name, data in members.items():
+            info = tarfile.TarInfo("package/" + name)
+            info.size = len(data)
+            tar.addfile(info, io.BytesIO(data))
+    return buf.getvalue()
+
+
+NPM_MEMBERS = {
+    "package.json": json.dumps({"name": "@pmndrs/assets", "version": "1.7.0", "license": "CC0-1.0"}).encode(),
+    "LICENSE": b"Creative Commons Legal Code\n\nCC0 1.0 Universal\n",
+    "hdri/city.exr.js": _js(_exr("dwab", 1), "application/exr"),
+    "hdri/sky.exr.js": _js(_exr("zip", 2), "application/exr", "// a comment line before the export\n"),
+    "hdri/glow.hdr.js": _js(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 1 +X 1\n\0\0\0\0", "image/vnd.radiance"),
+    "hdri/city.exr.d.ts": b"declare const s: string\nexport default s\n",
+    "fonts/inter.woff.js": _js(b"wOFF", "font/woff"),
+}
 
 
 def _ar(members: dict[str, bytes]) -> bytes:
@@ -168,12 +215,15 @@ def fake(tmp_path_factory) -> dict:
                                        "(Poly Haven https://polyhaven.com).\n- Alpha: https://polyhaven.com/a/alpha\n")
     (world / "alpha.exr").write_bytes(b"not really an exr, copied as bytes")
     (world / "beta.exr").write_bytes(b"neither is this one")
-    return {"deb": deb, "sha256": sha256_file(deb), "world": world}
+    tgz = base / npm_hdris.NPM_TARBALL
+    tgz.write_bytes(_npm_tgz(NPM_MEMBERS))
+    return {"deb": deb, "sha256": sha256_file(deb), "world": world, "tgz": tgz, "integrity": npm_hdris.integrity(tgz)}
 
 
-def _fetch(root: Path, fake: dict, log: list | None = None):
-    return fetch(root, deb=fake["deb"], deb_sha256=fake["sha256"], hdri_dir=fake["world"], show=False,
-                 log=(log.append if log is not None else lambda m: None))
+def _fetch(root: Path, fake: dict, log: list | None = None, **kw):
+    return fetch(root, deb=fake["deb"], deb_sha256=fake["sha256"], hdri_dir=fake["world"], npm_tgz=fake["tgz"],
+                 npm_integrity=fake["integrity"], show=False, log=(log.append if log is not None else lambda m: None),
+                 **kw)
 
 
 @pytest.fixture(scope="module")
@@ -244,7 +294,8 @@ def test_without_apt_get_the_error_describes_the_manual_download(tmp_path, monke
 def test_ledger_lists_cc0_assets_with_their_files_and_sha256(library) -> None:
     ledger = json.loads((library / "ledger.json").read_text())
     by_id = {a["id"]: a for a in ledger["assets"]}
-    assert sorted(by_id) == ["hdri_alpha", "hdri_beta", "lamp", "prism"]
+    assert sorted(by_id) == ["evidenced", "hdri_alpha", "hdri_beta", "hdri_pmndrs_city", "hdri_pmndrs_sky", "lamp",
+                             "prism"]
     assert {a["licence"] for a in ledger["assets"]} == {"CC0-1.0"}
     prism = by_id["prism"]
     assert (prism["kind"], prism["title"], prism["creator"], prism["category"]) == (
@@ -269,7 +320,7 @@ def test_models_without_a_cc0_licence_file_are_excluded(library) -> None:
     ledger = json.loads((library / "ledger.json").read_text())
     reasons = {e["id"]: e["reason"] for e in ledger["excluded"]}
     assert sorted(reasons) == ["attributed", "unlicensed"]
-    assert "Attribution" in reasons["attributed"] and reasons["unlicensed"] == "no licence file"
+    assert "Attribution" in reasons["attributed"] and reasons["unlicensed"].startswith("no licence file")
     assert not (library / "furniture" / "attributed").exists()
     assert ledger["failed"] == []
 
@@ -300,7 +351,7 @@ def test_second_fetch_is_up_to_date_and_changes_nothing(library, fake) -> None:
     log: list[str] = []
     report = _fetch(library, fake, log)
     assert report.up_to_date and report.rebuilt == [] and log == []
-    assert (report.furniture, report.hdris) == (2, 2)
+    assert (report.furniture, report.hdris, report.npm_hdris) == (3, 4, 2)
     assert _snapshot(library) == before
 
 
@@ -341,9 +392,9 @@ def test_a_wrong_deb_sha256_is_an_error_naming_the_file(tmp_path, fake) -> None:
 @pytest.mark.timeout(30)
 def test_library_api(library, tmp_path, monkeypatch) -> None:
     lib = AssetLibrary.open(library)
-    assert [e.id for e in lib.furniture()] == ["lamp", "prism"]
+    assert [e.id for e in lib.furniture()] == ["evidenced", "lamp", "prism"]
     assert [e.id for e in lib.furniture("living room")] == ["prism"]
-    assert [e.id for e in lib.hdris()] == ["hdri_alpha", "hdri_beta"]
+    assert [e.id for e in lib.hdris()] == ["hdri_alpha", "hdri_beta", "hdri_pmndrs_city", "hdri_pmndrs_sky"]
     assert lib.hdri_path("hdri_alpha").read_bytes() == b"not really an exr, copied as bytes"
     assert lib.verify() == []
     with pytest.raises(UserError, match="hdri"):
@@ -355,7 +406,7 @@ def test_library_api(library, tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("LENSCOPE_ASSETS", str(tmp_path / "none"))
     assert default_library() is None
     monkeypatch.setenv("LENSCOPE_ASSETS", str(library))
-    assert len(default_library()) == 4
+    assert len(default_library()) == 7
 
 
 @pytest.mark.timeout(30)
@@ -363,7 +414,7 @@ def test_cli_ls_table_and_json(library, capsys) -> None:
     assert main(["assets", "ls", "--dir", str(library)]) == 0
     out = capsys.readouterr().out
     assert out.splitlines()[0].split()[:4] == ["id", "kind", "category", "size"]
-    assert "1.00 x 0.40 x 0.80" in out and "prismauthor" in out and out.rstrip().endswith("4 assets")
+    assert "1.00 x 0.40 x 0.80" in out and "prismauthor" in out and out.rstrip().endswith("7 assets")
     assert main(["assets", "ls", "--json", "--dir", str(library)]) == 0
     entries = json.loads(capsys.readouterr().out)
     assert entries == json.loads((library / "ledger.json").read_text())["assets"]
@@ -394,9 +445,9 @@ def test_cli_errors_are_one_line_exit_2(tmp_path, fake, capsys) -> None:
 def test_cli_fetch_reports(tmp_path, fake, capsys, monkeypatch) -> None:
     monkeypatch.setattr(sources, "bpy_world_dir", lambda: fake["world"])
     args = ["assets", "fetch", "--dir", str(tmp_path / "lib"), "--deb", str(fake["deb"]), "--deb-sha256",
-            fake["sha256"], "--quiet"]
+            fake["sha256"], "--npm-tgz", str(fake["tgz"]), "--npm-integrity", fake["integrity"], "--quiet"]
     assert main(args) == 0
-    assert "2 CC0 furniture models, 2 HDRIs" in capsys.readouterr().out
+    assert "3 CC0 furniture models, 4 HDRIs (2 from @pmndrs/assets)" in capsys.readouterr().out
     assert main(args) == 0
     assert "up to date" in capsys.readouterr().out
 
@@ -429,8 +480,125 @@ def test_installed_library_is_all_cc0_and_verifies(library) -> None:
     ids = {e.id for e in lib.entries}
     assert ids.isdisjoint(e["id"] for e in ledger["excluded"])
     for e in furniture:
-        assert any(f.path.endswith(("LICENSE.txt", "LICENSE.html")) for f in e.files), e.id
+        evidence = e.record.get("licence_evidence", "")
+        assert any(f.path.endswith(("LICENSE.txt", "LICENSE.html")) for f in e.files) or (
+            evidence.startswith("PluginFurnitureCatalog.properties: ") and "CC0" in evidence.upper()), e.id
         bounds = lib.load_mesh(e.id).bounds.astype(np.float64)
         np.testing.assert_allclose(bounds[1] - bounds[0], e.size_m, atol=1e-5, err_msg=e.id)
         np.testing.assert_allclose(bounds[0, :2], -bounds[1, :2], atol=1e-5, err_msg=e.id)
         assert abs(bounds[0, 2]) < 1e-6, e.id
+
+
+# -- the npm HDRIs and the licence evidence rule ---------------------------------------------------------
+@pytest.mark.timeout(10)
+def test_npm_modules_decode_to_the_bytes_they_carry() -> None:
+    exr = _exr("dwab", 3)
+    assert npm_hdris.decode_module(_js(exr, "application/exr").decode(), "x.js") == ("application/exr", exr)
+    assert npm_hdris.decode_module(_js(b"abc", "image/jpeg", "// c\n").decode(), "y.js") == ("image/jpeg", b"abc")
+    assert [npm_hdris.sniff_format(d) for d in (exr, b"#?RADIANCE\n", b"\xff\xd8\xff\xe0", b"GIF89a")] == [
+        "exr", "hdr", "jpg", None]
+    with pytest.raises(IntegrityError, match="x.js: not an `export default"):
+        npm_hdris.decode_module("module.exports = 'data:application/exr;base64,AAAA'", "x.js")
+    with pytest.raises(IntegrityError, match="z.js: bad base64"):
+        npm_hdris.decode_module("export default 'data:application/exr;base64,AAA'", "z.js")
+
+
+@pytest.mark.timeout(30)
+def test_npm_hdris_are_ledgered_with_source_format_and_sha256(library, fake) -> None:
+    ledger = json.loads((library / "ledger.json").read_text())
+    assert ledger["sources"]["pmndrs-assets"] == {
+        "package": "@pmndrs/assets", "version": "1.7.0", "integrity": fake["integrity"], "licence": "CC0-1.0",
+        "tarball": "pmndrs-assets-1.7.0.tgz", "hdris": 2}
+    by_id = {a["id"]: a for a in ledger["assets"]}
+    city, sky = by_id["hdri_pmndrs_city"], by_id["hdri_pmndrs_sky"]
+    assert (city["licence"], city["source"], city["format"], city["compression"], city["resolution"]) == (
+        "CC0-1.0", "npm:@pmndrs/assets@1.7.0/hdri/city.exr.js", "exr", "dwab", [32, 16])
+    assert (city["original"], city["upstream"]) == ("https://polyhaven.com/a/potsdamer_platz", "potsdamer_platz")
+    assert (sky["compression"], sky["original"], sky["creator"]) == ("zip", None, "Poly Haven")
+    assert [f["path"] for f in city["files"]] == ["hdri/pmndrs_LICENSE.txt", "hdri/pmndrs_city.exr"]
+    decoded = base64.b64decode(NPM_MEMBERS["hdri/city.exr.js"].decode().split(",", 1)[1].rstrip("'\n"))
+    assert (library / "hdri/pmndrs_city.exr").read_bytes() == decoded
+    assert read_exr(library / "hdri/pmndrs_city.exr")["R"].shape == (16, 32)
+    assert (library / "hdri/pmndrs_LICENSE.txt").read_bytes() == NPM_MEMBERS["LICENSE"]
+    assert "hdri_pmndrs_glow" not in by_id  # a Radiance .hdr module: only EXR enters the library
+    assert AssetLibrary.open(library).hdri_path("hdri_pmndrs_sky") == library / "hdri/pmndrs_sky.exr"
+
+
+@pytest.mark.timeout(30)
+def test_a_model_without_licence_file_enters_only_with_a_cc0_statement_of_its_own(library) -> None:
+    ledger = json.loads((library / "ledger.json").read_text())
+    by_id = {a["id"]: a for a in ledger["assets"]}
+    ev = by_id["evidenced"]
+    assert ev["licence_evidence"] == "PluginFurnitureCatalog.properties: license#5=CC0 (Creative Commons Zero)"
+    assert (ev["licence"], ev["creator"], ev["source"]) == ("CC0-1.0", "Somebody",
+                                                             "PluginFurnitureCatalog.properties: Blend Swap CC-0#evidenced")
+    assert [f["path"] for f in ev["files"]] == ["furniture/evidenced/mesh.npz"]  # no licence file to copy
+    assert "licence_evidence" not in by_id["prism"]
+    assert "unlicensed" in {e["id"] for e in ledger["excluded"]}  # its entry states no licence: still out
+
+
+@pytest.mark.timeout(10)
+def test_licence_evidence_reads_only_the_models_own_licence_fields() -> None:
+    from lenscope.generator.assets.catalog import catalog_models, licence_evidence
+
+    base = "id#1=C#a\nmodel#1=/a/a.obj\nwidth#1=1\ndepth#1=1\nheight#1=1\ncreator#1=CC0 fan\n"
+    def evidence(extra: str) -> str | None:
+        (m,) = catalog_models(parse_properties("license=CC0\n" + base + extra))
+        return licence_evidence(m)
+    assert evidence("") is None  # the catalog-wide license and the creator are not the model's licence
+    assert evidence("license#1=Public domain\n") is None
+    assert evidence("information#1=Released under Creative Commons Zero\n") == (
+        "PluginFurnitureCatalog.properties: information#1=Released under Creative Commons Zero")
+    assert evidence("license#1=CC-BY 3.0\n") is None
+
+
+@pytest.mark.timeout(30)
+def test_a_wrong_npm_integrity_is_an_error_naming_the_tarball(tmp_path, fake, capsys) -> None:
+    with pytest.raises(IntegrityError, match=f"{fake['tgz']}: integrity sha512-"):
+        fetch(tmp_path / "a", deb=fake["deb"], deb_sha256=fake["sha256"], hdri_dir=fake["world"],
+              npm_tgz=fake["tgz"], npm_integrity="sha512-AAAA", show=False, log=lambda m: None)
+
+
+@pytest.mark.timeout(60)
+def test_without_npm_the_library_is_built_without_its_hdris(tmp_path, fake, monkeypatch, capsys) -> None:
+    monkeypatch.setattr(npm_hdris.shutil, "which", lambda name: None)
+    root = tmp_path / "lib"
+    log: list[str] = []
+    common = {"deb": fake["deb"], "deb_sha256": fake["sha256"], "hdri_dir": fake["world"], "show": False}
+    report = fetch(root, log=log.append, **common)
+    assert (report.furniture, report.hdris, report.npm_hdris) == (3, 2, 0)
+    assert any(m.startswith("npm is not available") and npm_hdris.NPM_TARBALL in m for m in log)
+    log.clear()
+    again = fetch(root, log=log.append, **common)
+    assert again.up_to_date and log == ["npm is not available: the HDRIs of @pmndrs/assets@1.7.0 are left out "
+                                        "(install npm and rerun)"]
+    with pytest.raises(UserError, match="npm is not available"):
+        fetch(root, strict=True, log=lambda m: None, **common)
+    args = ["assets", "fetch", "--dir", str(root), "--deb", str(fake["deb"]), "--deb-sha256", fake["sha256"], "--quiet"]
+    monkeypatch.setattr(sources, "bpy_world_dir", lambda: fake["world"])
+    assert main(args) == 0 and "up to date" in capsys.readouterr().out
+    assert main(args + ["--strict"]) == 2 and capsys.readouterr().err.count("\n") == 1
+
+
+@pytest.mark.timeout(60)
+def test_an_older_ledger_is_brought_up_to_date_without_reconverting(tmp_path, fake, library) -> None:
+    root = tmp_path / "lib"
+    _fetch(root, fake, npm=False)
+    ledger = json.loads((root / "ledger.json").read_text())
+    assert "pmndrs-assets" not in ledger["sources"]
+    ledger["selection"] = 1
+    (root / "ledger.json").write_text(json.dumps(ledger))
+    log: list[str] = []
+    report = _fetch(root, fake, log)
+    assert not report.up_to_date and report.npm_hdris == 2
+    assert any("selection rule 1" in m for m in log) and any("no HDRIs of @pmndrs/assets" in m for m in log)
+    assert not any(r.startswith("furniture/") for r in report.rebuilt)  # furniture kept as it was
+    assert _snapshot(root) == _snapshot(library)
+
+
+@pytest.mark.timeout(30)
+def test_cli_ls_excluded_lists_the_reasons(library, capsys) -> None:
+    assert main(["assets", "ls", "--excluded", "--dir", str(library)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1] == "2 catalog models excluded"
+    assert any(ln.startswith("unlicensed") and "no licence file" in ln for ln in lines)
