@@ -6,6 +6,7 @@ hermetic; the checks against the real library need it installed (`make assets`, 
 
 from __future__ import annotations
 
+import base64
 import io
 import json
 import math
@@ -22,11 +23,12 @@ from lenscope.errors import IntegrityError
 from lenscope.generator.assets import AssetLibrary, default_library
 from lenscope.generator.assets.convert import npz_bytes
 from lenscope.generator.assets.ledger import write_ledger
+from lenscope.generator.assets.npm_hdris import decode_module
 from lenscope.generator.config import SceneConfig
-from lenscope.generator.lights_spec import environment, hdri_stats, pick_hdri
+from lenscope.generator.lights_spec import HDRI_MOODS, LOW_SUN_DEG, environment, hdri_stats, pick_hdri
 from lenscope.generator.pipeline import run_worker
 from lenscope.generator.seeding import stage_rng
-from lenscope.shards.exr import write_exr
+from lenscope.shards.exr import encode_exr, read_exr, write_exr
 
 from boxroom import box_room, save_inputs
 
@@ -131,17 +133,58 @@ def test_real_hdris_match_the_sun_height():
     assert lib is not None, "no CC0 asset library installed: make assets (part of make setup)"
     seen: dict[str, set] = {"day": set(), "low": set(), "night": set()}
     for mood, els in (("day", (30.0, 65.0)), ("low", (2.0, 15.0)), ("night", (-8.0, -1.0))):
-        for seed in range(12):
+        for seed in range(24):
             env = environment(stage_rng(seed, "environment"), SceneConfig().replace(sun_elevation_deg=els), lib)
             seen[mood].add(env["hdri"]["asset"])
             diff = (env["hdri"]["peak_azimuth_deg"] + env["hdri"]["rotation_deg"] - env["sun_azimuth_deg"]) % 360.0
             assert min(diff, 360.0 - diff) < 1e-4
-    assert seen["day"] <= {"hdri_city", "hdri_courtyard", "hdri_forest"} and len(seen["day"]) >= 2
-    assert seen["low"] == {"hdri_sunrise", "hdri_sunset"}
-    assert seen["night"] == {"hdri_night"}
-    for name, (lo, hi) in (("hdri_sunrise", (0.0, 15.0)), ("hdri_sunset", (0.0, 15.0)), ("hdri_city", (30.0, 70.0))):
+    present = {e.id for e in lib.hdris()}
+    for mood in seen:
+        assert seen[mood] == {k for k, v in HDRI_MOODS.items() if v == mood} & present, mood
+    assert {"hdri_sunrise", "hdri_sunset", "hdri_night"} <= present
+    # the mood of every outdoor HDRI of @pmndrs/assets agrees with the height of its brightest region
+    # (the sun; Blender's overcast courtyard, a day one, has its brightest clouds low)
+    for name in sorted(k for k in present & set(HDRI_MOODS) if k.startswith("hdri_pmndrs_")):
         exr = next(f for f in lib.entry(name).files if f.path.endswith(".exr"))
-        assert lo < hdri_stats(lib.path(exr), exr.sha256).peak_elevation_deg < hi, name
+        peak = hdri_stats(lib.path(exr), exr.sha256).peak_elevation_deg
+        if HDRI_MOODS[name] == "low":
+            assert 0.0 < peak < LOW_SUN_DEG, (name, peak)
+        elif HDRI_MOODS[name] == "day":
+            assert LOW_SUN_DEG < peak < 70.0, (name, peak)
+
+
+def _moods_library(root: Path) -> AssetLibrary:
+    """HDRIs under the ids of both sets, Blender's and @pmndrs/assets' (the synthetic image each),
+    and one of a room (``hdri_pmndrs_lobby``), listed in a shuffled order."""
+    exr = encode_exr(_hdri_exr(), "zip")
+    ids = ["hdri_pmndrs_sky", "hdri_city", "hdri_pmndrs_lobby", "hdri_pmndrs_dawn", "hdri_sunset", "hdri_pmndrs_city",
+           "hdri_pmndrs_night", "hdri_courtyard"]
+    entries = []
+    for asset_id in ids:
+        rel = f"hdri/{asset_id.removeprefix('hdri_')}.exr"
+        write_bytes(root / rel, exr)
+        entries.append(_entry(asset_id, "hdri", asset_id.removeprefix("hdri_"), {rel: exr}))
+    write_ledger(root, {"converter": 1, "sources": {}, "excluded": [], "failed": [], "assets": entries})
+    return AssetLibrary.open(root)
+
+
+@pytest.mark.timeout(60)
+def test_environment_picks_among_all_outdoor_hdris_deterministically(tmp_path):
+    lib = _moods_library(tmp_path / "lib")
+    picks: dict[str, list] = {}
+    for mood, els in (("day", (30.0, 65.0)), ("low", (2.0, 15.0)), ("night", (-8.0, -1.0))):
+        cfg = SceneConfig().replace(sun_elevation_deg=els)
+        picks[mood] = [environment(stage_rng(seed, "environment"), cfg, lib)["hdri"]["asset"] for seed in range(24)]
+        again = [environment(stage_rng(seed, "environment"), cfg, lib)["hdri"]["asset"] for seed in range(24)]
+        assert again == picks[mood]
+    assert set(picks["day"]) == {"hdri_city", "hdri_courtyard", "hdri_pmndrs_city", "hdri_pmndrs_sky"}
+    assert set(picks["low"]) == {"hdri_sunset", "hdri_pmndrs_dawn"}
+    assert set(picks["night"]) == {"hdri_pmndrs_night"}
+    assert "hdri_pmndrs_lobby" not in HDRI_MOODS  # a room is never the view out of a window
+    # the same picks from a fresh library object (entry order comes from the ledger, sorted by id)
+    lib2 = AssetLibrary.open(tmp_path / "lib")
+    cfg = SceneConfig().replace(sun_elevation_deg=(30.0, 65.0))
+    assert [environment(stage_rng(s, "environment"), cfg, lib2)["hdri"]["asset"] for s in range(24)] == picks["day"]
 
 
 @pytest.mark.timeout(60)
@@ -340,3 +383,46 @@ def test_windows_show_the_hdri_and_it_turns_with_the_sun(tmp_path, assets):
         assert _angle(_azimuth_of_brightest(hdri_world), az) < 4.0, az
         assert _angle(_azimuth_of_brightest(np.asarray(out["world"][f"sky{az:.0f}"])), az) < 9.0, az
         assert hdri_world.max() <= worlds[f"hdri{az:.0f}"]["hdri"]["clamp"] * worlds[f"hdri{az:.0f}"]["hdri"]["strength"] * 1.01
+
+
+LOAD = r"""
+import json, sys
+import bpy
+img = bpy.data.images.load(sys.argv[1])
+print("RESULT " + json.dumps({"size": list(img.size), "float": img.is_float, "format": img.file_format,
+                              "colorspace": img.colorspace_settings.name, "pixels": list(img.pixels[:])}))
+"""
+
+
+@pytest.mark.blender
+@pytest.mark.timeout(300)
+def test_blender_reads_and_renders_a_dwab_hdri_decoded_from_an_npm_module(tmp_path):
+    """The @pmndrs/assets HDRIs are DWAB-compressed half-float EXRs inside base64 .js modules: Blender
+    loads the decoded bytes with the pixels OpenEXR reads, and a world made of one turns with the sun."""
+    module = "export default 'data:application/exr;base64," + base64.b64encode(encode_exr(_hdri_exr(), "dwab")).decode() + "'"
+    media, data = decode_module(module, "city.exr.js")
+    root = tmp_path / "lib"
+    write_bytes(root / "hdri/pmndrs_city.exr", data)
+    write_ledger(root, {"converter": 1, "sources": {}, "excluded": [], "failed": [], "assets": [
+        _entry("hdri_pmndrs_city", "hdri", "pmndrs_city", {"hdri/pmndrs_city.exr": data})]})
+    lib = AssetLibrary.open(root)
+    p = subprocess.run([sys.executable, "-c", LOAD, str(root / "hdri/pmndrs_city.exr")], capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    info = json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")][-1][7:])
+    assert (media, info["size"], info["float"], info["format"]) == ("application/exr", [HDRI_W, HDRI_H], True, "OPEN_EXR")
+    assert info["colorspace"] != "sRGB"
+    px = np.asarray(info["pixels"], np.float32).reshape(HDRI_H, HDRI_W, 4)[::-1, :, :3]  # Blender: bottom row first
+    ch = read_exr(root / "hdri/pmndrs_city.exr")
+    np.testing.assert_allclose(px, np.stack([ch[c] for c in "RGB"], -1).astype(np.float32), rtol=1e-6, atol=1e-6)
+
+    env = {"kind": "sky", "sun_elevation_deg": 35.0, "sun_azimuth_deg": 120.0, "sun_strength": 0.0,
+           "sky_strength": 0.3, "air": 1.0, "dust": 1.0}
+    env["hdri"] = pick_hdri(np.random.default_rng(0), lib, env)
+    job = {"rooms": {}, "mesh": None, "dir": str(tmp_path), "assets": str(root), "camera": [0.0, 0.0, 0.0],
+           "worlds": {"dwab": env}}
+    p = subprocess.run([sys.executable, "-c", RENDER, json.dumps(job)], capture_output=True, text=True, timeout=240)
+    assert p.returncode == 0, p.stderr[-3000:]
+    world = np.asarray(json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")][-1][7:])["world"]["dwab"])
+    assert np.isfinite(world).all() and world.mean() > 0.0
+    assert _angle(_azimuth_of_brightest(world), 120.0) < 4.0
