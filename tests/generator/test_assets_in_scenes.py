@@ -137,6 +137,19 @@ def test_exterior_models_and_doors_are_never_mapped(small) -> None:
     assert cat.by_category["prop"]["cupcake"].rooms == ("kitchen",)
 
 
+@pytest.mark.timeout(60)
+def test_miscellaneous_props_get_rooms_of_their_own(small) -> None:
+    """A prop of a catalog category with no rooms (``Miscellaneous``) is placed in MODEL_ROOMS's rooms;
+    one without an entry there is not placed at all."""
+    from lenscope.generator.assets import AssetEntry, AssetLibrary
+
+    base = small.entry("cupcake").record
+    entries = [AssetEntry.from_dict(dict(base, id=i, name=i, category="Miscellaneous")) for i in ("headphones", "kalender")]
+    cat = Catalog(AssetLibrary(small.root, entries), REGISTRY, 0.8)
+    assert cat.by_category["prop"]["headphones"].rooms == ("living_room", "bedroom", "office")
+    assert "kalender" not in cat.by_category["prop"]  # a prop, but Miscellaneous says no room
+
+
 # -- share ----------------------------------------------------------------------------------------------
 def _covered_share(spec, catalog: Catalog) -> tuple[int, int]:
     """(catalog pieces, pieces) among the pieces of categories with catalog models for their room
