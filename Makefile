@@ -15,7 +15,7 @@ CONFIG ?=
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
-	@echo "make assets                fetch the CC0 asset library (part of setup)"
+	@echo "make assets [ASSETS_STRICT=1]  fetch the CC0 asset library (part of setup)"
 	@echo "make test                  the linter (ruff) and the whole test suite"
 	@echo "make scene SEED=n [PRESET=test|preview|final|gen1] [DENSITY=sparse|dense] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml] [GENERATION=1|2]"
@@ -34,9 +34,11 @@ setup: $(PY)
 	$(PY) -m lenscope.train.engine.warmup
 	$(PY) -c "import bpy, torch, OpenEXR, trimesh, embreex, lenscope; print('lenscope setup ok: bpy', bpy.app.version_string, 'torch', torch.__version__)"
 
-# the CC0 asset library (docs/assets.md); without it scenes use procedural furniture only
+# the CC0 asset library (docs/assets.md); without it scenes use procedural furniture only. Without
+# npm the @pmndrs/assets HDRIs are left out with a message; ASSETS_STRICT=1 makes any missing source
+# (apt-get, npm, network) fail this target instead.
 assets:
-	$(BIN)/lenscope assets fetch || echo "lenscope setup: no CC0 asset library (docs/assets.md): procedural furniture only"
+	$(BIN)/lenscope assets fetch$(if $(ASSETS_STRICT), --strict, || echo "lenscope setup: no CC0 asset library (docs/assets.md): procedural furniture only")
 
 test:
 	$(BIN)/ruff check .
