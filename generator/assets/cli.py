@@ -1,6 +1,6 @@
 """`lenscope assets`: fetch, list and draw the CC0 asset library (see docs/assets.md).
 
-``lenscope assets fetch [--dir DIR]`` builds or repairs the library, ``lenscope assets ls [--json]``
+``lenscope assets fetch [--dir DIR] [--strict]`` builds or repairs the library, ``lenscope assets ls [--json] [--excluded]``
 lists it, ``lenscope assets gallery --png OUT`` draws its furniture. ``DIR`` defaults to
 ``$LENSCOPE_ASSETS``, else ``${XDG_CACHE_HOME:-~/.cache}/lenscope/assets``.
 """
