@@ -42,9 +42,13 @@ def test_direct_tuples_serve_the_renders_unresampled(reader):
             cam = camera_from_dict(meta[j]["camera"])
             scale = min(1.0, LONG / max(cam.width, cam.height))
             assert v["depth"].shape == (round(cam.height * scale), round(cam.width * scale))
-            # no resampling: at native size the depth is the render's, pixel for pixel
+            # no resampling: at native size the depth is the render's, pixel for pixel, less the
+            # pixels at silhouettes (the mixed-depth mask)
             if scale == 1.0:
-                np.testing.assert_array_equal(v["depth"], reader.read_views(scene, [j], ("depth",))["depth"][0])
+                raw = reader.read_views(scene, [j], ("depth", "mask"))
+                keep = raw["mask"][0] & ~tp.mixed_depth(raw["depth"][0], raw["mask"][0], *cfg.mixed_depth)
+                np.testing.assert_array_equal(v["mask"], keep)
+                np.testing.assert_array_equal(v["depth"], np.where(keep, raw["depth"][0], 0.0))
         # the walk is connected on the views' offline covisibility
         assert min(rec["covisibility"][0][1], rec["covisibility"][1][0]) >= cfg.fallback_tau
 

@@ -184,3 +184,36 @@ def test_views_are_never_finer_than_their_source(reader):
     off = tp.TupleConfig(**{**CFG.__dict__, "resolution_floor": False})
     _, rec = tp.make_tuple(reader, scene, np.random.default_rng(200), off, K=2, bucket=(56, 56))
     assert all(v["resolution_floor"] is None for v in rec["views"])
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_mixed_depth_marks_both_sides_of_a_silhouette_only(dtype):
+    h, w = 12, 16
+    yy, xx = np.mgrid[0:h, 0:w]
+    depth = (2.0 + 0.01 * xx + 0.005 * yy).astype(dtype)  # a gently slanted wall: never mixed
+    depth[:, 9:] = 5.0  # a silhouette between columns 8 and 9
+    mask = np.ones((h, w), bool)
+    mask[0, 0] = False  # an invalid neighbour (glass) is left out of the comparison
+    depth[0, 0] = 0.0
+    mixed = tp.mixed_depth(depth, mask, 0.02, 0.02)
+    assert mixed[:, 8].all() and mixed[:, 9].all()
+    assert not mixed[:, :8].any() and not mixed[:, 10:].any()
+    assert not tp.mixed_depth(depth, mask, 10.0, 0.0).any()
+    with pytest.raises(ValueError, match="depth and mask"):
+        tp.mixed_depth(depth, mask[:, :3], 0.02, 0.02)
+
+
+def test_the_mixed_depth_mask_leaves_the_draws_alone(reader):
+    from dataclasses import replace
+
+    scene = reader.scenes()[0]
+    on = tp.make_tuple(reader, scene, np.random.default_rng(7), CFG, K=3, bucket=(84, 112))
+    off = tp.make_tuple(reader, scene, np.random.default_rng(7), replace(CFG, mixed_depth=None), K=3, bucket=(84, 112))
+    assert on[1]["poses"] == off[1]["poses"]
+    masked = 0
+    for a, b in zip(on[0], off[0]):
+        np.testing.assert_array_equal(a["img"], b["img"])  # the optics see the same mask
+        assert not (a["mask"] & ~b["mask"]).any()  # the mask only removes pixels
+        np.testing.assert_array_equal(a["depth"][a["mask"]], b["depth"][a["mask"]])
+        masked += int(b["mask"].sum() - a["mask"].sum())
+    assert masked > 0  # the furnished room has silhouettes

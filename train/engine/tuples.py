@@ -80,6 +80,9 @@ class TupleConfig:
     manifold: ManifoldConfig = field(default_factory=ManifoldConfig)  #: the camera manifold
     optics: OpticsConfig = field(default_factory=OpticsConfig)  #: the optics layer
     weight_clip: tuple[float, float] = (0.05, 20.0)  #: clip of the solid-angle weights
+    #: (metres, fraction): a native view's pixel whose depth's second difference across it exceeds
+    #: a + b * its depth is mixed (a silhouette, :func:`mixed_depth`) and leaves the mask; None keeps all
+    mixed_depth: tuple[float, float] | None = (0.02, 0.02)
 
     def __post_init__(self) -> None:
         mix = self.direct_mix
@@ -391,6 +394,38 @@ def _fallback(reader, scene, rng, config, K, poses, cov, cache) -> dict:
     return {"plan": plan, "draws": draws, "rots": rots, "cov": c, "repair": [0] * K}
 
 
+def mixed_depth(depth: np.ndarray, mask: np.ndarray, tol_m: float, tol_rel: float) -> np.ndarray:
+    """(h, w) bool: valid pixels at a depth discontinuity (``depth`` (h, w) radial metres, ``mask``
+    (h, w)): where the second difference of depth across the pixel, along x or along y over three
+    valid pixels, exceeds ``tol_m + tol_rel * depth``. A step between two pixels marks both; a
+    smooth surface (a plane seen at any angle short of grazing) marks none.
+
+    Depth is looked up at the nearest source pixel and resized by the nearest pixel, so a pixel next
+    to a silhouette may carry the other surface's depth: these are the pixels that could."""
+    if depth.shape != mask.shape or depth.ndim != 2:
+        raise ValueError(f"depth and mask: expected matching (h, w), got {depth.shape} and {mask.shape}")
+    d = np.asarray(depth, dtype=np.float32)
+    m = np.asarray(mask, dtype=bool)
+    tol = np.float32(tol_m) + np.float32(tol_rel) * d
+    out = np.zeros(d.shape, dtype=bool)
+    # along x: pixels 1..w-2 with both neighbours valid
+    ok = m[:, :-2] & m[:, 1:-1] & m[:, 2:]
+    out[:, 1:-1] |= ok & (np.abs(d[:, :-2] - 2 * d[:, 1:-1] + d[:, 2:]) > tol[:, 1:-1])
+    ok = m[:-2] & m[1:-1] & m[2:]
+    out[1:-1] |= ok & (np.abs(d[:-2] - 2 * d[1:-1] + d[2:]) > tol[1:-1])
+    # a step between a pixel and the border (or an invalid neighbour) marks the inner pixel only:
+    # mark its neighbour across the step too
+    step_x = out[:, 1:-1] & m[:, 2:] & (np.abs(d[:, 2:] - d[:, 1:-1]) > tol[:, 1:-1])
+    out[:, 2:] |= step_x
+    step_x = out[:, 1:-1] & m[:, :-2] & (np.abs(d[:, :-2] - d[:, 1:-1]) > tol[:, 1:-1])
+    out[:, :-2] |= step_x
+    step_y = out[1:-1] & m[2:] & (np.abs(d[2:] - d[1:-1]) > tol[1:-1])
+    out[2:] |= step_y
+    step_y = out[1:-1] & m[:-2] & (np.abs(d[:-2] - d[1:-1]) > tol[1:-1])
+    out[:-2] |= step_y
+    return out & m
+
+
 def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.Generator,
                   config: TupleConfig) -> dict:
     """Optics on the native view, then the bucket resize and the per-view contract arrays."""
@@ -399,8 +434,13 @@ def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.G
     span = azimuth_span_deg(native["rays"], native["valid"])
     is_pano = span > 350.0
     srgb, optics_rec = apply_optics(native["rgb"], native["rays"], native["mask"], rng, config.optics, is_pano=is_pano)
-    view = {"rgb": srgb, "rays": native["rays"], "depth": native["depth"], "mask": native["mask"],
-            "valid": native["valid"]}
+    depth, mask = native["depth"], native["mask"]
+    if config.mixed_depth is not None:
+        mixed = mixed_depth(depth, mask, *config.mixed_depth)
+        if mixed.any():
+            mask = mask & ~mixed
+            depth = np.where(mask, depth, np.float32(0.0))
+    view = {"rgb": srgb, "rays": native["rays"], "depth": depth, "mask": mask, "valid": native["valid"]}
     h, w = bucket if bucket is not None else (H, W)
     view = bk.resize_view(view, h, w)
     if _kernels.AVAILABLE:
