@@ -20,6 +20,7 @@ the model cover the manifold's fisheyes up to 210 deg and beyond.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -28,6 +29,10 @@ from .base import FisheyeModel, needs_grad, newton2d, newton_tolerance, safe_sqr
 NEWTON_ITERS = 20
 #: intervals of the th_r table that seeds the numpy theta solve (and the size above which it is used)
 THETA_TABLE = 4096
+#: Fisheye624's radial coefficients k0..k5 of the equisolid projection ``2 sin(theta / 2) = theta (1 +
+#: k0 theta^2 + ... + k5 theta^12 + ...)``: its Taylor series, ``(-1)^n / (4^n (2n + 1)!)``; the first
+#: term left out is below 1e-12 of the radius up to theta = 110 degrees.
+EQUISOLID_K: tuple[float, ...] = tuple((-1.0) ** n / (4.0 ** n * math.factorial(2 * n + 1)) for n in range(1, 7))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,6 +161,15 @@ class Fisheye624(FisheyeModel):
             if act.size == 0:
                 break
         return th.reshape(rd.shape), res.reshape(rd.shape)
+
+    @classmethod
+    def equisolid(cls, fov_deg: float, width: int, height: int) -> "Fisheye624":
+        """The equisolid (equal-area) fisheye ``r = 2 f sin(theta / 2)`` (Cycles' ``FISHEYE_EQUISOLID``)
+        whose image circle, inscribed in the short side, spans ``fov_deg``: ``f = (min(W, H) / 2) /
+        (2 sin(fov / 4))``, centred, the radial coefficients :data:`EQUISOLID_K`; ``max_fov_deg = fov``."""
+        quarter = math.radians(fov_deg) / 4.0
+        return cls._from_equidistant_fov(fov_deg, width, height, focal_scale=quarter / math.sin(quarter),
+                                         **dict(zip(("k0", "k1", "k2", "k3", "k4", "k5"), EQUISOLID_K)))
 
     @classmethod
     def from_fov(cls, fov_deg: float, width: int, height: int, **params) -> "Fisheye624":

@@ -11,9 +11,11 @@ intrinsics are drawn here from a generator seeded by the scene seed, and recorde
   aspect from ``aspects``; the size follows from FoV and resolution, and a view whose long side would
   exceed ``max_long_side`` keeps its FoV at the resolution that fits (recorded). The principal point
   is offset by a Gaussian of ``pp_sd`` of the image size, clipped at ``pp_clip``.
-- **fisheye** (``Fisheye624`` without distortion: the equidistant fisheye, which Cycles renders
-  exactly as ``FISHEYE_EQUIDISTANT``): a square ``fisheye_size`` image whose inscribed image circle
-  spans a FoV log-uniform in ``fisheye_fov_deg`` (the manifold's Fisheye624 range).
+- **fisheye** (``Fisheye624``: without distortion the equidistant fisheye, which Cycles renders
+  exactly as ``FISHEYE_EQUIDISTANT``; with ``Fisheye624.equisolid``'s radial terms the equisolid one,
+  Cycles' ``FISHEYE_EQUISOLID``, a share ``fisheye_equisolid`` of the views): a square
+  ``fisheye_size`` image whose inscribed image circle spans a FoV log-uniform in ``fisheye_fov_deg``
+  (the manifold's Fisheye624 range).
 - orientation: the pose's gravity-aligned rotation turned by a uniform yaw about world +Z, then a
   pitch (Gaussian, ``pitch_sd_deg``, clipped) about the camera's x axis and a roll (Gaussian,
   ``roll_sd_deg``, clipped) about its optical axis.
@@ -58,6 +60,7 @@ class ViewConfig:
     pp_clip: float = 0.05  #: clip of the principal-point offset, fraction of the image size
     fisheye_fov_deg: tuple[float, float] = (120.0, 210.0)  #: fisheye image-circle FoV range (log-uniform), degrees
     fisheye_size: int = 1024  #: fisheye image side, px (square, image circle inscribed)
+    fisheye_equisolid: float = 0.5  #: share of fisheye views drawn equisolid (the others equidistant)
     pitch_sd_deg: float = 15.0  #: sd of the pitch, degrees
     pitch_clip_deg: float = 45.0  #: clip of the pitch, degrees
     roll_sd_deg: float = 3.0  #: sd of the roll, degrees
@@ -76,6 +79,8 @@ class ViewConfig:
         flo, fhi = self.fisheye_fov_deg
         if not 0 < flo <= fhi <= 360:
             raise UserError(f"views.fisheye_fov_deg: need 0 < lo <= hi <= 360, got {self.fisheye_fov_deg}")
+        if isinstance(self.fisheye_equisolid, bool) or not 0.0 <= self.fisheye_equisolid <= 1.0:
+            raise UserError(f"views.fisheye_equisolid: expected a share in [0, 1], got {self.fisheye_equisolid!r}")
         if self.max_long_side < 8 or self.fisheye_size < 8:
             raise UserError("views.max_long_side and views.fisheye_size: must be at least 8 px")
         if not self.aspects or any(a <= 0 for a in self.aspects):
@@ -145,10 +150,13 @@ def draw_pinhole(rng: np.random.Generator, config: ViewConfig) -> tuple[Pinhole,
 
 
 def draw_fisheye(rng: np.random.Generator, config: ViewConfig) -> tuple[Fisheye624, float]:
-    """An equidistant fisheye camera and its angular resolution at the principal point (px/deg)."""
+    """A fisheye camera, equisolid with probability ``config.fisheye_equisolid`` and equidistant
+    otherwise, and its angular resolution at the principal point (px/deg)."""
     lo, hi = config.fisheye_fov_deg
     fov = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
-    cam = Fisheye624.from_fov(fov, config.fisheye_size, config.fisheye_size)
+    size = config.fisheye_size
+    equisolid = rng.uniform() < config.fisheye_equisolid
+    cam = Fisheye624.equisolid(fov, size, size) if equisolid else Fisheye624.from_fov(fov, size, size)
     return cam, cam.fx * math.pi / 180.0
 
 

@@ -158,9 +158,10 @@ def configure_view_camera(scene: bpy.types.Scene, camera: dict) -> bpy.types.Obj
 
     ``camera`` is a ``lenscope.camera_models`` record: ``pinhole`` (square pixels, any principal point:
     a Cycles perspective camera whose horizontal sensor fit gives ``fx``, its shift ``cx``/``cy``) or
-    ``fisheye624`` with every distortion coefficient zero on a square image, centred, whose image
-    circle of ``max_fov_deg`` touches the image sides (Cycles' equidistant fisheye). Any other record
-    is a ValueError: Cycles renders these two projections exactly (tests/generator/test_direct_views.py).
+    ``fisheye624`` on a square image, centred, whose image circle of ``max_fov_deg`` touches the image
+    sides, with every distortion coefficient zero (Cycles' equidistant fisheye) or the equisolid ones
+    (``Fisheye624.equisolid``: Cycles' equisolid fisheye). Any other record is a ValueError: Cycles
+    renders these three projections exactly (tests/generator/test_direct_views.py).
     """
     cam = ensure_camera(scene)
     d = cam.data
@@ -183,6 +184,15 @@ def configure_view_camera(scene: bpy.types.Scene, camera: dict) -> bpy.types.Obj
         d.panorama_type = "FISHEYE_EQUIDISTANT"
         d.fisheye_fov = float(np.radians(camera["max_fov_deg"]))
         d.shift_x = d.shift_y = 0.0
+    elif model == "fisheye624" and is_cycles_equisolid(camera):
+        # Cycles: r_mm = 2 lens sin(theta / 2) on a sensor of sensor_width mm across the image width
+        d.type = "PANO"
+        d.panorama_type = "FISHEYE_EQUISOLID"
+        d.sensor_fit = "HORIZONTAL"
+        d.sensor_width = 36.0
+        d.fisheye_lens = float(camera["fx"]) * d.sensor_width / w
+        d.fisheye_fov = float(np.radians(camera["max_fov_deg"]))
+        d.shift_x = d.shift_y = 0.0
     else:
         raise ValueError(f"camera: Cycles has no exact projection for this record ({model})")
     d.clip_start, d.clip_end = 1e-3, 1e4
@@ -199,6 +209,23 @@ def is_cycles_equidistant(camera: dict, tol: float = 1e-9) -> bool:
     if w != h or any(abs(float(camera.get(k, 0.0))) > 0 for k in coeffs):
         return False
     f = w / np.radians(float(camera["max_fov_deg"]))
+    return (abs(float(camera["fx"]) - f) <= tol * f and abs(float(camera["fy"]) - f) <= tol * f
+            and abs(float(camera["cx"]) - (w - 1) / 2.0) <= 1e-6 and abs(float(camera["cy"]) - (h - 1) / 2.0) <= 1e-6)
+
+
+def is_cycles_equisolid(camera: dict, tol: float = 1e-9) -> bool:
+    """Whether a ``fisheye624`` record is Cycles' equisolid fisheye: the equisolid radial coefficients
+    (``Fisheye624.equisolid``), no tangential or prism terms, a square image, a centred principal point
+    and ``fx = fy = (W / 2) / (2 sin(max_fov / 4))`` (the image circle touches the sides)."""
+    from lenscope.camera_models.fisheye624 import EQUISOLID_K
+
+    w, h = int(camera["width"]), int(camera["height"])
+    ks = [float(camera.get(f"k{i}", 0.0)) for i in range(6)]
+    if w != h or any(abs(float(camera.get(k, 0.0))) > 0 for k in ("p0", "p1", "s0", "s1", "s2", "s3")):
+        return False
+    if any(abs(k - e) > tol * abs(e) for k, e in zip(ks, EQUISOLID_K)):
+        return False
+    f = (w / 2.0) / (2.0 * np.sin(np.radians(float(camera["max_fov_deg"])) / 4.0))
     return (abs(float(camera["fx"]) - f) <= tol * f and abs(float(camera["fy"]) - f) <= tol * f
             and abs(float(camera["cx"]) - (w - 1) / 2.0) <= 1e-6 and abs(float(camera["cy"]) - (h - 1) / 2.0) <= 1e-6)
 

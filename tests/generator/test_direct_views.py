@@ -59,6 +59,23 @@ def test_plan_is_seeded_and_records_every_view():
             assert 120.0 - 1e-6 <= v["fov_deg"] <= 210.0 + 1e-6
 
 
+def test_fisheyes_are_equidistant_or_equisolid_at_the_configured_share():
+    from lenscope.camera_models.fisheye624 import EQUISOLID_K
+
+    poses = np.tile(np.eye(4), (100, 1, 1))
+    for share in (0.0, 0.5, 1.0):
+        cams = [camera_from_dict(v["camera"]) for v in plan_views(poses, ViewConfig(fisheye_equisolid=share),
+                                                                   np.random.default_rng(1)) if v["kind"] == "fisheye"]
+        solid = [c.radial == EQUISOLID_K for c in cams]
+        assert all(s or c.radial == (0.0,) * 6 for s, c in zip(solid, cams))
+        assert abs(np.mean(solid) - share) < 0.1
+        for c in cams:  # the image circle touches the sides whichever the projection
+            edge = c.project(np.array([[np.sin(c.theta_max), 0.0, np.cos(c.theta_max)]]))[0][0, 0]
+            assert abs(edge - (c.width - 0.5)) < 1e-6
+    with pytest.raises(UserError, match="fisheye_equisolid"):
+        ViewConfig(fisheye_equisolid=1.5)
+
+
 def test_plan_size_cap_keeps_the_field_of_view():
     big = plan_views(_poses(1), ViewConfig(), np.random.default_rng(3))
     small = plan_views(_poses(1), ViewConfig(max_long_side=48, fisheye_size=32), np.random.default_rng(3))
@@ -113,6 +130,8 @@ def test_cycles_renders_each_direct_projection_exactly(tmp_path):
         "tall": Pinhole(width=24, height=40, fx=30.0, fy=30.0, cx=12.5, cy=18.0),
         "fish190": Fisheye624.from_fov(190.0, 40, 40),
         "fish125": Fisheye624.from_fov(125.0, 32, 32),
+        "equisolid200": Fisheye624.equisolid(200.0, 40, 40),
+        "equisolid130": Fisheye624.equisolid(130.0, 32, 32),
     }
     c2ws = {n: np.block([[view_rotation(pose[:3, :3], 25.0 * i, 10.0 - 7.0 * i, 4.0 * i), pose[:3, 3:]],
                          [np.zeros((1, 3)), np.ones((1, 1))]]) for i, n in enumerate(cams)}
