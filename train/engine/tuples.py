@@ -26,8 +26,10 @@ import numpy as np
 
 from lenscope.camera_models import Equirectangular
 from lenscope.camera_models.manifold import (
+    RECTILINEAR,
     CameraDraw,
     ManifoldConfig,
+    at_resolution_floor,
     camera_rotation,
     sample_camera,
     with_resolution,
@@ -37,6 +39,7 @@ from lenscope.train.engine import _kernels
 from lenscope.train.engine import buckets as bk
 from lenscope.train.engine.covis_online import CheckView
 from lenscope.train.engine.optics import OpticsConfig, apply_optics
+from lenscope.train.engine.pack_sources import pack_px_per_deg, resample_from_view, sharpest_cover
 from lenscope.train.engine.plan import (
     TAU_FALLBACK,
     Plan,
@@ -70,7 +73,10 @@ class TupleConfig:
     fallback_tau: float = TAU_FALLBACK  #: walk threshold of the unaugmented fallback
     step: int = 4  #: coarse-map lattice step (px of the native view; 8 px of its 2x grid) of the final views
     check_step: int = 4  #: coarse-map lattice step (px) of the 96 px check views
-    resolution_floor: bool = True  #: no view finer (px/deg at the principal point) than its source panorama
+    resolution_floor: bool = True  #: no view finer (px/deg at the principal point) than its source
+    #: first generation: a rectilinear manifold view inside a direct pinhole render of its pose is
+    #: resampled from the sharpest such render (its px/deg the floor), else from the panorama
+    pack_sources: bool = True
     direct_tuples: float = 0.0  #: probability that a tuple is made of direct views (first generation; Stage 1)
     direct_views: float = 0.0  #: probability that a resampled view's slot takes one of its pose's direct views
     direct_panoramas: float = 0.125  #: in a direct tuple, probability that a slot shows its pose's whole panorama
@@ -344,7 +350,11 @@ def _attempt(reader, scene, rng, config, K, poses, cov, cache) -> dict | None:
         else:
             aim(plan, target, centres, rng, p_converge=config.p_converge)
     aimed = plan.mode == "aimed"
-    floor = reader.metadata(scene)["width"] / 360.0 if config.resolution_floor else None
+    pano_floor = reader.metadata(scene)["width"] / 360.0
+    pack_views = reader.views(scene) if config.pack_sources else []
+    packs = any(v["kind"] == "pinhole" for v in pack_views)
+    # with pinhole packs the floor waits for the source, chosen once the draws are final
+    floor = pano_floor if config.resolution_floor and not packs else None
     draws = [sample_camera(rng, aimed=aimed, long_side=config.long_side, config=config.manifold, max_px_per_deg=floor)
              for _ in range(K)]
     rots = [view_rotation(d, plan, poses[k]) for d, k in zip(draws, plan.poses)]
@@ -366,7 +376,30 @@ def _attempt(reader, scene, rng, config, K, poses, cov, cache) -> dict | None:
     ok, c, steps, draws, checks = repair(checks, draws, rerender, config.repair_fractions, config.edge, config.manifold)
     if not ok:
         return None
+    if packs:
+        draws = [draw if draw.record.get("source") else
+                 pack_source(pack_views, k, draw, rots[i], pano_floor, config.resolution_floor)
+                 for i, (draw, k) in enumerate(zip(draws, plan.poses))]
     return {"plan": plan, "draws": draws, "rots": rots, "cov": c, "repair": steps}
+
+
+def pack_source(views: list[dict], pose: int, draw: CameraDraw, R_view: np.ndarray, pano_px_per_deg: float,
+                floor: bool = True) -> CameraDraw:
+    """A rectilinear manifold draw of pose ``pose`` (world rotation ``R_view``) with its
+    first-generation source: the sharpest direct pinhole render of the pose that covers it and is
+    sharper than the panorama (``pano_px_per_deg``), the record's ``source`` "pack", ``view`` its name
+    and ``view_index``; else the panorama. With ``floor`` the source's px/deg is the resolution floor."""
+    own = [j for j, v in enumerate(views) if v["pose"] == pose and v["kind"] == "pinhole"
+           and pack_px_per_deg(v) > pano_px_per_deg]
+    j = None
+    if draw.record["model"] in RECTILINEAR and own:
+        best = sharpest_cover(draw.camera, R_view, [views[i] for i in own])
+        j = None if best is None else own[best]
+    ppd = pano_px_per_deg if j is None else pack_px_per_deg(views[j])
+    out = at_resolution_floor(draw, ppd) if floor else draw
+    if j is not None:
+        out.record.update(source="pack", view=views[j]["name"], view_index=int(j))
+    return out
 
 
 def _fallback(reader, scene, rng, config, K, poses, cov, cache) -> dict:
@@ -500,12 +533,15 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
     sources = [d.record.get("source") or ("fallback" if fallback else "resampled") for d in draws]
     direct_ids = [d.record["view_index"] for d, src in zip(draws, sources) if src == "direct"]
     directs = iter(read_direct(reader, scene, direct_ids, config.long_side) if direct_ids else [])
-    resampled = [i for i, src in enumerate(sources) if src != "direct"]
+    resampled = [i for i, src in enumerate(sources) if src not in ("direct", "pack")]
     his = dict(zip(resampled, cache.get(reader, scene, [plan.poses[i] for i in resampled], config.final_level, rgb=True)))
     natives = []
     for i, k in enumerate(plan.poses):
         if sources[i] == "direct":
             natives.append(next(directs))
+            continue
+        if sources[i] == "pack":
+            natives.append(pack_view(reader, scene, draws[i], rots[i], config))
             continue
         R = poses[k][:3, :3].T @ rots[i]
         out = resample(his[i], draws[i].camera, R, supersample=config.supersample, step=config.step, with_rays=True)
@@ -528,6 +564,21 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
         "views": [_view_record(draws[i], res["repair"][i], views[i], sources[i]) for i in range(K)],
     }
     return views, record
+
+
+def pack_view(reader: Any, scene: str, draw: CameraDraw, R_view: np.ndarray, config: TupleConfig) -> dict:
+    """The native view of a draw whose source is a direct pinhole render (``pack_source``), resampled
+    from that render's full-resolution arrays (world rotation ``R_view`` of the view)."""
+    from lenscope.camera_models import camera_from_dict
+
+    j = int(draw.record["view_index"])
+    v = reader.views(scene)[j]
+    arr = reader.read_views(scene, [j], ("rgb", "depth", "mask"))
+    R_s = np.asarray(v["c2w"], dtype=np.float64)[:3, :3]
+    out = resample_from_view(arr["rgb"][0], arr["depth"][0], arr["mask"][0], camera_from_dict(v["camera"]),
+                             draw.camera, R_s.T @ R_view, supersample=config.supersample)
+    out["camera"] = draw.camera
+    return out
 
 
 def view_pose(R: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
