@@ -4,9 +4,8 @@ A dense furnished scene is made as ``make scene PRESET=preview`` makes it (768x3
 Cycles) unless ``--scene`` names a rendered scene folder. The tuple engine draws tuples from its
 shard twice with the same seeds: with the default ``mixed_depth`` tolerance and with it off (the
 draws are the same; only the masks differ). Every valid pixel's depth is compared with the first hit
-along the pixel's world ray, cast by trimesh's own Embree intersector on the scene's mesh. The world
-pose of each view comes from the tuple's relative poses and its poses' optical centres (view 0's
-rotation is the Kabsch fit of the centres' offsets). Target: at least 99.5% of the valid pixels
+along the pixel's world ray, cast by trimesh's own Embree intersector on the scene's mesh. Each view's
+rays are cast from its world pose (``world_c2w``). Target: at least 99.5% of the valid pixels
 within 2 cm + 2% of the cast, at most 3% of the otherwise valid pixels masked as mixed.
 
     python benchmarks/bench_silhouettes.py [--seed 3] [--tuples 24] [--scene DIR] [--write]
@@ -24,27 +23,15 @@ import numpy as np
 from _perf import machine, table, write_section
 
 
-def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
-    """The rotation R with dst ~ R src ((N, 3) each), None when the offsets do not fix it."""
-    if len(src) < 2 or np.linalg.matrix_rank(src, tol=1e-3) < 2:
-        return None
-    u, _, vt = np.linalg.svd(dst.T @ src)
-    d = np.sign(np.linalg.det(u @ vt))
-    return u @ np.diag([1.0, 1.0, d]) @ vt
-
-
-def view_errors(views: list[dict], rec: dict, centres: np.ndarray, caster) -> list[np.ndarray] | None:
-    """Per view, |depth - cast| - (2 cm + 2% cast) of every valid pixel (<= 0: within), or None when
-    the tuple's centres do not fix view 0's rotation."""
-    t = centres[rec["poses"]]
-    rel = np.array([v["cam_t"] for v in views], dtype=np.float64)
-    R0 = kabsch(rel[1:], t[1:] - t[0])
-    if R0 is None:
-        return None
+def view_errors(views: list[dict], caster) -> list[np.ndarray]:
+    """Per view, |depth - cast| - (2 cm + 2% cast) of every valid pixel (<= 0: within); the rays are
+    cast from the view's world pose (``world_c2w``)."""
     out = []
-    for v, origin in zip(views, t):
+    for v in views:
         m = v["mask"]
-        d = (v["rays"][m].astype(np.float64) @ v["cam_R"].T.astype(np.float64)) @ R0.T
+        c2w = v["world_c2w"]
+        d = v["rays"][m].astype(np.float64) @ c2w[:3, :3].T
+        origin = c2w[:3, 3]
         hits, index_ray, _ = caster.intersects_location(np.broadcast_to(origin, d.shape), d, multiple_hits=False)
         exact = np.full(len(d), np.inf)
         exact[index_ray] = np.linalg.norm(hits - origin, axis=1)
@@ -56,6 +43,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=3, help="scene seed (dense default config)")
     ap.add_argument("--tuples", type=int, default=24)
+    ap.add_argument("--k", type=int, default=2, help="views per tuple")
+    ap.add_argument("--tolerance", type=float, nargs=2, default=None, metavar=("M", "REL"),
+                    help="mixed_depth tolerance to measure (default: TupleConfig's)")
     ap.add_argument("--scene", default=None, help="a rendered scene folder to use instead of making one")
     ap.add_argument("--write", action="store_true", help="write docs/performance.md (make bench-silhouettes)")
     args = ap.parse_args()
@@ -76,18 +66,16 @@ def main() -> int:
         scene = reader.scenes()[0]
         mesh = SceneMesh.load(scene_dir / "mesh.npz")
         caster = RayMeshIntersector(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False))
-        centres = reader.poses(scene)[:, :3, 3]
         buckets = bk.buckets(518)
+        on_cfg = TupleConfig() if args.tolerance is None else TupleConfig(mixed_depth=tuple(args.tolerance))
         rows, totals = [], {"on": [0, 0], "off": [0, 0]}
         masked = [0, 0]
         for n in range(args.tuples):
             bucket = buckets[n % len(buckets)]
             res = {}
-            for name, cfg in (("on", TupleConfig()), ("off", replace(TupleConfig(), mixed_depth=None))):
-                views, rec = make_tuple(reader, scene, np.random.default_rng([args.seed, n]), cfg, K=4, bucket=bucket)
-                res[name] = (views, rec, view_errors(views, rec, centres, caster))
-            if res["on"][2] is None:
-                continue
+            for name, cfg in (("on", on_cfg), ("off", replace(on_cfg, mixed_depth=None))):
+                views, rec = make_tuple(reader, scene, np.random.default_rng([args.seed, n]), cfg, K=args.k, bucket=bucket)
+                res[name] = (views, rec, view_errors(views, caster))
             for name in ("on", "off"):
                 err = np.concatenate(res[name][2])
                 totals[name][0] += int((err <= 0).sum())
@@ -96,7 +84,7 @@ def main() -> int:
             on_valid = sum(int(v["mask"].sum()) for v in res["on"][0])
             masked[0] += off_valid - on_valid
             masked[1] += off_valid
-            rows.append([n, ", ".join(v["model"] for v in res["on"][1]["views"]),
+            rows.append([n, ("fallback: " if res["on"][1]["fallback"] else "") + ", ".join(v["model"] for v in res["on"][1]["views"]),
                          f"{np.mean(np.concatenate(res['off'][2]) <= 0):.2%}",
                          f"{np.mean(np.concatenate(res['on'][2]) <= 0):.2%}",
                          f"{(off_valid - on_valid) / max(1, off_valid):.2%}"])
@@ -108,8 +96,8 @@ def main() -> int:
           f"masked as mixed: {share:.2%} of the valid pixels")
     if args.write:
         body = (f"Machine: {machine()}. Seed {args.seed}, dense default config, `preview` preset (768x384 "
-                f"panoramas); {len(rows)} tuples of K = 4 at 518 px buckets, default TupleConfig, the same draws "
-                "with the mixed-depth mask (`mixed_depth = (0.02, 0.02)`) and without it. `within`: the valid "
+                f"panoramas); {len(rows)} tuples of K = {args.k} at 518 px buckets, default TupleConfig, the same draws "
+                f"with the mixed-depth mask (`mixed_depth = {on_cfg.mixed_depth}`) and without it. `within`: the valid "
                 "pixels whose depth is within 2 cm + 2% of the first hit along their world ray (trimesh's Embree "
                 "intersector on mesh.npz). Targets: at least 99.5% within, at most 3% masked.\n\n")
         body += table(["", "within 2 cm + 2%", "valid pixels"],

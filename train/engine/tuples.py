@@ -10,8 +10,8 @@ the optics layer and resizes everything into the bucket. Everything random comes
 
 The per-view output contract (docs/tuples.md): ``img`` (3, h, w) normalised,
 ``aspect``, ``is_pano``, ``rays`` (h, w, 3), ``depth`` (h, w), ``mask`` (h, w), ``weights``
-(h, w), ``cam_R`` (3, 3), ``cam_quat`` (4,), ``cam_t`` (3,) in the first view's frame, ``camera``
-(the native camera record); the tuple's ``scale`` and sampling-log ``record`` come with them.
+(h, w), ``cam_R`` (3, 3), ``cam_quat`` (4,), ``cam_t`` (3,) in the first view's frame, ``world_c2w``
+(4, 4) in the scene's world frame, ``camera`` (the native camera record); the tuple's ``scale`` and sampling-log ``record`` come with them.
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ class TupleConfig:
     weight_clip: tuple[float, float] = (0.05, 20.0)  #: clip of the solid-angle weights
     #: (metres, fraction): a native view's pixel whose depth's second difference across it exceeds
     #: a + b * its depth is mixed (a silhouette, :func:`mixed_depth`) and leaves the mask; None keeps all
-    mixed_depth: tuple[float, float] | None = (0.02, 0.02)
+    mixed_depth: tuple[float, float] | None = (0.03, 0.04)
 
     def __post_init__(self) -> None:
         mix = self.direct_mix
@@ -430,8 +430,8 @@ def _fallback(reader, scene, rng, config, K, poses, cov, cache) -> dict:
 def mixed_depth(depth: np.ndarray, mask: np.ndarray, tol_m: float, tol_rel: float) -> np.ndarray:
     """(h, w) bool: valid pixels at a depth discontinuity (``depth`` (h, w) radial metres, ``mask``
     (h, w)): where the second difference of depth across the pixel, along x or along y over three
-    valid pixels, exceeds ``tol_m + tol_rel * depth``. A step between two pixels marks both; a
-    smooth surface (a plane seen at any angle short of grazing) marks none.
+    valid pixels, exceeds ``tol_m + tol_rel * depth``. A step between two pixels marks both (away
+    from the image border); a smooth surface (a plane seen at any angle short of grazing) marks none.
 
     Depth is looked up at the nearest source pixel and resized by the nearest pixel, so a pixel next
     to a silhouette may carry the other surface's depth: these are the pixels that could."""
@@ -446,16 +446,6 @@ def mixed_depth(depth: np.ndarray, mask: np.ndarray, tol_m: float, tol_rel: floa
     out[:, 1:-1] |= ok & (np.abs(d[:, :-2] - 2 * d[:, 1:-1] + d[:, 2:]) > tol[:, 1:-1])
     ok = m[:-2] & m[1:-1] & m[2:]
     out[1:-1] |= ok & (np.abs(d[:-2] - 2 * d[1:-1] + d[2:]) > tol[1:-1])
-    # a step between a pixel and the border (or an invalid neighbour) marks the inner pixel only:
-    # mark its neighbour across the step too
-    step_x = out[:, 1:-1] & m[:, 2:] & (np.abs(d[:, 2:] - d[:, 1:-1]) > tol[:, 1:-1])
-    out[:, 2:] |= step_x
-    step_x = out[:, 1:-1] & m[:, :-2] & (np.abs(d[:, :-2] - d[:, 1:-1]) > tol[:, 1:-1])
-    out[:, :-2] |= step_x
-    step_y = out[1:-1] & m[2:] & (np.abs(d[2:] - d[1:-1]) > tol[1:-1])
-    out[2:] |= step_y
-    step_y = out[1:-1] & m[:-2] & (np.abs(d[:-2] - d[1:-1]) > tol[1:-1])
-    out[:-2] |= step_y
     return out & m
 
 
@@ -553,6 +543,7 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
         v = finalise_view(natives[i], shapes[i], rng, config)
         rel.append(relative_pose(R0, t0, rots[i], poses[k][:3, 3]))
         v.update(view_pose(*rel[-1]))
+        v["world_c2w"] = np.block([[rots[i], poses[k][:3, 3:4]], [np.zeros((1, 3)), np.ones((1, 1))]])
         views.append(v)
     scale = tuple_scale(views, rel)
     record = {
