@@ -12,7 +12,7 @@ CONFIG ?=
 GALLERY_SEEDS ?= 0-11
 
 .PHONY: setup assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
-        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-silhouettes bench-gpu gallery clean help
+        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-silhouettes bench-pack-sources bench-gpu gallery clean help
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
@@ -66,12 +66,14 @@ gallery:
 addon:
 	$(PY) -m lenscope.blender_addon.build --out dist
 
-bench: bench-cameras bench-scene bench-world bench-silhouettes bench-render bench-packs bench-shards bench-tuples bench-train bench-memory
+bench: bench-cameras bench-scene bench-world bench-silhouettes bench-pack-sources bench-render bench-packs bench-shards bench-tuples bench-train bench-memory
 
 bench-cameras:
 	$(PY) benchmarks/bench_cameras.py
 bench-scene:
 	$(PY) benchmarks/bench_scene.py
+bench-pack-sources:
+	$(PY) benchmarks/bench_pack_sources.py --write
 bench-silhouettes:
 	$(PY) benchmarks/bench_silhouettes.py --write
 bench-world:
