@@ -17,6 +17,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+
 from _perf import machine, table, write_section
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "scene_one_room.toml"
