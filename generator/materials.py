@@ -278,6 +278,38 @@ def _asset(rng):
     return {"base_color": _palette(rng, NEUTRAL + ACCENT), "opacity": 1.0, "roughness": 0.5}
 
 
+def _brick(rng):
+    """Fired clay bricks: red-brown, buff or dark stock; lengths of a brick without its joint."""
+    base = _palette(rng, [((30, 48), (22, 38), (25, 45)), ((55, 72), (14, 28), (60, 80)), ((22, 35), (5, 15), (20, 50))])
+    return {"base_color": base, "color2": darken(lch(rng, (30, 55), (15, 35), (20, 60)), rng.uniform(0.8, 1.0)),
+            "mortar_color": lch(rng, (55, 82), (0, 8), (50, 100)), "brick_length": _r(rng.uniform(0.21, 0.29)),
+            "brick_height": _r(rng.uniform(0.05, 0.075)), "mortar_width": _r(rng.uniform(0.008, 0.013), 5),
+            "variation": _r(rng.uniform(0.15, 0.4)), "roughness": _r(rng.uniform(0.8, 0.95))}
+
+
+def _vinyl(rng):
+    """Sheet / tile vinyl (LVT) with flecks; ``tile_size`` metres, ``fleck`` 0-1 coverage."""
+    base = _palette(rng, [((45, 85), (0, 8), (0, 360)), ((35, 70), (8, 25), (30, 240))])
+    return {"base_color": base, "color2": lch(rng, (20, 95), (0, 10), (0, 360)),
+            "tile_size": _r(rng.choice([0.3, 0.5, 0.6])), "fleck": _r(rng.uniform(0.05, 0.35)),
+            "roughness": _r(rng.uniform(0.3, 0.55))}
+
+
+def _ceiling_panels(rng):
+    """Suspended ceiling: mineral-fibre panels (``panel_size`` metres, 1:1 or 1:2) in a T-bar grid."""
+    return {"base_color": lch(rng, (86, 95), (0, 3), (60, 110)), "grid_color": lch(rng, (88, 97), (0, 2), (60, 110)),
+            "panel_size": 0.6, "aspect": int(rng.choice([1, 1, 2])), "grid_width": _r(rng.choice([0.015, 0.024]), 5),
+            "roughness": _r(rng.uniform(0.85, 0.95))}
+
+
+def _wood_panel(rng):
+    """Tongue-and-groove wood panelling: boards ``board_width`` metres wide, V-grooves between."""
+    p = _wood(rng, (30, 70), (12, 32), (50, 80))
+    p.update({"board_width": _r(rng.uniform(0.08, 0.2)), "groove_width": _r(rng.uniform(0.002, 0.006), 5),
+              "variation": _r(rng.uniform(0.05, 0.25))})
+    return p
+
+
 _SAMPLERS: dict[str, Callable[[np.random.Generator], dict]] = {
     "painted_plaster": _painted_plaster, "wood_oak": _wood_oak, "wood_walnut": _wood_walnut,
     "wood_painted": _wood_painted, "parquet": _parquet, "tiles": _tiles, "marble": _marble,
@@ -285,6 +317,7 @@ _SAMPLERS: dict[str, Callable[[np.random.Generator], dict]] = {
     "metal_brushed": _metal_brushed, "metal_chrome": _metal_chrome, "metal_painted": _metal_painted,
     "plastic": _plastic, "glass": _glass, "ceramic": _ceramic, "wallpaper": _wallpaper, "rubber": _rubber,
     "paper": _paper, "plant_leaf": _plant_leaf, "screen": _screen, "emission": _emission, "asset": _asset,
+    "brick": _brick, "vinyl": _vinyl, "ceiling_panels": _ceiling_panels, "wood_panel": _wood_panel,
 }
 
 #: The material families, in a fixed order.
@@ -304,9 +337,9 @@ TEXTURABLE: frozenset[str] = frozenset(FAMILIES) - {"glass", "emission", "screen
 
 #: Allowed families for each architectural slot (the layout helper picks one per room/opening).
 ARCHITECTURE_SLOTS: dict[str, tuple[str, ...]] = {
-    "floor": ("parquet", "wood_oak", "wood_walnut", "tiles", "marble", "concrete", "carpet"),
-    "wall": ("painted_plaster", "painted_plaster", "wallpaper", "tiles", "concrete"),
-    "ceiling": ("painted_plaster",),
+    "floor": ("parquet", "wood_oak", "wood_walnut", "tiles", "marble", "concrete", "carpet", "vinyl"),
+    "wall": ("painted_plaster", "painted_plaster", "wallpaper", "tiles", "concrete", "brick", "wood_panel"),
+    "ceiling": ("painted_plaster", "painted_plaster", "ceiling_panels", "wood_panel"),
     "skirting": ("wood_painted", "wood_oak", "wood_walnut", "painted_plaster"),
     "door_frame": ("wood_painted", "wood_oak", "wood_walnut", "metal_painted"),
     "door_leaf": ("wood_painted", "wood_oak", "wood_walnut"),

@@ -28,19 +28,46 @@ GENERATOR_VERSION = "0.1.0"
 OPENING_KINDS = ("door", "window", "portal")
 LIGHT_KINDS = ("area", "point", "spot", "sun")
 
-#: Floor / wall family preferences per room type (subsets of materials.ARCHITECTURE_SLOTS).
+#: Floor / wall / ceiling family preferences per room type (subsets of materials.ARCHITECTURE_SLOTS;
+#: a family listed twice is drawn twice as often).
 FLOOR_PREF: dict[str, tuple[str, ...]] = {
-    "bathroom": ("tiles", "marble", "tiles", "concrete"),
-    "kitchen": ("tiles", "parquet", "concrete", "marble", "wood_oak"),
-    "corridor": ("parquet", "tiles", "wood_oak", "concrete", "carpet"),
+    "living_room": ("parquet", "wood_oak", "parquet", "wood_walnut", "carpet", "tiles", "vinyl"),
+    "kitchen": ("tiles", "tiles", "vinyl", "parquet", "concrete", "wood_oak"),
+    "bedroom": ("parquet", "wood_oak", "carpet", "carpet", "wood_walnut"),
+    "bathroom": ("tiles", "tiles", "marble", "tiles", "vinyl"),
+    "office": ("carpet", "vinyl", "carpet", "parquet"),
+    "corridor": ("parquet", "tiles", "wood_oak", "vinyl", "concrete"),
+    "meeting_room": ("carpet", "vinyl", "carpet", "parquet"),
+    "open_office": ("carpet", "carpet", "vinyl", "concrete"),
+    "lobby": ("tiles", "marble", "concrete", "tiles", "wood_oak"),
+    "wc": ("tiles", "tiles", "vinyl"),
 }
 WALL_PREF: dict[str, tuple[str, ...]] = {
-    "bathroom": ("tiles", "tiles", "painted_plaster", "marble"),
-    "kitchen": ("painted_plaster", "tiles", "painted_plaster", "wallpaper"),
-    "bedroom": ("painted_plaster", "wallpaper", "painted_plaster"),
-    "meeting_room": ("painted_plaster", "concrete", "painted_plaster"),
-    "office": ("painted_plaster", "concrete", "painted_plaster"),
+    "living_room": ("painted_plaster", "painted_plaster", "wallpaper", "brick", "wood_panel"),
+    "kitchen": ("tiles", "painted_plaster", "tiles", "brick", "painted_plaster"),
+    "bedroom": ("painted_plaster", "wallpaper", "painted_plaster", "wallpaper", "wood_panel"),
+    "bathroom": ("tiles", "tiles", "tiles", "painted_plaster"),
+    "office": ("painted_plaster", "painted_plaster", "concrete", "wood_panel", "brick"),
+    "corridor": ("painted_plaster", "wallpaper", "painted_plaster", "wood_panel", "brick"),
+    "meeting_room": ("painted_plaster", "wood_panel", "concrete", "painted_plaster"),
+    "open_office": ("painted_plaster", "concrete", "brick", "painted_plaster"),
+    "lobby": ("concrete", "wood_panel", "tiles", "brick", "painted_plaster"),
+    "wc": ("tiles", "tiles", "painted_plaster"),
 }
+CEILING_PREF: dict[str, tuple[str, ...]] = {
+    "living_room": ("painted_plaster", "painted_plaster", "wood_panel"),
+    "kitchen": ("painted_plaster",),
+    "bedroom": ("painted_plaster", "painted_plaster", "wood_panel"),
+    "bathroom": ("painted_plaster",),
+    "office": ("ceiling_panels", "ceiling_panels", "painted_plaster"),
+    "corridor": ("painted_plaster", "ceiling_panels"),
+    "meeting_room": ("ceiling_panels", "ceiling_panels", "wood_panel"),
+    "open_office": ("ceiling_panels",),
+    "lobby": ("painted_plaster", "wood_panel", "ceiling_panels"),
+    "wc": ("ceiling_panels", "painted_plaster"),
+}
+#: Slots whose materials get the procedural image finish of their family (when no photo set is drawn).
+FINISH_SLOTS = ("floor", "wall", "ceiling")
 
 
 def round_floats(obj: Any, nd: int = 6) -> Any:
@@ -194,6 +221,7 @@ class SceneSpec:
                 fail(f"materials[{i}].id: expected {i}, got {m.get('id')!r}")
             if not isinstance(m.get("family"), str):
                 fail(f"materials[{i}].family: expected a string")
+            _check_texture(m.get("texture"), f"materials[{i}].texture", fail)
         n_mat = len(mats)
 
         def check_mats(where: str, ref: dict) -> None:
@@ -259,19 +287,59 @@ class SceneSpec:
                 fail(f"lights[{i}].object: unknown object {ob!r}")
 
 
+def _check_texture(tex: Any, where: str, fail) -> None:
+    """A material's ``texture``: null, or a record of kind photo, procedural or asset_image."""
+    from .procedural_textures import PATTERNS, SIZES
+
+    if tex is None:
+        return
+    if not isinstance(tex, dict):
+        fail(f"{where}: expected an object or null")
+    kind = tex.get("kind")
+    if kind == "photo":
+        if not isinstance(tex.get("set"), str) or not isinstance(tex.get("maps"), dict) or "color" not in tex["maps"]:
+            fail(f"{where}: a photo texture needs set and maps with a color map")
+    elif kind == "procedural":
+        if tex.get("pattern") not in PATTERNS:
+            fail(f"{where}.pattern: unknown {tex.get('pattern')!r}, expected one of {', '.join(PATTERNS)}")
+        seed = tex.get("seed")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            fail(f"{where}.seed: expected a non-negative integer, got {seed!r}")
+        scale = tex.get("scale_m")
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not scale > 0:
+            fail(f"{where}.scale_m: expected a positive number of metres, got {scale!r}")
+        if tex.get("size_px") not in SIZES:
+            fail(f"{where}.size_px: expected one of {SIZES}, got {tex.get('size_px')!r}")
+        if not isinstance(tex.get("params"), dict):
+            fail(f"{where}.params: expected an object")
+    elif kind != "asset_image":
+        fail(f"{where}.kind: expected 'photo', 'procedural' or 'asset_image', got {kind!r}")
+
+
 # ------------------------------------------------------------------------------------------------
 # materials stage
 # ------------------------------------------------------------------------------------------------
 class _MaterialBook:
-    """Collects the scene's materials; reuses some so that palettes repeat like real interiors."""
+    """Collects the scene's materials; reuses some so that palettes repeat like real interiors.
 
-    def __init__(self, rng: np.random.Generator, tex_rng: np.random.Generator, textures, config: SceneConfig):
+    ``rng`` draws families and parameters, ``tex_rng`` photo texture sets, ``finish_rng`` the
+    procedural finishes of floors, walls and ceilings (their own stream: photo draws stay put).
+    """
+
+    def __init__(self, rng: np.random.Generator, tex_rng: np.random.Generator, textures, config: SceneConfig,
+                 finish_rng: np.random.Generator | None = None):
         self.rng, self.tex_rng, self.textures, self.config = rng, tex_rng, textures, config
+        self.finish_rng = finish_rng if finish_rng is not None else tex_rng.spawn(1)[0]
         self.items: list[dict] = []
         self.provenance: dict[str, dict] = {}
+        self.slot_of: dict[int, str | None] = {}  #: material id -> the finish slot it was made for
 
-    def new(self, family: str) -> int:
+    def new(self, family: str, slot: str | None = None, along_u: bool = True) -> int:
+        """A new material of ``family``. On a ``slot`` of FINISH_SLOTS it gets the procedural image
+        finish of its family when no photo set is drawn, its layout along U when ``along_u`` (wall
+        panelling always stands: along V)."""
         from .materials import TEXTURABLE, sample_material
+        from .procedural_textures import has_finish, texture_record
 
         m = sample_material(family, self.rng)
         texture = None
@@ -281,39 +349,58 @@ class _MaterialBook:
                 if texture is not None:
                     for rec in self.textures.provenance(texture):
                         self.provenance[rec["asset"]] = rec
+        if texture is None and slot in FINISH_SLOTS and has_finish(family):
+            along_u = along_u and not (slot == "wall" and family == "wood_panel")
+            texture = texture_record(family, m["params"], self.finish_rng, along_u=along_u)
         self.items.append({"id": len(self.items), "family": m["family"], "params": m["params"], "texture": texture})
+        self.slot_of[len(self.items) - 1] = slot if slot in FINISH_SLOTS else None
         return len(self.items) - 1
 
-    def pick(self, families: tuple[str, ...], reuse: float = 0.0) -> int:
+    def pick(self, families: tuple[str, ...], reuse: float = 0.0, slot: str | None = None,
+             along_u: bool = True) -> int:
         families = tuple(families)
         if reuse > 0 and self.rng.uniform() < reuse:
-            existing = [m["id"] for m in self.items if m["family"] in families]
+            # floors, walls and ceilings reuse their own kind (a finish is laid out for its surface)
+            home = slot if slot in FINISH_SLOTS else None
+            existing = [m["id"] for m in self.items if m["family"] in families
+                        and (home is None or self.slot_of[m["id"]] == home)]
             if existing:
                 return existing[int(self.rng.integers(len(existing)))]
-        return self.new(families[int(self.rng.integers(len(families)))])
+        return self.new(families[int(self.rng.integers(len(families)))], slot, along_u)
+
+
+def _prefs(table: dict[str, tuple[str, ...]], room_type: str, slot: str) -> tuple[str, ...]:
+    from .materials import ARCHITECTURE_SLOTS
+
+    allowed = ARCHITECTURE_SLOTS[slot]
+    return tuple(f for f in table.get(room_type, allowed) if f in allowed) or allowed
 
 
 def assign_materials(rng: np.random.Generator, tex_rng: np.random.Generator, plan: FloorPlan,
                      objects: list[SceneObject], registry: dict, config: SceneConfig,
-                     textures=None) -> tuple[list[dict], list[dict]]:
+                     textures=None, finish_rng: np.random.Generator | None = None) -> tuple[list[dict], list[dict]]:
     """Fill ``materials`` of the plan's rooms and openings and of ``objects`` (records) in place;
-    returns (material records, provenance records)."""
+    returns (material records, provenance records).
+
+    Floors, walls and ceilings are drawn per room from the room type's preferences; planks run along
+    the room's longer side (world X or Y), wood panelling stands vertically, bricks lie horizontally.
+    """
     from .materials import ARCHITECTURE_SLOTS
 
-    book = _MaterialBook(rng, tex_rng, textures, config)
-    ceiling = book.pick(ARCHITECTURE_SLOTS["ceiling"])
+    book = _MaterialBook(rng, tex_rng, textures, config, finish_rng)
     skirting = book.pick(ARCHITECTURE_SLOTS["skirting"])
     door_frame = book.pick(ARCHITECTURE_SLOTS["door_frame"])
     door_leaf = book.pick(ARCHITECTURE_SLOTS["door_leaf"])
     window_frame = book.pick(ARCHITECTURE_SLOTS["window_frame"])
     glass = book.pick(ARCHITECTURE_SLOTS["glass"])
     for room in plan.rooms:
-        allowed_f = ARCHITECTURE_SLOTS["floor"]
-        allowed_w = ARCHITECTURE_SLOTS["wall"]
-        fl = tuple(f for f in FLOOR_PREF.get(room.type, allowed_f) if f in allowed_f) or allowed_f
-        wl = tuple(f for f in WALL_PREF.get(room.type, allowed_w) if f in allowed_w) or allowed_w
-        room.materials = {"floor": book.pick(fl, reuse=0.25), "wall": book.pick(wl, reuse=0.35),
-                             "ceiling": ceiling, "skirting": skirting}
+        x0, y0, x1, y1 = room.rect
+        along_x = (x1 - x0) >= (y1 - y0)
+        floor = book.pick(_prefs(FLOOR_PREF, room.type, "floor"), reuse=0.25, slot="floor", along_u=along_x)
+        # wall UVs run horizontally (U) and up (V): bricks and tiles lie along U
+        wall = book.pick(_prefs(WALL_PREF, room.type, "wall"), reuse=0.35, slot="wall")
+        ceiling = book.pick(_prefs(CEILING_PREF, room.type, "ceiling"), reuse=0.4, slot="ceiling", along_u=along_x)
+        room.materials = {"floor": floor, "wall": wall, "ceiling": ceiling, "skirting": skirting}
     for o in plan.openings:
         if o.kind == "window":
             o.materials = {"frame": window_frame, "glass": glass}
@@ -373,7 +460,8 @@ def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None
     objects = [SceneObject.from_dict(ob) for ob in round_floats([ob.to_dict() for ob in objects])]
     procedural = [ob for ob in objects if not is_catalog(ob.params)]
     materials, provenance = assign_materials(stage_rng(seed, "materials"), stage_rng(seed, "materials", 1),
-                                             plan, procedural, registry, config, textures)
+                                             plan, procedural, registry, config, textures,
+                                             finish_rng=stage_rng(seed, "materials", 2))
     if catalog is not None:
         catalog_materials, catalog_provenance = asset_materials(objects, catalog, len(materials))
         listed = {rec["asset"] for rec in provenance}  # an image may also be a texture set's

@@ -217,7 +217,7 @@ class TextureLibrary:
         if not names:
             return None
         s = self.sets[names[int(rng.integers(len(names)))]]
-        record = {"set": s.name, "maps": dict(sorted(s.maps.items())), "scale_m": round(s.scale_m, 6),
+        record = {"kind": "photo", "set": s.name, "maps": dict(sorted(s.maps.items())), "scale_m": round(s.scale_m, 6),
                   "rotation_deg": round(float(rng.choice([0.0, 90.0])), 1)}
         if self.origin is not None:
             record["root"] = self.origin

@@ -5,11 +5,16 @@ default) or the asset library (records with ``"root": "assets"``, catalog images
 ``asset_image`` and the environment's HDRI). ``ImageFiles`` resolves those folders (the asset
 library: the ``asset_root`` given to the build, else ``lenscope.generator.assets.default_library()``),
 checks each file's sha256 once per build against what the spec recorded, and loads it into Blender
-packed, so the saved .blend is self-contained.
+packed, so the saved .blend is self-contained. Procedural texture records (``"kind": "procedural"``)
+have no files: ``ImageFiles.procedural`` renders their maps
+(:mod:`lenscope.generator.procedural_textures`, cached per pattern, params and seed), encodes them
+as PNG in memory and packs those bytes (the same bytes per seed, so the .blend stays reproducible).
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
 import os
 from pathlib import Path
 
@@ -31,6 +36,7 @@ class ImageFiles:
         self._asset_root = None if asset_root is None else Path(asset_root)
         self.expected = dict(expected or {})  #: relative path -> sha256 (from the spec's records)
         self._checked: dict[Path, str] = {}
+        self._procedural: dict[str, dict[str, bpy.types.Image]] = {}
 
     @classmethod
     def for_spec(cls, spec: dict, texture_root=None, asset_root=None) -> "ImageFiles":
@@ -82,3 +88,34 @@ class ImageFiles:
         if img.packed_file is None:
             img.pack()
         return img
+
+    def procedural(self, record: dict) -> dict[str, bpy.types.Image]:
+        """Packed images ``{"color", "roughness", "normal"}`` of a procedural texture record (made once
+        per build and key; colour sRGB, the others Non-Color)."""
+        from lenscope.generator.procedural_textures import maps_of, texture_key
+
+        key = texture_key(record)
+        if key not in self._procedural:
+            maps = maps_of(record)
+            tag = hashlib.sha256(key.encode("utf-8")).hexdigest()[:12]
+            self._procedural[key] = {
+                name: _packed_png(f"lenscope_{record['pattern']}_{tag}_{name}", arr, space)
+                for name, arr, space in (("color", maps.color, "sRGB"), ("roughness", maps.roughness, "Non-Color"),
+                                         ("normal", maps.normal, "Non-Color"))}
+        return self._procedural[key]
+
+
+def _packed_png(name: str, pixels, colour_space: str) -> bpy.types.Image:
+    """A Blender image holding ``pixels`` (uint8, image order: row 0 at the top) packed as PNG bytes."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(pixels).save(buf, format="PNG", compress_level=1)
+    data = buf.getvalue()
+    h, w = pixels.shape[:2]
+    img = bpy.data.images.new(name, w, h)
+    img.pack(data=data, data_len=len(data))
+    img.source = "FILE"
+    img.filepath_raw = f"//textures/{name}.png"  # never written: the bytes live in the .blend
+    img.colorspace_settings.name = colour_space
+    return img

@@ -3,7 +3,9 @@
 ``make_material(record, texture_root=None, *, files=None)`` turns one spec material record
 ``{"id", "family", "params", "texture"}`` into a ``bpy.types.Material``: a Principled BSDF fed by
 procedural textures (noise, voronoi, wave, brick, checker), or by the image maps of a CC0 texture set
-when the record names one, or, for the catalog family ``asset``, by the model's own image. Coordinates:
+when the record names one, or by the packed maps of a procedural finish (``"kind": "procedural"``,
+:mod:`lenscope.generator.procedural_textures`), or, for the catalog family ``asset``, by the model's
+own image. Coordinates:
 3D noise-like patterns use object coordinates (objects sit at the identity, so these are world metres,
 seamless); 2D layouts (planks, tiles, wallpaper) and texture sets use the ``UVMap`` layer (procedural
 faces: metres); catalog images use ``UVMap`` as it is (the model's 0..1 texture coordinates). Image
@@ -15,9 +17,14 @@ from __future__ import annotations
 import math
 
 import bpy
+import numpy as np
 
 from lenscope.generator.blender.images import ASSETS, ImageFiles
 from lenscope.generator.materials import ASSET_FAMILY, check_family
+from lenscope.generator.procedural_textures import texture_record
+
+#: Families drawn only as procedural image finishes (no node-only graph of their own).
+IMAGE_ONLY = frozenset({"brick", "vinyl", "ceiling_panels", "wood_panel"})
 
 
 class _G:
@@ -351,6 +358,31 @@ def _textured(g, p, tex: dict, files: ImageFiles):
         g.link(nm.outputs[0], g.bsdf.inputs["Normal"])
 
 
+def _procedural_textured(g, p, tex: dict, files: ImageFiles):
+    """A procedural finish's packed maps (colour, roughness, OpenGL normal) on ``UVMap`` in metres,
+    one repeat per ``scale_m``, turned by ``rotation_deg`` about the face normal."""
+    images = files.procedural(tex)
+    s = 1.0 / float(tex["scale_m"])
+    vec = g.mapping(g.uv(), scale=(s, s, 1.0), rotation=(0.0, 0.0, math.radians(tex.get("rotation_deg", 0.0))))
+    nodes = {}
+    for name in ("color", "roughness", "normal"):
+        n = g.node("ShaderNodeTexImage")
+        n.image = images[name]
+        n.interpolation = "Linear"
+        g.link(vec, n.inputs["Vector"])
+        nodes[name] = n
+    g.principled(**{"Base Color": nodes["color"].outputs[0], "Roughness": nodes["roughness"].outputs[0],
+                    "Metallic": 0.0})
+    nm = g.node("ShaderNodeNormalMap", Strength=1.0)
+    nm.uv_map = "UVMap"
+    g.link(nodes["normal"].outputs[0], nm.inputs["Color"])
+    g.link(nm.outputs[0], g.bsdf.inputs["Normal"])
+    if "sheen" in p:  # carpet pile
+        g.principled(**{"Sheen Weight": p["sheen"]})
+    if "coat" in p:  # lacquered wood
+        g.principled(**{"Coat Weight": p["coat"]})
+
+
 def _asset(g, p, colour=None):
     """A catalog model's material: its image (``colour``, a socket) or its base colour; see-through
     when ``opacity`` < 1.
@@ -407,8 +439,12 @@ def make_material(record: dict, texture_root: str | None = None, *, files: Image
     mat.use_nodes = True
     g = _G(mat)
     tex = record.get("texture")
+    if tex is None and family in IMAGE_ONLY:  # a finish family outside a floor/wall/ceiling slot
+        tex = texture_record(family, record["params"], np.random.default_rng(int(record["id"])), size=256)
     if family == ASSET_FAMILY and tex:
         _asset_image(g, record["params"], tex, files)
+    elif tex and tex.get("kind") == "procedural":
+        _procedural_textured(g, record["params"], tex, files)
     elif tex and (files.texture_root is not None or tex.get("root") == ASSETS):
         _textured(g, record["params"], tex, files)
     else:
