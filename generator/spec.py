@@ -323,13 +323,15 @@ class _MaterialBook:
     """Collects the scene's materials; reuses some so that palettes repeat like real interiors.
 
     ``rng`` draws families and parameters, ``tex_rng`` photo texture sets, ``finish_rng`` the
-    procedural finishes of floors, walls and ceilings (their own stream: photo draws stay put).
+    procedural finishes of floors, walls and ceilings (one sub-stream per material id, so a photo
+    drawn for one material leaves the others' finishes as they are).
     """
 
     def __init__(self, rng: np.random.Generator, tex_rng: np.random.Generator, textures, config: SceneConfig,
                  finish_rng: np.random.Generator | None = None):
         self.rng, self.tex_rng, self.textures, self.config = rng, tex_rng, textures, config
-        self.finish_rng = finish_rng if finish_rng is not None else tex_rng.spawn(1)[0]
+        finish_rng = finish_rng if finish_rng is not None else tex_rng.spawn(1)[0]
+        self.finish_key = int(finish_rng.integers(0, 2**63 - 1))  #: each material's finish: its own sub-stream
         self.items: list[dict] = []
         self.provenance: dict[str, dict] = {}
         self.slot_of: dict[int, str | None] = {}  #: material id -> the finish slot it was made for
@@ -351,7 +353,8 @@ class _MaterialBook:
                         self.provenance[rec["asset"]] = rec
         if texture is None and slot in FINISH_SLOTS and has_finish(family):
             along_u = along_u and not (slot == "wall" and family == "wood_panel")
-            texture = texture_record(family, m["params"], self.finish_rng, along_u=along_u)
+            rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([self.finish_key, len(self.items)])))
+            texture = texture_record(family, m["params"], rng, along_u=along_u)
         self.items.append({"id": len(self.items), "family": m["family"], "params": m["params"], "texture": texture})
         self.slot_of[len(self.items) - 1] = slot if slot in FINISH_SLOTS else None
         return len(self.items) - 1

@@ -97,6 +97,65 @@ def test_box_room_with_every_family_and_a_cc0_texture(tmp_path):
     assert "ShaderNodeEmission" in by_family["emission"]
 
 
+FINISH_INSPECT = r"""
+import json, sys
+import numpy as np
+import bpy
+bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
+out = {}
+for m in bpy.data.materials:
+    texs = [n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage"]
+    maps = {}
+    for n in texs:
+        img = n.image
+        px = np.empty(img.size[0] * img.size[1] * 4, np.float32)
+        img.pixels.foreach_get(px)
+        px = np.round(px.reshape(img.size[1], img.size[0], 4)[::-1] * 255).astype(np.uint8)  # row 0 at the top
+        kind = img.name.rsplit("_", 1)[-1]
+        maps[kind] = {"packed": img.packed_file is not None, "space": img.colorspace_settings.name,
+                      "size": list(img.size), "sum": int(px[..., :3 if kind != "roughness" else 1].astype(np.int64).sum())}
+    mapping = [n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeMapping"]
+    normal = [n for n in m.node_tree.nodes if n.bl_idname == "ShaderNodeNormalMap"]
+    out[m.name] = {"maps": maps, "scale": list(mapping[0].inputs["Scale"].default_value) if mapping else None,
+                   "rot": list(mapping[0].inputs["Rotation"].default_value) if mapping else None,
+                   "normal_linked": bool(normal) and normal[0].outputs[0].is_linked}
+print("RESULT " + json.dumps(out))
+"""
+
+
+def test_procedural_finishes_build_with_their_images_packed(tmp_path):
+    from lenscope.generator.materials import sample_material
+    from lenscope.generator.procedural_textures import maps_of, texture_record
+
+    spec, mesh = box_room(seed=2)
+    finishes = {0: ("tiles", True), 1: ("brick", True), 3: ("wood_panel", False), 5: ("ceiling_panels", True)}
+    for mid, (fam, along_u) in finishes.items():
+        rng = np.random.default_rng(mid)
+        params = sample_material(fam, rng)["params"]
+        spec["materials"][mid] = {"id": mid, "family": fam, "params": params,
+                                  "texture": texture_record(fam, params, rng, along_u=along_u, size=256)}
+    spec_path, mesh_path = save_inputs(tmp_path, spec, mesh)
+    run_worker({"kind": "build", "spec": spec_path, "mesh": mesh_path, "out": str(tmp_path / "scene.blend"),
+                "exposure": False}, tmp_path, timeout=300)
+    p = subprocess.run([sys.executable, "-c", FINISH_INSPECT, str(tmp_path / "scene.blend")], capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    info = json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")][-1][7:])
+    for mid, (fam, along_u) in finishes.items():
+        tex = spec["materials"][mid]["texture"]
+        got = info[f"mat{mid}_{fam}"]
+        assert set(got["maps"]) == {"color", "roughness", "normal"} and got["normal_linked"]
+        assert got["scale"][:2] == pytest.approx([1.0 / tex["scale_m"]] * 2, rel=1e-6)
+        assert got["rot"][2] == pytest.approx(0.0 if along_u else np.pi / 2)
+        want = maps_of(tex)
+        for name, arr in (("color", want.color), ("roughness", want.roughness), ("normal", want.normal)):
+            m = got["maps"][name]
+            assert m["packed"] and m["size"] == [256, 256]
+            assert m["space"] == ("sRGB" if name == "color" else "Non-Color")
+            assert m["sum"] == int(arr.astype(np.int64).sum())  # the very pixels of the numpy maps
+    assert info["mat2_painted_plaster"]["maps"] == {}  # paint stays a node graph
+
+
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
     from lenscope.generator.config import SceneConfig
@@ -118,6 +177,11 @@ def test_generated_scene_builds_as_its_spec_says(generated):
     assert res["faces"] == mesh.n_faces and res["lights"] == len(spec["lights"]) + (spec["environment"]["sun_strength"] > 0)
     info = inspect(d / "scene.blend")
     check_against(info, spec, mesh.objects, mesh.face_material)
+    finishes = [m for m in spec["materials"] if (m["texture"] or {}).get("kind") == "procedural"]
+    assert finishes and all(info["images"].values())
+    for m in finishes:
+        nodes = info["materials"][f"mat{m['id']}_{m['family']}"]["nodes"]
+        assert "ShaderNodeTexImage" in nodes and "ShaderNodeNormalMap" in nodes and "ShaderNodeMapping" in nodes
     assert info["film_exposure"] == 1.0 and res["exposure"] == pytest.approx(info["props"]["lenscope_exposure"])
     assert res["exposure"] != 1.0
 

@@ -20,7 +20,7 @@ def test_make_open_pick_and_provenance(tmp_path):
         assert (root / rel).is_file() and rel.startswith("LenscopeTestWood001/LenscopeTestWood001_")
     a = lib.pick("parquet", np.random.default_rng(4))
     b = lib.pick("parquet", np.random.default_rng(4))
-    assert a == b and a["set"] == "LenscopeTestWood001"
+    assert a == b and a["set"] == "LenscopeTestWood001" and a["kind"] == "photo"
     assert lib.pick("glass", np.random.default_rng(0)) is None and lib.pick("fabric", np.random.default_rng(0)) is None
     prov = lib.provenance(a)
     assert len(prov) == len(a["maps"]) and all(p["licence"] == "CC0-1.0" and len(p["sha256"]) == 64 for p in prov)
@@ -157,7 +157,10 @@ def test_catalog_textures_in_a_generated_spec(tmp_path):
     lib = TextureLibrary.from_assets(fake_catalog(tmp_path / "assets"))
     cfg = SceneConfig(density="dense").replace(texture_probability=1.0)
     plain, textured = generate_spec(5, cfg), generate_spec(5, cfg, textures=lib)
-    used = [m for m in textured["materials"] if m["texture"]]
+    used = [m for m in textured["materials"] if (m["texture"] or {}).get("kind") == "photo"]
+    # the rest are the project's procedural finishes, on their own stream: the same with or without photos
+    assert [m["texture"] for m in textured["materials"] if m["texture"] and m not in used] == \
+        [m["texture"] for m in plain["materials"] if m["texture"] and m["id"] not in {u["id"] for u in used}]
     assert used and all(m["texture"]["root"] == "assets" and m["family"] in lib.sets[m["texture"]["set"]].families
                         for m in used)
     assert [(m["family"], m["params"]) for m in plain["materials"]] == \
