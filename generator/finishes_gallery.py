@@ -18,7 +18,8 @@ from lenscope.atomic import write_bytes
 from .materials import sample_material
 from .procedural_textures import render_texture, texture_record
 
-FAMILIES = ("tiles", "brick", "parquet", "wood_panel", "wallpaper", "concrete", "carpet", "vinyl", "ceiling_panels")
+FAMILIES = ("tiles", "brick", "parquet", "wood_panel", "wallpaper", "concrete", "carpet", "vinyl", "ceiling_panels",
+            "marble")
 #: Direction towards the raking light in tangent space (from the upper left, low).
 LIGHT = np.array([-0.6, 0.5, 0.62])
 

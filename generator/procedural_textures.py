@@ -28,11 +28,11 @@ import numpy as np
 
 #: The patterns, and the material families each serves.
 PATTERNS: tuple[str, ...] = ("tiles", "brick", "planks", "wallpaper", "concrete", "carpet", "vinyl",
-                             "ceiling_panels")
+                             "ceiling_panels", "stone")
 FAMILY_PATTERN: dict[str, str] = {
     "tiles": "tiles", "brick": "brick", "parquet": "planks", "wood_oak": "planks", "wood_walnut": "planks",
     "wood_panel": "planks", "wallpaper": "wallpaper", "concrete": "concrete", "carpet": "carpet",
-    "vinyl": "vinyl", "ceiling_panels": "ceiling_panels",
+    "vinyl": "vinyl", "ceiling_panels": "ceiling_panels", "marble": "stone",
 }
 #: Default edge length of the maps in pixels (one repeat).
 DEFAULT_SIZE = 512
@@ -163,7 +163,7 @@ def _tiles(p: dict, rng: np.random.Generator, size: int, scale: float):
     texel = scale / size
     half = 0.5 * p["grout_m"]
     tile = _smoothstep(half - 0.5 * texel, half + 0.5 * texel, cells.edge_m)  # 1 on the tile, 0 in the grout
-    bevel = _smoothstep(half, half + p["bevel_m"], cells.edge_m)
+    bevel = _smoothstep(half, half + max(p["bevel_m"], 1.5 * texel), cells.edge_m)
     shade = _per_cell(rng, cells, 0.0, 1.0)
     glaze = _noise(rng, size, size / 24.0)
     tint = 1.0 + p["variation"] * (_per_cell(rng, cells, -1.0, 1.0) + 0.15 * glaze)
@@ -337,8 +337,30 @@ def _ceiling_panels(p: dict, rng: np.random.Generator, size: int, scale: float):
     return color, rough, height
 
 
+def _stone(p: dict, rng: np.random.Generator, size: int, scale: float):
+    """Polished stone slabs: noise-warped veins (each slab its own piece of the block), thin joints."""
+    nx, ny = p["cells"]
+    cells = _cells(size, scale, nx, ny, _bond_shifts(ny, p["offset"]))
+    texel = scale / size
+    half = 0.5 * p["joint_m"]
+    slab = _smoothstep(half - 0.5 * texel, half + 0.5 * texel, cells.edge_m)
+    bevel = _smoothstep(half, half + max(0.0015, 1.5 * texel), cells.edge_m)  # at least a texel wide: seen
+    warp = _shifted(_fbm(rng, size, size / 8.0, 4), cells, rng)
+    angle = _per_cell(rng, cells, 0.0, np.pi)  # veins in slab coordinates: each slab is its own cut
+    along = np.cos(angle) * cells.fu + np.sin(angle) * cells.fv
+    veins = np.abs(np.sin(np.pi * (p["vein_density"] * along + 0.45 * warp)))
+    vein = np.power(1.0 - veins, 3.0 + 9.0 * p["vein_sharpness"])
+    cloud = _fbm(rng, size, size / 20.0, 3)
+    color = _lerp(p["base_color"], p["vein_color"], np.clip(vein + 0.06 * cloud, 0.0, 1.0))
+    joint = _col(p["base_color"]) * 0.55
+    color = color * slab[..., None] + joint * (1.0 - slab[..., None])
+    rough = np.clip(p["roughness"] + 0.05 * vein + 0.01 * cloud, 0.02, 1.0) * slab + 0.8 * (1.0 - slab)
+    height = 0.001 * bevel + 2e-5 * cloud * slab
+    return color, rough, height
+
+
 _RENDER = {"tiles": _tiles, "brick": _brick, "planks": _planks, "wallpaper": _wallpaper, "concrete": _concrete,
-           "carpet": _carpet, "vinyl": _vinyl, "ceiling_panels": _ceiling_panels}
+           "carpet": _carpet, "vinyl": _vinyl, "ceiling_panels": _ceiling_panels, "stone": _stone}
 
 
 def check_pattern(pattern: str) -> str:
@@ -395,13 +417,23 @@ def _count(scale: float, pitch: float) -> int:
     return max(1, int(round(scale / max(pitch, 1e-3))))
 
 
+def _bonded(scale: float, row: float, offset: float) -> float:
+    """``scale`` (a whole number of rows of height ``row``) doubled, tripled, ... until a running bond
+    of ``offset`` closes across the repeat's seam (the row count is a multiple of 1 / offset)."""
+    if offset <= 0:
+        return scale
+    k = int(round(1.0 / offset))
+    rows = _count(scale, row)
+    return scale * (k // int(np.gcd(rows, k)))
+
+
 def _finish_params(family: str, m: dict, rng: np.random.Generator) -> tuple[str, dict, float]:
     """(pattern, params, scale_m) of a finish of ``family`` from the material's params ``m``."""
     pattern = FAMILY_PATTERN[family]
     base = m["base_color"]
     if pattern == "tiles":
         w, h = m["tile_size"] * m["aspect"], m["tile_size"]
-        scale = max(w, h) * max(1, int(round(1.0 / max(w, h))))
+        scale = _bonded(max(w, h) * max(1, int(round(1.0 / max(w, h)))), h, m["offset"])
         return pattern, {"base_color": base, "color2": m["color2"], "grout_color": m["grout_color"],
                          "cells": [_count(scale, w), _count(scale, h)], "offset": m["offset"],
                          "grout_m": max(m["grout_width"], 0.0015), "bevel_m": _r(rng.uniform(0.001, 0.003)),
@@ -441,6 +473,15 @@ def _finish_params(family: str, m: dict, rng: np.random.Generator) -> tuple[str,
         n = _count(1.2, m["tile_size"])
         return pattern, {"base_color": base, "color2": m["color2"], "fleck": m["fleck"], "cells": [n, n],
                          "roughness": m["roughness"]}, _r(n * m["tile_size"])
+    if pattern == "stone":
+        size = float(rng.choice([0.4, 0.6, 0.8]))
+        offset = float(rng.choice([0.0, 0.5]))
+        scale = _bonded(size * max(1, int(round(1.6 / size))), size, offset)
+        n = _count(scale, size)
+        return pattern, {"base_color": base, "vein_color": m["vein_color"], "cells": [n, n],
+                         "offset": offset, "joint_m": _r(rng.uniform(0.001, 0.003)),
+                         "vein_density": _r(m["vein_scale"]), "vein_sharpness": m["vein_sharpness"],
+                         "roughness": m["roughness"]}, _r(scale)
     # ceiling_panels
     a = int(m["aspect"])
     return pattern, {"base_color": base, "grid_color": m["grid_color"], "cells": [2, 2 // a],

@@ -17,7 +17,8 @@ from lenscope.generator.procedural_textures import (
     texture_record,
 )
 
-FINISHES = ("tiles", "brick", "parquet", "wood_panel", "wallpaper", "concrete", "carpet", "vinyl", "ceiling_panels")
+FINISHES = ("tiles", "brick", "parquet", "wood_panel", "wallpaper", "concrete", "carpet", "vinyl", "ceiling_panels",
+            "marble")
 
 
 def _record(family, seed, size=128):
