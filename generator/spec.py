@@ -295,7 +295,7 @@ def _check_texture(tex: Any, where: str, fail) -> None:
         return
     if not isinstance(tex, dict):
         fail(f"{where}: expected an object or null")
-    kind = tex.get("kind")
+    kind = tex.get("kind", "photo" if "set" in tex else None)  # photo records before kinds had none
     if kind == "photo":
         if not isinstance(tex.get("set"), str) or not isinstance(tex.get("maps"), dict) or "color" not in tex["maps"]:
             fail(f"{where}: a photo texture needs set and maps with a color map")

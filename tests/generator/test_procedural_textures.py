@@ -185,3 +185,15 @@ def test_contact_sheet_has_a_row_per_family_and_is_written(tmp_path):
     assert all(sheet[i * 36 + 2:i * 36 + 34, 2:34].std() > 1.0 for i in range(len(FAMILIES)))  # no flat cell
     assert main([str(tmp_path / "f.png"), "--seeds", "1", "--size", "32"]) == 0
     assert Image.open(tmp_path / "f.png").size == (3 * 36 + 110, len(FAMILIES) * 36)
+
+
+def test_a_photo_record_without_kind_still_reads(dense_specs):
+    from lenscope.generator.spec import SceneSpec
+
+    data = dense_specs[0].to_dict()
+    data["materials"][0]["texture"] = {"set": "Wood049", "maps": {"color": "Wood049/Wood049_Color.jpg"},
+                                       "scale_m": 1.0, "rotation_deg": 0.0}
+    SceneSpec.from_dict(data)  # a scene.json written before texture kinds
+    data["materials"][0]["texture"]["maps"] = {}
+    with pytest.raises(UserError, match=r"materials\[0\]\.texture: a photo texture needs"):
+        SceneSpec.from_dict(data)
