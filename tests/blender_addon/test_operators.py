@@ -53,7 +53,9 @@ def test_textures_setting_changes_the_scene(addon_run):
     assert t["default"] is True
     on, off = t["on"], t["off"]
     assert on["probability"] > 0 and on["texture_root"].endswith("textures") and on["textured"] > 0
-    assert off == {"probability": 0.0, "texture_root": None, "textured": 0}
+    assert off["finishes"] > 0  # the procedural finishes need no library: they stay
+    assert {k: off[k] for k in ("probability", "texture_root", "textured")} == \
+        {"probability": 0.0, "texture_root": None, "textured": 0}
 
 
 def test_reroll_is_deterministic(addon_run):
