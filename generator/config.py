@@ -104,6 +104,8 @@ class SceneConfig:
     texture_probability: float = 0.6  #: chance that a texturable material uses a set of the CC0 library (if one is given)
     assets: str = "auto"  #: CC0 asset library: "auto" (the installed one, if any), "none" (procedural only) or a library folder
     asset_share: float = 0.8  #: chance that a piece comes from the asset library wherever its category has catalog models
+    shape_probability: float = 0.6  #: chance that a room is merged from several cells (an L, T, U, step or notch)
+    open_plan_probability: float = 0.7  #: chance that a home's living room and kitchen share one open space
     max_attempts: int = 200  #: floor-plan draws tried before giving up on a config
     densities: dict = field(default_factory=lambda: dict(DEFAULT_DENSITIES))  #: preset name -> FurnishingDensity
 
@@ -230,7 +232,7 @@ class SceneConfig:
         _check_range("sky_strength", self.sky_strength, 0.0, 100.0)
         for name in ("portal_probability", "extra_door_probability", "leaf_probability",
                      "closed_leaf_probability", "window_probability", "lamp_on_probability",
-                     "texture_probability", "asset_share"):
+                     "texture_probability", "asset_share", "shape_probability", "open_plan_probability"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
                 raise UserError(f"{name}: expected a probability in [0, 1], got {v!r}")

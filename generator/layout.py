@@ -15,15 +15,26 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from shapely.geometry import Polygon as ShpPolygon
+from shapely.geometry import box as shp_box
+from shapely.ops import unary_union
 
 from lenscope.errors import UserError
 
+from . import polygons as pg
 from .config import SceneConfig
 from .records import Building, FloorPlan, Leaf, Opening, Room, Wall, as_opening, as_room
 
 GRID = 0.05  #: wall centre lines snap to this grid, metres
 DOOR_MARGIN = 0.12  #: minimum distance of an opening from an interior corner, metres
 EPS = 1e-6
+MIN_WIDTH = 1.0  #: narrowest part of a non-rectangular room (clear interior), metres
+#: room types that share one open space (no wall between them: a full-height portal)
+OPEN_PLAN_TYPES = frozenset({"living_room", "kitchen"})
+#: room types that never make a building on their own
+LONE_NEVER = frozenset({"bathroom", "wc", "corridor"})
+#: where the front door goes (lower first)
+ENTRANCE_PREFERENCE = {"lobby": 0, "corridor": 1, "living_room": 2, "open_office": 3, "kitchen": 4}
 
 
 @dataclass(frozen=True)
@@ -65,6 +76,11 @@ def draw_room_types(rng: np.random.Generator, n: int, config: SceneConfig) -> li
     if all(t == "corridor" for t in out):
         non = [t for t in types if t != "corridor"]
         out[0] = non[0]
+    if n == 1 and out[0] in LONE_NEVER:  # a lone bathroom, WC or corridor is never a whole building
+        whole = [t for t in types if t not in LONE_NEVER]
+        if whole:
+            ww = np.array([float(config.room_weights.get(t, 0.0)) for t in whole])
+            out[0] = whole[int(rng.choice(len(whole), p=ww / ww.sum()))]
     return out
 
 
@@ -106,41 +122,90 @@ def _interior(cell, t: float) -> list[float]:
     return [round(x0 + h, 6), round(y0 + h, 6), round(x1 - h, 6), round(y1 - h, 6)]
 
 
-def _room_ok(rect, room_type: str, config: SceneConfig) -> bool:
+def room_polygon(cells: list, t: float) -> list[tuple[float, float]] | None:
+    """Clear interior of a room made of ``cells`` (wall centre-line rectangles, world metres): their
+    union shrunk by half a wall thickness (mitred, so it stays rectilinear), canonical CCW order.
+    None when the cells do not form one simply connected polygon."""
+    union = unary_union([shp_box(*c) for c in cells])
+    if not isinstance(union, ShpPolygon) or len(union.interiors):
+        return None
+    inner = union.buffer(-t / 2, join_style="mitre")
+    if not isinstance(inner, ShpPolygon) or inner.is_empty or len(inner.interiors):
+        return None
+    poly = pg.canonical(list(inner.exterior.coords))
+    if not pg.is_rectilinear(poly) or not pg.is_simple(poly):
+        return None
+    return poly
+
+
+def _room_ok(poly, room_type: str, config: SceneConfig) -> bool:
+    """The room's bounding box and area within ``room_sizes`` and every part of it at least
+    ``MIN_WIDTH`` wide (no slivers or narrow necks)."""
     lo, hi, amin, amax = map(float, config.room_sizes[room_type])
-    w, h = rect[2] - rect[0], rect[3] - rect[1]
+    x0, y0, x1, y1 = pg.bounds(poly)
+    w, h = x1 - x0, y1 - y0
     s, l = min(w, h), max(w, h)
-    area = w * h
+    area = abs(pg.signed_area(poly))
     if s < lo - EPS or l > hi + EPS or area < amin * 0.85 or area > amax * 1.15:
         return False
-    if room_type == "corridor":
-        return s <= 2.6
-    return l / s <= 2.6
+    if room_type != "corridor" and l / s > 2.6:
+        return False
+    if room_type == "corridor" and len(poly) == 4 and s > 2.6:
+        return False
+    if len(poly) > 4:
+        r = min(MIN_WIDTH, lo) / 2
+        shp = ShpPolygon(poly)
+        opened = shp.buffer(-r, join_style="mitre").buffer(r, join_style="mitre")
+        if not isinstance(opened, ShpPolygon) or opened.area < area - 1e-3:
+            return False
+    return True
 
 
-def adjacencies(cells: list, rects: list, t: float) -> list[Adjacency]:
-    """Pairs of rooms whose cells share a wall line, with the shared interior interval."""
+def adjacencies(rooms: list[Room], t: float) -> list[Adjacency]:
+    """Pairs of rooms whose wall faces lie either side of one wall (``t`` apart, facing away from
+    each other), with the shared interval along it; one record per shared wall segment."""
     out: list[Adjacency] = []
-    for i in range(len(cells)):
-        for j in range(i + 1, len(cells)):
-            ci, cj, ri, rj = cells[i], cells[j], rects[i], rects[j]
-            for axis, (ei, ej) in (("x", (2, 0)), ("x", (0, 2)), ("y", (3, 1)), ("y", (1, 3))):
-                if abs(ci[ei] - cj[ej]) > EPS:
-                    continue
-                if axis == "x":
-                    lo, hi = max(ri[1], rj[1]), min(ri[3], rj[3])
-                else:
-                    lo, hi = max(ri[0], rj[0]), min(ri[2], rj[2])
-                if hi - lo > EPS:
-                    out.append(Adjacency(i, j, axis, round(float(ci[ei]), 6), round(lo, 6), round(hi, 6)))
+    walls = [r.walls() for r in rooms]
+    for i in range(len(rooms)):
+        for j in range(i + 1, len(rooms)):
+            for wi in walls[i]:
+                for wj in walls[j]:
+                    if wi.axis != wj.axis or wi.inward == wj.inward:
+                        continue
+                    # the faces sit t apart with the wall between them: wi.coord - inward_i * t == wj.coord
+                    if abs(wi.coord - wi.inward * t - wj.coord) > 1e-5:
+                        continue
+                    lo, hi = max(wi.lo, wj.lo), min(wi.hi, wj.hi)
+                    if hi - lo > EPS:
+                        coord = round((wi.coord + wj.coord) / 2, 6)
+                        out.append(Adjacency(i, j, wi.axis, coord, round(lo, 6), round(hi, 6)))
     return out
 
 
+def exterior_edges(room: Room, footprint, t: float) -> list[tuple[str, float, float, float]]:
+    """(axis, centre-line coord, lo, hi) of the room's wall faces on the building's outer walls."""
+    fx0, fy0, fx1, fy1 = footprint
+    out = []
+    for w in room.walls():
+        centre = round(w.coord - w.inward * t / 2, 6)
+        lines = (fx0, fx1) if w.axis == "x" else (fy0, fy1)
+        if any(abs(centre - v) < 1e-5 for v in lines):
+            out.append((w.axis, centre, w.lo, w.hi))
+    return out
+
+
+def _open_plan(types: list[str], e: Adjacency) -> bool:
+    return {types[e.a], types[e.b]} <= OPEN_PLAN_TYPES and types[e.a] != types[e.b] \
+        and e.hi - e.lo >= 1.5 + 2 * DOOR_MARGIN
+
+
 def _spanning_connections(rng: np.random.Generator, n: int, types: list[str], adj: list[Adjacency],
-                          min_len: float, config: SceneConfig) -> list[Adjacency] | None:
+                          min_len: float, config: SceneConfig, open_plan: bool = False) -> list[Adjacency] | None:
     usable = [e for e in adj if e.hi - e.lo >= min_len + 2 * DOOR_MARGIN]
+    private = ("bathroom", "wc")
     keys = rng.uniform(size=len(usable)) + np.array(
-        [1.0 * ((types[e.a] == "bathroom") + (types[e.b] == "bathroom")) for e in usable])
+        [1.0 * ((types[e.a] in private) + (types[e.b] in private)) - (2.0 if open_plan and _open_plan(types, e) else 0.0)
+         for e in usable])
     order = np.argsort(keys, kind="stable")
     parent = list(range(n))
 
@@ -161,13 +226,23 @@ def _spanning_connections(rng: np.random.Generator, n: int, types: list[str], ad
             rest.append(e)
     if len(tree) != n - 1:
         return None
-    extra = [e for e in rest if "bathroom" not in (types[e.a], types[e.b])
-             and rng.uniform() < config.extra_door_probability]
+    pairs = {(e.a, e.b) for e in tree}
+    extra = []
+    for e in rest:
+        if (e.a, e.b) in pairs or types[e.a] in private or types[e.b] in private:
+            continue
+        if rng.uniform() < config.extra_door_probability:
+            extra.append(e)
+            pairs.add((e.a, e.b))
     return tree + extra
 
 
-def _make_opening(rng: np.random.Generator, e: Adjacency, types: list[str], config: SceneConfig) -> Opening:
-    private = {"bathroom", "bedroom"} & {types[e.a], types[e.b]}
+def _make_opening(rng: np.random.Generator, e: Adjacency, types: list[str], config: SceneConfig,
+                  height: float, open_plan: bool = False) -> Opening:
+    if open_plan and _open_plan(types, e):  # open plan: the shared wall is gone but for two piers
+        return Opening(kind="portal", rooms=(e.a, e.b), axis=e.axis, coord=e.coord, lo=round(e.lo + DOOR_MARGIN, 6),
+                       hi=round(e.hi - DOOR_MARGIN, 6), sill=0.0, top=height, leaf=None)
+    private = {"bathroom", "bedroom", "wc"} & {types[e.a], types[e.b]}
     portal = not private and rng.uniform() < config.portal_probability
     span = e.hi - e.lo - 2 * DOOR_MARGIN
     width = _uniform(rng, config.portal_width if portal else config.door_width)
@@ -184,38 +259,146 @@ def _make_opening(rng: np.random.Generator, e: Adjacency, types: list[str], conf
                    lo=start, hi=start + width, sill=0.0, top=top, leaf=leaf)
 
 
-def _windows(rng: np.random.Generator, rooms: list[Room], cells: list, footprint, sill: float, top: float,
-             config: SceneConfig) -> list[Opening]:
+def _entrance(rng: np.random.Generator, rooms: list[Room], footprint, t: float,
+              config: SceneConfig) -> Opening | None:
+    """The building's front door: an exterior door (rooms ``(i, -1)``) in the lobby, corridor or
+    living room (else any room but a bathroom or WC), its leaf closed and swinging into the room."""
+    width = _uniform(rng, config.door_width)
+    need = width + 2 * DOOR_MARGIN + 0.1
+    ranked = sorted(rooms, key=lambda r: (ENTRANCE_PREFERENCE.get(r.type, 5), r.id))
+    for room in ranked:
+        if room.type in ("bathroom", "wc") and len(rooms) > 1:
+            continue
+        edges = [e for e in exterior_edges(room, footprint, t) if e[3] - e[2] >= need]
+        if not edges:
+            continue
+        axis, coord, lo, hi = edges[int(rng.integers(len(edges)))]
+        start = lo + DOOR_MARGIN + float(rng.uniform(0.0, hi - lo - 2 * DOOR_MARGIN - width))
+        o = Opening(kind="door", rooms=(room.id, -1), axis=axis, coord=coord, lo=round(start, 6),
+                    hi=round(start + width, 6), sill=0.0, top=round(_uniform(rng, config.door_height), 3),
+                    leaf=None)
+        side = o.side_of(room)
+        o.leaf = Leaf(open_deg=0.0, hinge="start" if rng.uniform() < 0.5 else "end", swing=side)
+        return o
+    return None
+
+
+def _windows(rng: np.random.Generator, rooms: list[Room], footprint, t: float, sill: float, top: float,
+             config: SceneConfig, taken: list[Opening] = ()) -> list[Opening]:
     out = []
-    fx0, fy0, fx1, fy1 = footprint
-    prob = {"bathroom": 0.5, "corridor": 0.35}
-    for i, (room, cell) in enumerate(zip(rooms, cells)):
-        r = room.rect
-        sides = []
-        if abs(cell[0] - fx0) < EPS:
-            sides.append(("x", cell[0], r[1], r[3]))
-        if abs(cell[2] - fx1) < EPS:
-            sides.append(("x", cell[2], r[1], r[3]))
-        if abs(cell[1] - fy0) < EPS:
-            sides.append(("y", cell[1], r[0], r[2]))
-        if abs(cell[3] - fy1) < EPS:
-            sides.append(("y", cell[3], r[0], r[2]))
-        for axis, coord, lo, hi in sides:
-            if rng.uniform() >= config.window_probability * prob.get(room.type, 1.0):
-                continue
-            length = hi - lo
-            count = 1 + int(rng.integers(0, max(1, int(length // 2.8))))
-            slot = length / count
-            high = {"bathroom": 1.2, "kitchen": 1.05}.get(room.type)  # above the washbasin / worktop
-            room_sill = max(sill, high) if high is not None and top - high >= 0.4 else sill
-            for k in range(count):
-                width = min(_uniform(rng, config.window_width), slot - 2 * 0.25)
-                if width < config.window_width[0] * 0.999 or width < 0.3:
+    prob = {"bathroom": 0.5, "corridor": 0.35, "wc": 0.4}
+    for i, room in enumerate(rooms):
+        for axis, coord, e_lo, e_hi in exterior_edges(room, footprint, t):
+            cuts = [(o.lo - 0.3, o.hi + 0.3) for o in taken if o.axis == axis and abs(o.coord - coord) < 1e-5
+                    and o.lo < e_hi and o.hi > e_lo]
+            for lo, hi in _free(e_lo, e_hi, cuts):
+                if rng.uniform() >= config.window_probability * prob.get(room.type, 1.0):
                     continue
-                c = lo + slot * (k + 0.5) + float(rng.uniform(-1, 1)) * (slot - width - 0.5) / 2 * 0.5
-                out.append(Opening(kind="window", rooms=(i, -1), axis=axis, coord=round(float(coord), 6),
-                                   lo=c - width / 2, hi=c + width / 2, sill=room_sill, top=top, leaf=None))
+                length = hi - lo
+                count = 1 + int(rng.integers(0, max(1, int(length // 2.8))))
+                slot = length / count
+                high = {"bathroom": 1.2, "kitchen": 1.05, "wc": 1.3}.get(room.type)  # above washbasin / worktop
+                room_sill = max(sill, high) if high is not None and top - high >= 0.4 else sill
+                for k in range(count):
+                    width = min(_uniform(rng, config.window_width), slot - 2 * 0.25)
+                    if width < config.window_width[0] * 0.999 or width < 0.3:
+                        continue
+                    c = lo + slot * (k + 0.5) + float(rng.uniform(-1, 1)) * (slot - width - 0.5) / 2 * 0.5
+                    out.append(Opening(kind="window", rooms=(i, -1), axis=axis, coord=round(float(coord), 6),
+                                       lo=c - width / 2, hi=c + width / 2, sill=room_sill, top=top, leaf=None))
     return out
+
+
+def _free(lo: float, hi: float, cuts) -> list[tuple[float, float]]:
+    segs = [(lo, hi)]
+    for c0, c1 in sorted(cuts):
+        nxt = []
+        for a, b in segs:
+            if c1 <= a or c0 >= b:
+                nxt.append((a, b))
+                continue
+            if c0 > a:
+                nxt.append((a, c0))
+            if c1 < b:
+                nxt.append((c1, b))
+        segs = nxt
+    return segs
+
+
+def _notch(rng: np.random.Generator, cells_a: list, cells_b: list, t: float) -> tuple[list, list] | None:
+    """Move a rectangle of room B next to a wall it shares with room A over to A (cells: wall
+    centre-line rectangles, world metres): A becomes an L or T, B an L, U or notched room. None when
+    the shared walls leave no room for a notch at least ``MIN_WIDTH`` wide on every side."""
+    need = MIN_WIDTH + t
+    cands = []
+    for ca in cells_a:
+        for ib, cb in enumerate(cells_b):
+            for axis, sign, line in (("x", 1, ca[2]), ("x", -1, ca[0]), ("y", 1, ca[3]), ("y", -1, ca[1])):
+                near = cb[0] if (axis, sign) == ("x", 1) else cb[2] if axis == "x" else cb[1] if sign == 1 else cb[3]
+                if abs(near - line) > EPS:
+                    continue
+                lo = max(ca[1], cb[1]) if axis == "x" else max(ca[0], cb[0])
+                hi = min(ca[3], cb[3]) if axis == "x" else min(ca[2], cb[2])
+                if hi - lo >= need:
+                    cands.append((ib, axis, sign, line, lo, hi))
+    if not cands:
+        return None
+    ib, axis, sign, line, lo, hi = cands[int(rng.integers(len(cands)))]
+    cb = cells_b[ib]
+    depth = (cb[2] - cb[0]) if axis == "x" else (cb[3] - cb[1])
+    blo, bhi = (cb[1], cb[3]) if axis == "x" else (cb[0], cb[2])
+    d = _snap(float(rng.uniform(0.3, 0.65)) * depth)
+    if d < need or depth - d < need:
+        return None
+    length = _snap(float(rng.uniform(0.35, 0.85)) * (hi - lo))
+    length = max(length, _snap(need + GRID))
+    if length > hi - lo:
+        return None
+    u = rng.uniform()
+    start = lo if u < 0.35 else hi - length if u < 0.7 else _snap(float(rng.uniform(lo, hi - length)))
+    end = round(start + length, 6)
+    for gap in (start - blo, bhi - end):  # what is left of B beside the notch: nothing or a real room part
+        if EPS < gap < need:
+            return None
+    c0, c1 = sorted((line, round(line + sign * d, 6)))
+    if axis == "x":
+        notch = (c0, start, c1, end)
+        rest = [(cb[0], cb[1], cb[2], start), (cb[0], end, cb[2], cb[3]),
+                (c1, start, cb[2], end) if sign == 1 else (cb[0], start, c0, end)]
+    else:
+        notch = (start, c0, end, c1)
+        rest = [(cb[0], cb[1], start, cb[3]), (end, cb[1], cb[2], cb[3]),
+                (start, c1, end, cb[3]) if sign == 1 else (start, cb[1], end, c0)]
+    rest = [r for r in rest if r[2] - r[0] > EPS and r[3] - r[1] > EPS]
+    return cells_a + [notch], cells_b[:ib] + rest + cells_b[ib + 1:]
+
+
+def _reshape(rng: np.random.Generator, cells: list[list], types: list[str], t: float,
+             config: SceneConfig) -> list[list]:
+    """Notch rooms into each other along their shared walls (each pair with ``shape_probability``),
+    keeping only notches after which both rooms still satisfy ``room_sizes``."""
+    n = len(cells)
+    pairs = [(i, j) for i in range(n) for j in range(n) if i != j]
+    order = rng.permutation(len(pairs))
+    done: set[frozenset] = set()
+    notches = [0] * n
+    for k in order:
+        i, j = pairs[int(k)]
+        if frozenset((i, j)) in done or notches[i] >= 2 or notches[j] >= 2:
+            continue
+        if rng.uniform() >= config.shape_probability:
+            continue
+        out = _notch(rng, cells[i], cells[j], t)
+        if out is None:
+            continue
+        pa, pb = room_polygon(out[0], t), room_polygon(out[1], t)
+        if pa is None or pb is None or not _room_ok(pa, types[i], config) or not _room_ok(pb, types[j], config):
+            continue
+        cells[i], cells[j] = out
+        done.add(frozenset((i, j)))
+        notches[i] += 1
+        notches[j] += 1
+    return cells
 
 
 def plan_floor(rng: np.random.Generator, config: SceneConfig) -> FloorPlan:
@@ -223,13 +406,16 @@ def plan_floor(rng: np.random.Generator, config: SceneConfig) -> FloorPlan:
     :class:`Room` records and their :class:`Opening` records (``to_dict()``: the spec's ``building``,
     ``rooms`` and ``openings``; ``materials`` are not yet assigned).
 
-    Rooms carry ``id, type, rect, floor_z, height``; openings ``id, kind, rooms, axis, coord, from, to,
+    The footprint is sliced into more cells than rooms; a room is one to three neighbouring cells, so
+    its clear interior (``polygon``) is a rectangle or an L, T, U, step or notched shape. Rooms carry
+    ``id, type, rect, polygon, floor_z, height``; openings ``id, kind, rooms, axis, coord, from, to,
     sill, top, leaf``. Raises UserError when no valid plan is found in ``config.max_attempts`` draws
     (the room sizes cannot be satisfied by a building of that many rooms).
     """
     n = int(rng.integers(config.rooms[0], config.rooms[1] + 1))
     t = round(_uniform(rng, config.wall_thickness), 3)
     height = round(_uniform(rng, config.ceiling_height), 3)
+    open_plan = rng.uniform() < config.open_plan_probability
     for _attempt in range(config.max_attempts):
         types = draw_room_types(rng, n, config)
         areas = []
@@ -247,28 +433,39 @@ def plan_floor(rng: np.random.Generator, config: SceneConfig) -> FloorPlan:
         cells_by: dict[int, tuple] = {}
         scale = (footprint[2] * footprint[3]) / total
         _slice(footprint, [(int(i), areas[int(i)] * scale) for i in order], rng, cells_by)
-        cells = [cells_by[i] for i in range(n)]
-        rects = [_interior(c, t) for c in cells]
-        if not all(_room_ok(r, ty, config) for r, ty in zip(rects, types)):
+        base = [[cells_by[i]] for i in range(n)]
+        if not all(_room_ok(pg.rect_polygon(_interior(c[0], t)), ty, config) for c, ty in zip(base, types)):
             continue
-        adj = adjacencies(cells, rects, t)
-        conns = _spanning_connections(rng, n, types, adj, config.door_width[0], config)
+        shaped = _reshape(np.random.Generator(np.random.PCG64(rng.integers(2**63))), [list(c) for c in base],
+                          types, t, config)
+        conns = None
+        for cells in (shaped, base):  # the notched plan, else the rectangles if its doors do not fit
+            polys = [room_polygon(c, t) for c in cells]
+            rooms = [Room(id=i, type=types[i], rect=pg.bounds(polys[i]), floor_z=0.0, height=height,
+                          polygon=tuple(polys[i])) for i in range(n)]
+            adj = adjacencies(rooms, t)
+            conns = _spanning_connections(rng, n, types, adj, config.door_width[0], config, open_plan)
+            if conns is not None:
+                break
         if conns is None:
             continue
         break
     else:
-        raise UserError(f"config: no floor plan of {n} rooms with the given room_sizes after "
+        raise UserError(f"room_sizes: no floor plan of {n} rooms fits the given room_sizes after "
                         f"{config.max_attempts} attempts (widen room_sizes or change rooms)")
-    rooms = [Room(id=i, type=types[i], rect=tuple(rects[i]), floor_z=0.0, height=height) for i in range(n)]
-    openings = [_make_opening(rng, e, types, config) for e in conns]
+    openings = [_make_opening(rng, e, types, config, height, open_plan) for e in conns]
+    ent_rng = np.random.Generator(np.random.PCG64(rng.integers(2**63)))  # its own stream: windows unchanged
+    entrance = _entrance(ent_rng, rooms, footprint, t, config)
+    if entrance is not None:
+        openings.append(entrance)
     sill = round(_uniform(rng, config.window_sill), 3)
     top = round(min(_uniform(rng, config.window_top), height - 0.15), 3)
-    openings += _windows(rng, rooms, cells, footprint, sill, top, config)
+    openings += _windows(rng, rooms, footprint, t, sill, top, config, [o for o in openings if -1 in o.rooms])
     for k, o in enumerate(openings):
         o.id = k
     building = Building(footprint=tuple(float(v) for v in footprint), wall_thickness=t,
                         skirting_height=round(_uniform(rng, config.skirting_height), 3),
-                        skirting_depth=float(config.skirting_depth))
+                        skirting_depth=float(config.skirting_depth), kind="home")
     return FloorPlan(building=building, rooms=rooms, openings=openings)
 
 

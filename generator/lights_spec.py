@@ -42,7 +42,7 @@ def ceiling_lights(rng: np.random.Generator, room: Room, config: SceneConfig, bl
     (x, y, radius: pendant lamps hanging from the ceiling)."""
     x0, y0, x1, y1 = room.rect
     w, h = x1 - x0, y1 - y0
-    area = w * h
+    area = room.area
     count = max(1, int(round(area / config.ceiling_light_area)))
     nx = max(1, int(round(math.sqrt(count * w / h))))
     ny = max(1, int(math.ceil(count / nx)))
@@ -65,11 +65,29 @@ def ceiling_lights(rng: np.random.Generator, room: Room, config: SceneConfig, bl
                     ux, uy = ((px - ax_) / d, (py - ay) / d) if d > 1e-6 else (1.0, 0.0)
                     px = min(max(ax_ + ux * need, x0 + margin), x1 - margin)
                     py = min(max(ay + uy * need, y0 + margin), y1 - margin)
+            if not room.is_rectangle:
+                px, py = _inside(room, px, py, margin)
             out.append({"kind": "area", "room": room.id,
                         "position": [px, py, z],
                         "direction": [0.0, 0.0, -1.0], "size": list(size), "power_w": total / (nx * ny),
                         "temperature_k": temp, "color": list(color), "object": None})
     return out
+
+
+def _inside(room: Room, x: float, y: float, margin: float) -> tuple[float, float]:
+    """(x, y) if it lies ``margin`` inside the room's polygon, else the nearest point that does
+    (world metres); a grid point of the bounding box may fall outside an L- or U-shaped room."""
+    from shapely.geometry import Point, Polygon
+    from shapely.ops import nearest_points
+
+    region = Polygon(room.polygon).buffer(-margin, join_style="mitre")
+    if region.is_empty:
+        region = Polygon(room.polygon)
+    p = Point(x, y)
+    if region.contains(p):
+        return x, y
+    q = nearest_points(region, p)[0]
+    return float(q.x), float(q.y)
 
 
 def lamp_lights(rng: np.random.Generator, objects: list[SceneObject], registry: dict, config: SceneConfig,

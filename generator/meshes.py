@@ -1,9 +1,10 @@
 """SceneMesh: every triangle of a scene with its object, material, semantic class and solidity.
 
 World frame (Z up, metres). ``build_meshes(spec)`` is a pure function of the spec (numpy only, bit
-for bit the same vertices for the same spec). Architecture per room: floor and ceiling (extended
-half a wall thickness under/over the walls), four wall faces extended half a wall thickness past
-every corner (so rooms are closed for ray casting), holes for openings, reveals through the wall,
+for bit the same vertices for the same spec). Architecture per room: floor and ceiling (the room's
+polygon grown by half a wall thickness under/over the walls, ear-clipped), one wall face per polygon
+edge, extended half a wall thickness past its convex corners and ending exactly at its reflex corners
+(so rooms are closed for ray casting and nothing pokes into an L- or U-shaped room), holes for openings, reveals through the wall,
 skirting boards, door casings and thresholds, window frames, sill boards and glass panes (6 mm
 boxes, ``face_solid`` False), door leaves at their opening angle. Furniture: the library's parts
 transformed by the object's yaw and position, one object-table row per spec object. Catalog
@@ -38,6 +39,7 @@ import numpy as np
 from lenscope.atomic import atomic_path, dumps_json
 from lenscope.errors import IntegrityError, UserError
 
+from . import polygons as pg
 from .records import FloorPlan, Leaf, Opening, Room, SceneObject
 from .semantics import semantic_id
 
@@ -287,39 +289,74 @@ def _rot_z(yaw_deg: float) -> np.ndarray:
 # ------------------------------------------------------------------------------------------------
 # architecture
 # ------------------------------------------------------------------------------------------------
-def _room_openings(plan: FloorPlan, room: Room, axis: str, face: float) -> list[Opening]:
-    """The openings of ``room`` in its wall face ``axis = face`` (world metres), by id."""
+def _room_openings(plan: FloorPlan, room: Room, axis: str, face: float, lo: float | None = None,
+                   hi: float | None = None) -> list[Opening]:
+    """The openings of ``room`` in its wall face ``axis = face`` (world metres), by id; with ``lo``,
+    ``hi``: only those within that stretch of the face (a room may have two faces on one line)."""
     t = plan.building.wall_thickness
     out = []
     for o in plan.openings:
         if room.id in o.rooms and o.axis == axis and abs(abs(o.coord - face) - t / 2) < 1e-4:
+            if lo is not None and (o.hi <= lo + 1e-6 or o.lo >= hi - 1e-6):
+                continue
             out.append(o)
     return sorted(out, key=lambda o: o.id)
+
+
+def outline(room: Room, grow: float) -> list[tuple[float, float]]:
+    """The room's polygon grown by ``grow`` metres (mitred; exact for rectilinear polygons): each
+    edge moves outwards along its normal, corners where the moved edges meet. CCW, world XY."""
+    poly = room.polygon
+    n = len(poly)
+    out = []
+    for i in range(n):
+        p0, p1, p2 = np.array(poly[i - 1]), np.array(poly[i]), np.array(poly[(i + 1) % n])
+        d0 = (p1 - p0) / np.linalg.norm(p1 - p0)
+        d1 = (p2 - p1) / np.linalg.norm(p2 - p1)
+        n0 = np.array([d0[1], -d0[0]])  # outward normal of a CCW edge
+        n1 = np.array([d1[1], -d1[0]])
+        # corner of the two offset lines: p1 + grow * (n0 + n1) / (1 + n0 . n1) (mitre)
+        k = 1.0 + float(n0 @ n1)
+        q = p1 + grow * (n0 + n1) / k if k > 1e-9 else p1 + grow * n0
+        out.append((float(q[0]), float(q[1])))
+    return out
+
+
+def polygon_mesh(poly: list[tuple[float, float]], z: float, up: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A horizontal polygon at height ``z`` triangulated by ear clipping; faces up (+Z) or down."""
+    tri = pg.triangulate(poly)
+    v = np.array([(x, y, z) for x, y in poly], dtype=np.float64)
+    return v, (tri if up else tri[:, ::-1].copy())
 
 
 def _build_room(b: _Builder, plan: FloorPlan, room: Room) -> None:
     t = plan.building.wall_thickness
     h = t / 2
-    x0, y0, x1, y1 = room.rect
     z0 = room.floor_z
     z1 = z0 + room.height
     mats = room.materials
     sem_floor, sem_wall, sem_ceil, sem_skirt = (semantic_id(n) for n in ("floor", "wall", "ceiling", "skirting"))
+    under = outline(room, h)  # floor and ceiling reach under the walls to their centre lines
 
     b.begin(f"room{room.id}_floor", "floor", "floor")
-    v, f = quad((x0 - h, y0 - h, z0), (x1 + h, y0 - h, z0), (x1 + h, y1 + h, z0), (x0 - h, y1 + h, z0))
+    v, f = polygon_mesh(under, z0, up=True)
     b.add(v, f, mats["floor"], sem_floor, True)
     b.end()
 
     b.begin(f"room{room.id}_ceiling", "ceiling", "ceiling")
-    v, f = quad((x0 - h, y0 - h, z1), (x0 - h, y1 + h, z1), (x1 + h, y1 + h, z1), (x1 + h, y0 - h, z1))
+    v, f = polygon_mesh(under, z1, up=False)
     b.add(v, f, mats["ceiling"], sem_ceil, True)
     b.end()
 
+    walls = room.walls()
     b.begin(f"room{room.id}_walls", "walls", "wall")
-    for w in room.walls():
-        holes = [(o.lo, o.hi, z0 + o.sill, z0 + o.top) for o in _room_openings(plan, room, w.axis, w.coord)]
-        v, f = wall_face(w.axis, w.coord, w.inward, w.lo - h, w.hi + h, z0, z1, holes)
+    for w in walls:
+        holes = [(o.lo, o.hi, z0 + o.sill, z0 + o.top) for o in _room_openings(plan, room, w.axis, w.coord, w.lo, w.hi)]
+        # past convex corners the face runs on to the wall's centre line (the room is closed for rays);
+        # at reflex corners it ends at the corner (more would poke into the room)
+        lo = w.lo - (h if w.convex_lo else 0.0)
+        hi = w.hi + (h if w.convex_hi else 0.0)
+        v, f = wall_face(w.axis, w.coord, w.inward, lo, hi, z0, z1, holes)
         b.add(v, f, mats["wall"], sem_wall, True)
     b.end()
 
@@ -327,12 +364,16 @@ def _build_room(b: _Builder, plan: FloorPlan, room: Room) -> None:
     sk_d = plan.building.skirting_depth
     if sk_h > 0:
         b.begin(f"room{room.id}_skirting", "skirting", "skirting")
-        for w in room.walls():
+        for w in walls:
             axis, coord, lo, hi, inward = w.axis, w.coord, w.lo, w.hi, w.inward
-            if axis == "x":  # east/west boards stop at the south/north boards
-                lo, hi = lo + sk_d, hi - sk_d
+            # boards along x walls run corner to corner (and on past reflex corners by a board's depth,
+            # closing the corner); boards along y walls stop at them at convex corners
+            if axis == "x":
+                lo, hi = lo + (sk_d if w.convex_lo else 0.0), hi - (sk_d if w.convex_hi else 0.0)
+            else:
+                lo, hi = lo - (0.0 if w.convex_lo else sk_d), hi + (0.0 if w.convex_hi else sk_d)
             cuts = []
-            for o in _room_openings(plan, room, axis, coord):
+            for o in _room_openings(plan, room, axis, coord, w.lo, w.hi):
                 if o.kind == "window" or o.sill > sk_h:
                     continue
                 pad = CASING_WIDTH if o.kind == "door" else 0.0
@@ -382,8 +423,9 @@ def _build_opening(b: _Builder, plan: FloorPlan, o: Opening) -> None:
     b.add(v, f if axis == "y" else f[:, ::-1], frame_mat, sem_frame, True)
     v, f = quad(P(a1, cA, s0), P(a1, cA, s1), P(a1, cB, s1), P(a1, cB, s0))  # end jamb
     b.add(v, f if axis == "y" else f[:, ::-1], frame_mat, sem_frame, True)
-    v, f = quad(P(a0, cA, s1), P(a0, cB, s1), P(a1, cB, s1), P(a1, cA, s1))  # head
-    b.add(v, f if axis == "x" else f[:, ::-1], frame_mat, sem_frame, True)
+    if o.top < rooms[o.rooms[0]].height - 1e-6:  # a full-height (open-plan) portal has no head
+        v, f = quad(P(a0, cA, s1), P(a0, cB, s1), P(a1, cB, s1), P(a1, cA, s1))  # head
+        b.add(v, f if axis == "x" else f[:, ::-1], frame_mat, sem_frame, True)
     if o.kind == "window":
         v, f = quad(P(a0, cA, s0), P(a1, cA, s0), P(a1, cB, s0), P(a0, cB, s0))  # sill of the hole
         b.add(v, f if axis == "x" else f[:, ::-1], frame_mat, sem_frame, True)
@@ -433,10 +475,12 @@ def door_leaf_mesh(o: Opening | dict, t: float, floor_z: float = 0.0) -> tuple[n
     """The door leaf of opening ``o`` (an Opening or its spec record; wall thickness ``t`` and floor
     height in metres) as a box rotated ``open_deg`` about its hinge: (vertices (8, 3) world, faces)."""
     if isinstance(o, Opening):
-        axis, coord, lo, hi, top, leaf = o.axis, o.coord, o.lo, o.hi, o.top, o.leaf
+        axis, coord, lo, hi, top, leaf, rooms = o.axis, o.coord, o.lo, o.hi, o.top, o.leaf, o.rooms
     else:  # a spec record, or the part of one a leaf needs (axis, coord, from, to, top, leaf)
         axis, coord, lo, hi, top, leaf = o["axis"], o["coord"], o["from"], o["to"], o["top"], Leaf.from_dict(o["leaf"])
-    gap = 0.005
+        rooms = tuple(o.get("rooms", (0, 0)))
+    # a closed front door fills its frame: nothing is seen (and no ray escapes) past it
+    gap = 0.0 if -1 in rooms and leaf.open_deg == 0.0 else 0.005
     a0, a1 = lo + gap, hi - gap
     w = a1 - a0
     s = int(leaf.swing)

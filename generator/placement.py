@@ -154,10 +154,10 @@ def room_state(room: Room, openings: list[Opening], building: Building, config: 
     """Interior polygons and keep-out zones of ``room`` (world XY, metres; zone heights above the floor)."""
     x0, y0, x1, y1 = room.rect
     inset = building.skirting_depth + config.wall_gap
-    inner = box(x0 + inset, y0 + inset, x1 - inset, y1 - inset)
-    hung = box(x0 + config.wall_gap, y0 + config.wall_gap, x1 - config.wall_gap, y1 - config.wall_gap)
+    interior = Polygon(room.polygon)
+    inner = _shrink(interior, inset)
+    hung = _shrink(interior, config.wall_gap)
     t = building.wall_thickness
-    interior = box(x0, y0, x1, y1)
     keepout = []
     doors = []
     windows = []
@@ -199,12 +199,21 @@ def room_state(room: Room, openings: list[Opening], building: Building, config: 
         keepout.append((zone, -1.0, 99.0, "path"))
     if len(doors) == 1:  # a single door: keep a stretch of floor in front of it free as well
         a = _door_point(doors[0])
-        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        cx, cy = interior.representative_point().coords[0] if not room.is_rectangle else ((x0 + x1) / 2, (y0 + y1) / 2)
         line = LineString([a, (cx, a[1]) if doors[0][0] == "y" else (a[0], cy)])
         if line.length > 1e-6:
             zone = line.buffer(half, cap_style="square").intersection(interior)
             keepout.append((zone, -1.0, 99.0, "path"))
     return RoomState(room=room, inner=inner, hung=hung, keepout=keepout, windows=windows)
+
+
+def _shrink(poly: Polygon, d: float) -> Polygon:
+    """``poly`` shrunk by ``d`` metres (mitred: a rectilinear room stays rectilinear); the largest
+    part if it falls apart."""
+    out = poly.buffer(-d, join_style="mitre")
+    if out.geom_type == "MultiPolygon":
+        out = max(out.geoms, key=lambda g: g.area)
+    return out
 
 
 def _zone(axis: str, face: float, side: int, lo: float, hi: float, depth: float) -> Polygon:
@@ -333,6 +342,12 @@ class _Furnisher:
             c0, c1 = sorted((coord + inward * inset, coord + inward * (inset + sy)))
             band = box(c0, lo, c1, hi) if axis == "x" else box(lo, c0, hi, c1)
             blocked = []
+            if not self.s.room.is_rectangle:  # a band along one wing may run into another wall of the room
+                outside = band.difference(self.s.hung)
+                for g in getattr(outside, "geoms", [outside]):
+                    if g.area > 1e-9:
+                        bx0, by0, bx1, by1 = g.bounds
+                        blocked.append((by0, by1) if axis == "x" else (bx0, bx1))
             shapes = [(zone, kz0, kz1, kind) for zone, kz0, kz1, kind in self.s.keepout]
             shapes += [(p.grown_poly(), p.z0, p.z1, "obj") for p in self.s.placed]
             for shape, kz0, kz1, kind in shapes:
@@ -377,10 +392,15 @@ class _Furnisher:
     def _cand_corner(self, cat, params, size):
         sx, sy, _ = size
         walls = room_walls(self.s.room)
-        w = walls[int(self.rng.integers(4))]
+        w = walls[int(self.rng.integers(len(walls)))]
         axis, coord, lo, hi, inward = w.axis, w.coord, w.lo, w.hi, w.inward
         inset = self.b.skirting_depth + self.cfg.wall_gap + 1e-4
-        s = lo + inset + sx / 2 if self.rng.uniform() < 0.5 else hi - inset - sx / 2
+        at_lo = self.rng.uniform() < 0.5
+        if not (w.convex_lo if at_lo else w.convex_hi):  # a reflex corner is no corner to stand in
+            at_lo = not at_lo
+            if not (w.convex_lo if at_lo else w.convex_hi):
+                return None
+        s = lo + inset + sx / 2 if at_lo else hi - inset - sx / 2
         d = coord + inward * (inset + sy / 2)
         xy = (s, d) if axis == "y" else (d, s)
         return xy, self._floor_z(), wall_yaw(axis, inward), None
@@ -388,6 +408,8 @@ class _Furnisher:
     def _cand_free(self, cat, params, size):
         x0, y0, x1, y1 = self.s.room.rect
         cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        if not self.s.room.is_rectangle:  # around a point of the room (the box centre may lie outside)
+            cx, cy = self.s.inner.representative_point().coords[0] if self.rng.uniform() < 0.5 else (cx, cy)
         spread = 0.3 if size[0] * size[1] > 0.8 else 0.45
         x = cx + float(self.rng.normal(0, spread * (x1 - x0) / 2))
         y = cy + float(self.rng.normal(0, spread * (y1 - y0) / 2))
@@ -402,7 +424,7 @@ class _Furnisher:
         walls = room_walls(room)
         if "curtain" in cat and self.s.windows:
             return self._cand_curtain(size)
-        w = walls[int(self.rng.integers(4))]
+        w = walls[int(self.rng.integers(len(walls)))]
         axis, coord, lo, hi, inward = w.axis, w.coord, w.lo, w.hi, w.inward
         inset = self.cfg.wall_gap + 1e-4
         if hi - lo < sx + 2 * inset:

@@ -61,10 +61,15 @@ def draw_plan(spec, ax=None, poses: np.ndarray | None = None, *, registry: dict 
                            facecolor="#444444", edgecolor="none", zorder=0))
     for r in plan.rooms:
         x0, y0, x1, y1 = r.rect
-        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor=ROOM_COLOURS.get(r.type, "white"),
-                               edgecolor="none", zorder=1))
+        ax.add_patch(Polygon(np.asarray(r.polygon), closed=True, facecolor=ROOM_COLOURS.get(r.type, "white"),
+                             edgecolor="none", zorder=1))
         if labels:
-            ax.text((x0 + x1) / 2, y1 - 0.25, f"{r.type.replace('_', ' ')} {r.id}\n{(x1 - x0) * (y1 - y0):.1f} m²",
+            lx, ly = (x0 + x1) / 2, y1 - 0.25
+            if not r.is_rectangle:  # a point inside the L / U, near its top
+                top = max((p for p in r.polygon), key=lambda p: (p[1], -p[0]))
+                nxt = r.polygon[(r.polygon.index(top) + 1) % len(r.polygon)]
+                lx, ly = (top[0] + nxt[0]) / 2, top[1] - 0.25
+            ax.text(lx, ly, f"{r.type.replace('_', ' ')} {r.id}\n{r.area:.1f} m²",
                     ha="center", va="top", fontsize=7, weight="bold", zorder=6)
     for o in plan.openings:
         a0, a1, c = o.lo, o.hi, o.coord

@@ -6,8 +6,8 @@ the horizontal OpenCV camera ``R0 = [[0, 0, 1], [-1, 0, 0], [0, -1, 0]]`` (looki
 
 Placement is rejection sampling, all of it deterministic for a given ``rng``:
 
-1. draw a room with probability proportional to its floor area, a point uniformly in its rectangle
-   shrunk by the clearance, a height above its floor uniformly in ``heights``, and a yaw;
+1. draw a room with probability proportional to its floor area, a point uniformly in its polygon
+   shrunk by the clearance (drawn in the bounding box, points outside the polygon rejected), a height above its floor uniformly in ``heights``, and a yaw;
 2. reject the point if it lies inside the bounding box of any furniture object grown by the
    clearance (a catalog model: its convex hull in XY grown by the clearance, over the box's height),
    so cameras are never inside or under furniture, or if the **exact** distance from the
@@ -97,9 +97,8 @@ def spec_dict(spec: Any) -> dict:
 
 def spec_rooms(spec: Any) -> list[Room]:
     """The :class:`Room` records of a SceneSpec or its dict (world frame, metres). Poses need only a
-    room's geometry (``id, rect, floor_z, height``): a partial room dict reads with an empty type."""
-    return [Room(id=r["id"], type=r.get("type", ""), rect=tuple(r["rect"]), floor_z=r["floor_z"], height=r["height"],
-                 materials=r.get("materials")) for r in spec_dict(spec)["rooms"]]
+    room's geometry (``id, rect, polygon, floor_z, height``): a partial room dict reads with an empty type."""
+    return [Room.from_dict(r) for r in spec_dict(spec)["rooms"]]
 
 
 def yaw_rotation(yaw: float) -> np.ndarray:
@@ -210,8 +209,11 @@ def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generat
     rects = np.array([r.rect for r in rooms], dtype=np.float64)
     floors = np.array([r.floor_z for r in rooms], dtype=np.float64)
     ceilings = floors + np.array([r.height for r in rooms], dtype=np.float64)
-    area = (rects[:, 2] - rects[:, 0]) * (rects[:, 3] - rects[:, 1])
+    area = np.array([r.area for r in rooms], dtype=np.float64)
     prob = area / area.sum()
+    # where optical centres may go in each non-rectangular room: its polygon shrunk by the clearance
+    shrunk = {k: shapely.Polygon(r.polygon).buffer(-config.clearance, join_style="mitre")
+              for k, r in enumerate(rooms) if not r.is_rectangle}
     boxes = _furniture_boxes(mesh).copy()
     # A panorama is taken from a tripod on free floor: nothing stands above a piece that stands on
     # the floor (a table, a bed), so those boxes reach up to the ceiling. Rugs (thinner than 5 cm)
@@ -236,6 +238,10 @@ def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generat
         xy = lo + u[:, :2] * (hi - lo)
         z = floors[room] + config.height_min + u[:, 2] * (config.height_max - config.height_min)
         ok = np.all(hi > lo, axis=1) & (z <= ceilings[room] - c)
+        for k, region in shrunk.items():
+            m = room == k
+            if m.any():
+                ok[m] &= shapely.contains_xy(region, xy[m, 0], xy[m, 1])
         pts = np.column_stack([xy, z])
         if len(boxes):
             inside = np.all((pts[:, None, :] >= boxes[None, :, 0] - c) & (pts[:, None, :] <= boxes[None, :, 1] + c), axis=2)
@@ -266,14 +272,15 @@ def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generat
 
 
 def pose_rooms(spec: Any, c2w: np.ndarray) -> list[int]:
-    """The id of the room whose rectangle holds each pose's optical centre (-1 if none)."""
+    """The id of the room whose polygon holds each pose's optical centre (-1 if none)."""
     rooms = spec_rooms(spec)
     out = []
     for t in np.asarray(c2w)[:, :3, 3]:
         rid = -1
         for r in rooms:
             x0, y0, x1, y1 = r.rect
-            if x0 <= t[0] <= x1 and y0 <= t[1] <= y1 and r.floor_z <= t[2] <= r.floor_z + r.height:
+            if x0 <= t[0] <= x1 and y0 <= t[1] <= y1 and r.floor_z <= t[2] <= r.floor_z + r.height \
+                    and (r.is_rectangle or r.contains(float(t[0]), float(t[1]))):
                 rid = int(r.id)
                 break
         out.append(rid)

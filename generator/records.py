@@ -1,6 +1,7 @@
 """Typed records of a scene description: the building, its rooms, walls, openings and objects.
 
-World frame: Z up, metres, the floor at z = 0; rooms are axis-aligned; yaws in degrees about +Z (an
+World frame: Z up, metres, the floor at z = 0; a room is a rectilinear polygon (``polygon``,
+counter-clockwise seen from above; ``rect`` is its bounding box); yaws in degrees about +Z (an
 object's local +Y is its front). Each record's ``to_dict()`` is exactly its JSON record in the
 SceneSpec (schema ``lenscope.scene/1``, docs/generator.md), with the keys in the order the builders
 have always written them, and ``from_dict()`` reads one back (the values unchanged, lists as tuples
@@ -16,8 +17,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from . import polygons as pg
+
 OPENING_KINDS = ("door", "window", "portal")
 AXES = ("x", "y")
+BUILDING_KINDS = ("home", "office")
 
 
 def _check(ok: bool, what: str) -> None:
@@ -33,32 +37,37 @@ class Building:
     wall_thickness: float  #: metres
     skirting_height: float  #: skirting board height above the floor, metres (0: none)
     skirting_depth: float  #: skirting board depth from the wall face, metres
+    kind: str = "home"  #: "home" or "office"
 
     def __post_init__(self) -> None:
+        _check(self.kind in BUILDING_KINDS, f"building.kind: expected one of {BUILDING_KINDS}, got {self.kind!r}")
         _check(len(self.footprint) == 4, f"building.footprint: expected [x0, y0, x1, y1], got {self.footprint!r}")
         _check(self.wall_thickness > 0, f"building.wall_thickness: must be positive, got {self.wall_thickness!r}")
 
     def to_dict(self) -> dict:
         """The spec's ``building`` record."""
         return {"footprint": list(self.footprint), "wall_thickness": self.wall_thickness,
-                "skirting_height": self.skirting_height, "skirting_depth": self.skirting_depth}
+                "skirting_height": self.skirting_height, "skirting_depth": self.skirting_depth, "kind": self.kind}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Building":
         """Read a ``building`` record."""
         return cls(footprint=tuple(d["footprint"]), wall_thickness=d["wall_thickness"],
-                   skirting_height=d["skirting_height"], skirting_depth=d["skirting_depth"])
+                   skirting_height=d["skirting_height"], skirting_depth=d["skirting_depth"],
+                   kind=d.get("kind", "home"))
 
 
 @dataclass(frozen=True)
 class Wall:
-    """One interior wall face of a room: the face lies in the line ``axis = coord``."""
+    """One interior wall face of a room (one edge of its polygon): the face lies in the line ``axis = coord``."""
 
     axis: str  #: "x": the face is the line x = coord; "y": the line y = coord
-    coord: float  #: the face's coordinate (world metres; the room's rect edge, not the centre line)
+    coord: float  #: the face's coordinate (world metres; the room's polygon edge, not the centre line)
     lo: float  #: start of the face along the wall (world metres)
     hi: float  #: end of the face along the wall (world metres)
     inward: int  #: +1 / -1: the sign of the room side along the wall's normal axis
+    convex_lo: bool = True  #: the room corner at ``lo`` is convex (False: a reflex corner)
+    convex_hi: bool = True  #: the room corner at ``hi`` is convex (False: a reflex corner)
 
     def __post_init__(self) -> None:
         _check(self.axis in AXES, f"wall.axis: expected 'x' or 'y', got {self.axis!r}")
@@ -71,35 +80,70 @@ class Wall:
 
 @dataclass
 class Room:
-    """A room: its clear interior rectangle, floor and ceiling (``materials`` filled by the materials stage)."""
+    """A room: its clear interior polygon, floor and ceiling (``materials`` filled by the materials stage).
+
+    ``polygon`` is the clear interior (wall faces), world metres, counter-clockwise seen from above, in
+    the canonical order of :func:`polygons.canonical`; ``rect`` is its bounding box. A record without
+    a polygon (older specs) is the rectangle ``rect``.
+    """
 
     id: int  #: index in the spec's rooms
     type: str  #: room type (config.ROOM_TYPES)
-    rect: tuple[float, float, float, float]  #: (x0, y0, x1, y1) clear interior, world metres
+    rect: tuple[float, float, float, float]  #: (x0, y0, x1, y1) bounding box of the clear interior, world metres
     floor_z: float  #: floor height, world metres
     height: float  #: ceiling height above the floor, metres
     materials: dict[str, int] | None = None  #: slot ("floor", "wall", "ceiling", "skirting") -> material id
+    polygon: tuple[tuple[float, float], ...] | None = None  #: clear interior, CCW (x, y) vertices, world metres
 
     def __post_init__(self) -> None:
         self.rect = tuple(self.rect)
         _check(len(self.rect) == 4, f"rooms[{self.id}].rect: expected [x0, y0, x1, y1]")
         _check(self.height > 0, f"rooms[{self.id}].height: must be positive, got {self.height!r}")
+        if self.polygon is None:
+            self.polygon = tuple(pg.rect_polygon(self.rect))
+        self.polygon = tuple((float(p[0]), float(p[1])) for p in self.polygon)
+        _check(len(self.polygon) >= 3, f"rooms[{self.id}].polygon: expected at least 3 [x, y] vertices")
 
     @property
     def area(self) -> float:
-        """Floor area of the clear interior, square metres."""
+        """Floor area of the clear interior polygon, square metres."""
+        return abs(pg.signed_area(self.polygon))
+
+    @property
+    def is_rectangle(self) -> bool:
+        """True when the polygon is its bounding rectangle."""
         x0, y0, x1, y1 = self.rect
-        return (x1 - x0) * (y1 - y0)
+        return len(self.polygon) == 4 and abs(self.area - (x1 - x0) * (y1 - y0)) < 1e-6
+
+    def contains(self, x: float, y: float) -> bool:
+        """True when the world point (x, y) lies inside the clear interior polygon."""
+        return pg.contains(self.polygon, x, y)
 
     def walls(self) -> list[Wall]:
-        """The four interior wall faces: south (y = y0), east (x = x1), north (y = y1), west (x = x0)."""
-        x0, y0, x1, y1 = self.rect
-        return [Wall("y", y0, x0, x1, 1), Wall("x", x1, y0, y1, -1), Wall("y", y1, x0, x1, -1),
-                Wall("x", x0, y0, y1, 1)]
+        """One interior wall face per polygon edge, in polygon order (for a rectangle: south (y = y0),
+        east (x = x1), north (y = y1), west (x = x0)); each knows whether its end corners are convex."""
+        poly = self.polygon
+        convex = pg.convex_corners(poly)
+        n = len(poly)
+        out = []
+        for i in range(n):
+            (ax, ay), (bx, by) = poly[i], poly[(i + 1) % n]
+            ca, cb = convex[i], convex[(i + 1) % n]
+            if abs(ay - by) < 1e-9:  # along x: the face is the line y = ay; interior on the left of a -> b
+                inward = 1 if bx > ax else -1
+                lo, hi, clo, chi = (ax, bx, ca, cb) if bx > ax else (bx, ax, cb, ca)
+                out.append(Wall("y", ay, lo, hi, inward, clo, chi))
+            elif abs(ax - bx) < 1e-9:
+                inward = -1 if by > ay else 1
+                lo, hi, clo, chi = (ay, by, ca, cb) if by > ay else (by, ay, cb, ca)
+                out.append(Wall("x", ax, lo, hi, inward, clo, chi))
+            # an angled edge has no axis-aligned wall record
+        return out
 
     def to_dict(self) -> dict:
         """The spec's room record (``materials`` only once assigned)."""
-        d: dict[str, Any] = {"id": self.id, "type": self.type, "rect": list(self.rect), "floor_z": self.floor_z,
+        d: dict[str, Any] = {"id": self.id, "type": self.type, "rect": list(self.rect),
+                             "polygon": [list(p) for p in self.polygon], "floor_z": self.floor_z,
                              "height": self.height}
         if self.materials is not None:
             d["materials"] = self.materials
@@ -108,8 +152,10 @@ class Room:
     @classmethod
     def from_dict(cls, d: dict) -> "Room":
         """Read a room record."""
-        return cls(id=d["id"], type=d["type"], rect=tuple(d["rect"]), floor_z=d["floor_z"], height=d["height"],
-                   materials=d.get("materials"))
+        poly = d.get("polygon")
+        return cls(id=d["id"], type=d.get("type", ""), rect=tuple(d["rect"]), floor_z=d["floor_z"],
+                   height=d["height"], materials=d.get("materials"),
+                   polygon=None if poly is None else tuple(tuple(p) for p in poly))
 
 
 @dataclass(frozen=True)
@@ -167,7 +213,15 @@ class Opening:
         return room_id in self.rooms
 
     def side_of(self, room: Room) -> int:
-        """+1 if ``room`` lies on the increasing-coordinate side of the wall line, else -1."""
+        """+1 if ``room`` lies on the increasing-coordinate side of the wall line, else -1 (probed
+        just beyond the wall faces at the opening's middle, so it holds for non-convex rooms)."""
+        mid = (self.lo + self.hi) / 2
+        for off in (0.3, 0.6, 1.2):
+            plus = (self.coord + off, mid) if self.axis == "x" else (mid, self.coord + off)
+            minus = (self.coord - off, mid) if self.axis == "x" else (mid, self.coord - off)
+            ip, im = room.contains(*plus), room.contains(*minus)
+            if ip != im:
+                return 1 if ip else -1
         x0, y0, x1, y1 = room.rect
         c = (x0 + x1) / 2 if self.axis == "x" else (y0 + y1) / 2
         return 1 if c > self.coord else -1

@@ -19,6 +19,7 @@ import numpy as np
 from lenscope.atomic import dumps_json, write_text
 from lenscope.errors import UserError
 
+from . import polygons as pg
 from .config import ROOM_TYPES, SceneConfig
 from .records import Building, FloorPlan, Opening, Room, SceneObject
 from .seeding import check_seed, stage_rng
@@ -41,6 +42,27 @@ WALL_PREF: dict[str, tuple[str, ...]] = {
     "meeting_room": ("painted_plaster", "concrete", "painted_plaster"),
     "office": ("painted_plaster", "concrete", "painted_plaster"),
 }
+
+
+#: most rooms a spec may hold (office floors have more rooms than homes)
+MAX_SPEC_ROOMS = 24
+
+
+def _check_polygon(r: dict, fail, where: str) -> None:
+    """A room's ``polygon``: simple, counter-clockwise, rectilinear (or with 45-degree cuts), inside ``rect``."""
+    poly = r["polygon"]
+    if not isinstance(poly, list) or len(poly) < 3 or any(not isinstance(p, (list, tuple)) or len(p) != 2 for p in poly):
+        fail(f"{where}: expected a list of at least 3 [x, y] vertices")
+    if not pg.is_simple(poly):
+        fail(f"{where}: not a simple polygon")
+    if not pg.is_ccw(poly):
+        fail(f"{where}: expected counter-clockwise vertices (seen from above)")
+    if not pg.is_rectilinear(poly, allow_diagonal=True):
+        fail(f"{where}: edges must be parallel to x or y (or at 45 degrees)")
+    x0, y0, x1, y1 = r["rect"]
+    bx0, by0, bx1, by1 = pg.bounds(poly)
+    if min(bx0 - x0, by0 - y0, x1 - bx1, y1 - by1) < -1e-6:
+        fail(f"{where}: leaves rect {r['rect']}")
 
 
 def round_floats(obj: Any, nd: int = 6) -> Any:
@@ -204,8 +226,8 @@ class SceneSpec:
                     fail(f"{where}.materials.{slot}: unknown material id {mid!r}")
 
         rooms = d["rooms"]
-        if not 1 <= len(rooms) <= 6:
-            fail(f"rooms: expected 1-6 rooms, got {len(rooms)}")
+        if not 1 <= len(rooms) <= MAX_SPEC_ROOMS:
+            fail(f"rooms: expected 1-{MAX_SPEC_ROOMS} rooms, got {len(rooms)}")
         for i, r in enumerate(rooms):
             if r.get("id") != i:
                 fail(f"rooms[{i}].id: expected {i}, got {r.get('id')!r}")
@@ -214,6 +236,8 @@ class SceneSpec:
             x0, y0, x1, y1 = r["rect"]
             if not (x1 > x0 and y1 > y0):
                 fail(f"rooms[{i}].rect: empty rectangle {r['rect']}")
+            if "polygon" in r:
+                _check_polygon(r, fail, f"rooms[{i}].polygon")
             if not r.get("height", 0) > 0:
                 fail(f"rooms[{i}].height: must be positive")
             check_mats(f"rooms[{i}]", r.get("materials", {}))

@@ -25,6 +25,7 @@ from lenscope.generator.blender.lights import make_light, make_world
 from lenscope.generator.blender.materials import make_material
 from lenscope.generator.blender.render import apply_settings, ensure_camera, render_equirect, select_device
 from lenscope.generator.exposure import exposure_scale
+from lenscope.generator.polygons import contains
 from lenscope.generator.presets import RenderSettings
 
 MESH_FIELDS = ("vertices", "faces", "uv", "face_object", "face_material", "face_semantic", "face_solid", "objects")
@@ -134,8 +135,12 @@ def probe_poses(scene, spec: dict, vertices: np.ndarray, k: int = 1) -> list[np.
     for r in rooms:
         x0, y0, x1, y1 = r["rect"]
         z = float(r.get("floor_z", 0.0)) + min(1.5, 0.55 * float(r.get("height", 2.7)))
+        poly = r.get("polygon")
         for fx, fy in ((0.5, 0.5), (0.3, 0.3), (0.7, 0.7), (0.3, 0.7), (0.7, 0.3)):
-            cands.append(np.array([x0 + fx * (x1 - x0), y0 + fy * (y1 - y0), z]))
+            x, y = x0 + fx * (x1 - x0), y0 + fy * (y1 - y0)
+            if poly is not None and not contains(poly, x, y):  # outside an L- or U-shaped room
+                x, y = poly[0][0] + 0.5 * (poly[1][0] - poly[0][0]), poly[0][1] + 0.6
+            cands.append(np.array([x, y, z]))
     if not cands:
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         cands.append((lo + hi) / 2.0)

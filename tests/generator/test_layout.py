@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 import trimesh
 from scipy import ndimage
-from shapely.geometry import MultiPoint, box
+from shapely.geometry import MultiPoint, Polygon, box
 
 from lenscope.generator.config import SceneConfig
-from lenscope.generator.meshes import build_meshes, furniture_size
+from lenscope.generator.meshes import build_meshes, furniture_size, outline
+from lenscope.generator.records import Opening, Room
 from lenscope.generator.spec import generate_spec
 
 SEEDS = range(10)
@@ -59,13 +60,15 @@ def test_rooms_tile_the_footprint_with_realistic_sizes(scenes):
             x0, y0, x1, y1 = r["rect"]
             lo, hi, amin, amax = cfg.room_sizes[r["type"]]
             w, h = x1 - x0, y1 - y0
+            poly = Polygon(r["polygon"])
+            assert poly.is_valid and poly.bounds == pytest.approx((x0, y0, x1, y1))
             assert lo - 1e-6 <= min(w, h) and max(w, h) <= hi + 1e-6, (seed, r)
-            assert amin * 0.85 <= w * h <= amax * 1.15, (seed, r)
+            assert amin * 0.85 <= poly.area <= amax * 1.15, (seed, r)
             assert cfg.ceiling_height[0] <= r["height"] <= cfg.ceiling_height[1]
-            cell_area += (w + t) * (h + t)
+            cell_area += Polygon(outline(Room.from_dict(r), t / 2)).area  # up to the wall centre lines
             for other in rooms:
                 if other["id"] != r["id"]:
-                    assert box(*r["rect"]).intersection(box(*other["rect"])).area < 1e-9
+                    assert poly.intersection(Polygon(other["polygon"])).area < 1e-9
         assert cell_area == pytest.approx((fp[2] - fp[0]) * (fp[3] - fp[1]), rel=1e-6)
     assert len(counts) >= 4, f"room counts barely vary: {counts}"
 
@@ -76,7 +79,7 @@ def test_every_room_reachable_through_openings(scenes):
         adj = {i: set() for i in range(n)}
         for o in spec.openings:
             a, b = o["rooms"]
-            if o["kind"] in ("door", "portal"):
+            if o["kind"] in ("door", "portal") and b != -1:
                 assert a >= 0 and b >= 0
                 adj[a].add(b)
                 adj[b].add(a)
@@ -98,17 +101,33 @@ def test_openings_lie_in_shared_or_exterior_walls(scenes):
             for rid in o["rooms"]:
                 if rid < 0:
                     continue
-                r = spec.rooms[rid]["rect"]
-                faces = (r[ax] - t / 2, r[ax + 2] + t / 2)
-                assert min(abs(o["coord"] - f) for f in faces) < 1e-5, (seed, o)
-                lo, hi = (r[1], r[3]) if ax == 0 else (r[0], r[2])
-                assert lo - 1e-6 <= o["from"] < o["to"] <= hi + 1e-6, (seed, o)
+                walls = Room.from_dict(spec.rooms[rid]).walls()
+                # a face of the room on the opening's wall line, holding the whole opening
+                assert any(w.axis == o["axis"] and abs(w.coord - w.inward * t / 2 - o["coord"]) < 1e-5
+                           and w.lo - 1e-6 <= o["from"] < o["to"] <= w.hi + 1e-6 for w in walls), (seed, o)
+            if o["rooms"][1] == -1:  # windows and the front door: in an outer wall
+                assert any(abs(o["coord"] - fp[k]) < 1e-6 for k in ((0, 2) if ax == 0 else (1, 3)))
             if o["kind"] == "window":
                 assert o["rooms"][1] == -1
-                assert any(abs(o["coord"] - fp[k]) < 1e-6 for k in ((0, 2) if ax == 0 else (1, 3)))
                 assert 0 < o["sill"] < o["top"] < spec.rooms[o["rooms"][0]]["height"]
+            elif o["kind"] == "portal" and o["top"] == spec.rooms[o["rooms"][0]]["height"]:
+                kinds = {spec.rooms[k]["type"] for k in o["rooms"]}
+                assert kinds == {"living_room", "kitchen"}, (seed, o)  # open plan only
             else:
                 assert o["sill"] == 0.0 and o["top"] < spec.rooms[o["rooms"][0]]["height"] - 0.1
+
+
+def _inside_points(r: dict) -> list[tuple[float, float]]:
+    """A few points well inside a room's polygon (its bounding-box centre may lie outside an L)."""
+    poly = Polygon(r["polygon"])
+    core = poly.buffer(-0.3, join_style="mitre")
+    pts = [core.representative_point().coords[0]]
+    x0, y0, x1, y1 = r["rect"]
+    for fx, fy in ((0.5, 0.5), (0.25, 0.25), (0.75, 0.75), (0.25, 0.75), (0.75, 0.25)):
+        p = (x0 + fx * (x1 - x0), y0 + fy * (y1 - y0))
+        if core.contains(Polygon([(p[0] - 1e-3, p[1] - 1e-3), (p[0] + 1e-3, p[1] - 1e-3), (p[0], p[1] + 1e-3)])):
+            pts.append(p)
+    return pts
 
 
 def test_walls_closed_for_ray_casting(scenes):
@@ -124,9 +143,8 @@ def test_walls_closed_for_ray_casting(scenes):
         t = spec.building["wall_thickness"]
         fp = np.array(spec.building["footprint"])
         for r in spec.rooms:
-            x0, y0, x1, y1 = r["rect"]
-            for z in (0.25, 1.4, r["height"] - 0.2):
-                origin = np.array([(x0 + x1) / 2, (y0 + y1) / 2, z])
+            for (px, py), z in [(p, z) for p in _inside_points(r)[:3] for z in (0.25, 1.4, r["height"] - 0.2)]:
+                origin = np.array([px, py, z])
                 origins = np.repeat(origin[None], len(dirs), axis=0)
                 tri = tm.ray.intersects_first(origins, dirs)
                 assert (tri >= 0).all(), f"seed {seed} room {r['id']}: {(tri < 0).sum()} rays escape"
@@ -143,10 +161,9 @@ def test_furniture_inside_its_room(scenes):
         for ob in spec.objects:
             r = spec.rooms[ob["room"]]
             v = _object_vertices(mesh, rows[ob["id"]])
-            x0, y0, x1, y1 = r["rect"]
             eps = 1e-6
-            assert (v[:, 0] >= x0 - eps).all() and (v[:, 0] <= x1 + eps).all(), (seed, ob["category"])
-            assert (v[:, 1] >= y0 - eps).all() and (v[:, 1] <= y1 + eps).all(), (seed, ob["category"])
+            hull = MultiPoint(v[:, :2]).convex_hull
+            assert Polygon(r["polygon"]).buffer(eps, join_style="mitre").contains(hull), (seed, ob["category"])
             assert (v[:, 2] >= r["floor_z"] - eps).all() and (v[:, 2] <= r["floor_z"] + r["height"] + eps).all()
 
 
@@ -196,9 +213,10 @@ def test_doors_clear_and_paths_walkable(scenes):
         ys = fp[1] + (np.arange(ny) + 0.5) * res
         X, Y = np.meshgrid(xs, ys, indexing="ij")
         free = np.zeros((nx, ny), bool)
+        from shapely import contains_xy
+
         for r in spec.rooms:
-            x0, y0, x1, y1 = r["rect"]
-            free |= (X > x0) & (X < x1) & (Y > y0) & (Y < y1)
+            free |= contains_xy(Polygon(r["polygon"]), X, Y)
         doors = [o for o in spec.openings if o["kind"] != "window"]
         for o in doors:
             a0, a1 = o["from"], o["to"]
@@ -216,8 +234,6 @@ def test_doors_clear_and_paths_walkable(scenes):
             x0, y0, x1, y1 = hull.bounds
             m = (X >= x0) & (X <= x1) & (Y >= y0) & (Y <= y1)
             if m.any():
-                from shapely import contains_xy
-
                 occ |= m & contains_xy(hull, X, Y)
         walk = free & ~occ
         k = int(np.ceil(radius / res))
@@ -227,7 +243,11 @@ def test_doors_clear_and_paths_walkable(scenes):
         ids = set()
         for o in doors:
             mid = (o["from"] + o["to"]) / 2
-            px, py = (o["coord"], mid) if o["axis"] == "x" else (mid, o["coord"])
+            c = o["coord"]
+            if o["rooms"][1] == -1:  # the front door: probe on the room's side of the outer wall
+                room = Room.from_dict(spec.rooms[o["rooms"][0]])
+                c += (t / 2 + 0.3) * Opening.from_dict(o).side_of(room)
+            px, py = (c, mid) if o["axis"] == "x" else (mid, c)
             i, j = int((px - fp[0]) / res), int((py - fp[1]) / res)
             ids.add(int(labels[i, j]))
         if doors:
@@ -242,8 +262,7 @@ def test_object_counts_and_fill_by_density(scenes):
         from lenscope.generator.furniture import REGISTRY
 
         for r in spec.rooms:
-            x0, y0, x1, y1 = r["rect"]
-            area = (x1 - x0) * (y1 - y0)
+            area = Polygon(r["polygon"]).area
             cover = 0.0
             for ob in spec.objects:
                 if ob["room"] == r["id"] and ob["parent"] is None and ob["position"][2] < 0.5:
@@ -261,16 +280,16 @@ def test_lights_in_rooms_with_plausible_power(scenes):
     cfg = SceneConfig()
     for (seed, _d), (spec, _mesh) in scenes.items():
         for r in spec.rooms:
-            x0, y0, x1, y1 = r["rect"]
+            poly = Polygon(r["polygon"])
             area_lights = [li for li in spec.lights if li["kind"] == "area" and li["room"] == r["id"]
                            and li["object"] is None]
             assert area_lights, f"seed {seed}: room {r['id']} has no ceiling light"
             total = sum(li["power_w"] for li in area_lights)
             lo, hi = cfg.light_power_density
-            assert lo - 1e-3 <= total / ((x1 - x0) * (y1 - y0)) <= hi + 1e-3
+            assert lo - 1e-3 <= total / poly.area <= hi + 1e-3
             for li in area_lights:
                 x, y, z = li["position"]
-                assert x0 < x < x1 and y0 < y < y1 and r["height"] - 0.05 < z < r["height"]
+                assert poly.buffer(1e-6).contains(MultiPoint([(x, y)])) and r["height"] - 0.05 < z < r["height"]
         for li in spec.lights:
             assert 2700 <= li["temperature_k"] <= 6500
             assert abs(np.dot(li["color"], [0.2126, 0.7152, 0.0722]) - 1.0) < 1e-3
