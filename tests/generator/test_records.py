@@ -5,6 +5,7 @@ import json
 import pytest
 
 from lenscope.errors import UserError
+from lenscope.generator import polygons as pg
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.layout import opening_side, plan_floor, room_walls
 from lenscope.generator.records import Building, FloorPlan, Leaf, Opening, Room, SceneObject, Wall, as_opening, as_room
@@ -31,7 +32,7 @@ def test_round_trip_of_every_spec_record(spec):
 
 def test_key_order_is_the_builders(spec):
     room, opening, ob = spec.room_records()[0], spec.opening_records()[0], spec.object_records()[0]
-    assert list(room.to_dict()) == ["id", "type", "rect", "floor_z", "height", "materials"]
+    assert list(room.to_dict()) == ["id", "type", "rect", "polygon", "floor_z", "height", "materials"]
     assert list(opening.to_dict()) == ["kind", "rooms", "axis", "coord", "from", "to", "sill", "top", "leaf", "id",
                                        "materials"]
     assert list(ob.to_dict())[:8] == ["id", "category", "room", "position", "yaw_deg", "params", "materials",
@@ -99,3 +100,47 @@ def test_from_json_reads_records_back(spec):
         SceneSpec.from_json(json.dumps(data))
     again = SceneSpec.from_json(spec.to_json())
     assert again.to_json() == spec.to_json() and again.plan() == spec.plan()
+
+
+L_ROOM = ((0.0, 0.0), (4.0, 0.0), (4.0, 2.0), (2.0, 2.0), (2.0, 3.0), (0.0, 3.0))
+
+
+def test_polygon_room_round_trip_ccw_and_walls():
+    room = Room(id=0, type="living_room", rect=(0.0, 0.0, 4.0, 3.0), floor_z=0.0, height=2.6, polygon=L_ROOM)
+    d = room.to_dict()
+    assert d["polygon"] == [list(p) for p in L_ROOM]
+    assert json.loads(json.dumps(d)) == d and Room.from_dict(d) == room
+    assert pg.is_ccw(room.polygon) and not room.is_rectangle and room.area == pytest.approx(10.0)
+    walls = room.walls()
+    assert len(walls) == 6  # one wall per polygon edge
+    assert [w.to_tuple() for w in walls] == [("y", 0.0, 0.0, 4.0, 1), ("x", 4.0, 0.0, 2.0, -1),
+                                             ("y", 2.0, 2.0, 4.0, -1), ("x", 2.0, 2.0, 3.0, -1),
+                                             ("y", 3.0, 0.0, 2.0, -1), ("x", 0.0, 0.0, 3.0, 1)]
+    # the reflex corner (2, 2) ends the two faces that meet there; every other end is convex
+    assert (walls[2].convex_lo, walls[2].convex_hi) == (False, True)
+    assert (walls[3].convex_lo, walls[3].convex_hi) == (False, True)
+    assert all(w.convex_lo and w.convex_hi for k, w in enumerate(walls) if k not in (2, 3))
+    # a door in the inner wall of the notch: the room lies below / left of it, not where its box centre says
+    door = Opening(kind="door", rooms=(0, 1), axis="x", coord=2.05, lo=2.2, hi=2.9, sill=0.0, top=2.0)
+    assert door.side_of(room) == -1
+    door_y = Opening(kind="door", rooms=(0, 1), axis="y", coord=2.05, lo=2.5, hi=3.4, sill=0.0, top=2.0)
+    assert door_y.side_of(room) == -1
+
+
+def test_old_records_without_polygon_read_as_rectangles():
+    d = {"id": 0, "type": "office", "rect": [0.0, 0.0, 4.0, 3.0], "floor_z": 0.0, "height": 2.6}
+    room = Room.from_dict(d)
+    assert room.polygon == ((0.0, 0.0), (4.0, 0.0), (4.0, 3.0), (0.0, 3.0)) and room.is_rectangle
+
+
+def test_polygon_helpers():
+    assert pg.canonical(list(reversed(L_ROOM))) == list(L_ROOM)
+    assert pg.canonical([(0, 0), (2, 0), (4, 0), (4, 3), (0, 3)]) == [(0.0, 0.0), (4.0, 0.0), (4.0, 3.0), (0.0, 3.0)]
+    tri = pg.triangulate(L_ROOM)
+    assert len(tri) == 4
+    area = sum(pg.signed_area([L_ROOM[i] for i in t]) for t in tri)
+    assert area == pytest.approx(10.0) and all(pg.signed_area([L_ROOM[i] for i in t]) > 0 for t in tri)
+    u = [(0, 0), (5, 0), (5, 4), (4, 4), (4, 1), (1, 1), (1, 4), (0, 4)]
+    assert sum(pg.signed_area([u[i] for i in t]) for t in pg.triangulate(u)) == pytest.approx(pg.signed_area(u))
+    assert pg.is_simple(u) and not pg.is_simple([(0, 0), (2, 2), (2, 0), (0, 2)])
+    assert pg.contains(L_ROOM, 1.0, 2.5) and not pg.contains(L_ROOM, 3.0, 2.5)

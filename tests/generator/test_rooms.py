@@ -1,0 +1,251 @@
+"""Room shapes and buildings: polygon rooms (their share over seeds, CCW records), walls closed for rays
+from anywhere in an L or U, faces that stop at reflex corners, doors on shared edges only, the front
+door, no lone-bathroom building, open plan, and impossible room configs as one-line errors (exit 2)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+from shapely.geometry import Point, Polygon
+
+from lenscope.camera_models.equirectangular import Equirectangular
+from lenscope.generator import polygons as pg
+from lenscope.generator.config import SceneConfig
+from lenscope.generator.groundtruth import exact_groundtruth
+from lenscope.generator.layout import DOOR_MARGIN, plan_floor
+from lenscope.generator.meshes import build_meshes, outline
+from lenscope.generator.poses import pose_rooms, yaw_rotation
+from lenscope.generator.records import Room
+from lenscope.generator.seeding import stage_rng
+from lenscope.generator.spec import SceneSpec, generate_spec
+
+PLAN_SEEDS = range(40)
+
+
+@pytest.fixture(scope="module")
+def plans():
+    cfg = SceneConfig()
+    return {seed: plan_floor(stage_rng(seed, "floorplan"), cfg) for seed in PLAN_SEEDS}
+
+
+@pytest.fixture(scope="module")
+def shells():
+    """Specs of seeds with non-rectangular rooms, stripped to the bare shell: no furniture and no
+    windows (so every ray from inside a room must end on a solid face of the building)."""
+    out = []
+    for seed in (0, 1, 5):
+        spec = generate_spec(seed, SceneConfig(density="sparse"))
+        data = spec.to_dict()
+        assert any(len(r["polygon"]) > 4 for r in data["rooms"]), seed
+        data["objects"] = []
+        data["openings"] = [o for o in data["openings"] if o["kind"] != "window"]
+        for k, o in enumerate(data["openings"]):
+            o["id"] = k
+        out.append((seed, data, build_meshes(data)))
+    return out
+
+
+def _points_in(poly: list, rng: np.random.Generator, k: int, margin: float = 0.05) -> np.ndarray:
+    """``k`` random points at least ``margin`` inside ``poly`` (world XY)."""
+    core = Polygon(poly).buffer(-margin, join_style="mitre")
+    x0, y0, x1, y1 = core.bounds
+    pts = []
+    while len(pts) < k:
+        p = rng.uniform((x0, y0), (x1, y1))
+        if core.contains(Point(p)):
+            pts.append(p)
+    return np.array(pts)
+
+
+def test_non_rectangular_share_over_default_seeds():
+    cfg = SceneConfig()
+    rooms = [r for seed in range(12) for r in plan_floor(stage_rng(seed, "floorplan"), cfg).rooms]
+    share = sum(not r.is_rectangle for r in rooms) / len(rooms)
+    assert share >= 0.3, f"only {share:.0%} of {len(rooms)} rooms are not rectangles"
+    assert any(len(r.polygon) >= 8 for r in rooms)  # T, U, step or notched rooms, not only Ls
+
+
+def test_polygons_are_canonical_ccw_rectilinear_and_tile_the_footprint(plans):
+    for seed, plan in plans.items():
+        t = plan.building.wall_thickness
+        fp = plan.building.footprint
+        grown = 0.0
+        for r in plan.rooms:
+            assert pg.is_ccw(r.polygon) and pg.is_simple(r.polygon) and pg.is_rectilinear(r.polygon), (seed, r.id)
+            assert list(r.polygon) == pg.canonical(r.polygon)
+            assert pg.bounds(r.polygon) == pytest.approx(r.rect)
+            assert r.area == pytest.approx(Polygon(r.polygon).area)
+            grown += Polygon(outline(r, t / 2)).area
+        assert grown == pytest.approx((fp[2] - fp[0]) * (fp[3] - fp[1]), rel=1e-6), seed
+
+
+def test_polygon_records_round_trip_through_scene_json():
+    spec = generate_spec(0, SceneConfig(density="sparse"))
+    again = SceneSpec.from_json(spec.to_json())
+    assert again.to_json() == spec.to_json()
+    polys = [r["polygon"] for r in again.rooms]
+    assert any(len(p) > 4 for p in polys)
+    assert [r.polygon for r in again.room_records()] == [tuple(map(tuple, p)) for p in polys]
+
+
+def test_spec_validation_rejects_bad_polygons():
+    from lenscope.errors import UserError
+
+    spec = generate_spec(4, SceneConfig(density="sparse"))
+    for bad, msg in ((lambda p: p[::-1], "counter-clockwise"), (lambda p: [p[0], p[2], p[1], p[3]], "simple"),
+                     (lambda p: [[x + 50.0, y] for x, y in p], "rect")):
+        data = spec.to_dict()
+        data["rooms"][0]["polygon"] = bad(data["rooms"][0]["polygon"])
+        with pytest.raises(UserError, match=msg):
+            SceneSpec.from_dict(data).validate()
+
+
+def test_doors_on_shared_edges_only_and_clear_of_corners(plans):
+    for seed, plan in plans.items():
+        t = plan.building.wall_thickness
+        for o in plan.openings:
+            for rid in o.rooms:
+                if rid < 0:
+                    continue
+                room = plan.rooms[rid]
+                face = [w for w in room.walls() if w.axis == o.axis and abs(w.coord - w.inward * t / 2 - o.coord) < 1e-5
+                        and w.lo - 1e-6 <= o.lo and o.hi <= w.hi + 1e-6]
+                assert face, f"seed {seed}: opening {o.id} is not on a wall of room {rid}"
+                # never at a corner (reflex corners included): the opening keeps clear of its face's ends
+                w = face[0]
+                assert o.lo - w.lo >= DOOR_MARGIN - 1e-6 or o.kind == "window", (seed, o.id)
+                assert w.hi - o.hi >= DOOR_MARGIN - 1e-6 or o.kind == "window", (seed, o.id)
+            if o.kind != "window" and -1 not in o.rooms:
+                a, b = (plan.rooms[i] for i in o.rooms)
+                side = o.side_of(a)
+                assert o.side_of(b) == -side  # the two rooms lie on either side of the wall
+
+
+def test_every_building_has_a_front_door(plans):
+    for seed, plan in plans.items():
+        front = [o for o in plan.openings if o.kind == "door" and o.rooms[1] == -1]
+        assert len(front) == 1, seed
+        o = front[0]
+        room = plan.rooms[o.rooms[0]]
+        assert room.type not in ("bathroom", "wc") or len(plan.rooms) == 1
+        preferred = [r for r in plan.rooms if r.type in ("lobby", "corridor", "living_room")]
+        if preferred and room.type not in ("lobby", "corridor", "living_room"):
+            # only when none of those has an outer wall long enough for a door
+            from lenscope.generator.layout import exterior_edges
+
+            assert all(e[3] - e[2] < o.width + 2 * DOOR_MARGIN + 0.1 for r in preferred
+                       for e in exterior_edges(r, plan.building.footprint, plan.building.wall_thickness)), seed
+        assert o.leaf is not None and o.leaf.open_deg == 0.0 and o.leaf.swing == o.side_of(room)
+
+
+def test_no_lone_bathroom_or_corridor_building():
+    cfg = SceneConfig(rooms=(1, 1), room_weights={**SceneConfig().room_weights, "bathroom": 50.0, "corridor": 50.0})
+    kinds = {plan_floor(stage_rng(seed, "floorplan"), cfg).rooms[0].type for seed in range(30)}
+    assert kinds and not kinds & {"bathroom", "wc", "corridor"}, kinds
+
+
+def test_open_plan_living_room_and_kitchen(plans):
+    """Where a home's living room and kitchen share a wall, they mostly share one open space: a
+    full-height portal over the wall, short piers at either end."""
+    seen = opened = 0
+    for seed, plan in plans.items():
+        types = [r.type for r in plan.rooms]
+        if "living_room" not in types or "kitchen" not in types:
+            continue
+        li, ki = types.index("living_room"), types.index("kitchen")
+        joined = [o for o in plan.openings if set(o.rooms) == {li, ki}]
+        if not joined:
+            continue
+        seen += 1
+        full = [o for o in joined if o.kind == "portal" and o.top == plan.rooms[li].height]
+        opened += bool(full)
+        for o in full:
+            assert o.width >= 1.5
+    assert seen >= 3 and opened >= 1
+
+
+def test_shell_walls_closed_from_anywhere_in_polygon_rooms(shells):
+    """Rays from random points all over every room (near reflex corners too) hit a solid face."""
+    rng = np.random.default_rng(1)
+    dirs = rng.normal(size=(400, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    for seed, data, mesh in shells:
+        tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+        for r in data["rooms"]:
+            for x, y in _points_in(r["polygon"], rng, 12):
+                for z in (0.3, 1.5, r["height"] - 0.1):
+                    origins = np.repeat(np.array([[x, y, z]]), len(dirs), axis=0)
+                    tri = tm.ray.intersects_first(origins, dirs)
+                    assert (tri >= 0).all(), f"seed {seed} room {r['id']}: {(tri < 0).sum()} rays escape at {x, y, z}"
+                    assert mesh.face_solid[tri].all()
+
+
+def test_wall_faces_never_poke_into_the_room(shells):
+    """No wall vertex of a room lies inside its own polygon (faces end at reflex corners)."""
+    for seed, data, mesh in shells:
+        for r in data["rooms"]:
+            faces = mesh.faces[mesh.object_faces(f"room{r['id']}_walls")]
+            v = mesh.vertices[np.unique(faces)]
+            core = Polygon(r["polygon"]).buffer(-1e-6, join_style="mitre")
+            inside = [Point(p).within(core) for p in v[:, :2]]
+            assert not any(inside), f"seed {seed} room {r['id']}"
+
+
+def test_polygon_shell_areas(shells):
+    """Floor = the polygon grown by half a wall; walls = per edge (extended at convex corners only)
+    x height, minus the openings."""
+    for seed, data, mesh in shells:
+        t = data["building"]["wall_thickness"]
+        for rd in data["rooms"]:
+            r = Room.from_dict(rd)
+            fl = mesh.faces[mesh.object_faces(f"room{r.id}_floor")]
+            tri = mesh.vertices[fl]
+            area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+            assert area == pytest.approx(Polygon(outline(r, t / 2)).area, rel=1e-9), (seed, r.id)
+            wf = mesh.vertices[mesh.faces[mesh.object_faces(f"room{r.id}_walls")]]
+            wall_area = 0.5 * np.linalg.norm(np.cross(wf[:, 1] - wf[:, 0], wf[:, 2] - wf[:, 0]), axis=1).sum()
+            full = sum((w.hi - w.lo + t / 2 * (w.convex_lo + w.convex_hi)) for w in r.walls()) * r.height
+            holes = sum((o["to"] - o["from"]) * (o["top"] - o["sill"]) for o in data["openings"] if r.id in o["rooms"])
+            assert wall_area == pytest.approx(full - holes, rel=1e-9), (seed, r.id)
+
+
+def test_exact_depth_valid_everywhere_in_polygon_rooms(shells):
+    """Ground truth from mesh.npz follows the polygons: a panorama from inside an L or U room is
+    valid at every pixel, its depth the distance to the first face along each ray."""
+    seed, data, mesh = shells[0]
+    cam = Equirectangular(width=64, height=32)
+    rng = np.random.default_rng(3)
+    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    for r in data["rooms"]:
+        if len(r["polygon"]) == 4:
+            continue
+        x, y = _points_in(r["polygon"], rng, 1, margin=0.3)[0]
+        c2w = np.eye(4)
+        c2w[:3, :3], c2w[:3, 3] = yaw_rotation(0.4), [x, y, 1.4]
+        assert pose_rooms(data, c2w[None]) == [r["id"]]
+        depth, rays, mask = exact_groundtruth(mesh, c2w, cam)
+        assert mask.all() and (depth > 0).all()
+        d = rays.reshape(-1, 3).astype(np.float64) @ c2w[:3, :3].T
+        locs, idx, _ = tm.ray.intersects_location(np.repeat(c2w[None, :3, 3], len(d), axis=0), d,
+                                                  multiple_hits=False)
+        ref = np.zeros(len(d))
+        ref[idx] = np.linalg.norm(locs - c2w[:3, 3], axis=1)
+        np.testing.assert_allclose(depth.reshape(-1), ref, atol=2e-3)
+
+
+def test_impossible_room_sizes_are_one_line_exit_2(tmp_path):
+    (tmp_path / "bad.toml").write_text('rooms = [6, 6]\nroom_types = ["bathroom", "bedroom"]\nmax_attempts = 5\n'
+                                       '[room_sizes]\nbathroom = [1.8, 1.9, 3.5, 3.6]\n'
+                                       'bedroom = [4.0, 4.1, 16.0, 16.5]\n')
+    (tmp_path / "badshape.toml").write_text("shape_probability = 1.5\n")
+    for name, field in (("bad.toml", "room_sizes"), ("badshape.toml", "shape_probability")):
+        out = subprocess.run([sys.executable, "-m", "lenscope", "scene", "--seed", "3", "--config", name,
+                              "--steps", "spec", "--out", "out", "--quiet"], cwd=tmp_path, capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 2, out.stderr
+        lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1 and field in lines[0] and "Traceback" not in out.stderr
