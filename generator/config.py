@@ -25,6 +25,8 @@ HOME_ROOM_TYPES: tuple[str, ...] = ("living_room", "kitchen", "bedroom", "bathro
 OFFICE_ROOM_TYPES: tuple[str, ...] = ("office", "open_office", "meeting_room", "corridor", "lobby", "wc",
                                       "kitchen")
 DENSITIES: tuple[str, ...] = ("sparse", "dense")
+#: building kinds of the ``building`` field
+BUILDINGS: tuple[str, ...] = ("home", "office", "mix")
 
 #: Realistic room sizes per type: (min side, max side, min area, max area), metres / m^2.
 DEFAULT_ROOM_SIZES: dict[str, tuple[float, float, float, float]] = {
@@ -71,7 +73,10 @@ class SceneConfig:
     """Configuration of the procedural indoor scene generator (defaults give the dataset's scenes)."""
 
     density: str = "dense"  #: furnishing preset: "sparse" (first generation) or "dense" (second)
-    rooms: tuple[int, int] = (1, 6)  #: number of rooms per building (min, max), 1-6
+    building: str = "mix"  #: "home", "office" (a corridor floor) or "mix" (an office with ``office_share``)
+    office_share: float = 0.25  #: chance that a "mix" building is an office floor
+    office_length: tuple[float, float] = (12.0, 24.0)  #: length range of office floors (wall centre lines), metres
+    rooms: tuple[int, int] = (1, 6)  #: number of rooms per home (min, max), 1-6 (office floors: by office_length)
     room_types: tuple[str, ...] = HOME_ROOM_TYPES  #: room types a building may contain
     room_weights: dict = field(default_factory=lambda: dict(DEFAULT_ROOM_WEIGHTS))  #: relative frequency per type
     room_sizes: dict = field(default_factory=lambda: dict(DEFAULT_ROOM_SIZES))  #: type -> (min side, max side, min area, max area)
@@ -104,7 +109,7 @@ class SceneConfig:
     texture_probability: float = 0.6  #: chance that a texturable material uses a set of the CC0 library (if one is given)
     assets: str = "auto"  #: CC0 asset library: "auto" (the installed one, if any), "none" (procedural only) or a library folder
     asset_share: float = 0.8  #: chance that a piece comes from the asset library wherever its category has catalog models
-    shape_probability: float = 0.6  #: chance that a room is merged from several cells (an L, T, U, step or notch)
+    shape_probability: float = 0.75  #: chance that two neighbouring rooms are notched into each other (L, T, U, step, notch)
     open_plan_probability: float = 0.7  #: chance that a home's living room and kitchen share one open space
     max_attempts: int = 200  #: floor-plan draws tried before giving up on a config
     densities: dict = field(default_factory=lambda: dict(DEFAULT_DENSITIES))  #: preset name -> FurnishingDensity
@@ -191,6 +196,9 @@ class SceneConfig:
             if not d.max_pieces_per_m2 > 0:
                 raise UserError(f"densities.{name}.max_pieces_per_m2: must be positive, got {d.max_pieces_per_m2}")
         _check_range("rooms", self.rooms, 1, 6, integer=True)
+        if self.building not in BUILDINGS:
+            raise UserError(f"building: unknown {self.building!r}, expected one of {', '.join(BUILDINGS)}")
+        _check_range("office_length", self.office_length, 8.0, 60.0)
         if not self.room_types:
             raise UserError("room_types: must name at least one room type")
         for t in self.room_types:
@@ -232,7 +240,8 @@ class SceneConfig:
         _check_range("sky_strength", self.sky_strength, 0.0, 100.0)
         for name in ("portal_probability", "extra_door_probability", "leaf_probability",
                      "closed_leaf_probability", "window_probability", "lamp_on_probability",
-                     "texture_probability", "asset_share", "shape_probability", "open_plan_probability"):
+                     "texture_probability", "asset_share", "shape_probability", "open_plan_probability",
+                     "office_share"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
                 raise UserError(f"{name}: expected a probability in [0, 1], got {v!r}")

@@ -76,7 +76,7 @@ def draw_room_types(rng: np.random.Generator, n: int, config: SceneConfig) -> li
     if all(t == "corridor" for t in out):
         non = [t for t in types if t != "corridor"]
         out[0] = non[0]
-    if n == 1 and out[0] in LONE_NEVER:  # a lone bathroom, WC or corridor is never a whole building
+    if all(t in LONE_NEVER for t in out):  # bathrooms, WCs and corridors alone are never a whole building
         whole = [t for t in types if t not in LONE_NEVER]
         if whole:
             ww = np.array([float(config.room_weights.get(t, 0.0)) for t in whole])
@@ -265,10 +265,8 @@ def _entrance(rng: np.random.Generator, rooms: list[Room], footprint, t: float,
     living room (else any room but a bathroom or WC), its leaf closed and swinging into the room."""
     width = _uniform(rng, config.door_width)
     need = width + 2 * DOOR_MARGIN + 0.1
-    ranked = sorted(rooms, key=lambda r: (ENTRANCE_PREFERENCE.get(r.type, 5), r.id))
+    ranked = sorted(rooms, key=lambda r: (r.type in ("bathroom", "wc"), ENTRANCE_PREFERENCE.get(r.type, 5), r.id))
     for room in ranked:
-        if room.type in ("bathroom", "wc") and len(rooms) > 1:
-            continue
         edges = [e for e in exterior_edges(room, footprint, t) if e[3] - e[2] >= need]
         if not edges:
             continue
@@ -406,12 +404,23 @@ def plan_floor(rng: np.random.Generator, config: SceneConfig) -> FloorPlan:
     :class:`Room` records and their :class:`Opening` records (``to_dict()``: the spec's ``building``,
     ``rooms`` and ``openings``; ``materials`` are not yet assigned).
 
-    The footprint is sliced into more cells than rooms; a room is one to three neighbouring cells, so
-    its clear interior (``polygon``) is a rectangle or an L, T, U, step or notched shape. Rooms carry
+    The footprint is sliced into one cell per room; then neighbouring rooms are notched into each
+    other along shared walls (:func:`_reshape`), so a room is a union of cells and its clear interior
+    (``polygon``) a rectangle or an L, T, U, step or notched shape. Rooms carry
     ``id, type, rect, polygon, floor_z, height``; openings ``id, kind, rooms, axis, coord, from, to,
     sill, top, leaf``. Raises UserError when no valid plan is found in ``config.max_attempts`` draws
     (the room sizes cannot be satisfied by a building of that many rooms).
+
+    ``config.building`` picks a home (this planner) or an office floor (:func:`office.plan_office`);
+    "mix" draws an office with ``office_share``.
     """
+    kind = config.building
+    if kind == "mix":
+        kind = "office" if rng.uniform() < config.office_share else "home"
+    if kind == "office":
+        from .office import plan_office
+
+        return plan_office(rng, config)
     n = int(rng.integers(config.rooms[0], config.rooms[1] + 1))
     t = round(_uniform(rng, config.wall_thickness), 3)
     height = round(_uniform(rng, config.ceiling_height), 3)

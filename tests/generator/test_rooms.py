@@ -143,9 +143,14 @@ def test_every_building_has_a_front_door(plans):
 
 
 def test_no_lone_bathroom_or_corridor_building():
-    cfg = SceneConfig(rooms=(1, 1), room_weights={**SceneConfig().room_weights, "bathroom": 50.0, "corridor": 50.0})
+    weights = {**SceneConfig().room_weights, "bathroom": 50.0, "corridor": 50.0}
+    cfg = SceneConfig(building="home", rooms=(1, 1), room_weights=weights)
     kinds = {plan_floor(stage_rng(seed, "floorplan"), cfg).rooms[0].type for seed in range(30)}
     assert kinds and not kinds & {"bathroom", "wc", "corridor"}, kinds
+    cfg = SceneConfig(building="home", rooms=(2, 3), room_weights=weights)
+    for seed in range(30):  # nor a building of bathrooms and corridors only
+        types = {r.type for r in plan_floor(stage_rng(seed, "floorplan"), cfg).rooms}
+        assert types - {"bathroom", "wc", "corridor"}, (seed, types)
 
 
 def test_open_plan_living_room_and_kitchen(plans):
@@ -249,3 +254,42 @@ def test_impossible_room_sizes_are_one_line_exit_2(tmp_path):
         assert out.returncode == 2, out.stderr
         lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
         assert len(lines) == 1 and field in lines[0] and "Traceback" not in out.stderr
+
+
+@pytest.fixture(scope="module")
+def offices():
+    cfg = SceneConfig(building="office")
+    return [plan_floor(stage_rng(seed, "floorplan"), cfg) for seed in range(15)]
+
+
+def test_office_floors_have_a_corridor_spine(offices):
+    for plan in offices:
+        types = [r.type for r in plan.rooms]
+        assert plan.building.kind == "office" and len(plan.rooms) > 6 or len(plan.rooms) >= 5
+        assert types.count("corridor") == 1 and types.count("lobby") == 1 and "wc" in types
+        assert {"office", "open_office", "meeting_room"} & set(types)
+        corridor, lobby = types.index("corridor"), types.index("lobby")
+        inner = [o for o in plan.openings if o.kind != "window" and -1 not in o.rooms]
+        for i, r in enumerate(plan.rooms):
+            if i in (corridor, lobby):
+                continue
+            # every other room's one door opens onto the corridor or the lobby
+            mine = [o for o in inner if i in o.rooms]
+            assert len(mine) == 1 and set(mine[0].rooms) - {i} <= {corridor, lobby}, (r.type, mine)
+        front = [o for o in plan.openings if o.kind == "door" and o.rooms[1] == -1]
+        assert len(front) == 1 and front[0].rooms[0] == lobby
+
+
+def test_building_kinds_by_config():
+    homes = {plan_floor(stage_rng(s, "floorplan"), SceneConfig(building="home")).building.kind for s in range(10)}
+    assert homes == {"home"}
+    mix = [plan_floor(stage_rng(s, "floorplan"), SceneConfig()).building.kind for s in range(40)]
+    assert 0 < mix.count("office") < len(mix) // 2  # the default mix: mostly homes, some office floors
+    spec = generate_spec(7, SceneConfig(density="sparse"))
+    assert spec.building["kind"] in ("home", "office")
+    for bad, field in (({"building": "castle"}, "building"), ({"office_share": 2.0}, "office_share"),
+                       ({"office_length": [2.0, 3.0]}, "office_length")):
+        from lenscope.errors import UserError
+
+        with pytest.raises(UserError, match=field):
+            SceneConfig.from_dict(bad)
