@@ -51,7 +51,8 @@ def test_rooms_tile_the_footprint_with_realistic_sizes(scenes):
     for (seed, density), (spec, _mesh) in scenes.items():
         rooms = spec.rooms
         counts.add(len(rooms))
-        assert 1 <= len(rooms) <= 6
+        office = spec.building["kind"] == "office"
+        assert 1 <= len(rooms) <= (24 if office else 6)
         t = spec.building["wall_thickness"]
         assert cfg.wall_thickness[0] <= t <= cfg.wall_thickness[1]
         fp = spec.building["footprint"]
@@ -62,8 +63,9 @@ def test_rooms_tile_the_footprint_with_realistic_sizes(scenes):
             w, h = x1 - x0, y1 - y0
             poly = Polygon(r["polygon"])
             assert poly.is_valid and poly.bounds == pytest.approx((x0, y0, x1, y1))
-            assert lo - 1e-6 <= min(w, h) and max(w, h) <= hi + 1e-6, (seed, r)
-            assert amin * 0.85 <= poly.area <= amax * 1.15, (seed, r)
+            if not (office and r["type"] == "corridor"):  # an office corridor runs the floor's length
+                assert lo - 1e-6 <= min(w, h) and max(w, h) <= hi + 1e-6, (seed, r)
+                assert amin * 0.85 <= poly.area <= amax * 1.15, (seed, r)
             assert cfg.ceiling_height[0] <= r["height"] <= cfg.ceiling_height[1]
             cell_area += Polygon(outline(Room.from_dict(r), t / 2)).area  # up to the wall centre lines
             for other in rooms:

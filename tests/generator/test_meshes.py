@@ -69,16 +69,25 @@ def test_non_solid_faces_are_glass_or_emitters(built):
 
 
 def test_room_shell_areas(built):
-    """Floor = interior grown by half a wall; walls = perimeter x height minus the openings."""
+    """Floor = the room's polygon grown by half a wall; walls = per polygon edge (extended by half a
+    wall past convex corners only) x height, minus the openings."""
+    from shapely.geometry import Polygon
+
+    from lenscope.generator.meshes import outline
+    from lenscope.generator.records import Room
+
     spec, m = built
     t = spec.building["wall_thickness"]
-    for r in spec.rooms:
-        x0, y0, x1, y1 = r["rect"]
-        fl = m.faces[m.object_faces(f"room{r['id']}_floor")]
-        assert _area(m.vertices, fl) == pytest.approx((x1 - x0 + t) * (y1 - y0 + t))
-        holes = sum((o["to"] - o["from"]) * (o["top"] - o["sill"]) for o in spec.openings if r["id"] in o["rooms"])
-        walls = m.faces[m.object_faces(f"room{r['id']}_walls")]
-        full = 2 * ((x1 - x0 + t) + (y1 - y0 + t)) * r["height"]
+    for rd in spec.rooms:
+        r = Room.from_dict(rd)
+        fl = m.faces[m.object_faces(f"room{r.id}_floor")]
+        assert _area(m.vertices, fl) == pytest.approx(Polygon(outline(r, t / 2)).area)
+        if r.is_rectangle:
+            x0, y0, x1, y1 = r.rect
+            assert _area(m.vertices, fl) == pytest.approx((x1 - x0 + t) * (y1 - y0 + t))
+        holes = sum((o["to"] - o["from"]) * (o["top"] - o["sill"]) for o in spec.openings if r.id in o["rooms"])
+        walls = m.faces[m.object_faces(f"room{r.id}_walls")]
+        full = sum(w.hi - w.lo + t / 2 * (w.convex_lo + w.convex_hi) for w in r.walls()) * r.height
         assert _area(m.vertices, walls) == pytest.approx(full - holes, rel=1e-9)
 
 
