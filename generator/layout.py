@@ -24,6 +24,7 @@ from lenscope.errors import UserError
 from . import polygons as pg
 from .config import SceneConfig
 from .records import Building, FloorPlan, Leaf, Opening, Room, Wall, as_opening, as_room
+from .structures import add_structures
 
 GRID = 0.05  #: wall centre lines snap to this grid, metres
 DOOR_MARGIN = 0.12  #: minimum distance of an opening from an interior corner, metres
@@ -475,7 +476,23 @@ def plan_floor(rng: np.random.Generator, config: SceneConfig) -> FloorPlan:
     building = Building(footprint=tuple(float(v) for v in footprint), wall_thickness=t,
                         skirting_height=round(_uniform(rng, config.skirting_height), 3),
                         skirting_depth=float(config.skirting_depth), kind="home")
+    vary_heights(np.random.Generator(np.random.PCG64(rng.integers(2**63))), rooms, openings, config)
+    add_structures(np.random.Generator(np.random.PCG64(rng.integers(2**63))), rooms, openings, t, config)
     return FloorPlan(building=building, rooms=rooms, openings=openings)
+
+
+def vary_heights(rng: np.random.Generator, rooms: list[Room], openings: list[Opening], config: SceneConfig) -> None:
+    """Give some rooms a ceiling height of their own (``ceiling_vary_probability``, in place, metres).
+    Every door, portal and window already fits under the lowest ceiling ``config.ceiling_height``
+    allows (validated); rooms joined by a full-height open-plan portal keep the building's height."""
+    open_rooms = {r for o in openings if o.kind == "portal" and o.top >= rooms[o.rooms[0]].height - 1e-9
+                  for r in o.rooms}
+    for room in rooms:
+        draw = rng.uniform(size=2)
+        if room.id in open_rooms or draw[0] >= config.ceiling_vary_probability:
+            continue
+        lo, hi = config.ceiling_height
+        room.height = round(float(lo + draw[1] * (hi - lo)), 3)
 
 
 # ------------------------------------------------------------------------------------------------

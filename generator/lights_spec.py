@@ -67,6 +67,13 @@ def ceiling_lights(rng: np.random.Generator, room: Room, config: SceneConfig, bl
                     py = min(max(ay + uy * need, y0 + margin), y1 - margin)
             if not room.is_rectangle:
                 px, py = _inside(room, px, py, margin)
+            for st in room.structures:  # off beams and columns: beside them, the nearer side
+                sx0, sy0, _z0, sx1, sy1, _z1 = st["box"]
+                if sx0 - margin < px < sx1 + margin and sy0 - margin < py < sy1 + margin:
+                    if sx1 - sx0 < sy1 - sy0:
+                        px = sx0 - margin if px - sx0 < sx1 - px and sx0 - margin > x0 + margin else sx1 + margin
+                    else:
+                        py = sy0 - margin if py - sy0 < sy1 - py and sy0 - margin > y0 + margin else sy1 + margin
             out.append({"kind": "area", "room": room.id,
                         "position": [px, py, z],
                         "direction": [0.0, 0.0, -1.0], "size": list(size), "power_w": total / (nx * ny),

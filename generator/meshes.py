@@ -360,6 +360,14 @@ def _build_room(b: _Builder, plan: FloorPlan, room: Room) -> None:
         b.add(v, f, mats["wall"], sem_wall, True)
     b.end()
 
+    if room.structures:  # columns and beams: boxes in the wall material
+        b.begin(f"room{room.id}_structure", "structure", "otherstructure")
+        for st in room.structures:
+            x0, y0, sz0, x1, y1, sz1 = st["box"]
+            v, f = box_mesh(x0, x1, y0, y1, sz0, sz1)
+            b.add(v, f, mats["wall"], semantic_id("otherstructure"), True)
+        b.end()
+
     sk_h = plan.building.skirting_height
     sk_d = plan.building.skirting_depth
     if sk_h > 0:

@@ -159,6 +159,10 @@ def room_state(room: Room, openings: list[Opening], building: Building, config: 
     hung = _shrink(interior, config.wall_gap)
     t = building.wall_thickness
     keepout = []
+    for st in room.structures:  # columns (floor to ceiling) and beams (under the ceiling)
+        bx0, by0, bz0, bx1, by1, _bz1 = st["box"]
+        keepout.append((box(bx0, by0, bx1, by1).intersection(interior), bz0 - room.floor_z - 0.02, 99.0,
+                        "structure"))
     doors = []
     windows = []
     for o in openings:

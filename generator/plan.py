@@ -63,6 +63,11 @@ def draw_plan(spec, ax=None, poses: np.ndarray | None = None, *, registry: dict 
         x0, y0, x1, y1 = r.rect
         ax.add_patch(Polygon(np.asarray(r.polygon), closed=True, facecolor=ROOM_COLOURS.get(r.type, "white"),
                              edgecolor="none", zorder=1))
+        for st in r.structures:
+            bx0, by0, _z0, bx1, by1, _z1 = st["box"]
+            ax.add_patch(Rectangle((bx0, by0), bx1 - bx0, by1 - by0, facecolor="#666666" if st["kind"] == "column"
+                                   else "none", edgecolor="#666666", hatch=None if st["kind"] == "column" else "//",
+                                   lw=0.6, zorder=2))
         if labels:
             lx, ly = (x0 + x1) / 2, y1 - 0.25
             if not r.is_rectangle:  # a point inside the L / U, near its top

@@ -94,6 +94,8 @@ class Room:
     height: float  #: ceiling height above the floor, metres
     materials: dict[str, int] | None = None  #: slot ("floor", "wall", "ceiling", "skirting") -> material id
     polygon: tuple[tuple[float, float], ...] | None = None  #: clear interior, CCW (x, y) vertices, world metres
+    #: columns and beams: ({"kind": "column"|"beam", "box": [x0, y0, z0, x1, y1, z1]} world metres, ...)
+    structures: tuple[dict, ...] = ()
 
     def __post_init__(self) -> None:
         self.rect = tuple(self.rect)
@@ -103,6 +105,10 @@ class Room:
             self.polygon = tuple(pg.rect_polygon(self.rect))
         self.polygon = tuple((float(p[0]), float(p[1])) for p in self.polygon)
         _check(len(self.polygon) >= 3, f"rooms[{self.id}].polygon: expected at least 3 [x, y] vertices")
+        self.structures = tuple(self.structures)
+        for s in self.structures:
+            _check(isinstance(s, dict) and s.get("kind") in ("column", "beam") and len(s.get("box", ())) == 6,
+                   f"rooms[{self.id}].structures: expected {{'kind': 'column'|'beam', 'box': [x0, y0, z0, x1, y1, z1]}}")
 
     @property
     def area(self) -> float:
@@ -145,6 +151,8 @@ class Room:
         d: dict[str, Any] = {"id": self.id, "type": self.type, "rect": list(self.rect),
                              "polygon": [list(p) for p in self.polygon], "floor_z": self.floor_z,
                              "height": self.height}
+        if self.structures:
+            d["structures"] = [dict(s) for s in self.structures]
         if self.materials is not None:
             d["materials"] = self.materials
         return d
@@ -155,7 +163,8 @@ class Room:
         poly = d.get("polygon")
         return cls(id=d["id"], type=d.get("type", ""), rect=tuple(d["rect"]), floor_z=d["floor_z"],
                    height=d["height"], materials=d.get("materials"),
-                   polygon=None if poly is None else tuple(tuple(p) for p in poly))
+                   polygon=None if poly is None else tuple(tuple(p) for p in poly),
+                   structures=tuple(d.get("structures", ())))
 
 
 @dataclass(frozen=True)

@@ -293,3 +293,58 @@ def test_building_kinds_by_config():
 
         with pytest.raises(UserError, match=field):
             SceneConfig.from_dict(bad)
+
+
+def test_ceiling_heights_vary_and_openings_fit_the_lower_room(plans):
+    cfg = SceneConfig()
+    varied = 0
+    for seed, plan in plans.items():
+        heights = {r.height for r in plan.rooms}
+        varied += len(heights) > 1
+        for r in plan.rooms:
+            assert cfg.ceiling_height[0] <= r.height <= cfg.ceiling_height[1]
+        for o in plan.openings:
+            low = min(plan.rooms[i].height for i in o.rooms if i >= 0)
+            assert o.top <= low + 1e-9, (seed, o.id)
+            if o.kind == "portal" and o.top == low:  # open plan: both rooms share one ceiling
+                assert len({plan.rooms[i].height for i in o.rooms}) == 1
+    assert varied >= 5
+
+
+def test_columns_and_beams_are_solid_boxes_clear_of_furniture():
+    from shapely.geometry import MultiPoint, box
+
+    from lenscope.generator.semantics import semantic_id
+
+    cfg = SceneConfig(density="dense", structure_probability=1.0)
+    kinds = set()
+    for seed in (1, 2):
+        spec = generate_spec(seed, cfg)
+        mesh = build_meshes(spec)
+        for r in spec.rooms:
+            poly = Polygon(r["polygon"]).buffer(1e-6, join_style="mitre")
+            structures = r.get("structures", [])
+            if not structures:
+                continue
+            rows = mesh.faces[mesh.object_faces(f"room{r['id']}_structure")]
+            assert len(rows) == 12 * len(structures)
+            sl = mesh.object_faces(f"room{r['id']}_structure")
+            assert (mesh.face_semantic[sl] == semantic_id("otherstructure")).all() and mesh.face_solid[sl].all()
+            for st in structures:
+                kinds.add(st["kind"])
+                x0, y0, z0, x1, y1, z1 = st["box"]
+                foot = box(x0, y0, x1, y1)
+                assert poly.contains(foot) and z1 == pytest.approx(r["floor_z"] + r["height"])
+                for ob in spec.objects:
+                    if ob["room"] != r["id"]:
+                        continue
+                    o = mesh.objects[mesh.object_index(next(m["name"] for m in mesh.objects
+                                                            if m["name"].startswith(f"obj{ob['id']}_")))]
+                    v = mesh.vertices[np.unique(mesh.faces[o["face_start"]:o["face_start"] + o["face_count"]])]
+                    if v[:, 2].max() <= z0 + 1e-6:
+                        continue
+                    assert MultiPoint(v[:, :2]).convex_hull.intersection(foot).area < 1e-6, (seed, ob["category"])
+                for li in spec.lights:
+                    if li["room"] == r["id"] and li["object"] is None:
+                        assert not foot.contains(Point(li["position"][:2]))
+    assert kinds == {"column", "beam"}

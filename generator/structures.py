@@ -1,0 +1,106 @@
+"""Columns and beams of a floor plan: boxes of the building's structure inside rooms.
+
+World frame: Z up, metres. A room gets structure with ``structure_probability``: a pilaster (a column
+against a wall, clear of its openings), in a large room sometimes a free-standing column, and in a
+rectangular room sometimes a beam under the ceiling from wall to wall across the short side (its
+underside above every opening top of the room). Each is a record ``{"kind": "column"|"beam", "box":
+[x0, y0, z0, x1, y1, z1]}`` in the room's ``structures``; meshes build them as boxes of semantic class
+"otherstructure" in the room's wall material, placement keeps furniture out of them and ceiling
+lights move off beams.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from shapely.geometry import Point, Polygon
+
+from .config import SceneConfig
+from .records import Opening, Room
+
+#: room types that may get structure
+STRUCTURE_ROOMS = frozenset({"living_room", "kitchen", "bedroom", "office", "meeting_room", "open_office",
+                             "lobby", "corridor"})
+
+
+def _r(v: float) -> float:
+    return round(float(v), 6)
+
+
+def _pilaster(rng: np.random.Generator, room: Room, openings: list[Opening], t: float) -> dict | None:
+    """A column against one of the room's walls, at least 0.3 m clear of its openings and corners."""
+    walls = [w for w in room.walls() if w.hi - w.lo >= 1.6]
+    if not walls:
+        return None
+    w = walls[int(rng.integers(len(walls)))]
+    width = float(rng.uniform(0.3, 0.5))
+    depth = float(rng.uniform(0.15, 0.35))
+    s0 = float(rng.uniform(w.lo + 0.4, w.hi - 0.4 - width))
+    centre = w.coord - w.inward * t / 2
+    for o in openings:
+        if room.id in o.rooms and o.axis == w.axis and abs(o.coord - centre) < 1e-5 \
+                and o.lo - 0.3 < s0 + width and o.hi + 0.3 > s0:
+            return None
+    c0, c1 = sorted((w.coord, w.coord + w.inward * depth))
+    z0, z1 = room.floor_z, room.floor_z + room.height
+    if w.axis == "x":
+        return {"kind": "column", "box": [_r(c0), _r(s0), _r(z0), _r(c1), _r(s0 + width), _r(z1)]}
+    return {"kind": "column", "box": [_r(s0), _r(c0), _r(z0), _r(s0 + width), _r(c1), _r(z1)]}
+
+
+def _free_column(rng: np.random.Generator, room: Room) -> dict | None:
+    """A free-standing column at least 1.5 m inside a large room."""
+    core = Polygon(room.polygon).buffer(-1.5, join_style="mitre")
+    if core.is_empty or core.area < 1.0:
+        return None
+    x0, y0, x1, y1 = core.bounds
+    for _ in range(8):
+        x, y = rng.uniform((x0, y0), (x1, y1))
+        if core.contains(Point(x, y)):
+            s = float(rng.uniform(0.3, 0.5)) / 2
+            return {"kind": "column", "box": [_r(x - s), _r(y - s), _r(room.floor_z), _r(x + s), _r(y + s),
+                                              _r(room.floor_z + room.height)]}
+    return None
+
+
+def _beam(rng: np.random.Generator, room: Room, openings: list[Opening]) -> dict | None:
+    """A beam under the ceiling across the short side of a rectangular room, its underside above
+    every opening top of the room."""
+    if not room.is_rectangle:
+        return None
+    x0, y0, x1, y1 = room.rect
+    drop = float(rng.uniform(0.2, 0.4))
+    width = float(rng.uniform(0.25, 0.4))
+    bottom = room.height - drop
+    tops = [o.top for o in openings if room.id in o.rooms]
+    if bottom < max(tops, default=0.0) + 0.05 or bottom < 2.1:
+        return None
+    z0, z1 = room.floor_z + bottom, room.floor_z + room.height
+    f = float(rng.uniform(0.3, 0.7))
+    if x1 - x0 >= y1 - y0:  # the beam spans y, sits somewhere along x
+        c = x0 + f * (x1 - x0)
+        return {"kind": "beam", "box": [_r(c - width / 2), _r(y0), _r(z0), _r(c + width / 2), _r(y1), _r(z1)]}
+    c = y0 + f * (y1 - y0)
+    return {"kind": "beam", "box": [_r(x0), _r(c - width / 2), _r(z0), _r(x1), _r(c + width / 2), _r(z1)]}
+
+
+def add_structures(rng: np.random.Generator, rooms: list[Room], openings: list[Opening], t: float,
+                   config: SceneConfig) -> None:
+    """Fill the ``structures`` of some rooms in place (see the module docstring)."""
+    for room in rooms:
+        draw = rng.uniform(size=4)
+        if room.type not in STRUCTURE_ROOMS or draw[0] >= config.structure_probability:
+            continue
+        out = []
+        if draw[1] < 0.6:
+            p = _pilaster(rng, room, openings, t)
+            if p is not None:
+                out.append(p)
+        if room.area >= 30.0 and draw[2] < 0.5:
+            c = _free_column(rng, room)
+            if c is not None:
+                out.append(c)
+        if draw[3] < 0.5:
+            b = _beam(rng, room, openings)
+            if b is not None:
+                out.append(b)
+        room.structures = tuple(out)
