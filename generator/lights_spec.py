@@ -67,6 +67,7 @@ def ceiling_lights(rng: np.random.Generator, room: Room, config: SceneConfig, bl
                     py = min(max(ay + uy * need, y0 + margin), y1 - margin)
             if not room.is_rectangle:
                 px, py = _inside(room, px, py, margin)
+            pz = z
             for st in room.structures:  # off beams and columns: beside them, the nearer side
                 sx0, sy0, _z0, sx1, sy1, _z1 = st["box"]
                 if sx0 - margin < px < sx1 + margin and sy0 - margin < py < sy1 + margin:
@@ -74,8 +75,12 @@ def ceiling_lights(rng: np.random.Generator, room: Room, config: SceneConfig, bl
                         px = sx0 - margin if px - sx0 < sx1 - px and sx0 - margin > x0 + margin else sx1 + margin
                     else:
                         py = sy0 - margin if py - sy0 < sy1 - py and sy0 - margin > y0 + margin else sy1 + margin
+            for st in room.structures:  # still under one (a coffered grid): hang it below the beam
+                sx0, sy0, sz0, sx1, sy1, _z1 = st["box"]
+                if sx0 - margin < px < sx1 + margin and sy0 - margin < py < sy1 + margin:
+                    pz = min(pz, sz0 - 0.01)
             out.append({"kind": "area", "room": room.id,
-                        "position": [px, py, z],
+                        "position": [px, py, pz],
                         "direction": [0.0, 0.0, -1.0], "size": list(size), "power_w": total / (nx * ny),
                         "temperature_k": temp, "color": list(color), "object": None})
     return out

@@ -3,7 +3,8 @@
 World frame: Z up, metres. A room gets structure with ``structure_probability``: a pilaster (a column
 against a wall, clear of its openings), in a large room sometimes a free-standing column, and in a
 rectangular room sometimes a beam under the ceiling from wall to wall across the short side (its
-underside above every opening top of the room). Each is a record ``{"kind": "column"|"beam", "box":
+underside above every opening top of the room), or instead a coffered ceiling (a grid of shallow
+beams). Each is a record ``{"kind": "column"|"beam", "box":
 [x0, y0, z0, x1, y1, z1]}`` in the room's ``structures``; meshes build them as boxes of semantic class
 "otherstructure" in the room's wall material, placement keeps furniture out of them and ceiling
 lights move off beams.
@@ -20,6 +21,9 @@ from .records import Opening, Room
 #: room types that may get structure
 STRUCTURE_ROOMS = frozenset({"living_room", "kitchen", "bedroom", "office", "meeting_room", "open_office",
                              "lobby", "corridor"})
+
+#: room types that may get a coffered ceiling
+COFFERED_ROOMS = frozenset({"living_room", "meeting_room", "lobby", "open_office", "office", "bedroom"})
 
 
 def _r(v: float) -> float:
@@ -83,14 +87,44 @@ def _beam(rng: np.random.Generator, room: Room, openings: list[Opening]) -> dict
     return {"kind": "beam", "box": [_r(x0), _r(c - width / 2), _r(z0), _r(x1), _r(c + width / 2), _r(z1)]}
 
 
+def _coffers(rng: np.random.Generator, room: Room, openings: list[Opening]) -> list[dict]:
+    """A coffered ceiling: a grid of shallow beams (1.2-2 m bays) over a rectangular room. The beams
+    across x hang 1 cm lower than those across y, so no two undersides are coplanar."""
+    if not room.is_rectangle:
+        return []
+    x0, y0, x1, y1 = room.rect
+    drop = float(rng.uniform(0.12, 0.2))
+    width = float(rng.uniform(0.12, 0.2))
+    bay = float(rng.uniform(1.2, 2.0))
+    tops = [o.top for o in openings if room.id in o.rooms]
+    if room.height - drop - 0.01 < max(tops, default=0.0) + 0.05:
+        return []
+    out = []
+    z1 = room.floor_z + room.height
+    for axis, lo, hi, a0, a1, d in (("x", x0, x1, y0, y1, drop), ("y", y0, y1, x0, x1, drop + 0.01)):
+        k = int((hi - lo) // bay)
+        for i in range(1, k + 1):
+            c = lo + (hi - lo) * i / (k + 1)
+            if axis == "x":  # a beam at x = c spanning y
+                out.append({"kind": "beam", "box": [_r(c - width / 2), _r(a0), _r(z1 - d), _r(c + width / 2), _r(a1), _r(z1)]})
+            else:
+                out.append({"kind": "beam", "box": [_r(a0), _r(c - width / 2), _r(z1 - d), _r(a1), _r(c + width / 2), _r(z1)]})
+    return out
+
+
 def add_structures(rng: np.random.Generator, rooms: list[Room], openings: list[Opening], t: float,
                    config: SceneConfig) -> None:
     """Fill the ``structures`` of some rooms in place (see the module docstring)."""
     for room in rooms:
-        draw = rng.uniform(size=4)
+        draw = rng.uniform(size=5)
         if room.type not in STRUCTURE_ROOMS or draw[0] >= config.structure_probability:
             continue
         out = []
+        if draw[4] < 0.25 and room.type in COFFERED_ROOMS:
+            out = _coffers(rng, room, openings)
+            if out:
+                room.structures = tuple(out)
+                continue
         if draw[1] < 0.6:
             p = _pilaster(rng, room, openings, t)
             if p is not None:

@@ -291,7 +291,9 @@ def test_lights_in_rooms_with_plausible_power(scenes):
             assert lo - 1e-3 <= total / poly.area <= hi + 1e-3
             for li in area_lights:
                 x, y, z = li["position"]
-                assert poly.buffer(1e-6).contains(MultiPoint([(x, y)])) and r["height"] - 0.05 < z < r["height"]
+                # at the ceiling, or hung just below a beam of a coffered ceiling
+                low = min([r["height"] - 0.05] + [st["box"][2] - 0.02 for st in r.get("structures", [])])
+                assert poly.buffer(1e-6).contains(MultiPoint([(x, y)])) and low < z < r["height"]
         for li in spec.lights:
             assert 2700 <= li["temperature_k"] <= 6500
             assert abs(np.dot(li["color"], [0.2126, 0.7152, 0.0722]) - 1.0) < 1e-3

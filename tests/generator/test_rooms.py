@@ -318,7 +318,8 @@ def test_columns_and_beams_are_solid_boxes_clear_of_furniture():
 
     cfg = SceneConfig(density="dense", structure_probability=1.0)
     kinds = set()
-    for seed in (1, 2):
+    coffered = 0
+    for seed in (1, 2, 3):
         spec = generate_spec(seed, cfg)
         mesh = build_meshes(spec)
         for r in spec.rooms:
@@ -326,6 +327,7 @@ def test_columns_and_beams_are_solid_boxes_clear_of_furniture():
             structures = r.get("structures", [])
             if not structures:
                 continue
+            coffered += len(structures) > 3
             rows = mesh.faces[mesh.object_faces(f"room{r['id']}_structure")]
             assert len(rows) == 12 * len(structures)
             sl = mesh.object_faces(f"room{r['id']}_structure")
@@ -345,6 +347,6 @@ def test_columns_and_beams_are_solid_boxes_clear_of_furniture():
                         continue
                     assert MultiPoint(v[:, :2]).convex_hull.intersection(foot).area < 1e-6, (seed, ob["category"])
                 for li in spec.lights:
-                    if li["room"] == r["id"] and li["object"] is None:
-                        assert not foot.contains(Point(li["position"][:2]))
-    assert kinds == {"column", "beam"}
+                    if li["room"] == r["id"] and li["object"] is None:  # never inside a column or beam
+                        assert not foot.contains(Point(li["position"][:2])) or li["position"][2] < z0
+    assert kinds == {"column", "beam"} and coffered >= 1
