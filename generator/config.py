@@ -82,6 +82,7 @@ class SceneConfig:
     room_sizes: dict = field(default_factory=lambda: dict(DEFAULT_ROOM_SIZES))  #: type -> (min side, max side, min area, max area)
     ceiling_height: tuple[float, float] = (2.4, 3.5)  #: ceiling height range, metres
     ceiling_vary_probability: float = 0.3  #: chance that a room's ceiling height differs from its building's
+    angled_wall_probability: float = 0.12  #: chance that a room has one angled wall (a 45-degree corner cut)
     structure_probability: float = 0.25  #: chance that a room gets columns or a beam (semantic "otherstructure")
     wall_thickness: tuple[float, float] = (0.1, 0.2)  #: wall thickness range, metres
     door_width: tuple[float, float] = (0.8, 1.0)  #: clear width of doors, metres
@@ -243,7 +244,8 @@ class SceneConfig:
         for name in ("portal_probability", "extra_door_probability", "leaf_probability",
                      "closed_leaf_probability", "window_probability", "lamp_on_probability",
                      "texture_probability", "asset_share", "shape_probability", "open_plan_probability",
-                     "office_share", "ceiling_vary_probability", "structure_probability"):
+                     "office_share", "ceiling_vary_probability", "structure_probability",
+                     "angled_wall_probability"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
                 raise UserError(f"{name}: expected a probability in [0, 1], got {v!r}")

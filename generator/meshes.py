@@ -329,6 +329,18 @@ def polygon_mesh(poly: list[tuple[float, float]], z: float, up: bool) -> tuple[n
     return v, (tri if up else tri[:, ::-1].copy())
 
 
+def angled_face(a: tuple[float, float], b: tuple[float, float], z0: float, z1: float) -> tuple[np.ndarray, np.ndarray]:
+    """The vertical wall face over the polygon edge a -> b (CCW room, world metres) facing into the
+    room (the edge's left side). It ends exactly at both corners: the axis-aligned faces beside it
+    pass through them too, so the corner is closed without an extension."""
+    v, f = quad((a[0], a[1], z0), (b[0], b[1], z0), (b[0], b[1], z1), (a[0], a[1], z1))
+    n = np.cross(v[1] - v[0], v[3] - v[0])
+    left = np.array([-(b[1] - a[1]), b[0] - a[0], 0.0])
+    if float(n @ left) < 0:
+        f = f[:, ::-1].copy()
+    return v, f
+
+
 def _build_room(b: _Builder, plan: FloorPlan, room: Room) -> None:
     t = plan.building.wall_thickness
     h = t / 2
@@ -358,6 +370,10 @@ def _build_room(b: _Builder, plan: FloorPlan, room: Room) -> None:
         hi = w.hi + (h if w.convex_hi else 0.0)
         v, f = wall_face(w.axis, w.coord, w.inward, lo, hi, z0, z1, holes)
         b.add(v, f, mats["wall"], sem_wall, True)
+    for (ax, ay), (bx, by) in pg.edges(room.polygon):  # an angled (45-degree) wall: one plain face
+        if abs(ax - bx) > 1e-9 and abs(ay - by) > 1e-9:
+            v, f = angled_face((ax, ay), (bx, by), z0, z1)
+            b.add(v, f, mats["wall"], sem_wall, True)
     b.end()
 
     if room.structures:  # columns and beams: boxes in the wall material

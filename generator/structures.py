@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from shapely.geometry import Point, Polygon
 
+from . import polygons as pg
 from .config import SceneConfig
 from .records import Opening, Room
 
@@ -138,3 +139,49 @@ def add_structures(rng: np.random.Generator, rooms: list[Room], openings: list[O
             if b is not None:
                 out.append(b)
         room.structures = tuple(out)
+
+
+def cut_corners(rng: np.random.Generator, rooms: list[Room], openings: list[Opening], t: float,
+                config: SceneConfig) -> None:
+    """Give some rooms one angled wall (``angled_wall_probability``): a 45-degree cut of 0.6-1.2 m
+    across one of its right-angled convex corners, in place. The two walls beside the cut keep their
+    openings (each stays at least 0.3 m clear of it); the angled wall itself has none."""
+    for room in rooms:
+        draw = rng.uniform(size=3)
+        if draw[0] >= config.angled_wall_probability or room.type in ("corridor", "wc", "bathroom"):
+            continue
+        poly = list(room.polygon)
+        n = len(poly)
+        cut = 0.6 + 0.6 * float(draw[1])
+        convex = pg.convex_corners(poly)
+        cands = []
+        for i in range(n):
+            if not convex[i]:
+                continue
+            p0, p1, p2 = np.array(poly[i - 1]), np.array(poly[i]), np.array(poly[(i + 1) % n])
+            if min(np.abs(p1 - p0).max(), np.abs(p2 - p1).max()) < cut + 0.6:
+                continue
+            if abs(float(np.dot(p1 - p0, p2 - p1))) > 1e-9:  # right angles only
+                continue
+            if any(_near(o, room, p1, cut + 0.3, t) for o in openings):
+                continue
+            cands.append(i)
+        if not cands:
+            continue
+        i = cands[int(draw[2] * len(cands)) % len(cands)]
+        p0, p1, p2 = np.array(poly[i - 1]), np.array(poly[i]), np.array(poly[(i + 1) % n])
+        a = p1 + (p0 - p1) / np.linalg.norm(p0 - p1) * cut
+        b = p1 + (p2 - p1) / np.linalg.norm(p2 - p1) * cut
+        new = poly[:i] + [(float(a[0]), float(a[1])), (float(b[0]), float(b[1]))] + poly[i + 1:]
+        room.polygon = tuple(pg.canonical(new))
+
+
+def _near(o: Opening, room: Room, corner: np.ndarray, reach: float, t: float) -> bool:
+    """True when opening ``o`` of ``room`` lies on a wall through ``corner`` within ``reach`` of it."""
+    if room.id not in o.rooms:
+        return False
+    k = 0 if o.axis == "x" else 1
+    along = corner[1 - k]
+    if abs(abs(o.coord - corner[k]) - t / 2) > 1e-5:
+        return False
+    return o.lo - reach < along < o.hi + reach

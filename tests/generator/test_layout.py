@@ -14,6 +14,7 @@ import trimesh
 from scipy import ndimage
 from shapely.geometry import MultiPoint, Polygon, box
 
+from lenscope.generator import polygons as pg
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.meshes import build_meshes, furniture_size, outline
 from lenscope.generator.records import Opening, Room
@@ -71,7 +72,11 @@ def test_rooms_tile_the_footprint_with_realistic_sizes(scenes):
             for other in rooms:
                 if other["id"] != r["id"]:
                     assert poly.intersection(Polygon(other["polygon"])).area < 1e-9
-        assert cell_area == pytest.approx((fp[2] - fp[0]) * (fp[3] - fp[1]), rel=1e-6)
+        full = (fp[2] - fp[0]) * (fp[3] - fp[1])
+        if any(not pg.is_rectilinear(r["polygon"]) for r in rooms):  # an angled wall leaves a void behind it
+            assert cell_area < full
+        else:
+            assert cell_area == pytest.approx(full, rel=1e-6)
     assert len(counts) >= 4, f"room counts barely vary: {counts}"
 
 

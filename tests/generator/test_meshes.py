@@ -73,6 +73,7 @@ def test_room_shell_areas(built):
     wall past convex corners only) x height, minus the openings."""
     from shapely.geometry import Polygon
 
+    from lenscope.generator import polygons as pg
     from lenscope.generator.meshes import outline
     from lenscope.generator.records import Room
 
@@ -88,6 +89,8 @@ def test_room_shell_areas(built):
         holes = sum((o["to"] - o["from"]) * (o["top"] - o["sill"]) for o in spec.openings if r.id in o["rooms"])
         walls = m.faces[m.object_faces(f"room{r.id}_walls")]
         full = sum(w.hi - w.lo + t / 2 * (w.convex_lo + w.convex_hi) for w in r.walls()) * r.height
+        full += sum(np.hypot(b[0] - a[0], b[1] - a[1]) for a, b in pg.edges(r.polygon)
+                    if abs(a[0] - b[0]) > 1e-9 and abs(a[1] - b[1]) > 1e-9) * r.height  # angled walls
         assert _area(m.vertices, walls) == pytest.approx(full - holes, rel=1e-9)
 
 

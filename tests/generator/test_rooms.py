@@ -37,8 +37,10 @@ def shells():
     """Specs of seeds with non-rectangular rooms, stripped to the bare shell: no furniture and no
     windows (so every ray from inside a room must end on a solid face of the building)."""
     out = []
-    for seed in (0, 1, 5):
-        spec = generate_spec(seed, SceneConfig(density="sparse"))
+    angled = SceneConfig(density="sparse", angled_wall_probability=1.0)
+    for seed, cfg in ((0, SceneConfig(density="sparse")), (1, SceneConfig(density="sparse")),
+                      (5, SceneConfig(density="sparse")), (2, angled)):
+        spec = generate_spec(seed, cfg)
         data = spec.to_dict()
         assert any(len(r["polygon"]) > 4 for r in data["rooms"]), seed
         data["objects"] = []
@@ -75,12 +77,15 @@ def test_polygons_are_canonical_ccw_rectilinear_and_tile_the_footprint(plans):
         fp = plan.building.footprint
         grown = 0.0
         for r in plan.rooms:
-            assert pg.is_ccw(r.polygon) and pg.is_simple(r.polygon) and pg.is_rectilinear(r.polygon), (seed, r.id)
+            assert pg.is_ccw(r.polygon) and pg.is_simple(r.polygon), (seed, r.id)
+            assert pg.is_rectilinear(r.polygon, allow_diagonal=True), (seed, r.id)
             assert list(r.polygon) == pg.canonical(r.polygon)
             assert pg.bounds(r.polygon) == pytest.approx(r.rect)
             assert r.area == pytest.approx(Polygon(r.polygon).area)
             grown += Polygon(outline(r, t / 2)).area
-        assert grown == pytest.approx((fp[2] - fp[0]) * (fp[3] - fp[1]), rel=1e-6), seed
+        cut = any(not pg.is_rectilinear(r.polygon) for r in plan.rooms)  # an angled wall leaves a void behind it
+        full = (fp[2] - fp[0]) * (fp[3] - fp[1])
+        assert grown == pytest.approx(full, rel=1e-6) if not cut else grown < full, seed
 
 
 def test_polygon_records_round_trip_through_scene_json():
@@ -214,6 +219,8 @@ def test_polygon_shell_areas(shells):
             wf = mesh.vertices[mesh.faces[mesh.object_faces(f"room{r.id}_walls")]]
             wall_area = 0.5 * np.linalg.norm(np.cross(wf[:, 1] - wf[:, 0], wf[:, 2] - wf[:, 0]), axis=1).sum()
             full = sum((w.hi - w.lo + t / 2 * (w.convex_lo + w.convex_hi)) for w in r.walls()) * r.height
+            full += sum(np.hypot(b[0] - a[0], b[1] - a[1]) for a, b in pg.edges(r.polygon)
+                        if abs(a[0] - b[0]) > 1e-9 and abs(a[1] - b[1]) > 1e-9) * r.height  # angled walls
             holes = sum((o["to"] - o["from"]) * (o["top"] - o["sill"]) for o in data["openings"] if r.id in o["rooms"])
             assert wall_area == pytest.approx(full - holes, rel=1e-9), (seed, r.id)
 
@@ -319,7 +326,7 @@ def test_columns_and_beams_are_solid_boxes_clear_of_furniture():
     cfg = SceneConfig(density="dense", structure_probability=1.0)
     kinds = set()
     coffered = 0
-    for seed in (1, 2, 3):
+    for seed in (1, 2, 9):  # seed 9: a coffered ceiling
         spec = generate_spec(seed, cfg)
         mesh = build_meshes(spec)
         for r in spec.rooms:
@@ -350,3 +357,24 @@ def test_columns_and_beams_are_solid_boxes_clear_of_furniture():
                     if li["room"] == r["id"] and li["object"] is None:  # never inside a column or beam
                         assert not foot.contains(Point(li["position"][:2])) or li["position"][2] < z0
     assert kinds == {"column", "beam"} and coffered >= 1
+
+
+def test_angled_walls_are_45_degree_cuts_without_openings(shells):
+    seed, data, mesh = shells[-1]
+    angled = 0
+    for r in data["rooms"]:
+        for a, b in pg.edges(r["polygon"]):
+            dx, dy = b[0] - a[0], b[1] - a[1]
+            if abs(dx) > 1e-9 and abs(dy) > 1e-9:
+                angled += 1
+                assert abs(abs(dx) - abs(dy)) < 1e-5 and 0.6 - 1e-6 <= abs(dx) <= 1.2 + 1e-6
+        assert sum(1 for a, b in pg.edges(r["polygon"]) if abs(a[0] - b[0]) > 1e-9 and abs(a[1] - b[1]) > 1e-9) <= 1
+    assert angled >= 1
+    # openings lie on axis-aligned walls only (the angled wall has none): every one is on a Wall record
+    t = data["building"]["wall_thickness"]
+    for o in data["openings"]:
+        for rid in o["rooms"]:
+            if rid >= 0:
+                assert any(w.axis == o["axis"] and abs(w.coord - w.inward * t / 2 - o["coord"]) < 1e-5
+                           and w.lo - 1e-6 <= o["from"] < o["to"] <= w.hi + 1e-6
+                           for w in Room.from_dict(data["rooms"][rid]).walls())
