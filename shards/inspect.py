@@ -105,7 +105,8 @@ def contact_sheet(reader: ShardReader, scene: str, png: str | os.PathLike, max_p
     else:
         for room in (meta.get("spec") or {}).get("rooms", []):
             x0, y0, x1, y1 = room["rect"]
-            ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="0.3", lw=0.8)
+            poly = room.get("polygon") or [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]  # older specs: the rect
+            ax.plot([p[0] for p in poly] + [poly[0][0]], [p[1] for p in poly] + [poly[0][1]], color="0.3", lw=0.8)
     xy = c2w[:, :2, 3]
     for k in range(k_count):
         for m in range(k + 1, k_count):
