@@ -22,7 +22,7 @@ from shapely.ops import unary_union
 from lenscope.errors import UserError
 
 from . import polygons as pg
-from .config import SceneConfig
+from .config import HOME_ROOM_TYPES, SceneConfig
 from .records import Building, FloorPlan, Leaf, Opening, Room, Wall, as_opening, as_room
 from .structures import add_structures, cut_corners
 
@@ -413,11 +413,13 @@ def plan_floor(rng: np.random.Generator, config: SceneConfig) -> FloorPlan:
     (the room sizes cannot be satisfied by a building of that many rooms).
 
     ``config.building`` picks a home (this planner) or an office floor (:func:`office.plan_office`);
-    "mix" draws an office with ``office_share``.
+    "mix" draws an office with ``office_share`` unless the config narrows ``rooms`` or ``room_types``
+    (the fields of homes), which asks for homes.
     """
     kind = config.building
-    if kind == "mix":
-        kind = "office" if rng.uniform() < config.office_share else "home"
+    if kind == "mix":  # a config that narrows the home fields (rooms, room_types) asks for homes
+        narrowed = tuple(config.rooms) != (1, 6) or tuple(config.room_types) != HOME_ROOM_TYPES
+        kind = "office" if rng.uniform() < config.office_share and not narrowed else "home"
     if kind == "office":
         from .office import plan_office
 

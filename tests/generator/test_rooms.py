@@ -292,6 +292,8 @@ def test_building_kinds_by_config():
     assert homes == {"home"}
     mix = [plan_floor(stage_rng(s, "floorplan"), SceneConfig()).building.kind for s in range(40)]
     assert 0 < mix.count("office") < len(mix) // 2  # the default mix: mostly homes, some office floors
+    narrowed = SceneConfig(rooms=(4, 4))  # narrowing the home fields asks for homes
+    assert {plan_floor(stage_rng(s, "floorplan"), narrowed).building.kind for s in range(40)} == {"home"}
     spec = generate_spec(7, SceneConfig(density="sparse"))
     assert spec.building["kind"] in ("home", "office")
     for bad, field in (({"building": "castle"}, "building"), ({"office_share": 2.0}, "office_share"),
