@@ -206,6 +206,8 @@ def test_no_interpenetration_and_inside_rooms(scenes) -> None:
                 r = spec.rooms[ob["room"]]
                 x0, y0, x1, y1 = r["rect"]
                 assert x0 <= v[:, 0].min() and v[:, 0].max() <= x1 and y0 <= v[:, 1].min() and v[:, 1].max() <= y1
+                room = Polygon(r.get("polygon") or [[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+                assert room.buffer(1e-6, join_style="mitre").contains(info[-1][1])  # inside an L or U too
                 assert v[:, 2].max() <= r["floor_z"] + r["height"]
         for i, (a, ha, za0, za1) in enumerate(info):
             for b, hb, zb0, zb1 in info[i + 1:]:
