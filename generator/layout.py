@@ -1,13 +1,17 @@
-"""Floor plans: a rectangular building footprint sliced into 1-6 rooms, with doors, portals and windows.
+"""Floor plans of homes: a rectangular footprint sliced into 1-6 rooms of rectilinear polygon shape,
+with doors, portals, a front door and windows (office floors: ``office.py``).
 
-World frame: Z up, metres, the floor at z = 0. Rooms are axis-aligned. The wall *centre lines* form a
-slicing of the footprint into cells; a room's ``rect`` is its clear interior (the cell shrunk by half a
-wall thickness on every side). An opening lies in the wall line ``x = coord`` (axis "x") or
-``y = coord`` (axis "y") and spans ``[from, to]`` along it, from ``sill`` to ``top`` above the floor.
+World frame: Z up, metres, the floor at z = 0. The wall *centre lines* form a slicing of the footprint
+into cells, one per room; neighbouring rooms are then notched into each other, so a room is a union
+of cells (walls only between cells of different rooms). Its ``polygon`` is the clear interior (the
+union shrunk by half a wall thickness, counter-clockwise) and ``rect`` that polygon's bounding box.
+An opening lies in the wall line ``x = coord`` (axis "x") or ``y = coord`` (axis "y") and spans
+``[from, to]`` along it, from ``sill`` to ``top`` above the floor.
 
-Connections: a random spanning tree over the adjacency graph of rooms (bathrooms last, so they are
-leaves where possible) guarantees that every room is reachable; extra doors are added with
-``extra_door_probability``. Windows sit on exterior walls only.
+Connections: a random spanning tree over the adjacency graph of rooms (shared wall segments of the
+polygons; bathrooms last, so they are leaves where possible; an open-plan living room and kitchen
+first) guarantees that every room is reachable; extra doors are added with
+``extra_door_probability``. Windows and the front door sit on exterior walls only.
 """
 
 from __future__ import annotations
@@ -502,10 +506,11 @@ def vary_heights(rng: np.random.Generator, rooms: list[Room], openings: list[Ope
 # queries on a plan (used by placement, meshes, tests)
 # ------------------------------------------------------------------------------------------------
 def room_walls(room: Room | dict) -> list[Wall]:
-    """The four interior wall faces of a room (a Room or its spec record) as :class:`Wall` records
-    (world metres; ``inward`` = +1/-1, the sign of the room side along the wall's normal axis).
+    """The interior wall faces of a room (a Room or its spec record), one per axis-aligned polygon
+    edge, as :class:`Wall` records (world metres; ``inward`` = +1/-1, the sign of the room side along
+    the wall's normal axis; ``convex_lo``/``convex_hi``: whether its end corners are convex).
 
-    Order: south (y = y0), east (x = x1), north (y = y1), west (x = x0).
+    Order: the polygon's (for a rectangle: south (y = y0), east (x = x1), north (y = y1), west (x = x0)).
     """
     return as_room(room).walls()
 
