@@ -83,6 +83,7 @@ class SceneConfig:
     ceiling_height: tuple[float, float] = (2.4, 3.5)  #: ceiling height range, metres
     ceiling_vary_probability: float = 0.3  #: chance that a room's ceiling height differs from its building's
     angled_wall_probability: float = 0.12  #: chance that a room has one angled wall (a 45-degree corner cut)
+    sloped_ceiling_probability: float = 0.1  #: chance that a rectangular room's ceiling slopes up towards one wall
     structure_probability: float = 0.25  #: chance that a room gets columns or a beam (semantic "otherstructure")
     wall_thickness: tuple[float, float] = (0.1, 0.2)  #: wall thickness range, metres
     door_width: tuple[float, float] = (0.8, 1.0)  #: clear width of doors, metres
@@ -245,7 +246,7 @@ class SceneConfig:
                      "closed_leaf_probability", "window_probability", "lamp_on_probability",
                      "texture_probability", "asset_share", "shape_probability", "open_plan_probability",
                      "office_share", "ceiling_vary_probability", "structure_probability",
-                     "angled_wall_probability"):
+                     "angled_wall_probability", "sloped_ceiling_probability"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
                 raise UserError(f"{name}: expected a probability in [0, 1], got {v!r}")

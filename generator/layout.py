@@ -28,7 +28,7 @@ from lenscope.errors import UserError
 from . import polygons as pg
 from .config import HOME_ROOM_TYPES, SceneConfig
 from .records import Building, FloorPlan, Leaf, Opening, Room, Wall, as_opening, as_room
-from .structures import add_structures, cut_corners
+from .structures import add_structures, cut_corners, slope_ceilings
 
 GRID = 0.05  #: wall centre lines snap to this grid, metres
 DOOR_MARGIN = 0.12  #: minimum distance of an opening from an interior corner, metres
@@ -485,6 +485,7 @@ def plan_floor(rng: np.random.Generator, config: SceneConfig) -> FloorPlan:
     vary_heights(np.random.Generator(np.random.PCG64(rng.integers(2**63))), rooms, openings, config)
     cut_corners(np.random.Generator(np.random.PCG64(rng.integers(2**63))), rooms, openings, t, config)
     add_structures(np.random.Generator(np.random.PCG64(rng.integers(2**63))), rooms, openings, t, config)
+    slope_ceilings(np.random.Generator(np.random.PCG64(rng.integers(2**63))), rooms, config)
     return FloorPlan(building=building, rooms=rooms, openings=openings)
 
 

@@ -67,7 +67,7 @@ def ceiling_lights(rng: np.random.Generator, room: Room, config: SceneConfig, bl
                     py = min(max(ay + uy * need, y0 + margin), y1 - margin)
             if not room.is_rectangle:
                 px, py = _inside(room, px, py, margin)
-            pz = z
+            pz = room.ceiling_z(px, py) - 0.01 if room.slope else z
             for st in room.structures:  # off beams and columns: beside them, the nearer side
                 sx0, sy0, _z0, sx1, sy1, _z1 = st["box"]
                 if sx0 - margin < px < sx1 + margin and sy0 - margin < py < sy1 + margin:

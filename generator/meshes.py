@@ -329,6 +329,31 @@ def polygon_mesh(poly: list[tuple[float, float]], z: float, up: bool) -> tuple[n
     return v, (tri if up else tri[:, ::-1].copy())
 
 
+def _wall_pieces(room: Room, w, lo: float, hi: float, z0: float, z1: float, holes: list) -> list:
+    """The face of wall ``w`` over [lo, hi] (world metres) up to the ceiling: a flat ceiling's face is
+    one rectangle with holes; under a sloped ceiling the face reaches its lower end's height with the
+    holes, and a sloped strip (a triangle) closes it up to the ceiling plane."""
+    if not room.slope:
+        return [wall_face(w.axis, w.coord, w.inward, lo, hi, z0, z1, holes)]
+
+    def at(u: float) -> tuple[float, float]:
+        return (w.coord, u) if w.axis == "x" else (u, w.coord)
+
+    za, zb = room.ceiling_z(*at(lo)), room.ceiling_z(*at(hi))
+    low = min(za, zb)
+    out = [wall_face(w.axis, w.coord, w.inward, lo, hi, z0, low, holes)]
+    if abs(za - zb) > 1e-9:
+        pa, pb = at(lo), at(hi)
+        v = np.array([(pa[0], pa[1], low), (pb[0], pb[1], low), (pb[0], pb[1], zb), (pa[0], pa[1], za)])
+        f = np.array([[0, 1, 2]] if zb > za else [[0, 1, 3]], dtype=np.int64)  # the fourth corner is the low end
+        normal = np.cross(v[f[0, 1]] - v[f[0, 0]], v[f[0, 2]] - v[f[0, 0]])
+        inward = np.array([w.inward, 0.0, 0.0]) if w.axis == "x" else np.array([0.0, w.inward, 0.0])
+        if float(normal @ inward) < 0:
+            f = f[:, ::-1].copy()
+        out.append((v, f))
+    return out
+
+
 def angled_face(a: tuple[float, float], b: tuple[float, float], z0: float, z1: float) -> tuple[np.ndarray, np.ndarray]:
     """The vertical wall face over the polygon edge a -> b (CCW room, world metres) facing into the
     room (the edge's left side). It ends exactly at both corners: the axis-aligned faces beside it
@@ -357,6 +382,8 @@ def _build_room(b: _Builder, plan: FloorPlan, room: Room) -> None:
 
     b.begin(f"room{room.id}_ceiling", "ceiling", "ceiling")
     v, f = polygon_mesh(under, z1, up=False)
+    if room.slope:  # a sloped ceiling: the same polygon on the tilted plane
+        v[:, 2] = [room.ceiling_z(x, y) for x, y in under]
     b.add(v, f, mats["ceiling"], sem_ceil, True)
     b.end()
 
@@ -368,8 +395,8 @@ def _build_room(b: _Builder, plan: FloorPlan, room: Room) -> None:
         # at reflex corners it ends at the corner (more would poke into the room)
         lo = w.lo - (h if w.convex_lo else 0.0)
         hi = w.hi + (h if w.convex_hi else 0.0)
-        v, f = wall_face(w.axis, w.coord, w.inward, lo, hi, z0, z1, holes)
-        b.add(v, f, mats["wall"], sem_wall, True)
+        for v, f in _wall_pieces(room, w, lo, hi, z0, z1, holes):
+            b.add(v, f, mats["wall"], sem_wall, True)
     for (ax, ay), (bx, by) in pg.edges(room.polygon):  # an angled (45-degree) wall: one plain face
         if abs(ax - bx) > 1e-9 and abs(ay - by) > 1e-9:
             v, f = angled_face((ax, ay), (bx, by), z0, z1)

@@ -20,7 +20,7 @@ from . import layout as L
 from . import polygons as pg
 from .config import SceneConfig
 from .records import Building, FloorPlan, Opening, Room
-from .structures import add_structures, cut_corners
+from .structures import add_structures, cut_corners, slope_ceilings
 
 #: band room types of office floors and their relative frequency
 BAND_WEIGHTS = {"office": 1.0, "open_office": 0.8, "meeting_room": 0.6, "kitchen": 0.35}
@@ -173,4 +173,5 @@ def _connect(rng: np.random.Generator, cells: list, types: list[str], t: float, 
     L.vary_heights(np.random.Generator(np.random.PCG64(rng.integers(2**63))), rooms, openings, config)
     cut_corners(np.random.Generator(np.random.PCG64(rng.integers(2**63))), rooms, openings, t, config)
     add_structures(np.random.Generator(np.random.PCG64(rng.integers(2**63))), rooms, openings, t, config)
+    slope_ceilings(np.random.Generator(np.random.PCG64(rng.integers(2**63))), rooms, config)
     return FloorPlan(building=building, rooms=rooms, openings=openings)

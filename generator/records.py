@@ -96,6 +96,10 @@ class Room:
     polygon: tuple[tuple[float, float], ...] | None = None  #: clear interior, CCW (x, y) vertices, world metres
     #: columns and beams: ({"kind": "column"|"beam", "box": [x0, y0, z0, x1, y1, z1]} world metres, ...)
     structures: tuple[dict, ...] = ()
+    #: a sloped ceiling: {"axis": "x"|"y", "dir": 1|-1, "rise": metres}: the ceiling climbs linearly from
+    #: ``height`` at one end of ``rect`` along ``axis`` to ``height + rise`` at the other (``dir`` +1:
+    #: highest at the increasing end); None: flat at ``height``
+    slope: dict | None = None
 
     def __post_init__(self) -> None:
         self.rect = tuple(self.rect)
@@ -120,6 +124,23 @@ class Room:
         """True when the polygon is its bounding rectangle."""
         x0, y0, x1, y1 = self.rect
         return len(self.polygon) == 4 and abs(self.area - (x1 - x0) * (y1 - y0)) < 1e-6
+
+    def ceiling_z(self, x: float, y: float) -> float:
+        """World height of the ceiling above (x, y), metres (a sloped ceiling's plane extends past
+        the room, under its walls)."""
+        top = self.floor_z + self.height
+        if not self.slope:
+            return top
+        k = 0 if self.slope["axis"] == "x" else 1
+        lo, hi = self.rect[k], self.rect[k + 2]
+        c = (x, y)[k]
+        f = (c - lo) / (hi - lo) if self.slope["dir"] > 0 else (hi - c) / (hi - lo)
+        return top + float(self.slope["rise"]) * f
+
+    @property
+    def top(self) -> float:
+        """The highest point of the ceiling over the clear interior, world metres."""
+        return self.floor_z + self.height + (float(self.slope["rise"]) if self.slope else 0.0)
 
     def contains(self, x: float, y: float) -> bool:
         """True when the world point (x, y) lies inside the clear interior polygon."""
@@ -153,6 +174,8 @@ class Room:
                              "height": self.height}
         if self.structures:
             d["structures"] = [dict(s) for s in self.structures]
+        if self.slope is not None:
+            d["slope"] = dict(self.slope)
         if self.materials is not None:
             d["materials"] = self.materials
         return d
@@ -164,7 +187,7 @@ class Room:
         return cls(id=d["id"], type=d.get("type", ""), rect=tuple(d["rect"]), floor_z=d["floor_z"],
                    height=d["height"], materials=d.get("materials"),
                    polygon=None if poly is None else tuple(tuple(p) for p in poly),
-                   structures=tuple(d.get("structures", ())))
+                   structures=tuple(d.get("structures", ())), slope=d.get("slope"))
 
 
 @dataclass(frozen=True)

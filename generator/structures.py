@@ -185,3 +185,22 @@ def _near(o: Opening, room: Room, corner: np.ndarray, reach: float, t: float) ->
     if abs(abs(o.coord - corner[k]) - t / 2) > 1e-5:
         return False
     return o.lo - reach < along < o.hi + reach
+
+
+#: room types that may get a sloped ceiling
+SLOPED_ROOMS = frozenset({"living_room", "bedroom", "office", "kitchen"})
+
+
+def slope_ceilings(rng: np.random.Generator, rooms: list[Room], config: SceneConfig) -> None:
+    """Give some rectangular rooms without structure a sloped ceiling (``sloped_ceiling_probability``;
+    it rises 0.4-1.0 m above ``height`` towards one wall, staying within ``ceiling_height``), in place.
+    ``height`` stays the lowest point, so every opening and piece fitted under it still fits."""
+    for room in rooms:
+        draw = rng.uniform(size=4)
+        if draw[0] >= config.sloped_ceiling_probability or not room.is_rectangle or room.structures \
+                or room.type not in SLOPED_ROOMS:
+            continue
+        rise = min(0.4 + 0.6 * float(draw[1]), config.ceiling_height[1] + 1.0 - room.height)
+        if rise < 0.3:
+            continue
+        room.slope = {"axis": "x" if draw[2] < 0.5 else "y", "dir": 1 if draw[3] < 0.5 else -1, "rise": round(rise, 3)}

@@ -298,7 +298,8 @@ def test_lights_in_rooms_with_plausible_power(scenes):
                 x, y, z = li["position"]
                 # at the ceiling, or hung just below a beam of a coffered ceiling
                 low = min([r["height"] - 0.05] + [st["box"][2] - 0.02 for st in r.get("structures", [])])
-                assert poly.buffer(1e-6).contains(MultiPoint([(x, y)])) and low < z < r["height"]
+                high = r["height"] + (r["slope"]["rise"] if r.get("slope") else 0.0)  # under a sloped ceiling
+                assert poly.buffer(1e-6).contains(MultiPoint([(x, y)])) and low < z < high
         for li in spec.lights:
             assert 2700 <= li["temperature_k"] <= 6500
             assert abs(np.dot(li["color"], [0.2126, 0.7152, 0.0722]) - 1.0) < 1e-3

@@ -88,7 +88,11 @@ def test_room_shell_areas(built):
             assert _area(m.vertices, fl) == pytest.approx((x1 - x0 + t) * (y1 - y0 + t))
         holes = sum((o["to"] - o["from"]) * (o["top"] - o["sill"]) for o in spec.openings if r.id in o["rooms"])
         walls = m.faces[m.object_faces(f"room{r.id}_walls")]
-        full = sum(w.hi - w.lo + t / 2 * (w.convex_lo + w.convex_hi) for w in r.walls()) * r.height
+        full = 0.0
+        for w in r.walls():  # each face up to the ceiling above its two ends (sloped ceilings too)
+            a0, a1 = w.lo - (t / 2 if w.convex_lo else 0.0), w.hi + (t / 2 if w.convex_hi else 0.0)
+            ends = [(w.coord, a) if w.axis == "x" else (a, w.coord) for a in (a0, a1)]
+            full += (a1 - a0) * (sum(r.ceiling_z(*e) for e in ends) / 2 - r.floor_z)
         full += sum(np.hypot(b[0] - a[0], b[1] - a[1]) for a, b in pg.edges(r.polygon)
                     if abs(a[0] - b[0]) > 1e-9 and abs(a[1] - b[1]) > 1e-9) * r.height  # angled walls
         assert _area(m.vertices, walls) == pytest.approx(full - holes, rel=1e-9)

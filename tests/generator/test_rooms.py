@@ -38,8 +38,9 @@ def shells():
     windows (so every ray from inside a room must end on a solid face of the building)."""
     out = []
     angled = SceneConfig(density="sparse", angled_wall_probability=1.0)
+    sloped = SceneConfig(density="sparse", sloped_ceiling_probability=1.0, structure_probability=0.0)
     for seed, cfg in ((0, SceneConfig(density="sparse")), (1, SceneConfig(density="sparse")),
-                      (5, SceneConfig(density="sparse")), (2, angled)):
+                      (3, sloped), (2, angled)):
         spec = generate_spec(seed, cfg)
         data = spec.to_dict()
         assert any(len(r["polygon"]) > 4 for r in data["rooms"]), seed
@@ -218,7 +219,11 @@ def test_polygon_shell_areas(shells):
             assert area == pytest.approx(Polygon(outline(r, t / 2)).area, rel=1e-9), (seed, r.id)
             wf = mesh.vertices[mesh.faces[mesh.object_faces(f"room{r.id}_walls")]]
             wall_area = 0.5 * np.linalg.norm(np.cross(wf[:, 1] - wf[:, 0], wf[:, 2] - wf[:, 0]), axis=1).sum()
-            full = sum((w.hi - w.lo + t / 2 * (w.convex_lo + w.convex_hi)) for w in r.walls()) * r.height
+            full = 0.0
+            for w in r.walls():  # each face up to the ceiling above its two ends (sloped ceilings too)
+                a0, a1 = w.lo - (t / 2 if w.convex_lo else 0.0), w.hi + (t / 2 if w.convex_hi else 0.0)
+                ends = [(w.coord, a) if w.axis == "x" else (a, w.coord) for a in (a0, a1)]
+                full += (a1 - a0) * (sum(r.ceiling_z(*e) for e in ends) / 2 - r.floor_z)
             full += sum(np.hypot(b[0] - a[0], b[1] - a[1]) for a, b in pg.edges(r.polygon)
                         if abs(a[0] - b[0]) > 1e-9 and abs(a[1] - b[1]) > 1e-9) * r.height  # angled walls
             holes = sum((o["to"] - o["from"]) * (o["top"] - o["sill"]) for o in data["openings"] if r.id in o["rooms"])
@@ -380,3 +385,22 @@ def test_angled_walls_are_45_degree_cuts_without_openings(shells):
                 assert any(w.axis == o["axis"] and abs(w.coord - w.inward * t / 2 - o["coord"]) < 1e-5
                            and w.lo - 1e-6 <= o["from"] < o["to"] <= w.hi + 1e-6
                            for w in Room.from_dict(data["rooms"][rid]).walls())
+
+
+def test_sloped_ceilings_rise_towards_one_wall(shells):
+    seed, data, mesh = shells[2]
+    sloped = [Room.from_dict(r) for r in data["rooms"] if r.get("slope")]
+    assert sloped
+    for r in sloped:
+        assert r.is_rectangle and 0.3 <= r.slope["rise"] <= 1.0
+        v = mesh.vertices[np.unique(mesh.faces[mesh.object_faces(f"room{r.id}_ceiling")])]
+        expected = np.array([r.ceiling_z(x, y) for x, y in v[:, :2]])
+        np.testing.assert_allclose(v[:, 2], expected, atol=1e-9)  # on the tilted plane
+        assert v[:, 2].max() > r.floor_z + r.height + 0.3
+        for o in data["openings"]:  # openings fit under the lowest point
+            if r.id in o["rooms"]:
+                assert o["top"] <= r.height
+    for li in data["lights"]:
+        r = Room.from_dict(data["rooms"][li["room"]])
+        if li["object"] is None and r.slope:
+            assert li["position"][2] == pytest.approx(r.ceiling_z(*li["position"][:2]) - 0.01)
