@@ -479,14 +479,14 @@ def _parts_cached(registry_id: int, category: str, key: str) -> tuple:
     t = _REGISTRIES[registry_id][category]
     parts = t.build(json.loads(key))
     return tuple((p.slot, bool(p.solid), bool(p.emitter), np.asarray(p.mesh.vertices, dtype=np.float64).copy(),
-                  np.asarray(p.mesh.faces, dtype=np.int64).copy()) for p in parts)
+                  np.asarray(p.mesh.faces, dtype=np.int64).copy(), p.semantic) for p in parts)
 
 
 _REGISTRIES: dict[int, dict] = {}
 
 
 def furniture_parts(registry: dict, category: str, params: dict) -> tuple:
-    """The built parts of one furniture object as (slot, solid, emitter, vertices, faces) tuples
+    """The built parts of one furniture object as (slot, solid, emitter, vertices, faces, semantic) tuples
     (object-local), cached per (category, params): placement and meshing build each piece once."""
     _REGISTRIES[id(registry)] = registry
     return _parts_cached(id(registry), category, json.dumps(params, sort_keys=True, separators=(",", ":")))
@@ -516,11 +516,11 @@ def _build_object(b: _Builder, ob: SceneObject, registry: dict, solid_family) ->
     pos = np.asarray(ob.position, dtype=np.float64)
     sem = semantic_id(t.semantic) if t.semantic else semantic_id("otherfurniture")
     b.begin(f"obj{ob.id}_{ob.category}", ob.category, t.semantic or "otherfurniture")
-    for slot, part_solid, emitter, local, faces in parts:
+    for slot, part_solid, emitter, local, faces, part_sem in parts:
         world = local @ R.T + pos
         mat = int(ob.materials[slot])
         solid = part_solid and not emitter and solid_family(mat)
-        b.add(world, faces, mat, sem, solid, uv_vertices=local)
+        b.add(world, faces, mat, semantic_id(part_sem) if part_sem else sem, solid, uv_vertices=local)
     b.end()
 
 

@@ -14,6 +14,8 @@ from functools import lru_cache
 import numpy as np
 import trimesh
 
+from ..config import ROOM_TYPES  # noqa: F401  (one room vocabulary for the planner and the furniture)
+
 #: Material families implemented by generator/materials.py; slots may only name these.
 FAMILIES: tuple[str, ...] = (
     "painted_plaster", "wood_oak", "wood_walnut", "wood_painted", "parquet", "tiles", "marble",
@@ -22,8 +24,6 @@ FAMILIES: tuple[str, ...] = (
     "screen", "emission",
 )
 PLACEMENTS: tuple[str, ...] = ("wall", "corner", "free", "on_surface", "wall_hung", "ceiling")
-ROOM_TYPES: tuple[str, ...] = ("living_room", "kitchen", "bedroom", "bathroom", "office", "corridor",
-                               "meeting_room")
 
 # Common slot family groups.
 WOOD = ("wood_oak", "wood_walnut", "wood_painted")
@@ -42,6 +42,7 @@ class Part:
     slot: str  #: material slot name (a key of the type's ``slots``)
     solid: bool = True  #: False for glass and emitting lamp shades (invalid depth)
     emitter: bool = False  #: True for surfaces that emit light
+    semantic: str | None = None  #: class of this part when it differs from its type's (a sink in a counter)
 
 
 @dataclass(frozen=True)

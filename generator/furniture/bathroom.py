@@ -25,7 +25,7 @@ class Toilet(FurnitureType):
     name = "toilet"
     semantic = "toilet"
     placement = "wall"
-    rooms = ("bathroom",)
+    rooms = ("bathroom", "wc")
     slots = {"body": SANITARY, "seat": ("plastic", "wood_painted", "ceramic"), "flush": TAPS + ("plastic",),
              "boxing": ("tiles", "painted_plaster", "wood_painted")}
     max_triangles = 1000
@@ -80,7 +80,7 @@ class Sink(FurnitureType):
     name = "sink"
     semantic = "sink"
     placement = "wall"
-    rooms = ("bathroom",)
+    rooms = ("bathroom", "wc")
     slots = {"basin": SANITARY, "cabinet": WOOD + ("plastic",), "fronts": WOOD + ("plastic",),
              "handles": METAL, "legs": METAL, "counter": ("marble", "wood_oak", "ceramic", "concrete"), "tap": TAPS}
     max_triangles = 1200
@@ -88,6 +88,8 @@ class Sink(FurnitureType):
     def _sample(self, rng, room_type):
         variant = choice(rng, ["vanity", "vanity", "pedestal"])
         w = uniform(rng, 0.6, 1.2) if variant == "vanity" else uniform(rng, 0.5, 0.65)
+        if room_type == "wc":  # a small hand basin
+            w = uniform(rng, 0.4, 0.55)
         return {"variant": variant, "width": w, "depth": uniform(rng, 0.42, 0.52), "height": uniform(rng, 0.82, 0.9),
                 "basin_style": choice(rng, ["vessel", "inset"]), "basin_radius": uniform(rng, 0.17, 0.22),
                 "drawers": int(rng.integers(1, 3)), "handle": choice(rng, HANDLES), "on_legs": bool(rng.uniform() < 0.4),

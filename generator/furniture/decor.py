@@ -18,7 +18,7 @@ class Rug(FurnitureType):
     name = "rug"
     semantic = "floor_mat"
     placement = "free"
-    rooms = ("living_room", "bedroom", "office", "corridor", "meeting_room")
+    rooms = ("living_room", "bedroom", "office", "corridor", "meeting_room", "lobby")
     slots = {"rug": ("carpet", "fabric"), "border": ("carpet", "fabric")}
     max_triangles = 400
 
@@ -88,7 +88,7 @@ class Plant(FurnitureType):
     name = "plant"
     semantic = "plant"
     placement = "corner"
-    rooms = ("living_room", "kitchen", "bedroom", "bathroom", "office", "corridor", "meeting_room")
+    rooms = ("living_room", "kitchen", "bedroom", "bathroom", "office", "corridor", "meeting_room", "lobby", "open_office")
     slots = {"pot": ("ceramic", "concrete", "plastic", "metal_painted"), "soil": ("concrete",),
              "stems": ("wood_walnut", "plant_leaf"), "leaves": ("plant_leaf",)}
     max_triangles = 5000
@@ -167,7 +167,7 @@ class Vase(FurnitureType):
     name = "vase"
     semantic = "otherprop"
     placement = "on_surface"
-    rooms = ("living_room", "bedroom", "office", "corridor", "meeting_room", "kitchen", "bathroom")
+    rooms = ("living_room", "bedroom", "office", "corridor", "meeting_room", "kitchen", "bathroom", "lobby", "wc")
     slots = {"vase": ("ceramic", "glass", "metal_brushed", "concrete")}
     max_triangles = 600
 
@@ -196,7 +196,7 @@ class BookStack(FurnitureType):
     name = "book_stack"
     semantic = "books"
     placement = "on_surface"
-    rooms = ("living_room", "bedroom", "office", "meeting_room")
+    rooms = ("living_room", "bedroom", "office", "meeting_room", "open_office", "lobby")
     slots = {"book_a": BOOKS, "book_b": BOOKS, "book_c": BOOKS}
     max_triangles = 200
 

@@ -1,4 +1,8 @@
-"""Kitchen: kitchen_counter (cabinet run with worktop, sink and hob variants), kitchen_wall_cabinet, fridge."""
+"""Kitchen: kitchen_counter (cabinet run with worktop, sink, hob, oven and dishwasher), kitchen_wall_cabinet, fridge.
+
+The counter's parts carry their own classes: carcass and fronts ``cabinet``, worktop ``counter``,
+basin and tap ``sink``, hob, oven and dishwasher ``appliance``.
+"""
 
 from __future__ import annotations
 
@@ -36,6 +40,7 @@ class KitchenCounter(FurnitureType):
             "sink": sink, "sink_module": int(rng.integers(0, n)), "sink_double": bool(rng.uniform() < 0.3),
             "hob": hob, "hob_module": int(rng.integers(0, n)), "tap_height": uniform(rng, 0.2, 0.35),
             "oven": bool(hob and rng.uniform() < 0.7),
+            "dishwasher": bool(n >= 3 and rng.uniform() < 0.6),
         }
 
     def _layout(self, p):
@@ -46,6 +51,17 @@ class KitchenCounter(FurnitureType):
         if s is not None and h is not None and h == s:
             h = (s + 2) % n if n > 2 else None if n == 1 else (s + 1) % n
         return s, h
+
+    def _dishwasher(self, p):
+        """Module of the dishwasher front (beside the sink, never the sink or hob module), or None."""
+        if not p.get("dishwasher", False):
+            return None
+        s, h = self._layout(p)
+        n = p["modules"]
+        for i in ((s + 1) % n if s is not None else 0, (s - 1) % n if s is not None else n - 1):
+            if i not in (s, h):
+                return i
+        return None
 
     def _module_x(self, p, i):
         w, n = p["width"], p["modules"]
@@ -82,24 +98,32 @@ class KitchenCounter(FurnitureType):
         s, hob = self._layout(p)
         body = g.box(-w / 2, w / 2, -d / 2, d / 2 - FRONT - 0.02, ph, zt)
         plinth = g.box(-w / 2, w / 2, -d / 2, d / 2 - FRONT - 0.07, 0.0, ph)
-        panels, knobs, oven = [], [], []
+        panels, knobs, oven, dish = [], [], [], []
+        dw = self._dishwasher(p)
         for i in range(n):
             a, b = self._module_x(p, i)
             if i == hob and p.get("oven", False):
                 oven += self._oven(a, b, ph, zt, d / 2 - 0.02)
+                continue
+            if i == dw:  # integrated dishwasher: one flush front with a control strip and a bar handle
+                yb, yp = d / 2 - 0.02 - FRONT, d / 2 - 0.02 - 0.025
+                dish += [g.box(a + 0.004, b - 0.004, yb, yp, ph + 0.004, zt - 0.004),
+                         g.box(a + 0.08, b - 0.08, yp, d / 2 - 0.02, zt - 0.07, zt - 0.05)]
                 continue
             drawers = i < p["drawer_modules"] and i != s
             nd = 3 if drawers else (2 if b - a > 0.7 else 1)
             pa, kn = fronts(a, b, ph, zt, d / 2 - 0.02, nd, drawers, p["handle"])
             panels += pa
             knobs += kn
-        parts = [Part("body", body, "body"), Part("plinth", plinth, "plinth"),
-                 Part("fronts", g.merge(panels), "fronts")]
+        parts = [Part("body", body, "body", semantic="cabinet"), Part("plinth", plinth, "plinth", semantic="cabinet"),
+                 Part("fronts", g.merge(panels), "fronts", semantic="cabinet")]
         if knobs:
-            parts.append(Part("handles", g.merge(knobs), "handles"))
+            parts.append(Part("handles", g.merge(knobs), "handles", semantic="cabinet"))
         if oven:
-            parts.append(Part("oven", g.merge(oven[:-1]), "oven"))
-            parts.append(Part("oven_glass", oven[-1], "oven_glass", solid=False))
+            parts.append(Part("oven", g.merge(oven[:-1]), "oven", semantic="appliance"))
+            parts.append(Part("oven_glass", oven[-1], "oven_glass", solid=False, semantic="appliance"))
+        if dish:
+            parts.append(Part("dishwasher", g.merge(dish), "oven", semantic="appliance"))
         # worktop: full slab, or four strips around the sink opening
         if s is None:
             top = [g.box(-w / 2, w / 2, -d / 2, d / 2, zt, h)]
@@ -117,18 +141,19 @@ class KitchenCounter(FurnitureType):
             if p["sink_double"] and x1 - x0 > 0.5:
                 xm = (x0 + x1) / 2
                 basin.append(g.box(xm - wall / 2, xm + wall / 2, y0 + wall, y1 - wall, zt - depth + wall, h))
-            parts.append(Part("sink", g.merge(basin), "sink"))
+            parts.append(Part("sink", g.merge(basin), "sink", semantic="sink"))
             cx = (x0 + x1) / 2
             th = p["tap_height"]
             tap = [g.cylinder(cx, -d / 2 + 0.05, h, h + th, 0.015, sections=8),
                    g.box(cx - 0.012, cx + 0.012, -d / 2 + 0.05, -d / 2 + 0.05 + 0.18, h + th - 0.03, h + th)]
-            parts.append(Part("tap", g.merge(tap), "tap"))
+            parts.append(Part("tap", g.merge(tap), "tap", semantic="sink"))
         parts.append(Part("worktop", g.merge(top), "worktop"))
         if hob is not None:
             a, b = self._module_x(p, hob)
             cx = (a + b) / 2
             hw = min(0.58, b - a - 0.04)
-            parts.append(Part("hob", g.box(cx - hw / 2, cx + hw / 2, -0.25, 0.25, h - 0.004, h), "hob"))
+            parts.append(Part("hob", g.box(cx - hw / 2, cx + hw / 2, -0.25, 0.25, h - 0.004, h), "hob",
+                              semantic="appliance"))
         return parts
 
     def surfaces(self, p):

@@ -43,7 +43,7 @@ class TableLamp(_Lamp):
     name = "table_lamp"
     semantic = "lamp"
     placement = "on_surface"
-    rooms = ("living_room", "bedroom", "office")
+    rooms = ("living_room", "bedroom", "office", "lobby")
     slots = {"base": ("ceramic", "metal_brushed", "metal_chrome", "wood_oak", "glass", "plastic"),
              "stem": METAL + ("wood_oak",), "shade": ("emission",)}
     max_triangles = 800
@@ -85,7 +85,7 @@ class FloorLamp(_Lamp):
     name = "floor_lamp"
     semantic = "lamp"
     placement = "corner"
-    rooms = ("living_room", "bedroom", "office")
+    rooms = ("living_room", "bedroom", "office", "lobby")
     slots = {"base": METAL + ("wood_oak", "marble"), "pole": METAL + ("wood_oak", "wood_walnut"),
              "shade": ("emission",)}
     max_triangles = 1200
@@ -135,20 +135,20 @@ class CeilingLamp(_Lamp):
     name = "ceiling_lamp"
     semantic = "lamp"
     placement = "ceiling"
-    rooms = ("living_room", "kitchen", "bedroom", "bathroom", "office", "corridor", "meeting_room")
+    rooms = ("living_room", "kitchen", "bedroom", "bathroom", "office", "corridor", "meeting_room", "open_office", "lobby", "wc")
     slots = {"canopy": METAL + ("plastic",), "shade": METAL + ("glass", "fabric", "paper", "plastic"),
              "diffuser": ("emission",)}
     max_triangles = 800
 
     def _sample(self, rng, room_type):
-        styles = ["panel", "panel", "flush"] if room_type in ("office", "meeting_room") else ["pendant", "flush", "pendant"]
-        if room_type in ("bathroom", "corridor"):
+        styles = ["panel", "panel", "flush"] if room_type in ("office", "meeting_room", "open_office", "lobby") else ["pendant", "flush", "pendant"]
+        if room_type in ("bathroom", "corridor", "wc"):
             styles = ["flush"]
         return {"style": choice(rng, styles), "drop": uniform(rng, 0.25, 0.8), "shade_radius": uniform(rng, 0.12, 0.3),
                 "shade_height": uniform(rng, 0.12, 0.3), "shade_shape": choice(rng, ["cone", "dome", "cylinder"]),
                 "panel_width": choice(rng, [0.6, 1.2]), "panel_depth": 0.6,
                 "power_w": uniform(rng, 40.0, 120.0),
-                "temperature_k": uniform(rng, 2700.0, 5500.0 if room_type in ("office", "meeting_room") else 4000.0)}
+                "temperature_k": uniform(rng, 2700.0, 5500.0 if room_type in ("office", "meeting_room", "open_office") else 4000.0)}
 
     def light(self, p):
         out = super().light(p)

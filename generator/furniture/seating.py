@@ -133,7 +133,7 @@ class Sofa(FurnitureType):
     name = "sofa"
     semantic = "sofa"
     placement = "wall"
-    rooms = ("living_room", "office", "bedroom")
+    rooms = ("living_room", "office", "bedroom", "lobby")
     slots = {"upholstery": UPHOLSTERY, "cushions": UPHOLSTERY, "legs": LEGS}
     max_triangles = 3000
 
@@ -153,7 +153,7 @@ class Armchair(FurnitureType):
     name = "armchair"
     semantic = "chair"
     placement = "corner"
-    rooms = ("living_room", "bedroom", "office")
+    rooms = ("living_room", "bedroom", "office", "lobby")
     slots = {"upholstery": UPHOLSTERY, "cushions": UPHOLSTERY, "legs": LEGS}
     max_triangles = 2000
 
@@ -177,13 +177,13 @@ class Chair(FurnitureType):
     name = "chair"
     semantic = "chair"
     placement = "free"
-    rooms = ("living_room", "kitchen", "office", "meeting_room", "bedroom")
+    rooms = ("living_room", "kitchen", "office", "meeting_room", "bedroom", "open_office")
     slots = {"frame": LEGS + ("plastic",), "seat": UPHOLSTERY + ("wood_oak", "wood_walnut", "plastic"),
              "base": ("metal_chrome", "metal_painted", "plastic")}
     max_triangles = 2000
 
     def _sample(self, rng, room_type):
-        office = room_type in ("office", "meeting_room") and rng.uniform() < 0.8
+        office = room_type in ("office", "meeting_room", "open_office") and rng.uniform() < 0.8
         if office:
             return {
                 "variant": "office",

@@ -128,7 +128,7 @@ class Sideboard(FurnitureType):
     name = "sideboard"
     semantic = "cabinet"
     placement = "wall"
-    rooms = ("living_room", "kitchen", "office", "meeting_room", "corridor", "bedroom")
+    rooms = ("living_room", "kitchen", "office", "meeting_room", "corridor", "bedroom", "lobby", "open_office")
     slots = {"body": CASE, "fronts": CASE + ("glass",), "handles": METAL + ("wood_oak",), "legs": LEGS}
     max_triangles = 1200
 
@@ -255,7 +255,7 @@ class Bookshelf(FurnitureType):
     name = "bookshelf"
     semantic = "bookshelf"
     placement = "wall"
-    rooms = ("living_room", "office", "bedroom", "meeting_room", "corridor")
+    rooms = ("living_room", "office", "bedroom", "meeting_room", "corridor", "open_office")
     slots = {"frame": WOOD + ("metal_painted",), "back": WOOD + ("painted_plaster", "metal_painted"),
              "book_a": BOOKS, "book_b": BOOKS, "book_c": BOOKS, "book_d": BOOKS}
     max_triangles = 4000
@@ -408,7 +408,7 @@ class OfficeCabinet(FurnitureType):
     name = "office_cabinet"
     semantic = "cabinet"
     placement = "wall"
-    rooms = ("office", "meeting_room")
+    rooms = ("office", "meeting_room", "open_office")
     slots = {"body": ("metal_painted", "wood_painted", "wood_oak", "plastic"),
              "fronts": ("metal_painted", "wood_painted", "wood_oak", "plastic", "glass"), "handles": METAL}
     max_triangles = 600

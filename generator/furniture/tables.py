@@ -165,7 +165,7 @@ class CoffeeTable(_Table):
     name = "coffee_table"
     semantic = "table"
     placement = "free"
-    rooms = ("living_room", "bedroom", "office")
+    rooms = ("living_room", "bedroom", "office", "lobby")
     max_triangles = 1500
 
     def _sample(self, rng, room_type):
@@ -189,7 +189,7 @@ class MeetingTable(_Table):
     name = "meeting_table"
     semantic = "table"
     placement = "free"
-    rooms = ("meeting_room", "office")
+    rooms = ("meeting_room", "office", "open_office")
     slots = {"top": TOPS, "legs": LEGS, "cable_box": METAL + ("plastic",)}
     max_triangles = 1500
 
@@ -236,19 +236,24 @@ class Desk(FurnitureType):
     name = "desk"
     semantic = "desk"
     placement = "wall"
-    rooms = ("office", "bedroom", "living_room")
+    rooms = ("office", "bedroom", "living_room", "open_office")
     slots = {"top": WOOD + ("plastic", "metal_painted"), "legs": LEGS, "drawers": WOOD + ("metal_painted",),
              "monitor": ("plastic", "metal_painted"), "screen": ("screen",), "keyboard": ("plastic",)}
     max_triangles = 2000
 
     def _sample(self, rng, room_type):
+        p = self._draw(rng, room_type)
+        p["monitors"] = min(p["monitors"], int((p["width"] - 0.1) // (p["monitor_width"] + 0.02)))  # side by side on the top
+        return p
+
+    def _draw(self, rng, room_type):
         return {
             "width": uniform(rng, 1.0, 1.8), "depth": uniform(rng, 0.6, 0.8), "height": uniform(rng, 0.72, 0.76),
             "top_thickness": uniform(rng, 0.02, 0.04),
             "leg_style": choice(rng, ["panel", "square", "sled"]),
             "leg_size": uniform(rng, 0.03, 0.05),
             "drawer_unit": bool(rng.uniform() < 0.5), "drawers": int(rng.integers(2, 5)),
-            "monitors": int(rng.integers(0, 3)) if room_type in ("office",) else int(rng.integers(0, 2)),
+            "monitors": int(rng.integers(1, 3)) if room_type in ("office", "open_office") else int(rng.integers(0, 2)),
             "monitor_width": uniform(rng, 0.5, 0.72), "monitor_height": uniform(rng, 0.3, 0.42),
             "keyboard": bool(rng.uniform() < 0.85),
         }
@@ -305,11 +310,15 @@ class Desk(FurnitureType):
                 frame.append(g.box(cx - mw / 2, cx + mw / 2, cy - 0.01, cy + 0.015, h + 0.12, h + 0.12 + mh))
                 screens.append(g.box(cx - mw / 2 + 0.01, cx + mw / 2 - 0.01, cy + 0.015, cy + 0.02,
                                      h + 0.13, h + 0.12 + mh - 0.01))
-            parts.append(Part("monitor", g.merge(frame), "monitor"))
-            parts.append(Part("screen", g.merge(screens), "screen"))
+            # cables: one lead per monitor from its stand down the back edge of the top
+            cables = [g.box(cx - 0.006, cx + 0.006, -d / 2 + 0.005, -d / 2 + 0.017, zt - 0.3, h + 0.004)
+                      for cx in ((i - (n - 1) / 2) * (mw + 0.02) for i in range(n))]
+            parts.append(Part("monitor", g.merge(frame), "monitor", semantic="monitor"))
+            parts.append(Part("screen", g.merge(screens), "screen", semantic="monitor"))
+            parts.append(Part("cables", g.merge(cables), "keyboard", semantic="otherprop"))
         if p["keyboard"]:
             kb = [g.cbox(0.0, d / 2 - 0.2, h, 0.44, 0.14, 0.02), g.cbox(0.32, d / 2 - 0.2, h, 0.06, 0.1, 0.02)]
-            parts.append(Part("keyboard", g.merge(kb), "keyboard"))
+            parts.append(Part("keyboard", g.merge(kb), "keyboard", semantic="otherprop"))
         return parts
 
     def surfaces(self, p):

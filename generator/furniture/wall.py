@@ -21,7 +21,7 @@ class TV(FurnitureType):
     name = "tv"
     semantic = "television"
     placement = "on_surface"
-    rooms = ("living_room", "bedroom", "meeting_room")
+    rooms = ("living_room", "bedroom", "meeting_room", "lobby")
     slots = {"frame": ("plastic", "metal_painted", "metal_brushed"), "screen": ("screen",),
              "stand": ("metal_brushed", "metal_painted", "plastic")}
     max_triangles = 300
@@ -83,7 +83,7 @@ class PictureFrame(FurnitureType):
     name = "picture_frame"
     semantic = "picture"
     placement = "wall_hung"
-    rooms = ("living_room", "bedroom", "office", "corridor", "meeting_room", "kitchen", "bathroom")
+    rooms = ("living_room", "bedroom", "office", "corridor", "meeting_room", "kitchen", "bathroom", "lobby", "open_office", "wc")
     slots = {"frame": ("wood_oak", "wood_walnut", "wood_painted", "metal_brushed", "metal_painted"),
              "picture": ("paper",), "mat": ("paper",), "glass": ("glass",)}
     max_triangles = 200
@@ -125,7 +125,7 @@ class Curtains(FurnitureType):
     name = "curtains"
     semantic = "curtain"
     placement = "wall_hung"
-    rooms = ("living_room", "bedroom", "office", "meeting_room", "kitchen")
+    rooms = ("living_room", "bedroom", "office", "meeting_room", "kitchen", "lobby", "open_office")
     slots = {"fabric": ("fabric", "velvet"), "rod": ("metal_brushed", "metal_painted", "wood_oak", "wood_walnut")}
     max_triangles = 3000
 
@@ -196,7 +196,7 @@ class Whiteboard(FurnitureType):
     name = "whiteboard"
     semantic = "whiteboard"
     placement = "wall_hung"
-    rooms = ("office", "meeting_room")
+    rooms = ("office", "meeting_room", "open_office")
     slots = {"board": ("plastic", "metal_painted", "ceramic"), "frame": ("metal_brushed", "metal_painted", "plastic"),
              "tray": ("metal_brushed", "plastic")}
     max_triangles = 200
@@ -241,7 +241,7 @@ class Mirror(FurnitureType):
     name = "mirror"
     semantic = "mirror"
     placement = "wall_hung"
-    rooms = ("bathroom", "corridor", "bedroom")
+    rooms = ("bathroom", "corridor", "bedroom", "wc")
     slots = {"frame": ("wood_oak", "wood_walnut", "wood_painted", "metal_brushed", "metal_painted"),
              "mirror": ("metal_chrome",)}
     max_triangles = 300
@@ -281,7 +281,7 @@ class WallShelf(FurnitureType):
     name = "wall_shelf"
     semantic = "shelves"
     placement = "wall_hung"
-    rooms = ("living_room", "bedroom", "office", "kitchen", "corridor")
+    rooms = ("living_room", "bedroom", "office", "kitchen", "corridor", "wc")
     slots = {"board": ("wood_oak", "wood_walnut", "wood_painted", "metal_painted", "glass"),
              "brackets": ("metal_painted", "metal_brushed", "wood_oak")}
     max_triangles = 200
