@@ -56,13 +56,16 @@ class FurnishingDensity:
     small_objects: tuple[int, int]  #: small objects per room placed on surfaces (min, max)
     wall_hung: tuple[int, int]  #: wall-hung pieces per room (pictures, TV, ...) (min, max)
     groups: bool  #: place companion pieces (chairs at tables, nightstands at beds)
+    clutter: tuple[int, int] = (0, 0)  #: lived-in clutter objects per room (books, cups, cushions, boxes...) (min, max)
+    window_dressing: float = 0.0  #: chance that a window gets curtains or blinds (and, somewhat less, a radiator)
+    fill_attempts: int = 12  #: failed floor-piece draws before the floor fill of a room gives up
 
 
 DEFAULT_DENSITIES: dict[str, FurnishingDensity] = {
     "sparse": FurnishingDensity(floor_fill=(0.06, 0.12), max_pieces_per_m2=0.25, small_objects=(0, 1),
-                                wall_hung=(0, 1), groups=False),
-    "dense": FurnishingDensity(floor_fill=(0.25, 0.40), max_pieces_per_m2=1.0, small_objects=(3, 8),
-                               wall_hung=(1, 4), groups=True),
+                                wall_hung=(0, 1), groups=False, clutter=(0, 2), window_dressing=0.2, fill_attempts=12),
+    "dense": FurnishingDensity(floor_fill=(0.35, 0.50), max_pieces_per_m2=1.2, small_objects=(4, 10),
+                               wall_hung=(3, 7), groups=True, clutter=(14, 30), window_dressing=0.9, fill_attempts=24),
 }
 
 
@@ -186,6 +189,11 @@ class SceneConfig:
             _check_range(f"densities.{name}.floor_fill", d.floor_fill, 0.0, 0.7)
             _check_range(f"densities.{name}.small_objects", d.small_objects, 0, 50)
             _check_range(f"densities.{name}.wall_hung", d.wall_hung, 0, 20)
+            _check_range(f"densities.{name}.clutter", d.clutter, 0, 200, integer=True)
+            if not isinstance(d.window_dressing, (int, float)) or not 0.0 <= d.window_dressing <= 1.0:
+                raise UserError(f"densities.{name}.window_dressing: expected a probability in [0, 1], got {d.window_dressing!r}")
+            if isinstance(d.fill_attempts, bool) or not isinstance(d.fill_attempts, int) or not 1 <= d.fill_attempts <= 200:
+                raise UserError(f"densities.{name}.fill_attempts: expected an integer in 1-200, got {d.fill_attempts!r}")
             if not d.max_pieces_per_m2 > 0:
                 raise UserError(f"densities.{name}.max_pieces_per_m2: must be positive, got {d.max_pieces_per_m2}")
         _check_range("rooms", self.rooms, 1, 6, integer=True)

@@ -48,12 +48,16 @@ GAP = 0.02  #: minimum free gap between neighbouring pieces, metres
 #: Essential pieces per room type (the first existing name of each alternative list), in order.
 ESSENTIALS: dict[str, list[tuple[str, ...]]] = {
     "living_room": [("sofa",), ("coffee_table",), ("tv_stand", "tv_cabinet"), ("armchair",), ("bookshelf", "shelf")],
-    "kitchen": [("kitchen_counter", "counter"), ("fridge", "refrigerator"), ("dining_table",)],
+    "kitchen": [("kitchen_counter", "counter"), ("fridge", "refrigerator"), ("dining_table",), ("sideboard",)],
     "bedroom": [("bed",), ("wardrobe",), ("dresser",)],
-    "bathroom": [("toilet",), ("sink", "washbasin", "vanity"), ("bathtub", "shower")],
-    "office": [("office_desk", "desk"), ("bookshelf", "shelf"), ("filing_cabinet", "cabinet")],
-    "corridor": [("sideboard", "cabinet", "shoe_cabinet"), ("coat_rack",)],
-    "meeting_room": [("meeting_table",), ("whiteboard",), ("sideboard", "cabinet")],
+    "bathroom": [("toilet",), ("sink", "washbasin", "vanity"), ("bathtub", "shower"), ("towel_rail",)],
+    "office": [("office_desk", "desk"), ("bookshelf", "shelf"), ("office_cabinet", "filing_cabinet", "cabinet"),
+               ("armchair",)],
+    "corridor": [("sideboard", "cabinet", "shoe_cabinet"), ("coat_rack",), ("wardrobe",)],
+    "meeting_room": [("meeting_table",), ("whiteboard",), ("sideboard", "cabinet"), ("office_cabinet",)],
+    "open_office": [("desk",), ("office_cabinet",), ("whiteboard",), ("bookshelf",), ("plant",)],
+    "lobby": [("reception_desk",), ("sofa",), ("armchair",), ("coffee_table",), ("plant",)],
+    "wc": [("toilet",), ("sink", "washbasin"), ("towel_rail",)],
 }
 
 #: Companion pieces placed with an anchor: anchor -> [(companion alternatives, arrangement)].
@@ -63,6 +67,7 @@ GROUPS: dict[str, list[tuple[tuple[str, ...], str]]] = {
     "meeting_table": [(("office_chair", "chair"), "around")],
     "desk": [(("office_chair", "chair"), "front")],
     "office_desk": [(("office_chair", "chair"), "front")],
+    "reception_desk": [(("office_chair", "chair"), "front")],
     "sofa": [(("coffee_table",), "front"), (("tv",), "facing")],
 }
 
@@ -77,7 +82,7 @@ SCREEN_HOSTS = frozenset({"tv_stand", "sideboard", "office_cabinet"})
 
 #: Categories a room may hold more than one of (beyond groups); others appear at most once.
 MULTIPLE = frozenset({"chair", "stool", "plant", "bookshelf", "office_cabinet", "floor_lamp", "armchair",
-                      "sideboard", "wall_shelf", "picture_frame", "vase", "book_stack", "rug"})
+                      "sideboard", "wall_shelf", "picture_frame", "vase", "book_stack", "rug", "desk", "wardrobe"})
 
 
 @dataclass
@@ -658,12 +663,19 @@ def _first(alts: tuple[str, ...], registry: dict, room_type: str, *, any_room: b
 # rooms
 # ------------------------------------------------------------------------------------------------
 def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], building: Building,
-                 config: SceneConfig, registry: dict, next_id: int, assets=None) -> list[SceneObject]:
+                 config: SceneConfig, registry: dict, next_id: int, assets=None,
+                 clutter_rng: np.random.Generator | None = None) -> list[SceneObject]:
     """Place the furniture of one room; returns its :class:`SceneObject` records (world frame,
     metres, yaw in degrees; ids from ``next_id`` on, ``materials`` still empty).
 
-    ``assets`` is the room's AssetPicker (catalog draws on their own stream) or None.
+    ``assets`` is the room's AssetPicker (catalog draws on their own stream) or None;
+    ``clutter_rng`` the room's clutter stream (None: no clutter).
     """
+    from . import fitted
+    from .clutter import place_clutter
+    from .furniture.clutter import CLUTTER
+    from .furniture.fitted import FITTED_ONLY
+
     state = room_state(room, openings, building, config, rng)
     f = _Furnisher(state, rng, registry, config, building, next_id, assets)
     dens = config.furnishing
@@ -679,12 +691,17 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
     def n_floor() -> int:
         return sum(1 for p in state.placed if p.obj.parent is None and p.z0 < 1.0)
 
+    random_ok = [name for name in registry if name not in FITTED_ONLY and name not in CLUTTER]
+    if rtype == "kitchen":
+        fitted.fit_kitchen(f)
+    elif rtype == "open_office":
+        fitted.fit_desk_rows(f)
     essentials = ESSENTIALS.get(rtype, [])
     if config.density == "sparse":
         essentials = essentials[:2]
     for alts in essentials:
         cat = _first(alts, registry, rtype)
-        if cat is None or registry[cat].placement not in floor_kinds + ("wall_hung",):
+        if cat is None or registry[cat].placement not in floor_kinds + ("wall_hung",) or f.counts.get(cat):
             continue
         if n_floor() >= max_pieces or (config.density == "sparse" and covered() >= target and n_floor() > 0):
             break
@@ -695,9 +712,13 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
                 break
         if p is not None and dens.groups:
             f.place_group(p)
-    pool = [name for name, t in registry.items() if rtype in t.rooms and t.placement in floor_kinds]
+        if p is not None and cat == "sink":
+            fitted.mirror_over(f, p)
+    if config.density == "dense":
+        fitted.line_walls(f, {"wardrobe": 2, "bookshelf": 3, "office_cabinet": 3, "sideboard": 2})
+    pool = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement in floor_kinds]
     failures = 0
-    while covered() < target and n_floor() < max_pieces and pool and failures < 12:
+    while covered() < target and n_floor() < max_pieces and pool and failures < dens.fill_attempts:
         cat = pool[int(rng.integers(len(pool)))]
         params, size = f._sample(cat)
         limit = 2 if cat in MULTIPLE else 1
@@ -710,20 +731,25 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
             continue
         if dens.groups:
             f.place_group(p)
-    hung = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "wall_hung"]
+    fitted.dress_windows(f, dens.window_dressing)
+    hung = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement == "wall_hung"
+            and "curtain" not in name]
     for _ in range(int(rng.integers(dens.wall_hung[0], dens.wall_hung[1] + 1)) if hung else 0):
         cat = hung[int(rng.integers(len(hung)))]
         if f.counts.get(cat, 0) < (2 if cat in MULTIPLE else 1):
             f.place(cat)
     ceil = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "ceiling"]
-    if ceil and config.density == "dense" and rng.uniform() < 0.6:
-        f.place(ceil[int(rng.integers(len(ceil)))])
-    small = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "on_surface"]
+    if ceil and config.density == "dense":
+        for _lamp in range(1 + int(area // 16.0)):  # one, and one more per 16 m^2
+            f.place(ceil[int(rng.integers(len(ceil)))])
+    small = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement == "on_surface"]
     n_small = int(rng.integers(dens.small_objects[0], dens.small_objects[1] + 1)) if small else 0
     for _ in range(n_small):
         cat = small[int(rng.integers(len(small)))]
         if f.counts.get(cat, 0) < 3:
             f.place(cat)
+    if clutter_rng is not None and dens.clutter[1] > 0:
+        place_clutter(f, clutter_rng, int(clutter_rng.integers(dens.clutter[0], dens.clutter[1] + 1)))
     return [p.obj for p in state.placed]
 
 
@@ -751,13 +777,15 @@ def check_satisfiable(config: SceneConfig, registry: dict) -> None:
 
 
 def furnish(seed_rngs, plan: FloorPlan, config: SceneConfig, registry: dict, *,
-            asset_pickers=None) -> list[SceneObject]:
-    """Furnish every room of ``plan``; ``seed_rngs(room_id)`` gives each room's Generator and
-    ``asset_pickers(room_id)`` (None: procedural only) its AssetPicker. Returns the
-    :class:`SceneObject` records of all rooms, ids in order."""
+            asset_pickers=None, clutter_rngs=None) -> list[SceneObject]:
+    """Furnish every room of ``plan``; ``seed_rngs(room_id)`` gives each room's Generator,
+    ``asset_pickers(room_id)`` (None: procedural only) its AssetPicker and ``clutter_rngs(room_id)``
+    (None: no clutter) its clutter stream. Returns the :class:`SceneObject` records of all rooms,
+    ids in order."""
     objects: list[SceneObject] = []
     for room in plan.rooms:
         picker = asset_pickers(room.id) if asset_pickers is not None else None
+        clutter = clutter_rngs(room.id) if clutter_rngs is not None else None
         objects += furnish_room(seed_rngs(room.id), room, plan.openings, plan.building, config,
-                                registry, len(objects), picker)
+                                registry, len(objects), picker, clutter)
     return objects

@@ -15,7 +15,7 @@ import numpy as np
 from lenscope.errors import UserError
 
 #: The generator's stages, in pipeline order.
-STAGES: tuple[str, ...] = ("floorplan", "furniture", "materials", "lights", "environment", "poses", "views")
+STAGES: tuple[str, ...] = ("floorplan", "furniture", "clutter", "materials", "lights", "environment", "poses", "views")
 
 
 def check_seed(seed: object) -> int:

@@ -369,7 +369,7 @@ def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None
     pickers = None if catalog is None else (
         lambda room_id: catalog.picker(stage_rng(seed, "furniture", room_id, ASSET_STREAM)))
     objects = furnish(lambda room_id: stage_rng(seed, "furniture", room_id), plan, config, scene_registry,
-                      asset_pickers=pickers)
+                      asset_pickers=pickers, clutter_rngs=lambda room_id: stage_rng(seed, "clutter", room_id))
     objects = [SceneObject.from_dict(ob) for ob in round_floats([ob.to_dict() for ob in objects])]
     procedural = [ob for ob in objects if not is_catalog(ob.params)]
     materials, provenance = assign_materials(stage_rng(seed, "materials"), stage_rng(seed, "materials", 1),
