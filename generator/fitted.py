@@ -133,6 +133,9 @@ def fit_kitchen(f) -> Placed | None:
         _second_run(f, counter, wall, base, from_lo, inset)
     if fridge is None and "fridge" in f.reg:
         f.place("fridge")
+    for _draw in range(6 if "kitchen_wall_cabinet" in f.reg else 0):  # windows over every run: another wall
+        if f.counts.get("kitchen_wall_cabinet") or f.place("kitchen_wall_cabinet") is not None:
+            break
     if "microwave" in f.reg and f.rng.uniform() < 0.6:
         from .clutter import place_on_host
 

@@ -715,7 +715,8 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
         if p is not None and cat == "sink":
             fitted.mirror_over(f, p)
     if config.density == "dense":
-        fitted.line_walls(f, {"wardrobe": 2, "bookshelf": 3, "office_cabinet": 3, "sideboard": 2})
+        for _round in range(2):
+            fitted.line_walls(f, {"wardrobe": 2, "bookshelf": 3, "office_cabinet": 3, "sideboard": 2})
     pool = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement in floor_kinds]
     failures = 0
     while covered() < target and n_floor() < max_pieces and pool and failures < dens.fill_attempts:
@@ -736,7 +737,7 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
             and "curtain" not in name]
     for _ in range(int(rng.integers(dens.wall_hung[0], dens.wall_hung[1] + 1)) if hung else 0):
         cat = hung[int(rng.integers(len(hung)))]
-        if f.counts.get(cat, 0) < (2 if cat in MULTIPLE else 1):
+        if f.counts.get(cat, 0) < ((4 if dens.groups else 2) if cat in MULTIPLE else 1):
             f.place(cat)
     ceil = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "ceiling"]
     if ceil and config.density == "dense":
