@@ -358,20 +358,99 @@ def _hang_blinds(f, o: Opening, wall: Wall, yaw: float) -> Placed | None:
                 yaw, hung=True, ignore_windows=True)
 
 
-def mirror_over(f, basin: Placed) -> Placed | None:
-    """A mirror on the wall above a washbasin, centred on it, its underside 0.2-0.35 m over the basin's top."""
-    if "mirror" not in f.reg or basin.obj.is_catalog:
+def hang_above(f, host: Placed, cat: str, params: dict, gap: float, offset: float = 0.0) -> Placed | None:
+    """A wall-hung piece on the wall behind a wall-backed ``host``, ``offset`` metres along it from
+    the host's centre, its underside ``gap`` metres above the host's top (procedural hosts only)."""
+    if host.obj.is_catalog or cat not in f.reg:
         return None
     room = f.s.room
-    mp = f.reg["mirror"].sample_params(f.rng, room_type=room.type)
-    mp = dict(mp, width=r4(min(float(mp["width"]), basin.size[0])))
-    size = furniture_size(f.reg, "mirror", mp)
-    z = basin.size[2] + float(f.rng.uniform(0.2, 0.35))
-    z = min(z, room.height - 0.05 - size[2])
-    yaw = basin.obj.yaw_deg
-    back = local_to_world_xy(basin.obj.position, yaw, (0.0, -basin.size[1] / 2))
+    size = furniture_size(f.reg, cat, params)
+    z = min(host.size[2] + gap, room.height - 0.05 - size[2])
+    if z < host.size[2] + 0.02:
+        return None
+    yaw = host.obj.yaw_deg
+    back = local_to_world_xy(host.obj.position, yaw, (offset, -host.size[1] / 2))
     th = np.radians(yaw)
     fx, fy = -np.sin(th), np.cos(th)
-    off = size[1] / 2 - (f.b.skirting_depth + 1e-4) + 2e-4  # from the basin's back (skirting inset) to the wall gap
+    off = size[1] / 2 - (f.b.skirting_depth + 1e-4) + 2e-4  # from the host's back (skirting inset) to the wall gap
     xy = (back[0] + fx * off, back[1] + fy * off)
-    return _put(f, "mirror", mp, xy, f._floor_z() + z, yaw, hung=True)
+    return _put(f, cat, params, xy, host.obj.position[2] + z, yaw, hung=True)
+
+
+def mirror_over(f, basin: Placed) -> Placed | None:
+    """A mirror on the wall above a washbasin, centred on it, its underside 0.2-0.35 m over the basin's top."""
+    if "mirror" not in f.reg:
+        return None
+    mp = f.reg["mirror"].sample_params(f.rng, room_type=f.s.room.type)
+    mp = dict(mp, width=r4(min(float(mp["width"]), basin.size[0])))
+    return hang_above(f, basin, "mirror", mp, float(f.rng.uniform(0.2, 0.35)))
+
+
+#: wall-backed pieces that get art (or a shelf) on the wall above them in dense rooms
+ART_HOSTS: dict[str, tuple[str, ...]] = {
+    "sofa": ("picture_frame",), "bed": ("picture_frame",), "sideboard": ("picture_frame", "wall_shelf", "tv"),
+    "desk": ("wall_shelf", "picture_frame"), "nightstand": ("picture_frame",),
+}
+
+
+def decorate_walls(f, probability: float) -> list[Placed]:
+    """Art over sofas, beds and sideboards, shelves over desks: one or two pieces above each
+    wall-backed host of ``ART_HOSTS``, each host with ``probability``."""
+    out = []
+    for host in [p for p in f.s.placed if p.obj.category in ART_HOSTS and p.obj.parent is None]:
+        if f.rng.uniform() >= probability:
+            continue
+        opts = [c for c in ART_HOSTS[host.obj.category] if c in f.reg]
+        if not opts:
+            continue
+        cat = opts[int(f.rng.integers(len(opts)))]
+        params = f.reg[cat].sample_params(f.rng, room_type=f.s.room.type)
+        if cat == "tv" and params.get("variant") != "wall":
+            continue
+        w = float(params.get("width", params.get("screen_width", 0.5)))
+        pair = cat == "picture_frame" and host.size[0] > 2.2 * w + 0.2 and f.rng.uniform() < 0.6
+        if cat in ("picture_frame", "wall_shelf"):
+            params = dict(params, width=r4(min(w, host.size[0] * (0.45 if pair else 0.8))))
+        gap = float(f.rng.uniform(0.15, 0.35))
+        for off in ((-0.25, 0.25) if pair else (0.0,)):
+            p = hang_above(f, host, cat, params, gap, off * host.size[0])
+            if p is not None:
+                out.append(p)
+    return out
+
+
+
+
+def screen_wall(f) -> Placed | None:
+    """A wall-mounted screen in a meeting room (a few draws of the TV's wall variant)."""
+    if "tv" not in f.reg or f.counts.get("tv"):
+        return None
+    for _draw in range(4):
+        params = f.reg["tv"].sample_params(f.rng, room_type=f.s.room.type)
+        if params.get("variant") == "wall":
+            return f.place("tv", params, furniture_size(f.reg, "tv", params))
+    return None
+
+
+def lay_rugs(f, count: int) -> list[Placed]:
+    """Up to ``count`` rugs on the open floor (largest size that fits, shrunk in steps), where the
+    furniture left room; rugs may lie on walkable paths."""
+    if "rug" not in f.reg or f.s.room.type not in f.reg["rug"].rooms:
+        return []
+    x0, y0, x1, y1 = f.s.room.rect
+    out = []
+    for _k in range(count):
+        params = f.reg["rug"].sample_params(f.rng, room_type=f.s.room.type)
+        done = None
+        for scale in (1.0, 0.8, 0.65, 0.5):
+            p = dict(params, width=r4(float(params["width"]) * scale), depth=r4(float(params["depth"]) * scale))
+            for _ in range(6):  # around the room centre, where people walk and stand
+                xy = (float((x0 + x1) / 2 + f.rng.normal(0, 0.15 * (x1 - x0))),
+                      float((y0 + y1) / 2 + f.rng.normal(0, 0.15 * (y1 - y0))))
+                done = _put(f, "rug", p, xy, f._floor_z(), 90.0 * int(f.rng.integers(2)))
+                if done is not None:
+                    break
+            if done is not None:
+                out.append(done)
+                break
+    return out

@@ -686,7 +686,7 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
     floor_kinds = ("wall", "corner", "free")
 
     def covered() -> float:
-        return sum(p.poly.area for p in state.placed if p.obj.parent is None and p.z0 < 1.0)
+        return sum(p.poly.area for p in state.placed if p.obj.parent is None and p.z0 < 1.0 and p.size[2] >= FLAT)
 
     def n_floor() -> int:
         return sum(1 for p in state.placed if p.obj.parent is None and p.z0 < 1.0)
@@ -714,6 +714,8 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
             f.place_group(p)
         if p is not None and cat == "sink":
             fitted.mirror_over(f, p)
+    if dens.groups:
+        fitted.lay_rugs(f, 1)
     if config.density == "dense":
         for _round in range(2):
             fitted.line_walls(f, {"wardrobe": 2, "bookshelf": 3, "office_cabinet": 3, "sideboard": 2})
@@ -733,6 +735,10 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
         if dens.groups:
             f.place_group(p)
     fitted.dress_windows(f, dens.window_dressing)
+    if dens.groups:
+        fitted.decorate_walls(f, 0.8)
+        if rtype == "meeting_room":
+            fitted.screen_wall(f)
     hung = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement == "wall_hung"
             and "curtain" not in name]
     for _ in range(int(rng.integers(dens.wall_hung[0], dens.wall_hung[1] + 1)) if hung else 0):
