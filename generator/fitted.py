@@ -232,7 +232,7 @@ def _dress_run(f, counter: Placed, wall: Wall) -> None:
 #: tall or long pieces that line a room's free walls in dense rooms (drawn in turn, best first)
 WALL_FILL: dict[str, tuple[str, ...]] = {
     "bedroom": ("wardrobe", "bookshelf", "sideboard", "wardrobe"),
-    "living_room": ("bookshelf", "sideboard", "bookshelf"),
+    "living_room": ("bookshelf", "sideboard", "bookshelf", "bookshelf"),
     "office": ("bookshelf", "office_cabinet", "bookshelf"),
     "open_office": ("office_cabinet", "bookshelf", "office_cabinet"),
     "meeting_room": ("office_cabinet", "sideboard", "bookshelf"),
@@ -409,8 +409,12 @@ def decorate_walls(f, probability: float) -> list[Placed]:
             continue
         w = float(params.get("width", params.get("screen_width", 0.5)))
         pair = cat == "picture_frame" and host.size[0] > 2.2 * w + 0.2 and f.rng.uniform() < 0.6
-        if cat in ("picture_frame", "wall_shelf"):
-            params = dict(params, width=r4(min(w, host.size[0] * (0.45 if pair else 0.8))))
+        if cat == "picture_frame":  # one large canvas, or a pair, sized to the piece below
+            new_w = min(1.6, host.size[0] * (float(f.rng.uniform(0.3, 0.45)) if pair else float(f.rng.uniform(0.5, 0.8))))
+            h = float(params["height"]) * new_w / max(w, 1e-6)
+            params = dict(params, width=r4(new_w), height=r4(min(max(h, 0.3), 1.2)))
+        elif cat == "wall_shelf":
+            params = dict(params, width=r4(min(w, host.size[0] * 0.8)))
         gap = float(f.rng.uniform(0.15, 0.35))
         for off in ((-0.25, 0.25) if pair else (0.0,)):
             p = hang_above(f, host, cat, params, gap, off * host.size[0])

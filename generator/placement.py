@@ -718,7 +718,7 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
         fitted.lay_rugs(f, 1)
     if config.density == "dense":
         for _round in range(2):
-            fitted.line_walls(f, {"wardrobe": 2, "bookshelf": 3, "office_cabinet": 3, "sideboard": 2})
+            fitted.line_walls(f, {"wardrobe": 2, "bookshelf": 4, "office_cabinet": 3, "sideboard": 3})
     pool = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement in floor_kinds]
     failures = 0
     while covered() < target and n_floor() < max_pieces and pool and failures < dens.fill_attempts:
@@ -734,6 +734,8 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
             continue
         if dens.groups:
             f.place_group(p)
+    if dens.groups and area > 14.0:
+        fitted.lay_rugs(f, 1)  # a second rug where the furniture left an open stretch of floor
     fitted.dress_windows(f, dens.window_dressing)
     if dens.groups:
         fitted.decorate_walls(f, 0.8)

@@ -251,10 +251,10 @@ def test_object_counts_and_fill_by_density(scenes):
                     cover += sx * sy
             fill[density].append(cover / area)
     assert np.mean(per["dense"]) > 2.5 * np.mean(per["sparse"])
-    assert max(per["sparse"]) <= 40 and max(per["dense"]) <= 200
+    assert max(per["sparse"]) <= 40 and max(per["dense"]) <= 400  # dense: furniture, clutter and all
     assert np.median(fill["dense"]) > 0.12 and max(fill["dense"]) < 0.75
     assert np.median(fill["sparse"]) < np.median(fill["dense"])
-    assert np.mean(per["dense"]) >= 25
+    assert np.mean(per["dense"]) >= 60
 
 
 def test_lights_in_rooms_with_plausible_power(scenes):
