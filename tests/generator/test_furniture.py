@@ -300,3 +300,33 @@ def test_every_connected_piece_is_wound_outwards():
         for part in t.build(p):
             for piece in part.mesh.split(only_watertight=False):
                 assert piece.volume > 0, (name, part.name)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_part_semantics_are_known_classes(name):
+    """A part's own class (a sink in a counter, a monitor on a desk) is a canonical class."""
+    from lenscope.generator.semantics import CLASSES
+
+    t = REGISTRY[name]
+    for _, p in _samples(name)[:4]:
+        for q in t.build(p):
+            assert q.semantic is None or q.semantic in CLASSES, (name, q.name, q.semantic)
+
+
+def test_room_vocabulary_is_the_configs_and_fitted_pieces_have_their_classes():
+    from lenscope.generator.config import ROOM_TYPES as CONFIG_ROOM_TYPES
+    from lenscope.generator.furniture.clutter import CLUTTER
+    from lenscope.generator.furniture.fitted import FITTED_ONLY
+
+    assert ROOM_TYPES is CONFIG_ROOM_TYPES
+    assert {"open_office", "lobby", "wc"} <= set(ROOM_TYPES)
+    assert (FITTED_ONLY | CLUTTER) <= set(REGISTRY)
+    assert all(REGISTRY[c].placement == "on_surface" for c in CLUTTER)
+    counter = REGISTRY["kitchen_counter"]
+    p = dict(counter.sample_params(np.random.default_rng(3), room_type="kitchen"), modules=4, width=2.4, sink=True,
+             hob=True, oven=True, dishwasher=True, sink_module=0, hob_module=2)
+    sems = {q.semantic for q in counter.build(p)}
+    assert {"sink", "appliance", "cabinet"} <= sems
+    desk = REGISTRY["desk"]
+    p = dict(desk.sample_params(np.random.default_rng(0), room_type="open_office"), monitors=1, width=1.4, keyboard=True)
+    assert {"monitor", "otherprop"} <= {q.semantic for q in desk.build(p)}
