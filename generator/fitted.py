@@ -43,6 +43,12 @@ def _wall_xy(wall: Wall, along: float, depth_from_face: float) -> tuple[float, f
     return (along, d) if wall.axis == "y" else (d, along)
 
 
+def _procedural(f, cat: str):
+    """The procedural type of ``cat`` (a catalog registry wraps it as ``base``)."""
+    t = f.reg[cat]
+    return getattr(t, "base", None) or t
+
+
 def _put(f, cat: str, params: dict, xy, z: float, yaw: float, *, parent: int | None = None, hung: bool = False,
          ignore_windows: bool = False) -> Placed | None:
     """Place a procedural piece at a given pose if its measured footprint fits (None otherwise)."""
@@ -191,9 +197,10 @@ def _dress_run(f, counter: Placed, wall: Wall) -> None:
     cab_h = min(float(cab["height"]) if cab else 0.0, room.height - 0.05 - mount)
     windows = [(o.lo - 0.05, o.hi + 0.05) for o in wall_windows(f, wall) if o.sill < mount + cab_h and o.top > top]
     hood = None
-    _s, hob_i = reg["kitchen_counter"]._layout(p) if hasattr(reg["kitchen_counter"], "_layout") else (None, None)
+    kc = _procedural(f, "kitchen_counter")
+    _s, hob_i = kc._layout(p)
     if hob_i is not None and "extractor_hood" in reg:
-        a, b = reg["kitchen_counter"]._module_x(p, hob_i)
+        a, b = kc._module_x(p, hob_i)
         hx, hy = local_to_world_xy(counter.obj.position, yaw, ((a + b) / 2, 0.0))
         hc = hx if wall.axis == "y" else hy
         hp = reg["extractor_hood"].sample_params(f.rng, room_type=room.type)
@@ -220,7 +227,7 @@ def _dress_run(f, counter: Placed, wall: Wall) -> None:
         for a, b in _cut(span, tiles):
             if b - a < 0.2:
                 continue
-            spp = reg["splashback"].fit(sp, width=b - a - 2e-3, height=mount - top - 0.003, mount_z=top)
+            spp = _procedural(f, "splashback").fit(sp, width=b - a - 2e-3, height=mount - top - 0.003, mount_z=top)
             ss = furniture_size(reg, "splashback", spp)
             _put(f, "splashback", spp, _wall_xy(wall, (a + b) / 2, hung_inset + ss[1] / 2),
                  counter.obj.position[2] + top, yaw, parent=counter.obj.id, hung=True)
@@ -231,13 +238,13 @@ def _dress_run(f, counter: Placed, wall: Wall) -> None:
 # ------------------------------------------------------------------------------------------------
 #: tall or long pieces that line a room's free walls in dense rooms (drawn in turn, best first)
 WALL_FILL: dict[str, tuple[str, ...]] = {
-    "bedroom": ("wardrobe", "bookshelf", "sideboard", "wardrobe"),
-    "living_room": ("bookshelf", "sideboard", "bookshelf", "bookshelf"),
-    "office": ("bookshelf", "office_cabinet", "bookshelf"),
-    "open_office": ("office_cabinet", "bookshelf", "office_cabinet"),
-    "meeting_room": ("office_cabinet", "sideboard", "bookshelf"),
+    "bedroom": ("wardrobe", "bookshelf", "sideboard", "wardrobe", "plant"),
+    "living_room": ("bookshelf", "sideboard", "bookshelf", "plant", "bookshelf", "floor_lamp"),
+    "office": ("bookshelf", "office_cabinet", "bookshelf", "plant"),
+    "open_office": ("office_cabinet", "bookshelf", "office_cabinet", "plant"),
+    "meeting_room": ("office_cabinet", "sideboard", "bookshelf", "plant", "office_cabinet", "bookshelf"),
     "corridor": ("wardrobe", "sideboard", "bookshelf"),
-    "lobby": ("sideboard", "sideboard"),
+    "lobby": ("sideboard", "plant", "sideboard", "plant"),
     "kitchen": ("sideboard",),
 }
 
@@ -311,7 +318,7 @@ def dress_windows(f, probability: float) -> None:
         rad_top = 0.0
         if "radiator" in reg and o.sill >= 0.45 and f.rng.uniform() < probability * 0.8:
             rp = reg["radiator"].sample_params(f.rng, room_type=room.type)
-            rp = reg["radiator"].fit(rp, width=min(o.hi - o.lo, float(rp["width"]) + 0.4), height=min(float(rp["height"]),
+            rp = _procedural(f, "radiator").fit(rp, width=min(o.hi - o.lo, float(rp["width"]) + 0.4), height=min(float(rp["height"]),
                                      o.sill - 0.08))
             rs = furniture_size(reg, "radiator", rp)
             inset = f.b.skirting_depth + f.cfg.wall_gap + 1e-4
@@ -332,12 +339,13 @@ def dress_windows(f, probability: float) -> None:
 def _hang_curtains(f, o: Opening, wall: Wall, yaw: float, rad_top: float) -> Placed | None:
     room, reg = f.s.room, f.reg
     cp = reg["curtains"].sample_params(f.rng, room_type=room.type)
+    cp["closed"] = r4(f.rng.uniform(0.25, 0.5))  # half drawn: lived-in rooms rarely have them fully open
     top = min(o.top + 0.2, room.height - 0.04)
     width = (o.hi - o.lo) + float(f.rng.uniform(0.2, 0.6))
     bottoms = ([0.02] if f.rng.uniform() < 0.6 else []) + [max(o.sill - 0.1, f.b.skirting_height + 0.02, rad_top + 0.03)]
     inset = f.cfg.wall_gap + 0.04 + 1e-4  # clear of the window sill board
     for bottom in bottoms:
-        p = reg["curtains"].fit(cp, width=width, height=top - bottom, mount_z=bottom)
+        p = _procedural(f, "curtains").fit(cp, width=width, height=top - bottom, mount_z=bottom)
         size = furniture_size(reg, "curtains", p)
         placed = _put(f, "curtains", p, _wall_xy(wall, (o.lo + o.hi) / 2, inset + size[1] / 2), f._floor_z() + bottom,
                       yaw, hung=True, ignore_windows=True)
@@ -351,7 +359,7 @@ def _hang_blinds(f, o: Opening, wall: Wall, yaw: float) -> Placed | None:
     bp = reg["blinds"].sample_params(f.rng, room_type=room.type)
     top = min(o.top + 0.12, room.height - 0.04)
     height = (top - o.top) + 0.06 + float(bp["lowered"]) * (o.top - o.sill)
-    p = reg["blinds"].fit(bp, width=(o.hi - o.lo) + 0.1, height=height, mount_z=top - height)
+    p = _procedural(f, "blinds").fit(bp, width=(o.hi - o.lo) + 0.1, height=height, mount_z=top - height)
     size = furniture_size(reg, "blinds", p)
     inset = f.cfg.wall_gap + 0.04 + 1e-4
     return _put(f, "blinds", p, _wall_xy(wall, (o.lo + o.hi) / 2, inset + size[1] / 2), f._floor_z() + top - height,

@@ -718,7 +718,8 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
         fitted.lay_rugs(f, 1)
     if config.density == "dense":
         for _round in range(2):
-            fitted.line_walls(f, {"wardrobe": 2, "bookshelf": 4, "office_cabinet": 3, "sideboard": 3})
+            fitted.line_walls(f, {"wardrobe": 2, "bookshelf": 4, "office_cabinet": 4, "sideboard": 3, "plant": 2,
+                                  "floor_lamp": 1})
     pool = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement in floor_kinds]
     failures = 0
     while covered() < target and n_floor() < max_pieces and pool and failures < dens.fill_attempts:
@@ -749,7 +750,7 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
             f.place(cat)
     ceil = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "ceiling"]
     if ceil and config.density == "dense":
-        for _lamp in range(1 + int(area // 16.0)):  # one, and one more per 16 m^2
+        for _lamp in range(1 + int(area // 12.0)):  # one, and one more per 12 m^2
             f.place(ceil[int(rng.integers(len(ceil)))])
     small = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement == "on_surface"]
     n_small = int(rng.integers(dens.small_objects[0], dens.small_objects[1] + 1)) if small else 0
