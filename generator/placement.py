@@ -717,7 +717,7 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
     if dens.groups:
         fitted.lay_rugs(f, 1)
     if config.density == "dense":
-        for _round in range(2):
+        for _round in range(3):
             fitted.line_walls(f, {"wardrobe": 2, "bookshelf": 4, "office_cabinet": 4, "sideboard": 3, "plant": 2,
                                   "floor_lamp": 1})
     pool = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement in floor_kinds]
@@ -746,7 +746,7 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
             and "curtain" not in name]
     for _ in range(int(rng.integers(dens.wall_hung[0], dens.wall_hung[1] + 1)) if hung else 0):
         cat = hung[int(rng.integers(len(hung)))]
-        if f.counts.get(cat, 0) < ((4 if dens.groups else 2) if cat in MULTIPLE else 1):
+        if f.counts.get(cat, 0) < ((6 if dens.groups else 2) if cat in MULTIPLE else 1):
             f.place(cat)
     ceil = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "ceiling"]
     if ceil and config.density == "dense":
