@@ -398,6 +398,7 @@ def mirror_over(f, basin: Placed) -> Placed | None:
 ART_HOSTS: dict[str, tuple[str, ...]] = {
     "sofa": ("picture_frame",), "bed": ("picture_frame",), "sideboard": ("picture_frame", "wall_shelf", "tv"),
     "desk": ("wall_shelf", "picture_frame"), "nightstand": ("picture_frame",),
+    "office_cabinet": ("picture_frame", "wall_shelf"), "armchair": ("picture_frame",),
 }
 
 

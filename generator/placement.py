@@ -739,7 +739,7 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
         fitted.lay_rugs(f, 1)  # a second rug where the furniture left an open stretch of floor
     fitted.dress_windows(f, dens.window_dressing)
     if dens.groups:
-        fitted.decorate_walls(f, 0.8)
+        fitted.decorate_walls(f, 0.9)
         if rtype == "meeting_room":
             fitted.screen_wall(f)
     hung = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement == "wall_hung"
