@@ -46,13 +46,14 @@ from .room_geometry import shrink as _shrink
 TRIES = 24  #: position draws per piece before giving up on it
 FLAT = 0.03  #: objects lower than this (rugs) may lie on walkable paths
 GAP = 0.02  #: minimum free gap between neighbouring pieces, metres
+SINGLE_DOOR_STRETCH = 1.2  #: longest free stretch kept in front of a polygon room's only door, metres
 
 #: Essential pieces per room type (the first existing name of each alternative list), in order.
 ESSENTIALS: dict[str, list[tuple[str, ...]]] = {
     "living_room": [("sofa",), ("coffee_table",), ("tv_stand", "tv_cabinet"), ("armchair",), ("bookshelf", "shelf")],
     "kitchen": [("kitchen_counter", "counter"), ("fridge", "refrigerator"), ("dining_table",), ("sideboard",)],
     "bedroom": [("bed",), ("wardrobe",), ("dresser",)],
-    "bathroom": [("toilet",), ("sink", "washbasin", "vanity"), ("bathtub", "shower"), ("towel_rail",)],
+    "bathroom": [("bathtub", "shower"), ("toilet",), ("sink", "washbasin", "vanity"), ("towel_rail",)],
     "office": [("office_desk", "desk"), ("bookshelf", "shelf"), ("office_cabinet", "filing_cabinet", "cabinet"),
                ("armchair",)],
     "corridor": [("sideboard", "cabinet", "shoe_cabinet"), ("coat_rack",), ("wardrobe",)],
@@ -211,6 +212,9 @@ def room_state(room: Room, openings: list[Opening], building: Building, config: 
         a = _door_point(doors[0])
         cx, cy = interior.representative_point().coords[0] if not room.is_rectangle else ((x0 + x1) / 2, (y0 + y1) / 2)
         line = LineString([a, (cx, a[1]) if doors[0][0] == "y" else (a[0], cy)])
+        if not room.is_rectangle and line.length > SINGLE_DOOR_STRETCH:
+            # in an L or U the point inside may lie a whole wing away: keep the stretch a stretch
+            line = LineString([a, line.interpolate(SINGLE_DOOR_STRETCH)])
         if line.length > 1e-6:
             zone = line.buffer(half, cap_style="square").intersection(interior)
             keepout.append((zone, -1.0, 99.0, "path"))
@@ -718,14 +722,19 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
     if config.density == "sparse":
         essentials = essentials[:2]
     for alts in essentials:
-        cat = _first(alts, registry, rtype)
-        if cat is None or registry[cat].placement not in floor_kinds + ("wall_hung",) or f.counts.get(cat):
+        cands = [c for c in alts if _first((c,), registry, rtype) is not None]
+        if not cands or any(f.counts.get(c) for c in cands):
             continue
         if n_floor() >= max_pieces or (config.density == "sparse" and covered() >= target and n_floor() > 0):
             break
         p = None
-        for _draw in range(4):  # new params when a draw does not fit
-            p = f.place(cat)
+        for cat in cands:  # the next alternative (a shower for a bathtub) where the first does not fit
+            if registry[cat].placement not in floor_kinds + ("wall_hung",):
+                continue
+            for _draw in range(4):  # new params when a draw does not fit
+                p = f.place(cat)
+                if p is not None:
+                    break
             if p is not None:
                 break
         if p is not None and dens.groups:
