@@ -56,10 +56,12 @@ ESSENTIALS: dict[str, list[tuple[str, ...]]] = {
     "bathroom": [("bathtub", "shower"), ("toilet",), ("sink", "washbasin", "vanity"), ("towel_rail",)],
     "office": [("office_desk", "desk"), ("bookshelf", "shelf"), ("office_cabinet", "filing_cabinet", "cabinet"),
                ("armchair",)],
-    "corridor": [("sideboard", "cabinet", "shoe_cabinet"), ("coat_rack",), ("wardrobe",)],
+    "corridor": [("sideboard", "cabinet", "shoe_cabinet"), ("coat_rack",), ("wardrobe",), ("bookshelf", "office_cabinet"),
+                 ("plant",), ("whiteboard", "picture_frame")],
     "meeting_room": [("meeting_table",), ("whiteboard",), ("sideboard", "cabinet"), ("office_cabinet",)],
     "open_office": [("desk",), ("office_cabinet",), ("whiteboard",), ("bookshelf",), ("plant",)],
-    "lobby": [("reception_desk",), ("sofa",), ("armchair",), ("coffee_table",), ("plant",)],
+    "lobby": [("reception_desk",), ("sofa",), ("armchair",), ("coffee_table",), ("plant",), ("office_cabinet",),
+              ("sideboard",)],
     "wc": [("toilet",), ("sink", "washbasin"), ("towel_rail",)],
 }
 

@@ -408,7 +408,7 @@ class OfficeCabinet(FurnitureType):
     name = "office_cabinet"
     semantic = "cabinet"
     placement = "wall"
-    rooms = ("office", "meeting_room", "open_office")
+    rooms = ("office", "meeting_room", "open_office", "corridor", "lobby")
     slots = {"body": ("metal_painted", "wood_painted", "wood_oak", "plastic"),
              "fronts": ("metal_painted", "wood_painted", "wood_oak", "plastic", "glass"), "handles": METAL}
     max_triangles = 600

@@ -196,7 +196,7 @@ class Whiteboard(FurnitureType):
     name = "whiteboard"
     semantic = "whiteboard"
     placement = "wall_hung"
-    rooms = ("office", "meeting_room", "open_office")
+    rooms = ("office", "meeting_room", "open_office", "corridor")
     slots = {"board": ("plastic", "metal_painted", "ceramic"), "frame": ("metal_brushed", "metal_painted", "plastic"),
              "tray": ("metal_brushed", "plastic")}
     max_triangles = 200
