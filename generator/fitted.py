@@ -22,6 +22,7 @@ from .furniture.base import r4
 from .layout import opening_side, room_walls
 from .meshes import furniture_size
 from .placement import GAP, Placed, _fits, local_to_world_xy, wall_yaw
+from .polygons import subtract_intervals
 from .records import Opening, Wall
 
 MIN_RUN = 0.9  #: shortest kitchen run, metres (two modules)
@@ -70,22 +71,6 @@ def wall_windows(f, wall: Wall) -> list[Opening]:
         if o.axis == wall.axis and abs(face - wall.coord) < 1e-3:
             out.append(o)
     return out
-
-
-def _cut(span: tuple[float, float], cuts) -> list[tuple[float, float]]:
-    segs = [span]
-    for c0, c1 in sorted(cuts):
-        nxt = []
-        for a, b in segs:
-            if c1 <= a or c0 >= b:
-                nxt.append((a, b))
-                continue
-            if c0 > a:
-                nxt.append((a, c0))
-            if c1 < b:
-                nxt.append((c1, b))
-        segs = nxt
-    return segs
 
 
 # ------------------------------------------------------------------------------------------------
@@ -213,7 +198,7 @@ def _dress_run(f, counter: Placed, wall: Wall) -> None:
             if hood is not None:
                 windows.append((hc - hs[0] / 2 - GAP - 0.005, hc + hs[0] / 2 + GAP + 0.005))
     if cab is not None and cab_h >= 0.3:
-        for a, b in _cut(span, windows):
+        for a, b in subtract_intervals(*span, windows):
             if b - a < 0.3:
                 continue
             cp = dict(cab, width=r4(b - a - 2e-3), height=r4(cab_h), doors=max(1, int(round((b - a) / 0.5))),
@@ -224,7 +209,7 @@ def _dress_run(f, counter: Placed, wall: Wall) -> None:
     if "splashback" in reg:
         sp = reg["splashback"].sample_params(f.rng, room_type=room.type)
         tiles = [(o.lo - 0.02, o.hi + 0.02) for o in wall_windows(f, wall) if o.sill < mount and o.top > top]
-        for a, b in _cut(span, tiles):
+        for a, b in subtract_intervals(*span, tiles):
             if b - a < 0.2:
                 continue
             spp = _procedural(f, "splashback").fit(sp, width=b - a - 2e-3, height=mount - top - 0.003, mount_z=top)

@@ -294,7 +294,7 @@ def _windows(rng: np.random.Generator, rooms: list[Room], footprint, t: float, s
         for axis, coord, e_lo, e_hi in exterior_edges(room, footprint, t):
             cuts = [(o.lo - 0.3, o.hi + 0.3) for o in taken if o.axis == axis and abs(o.coord - coord) < 1e-5
                     and o.lo < e_hi and o.hi > e_lo]
-            for lo, hi in _free(e_lo, e_hi, cuts):
+            for lo, hi in pg.subtract_intervals(e_lo, e_hi, cuts):
                 if rng.uniform() >= config.window_probability * prob.get(room.type, 1.0):
                     continue
                 length = hi - lo
@@ -310,22 +310,6 @@ def _windows(rng: np.random.Generator, rooms: list[Room], footprint, t: float, s
                     out.append(Opening(kind="window", rooms=(i, -1), axis=axis, coord=round(float(coord), 6),
                                        lo=c - width / 2, hi=c + width / 2, sill=room_sill, top=top, leaf=None))
     return out
-
-
-def _free(lo: float, hi: float, cuts) -> list[tuple[float, float]]:
-    segs = [(lo, hi)]
-    for c0, c1 in sorted(cuts):
-        nxt = []
-        for a, b in segs:
-            if c1 <= a or c0 >= b:
-                nxt.append((a, b))
-                continue
-            if c0 > a:
-                nxt.append((a, c0))
-            if c1 < b:
-                nxt.append((c1, b))
-        segs = nxt
-    return segs
 
 
 def _notch(rng: np.random.Generator, cells_a: list, cells_b: list, t: float) -> tuple[list, list] | None:

@@ -429,29 +429,13 @@ def _build_room(b: _Builder, plan: FloorPlan, room: Room) -> None:
                     continue
                 pad = CASING_WIDTH if o.kind == "door" else 0.0
                 cuts.append((o.lo - pad, o.hi + pad))
-            segs = _subtract(lo, hi, cuts)
+            segs = pg.subtract_intervals(lo, hi, cuts)
             for a0, a1 in segs:
                 if a1 - a0 < 0.01:
                     continue
                 v, f = _wall_box(axis, a0, a1, coord, coord + inward * sk_d, z0, z0 + sk_h)
                 b.add(v, f, mats["skirting"], sem_skirt, True)
         b.end()
-
-
-def _subtract(lo: float, hi: float, cuts: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    segs = [(lo, hi)]
-    for c0, c1 in sorted(cuts):
-        nxt = []
-        for a, bb in segs:
-            if c1 <= a or c0 >= bb:
-                nxt.append((a, bb))
-                continue
-            if c0 > a:
-                nxt.append((a, c0))
-            if c1 < bb:
-                nxt.append((c1, bb))
-        segs = nxt
-    return segs
 
 
 def _build_opening(b: _Builder, plan: FloorPlan, o: Opening) -> None:

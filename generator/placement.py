@@ -39,6 +39,7 @@ from .catalog import is_catalog, world_hull
 from .config import SceneConfig
 from .layout import opening_side, room_walls
 from .meshes import furniture_size
+from .polygons import subtract_intervals
 from .records import Building, FloorPlan, Opening, Room, SceneObject, Wall
 from .room_geometry import path_line as _path_line
 from .room_geometry import shrink as _shrink
@@ -367,7 +368,7 @@ class _Furnisher:
                     continue
                 bx0, by0, bx1, by1 = inter.bounds
                 blocked.append((by0, by1) if axis == "x" else (bx0, bx1))
-            for a, b in _subtract_intervals(lo + inset, hi - inset, blocked):
+            for a, b in subtract_intervals(lo + inset, hi - inset, blocked):
                 if b - a >= sx + 1e-6:
                     out.append((wall, a, b))
         return out
@@ -657,22 +658,6 @@ def placement_of(t, params: dict | None = None) -> str:
     if params is not None and hasattr(t, "placement_for"):
         return t.placement_for(params)
     return t.placement
-
-
-def _subtract_intervals(lo: float, hi: float, cuts) -> list[tuple[float, float]]:
-    segs = [(lo, hi)]
-    for c0, c1 in sorted(cuts):
-        nxt = []
-        for a, b in segs:
-            if c1 <= a or c0 >= b:
-                nxt.append((a, b))
-                continue
-            if c0 > a:
-                nxt.append((a, c0))
-            if c1 < b:
-                nxt.append((c1, b))
-        segs = nxt
-    return segs
 
 
 def _first(alts: tuple[str, ...], registry: dict, room_type: str, *, any_room: bool = False) -> str | None:

@@ -186,3 +186,20 @@ def edges(poly: Sequence[Sequence[float]]) -> list[tuple[Point, Point]]:
     """Consecutive (start, end) vertex pairs, the last closing the ring."""
     n = len(poly)
     return [(tuple(poly[i]), tuple(poly[(i + 1) % n])) for i in range(n)]
+
+
+def subtract_intervals(lo: float, hi: float, cuts) -> list[tuple[float, float]]:
+    """The parts of ``[lo, hi]`` outside every ``(c0, c1)`` of ``cuts``, in order (metres along a wall)."""
+    segs = [(lo, hi)]
+    for c0, c1 in sorted(cuts):
+        nxt = []
+        for a, b in segs:
+            if c1 <= a or c0 >= b:
+                nxt.append((a, b))
+                continue
+            if c0 > a:
+                nxt.append((a, c0))
+            if c1 < b:
+                nxt.append((c1, b))
+        segs = nxt
+    return segs
