@@ -80,7 +80,11 @@ def gallery_png(cells: list[dict], per_row: int = 2) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
-    return buf.getvalue()
+    from PIL import Image
+
+    out = io.BytesIO()  # a 256-colour palette: a third of the bytes, for a picture in the docs
+    Image.open(io.BytesIO(buf.getvalue())).convert("RGB").quantize(256).save(out, format="PNG", optimize=True)
+    return out.getvalue()
 
 
 def main(argv: list[str] | None = None) -> int:
