@@ -34,15 +34,6 @@ ARCHITECTURE = ("unlabelled", "wall", "floor", "ceiling", "door", "window", "fra
 GRID_W = 128
 
 
-def parse_seeds(text: str) -> list[int]:
-    """'0-11' or '1,4,7' -> seeds."""
-    out: list[int] = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        out += list(range(int(a), int(b or a) + 1))
-    return out
-
-
 def equirect_dirs(width: int) -> tuple[np.ndarray, np.ndarray]:
     """Unit rays (H*W, 3) of an equirectangular grid in the OpenCV camera frame and their solid-angle weights."""
     h = width // 2
@@ -75,16 +66,6 @@ def object_share(mesh, c2w: np.ndarray, width: int = GRID_W) -> np.ndarray:
     return np.asarray(out)
 
 
-def is_rectangle(room: dict) -> bool:
-    """A room whose clear interior is its bounding rectangle (no ``polygon``, or a 4-corner one)."""
-    poly = room.get("polygon")
-    if poly is None:
-        return True
-    x0, y0, x1, y1 = room["rect"]
-    area = 0.5 * abs(sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(poly, poly[1:] + poly[:1])))
-    return len(poly) == 4 and abs(area - (x1 - x0) * (y1 - y0)) < 1e-6
-
-
 def textured(spec, room: dict, slot: str) -> bool:
     """Whether the room's ``slot`` material records a texture (photo or procedural)."""
     mid = room.get("materials", {}).get(slot)
@@ -97,6 +78,7 @@ def measure(seed: int, density: str, cast: bool) -> dict:
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.meshes import build_meshes
     from lenscope.generator.poses import PoseConfig, place_poses
+    from lenscope.generator.records import Room
     from lenscope.generator.seeding import stage_rng
     from lenscope.generator.spec import generate_spec
     from lenscope.generator.textures import scene_textures
@@ -109,7 +91,7 @@ def measure(seed: int, density: str, cast: bool) -> dict:
     rooms = spec.rooms
     row = {"seed": seed, "density": density, "kind": spec.data.get("building", {}).get("kind", "home"),
            "rooms": len(rooms), "objects": len(spec.objects), "faces": mesh.n_faces,
-           "non_rect": sum(not is_rectangle(r) for r in rooms),
+           "non_rect": sum(not Room.from_dict(r).is_rectangle for r in rooms),
            "floor_tex": sum(textured(spec, r, "floor") for r in rooms),
            "wall_tex": sum(textured(spec, r, "wall") for r in rooms),
            "ceiling_tex": sum(textured(spec, r, "ceiling") for r in rooms), "share": None, "poses": 0}
@@ -128,6 +110,8 @@ def main() -> int:
     ap.add_argument("--no-cast", action="store_true", help="skip the panorama casts (room shapes and finishes only)")
     ap.add_argument("--write", action="store_true", help="write the numbers into docs/performance.md (make bench-world)")
     args = ap.parse_args()
+    from lenscope.generator.farm import parse_seeds
+
     seeds = parse_seeds(args.seeds)
     densities = ("dense", "sparse") if args.density == "both" else (args.density,)
     rows = []

@@ -21,22 +21,10 @@ import numpy as np
 from lenscope.atomic import write_bytes
 from lenscope.errors import UserError
 
+from .farm import parse_seeds
+
 #: pipeline steps a gallery cell needs (no panoramas, no ground truth)
 STEPS = ("spec", "mesh", "poses", "plan", "blend", "preview")
-
-
-def parse_seeds(text: str) -> list[int]:
-    """'0-11' or '1,4,7' -> seeds (UserError naming the field otherwise)."""
-    try:
-        out: list[int] = []
-        for part in text.split(","):
-            a, _, b = part.partition("-")
-            out += list(range(int(a), int(b or a) + 1))
-    except ValueError:
-        raise UserError(f"--seeds: expected a range like 0-11 or a list like 1,4,7, got {text!r}") from None
-    if not out:
-        raise UserError(f"--seeds: no seeds in {text!r}")
-    return out
 
 
 def render_cells(seeds: list[int], work: Path, *, density: str = "dense", show: bool = True) -> list[dict]:

@@ -130,6 +130,15 @@ def evaluate_files(pred_path: str | Path, gt_path: str | Path, seed: int = 0) ->
     return res
 
 
+def evaluate_written(pred_path: str | Path, gt_path: str | Path, seed: int, command: str) -> dict:
+    """:func:`evaluate_files` of poses files that ``command`` itself wrote: a file it cannot read is
+    its own fault (RuntimeError), not the user's input."""
+    try:
+        return evaluate_files(pred_path, gt_path, seed)
+    except UserError as exc:
+        raise RuntimeError(f"{command} wrote unreadable outputs: {exc}") from exc
+
+
 def print_table(res: dict) -> None:
     """The metrics as a table on stdout: one row per tuple and the pooled row; the pointmap columns
     (Acc, Comp in metres; NC; scale) when any tuple has them."""

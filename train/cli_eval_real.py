@@ -32,7 +32,6 @@ from lenscope.cli_checks import (
     output_dir,
     terse_errors,
 )
-from lenscope.errors import UserError
 
 #: a global_xyz residual above this (metres) is reported: the conventions do not match the data
 XYZ_WARN_M = 0.05
@@ -106,7 +105,7 @@ def run(args) -> int:
     check_device(args.device)
 
     from lenscope.atomic import write_json
-    from lenscope.train.cli_eval import evaluate_files, print_table
+    from lenscope.train.cli_eval import evaluate_written, print_table
     from lenscope.train.infer import load_inference_model, read_image, reconstruct, write_outputs
     from lenscope.train.model import PRESETS
     from lenscope.train.realdata import global_xyz_residual, load_2d3ds_tuples, tuple_file_doc, tuple_ground_truth
@@ -134,10 +133,7 @@ def run(args) -> int:
     write_json(out / "tuples.json", tuple_file_doc(tuples))
     pred = combine_poses(pred_files, out / "pred" / "poses.json")
     gt = combine_poses(gt_files, out / "gt" / "poses.json")
-    try:
-        res = evaluate_files(pred, gt, args.seed)
-    except UserError as exc:  # what this command wrote is not bad input
-        raise RuntimeError(f"eval-real wrote unreadable outputs: {exc}") from exc
+    res = evaluate_written(pred, gt, args.seed, "eval-real")
     res["gt_check"] = {"global_xyz_median_m": checks}
     print_table(res)
     write_json(out / "metrics.json", res)

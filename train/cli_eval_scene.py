@@ -190,7 +190,7 @@ def run(args) -> int:
 
     from lenscope.atomic import write_bytes, write_json, write_text
     from lenscope.train.batch import Batch
-    from lenscope.train.cli_eval import evaluate_files, print_table
+    from lenscope.train.cli_eval import evaluate_written, print_table
     from lenscope.train.cli_eval_real import combine_poses, write_ground_truth
     from lenscope.train.engine import buckets as bk
     from lenscope.train.engine.tuples import TupleConfig, make_tuple
@@ -223,10 +223,7 @@ def run(args) -> int:
     write_text(out / "tuples.jsonl", "\n".join(records) + "\n")
     pred_all = combine_poses(pred_files, out / "pred" / "poses.json")
     gt_all = combine_poses(gt_files, out / "gt" / "poses.json")
-    try:
-        res = evaluate_files(pred_all, gt_all, args.seed)
-    except UserError as exc:  # what this command wrote is not bad input
-        raise RuntimeError(f"eval-scene wrote unreadable outputs: {exc}") from exc
+    res = evaluate_written(pred_all, gt_all, args.seed, "eval-scene")
     res["setup"] = {"scene": scene, "checkpoint": str(args.checkpoint), "tuples": args.tuples, "views": args.views,
                     "cameras": args.cameras, "seed": args.seed, "bucket_long_side": long_side}
     print_table(res)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from shell_areas import expected_floor_area, expected_wall_area, triangle_area
 
 from lenscope.errors import IntegrityError
 from lenscope.generator.meshes import SceneMesh, box_uv, build_meshes, door_leaf_mesh, wall_face
@@ -15,11 +16,6 @@ from lenscope.generator.spec import generate_spec
 def built():
     spec = generate_spec(11)
     return spec, build_meshes(spec)
-
-
-def _area(v, f):
-    tri = v[f]
-    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
 
 
 def test_arrays_and_object_table(built):
@@ -71,10 +67,6 @@ def test_non_solid_faces_are_glass_or_emitters(built):
 def test_room_shell_areas(built):
     """Floor = the room's polygon grown by half a wall; walls = per polygon edge (extended by half a
     wall past convex corners only) x height, minus the openings."""
-    from shapely.geometry import Polygon
-
-    from lenscope.generator import polygons as pg
-    from lenscope.generator.meshes import outline
     from lenscope.generator.records import Room
 
     spec, m = built
@@ -82,25 +74,17 @@ def test_room_shell_areas(built):
     for rd in spec.rooms:
         r = Room.from_dict(rd)
         fl = m.faces[m.object_faces(f"room{r.id}_floor")]
-        assert _area(m.vertices, fl) == pytest.approx(Polygon(outline(r, t / 2)).area)
+        assert triangle_area(m.vertices, fl) == pytest.approx(expected_floor_area(r, t))
         if r.is_rectangle:
             x0, y0, x1, y1 = r.rect
-            assert _area(m.vertices, fl) == pytest.approx((x1 - x0 + t) * (y1 - y0 + t))
-        holes = sum((o["to"] - o["from"]) * (o["top"] - o["sill"]) for o in spec.openings if r.id in o["rooms"])
+            assert triangle_area(m.vertices, fl) == pytest.approx((x1 - x0 + t) * (y1 - y0 + t))
         walls = m.faces[m.object_faces(f"room{r.id}_walls")]
-        full = 0.0
-        for w in r.walls():  # each face up to the ceiling above its two ends (sloped ceilings too)
-            a0, a1 = w.lo - (t / 2 if w.convex_lo else 0.0), w.hi + (t / 2 if w.convex_hi else 0.0)
-            ends = [(w.coord, a) if w.axis == "x" else (a, w.coord) for a in (a0, a1)]
-            full += (a1 - a0) * (sum(r.ceiling_z(*e) for e in ends) / 2 - r.floor_z)
-        full += sum(np.hypot(b[0] - a[0], b[1] - a[1]) for a, b in pg.edges(r.polygon)
-                    if abs(a[0] - b[0]) > 1e-9 and abs(a[1] - b[1]) > 1e-9) * r.height  # angled walls
-        assert _area(m.vertices, walls) == pytest.approx(full - holes, rel=1e-9)
+        assert triangle_area(m.vertices, walls) == pytest.approx(expected_wall_area(r, t, spec.openings), rel=1e-9)
 
 
 def test_wall_face_holes_and_orientation():
     v, f = wall_face("y", 0.0, 1, 0.0, 4.0, 0.0, 2.5, [(1.0, 2.0, 0.0, 2.1), (2.5, 3.5, 0.9, 2.0)])
-    assert _area(v, f) == pytest.approx(4.0 * 2.5 - 2.1 - 1.1)
+    assert triangle_area(v, f) == pytest.approx(4.0 * 2.5 - 2.1 - 1.1)
     n = np.cross(v[f][:, 1] - v[f][:, 0], v[f][:, 2] - v[f][:, 0])
     assert (n[:, 1] > 0).all()  # inward +1 on a y wall faces +y
     v, f = wall_face("x", 3.0, -1, 0.0, 2.0, 0.0, 2.4, [])

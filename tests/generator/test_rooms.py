@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 from shapely.geometry import Point, Polygon
+from shell_areas import expected_floor_area, expected_wall_area, triangle_area
 
 from lenscope.camera_models.equirectangular import Equirectangular
 from lenscope.generator import polygons as pg
@@ -214,20 +215,10 @@ def test_polygon_shell_areas(shells):
         for rd in data["rooms"]:
             r = Room.from_dict(rd)
             fl = mesh.faces[mesh.object_faces(f"room{r.id}_floor")]
-            tri = mesh.vertices[fl]
-            area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
-            assert area == pytest.approx(Polygon(outline(r, t / 2)).area, rel=1e-9), (seed, r.id)
-            wf = mesh.vertices[mesh.faces[mesh.object_faces(f"room{r.id}_walls")]]
-            wall_area = 0.5 * np.linalg.norm(np.cross(wf[:, 1] - wf[:, 0], wf[:, 2] - wf[:, 0]), axis=1).sum()
-            full = 0.0
-            for w in r.walls():  # each face up to the ceiling above its two ends (sloped ceilings too)
-                a0, a1 = w.lo - (t / 2 if w.convex_lo else 0.0), w.hi + (t / 2 if w.convex_hi else 0.0)
-                ends = [(w.coord, a) if w.axis == "x" else (a, w.coord) for a in (a0, a1)]
-                full += (a1 - a0) * (sum(r.ceiling_z(*e) for e in ends) / 2 - r.floor_z)
-            full += sum(np.hypot(b[0] - a[0], b[1] - a[1]) for a, b in pg.edges(r.polygon)
-                        if abs(a[0] - b[0]) > 1e-9 and abs(a[1] - b[1]) > 1e-9) * r.height  # angled walls
-            holes = sum((o["to"] - o["from"]) * (o["top"] - o["sill"]) for o in data["openings"] if r.id in o["rooms"])
-            assert wall_area == pytest.approx(full - holes, rel=1e-9), (seed, r.id)
+            assert triangle_area(mesh.vertices, fl) == pytest.approx(expected_floor_area(r, t), rel=1e-9), (seed, r.id)
+            walls = mesh.faces[mesh.object_faces(f"room{r.id}_walls")]
+            assert triangle_area(mesh.vertices, walls) == pytest.approx(expected_wall_area(r, t, data["openings"]),
+                                                                        rel=1e-9), (seed, r.id)
 
 
 def test_exact_depth_valid_everywhere_in_polygon_rooms(shells):

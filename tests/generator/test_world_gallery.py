@@ -1,23 +1,13 @@
-"""The world gallery: seed parsing and the picture's layout (the cells' renders are the pipeline's)."""
+"""The world gallery: the picture's layout (the cells' renders are the pipeline's; seeds parse as the farm's)."""
 
 from __future__ import annotations
 
 import io
 
 import numpy as np
-import pytest
 from PIL import Image
 
-from lenscope.errors import UserError
-from lenscope.generator.world_gallery import gallery_png, parse_seeds
-
-
-def test_parse_seeds_ranges_and_lists():
-    assert parse_seeds("0-3") == [0, 1, 2, 3]
-    assert parse_seeds("1,4,7-8") == [1, 4, 7, 8]
-    for bad in ("a-b", "", "3-1"):
-        with pytest.raises(UserError, match="--seeds"):
-            parse_seeds(bad)
+from lenscope.generator.world_gallery import gallery_png
 
 
 def test_gallery_png_lays_out_every_cell():

@@ -73,17 +73,19 @@ def pack_px_per_deg(view: dict) -> float:
     return float(angular_resolution(camera_from_dict(view["camera"])))
 
 
-def sharpest_cover(target: Any, R_target: np.ndarray, views: list[dict], supersample: int = 2) -> int | None:
-    """Index (into ``views``) of the pinhole render with the most px/deg among ``views`` (records of
-    one pose's direct views: ``kind``, ``camera``, ``c2w``) that covers ``target`` at world rotation
-    ``R_target``; None when none does."""
+def sharpest_cover(target: Any, R_target: np.ndarray, views: list[dict], min_px_per_deg: float = 0.0,
+                   supersample: int = 2) -> tuple[int, float] | None:
+    """(index into ``views``, px/deg) of the pinhole render with the most px/deg, above
+    ``min_px_per_deg``, among ``views`` (records of one pose's direct views: ``kind``, ``camera``,
+    ``c2w``) that covers ``target`` at world rotation ``R_target``; None when none does."""
     from lenscope.camera_models import camera_from_dict
 
-    ranked = sorted(((pack_px_per_deg(v), j) for j, v in enumerate(views) if v["kind"] == "pinhole"), reverse=True)
-    for _, j in ranked:
+    ranked = sorted(((ppd, j) for j, v in enumerate(views) if v["kind"] == "pinhole"
+                     for ppd in (pack_px_per_deg(v),) if ppd > min_px_per_deg), reverse=True)
+    for ppd, j in ranked:
         R_s = np.asarray(views[j]["c2w"], dtype=np.float64)[:3, :3]
         if covers(target, R_s.T @ R_target, camera_from_dict(views[j]["camera"]), supersample):
-            return j
+            return j, ppd
     return None
 
 

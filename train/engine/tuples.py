@@ -39,7 +39,7 @@ from lenscope.train.engine import _kernels
 from lenscope.train.engine import buckets as bk
 from lenscope.train.engine.covis_online import CheckView
 from lenscope.train.engine.optics import OpticsConfig, apply_optics
-from lenscope.train.engine.pack_sources import pack_px_per_deg, resample_from_view, sharpest_cover
+from lenscope.train.engine.pack_sources import resample_from_view, sharpest_cover
 from lenscope.train.engine.plan import (
     TAU_FALLBACK,
     Plan,
@@ -389,13 +389,12 @@ def pack_source(views: list[dict], pose: int, draw: CameraDraw, R_view: np.ndarr
     first-generation source: the sharpest direct pinhole render of the pose that covers it and is
     sharper than the panorama (``pano_px_per_deg``), the record's ``source`` "pack", ``view`` its name
     and ``view_index``; else the panorama. With ``floor`` the source's px/deg is the resolution floor."""
-    own = [j for j, v in enumerate(views) if v["pose"] == pose and v["kind"] == "pinhole"
-           and pack_px_per_deg(v) > pano_px_per_deg]
-    j = None
-    if draw.record["model"] in RECTILINEAR and own:
-        best = sharpest_cover(draw.camera, R_view, [views[i] for i in own])
-        j = None if best is None else own[best]
-    ppd = pano_px_per_deg if j is None else pack_px_per_deg(views[j])
+    j, ppd = None, pano_px_per_deg
+    if draw.record["model"] in RECTILINEAR:
+        own = [i for i, v in enumerate(views) if v["pose"] == pose]
+        hit = sharpest_cover(draw.camera, R_view, [views[i] for i in own], pano_px_per_deg)
+        if hit is not None:
+            j, ppd = own[hit[0]], hit[1]
     out = at_resolution_floor(draw, ppd) if floor else draw
     if j is not None:
         out.record.update(source="pack", view=views[j]["name"], view_index=int(j))
