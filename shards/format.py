@@ -122,9 +122,8 @@ def encode_mask_png(mask: np.ndarray) -> bytes:
     return b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", ihdr) + _png_chunk(b"IDAT", zlib.compress(raw, 9)) + _png_chunk(b"IEND", b"")
 
 
-def decode_mask_png(data: bytes | memoryview) -> np.ndarray:
-    """Decode a PNG written by :func:`encode_mask_png` (bytes-like, read in place) into an ``(H, W)`` bool array."""
-    data = memoryview(data).cast("B")
+def _png_chunks(data: memoryview) -> tuple[memoryview | None, bytes]:
+    """The IHDR body and the joined IDAT bodies of a PNG (bytes-like)."""
     if data[:8] != b"\x89PNG\r\n\x1a\n":
         raise ValueError("not a PNG")
     pos, ihdr, idat = 8, None, []
@@ -138,10 +137,40 @@ def decode_mask_png(data: bytes | memoryview) -> np.ndarray:
             idat.append(body)
         elif tag == b"IEND":
             break
+    return ihdr, (bytes(idat[0]) if len(idat) == 1 else b"".join(idat))
+
+
+def encode_u16_png(labels: np.ndarray) -> bytes:
+    """A ``(H, W)`` uint16 label image (class or instance ids) as a 16-bit greyscale PNG (filter 0,
+    zlib level 9): PIL, OpenCV and every image viewer read it."""
+    if labels.ndim != 2 or labels.dtype != np.uint16:
+        raise ValueError(f"labels: expected (H, W) uint16, got {labels.shape} {labels.dtype}")
+    h, w = labels.shape
+    rows = np.ascontiguousarray(labels, dtype=">u2").view(np.uint8).reshape(h, 2 * w)
+    raw = np.concatenate([np.zeros((h, 1), np.uint8), rows], axis=1).tobytes()
+    ihdr = w.to_bytes(4, "big") + h.to_bytes(4, "big") + bytes([16, 0, 0, 0, 0])
+    return b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", ihdr) + _png_chunk(b"IDAT", zlib.compress(raw, 9)) + _png_chunk(b"IEND", b"")
+
+
+def decode_u16_png(data: bytes | memoryview) -> np.ndarray:
+    """Decode a PNG written by :func:`encode_u16_png` (bytes-like) into an ``(H, W)`` uint16 array."""
+    ihdr, idat = _png_chunks(memoryview(data).cast("B"))
+    if ihdr is None or ihdr[8:13] != bytes([16, 0, 0, 0, 0]):
+        raise ValueError("not a 16-bit greyscale non-interlaced PNG")
+    w, h = int.from_bytes(ihdr[0:4], "big"), int.from_bytes(ihdr[4:8], "big")
+    rows = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 2 * w + 1)
+    if np.any(rows[:, 0] != 0):
+        raise ValueError("unsupported PNG row filter")
+    return np.ascontiguousarray(rows[:, 1:]).view(">u2").astype(np.uint16)
+
+
+def decode_mask_png(data: bytes | memoryview) -> np.ndarray:
+    """Decode a PNG written by :func:`encode_mask_png` (bytes-like, read in place) into an ``(H, W)`` bool array."""
+    ihdr, idat = _png_chunks(memoryview(data).cast("B"))
     if ihdr is None or ihdr[8:13] != bytes([1, 0, 0, 0, 0]):
         raise ValueError("not a 1-bit greyscale non-interlaced PNG")
     w, h = int.from_bytes(ihdr[0:4], "big"), int.from_bytes(ihdr[4:8], "big")
-    rows = np.frombuffer(zlib.decompress(idat[0] if len(idat) == 1 else b"".join(idat)), np.uint8).reshape(h, -1)
+    rows = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, -1)
     if np.any(rows[:, 0] != 0):
         raise ValueError("unsupported PNG row filter")
     return np.unpackbits(rows[:, 1:], axis=1, count=w).astype(bool)

@@ -6,6 +6,7 @@ import io
 import tarfile
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from lenscope.shards import format as fmt
@@ -80,3 +81,14 @@ def test_index_digest_detects_edits() -> None:
         raise AssertionError("an edited index must be refused")
     except Exception as exc:  # noqa: BLE001
         assert "x.tar" in str(exc) and "__index__" in str(exc)
+
+
+def test_u16_png_round_trip_and_read_by_pil():
+    labels = np.random.default_rng(3).integers(0, 65536, (9, 17)).astype(np.uint16)
+    data = fmt.encode_u16_png(labels)
+    assert np.array_equal(fmt.decode_u16_png(data), labels)
+    assert np.array_equal(np.array(Image.open(io.BytesIO(data))), labels)
+    with pytest.raises(ValueError, match="uint16"):
+        fmt.encode_u16_png(labels.astype(np.int32))
+    with pytest.raises(ValueError, match="16-bit"):
+        fmt.decode_u16_png(fmt.encode_mask_png(labels > 100))
