@@ -48,7 +48,7 @@ class RayCaster:
         scale = 100.0 / diagonal if diagonal >= trimesh.tol.zero else 100.0
         self._scene = EmbreeScene(self.vertices, self.faces, origin=self.vertices.min(axis=0), scale=scale)
         self._v0 = tri[:, 0]
-        self._normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        self.face_normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
 
     def first_hit(self, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """First triangle hit by each ray and the float64 distance to it (``inf`` on a miss).
@@ -73,7 +73,7 @@ class RayCaster:
             tri[s : s + CHUNK] = self._scene.first_face(o, d)
         t = np.full(n, np.inf)
         hit = tri >= 0
-        nrm = self._normal[tri[hit]]
+        nrm = self.face_normal[tri[hit]]
         denom = np.einsum("ij,ij->i", nrm, directions[hit])
         num = np.einsum("ij,ij->i", nrm, self._v0[tri[hit]] - origins[hit])
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -94,6 +94,26 @@ def camera_rays(camera: Any) -> np.ndarray:
     return rays
 
 
+def cast_camera(
+    mesh: Any, c2w: np.ndarray, camera: Any, *, caster: RayCaster | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """First hits of a camera's pixel-centre rays.
+
+    Returns:
+        rays (H, W, 3) float64 unit camera-frame rays, dirs (H*W, 3) float64 world directions,
+        tri (H*W,) int64 first-hit face (-1 on a miss), t (H*W,) float64 distance (``inf`` on a miss).
+    """
+    c2w = np.asarray(c2w, dtype=np.float64)
+    if c2w.shape != (4, 4):
+        raise ValueError(f"c2w: expected (4, 4), got {c2w.shape}")
+    caster = caster if caster is not None else RayCaster(mesh)
+    rays = camera_rays(camera)
+    dirs = rays.reshape(-1, 3) @ c2w[:3, :3].T
+    origins = np.broadcast_to(c2w[:3, 3], dirs.shape)
+    tri, t = caster.first_hit(origins, dirs)
+    return rays, dirs, tri, t
+
+
 def exact_groundtruth(
     mesh: Any, c2w: np.ndarray, camera: Any, *, caster: RayCaster | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -109,16 +129,51 @@ def exact_groundtruth(
         depth (H, W) float32 radial metres (0 where invalid), rays (H, W, 3) float32 unit camera-frame
         rays, mask (H, W) bool.
     """
-    c2w = np.asarray(c2w, dtype=np.float64)
-    if c2w.shape != (4, 4):
-        raise ValueError(f"c2w: expected (4, 4), got {c2w.shape}")
     caster = caster if caster is not None else RayCaster(mesh)
-    rays = camera_rays(camera)
+    rays, _, tri, t = cast_camera(mesh, c2w, camera, caster=caster)
+    return groundtruth_from_hits(caster, rays, tri, t)
+
+
+def groundtruth_from_hits(caster: RayCaster, rays: np.ndarray, tri: np.ndarray,
+                          t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Depth, rays and mask (as :func:`exact_groundtruth`) from the hits of :func:`cast_camera`."""
     h, w = rays.shape[:2]
-    dirs = rays.reshape(-1, 3) @ c2w[:3, :3].T
-    origins = np.broadcast_to(c2w[:3, 3], dirs.shape)
-    tri, t = caster.first_hit(origins, dirs)
     mask = tri >= 0
     mask[mask] = caster.face_solid[tri[mask]]
     depth = np.where(mask, t, 0.0).astype(np.float32)
     return depth.reshape(h, w), rays.astype(np.float32), mask.reshape(h, w)
+
+
+def face_instance_ids(mesh: Any) -> np.ndarray:
+    """(F,) uint16 instance id of every face: scene object ``id + 1`` for faces of ``objects`` (mesh
+    rows named ``obj<id>_<category>``), 0 for architecture (rooms, openings)."""
+    row_id = np.zeros(len(mesh.objects) + 1, dtype=np.uint16)
+    for i, o in enumerate(mesh.objects):
+        name = o["name"]
+        if name.startswith("obj"):
+            row_id[i] = int(name[3:].split("_", 1)[0]) + 1
+    return row_id[np.asarray(mesh.face_object, dtype=np.int64)]
+
+
+def labels_from_hits(caster: RayCaster, face_semantic: np.ndarray, face_instance: np.ndarray, shape: tuple[int, int],
+                     dirs: np.ndarray, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-pixel labels of the first hits: every hit face counts (glass and emitters too).
+
+    Returns:
+        normal (H, W, 3) float32 unit world-frame geometric normal of the hit face, turned to face the
+        camera (``n . d < 0``), 0 on a miss; semantic (H, W) uint16 NYU-40 id, 0 on a miss; instance
+        (H, W) uint16 object id (:func:`face_instance_ids`), 0 for architecture and misses.
+    """
+    hit = tri >= 0
+    n = np.zeros((len(tri), 3), dtype=np.float64)
+    nh = caster.face_normal[tri[hit]]
+    nh = nh / np.linalg.norm(nh, axis=1, keepdims=True)
+    flip = np.einsum("ij,ij->i", nh, dirs[hit]) > 0
+    nh[flip] *= -1.0
+    n[hit] = nh
+    semantic = np.zeros(len(tri), dtype=np.uint16)
+    semantic[hit] = np.asarray(face_semantic)[tri[hit]].astype(np.uint16)
+    instance = np.zeros(len(tri), dtype=np.uint16)
+    instance[hit] = face_instance[tri[hit]]
+    h, w = shape
+    return n.astype(np.float32).reshape(h, w, 3), semantic.reshape(h, w), instance.reshape(h, w)
