@@ -67,7 +67,7 @@ DEFAULT_DENSITIES: dict[str, FurnishingDensity] = {
     "sparse": FurnishingDensity(floor_fill=(0.06, 0.12), max_pieces_per_m2=0.25, small_objects=(0, 1),
                                 wall_hung=(0, 1), groups=False, clutter=(0, 2), window_dressing=0.2, fill_attempts=12),
     "dense": FurnishingDensity(floor_fill=(0.35, 0.50), max_pieces_per_m2=1.2, small_objects=(4, 10),
-                               wall_hung=(14, 20), groups=True, clutter=(14, 30), window_dressing=0.9, fill_attempts=24),
+                               wall_hung=(14, 20), groups=True, clutter=(14, 30), window_dressing=0.9, fill_attempts=60),
 }
 
 

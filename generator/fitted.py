@@ -121,7 +121,8 @@ def fit_kitchen(f) -> Placed | None:
             fridge = f._try_at("fridge", fp, fsize, cand[0], cand[1], cand[2])
     _dress_run(f, counter, wall)
     if f.rng.uniform() < 0.75:
-        _second_run(f, counter, wall, base, from_lo, inset)
+        if _second_run(f, counter, wall, base, from_lo, inset) is None and f.cfg.density == "dense":
+            _galley_run(f, counter, wall, base, inset)
     if fridge is None and "fridge" in f.reg:
         f.place("fridge")
     for _draw in range(6 if "kitchen_wall_cabinet" in f.reg else 0):  # windows over every run: another wall
@@ -161,6 +162,31 @@ def _second_run(f, counter: Placed, wall: Wall, base: dict, from_lo: bool, inset
     along = a + run / 2 + 1e-4 if wall.inward > 0 else b - run / 2 - 1e-4
     size = furniture_size(f.reg, "kitchen_counter", params)
     run2 = _put(f, "kitchen_counter", params, _wall_xy(w2, along, inset + size[1] / 2), f._floor_z(),
+                wall_yaw(w2.axis, w2.inward), ignore_windows=True)
+    if run2 is not None:
+        _dress_run(f, run2, w2)
+    return run2
+
+
+def _galley_run(f, counter: Placed, wall: Wall, base: dict, inset: float) -> Placed | None:
+    """Where no L fits: a second run on the wall facing ``wall`` (a galley), when the aisle between
+    the two runs stays at least 1.1 m wide."""
+    depth = float(base["depth"])
+    facing = [w for w in room_walls(f.s.room) if w.axis == wall.axis and w.inward == -wall.inward]
+    probe = (MIN_RUN + 0.3, depth, float(base["height"]) + 0.35)
+    best = None
+    for w, a, b in f._free_intervals(probe, inset, f._floor_z(), ignore_windows=True):
+        if w not in facing or abs(w.coord - wall.coord) - 2 * (inset + depth) < 1.1:
+            continue
+        if best is None or b - a > best[2] - best[1]:
+            best = (w, a, b)
+    if best is None:
+        return None
+    w2, a, b = best
+    run = min(b - a, 3.0)
+    params = _counter_params(f, base, run, sink=False, hob=False)
+    size = furniture_size(f.reg, "kitchen_counter", params)
+    run2 = _put(f, "kitchen_counter", params, _wall_xy(w2, (a + b) / 2, inset + size[1] / 2), f._floor_z(),
                 wall_yaw(w2.axis, w2.inward), ignore_windows=True)
     if run2 is not None:
         _dress_run(f, run2, w2)
@@ -225,12 +251,17 @@ def _dress_run(f, counter: Placed, wall: Wall) -> None:
 WALL_FILL: dict[str, tuple[str, ...]] = {
     "bedroom": ("wardrobe", "bookshelf", "sideboard", "wardrobe", "plant"),
     "living_room": ("bookshelf", "sideboard", "bookshelf", "plant", "bookshelf", "floor_lamp"),
-    "office": ("bookshelf", "office_cabinet", "bookshelf", "plant"),
-    "open_office": ("office_cabinet", "bookshelf", "office_cabinet", "plant"),
+    "office": ("bookshelf", "office_cabinet", "bookshelf", "plant", "coat_rack"),
+    "open_office": ("office_cabinet", "bookshelf", "locker", "office_cabinet", "plant"),
     "meeting_room": ("office_cabinet", "sideboard", "bookshelf", "plant", "office_cabinet", "bookshelf"),
-    "corridor": ("wardrobe", "sideboard", "bookshelf"),
-    "lobby": ("sideboard", "plant", "sideboard", "plant"),
+    "corridor": ("shoe_cabinet", "wardrobe", "bench", "sideboard", "bookshelf", "coat_rack"),
+    "lobby": ("sideboard", "plant", "bench", "bookshelf", "sideboard", "plant", "coat_rack"),
     "kitchen": ("sideboard",),
+}
+#: the same for the rooms of office floors, where they differ from a home's
+OFFICE_WALL_FILL: dict[str, tuple[str, ...]] = {
+    "corridor": ("locker", "office_cabinet", "bench", "bookshelf", "locker", "plant", "office_cabinet"),
+    "lobby": ("bench", "sideboard", "plant", "bookshelf", "locker", "plant", "coat_rack"),
 }
 
 
@@ -239,7 +270,8 @@ def line_walls(f, limit: dict[str, int]) -> list[Placed]:
     to ``limit[cat]`` pieces in the room); returns what was placed."""
     room = f.s.room
     out = []
-    for cat in WALL_FILL.get(room.type, ()):
+    fill = OFFICE_WALL_FILL.get(room.type) if f.b.kind == "office" else None
+    for cat in fill or WALL_FILL.get(room.type, ()):
         if cat not in f.reg or room.type not in f.reg[cat].rooms or f.counts.get(cat, 0) >= limit.get(cat, 2):
             continue
         for _draw in range(2):
@@ -436,6 +468,7 @@ def lay_rugs(f, count: int) -> list[Placed]:
     if "rug" not in f.reg or f.s.room.type not in f.reg["rug"].rooms:
         return []
     x0, y0, x1, y1 = f.s.room.rect
+    along = 0.0 if (x1 - x0) >= (y1 - y0) else 90.0  # a corridor's runner lies along it
     out = []
     for _k in range(count):
         params = f.reg["rug"].sample_params(f.rng, room_type=f.s.room.type)
@@ -445,7 +478,8 @@ def lay_rugs(f, count: int) -> list[Placed]:
             for _ in range(6):  # around the room centre, where people walk and stand
                 xy = (float((x0 + x1) / 2 + f.rng.normal(0, 0.15 * (x1 - x0))),
                       float((y0 + y1) / 2 + f.rng.normal(0, 0.15 * (y1 - y0))))
-                done = _put(f, "rug", p, xy, f._floor_z(), 90.0 * int(f.rng.integers(2)))
+                yaw = 90.0 * int(f.rng.integers(2))
+                done = _put(f, "rug", p, xy, f._floor_z(), along if f.s.room.type == "corridor" else yaw)
                 if done is not None:
                     break
             if done is not None:

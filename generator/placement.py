@@ -57,13 +57,18 @@ ESSENTIALS: dict[str, list[tuple[str, ...]]] = {
     "bathroom": [("bathtub", "shower"), ("toilet",), ("sink", "washbasin", "vanity"), ("towel_rail",)],
     "office": [("office_desk", "desk"), ("bookshelf", "shelf"), ("office_cabinet", "filing_cabinet", "cabinet"),
                ("armchair",)],
-    "corridor": [("sideboard", "cabinet", "shoe_cabinet"), ("coat_rack",), ("wardrobe",), ("bookshelf", "office_cabinet"),
+    "corridor": [("shoe_cabinet", "sideboard", "cabinet"), ("coat_rack",), ("wardrobe",), ("bookshelf", "office_cabinet"),
                  ("plant",), ("whiteboard", "picture_frame")],
     "meeting_room": [("meeting_table",), ("whiteboard",), ("sideboard", "cabinet"), ("office_cabinet",)],
     "open_office": [("desk",), ("office_cabinet",), ("whiteboard",), ("bookshelf",), ("plant",)],
     "lobby": [("reception_desk",), ("sofa",), ("armchair",), ("coffee_table",), ("plant",), ("office_cabinet",),
               ("sideboard",)],
     "wc": [("toilet",), ("sink", "washbasin"), ("towel_rail",)],
+}
+#: the essentials of an office floor's rooms, where they differ from a home's
+OFFICE_ESSENTIALS: dict[str, list[tuple[str, ...]]] = {
+    "corridor": [("office_cabinet", "sideboard"), ("locker",), ("bookshelf",), ("plant",),
+                 ("whiteboard", "picture_frame")],
 }
 
 #: Companion pieces placed with an anchor: anchor -> [(companion alternatives, arrangement)].
@@ -88,7 +93,7 @@ SCREEN_HOSTS = frozenset({"tv_stand", "sideboard", "office_cabinet"})
 
 #: Categories a room may hold more than one of (beyond groups); others appear at most once.
 MULTIPLE = frozenset({"chair", "stool", "plant", "bookshelf", "office_cabinet", "floor_lamp", "armchair",
-                      "sideboard", "wall_shelf", "picture_frame", "vase", "book_stack", "rug", "desk", "wardrobe"})
+                      "sideboard", "wall_shelf", "picture_frame", "vase", "book_stack", "rug", "desk", "wardrobe", "locker"})
 
 
 @dataclass
@@ -204,9 +209,13 @@ def room_state(room: Room, openings: list[Opening], building: Building, config: 
         mid = (o.lo + o.hi) / 2
         inside = face + side * min(depth, 0.5)
         doors.append((o.axis, mid, inside))
-    # walkable paths: join every door to the first one with an L-shaped corridor
+    # walkable paths: join every door to the first one with an L-shaped corridor (a corridor: one
+    # spine down its middle and a straight stub to each door, so the walls between doors stay free)
     half = config.path_width / 2
-    for k in range(1, len(doors)):
+    spine = room.type == "corridor" and room.is_rectangle and len(doors) > 1
+    if spine:
+        keepout += _spine_paths(room, doors, interior, half)
+    for k in range(1, len(doors) if not spine else 0):
         a, b = _door_point(doors[0]), _door_point(doors[k])
         line = _path_line(a, b, rng.uniform() < 0.5, interior, half)
         zone = line.buffer(half, cap_style="square", join_style="mitre").intersection(interior)
@@ -222,6 +231,24 @@ def room_state(room: Room, openings: list[Opening], building: Building, config: 
             zone = line.buffer(half, cap_style="square").intersection(interior)
             keepout.append((zone, -1.0, 99.0, "path"))
     return RoomState(room=room, inner=inner, hung=hung, keepout=keepout, windows=windows)
+
+
+def _spine_paths(room: Room, doors: list, interior: Polygon, half: float) -> list:
+    """Keep-out paths of a rectangular corridor: its centre line between the outermost doors and a
+    straight stub from each door's point in front of it to that line (world XY, metres)."""
+    x0, y0, x1, y1 = room.rect
+    long_x = (x1 - x0) >= (y1 - y0)
+    mid = (y0 + y1) / 2 if long_x else (x0 + x1) / 2
+    pts = [_door_point(d) for d in doors]
+    along = [p[0] if long_x else p[1] for p in pts]
+    lo, hi = min(along), max(along)
+    lines = [LineString([(lo, mid), (hi, mid)] if long_x else [(mid, lo), (mid, hi)])] if hi - lo > 1e-6 else []
+    for p in pts:
+        foot = (p[0], mid) if long_x else (mid, p[1])
+        if abs((p[1] if long_x else p[0]) - mid) > 1e-6:
+            lines.append(LineString([p, foot]))
+    return [(ln.buffer(half, cap_style="square", join_style="mitre").intersection(interior), -1.0, 99.0, "path")
+            for ln in lines]
 
 
 def _zone(axis: str, face: float, side: int, lo: float, hi: float, depth: float) -> Polygon:
@@ -705,7 +732,7 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
         fitted.fit_kitchen(f)
     elif rtype == "open_office":
         fitted.fit_desk_rows(f)
-    essentials = ESSENTIALS.get(rtype, [])
+    essentials = (OFFICE_ESSENTIALS.get(rtype) if building.kind == "office" else None) or ESSENTIALS.get(rtype, [])
     if config.density == "sparse":
         essentials = essentials[:2]
     for alts in essentials:
@@ -733,7 +760,7 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
     if config.density == "dense":
         for _round in range(3):
             fitted.line_walls(f, {"wardrobe": 2, "bookshelf": 4, "office_cabinet": 4, "sideboard": 3, "plant": 2,
-                                  "floor_lamp": 1})
+                                  "floor_lamp": 1, "locker": 3})
     pool = [name for name in random_ok if rtype in registry[name].rooms and registry[name].placement in floor_kinds]
     failures = 0
     while covered() < target and n_floor() < max_pieces and pool and failures < dens.fill_attempts:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from lenscope.errors import UserError
 
 # the category modules register their types on import
-from . import bathroom, clutter, decor, fitted, kitchen, lighting, seating, storage, tables, wall  # noqa: F401
+from . import bathroom, clutter, decor, fitted, hall, kitchen, lighting, seating, storage, tables, wall  # noqa: F401
 from .base import _TYPES_BY_NAME, FAMILIES, PLACEMENTS, ROOM_TYPES, FurnitureType, Part, Surface
 
 REGISTRY: dict[str, FurnitureType] = {k: _TYPES_BY_NAME[k] for k in sorted(_TYPES_BY_NAME)}

@@ -18,15 +18,15 @@ class Rug(FurnitureType):
     name = "rug"
     semantic = "floor_mat"
     placement = "free"
-    rooms = ("living_room", "bedroom", "office", "corridor", "meeting_room", "lobby")
+    rooms = ("living_room", "bedroom", "office", "corridor", "meeting_room", "lobby", "kitchen")
     slots = {"rug": ("carpet", "fabric"), "border": ("carpet", "fabric")}
     max_triangles = 400
 
     def _sample(self, rng, room_type):
         shape = choice(rng, ["rect", "rect", "round", "oval"])
-        if room_type == "corridor":
+        if room_type in ("corridor", "kitchen"):  # a runner
             shape = "rect"
-            w, d = uniform(rng, 1.5, 3.0), uniform(rng, 0.6, 0.9)
+            w, d = uniform(rng, 2.0, 4.5) if room_type == "corridor" else uniform(rng, 1.2, 2.2), uniform(rng, 0.6, 0.9)
         elif shape == "round":
             w = uniform(rng, 1.2, 2.2)
             d = w

@@ -255,7 +255,7 @@ class Bookshelf(FurnitureType):
     name = "bookshelf"
     semantic = "bookshelf"
     placement = "wall"
-    rooms = ("living_room", "office", "bedroom", "meeting_room", "corridor", "open_office")
+    rooms = ("living_room", "office", "bedroom", "meeting_room", "corridor", "open_office", "lobby")
     slots = {"frame": WOOD + ("metal_painted",), "back": WOOD + ("painted_plaster", "metal_painted"),
              "book_a": BOOKS, "book_b": BOOKS, "book_c": BOOKS, "book_d": BOOKS}
     max_triangles = 4000
