@@ -65,6 +65,8 @@ ESSENTIALS: dict[str, list[tuple[str, ...]]] = {
               ("sideboard",)],
     "wc": [("toilet",), ("sink", "washbasin"), ("towel_rail",)],
 }
+#: categories of homes only: an office floor's rooms never draw them
+HOME_ONLY = frozenset({"shoe_cabinet", "wardrobe"})
 #: the essentials of an office floor's rooms, where they differ from a home's
 OFFICE_ESSENTIALS: dict[str, list[tuple[str, ...]]] = {
     "corridor": [("office_cabinet", "sideboard"), ("locker",), ("bookshelf",), ("plant",),
@@ -727,7 +729,8 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
     def n_floor() -> int:
         return sum(1 for p in state.placed if p.obj.parent is None and p.z0 < 1.0)
 
-    random_ok = [name for name in registry if name not in FITTED_ONLY and name not in CLUTTER]
+    random_ok = [name for name in registry if name not in FITTED_ONLY and name not in CLUTTER
+                 and not (building.kind == "office" and name in HOME_ONLY)]
     if rtype == "kitchen":
         fitted.fit_kitchen(f)
     elif rtype == "open_office":

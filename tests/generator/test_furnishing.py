@@ -182,3 +182,23 @@ def test_bad_clutter_density_is_a_user_error():
     cfg = SceneConfig.from_dict({"densities": {"dense": {"clutter": [2, 4]}}})
     assert cfg.furnishing.clutter == (2, 4)
     assert SceneConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_corridors_are_lined_between_their_doors():
+    """A corridor's walking path runs down its middle, so storage lines its walls between the doors:
+    lockers, cabinets and benches on office floors, shoe cabinets, benches and wardrobes in homes."""
+    from lenscope.generator.fitted import OFFICE_WALL_FILL, WALL_FILL
+
+    for building, seeds in (("office", (0, 1)), ("home", (2, 3))):
+        fill = set(OFFICE_WALL_FILL["corridor"] if building == "office" else WALL_FILL["corridor"])
+        for seed in seeds:
+            spec = generate_spec(seed, SceneConfig(density="dense", assets="none", building=building))
+            corridors = [r for r in spec.rooms if r["type"] == "corridor"]
+            assert corridors, (building, seed)
+            for r in corridors:
+                doors = [o for o in spec.data["openings"] if o["kind"] == "door" and r["id"] in o["rooms"]]
+                cats = [o["category"] for o in _room_objects(spec, r["id"]) if o.get("parent") is None]
+                lining = [c for c in cats if c in fill and REGISTRY[c].placement == "wall"]
+                assert len(doors) >= 2 and len(lining) >= 2, (building, seed, len(doors), cats)
+                if building == "office":
+                    assert cats.count("shoe_cabinet") == 0, (seed, cats)  # an office's essentials are its own
