@@ -1,4 +1,4 @@
-"""The Lenscope shard format, version 3: member names, codecs, checksums, the tar layout and the index.
+"""The Lenscope shard format, version 4: member names, codecs, checksums, the tar layout and the index.
 
 The normative description is ``docs/shard_format.md``; this module is its one implementation, shared by
 the writer, the reader and the verifier.
@@ -20,12 +20,12 @@ from lenscope.errors import IntegrityError
 from lenscope.shards.exr import encode_exr, read_exr
 
 FORMAT = "lenscope.shard"
-#: the shard format version written by this code (version 3 adds the direct views of generation-1
-#: scenes; see docs/shard_format.md, "Versions")
-VERSION = 3
-#: the versions a reader reads: version 2 is version 3 without views (version 1 used sha256 member
-#: checksums and is refused)
-READ_VERSIONS = (2, 3)
+#: the shard format version written by this code (version 3 added the direct views of generation-1
+#: scenes, version 4 the per-pixel labels; see docs/shard_format.md, "Versions")
+VERSION = 4
+#: the versions a reader reads: version 3 is version 4 without labels, version 2 is version 3 without
+#: views (version 1 used sha256 member checksums and is refused)
+READ_VERSIONS = (2, 3, 4)
 #: the per-member (and index) checksum: a fast non-cryptographic 128-bit hash, checked on every read.
 #: Tamper evidence is the whole shard's sha256 in the dataset manifest, not this.
 CHECKSUM = "xxh3_128"
@@ -37,17 +37,26 @@ INDEX_MEMBER = "__index__"
 SIDECAR_SUFFIX = ".index.json"
 #: low-resolution levels: level -> downsampling factor
 LEVEL_FACTORS: dict[int, int] = {0: 1, 1: 4, 2: 8}
+#: the per-pixel labels (version 4): present in a scene for all of its renders or for none
+LABEL_MODALITIES = ("normal", "semantic", "instance", "albedo")
 #: per-pose modalities a reader can ask for
-MODALITIES = ("rgb", "depth", "mask", "rays")
+MODALITIES = ("rgb", "depth", "mask", "rays", *LABEL_MODALITIES)
+#: the label modalities stored as 16-bit greyscale PNGs (codec ``png16``)
+U16_KINDS = ("semantic", "instance")
+#: the largest semantic class id: NYU-40 (1-40) and the generator's classes 41-47 (generator/semantics.py
+#: ``CLASSES``; a test keeps the two in step), 0 unlabelled
+SEMANTIC_MAX = 47
 #: kinds of direct views (generation 1) and the camera model each must use
 VIEW_KINDS = {"pinhole": "pinhole", "fisheye": "fisheye624"}
 #: EXR compression per image modality, chosen by measurement (docs/performance.md, bench_shards)
-EXR_COMPRESSION = {"rgb": "zstd", "depth": "zstd", "rays": "zstd"}
+EXR_COMPRESSION = {"rgb": "zstd", "depth": "zstd", "rays": "zstd", "normal": "zstd", "albedo": "zstd"}
 #: EXR channel names per image modality (in array order) and their stored dtype
-EXR_CHANNELS = {"rgb": ("R", "G", "B"), "depth": ("Z",), "rays": ("X", "Y", "Z")}
-EXR_DTYPES = {"rgb": "float16", "depth": "float32", "rays": "float32"}
+EXR_CHANNELS = {"rgb": ("R", "G", "B"), "depth": ("Z",), "rays": ("X", "Y", "Z"), "normal": ("X", "Y", "Z"),
+                "albedo": ("R", "G", "B")}
+EXR_DTYPES = {"rgb": "float16", "depth": "float32", "rays": "float32", "normal": "float32", "albedo": "float16"}
 #: how each modality is reduced to a low-resolution level (documented in docs/shard_format.md)
-REDUCTIONS = {"rgb": "area-mean", "depth": "min-valid", "mask": "any", "rays": "mean-normalised"}
+REDUCTIONS = {"rgb": "area-mean", "depth": "min-valid", "mask": "any", "rays": "mean-normalised",
+              "normal": "nearest", "semantic": "nearest", "instance": "nearest", "albedo": "area-mean"}
 
 _KEY_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 _VIEW_RE = re.compile(r"^[a-z0-9]{1,16}$")
@@ -74,7 +83,8 @@ def member_name(scene: str, kind: str, pose: int | None = None, level: int = 0, 
     """The tar member name of one member: ``<scene>.<kind>.<ext>``, ``<scene>.<pppp>[.l<n>].<kind>.<ext>``
     (panorama) or ``<scene>.<pppp>.<view>.<kind>.<ext>`` (a direct view of pose ``pppp``, level 0 only)."""
     ext = {"meta": "json", "covisibility": "npy", "view_covisibility": "npy", "floorplan": "npy", "rgb": "exr",
-           "depth": "exr", "rays": "exr", "mask": "png"}[kind]
+           "depth": "exr", "rays": "exr", "mask": "png", "normal": "exr", "semantic": "png", "instance": "png",
+           "albedo": "exr"}[kind]
     if pose is None:
         return f"{scene}.{kind}.{ext}"
     if view is not None:
@@ -196,6 +206,8 @@ def encode_member(kind: str, value) -> Encoded:
         return Encoded(encode_npy(arr), "npy", list(arr.shape), "float32", {})
     if kind == "mask":
         return Encoded(encode_mask_png(value), "png1", list(value.shape), "bool", {})
+    if kind in U16_KINDS:
+        return u16_member(value.shape, encode_u16_png(value))
     if kind in EXR_CHANNELS:
         names = EXR_CHANNELS[kind]
         arr = np.asarray(value, dtype=EXR_DTYPES[kind])
@@ -213,6 +225,12 @@ def exr_member(kind: str, shape: tuple[int, int], data: bytes = b"") -> Encoded:
     return Encoded(data, "exr", full, EXR_DTYPES[kind], {"compression": EXR_COMPRESSION[kind], "channels": list(names)})
 
 
+def u16_member(shape: tuple[int, int], data: bytes) -> Encoded:
+    """The self-description of a 16-bit label member (semantic, instance) of image shape ``(H, W)`` with
+    its PNG bytes ``data`` (any PNG :func:`decode_u16_png` reads)."""
+    return Encoded(data, "png16", [int(shape[0]), int(shape[1])], "uint16", {})
+
+
 def decode_member(entry: dict, data: bytes):
     """Decode a member's bytes as its index entry describes; checks the decoded shape and dtype.
 
@@ -228,6 +246,8 @@ def decode_member(entry: dict, data: bytes):
         arr = decode_npy(bytes(data))  # small members (covisibility, view covisibility, floorplan)
     elif codec == "png1":
         arr = decode_mask_png(data)
+    elif codec == "png16":
+        arr = decode_u16_png(data)
     elif codec == "exr":
         try:
             ch = read_exr(data, entry["channels"])
@@ -279,6 +299,21 @@ def reduce_depth_mask(depth: np.ndarray, mask: np.ndarray, f: int) -> tuple[np.n
     dmin = _block_reduce(d, f, np.minimum)
     m = np.isfinite(dmin)
     return np.where(m, dmin, np.float32(0.0)), m
+
+
+def nearest_source(f: int) -> int:
+    """The offset, in level-0 pixels, of the source pixel of a level pixel of factor ``f`` within its
+    ``f x f`` block, on each axis: the centre of level pixel ``i`` lies at ``f i + f / 2`` in level-0
+    pixel units, which is the left edge of pixel ``f i + f // 2`` (for even ``f``, the four central pixels
+    are equally near it; the one whose half-open square holds it is taken)."""
+    return f // 2
+
+
+def reduce_nearest(arr: np.ndarray, f: int) -> np.ndarray:
+    """The nearest sample (:func:`nearest_source`) of every ``f x f`` block of the first two axes: labels
+    are never blended (normals stay unit, ids stay ids)."""
+    o = nearest_source(f)
+    return np.ascontiguousarray(arr[o::f, o::f])
 
 
 def reduce_rays(rays: np.ndarray, f: int) -> np.ndarray:
@@ -367,4 +402,5 @@ def check_index(index: object, label: str) -> dict:
 
 
 def _versions() -> str:
-    return " and ".join(str(v) for v in READ_VERSIONS)
+    *head, last = (str(v) for v in READ_VERSIONS)
+    return f"{', '.join(head)} and {last}" if head else last

@@ -1,4 +1,5 @@
-"""A human look at a shard: a summary table (rich) and a contact sheet PNG (matplotlib)."""
+"""A human look at a shard: a summary table (rich) and a contact sheet PNG (matplotlib); semantic and
+instance labels, when the scene has them, in the fixed palette of :func:`label_colours`."""
 
 from __future__ import annotations
 
@@ -12,6 +13,21 @@ from lenscope.shards.reader import ShardReader
 
 #: pose-graph edges drawn on the contact sheet (the paper's walk threshold)
 GRAPH_THRESHOLD = 0.40
+
+
+def label_colours(labels: np.ndarray) -> np.ndarray:
+    """A fixed palette for class or instance ids: ``(H, W) uint16`` -> ``(H, W, 3) uint8`` sRGB, id 0
+    black, every other id its own colour (hue steps of the golden ratio, three levels of saturation and
+    value), the same in every sheet."""
+    ids = np.arange(1 << 16, dtype=np.float64)
+    hue = (ids * 0.6180339887) % 1.0
+    sat = 0.55 + 0.2 * (ids % 3)
+    val = 0.95 - 0.2 * ((ids // 3) % 2)
+    k = (hue[:, None] * 6 + np.array([5.0, 3.0, 1.0])) % 6  # HSV to RGB, vectorised
+    rgb = val[:, None] * (1 - sat[:, None] * np.clip(np.minimum(k, 4 - k), 0, 1))
+    palette = np.round(rgb * 255).astype(np.uint8)
+    palette[0] = 0
+    return palette[labels]
 
 
 def summary(reader: ShardReader) -> list[dict]:
@@ -29,6 +45,7 @@ def summary(reader: ShardReader) -> list[dict]:
             "scene": scene, "seed": meta.get("seed"), "generation": int(meta.get("generation", 2)),
             "poses": len(meta["poses"]), "views": len(meta.get("views", [])),
             "size": f"{meta['width']}x{meta['height']}", "rays": "analytic" if meta["rays"]["analytic"] else "stored",
+            "labels": list(reader.label_modalities(scene)),
             "bytes": by_kind, "cov_mean": float(off.mean()) if off.size else 1.0,
             "edges": int((off >= GRAPH_THRESHOLD).sum() // 2),
         })
@@ -43,21 +60,26 @@ def print_summary(reader: ShardReader, console=None) -> list[dict]:
     console = console or Console()
     rows = summary(reader)
     t = Table(title=f"{reader.name}  ({reader.size / 1e6:.2f} MB, format v{reader.index['version']})")
-    for col in ("scene", "seed", "gen", "poses/views", "size", "rays", "MB rgb/depth/mask", "c mean",
-                f"edges c>={GRAPH_THRESHOLD}"):
+    labelled = any(r["labels"] for r in rows)  # the labels column only where there are labels
+    for col in ("scene", "seed", "gen", "poses/views", "size", "rays", "MB rgb/depth/mask",
+                *(["labels MB"] if labelled else []), "c mean", f"edges c>={GRAPH_THRESHOLD}"):
         t.add_column(col)
     for r in rows:
         b = r["bytes"]
         mb = "/".join(f"{b.get(k, 0) / 1e6:.2f}" for k in ("rgb", "depth", "mask"))
+        # initials of the labels (n normal, s semantic, i instance, a albedo) and their megabytes
+        labels = f"{''.join(k[0] for k in r['labels'])} {sum(b.get(k, 0) for k in r['labels']) / 1e6:.2f}" \
+            if r["labels"] else "-"
         t.add_row(r["scene"], str(r["seed"]), str(r["generation"]), f"{r['poses']}/{r['views']}", r["size"],
-                  r["rays"], mb, f"{r['cov_mean']:.2f}", str(r["edges"]))
+                  r["rays"], mb, *([labels] if labelled else []), f"{r['cov_mean']:.2f}", str(r["edges"]))
     console.print(t)
     return rows
 
 
 def contact_sheet(reader: ShardReader, scene: str, png: str | os.PathLike, max_poses: int = 4) -> Path:
-    """Write a contact sheet of ``scene``: RGB, depth and mask of up to ``max_poses`` poses, the
-    covisibility heat map and the pose graph (c >= 0.40) over the floor plan."""
+    """Write a contact sheet of ``scene``: RGB, depth and mask (and semantic and instance labels when the
+    scene has them, :func:`label_colours`) of up to ``max_poses`` poses, the covisibility heat map and
+    the pose graph (c >= 0.40) over the floor plan."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -69,12 +91,14 @@ def contact_sheet(reader: ShardReader, scene: str, png: str | os.PathLike, max_p
     k_count = len(meta["poses"])
     poses = list(range(min(k_count, max_poses)))
     level = 1 if meta["width"] >= 512 else 0
-    views = reader.read(scene, poses, ("rgb", "depth", "mask"), level=level)
+    labels = [k for k in ("semantic", "instance") if k in reader.label_modalities(scene)]
+    views = reader.read(scene, poses, ("rgb", "depth", "mask", *labels), level=level)
     cov = reader.covisibility(scene)
     c2w = reader.poses(scene)
     n = len(poses)
-    fig = plt.figure(figsize=(4 * n + 8, 7), dpi=100)
-    grid = fig.add_gridspec(3, n + 2)
+    n_rows = 3 + len(labels)
+    fig = plt.figure(figsize=(4 * n + 8, 7 * n_rows / 3), dpi=100)
+    grid = fig.add_gridspec(n_rows, n + 2)
     for j, p in enumerate(poses):
         d = views["depth"][j]
         vmax = float(np.percentile(d[views["mask"][j]], 99)) if views["mask"][j].any() else 1.0
@@ -82,6 +106,7 @@ def contact_sheet(reader: ShardReader, scene: str, png: str | os.PathLike, max_p
             (to_display_srgb(views["rgb"][j]), {}, f"pose {p} rgb"),
             (np.ma.masked_where(~views["mask"][j], d), {"cmap": "turbo", "vmin": 0, "vmax": vmax}, "depth (m)"),
             (views["mask"][j], {"cmap": "gray", "vmin": 0, "vmax": 1}, "mask"),
+            *[(label_colours(views[k][j]), {"interpolation": "nearest"}, f"{k} ids") for k in labels],
         ]):
             ax = fig.add_subplot(grid[row, j])
             im = ax.imshow(img, **kw)

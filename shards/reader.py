@@ -7,7 +7,8 @@ are checked against the index: a corrupt array is never returned. Each byte rang
 immutable ``bytes`` buffer; members are hashed and decoded in place from views of it (no intermediate
 copies). Decoded arrays go to a byte-bounded LRU cache.
 
-Reads format versions 3 and 2 (version 2 is version 3 without direct views: ``views()`` is empty).
+Reads format versions 4, 3 and 2 (version 3 is version 4 without labels: ``label_modalities()`` is
+empty; version 2 is version 3 without direct views: ``views()`` is empty).
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ log = logging.getLogger(__name__)
 CACHE_BYTES = 1 << 30
 #: members closer than this (bytes) are fetched in one range read
 COALESCE_GAP = 64 << 10
+#: modalities returned as float32 (stored as half or float32)
+_FLOAT_KINDS = ("rgb", "rays", "normal", "albedo")
 _TAIL_FIRST = 256 << 10
 _TAIL_MAX = 256 << 20
 
@@ -383,6 +386,30 @@ class ShardReader:
 
         return self._memo((self.url, scene, "rays-analytic", level), make)
 
+    # ----------------------------------------------------------------------------------- labels
+    def label_modalities(self, scene: str) -> tuple[str, ...]:
+        """The per-pixel labels the scene has (a subset of ``("normal", "semantic", "instance",
+        "albedo")``, in that order), for every pose, level and direct view; empty for scenes written
+        without labels and for every version-2 and version-3 shard."""
+        have = set(self.metadata(scene).get("labels") or [])
+        return tuple(m for m in fmt.LABEL_MODALITIES if m in have)
+
+    def objects(self, scene: str) -> list[dict]:
+        """The scene's objects.json ``objects`` (a copy; [] without instance labels): ``{"id" (instance
+        id), "object" (scene.json object id), "class" (class id), "class_name", "category", "asset",
+        "bbox_min", "bbox_max" (world frame, metres)}`` sorted by id."""
+        return copy.deepcopy((self.metadata(scene).get("objects") or {}).get("objects", []))
+
+    def _check_modalities(self, scene: str, modalities: Sequence[str]) -> None:
+        bad = [m for m in modalities if m not in fmt.MODALITIES]
+        if bad:
+            raise ValueError(f"modalities: unknown {bad}, expected a subset of {fmt.MODALITIES}")
+        missing = [m for m in modalities if m in fmt.LABEL_MODALITIES and m not in self.label_modalities(scene)]
+        if missing:
+            have = ", ".join(self.label_modalities(scene)) or "none"
+            raise ValueError(f"{self.url}: scene {scene!r} has no {missing[0]!r} labels (shard format version "
+                             f"{self.index['version']}; its labels: {have})")
+
     def read(
         self,
         scene: str,
@@ -392,13 +419,16 @@ class ShardReader:
     ) -> dict[str, np.ndarray]:
         """Stacked arrays of ``poses`` (positions in the scene's pose list) at ``level`` (0 full, 1 = 1/4,
         2 = 1/8): ``rgb (N,H,W,3) float32`` scene-linear, ``depth (N,H,W) float32`` metres (radial),
-        ``mask (N,H,W) bool``, ``rays (N,H,W,3) float32`` unit, OpenCV camera frame."""
+        ``mask (N,H,W) bool``, ``rays (N,H,W,3) float32`` unit, OpenCV camera frame; and the labels
+        the scene has (:meth:`label_modalities`; asking for another raises ValueError naming the scene
+        and the modality): ``normal (N,H,W,3) float32`` unit world frame (0 on a miss), ``semantic
+        (N,H,W) uint16`` class id, ``instance (N,H,W) uint16`` objects.json id (0: none), ``albedo
+        (N,H,W,3) float32`` scene-linear. Levels 1 and 2 of normal, semantic and instance are nearest
+        samples (docs/shard_format.md), albedo's an area mean like rgb's."""
         self._check_scene(scene)
         if level not in fmt.LEVEL_FACTORS:
             raise ValueError(f"level: expected one of {sorted(fmt.LEVEL_FACTORS)}, got {level!r}")
-        bad = [m for m in modalities if m not in fmt.MODALITIES]
-        if bad:
-            raise ValueError(f"modalities: unknown {bad}, expected a subset of {fmt.MODALITIES}")
+        self._check_modalities(scene, modalities)
         meta = self.metadata(scene)
         k_count = len(meta["poses"])
         poses = [int(p) for p in poses]
@@ -414,7 +444,7 @@ class ShardReader:
                 out[m] = np.repeat(grid[None], len(poses), axis=0)
                 continue
             first = have[(scene, m, poses[0], level)]
-            dtype = np.float32 if m in ("rgb", "rays") else first.dtype
+            dtype = np.float32 if m in _FLOAT_KINDS else first.dtype
             stacked = np.empty((len(poses), *first.shape), dtype=dtype)
             for j, p in enumerate(poses):
                 stacked[j] = have[(scene, m, p, level)]  # one copy, casting half to float32 on the way
@@ -477,11 +507,10 @@ class ShardReader:
         in size: ``rgb (H,W,3) float32`` scene-linear, ``depth (H,W) float32`` radial metres (0 where
         invalid), ``mask (H,W) bool``, ``rays (H,W,3) float32`` unit, the view's OpenCV camera frame
         (from the camera model when analytic: ``(0, 0, 0)`` where the model has no ray). Every member is
-        verified as in :meth:`read`; decoded arrays are cached the same way."""
+        verified as in :meth:`read`; decoded arrays are cached the same way. The labels the scene has
+        (:meth:`label_modalities`) as in :meth:`read`, each ``(H, W[, 3])``."""
         self._check_scene(scene)
-        bad = [m for m in modalities if m not in fmt.MODALITIES]
-        if bad:
-            raise ValueError(f"modalities: unknown {bad}, expected a subset of {fmt.MODALITIES}")
+        self._check_modalities(scene, modalities)
         views = self.metadata(scene).get("views", [])
         indices = [int(i) for i in indices]
         if any(i < 0 or i >= len(views) for i in indices):
@@ -497,7 +526,7 @@ class ShardReader:
                     arrays.append(self._analytic_view_rays(scene, views[i]).copy())
                     continue
                 arr = have[(scene, "view", m, i)]
-                arrays.append(arr.astype(np.float32) if m in ("rgb", "rays") else arr.copy())  # always a copy
+                arrays.append(arr.astype(np.float32) if m in _FLOAT_KINDS else arr.copy())  # always a copy
             out[m] = arrays
         return out
 

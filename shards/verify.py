@@ -6,7 +6,12 @@ covisibility matrix is ``(K, K)``, symmetric, in ``[0, 1]`` with ones on the dia
 the shape its factor gives. Direct views (format version 3, generation-1 scenes): every view has the
 shape of its camera, its depth, mask and rays pass the same checks (rays only where the camera model
 has a ray; the mask is clear where it has none), its c2w is a rigid pose centred at its pose's centre,
-and the view covisibility is ``(V, V)``, symmetric, in ``[0, 1]`` with ones on the diagonal.
+and the view covisibility is ``(V, V)``, symmetric, in ``[0, 1]`` with ones on the diagonal. Labels
+(format version 4): every label the metadata lists has the shape of its level or view, normals are
+unit length where non-zero, semantic ids are class ids (NYU-40 and the generator's), instance ids are
+0 or ids of the scene's objects.json, the low levels of normal, semantic and instance are the nearest
+samples of level 0, nothing is labelled where a view's camera has no ray, and there is no label member
+the metadata does not list.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import numpy as np
 
 from lenscope.errors import IntegrityError
 from lenscope.shards import format as fmt
+from lenscope.shards.labels import check_labels, check_nearest, check_objects
 from lenscope.shards.reader import ShardReader
 
 RAY_NORM_TOL = 1e-4
@@ -132,6 +138,49 @@ def _check_views(reader: ShardReader, scene: str, meta: dict) -> list[Problem]:
     return probs
 
 
+def _check_labels(reader: ShardReader, scene: str, meta: dict) -> list[Problem]:
+    """The labels of every pose, level and direct view of a scene (members already verified)."""
+    from lenscope.camera_models import camera_from_dict
+
+    url, probs = reader.url, []
+    kinds = reader.label_modalities(scene)
+    for e in reader.members(scene):
+        if e["kind"] in fmt.LABEL_MODALITIES and e["kind"] not in kinds:
+            probs.append(Problem(url, scene, e["name"], f"{e['kind']} member, but the metadata lists no {e['kind']} labels"))
+    if not kinds:
+        return probs
+    object_ids = None
+    if "instance" in kinds:
+        objects = (meta.get("objects") or {}).get("objects")
+        why = "no objects.json" if not isinstance(objects, list) else check_objects(objects)
+        if why:
+            probs.append(Problem(url, scene, fmt.member_name(scene, "meta"), f"objects: {why}"))
+        object_ids = {o.get("id") for o in objects or [] if isinstance(o, dict)}
+
+    def report(found: list[tuple[str, str]], pose: int, level: int = 0, view: str | None = None) -> None:
+        for kind, why in found:
+            probs.append(Problem(url, scene, fmt.member_name(scene, kind, pose, level, view), why))
+
+    for p in range(len(meta["poses"])):
+        full = {k: v[0] for k, v in reader.read(scene, [p], kinds, level=0).items()}
+        for lv, f in sorted(fmt.LEVEL_FACTORS.items()):
+            got = full if lv == 0 else {k: v[0] for k, v in reader.read(scene, [p], kinds, level=lv).items()}
+            info = meta["levels"][lv]
+            report([(k, f"shape {a.shape[:2]}, level {lv} needs {(info['height'], info['width'])}") for k, a in got.items()
+                    if a.shape[:2] != (info["height"], info["width"])], p, lv)
+            report(check_labels(got, object_ids), p, lv)
+            if lv:
+                report(check_nearest(full, got, f), p, lv)
+    for v in meta.get("views", []):
+        got = {k: a[0] for k, a in reader.read_views(scene, [v["index"]], kinds).items()}
+        shape = (v["height"], v["width"])
+        bad = [(k, f"shape {a.shape[:2]}, the view is {shape}") for k, a in got.items() if a.shape[:2] != shape]
+        report(bad, v["pose"], view=v["name"])
+        if not bad:
+            report(check_labels(got, object_ids, camera_from_dict(v["camera"]).ray_grid()[1]), v["pose"], view=v["name"])
+    return probs
+
+
 def _check_tar_layout(reader: ShardReader) -> list[Problem]:
     """The tar headers (read with Python's tarfile) must list exactly the index's members, in place."""
     probs = []
@@ -192,8 +241,9 @@ def verify_shard(path: str | os.PathLike, geometry: bool = True,
                     probs.append(Problem(url, scene, fmt.member_name(scene, "depth", p, lv), why))
             if progress:
                 progress()
-        try:
-            probs += _check_views(reader, scene, meta)
-        except IntegrityError as exc:
-            probs.append(Problem(url, scene, None, str(exc)))
+        for check in (_check_views, _check_labels):
+            try:
+                probs += check(reader, scene, meta)
+            except IntegrityError as exc:
+                probs.append(Problem(url, scene, None, str(exc)))
     return probs

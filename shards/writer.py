@@ -7,7 +7,9 @@ The writer streams one pose (or one view) at a time, so memory stays at a few po
 size; it is atomic (the shard and its sidecar index appear under their final names only when complete)
 and deterministic (same inputs and software versions, same bytes). A full-resolution source EXR that already
 has the shard's compression, channels and dtype is copied into the shard as it is (after a full decode
-that validates it and feeds the low-resolution levels); any other is re-encoded.
+that validates it and feeds the low-resolution levels); any other is re-encoded. The per-pixel labels
+(``normal.exr``, ``semantic.png``, ``instance.png``, ``albedo.exr`` and ``objects.json``,
+:mod:`lenscope.shards.labels`) go in when the scene has them, after every other member.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from lenscope.atomic import atomic_path, write_bytes
 from lenscope.errors import UserError
 from lenscope.shards import format as fmt
 from lenscope.shards.exr import decode_exr, read_exr
+from lenscope.shards.labels import LABEL_FILES, load_render_labels, reduce_label, scene_labels
 
 log = logging.getLogger(__name__)
 
@@ -146,11 +149,12 @@ def _stack(channels: list[np.ndarray]) -> np.ndarray:
 
 def _level0_member(kind: str, shape: tuple[int, int], value, src: bytes | None) -> tuple[fmt.Encoded, bool]:
     """A full-resolution image member of ``kind`` and image shape ``(H, W)``, and whether it is copied: a
-    conforming source's own bytes ``src`` (:func:`_load_source_exr`) when there are any, else ``value``
-    (the decoded channels of rgb, the array of the other kinds) encoded with the shard's codec."""
+    conforming source's own bytes ``src`` (:func:`_load_source_exr`, a label PNG's
+    :func:`lenscope.shards.labels.read_u16_source`) when there are any, else ``value`` (a list of
+    decoded channels, or the array) encoded with the shard's codec."""
     if src is not None:
-        return fmt.exr_member(kind, shape, src), True
-    return fmt.encode_member(kind, _stack(value) if kind == "rgb" else value), False
+        return (fmt.u16_member(shape, src) if kind in fmt.U16_KINDS else fmt.exr_member(kind, shape, src)), True
+    return fmt.encode_member(kind, _stack(value) if isinstance(value, list) else value), False
 
 
 def _floorplan(mesh_path: Path, height: float) -> np.ndarray | None:
@@ -216,11 +220,10 @@ class _SceneWriter:
 
     def add_level0(self, kind: str, enc: fmt.Encoded, pose: int, copied: bool, data: bytes | None = None,
                    view: str | None = None) -> None:
-        """A full-resolution member, counted as copied from its source or (an EXR) re-encoded."""
-        if copied:
-            self.copied += 1
-        elif enc.codec == "exr":
-            self.encoded += 1
+        """A full-resolution member; an EXR is counted as copied from its source or re-encoded."""
+        if enc.codec == "exr":
+            self.copied += copied
+            self.encoded += not copied
         self.add_encoded(kind, enc, pose, 0, data, view)
 
 
@@ -309,15 +312,8 @@ def _write_renders(sw: _SceneWriter, render_dirs: list[Path], shape: tuple[int, 
                                 None if rays is None else fmt.reduce_rays(rays, f)))
             for kind, value, src in (("rgb", rgb, rgb_src), ("depth", depth, depth_src), ("mask", mask, None),
                                      ("rays", rays, rays_src)):
-                if value is None:
-                    continue
-                enc, copied = _level0_member(kind, shape, value, src)
-                if copied:
-                    full_members.append((p, kind, d / f"{kind}.exr", replace(enc, data=b""), fmt.checksum(src)))
-                    continue
-                path = Path(tmp) / f"{p:06d}.{kind}"
-                path.write_bytes(enc.data)
-                full_members.append((p, kind, path, replace(enc, data=b""), None))
+                if value is not None:
+                    full_members.append(_stage_level0(p, kind, shape, value, src, d / f"{kind}.exr", Path(tmp)))
             del rgb, depth, mask, rays, rgb_src, depth_src, rays_src
             if progress:
                 progress()
@@ -328,11 +324,58 @@ def _write_renders(sw: _SceneWriter, render_dirs: list[Path], shape: tuple[int, 
                 sw.add("mask", m_l, p, lv)
                 if r_l is not None:
                     sw.add("rays", r_l, p, lv)
-        for p, kind, path, enc, seen in full_members:
-            data = path.read_bytes()
-            if seen is not None and fmt.checksum(data) != seen:
-                raise UserError(f"{path}: changed while the shard was being written")
-            sw.add_level0(kind, enc, p, seen is not None, data=data)
+        _write_staged(sw, full_members)
+
+
+def _stage_level0(pose: int, kind: str, shape: tuple[int, int], value, src: bytes | None, source: Path,
+                  tmp: Path) -> tuple:
+    """A full-resolution member to write later: ``(pose, kind, path, Encoded without data, checksum or
+    None)``; a copied source stays where it is (its checksum is checked again when it is written), a
+    re-encoded member is spooled to ``tmp``."""
+    enc, copied = _level0_member(kind, shape, value, src)
+    if copied:
+        return pose, kind, source, replace(enc, data=b""), fmt.checksum(src)
+    path = tmp / f"{pose:06d}.{kind}"
+    path.write_bytes(enc.data)
+    return pose, kind, path, replace(enc, data=b""), None
+
+
+def _write_staged(sw: _SceneWriter, staged: list[tuple]) -> None:
+    """Write the members of :func:`_stage_level0` in order."""
+    for p, kind, path, enc, seen in staged:
+        data = path.read_bytes()
+        if seen is not None and fmt.checksum(data) != seen:
+            raise UserError(f"{path}: changed while the shard was being written")
+        sw.add_level0(kind, enc, p, seen is not None, data=data)
+
+
+def _write_labels(sw: _SceneWriter, render_dirs: list[Path], views: list | None, shape: tuple[int, int],
+                  kinds: tuple[str, ...]) -> None:
+    """The label members (after every other member of the scene): every pose's level 2, then level 1
+    (nearest samples; albedo's area mean), then every pose's level 0, then every direct view's (level 0).
+    One render's full-resolution labels in memory at a time, as for the renders."""
+    def load(d: Path, shp: tuple[int, int]) -> dict:
+        return load_render_labels(d, kinds, shp, _load_source_exr, _read_source)
+
+    low: dict[int, list[tuple]] = {lv: [] for lv in fmt.LEVEL_FACTORS if lv}
+    staged: list[tuple] = []
+    with tempfile.TemporaryDirectory(prefix="lenscope-shard-") as tmp:
+        for p, d in enumerate(render_dirs):
+            got = load(d, shape)
+            for lv in low:
+                low[lv].append((p, {k: reduce_label(k, a, fmt.LEVEL_FACTORS[lv]) for k, (a, _) in got.items()}))
+            for kind, (arr, src) in got.items():
+                staged.append(_stage_level0(p, kind, shape, arr, src, d / LABEL_FILES[kind], Path(tmp)))
+            del got
+        for lv in sorted(low, reverse=True):
+            for p, arrays in low[lv]:
+                for kind in kinds:
+                    sw.add(kind, arrays[kind], p, lv)
+        _write_staged(sw, staged)
+    for v in views or []:
+        for kind, (arr, src) in load(v.directory, v.shape).items():
+            enc, copied = _level0_member(kind, v.shape, arr, src)
+            sw.add_level0(kind, enc, v.pose, copied, view=v.name)
 
 
 # ------------------------------------------------------------------------------ direct views
@@ -508,6 +551,7 @@ def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[
     views = _read_views(scene_dir, poses)
     seen: dict[Path, str] = {}  # checksums of the view sources read in more than one pass
     view_cov = _scan_views(views, int(spec.get("seed", 0) or 0), seen) if views else None
+    labels, objects = scene_labels(scene_dir, render_dirs + [v.directory for v in views or []])
     centre_z = float(np.mean([p["c2w"][2][3] for p in poses]))
     plan = _floorplan(scene_dir / sf.MESH, centre_z)
     meta = {
@@ -526,6 +570,7 @@ def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[
         "floorplan": None if plan is None else {"z": round(centre_z, 6), "segments": int(plan.shape[0])},
         "generation": 2 if views is None else 1,
         "views": [_view_meta(v) for v in views or []],
+        "labels": list(labels), "objects": objects,
         "writer": {"lenscope": lenscope.__version__, "exr_compression": fmt.EXR_COMPRESSION},
         "spec": spec, "scene_manifest": manifest,
     }
@@ -539,6 +584,8 @@ def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[
     _write_renders(sw, render_dirs, (height, width), analytic, progress)
     if views:
         _write_views(sw, views, seen)
+    if labels:
+        _write_labels(sw, render_dirs, views, (height, width), labels)
     return sw
 
 

@@ -31,7 +31,7 @@ def zstd_and_zip(tmp_path_factory):
 
 def test_every_member_carries_its_xxh3_128(shard_path) -> None:
     index = json.loads(open(str(shard_path) + fmt.SIDECAR_SUFFIX).read())
-    assert index["version"] == fmt.VERSION == 3 and fmt.INDEX_CHECKSUM in index
+    assert index["version"] == fmt.VERSION == 4 and fmt.INDEX_CHECKSUM in index
     data = shard_path.read_bytes()
     for e in index["members"]:
         assert "sha256" not in e

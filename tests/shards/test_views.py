@@ -54,7 +54,7 @@ def g1(tmp_path_factory) -> tuple[Path, Path]:
 def test_layout_index_and_metadata(g1) -> None:
     d, shard = g1
     index = json.loads(Path(str(shard) + fmt.SIDECAR_SUFFIX).read_text())
-    assert index["version"] == fmt.VERSION == 3
+    assert index["version"] == fmt.VERSION == 4
     names = [e["name"] for e in index["members"]]
     assert names[:3] == [f"{SCENE}.meta.json", f"{SCENE}.covisibility.npy", f"{SCENE}.view_covisibility.npy"]
     first_view = next(i for i, e in enumerate(index["members"]) if e["view"] is not None)
@@ -292,7 +292,7 @@ def _as_version_2(src: Path, dst: Path, monkeypatch) -> None:
 def test_version_2_shards_are_still_read(shard_path, tmp_path, monkeypatch) -> None:
     old = tmp_path / "v2.tar"
     _as_version_2(shard_path, old, monkeypatch)
-    assert fmt.VERSION == 3
+    assert fmt.VERSION == 4
     ref, r = ShardReader(shard_path), ShardReader(old)
     assert r.index["version"] == 2 and r.scenes() == ref.scenes()
     for scene in r.scenes():
@@ -307,8 +307,8 @@ def test_version_2_shards_are_still_read(shard_path, tmp_path, monkeypatch) -> N
     assert verify_shard(old) == []
     Path(str(old) + fmt.SIDECAR_SUFFIX).unlink()  # the tail index says version 2 too
     assert ShardReader(old).index["version"] == 2
-    # versions 1 and 4 are refused
-    for version in (1, 4):
+    # versions 1 and 5 are refused
+    for version in (1, 5):
         index = json.loads(Path(str(shard_path) + fmt.SIDECAR_SUFFIX).read_text())
         index["version"] = version
         del index[fmt.INDEX_CHECKSUM]
