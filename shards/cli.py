@@ -153,11 +153,11 @@ def _ls(args) -> int:
             poses = {e["pose"] for e in ms if e["pose"] is not None}
             views = {(e["pose"], e["view"]) for e in ms if e.get("view") is not None}
             try:
-                gen = str(r.generation(s))
+                gen, labels = str(r.generation(s)), ",".join(r.label_modalities(s)) or "none"
             except IntegrityError as exc:  # ls lists what the index says; verify reports the damage
-                gen = f"? ({exc})"
+                gen, labels = f"? ({exc})", "?"
             print(f"  {s}  {len(poses)} poses  {len(views)} views  generation {gen}  {len(ms)} members  "
-                  f"{sum(e['length'] for e in ms)} bytes")
+                  f"{sum(e['length'] for e in ms)} bytes  labels {labels}")
             if args.members:
                 for e in ms:
                     print(f"    {e['name']}  {e['codec']}  {e['dtype']}{e['shape']}  {e['length']}  {e[fmt.CHECKSUM][:12]}")

@@ -353,7 +353,8 @@ def _write_labels(sw: _SceneWriter, render_dirs: list[Path], views: list | None,
                   kinds: tuple[str, ...]) -> None:
     """The label members (after every other member of the scene): every pose's level 2, then level 1
     (nearest samples; albedo's area mean), then every pose's level 0, then every direct view's (level 0).
-    One render's full-resolution labels in memory at a time, as for the renders."""
+    One render's full-resolution labels in memory at a time, as for the renders; the low levels wait
+    encoded (compressed), not as arrays."""
     def load(d: Path, shp: tuple[int, int]) -> dict:
         return load_render_labels(d, kinds, shp, _load_source_exr, _read_source)
 
@@ -363,14 +364,15 @@ def _write_labels(sw: _SceneWriter, render_dirs: list[Path], views: list | None,
         for p, d in enumerate(render_dirs):
             got = load(d, shape)
             for lv in low:
-                low[lv].append((p, {k: reduce_label(k, a, fmt.LEVEL_FACTORS[lv]) for k, (a, _) in got.items()}))
+                low[lv].append((p, {k: fmt.encode_member(k, reduce_label(k, a, fmt.LEVEL_FACTORS[lv]))
+                                    for k, (a, _) in got.items()}))
             for kind, (arr, src) in got.items():
                 staged.append(_stage_level0(p, kind, shape, arr, src, d / LABEL_FILES[kind], Path(tmp)))
             del got
         for lv in sorted(low, reverse=True):
-            for p, arrays in low[lv]:
+            for p, encoded in low[lv]:
                 for kind in kinds:
-                    sw.add(kind, arrays[kind], p, lv)
+                    sw.add_encoded(kind, encoded[kind], p, lv)
         _write_staged(sw, staged)
     for v in views or []:
         for kind, (arr, src) in load(v.directory, v.shape).items():
@@ -549,9 +551,9 @@ def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[
     render_dirs = [scene_dir / sf.pose_dir(p["index"]) for p in poses]
     analytic, max_err = _rays_are_analytic(cam, render_dirs, (height, width))
     views = _read_views(scene_dir, poses)
+    labels, objects = scene_labels(scene_dir, render_dirs + [v.directory for v in views or []])
     seen: dict[Path, str] = {}  # checksums of the view sources read in more than one pass
     view_cov = _scan_views(views, int(spec.get("seed", 0) or 0), seen) if views else None
-    labels, objects = scene_labels(scene_dir, render_dirs + [v.directory for v in views or []])
     centre_z = float(np.mean([p["c2w"][2][3] for p in poses]))
     plan = _floorplan(scene_dir / sf.MESH, centre_z)
     meta = {

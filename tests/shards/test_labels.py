@@ -310,6 +310,13 @@ def test_verify_checks_the_label_contract(labelled, tmp_path) -> None:
     assert main(["shard", "verify", str(labelled[1])]) == 0
 
 
+def test_ls_shows_the_labels(labelled, shard_path, capsys) -> None:
+    assert main(["shard", "ls", str(labelled[1]), str(shard_path)]) == 0
+    text = capsys.readouterr().out
+    assert f"{SCENE}  {N_POSES} poses  {3 * N_POSES} views  generation 1" in text
+    assert "labels normal,semantic,instance,albedo" in text and "labels none" in text
+
+
 def test_semantic_ids_follow_the_generator_classes() -> None:
     from lenscope.generator.semantics import CLASSES
 
