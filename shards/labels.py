@@ -133,7 +133,8 @@ def check_labels(arrays: dict[str, np.ndarray], object_ids: set[int] | None,
     """``(kind, why)`` for every label image of one render that breaks its contract: normals unit length
     where non-zero (to :data:`NORMAL_TOL`) and finite, semantic ids in ``[0, SEMANTIC_MAX]``, instance
     ids 0 or an id of objects.json, albedo finite and >= 0. ``valid (H, W)`` bool, when given, is where
-    the camera has a ray: every label is 0 elsewhere."""
+    the camera has a ray: the exact labels (normal, semantic, instance: ray-cast) are 0 elsewhere
+    (albedo is a render pass, whatever the renderer leaves there)."""
     out = []
     n = arrays.get("normal")
     if n is not None:
@@ -155,6 +156,8 @@ def check_labels(arrays: dict[str, np.ndarray], object_ids: set[int] | None,
         out.append(("albedo", "albedo not finite and >= 0"))
     if valid is not None:
         for kind, arr in arrays.items():
+            if kind == "albedo":
+                continue
             outside = arr[~valid]
             if outside.size and np.any(outside != 0):
                 out.append((kind, f"{kind} not 0 where the camera has no ray"))

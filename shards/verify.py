@@ -10,7 +10,7 @@ and the view covisibility is ``(V, V)``, symmetric, in ``[0, 1]`` with ones on t
 (format version 4): every label the metadata lists has the shape of its level or view, normals are
 unit length where non-zero, semantic ids are class ids (NYU-40 and the generator's), instance ids are
 0 or ids of the scene's objects.json, the low levels of normal, semantic and instance are the nearest
-samples of level 0, nothing is labelled where a view's camera has no ray, and there is no label member
+samples of level 0, no pixel has exact labels where a view's camera has no ray, and there is no label member
 the metadata does not list.
 """
 
