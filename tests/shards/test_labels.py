@@ -300,6 +300,8 @@ def test_verify_checks_the_label_contract(labelled, tmp_path) -> None:
     write_exr(view / sf.NORMAL, {"X": n["X"] * 1.01, "Y": n["Y"] * 1.01, "Z": n["Z"] * 1.01})
     fish = d / sf.view_dir(1, "fisheye0")
     write_bytes(fish / sf.SEMANTIC, fmt.encode_u16_png(np.full((32, 32), 2, np.uint16)))
+    # albedo is a render pass: Cycles leaves a colour outside a fisheye's image circle, which is fine
+    write_exr(fish / sf.ALBEDO, {c: np.full((32, 32), 0.4, np.float16) for c in "RGB"})
     write_shard([d], tmp_path / "x.tar")
     text = "\n".join(str(p) for p in verify_shard(tmp_path / "x.tar"))
     assert f"{SCENE}.0001.semantic.png: class id 99 outside [0, 47]" in text
@@ -307,6 +309,7 @@ def test_verify_checks_the_label_contract(labelled, tmp_path) -> None:
     assert f"{SCENE}.0000.pinhole1.normal.exr: normals not unit length where non-zero" in text
     assert f"{SCENE}.0001.fisheye0.semantic.png: semantic not 0 where the camera has no ray" in text
     assert f"{SCENE}.0000.semantic.png" not in text  # the good pose passes
+    assert "fisheye0.albedo.exr" not in text
     assert main(["shard", "verify", str(labelled[1])]) == 0
 
 
