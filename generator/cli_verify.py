@@ -4,10 +4,11 @@ on disk, category by category.
 - The files on disk must hash to their manifest (a tampered or damaged output fails here).
 - Every catalog object's asset must be in the asset library with the sha256 the spec recorded (the
   ``assets`` row names each one that is missing or changed; nothing is regenerated then).
-- spec, meshes, poses, depth, rays, masks and covisibility must be bit-identical to the regenerated ones.
-- RGB (and the preview) must be bit-identical when the device and the Blender version are the same;
-  across devices or versions the PSNR of every panorama must be at least 75 dB (peak: the reference
-  panorama's maximum, so the figure is scale-free for HDR images).
+- spec, meshes, objects.json, poses, depth, rays, masks, the labels (normals, semantic, instance) and
+  covisibility must be bit-identical to the regenerated ones.
+- RGB and albedo (and the preview) must be bit-identical when the device and the Blender version are
+  the same; across devices or versions the PSNR of every panorama must be at least 75 dB (peak: the
+  reference panorama's maximum, so the figure is scale-free for HDR images).
 - scene.blend and plan.png are reported, not required (Blender and matplotlib embed build details).
 """
 
@@ -42,14 +43,19 @@ CATEGORIES: dict[str, tuple[str, ...]] = {
     "depth": (f"{sf.RENDERS}/*/{sf.DEPTH}",),
     "rays": (f"{sf.RENDERS}/*/{sf.RAYS}",),
     "masks": (f"{sf.RENDERS}/*/{sf.MASK}",),
+    "normals": (f"{sf.RENDERS}/*/{sf.NORMAL}",),
+    "semantic": (f"{sf.RENDERS}/*/{sf.SEMANTIC}",),
+    "instance": (f"{sf.RENDERS}/*/{sf.INSTANCE}",),
+    "objects": (sf.OBJECTS,),
     "covisibility": (sf.COVISIBILITY,),
     "rgb": (f"{sf.RENDERS}/*/{sf.RGB}",),
+    "albedo": (f"{sf.RENDERS}/*/{sf.ALBEDO}",),
     "preview": (sf.PREVIEW,),
     "contact": (sf.CONTACT,),
     "plan": (sf.PLAN,),
     "blend": (sf.BLEND,),
 }
-IMAGES = ("rgb", "preview", "contact")
+IMAGES = ("rgb", "albedo", "preview", "contact")
 INFO = ("plan", "blend")
 
 

@@ -10,7 +10,12 @@ centre.
 - depth: radial distance along the unit ray (``|X_c|``), metres, float32; 0 where invalid;
 - rays: unit rays in the camera frame, float32, (H, W, 3);
 - mask: True where the first hit is a solid face (``face_solid``); glass, emitters, open portals
-  and misses are False.
+  and misses are False;
+- labels of the same first hits (every hit face counts, glass and emitters too): the unit world-frame
+  geometric normal of the hit face turned to face the camera, its NYU-40 class (``face_semantic``) and
+  its instance id (scene object id + 1, 0 for architecture); 0 on a miss.
+
+:func:`render_groundtruth` casts once and gives all six; :func:`write_groundtruth` writes them.
 """
 
 from __future__ import annotations
@@ -49,6 +54,10 @@ class RayCaster:
         self._scene = EmbreeScene(self.vertices, self.faces, origin=self.vertices.min(axis=0), scale=scale)
         self._v0 = tri[:, 0]
         self.face_normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        length = np.linalg.norm(self.face_normal, axis=1, keepdims=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            #: (F, 3) float64 unit geometric normals (0 for a degenerate face, which no ray hits)
+            self.face_unit_normal = np.where(length > 0, self.face_normal / length, 0.0)
 
     def first_hit(self, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """First triangle hit by each ray and the float64 distance to it (``inf`` on a miss).
@@ -164,16 +173,73 @@ def labels_from_hits(caster: RayCaster, face_semantic: np.ndarray, face_instance
         camera (``n . d < 0``), 0 on a miss; semantic (H, W) uint16 NYU-40 id, 0 on a miss; instance
         (H, W) uint16 object id (:func:`face_instance_ids`), 0 for architecture and misses.
     """
+    # whole-array gathers (a miss reads face 0, then is zeroed): no boolean-masked copies per pixel
     hit = tri >= 0
-    n = np.zeros((len(tri), 3), dtype=np.float64)
-    nh = caster.face_normal[tri[hit]]
-    nh = nh / np.linalg.norm(nh, axis=1, keepdims=True)
-    flip = np.einsum("ij,ij->i", nh, dirs[hit]) > 0
-    nh[flip] *= -1.0
-    n[hit] = nh
-    semantic = np.zeros(len(tri), dtype=np.uint16)
-    semantic[hit] = np.asarray(face_semantic)[tri[hit]].astype(np.uint16)
-    instance = np.zeros(len(tri), dtype=np.uint16)
-    instance[hit] = face_instance[tri[hit]]
+    face = np.where(hit, tri, 0)
+    n = caster.face_unit_normal[face]
+    n *= np.where(np.einsum("ij,ij->i", n, dirs) > 0, -1.0, 1.0)[:, None]
+    n[~hit] = 0.0
+    semantic = np.asarray(face_semantic).astype(np.uint16)[face] * hit
+    instance = np.asarray(face_instance, dtype=np.uint16)[face] * hit
     h, w = shape
-    return n.astype(np.float32).reshape(h, w, 3), semantic.reshape(h, w), instance.reshape(h, w)
+    return (n.astype(np.float32).reshape(h, w, 3), semantic.astype(np.uint16).reshape(h, w),
+            instance.astype(np.uint16).reshape(h, w))
+
+
+def render_groundtruth(mesh: Any, c2w: np.ndarray, camera: Any, *, caster: RayCaster | None = None,
+                       face_instance: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The exact ground truth and labels of one render from ONE cast of its pixel-centre rays.
+
+    Args:
+        mesh: SceneMesh (vertices, faces, face_solid, face_semantic, face_object, objects).
+        c2w: (4, 4) camera-to-world pose, OpenCV camera axes, world frame.
+        camera: a camera model with ``width``, ``height`` and ``ray_grid()``.
+        caster: a RayCaster of ``mesh`` to reuse across renders (built here when None).
+        face_instance: :func:`face_instance_ids` of ``mesh`` to reuse (computed here when None).
+
+    Returns:
+        ``depth`` (H, W) float32, ``rays`` (H, W, 3) float32, ``mask`` (H, W) bool (as
+        :func:`exact_groundtruth`), ``normal`` (H, W, 3) float32 world frame, ``semantic`` and
+        ``instance`` (H, W) uint16 (as :func:`labels_from_hits`).
+    """
+    caster = caster if caster is not None else RayCaster(mesh)
+    face_instance = face_instance if face_instance is not None else face_instance_ids(mesh)
+    rays, dirs, tri, t = cast_camera(mesh, c2w, camera, caster=caster)
+    depth, rays32, mask = groundtruth_from_hits(caster, rays, tri, t)
+    normal, semantic, instance = labels_from_hits(caster, mesh.face_semantic, face_instance, mask.shape, dirs, tri)
+    return {"depth": depth, "rays": rays32, "mask": mask, "normal": normal, "semantic": semantic,
+            "instance": instance}
+
+
+def mask_png_bytes(mask: np.ndarray) -> bytes:
+    """An (H, W) bool mask as an 8-bit greyscale 0/255 PNG (deterministic bytes)."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.where(mask, 255, 0).astype(np.uint8), mode="L").save(buf, format="PNG", compress_level=6)
+    return buf.getvalue()
+
+
+def write_groundtruth(folder: Any, gt: dict[str, np.ndarray]) -> list[str]:
+    """Write one render's :func:`render_groundtruth` into ``folder`` atomically: ``depth.exr``,
+    ``rays.exr``, ``mask.png`` (``scene_folder.GROUND_TRUTH``), then ``normal.exr``, ``semantic.png``,
+    ``instance.png`` (``scene_folder.LABELS``). Returns the file names written, in that order."""
+    from pathlib import Path
+
+    from lenscope import scene_folder as sf
+    from lenscope.atomic import write_bytes
+    from lenscope.shards.exr import write_exr
+    from lenscope.shards.format import encode_u16_png
+
+    d = Path(folder)
+    rays, normal = gt["rays"], gt["normal"]
+    write_exr(d / sf.DEPTH, {"Z": gt["depth"]})
+    write_exr(d / sf.RAYS, {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]})
+    write_bytes(d / sf.MASK, mask_png_bytes(gt["mask"]))
+    write_exr(d / sf.NORMAL, {"X": np.ascontiguousarray(normal[..., 0]), "Y": np.ascontiguousarray(normal[..., 1]),
+                              "Z": np.ascontiguousarray(normal[..., 2])})
+    write_bytes(d / sf.SEMANTIC, encode_u16_png(gt["semantic"]))
+    write_bytes(d / sf.INSTANCE, encode_u16_png(gt["instance"]))
+    return [*sf.GROUND_TRUTH, *sf.LABELS]

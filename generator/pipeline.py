@@ -213,15 +213,6 @@ def npy_bytes(arr: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def mask_png_bytes(mask: np.ndarray) -> bytes:
-    """An (H, W) bool mask as an 8-bit greyscale 0/255 PNG (deterministic bytes)."""
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(np.where(mask, 255, 0).astype(np.uint8), mode="L").save(buf, format="PNG", compress_level=6)
-    return buf.getvalue()
-
-
 def camera_for(settings: RenderSettings):
     """The Equirectangular camera model of the panoramas."""
     from lenscope.camera_models.equirectangular import Equirectangular
@@ -271,6 +262,14 @@ class Scene:
 
             self._cache["mesh"] = SceneMesh.load(self.dir / sf.MESH)
         return self._cache["mesh"]
+
+    def face_instance(self) -> np.ndarray:
+        """(F,) uint16 instance id of every mesh face (``groundtruth.face_instance_ids``)."""
+        if "face_instance" not in self._cache:
+            from lenscope.generator.groundtruth import face_instance_ids
+
+            self._cache["face_instance"] = face_instance_ids(self.mesh())
+        return self._cache["face_instance"]
 
     def caster(self):
         if "caster" not in self._cache:
@@ -338,17 +337,21 @@ def step_spec(scene: Scene) -> StepResult:
 
 
 def step_mesh(scene: Scene) -> StepResult:
+    """``mesh.npz`` and its instance table ``objects.json`` (generator/objects_index.py)."""
     from lenscope.generator.meshes import build_meshes
+    from lenscope.generator.objects_index import OBJECTS_FORMAT, write_objects
     from lenscope.generator.spec import SceneSpec
 
     def run() -> None:
         spec = SceneSpec.from_json((scene.dir / sf.SPEC).read_text())
         mesh = build_meshes(spec)
         mesh.save(scene.dir / sf.MESH)
-        scene._cache.pop("mesh", None)
-        scene._cache.pop("caster", None)
+        write_objects(scene.dir / sf.OBJECTS, spec, mesh)
+        for name in ("mesh", "caster", "face_instance"):
+            scene._cache.pop(name, None)
 
-    return _single(scene, "mesh", {sf.SPEC: scene.sha(sf.SPEC)}, [sf.MESH], run)
+    return _single(scene, "mesh", {sf.SPEC: scene.sha(sf.SPEC), "objects": OBJECTS_FORMAT},
+                   [sf.MESH, sf.OBJECTS], run)
 
 
 def step_poses(scene: Scene) -> StepResult:
@@ -412,17 +415,17 @@ def _pose_keys(scene: Scene, kind: str, indices: Sequence[int]) -> dict[int, str
     c2w = scene.c2w()
     job = scene.job
     if kind == "groundtruth":
-        base = {sf.MESH: scene.sha(sf.MESH), "camera": camera_for(job.settings).to_dict()}
+        base = {sf.MESH: scene.sha(sf.MESH), "camera": camera_for(job.settings).to_dict(), "labels": list(sf.LABELS)}
     else:
-        base = {sf.BLEND: scene.sha(sf.BLEND), "settings": job.settings.to_dict()}
+        base = {sf.BLEND: scene.sha(sf.BLEND), "settings": job.settings.to_dict(), "albedo": sf.ALBEDO}
     return {k: step_key({**base, "c2w": c2w[k].tolist()}) for k in indices}
 
 
 def _view_keys(scene: Scene, kind: str, views: Sequence[dict]) -> dict[str, str]:
     if kind == "groundtruth":
-        base = {sf.MESH: scene.sha(sf.MESH)}
+        base = {sf.MESH: scene.sha(sf.MESH), "labels": list(sf.LABELS)}
     else:
-        base = {sf.BLEND: scene.sha(sf.BLEND), "settings": scene.job.settings.to_dict()}
+        base = {sf.BLEND: scene.sha(sf.BLEND), "settings": scene.job.settings.to_dict(), "albedo": sf.ALBEDO}
     return {view_step(v): step_key({**base, "camera": v["camera"], "c2w": v["c2w"]}) for v in views}
 
 
@@ -437,11 +440,11 @@ def pose_indices(scene: Scene, block: Sequence[int] | None = None) -> list[int]:
 
 
 def step_groundtruth(scene: Scene, block: Sequence[int] | None = None, progress: Any = None) -> StepResult:
-    """Exact depth, rays and mask of every pose (or of ``block``), in this process."""
+    """Exact depth, rays, mask, normals, classes and instances of every pose (or of ``block``) and of
+    their direct views, in this process: one ray cast per render."""
     from lenscope.camera_models import camera_from_dict
-    from lenscope.generator.groundtruth import exact_groundtruth
+    from lenscope.generator.groundtruth import render_groundtruth, write_groundtruth
     from lenscope.generator.views import view_dir
-    from lenscope.shards.exr import write_exr
 
     indices = pose_indices(scene, block)
     keys = _pose_keys(scene, "groundtruth", indices)
@@ -455,12 +458,10 @@ def step_groundtruth(scene: Scene, block: Sequence[int] | None = None, progress:
 
     def cast(rel: str, matrix: np.ndarray, cam: Any, step: str, key: str, extra: list[str]) -> None:
         with Timer() as tk:
-            depth, rays, mask = exact_groundtruth(scene.mesh(), matrix, cam, caster=scene.caster())
-            d = scene.dir / rel
-            write_exr(d / sf.DEPTH, {"Z": depth})
-            write_exr(d / sf.RAYS, {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]})
-            write_bytes(d / sf.MASK, mask_png_bytes(mask))
-        scene.receipts.write(step, key, [f"{rel}/{name}" for name in sf.GROUND_TRUTH] + extra, tk.seconds)
+            gt = render_groundtruth(scene.mesh(), matrix, cam, caster=scene.caster(),
+                                    face_instance=scene.face_instance())
+            names = write_groundtruth(scene.dir / rel, gt)
+        scene.receipts.write(step, key, [f"{rel}/{name}" for name in names] + extra, tk.seconds)
 
     with Timer() as t:
         for k in todo:
@@ -480,7 +481,8 @@ def step_groundtruth(scene: Scene, block: Sequence[int] | None = None, progress:
 
 def step_render(scene: Scene, block: Sequence[int] | None = None, progress: Any = None,
                 on_pose: Callable[[int], None] | None = None) -> StepResult:
-    """Cycles RGB of every pose (or of ``block``) in one fresh Blender process (persistent data).
+    """Cycles RGB and diffuse-colour albedo of every pose (or of ``block``) in one fresh Blender process
+    (persistent data).
 
     Each pose's receipt is written as soon as the worker reports it finished, so a killed render
     keeps the poses it completed.
@@ -510,7 +512,8 @@ def _render_panoramas(scene: Scene, todo: list[int], keys: dict[int, str], progr
 
     def receipt(i: int, seconds: float) -> None:
         k = todo[i]
-        scene.receipts.write(f"render-{sf.pose_name(k)}", keys[k], [f"{sf.pose_dir(k)}/{sf.RGB}"], seconds)
+        scene.receipts.write(f"render-{sf.pose_name(k)}", keys[k],
+                             [f"{sf.pose_dir(k)}/{name}" for name in (sf.RGB, sf.ALBEDO)], seconds)
         if progress is not None:
             progress(1)
         if on_pose is not None:
@@ -561,7 +564,8 @@ def _render_views(scene: Scene, views: list[dict], keys: dict[str, str]) -> None
 
     def receipt(i: int, seconds: float) -> None:
         v = views[i]
-        scene.receipts.write(f"render-{view_step(v)}", keys[view_step(v)], [f"{view_dir(v)}/{sf.RGB}"], seconds)
+        scene.receipts.write(f"render-{view_step(v)}", keys[view_step(v)],
+                             [f"{view_dir(v)}/{name}" for name in (sf.RGB, sf.ALBEDO)], seconds)
 
     first, final = view_step(views[0]), view_step(views[-1])
     result = scene.dir / sf.WORK / f"views-{first}-{final}.result.json"

@@ -6,8 +6,10 @@ matrix is ``c2w @ diag(1, -1, -1, 1)``; Blender's equirectangular camera then re
 mapping of docs/conventions.md (centre column along OpenCV +z, right = +x, top row = up), which
 ``tests/generator/test_render_convention.py`` checks.
 
-Outputs per pose ``out_dir/<name>/``: ``rgb.exr`` (scene-linear Rec.709, half float, channels R, G, B)
-and, when asked, ``cycles_depth.exr`` (Cycles' own radial depth pass, float32 channel Z, metres;
+Outputs per pose ``out_dir/<name>/``: ``rgb.exr`` (scene-linear Rec.709, half float, channels R, G, B),
+``albedo.exr`` (Cycles' diffuse-colour pass DiffCol of the same render: the diffuse BSDFs' colour at
+the first visible surface, scene-linear, half R, G, B; 0 on emitters, glass and the sky; off with
+``albedo=False``) and, when asked, ``cycles_depth.exr`` (Cycles' own radial depth pass, float32 channel Z, metres;
 not blended at depth edges in Blender 5.0.1 (docs/rendering_cycles.md), 1e10 for the sky; tests only,
 exact depth comes from ray casts).
 Each file is written atomically.
@@ -233,9 +235,21 @@ def is_cycles_equisolid(camera: dict, tol: float = 1e-9) -> bool:
 def render_current(scene: bpy.types.Scene, c2w: np.ndarray, *, depth: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
     """Render the scene's current camera from ``c2w`` (OpenCV): float32 RGB (H, W, 3) top row first,
     and Cycles' Z pass (H, W) or None."""
+    passes = render_passes(scene, c2w, depth=depth, albedo=False)
+    return passes["rgb"], passes.get("depth")
+
+
+def render_passes(scene: bpy.types.Scene, c2w: np.ndarray, *, depth: bool = False,
+                  albedo: bool = True) -> dict[str, np.ndarray]:
+    """Render the scene's current camera from ``c2w`` (OpenCV), top row first: ``rgb`` float32
+    (H, W, 3) scene-linear, ``albedo`` (H, W, 3) Cycles' diffuse-colour pass when asked, ``depth``
+    (H, W) Cycles' Z pass when asked. The extra passes do not change the combined pass (a data pass
+    is written beside it; tests/generator/test_labels_cycles.py checks the bytes)."""
     cam = bpy.data.objects[CAMERA_NAME]
     cam.matrix_world = Matrix(blender_camera_matrix(c2w).tolist())
-    scene.view_layers[0].use_pass_z = bool(depth)
+    layer = scene.view_layers[0]
+    layer.use_pass_z = bool(depth)
+    layer.use_pass_diffuse_color = bool(albedo)
     with tempfile.TemporaryDirectory(prefix="lenscope-render-") as tmp:
         scene.render.filepath = os.path.join(tmp, "frame")
         scene.render.use_file_extension = True
@@ -251,14 +265,21 @@ def render_current(scene: bpy.types.Scene, c2w: np.ndarray, *, depth: bool = Fal
             raise RuntimeError(f"render result lacks {suffix} (channels: {sorted(ch)})")
         return ch[sorted(names)[0]].astype(np.float32)
 
-    rgb = np.stack([find("Combined.R"), find("Combined.G"), find("Combined.B")], axis=-1)
-    return rgb, (find("Depth.Z") if depth else None)
+    out = {"rgb": np.stack([find("Combined.R"), find("Combined.G"), find("Combined.B")], axis=-1)}
+    if albedo:
+        # the multilayer EXR names the pass "Diffuse Color" (Blender 5); older versions "DiffCol"
+        name = "Diffuse Color" if any(k.endswith("Diffuse Color.R") for k in ch) else "DiffCol"
+        out["albedo"] = np.stack([find(f"{name}.R"), find(f"{name}.G"), find(f"{name}.B")], axis=-1)
+    if depth:
+        out["depth"] = find("Depth.Z")
+    return out
 
 
 def render_views(blend_path: str | os.PathLike, views: Sequence[dict], out_dir: str | os.PathLike,
                  settings: RenderSettings, *, progress: Callable[[int, int], None] | None = None,
-                 cycles_depth: bool = False, info: dict | None = None) -> list[Path]:
-    """Render direct views into ``out_dir/<dir>/rgb.exr`` (and ``cycles_depth.exr`` when asked).
+                 cycles_depth: bool = False, albedo: bool = True, info: dict | None = None) -> list[Path]:
+    """Render direct views into ``out_dir/<dir>/rgb.exr`` and ``albedo.exr`` (unless ``albedo`` is
+    False; ``cycles_depth.exr`` when asked).
 
     ``views`` are ``{"dir": relative output folder, "camera": camera record, "c2w": 4x4 OpenCV
     camera-to-world}``; each view gets its camera's own size (``settings`` gives samples, device and
@@ -272,8 +293,8 @@ def render_views(blend_path: str | os.PathLike, views: Sequence[dict], out_dir: 
     for i, v in enumerate(views):
         t0 = time.perf_counter()
         configure_view_camera(scene, v["camera"])
-        rgb, z = render_current(scene, np.asarray(v["c2w"], dtype=np.float64), depth=cycles_depth)
-        paths.append(write_render(out_dir / v["dir"], rgb, z))
+        passes = render_passes(scene, np.asarray(v["c2w"], dtype=np.float64), depth=cycles_depth, albedo=albedo)
+        paths.append(write_render(out_dir / v["dir"], passes["rgb"], passes.get("depth"), passes.get("albedo")))
         seconds.append(round(time.perf_counter() - t0, 4))
         if progress is not None:
             progress(i + 1, len(views))
@@ -288,10 +309,13 @@ def write_rgb_exr(path: str | os.PathLike, rgb: np.ndarray) -> None:
     write_exr(path, {"R": h[..., 0], "G": h[..., 1], "B": h[..., 2]})
 
 
-def write_render(folder: Path, rgb: np.ndarray, z: np.ndarray | None) -> Path:
-    """``folder/rgb.exr`` (and ``folder/cycles_depth.exr`` when ``z`` is given), atomically; the RGB's path."""
+def write_render(folder: Path, rgb: np.ndarray, z: np.ndarray | None, albedo: np.ndarray | None = None) -> Path:
+    """``folder/rgb.exr`` (``folder/albedo.exr`` when ``albedo`` is given, ``folder/cycles_depth.exr``
+    when ``z`` is), atomically; the RGB's path."""
     folder.mkdir(parents=True, exist_ok=True)
     write_rgb_exr(folder / "rgb.exr", rgb)
+    if albedo is not None:
+        write_rgb_exr(folder / "albedo.exr", albedo)
     if z is not None:
         write_exr(folder / "cycles_depth.exr", {"Z": np.ascontiguousarray(z, dtype=np.float32)})
     return folder / "rgb.exr"
@@ -300,8 +324,9 @@ def write_render(folder: Path, rgb: np.ndarray, z: np.ndarray | None) -> Path:
 def render_panoramas(blend_path: str | os.PathLike, poses: np.ndarray, out_dir: str | os.PathLike,
                      settings: RenderSettings, *, names: Sequence[str] | None = None,
                      progress: Callable[[int, int], None] | None = None, cycles_depth: bool = False,
-                     info: dict | None = None) -> list[Path]:
-    """Render one equirectangular panorama per pose into ``out_dir/<name>/rgb.exr``; returns those paths.
+                     albedo: bool = True, info: dict | None = None) -> list[Path]:
+    """Render one equirectangular panorama per pose into ``out_dir/<name>/rgb.exr`` (and ``albedo.exr``
+    unless ``albedo`` is False); returns the RGB paths.
 
     ``poses`` are (N, 4, 4) OpenCV camera-to-world matrices; ``names`` default to ``pose_0000``, ...
     ``info`` (if given) receives the device used, the Blender version and seconds per pose.
@@ -320,8 +345,9 @@ def render_panoramas(blend_path: str | os.PathLike, poses: np.ndarray, out_dir: 
     paths, seconds = [], []
     for i, (c2w, name) in enumerate(zip(poses, names)):
         t0 = time.perf_counter()
-        rgb, z = render_equirect(scene, c2w, depth=cycles_depth)
-        paths.append(write_render(out_dir / name, rgb, z))
+        ensure_camera(scene)
+        passes = render_passes(scene, c2w, depth=cycles_depth, albedo=albedo)
+        paths.append(write_render(out_dir / name, passes["rgb"], passes.get("depth"), passes.get("albedo")))
         seconds.append(round(time.perf_counter() - t0, 4))
         if progress is not None:
             progress(i + 1, n)

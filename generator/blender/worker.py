@@ -6,10 +6,11 @@ Job kinds (JSON object):
   "texture_root": null, "asset_root": null, "exposure": true, "result": "build.json"}`` (``asset_root``
   null: the default asset library, for catalog images and the HDRI)
 - ``{"kind": "render", "blend": "scene.blend", "poses": "poses.npy" | [[4x4], ...], "out_dir": "...",
-  "settings": {RenderSettings fields}, "names": null, "cycles_depth": false, "result": "render.json"}``
+  "settings": {RenderSettings fields}, "names": null, "cycles_depth": false, "albedo": true,
+  "result": "render.json"}`` (``albedo``: write ``albedo.exr``, Cycles' diffuse-colour pass, beside ``rgb.exr``)
 - ``{"kind": "views", "blend": "scene.blend", "views": [{"dir", "camera", "c2w"}, ...], "out_dir": "...",
-  "settings": {RenderSettings fields}, "cycles_depth": false, "result": "views.json"}`` (direct views,
-  each at its camera's size)
+  "settings": {RenderSettings fields}, "cycles_depth": false, "albedo": true, "result": "views.json"}``
+  (direct views, each at its camera's size)
 - ``{"kind": "preview", "blend": "scene.blend", "c2w": null | [[4x4]], "out": "preview.png",
   "width": 256, "height": 128, "samples": 16, "device": "CPU"}``
 
@@ -63,7 +64,8 @@ def run_job(job: dict) -> dict:
         info: dict = {}
         paths = render_panoramas(job["blend"], poses, job["out_dir"], RenderSettings(**job.get("settings", {})),
                                  names=job.get("names"), progress=_progress,
-                                 cycles_depth=bool(job.get("cycles_depth", False)), info=info)
+                                 cycles_depth=bool(job.get("cycles_depth", False)),
+                                 albedo=bool(job.get("albedo", True)), info=info)
         info["outputs"] = [str(p) for p in paths]
         print(f"device {info['device']}", flush=True)
         return info
@@ -73,7 +75,8 @@ def run_job(job: dict) -> dict:
 
         info = {}
         paths = render_views(job["blend"], job["views"], job["out_dir"], RenderSettings(**job.get("settings", {})),
-                             progress=_progress, cycles_depth=bool(job.get("cycles_depth", False)), info=info)
+                             progress=_progress, cycles_depth=bool(job.get("cycles_depth", False)),
+                             albedo=bool(job.get("albedo", True)), info=info)
         info["outputs"] = [str(p) for p in paths]
         print(f"device {info['device']}", flush=True)
         return info

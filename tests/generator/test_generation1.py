@@ -114,10 +114,11 @@ def test_every_output_is_a_name_of_the_scene_folder_layout(built):
     from lenscope import scene_folder as sf
 
     j, _ = built
-    top = {sf.SPEC, sf.MESH, sf.BLEND, sf.PLAN, sf.PREVIEW, sf.CONTACT, sf.POSES, sf.VIEWS, sf.COVISIBILITY}
+    top = {sf.SPEC, sf.MESH, sf.OBJECTS, sf.BLEND, sf.PLAN, sf.PREVIEW, sf.CONTACT, sf.POSES, sf.VIEWS,
+           sf.COVISIBILITY}
     views = json.loads((j.scene_dir / sf.VIEWS).read_text())["views"]
     k = len(json.loads((j.scene_dir / sf.POSES).read_text())["poses"])
-    per = {sf.RGB, *sf.GROUND_TRUTH}
+    per = {sf.RGB, sf.ALBEDO, *sf.GROUND_TRUTH, *sf.LABELS}
     expected = top | {f"{sf.pose_dir(i)}/{n}" for i in range(k) for n in per}
     expected |= {f"{sf.view_dir(v['pose'], v['name'])}/{n}" for v in views for n in per | {sf.CAMERA}}
     assert set(load_manifest(j.scene_dir)["outputs"]) == expected

@@ -60,8 +60,11 @@ def test_every_output_exists_and_verifies(built) -> None:
     k = len(poses["poses"])
     assert 2 <= k <= 3
     assert poses["camera"] == Equirectangular(width=64, height=32).to_dict()
-    expected = ["scene.json", "mesh.npz", "plan.png", "scene.blend", "poses.json", "preview.png", "covisibility.npy"]
-    expected += [f"renders/{i:04d}/{f}" for i in range(k) for f in ("rgb.exr", "depth.exr", "rays.exr", "mask.png")]
+    expected = ["scene.json", "mesh.npz", "objects.json", "plan.png", "scene.blend", "poses.json", "preview.png",
+                "covisibility.npy"]
+    expected += [f"renders/{i:04d}/{f}" for i in range(k)
+                 for f in ("rgb.exr", "albedo.exr", "depth.exr", "rays.exr", "mask.png", "normal.exr", "semantic.png",
+                           "instance.png")]
     man = load_manifest(d)
     assert sorted(man["outputs"]) == sorted(expected)
     for rel, sha in man["outputs"].items():
@@ -141,7 +144,8 @@ def test_verify_passes_on_the_unchanged_scene(built, regenerated) -> None:
     j, _ = built
     rows = verify_scene(SEED, j.out, workdir=regenerated)
     status = {r.category: r.status for r in rows}
-    for cat in ("receipts", "spec", "meshes", "poses", "depth", "rays", "masks", "covisibility", "rgb", "preview"):
+    for cat in ("receipts", "spec", "meshes", "poses", "depth", "rays", "masks", "normals", "semantic", "instance",
+                "objects", "covisibility", "rgb", "albedo", "preview"):
         assert status[cat] == "PASS", rows
     assert all(r.files > 0 for r in rows)
 
