@@ -12,7 +12,7 @@ CONFIG ?=
 GALLERY_SEEDS ?= 0-11
 
 .PHONY: setup assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
-        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-silhouettes bench-pack-sources bench-gpu gallery clean help
+        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-silhouettes bench-pack-sources bench-gpu gallery labels-picture clean help
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
@@ -22,6 +22,7 @@ help:
 	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make pipeline-check        the paper's reproducibility check at a CPU-sized preset"
 	@echo "make gallery [GALLERY_SEEDS=0-11]previews and plans of many seeds in docs/world_gallery.png"
+	@echo "make labels-picture [SEED=0] [PRESET=preview]  one pose's RGB, depth, normal, semantic, instance, albedo: docs/labels.png"
 	@echo "make addon                 build the Blender extension zip into dist/"
 	@echo "make bench                 every CPU benchmark; numbers go to docs/performance.md"
 	@echo "make bench-gpu             the GPU numbers (on a GPU machine: benchmarks/device_check.sh)"
@@ -62,6 +63,10 @@ pipeline-check:
 
 gallery:
 	$(PY) -m lenscope.generator.world_gallery docs/world_gallery.png --seeds $(GALLERY_SEEDS)
+
+# scene SEED's pose 0 through the pipeline (only that pose is rendered) and its six images side by side
+labels-picture:
+	$(PY) -m lenscope.generator.labels_picture docs/labels.png --seed $(SEED) --preset $(PRESET) --out $(OUT)
 
 addon:
 	$(PY) -m lenscope.blender_addon.build --out dist

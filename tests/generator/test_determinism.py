@@ -1,4 +1,4 @@
-"""The same seed gives the same bytes of scene.json and mesh.npz in processes with different
+"""The same seed gives the same bytes of scene.json, mesh.npz and objects.json in processes with different
 PYTHONHASHSEED values (no dependence on hash(), set order or time)."""
 
 from __future__ import annotations
@@ -18,7 +18,10 @@ from lenscope.generator.meshes import build_meshes
 out = Path(sys.argv[1])
 spec = generate_spec(int(sys.argv[2]), SceneConfig(density=sys.argv[3]))
 spec.save(out / "scene.json")
-build_meshes(spec).save(out / "mesh.npz")
+mesh = build_meshes(spec)
+mesh.save(out / "mesh.npz")
+from lenscope.generator.objects_index import write_objects
+write_objects(out / "objects.json", spec, mesh)
 """
 
 
@@ -27,7 +30,7 @@ def _run(tmp: Path, hashseed: str, seed: int, density: str) -> dict[str, str]:
     env = dict(os.environ, PYTHONHASHSEED=hashseed)
     subprocess.run([sys.executable, "-c", SCRIPT, str(tmp), str(seed), density], check=True, env=env,
                    timeout=240)
-    return {n: hashlib.sha256((tmp / n).read_bytes()).hexdigest() for n in ("scene.json", "mesh.npz")}
+    return {n: hashlib.sha256((tmp / n).read_bytes()).hexdigest() for n in ("scene.json", "mesh.npz", "objects.json")}
 
 
 def test_bytes_identical_across_hash_seeds_and_in_process(tmp_path):

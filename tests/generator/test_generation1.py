@@ -48,7 +48,8 @@ def test_pack_layout_and_exact_ground_truth(built):
     covered = []
     for v in views:
         rel = view_dir(v)
-        for f in ("rgb.exr", "depth.exr", "rays.exr", "mask.png", "camera.json"):
+        for f in ("rgb.exr", "albedo.exr", "depth.exr", "rays.exr", "mask.png", "normal.exr", "semantic.png",
+                  "instance.png", "camera.json"):
             assert f"{rel}/{f}" in outputs, (rel, f)
         cam_doc = json.loads((d / rel / "camera.json").read_text())
         assert cam_doc == {"camera": v["camera"], "c2w": v["c2w"]}
@@ -57,6 +58,7 @@ def test_pack_layout_and_exact_ground_truth(built):
         depth = read_exr(d / rel / "depth.exr")["Z"]
         rays = read_exr(d / rel / "rays.exr")
         assert rgb["R"].shape == depth.shape == (cam.height, cam.width) and rgb["R"].dtype == np.float16
+        assert read_exr(d / rel / "albedo.exr")["R"].shape == read_exr(d / rel / "normal.exr")["X"].shape == depth.shape
         grid, valid = cam.ray_grid()
         got = np.stack([rays["X"], rays["Y"], rays["Z"]], -1)
         np.testing.assert_allclose(got[valid], grid[valid], atol=1e-6)

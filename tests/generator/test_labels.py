@@ -234,3 +234,26 @@ def test_labels_are_byte_identical_across_builds_and_hash_seeds(tmp_path) -> Non
     b = _labels_in_a_process(tmp_path / "b", "4242")
     assert a == b
     assert len(set(a.values())) == len(a)  # six different files, each reproduced
+
+
+def test_labels_picture_draws_the_six_images(scene, tmp_path) -> None:
+    from PIL import Image
+
+    from lenscope.generator.labels_picture import PANELS, labels_picture, panels
+    from lenscope.shards.exr import write_exr
+
+    _, mesh, c2w = scene
+    gt = render_groundtruth(mesh, c2w[0], Equirectangular(width=128, height=64))
+    write_groundtruth(tmp_path, gt)
+    grey = np.full((64, 128), 0.18, dtype=np.float16)
+    for name in (sf.RGB, sf.ALBEDO):
+        write_exr(tmp_path / name, {"R": grey, "G": grey, "B": grey})
+    images = panels(tmp_path)
+    assert sorted(images) == sorted(PANELS) and all(im.shape == (64, 128, 3) for im in images.values())
+    assert np.all(images["instance"][gt["instance"] == 0] == 0)  # architecture is black
+    assert len(np.unique(images["semantic"].reshape(-1, 3), axis=0)) == len(np.unique(gt["semantic"]))
+    out = labels_picture(tmp_path, tmp_path / "labels.png", title="test")
+    with Image.open(out) as im:
+        assert im.mode == "P" and im.width == 3 * 512 + 2 * 4
+    assert out.stat().st_size < 400_000
+    assert out.read_bytes() == labels_picture(tmp_path, tmp_path / "again.png", title="test").read_bytes()

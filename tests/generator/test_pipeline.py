@@ -88,6 +88,12 @@ def test_every_output_exists_and_verifies(built) -> None:
         norm = np.sqrt(rays["X"].astype(np.float64) ** 2 + rays["Y"] ** 2 + rays["Z"] ** 2)
         np.testing.assert_allclose(norm, 1.0, atol=1e-6)
         assert float(np.mean(rgb["R"].astype(np.float32) + rgb["G"] + rgb["B"])) > 0.0
+        albedo = read_exr(r / "albedo.exr")
+        assert sorted(albedo) == ["B", "G", "R"] and albedo["R"].dtype == np.float16 and albedo["R"].shape == (32, 64)
+        normal = read_exr(r / "normal.exr")
+        assert sorted(normal) == ["X", "Y", "Z"] and normal["X"].dtype == np.float32
+        semantic = np.asarray(Image.open(r / "semantic.png"))
+        assert semantic.shape == (32, 64) and np.all(semantic[mask == 255] > 0)  # every valid pixel has a class
     cov = np.load(d / "covisibility.npy")
     assert cov.shape == (k, k) and cov.dtype == np.float32
     np.testing.assert_array_equal(cov, cov.T)
