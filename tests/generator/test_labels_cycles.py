@@ -24,7 +24,7 @@ PAINT = [0.62, 0.31, 0.12]
 #: diffuse layer by one minus the directional albedo of the dielectric specular layer above it (IOR
 #: 1.5, F0 = 4 %; under 10 % away from grazing incidence), so DiffCol is slightly below Base Color.
 SPECULAR_SHORTFALL = 0.10
-#: the mean over the wall must also be this close (the shortfall's typical size at these angles)
+#: the mean over the wall must also be this close (measured: 3.9 % at 256x128, 3.7-4.5 % per pixel)
 MEAN_SHORTFALL = 0.06
 
 
@@ -69,15 +69,17 @@ def test_albedo_of_a_known_base_colour(tmp_path, painted) -> None:
     ch = read_exr(d / "albedo.exr")
     assert sorted(ch) == ["B", "G", "R"] and ch["R"].dtype == np.float16 and ch["R"].shape == (H, W)
     albedo = np.stack([ch[c].astype(np.float64) for c in "RGB"], axis=-1)
-    # the exact cast says which pixels see the +X wall, away from its edges (3x3 neighbourhood all wall)
+    # the exact cast says which pixels see the +X wall, away from its edges: albedo is pixel-filtered
+    # like RGB, and Cycles' Blackman-Harris filter spans twice the filter width (2 x 1.5 px), so a
+    # pixel is clear of other surfaces when its 5x5 neighbourhood is all wall
     m = SimpleNamespace(**{k: np.asarray(v) for k, v in mesh.items() if k != "objects"}, objects=[])
     m.face_object = np.zeros(len(m.faces), dtype=np.int32)
     gt = render_groundtruth(m, c2w, Equirectangular(width=W, height=H))
     on_wall = np.isclose(gt["normal"][..., 0], -1.0, atol=1e-6)  # +X wall, normal turned to the camera
-    pad = np.pad(on_wall, 1, constant_values=False)
+    pad = np.pad(on_wall, 2, constant_values=False)
     inner = np.ones_like(on_wall)
-    for dy in (0, 1, 2):
-        for dx in (0, 1, 2):
+    for dy in range(5):
+        for dx in range(5):
             inner &= pad[dy : dy + H, dx : dx + W]
     assert inner.sum() > 200
     a = albedo[inner]
