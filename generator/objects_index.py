@@ -23,6 +23,8 @@ from lenscope.atomic import write_json
 from lenscope.generator.semantics import CLASSES, semantic_id
 
 OBJECTS_FORMAT = "lenscope-objects/1"
+#: the largest instance id a 16-bit instance.png holds
+MAX_INSTANCE = 65535
 
 
 def object_id_of_row(name: str) -> int | None:
@@ -51,6 +53,8 @@ def objects_index(spec: Any, mesh: Any) -> dict:
         oid = object_id_of_row(row["name"])
         if oid is None:
             continue
+        if oid + 1 > MAX_INSTANCE:
+            raise ValueError(f"objects[{oid}]: instance id {oid + 1} does not fit instance.png's 16 bits")
         start, count = int(row["face_start"]), int(row["face_count"])
         used = vertices[faces[start : start + count].ravel()]
         cls = semantic_id(row["semantic"])
