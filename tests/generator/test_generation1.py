@@ -48,7 +48,8 @@ def test_pack_layout_and_exact_ground_truth(built):
     covered = []
     for v in views:
         rel = view_dir(v)
-        for f in ("rgb.exr", "depth.exr", "rays.exr", "mask.png", "camera.json"):
+        for f in ("rgb.exr", "albedo.exr", "depth.exr", "rays.exr", "mask.png", "normal.exr", "semantic.png",
+                  "instance.png", "camera.json"):
             assert f"{rel}/{f}" in outputs, (rel, f)
         cam_doc = json.loads((d / rel / "camera.json").read_text())
         assert cam_doc == {"camera": v["camera"], "c2w": v["c2w"]}
@@ -57,6 +58,7 @@ def test_pack_layout_and_exact_ground_truth(built):
         depth = read_exr(d / rel / "depth.exr")["Z"]
         rays = read_exr(d / rel / "rays.exr")
         assert rgb["R"].shape == depth.shape == (cam.height, cam.width) and rgb["R"].dtype == np.float16
+        assert read_exr(d / rel / "albedo.exr")["R"].shape == read_exr(d / rel / "normal.exr")["X"].shape == depth.shape
         grid, valid = cam.ray_grid()
         got = np.stack([rays["X"], rays["Y"], rays["Z"]], -1)
         np.testing.assert_allclose(got[valid], grid[valid], atol=1e-6)
@@ -114,10 +116,11 @@ def test_every_output_is_a_name_of_the_scene_folder_layout(built):
     from lenscope import scene_folder as sf
 
     j, _ = built
-    top = {sf.SPEC, sf.MESH, sf.BLEND, sf.PLAN, sf.PREVIEW, sf.CONTACT, sf.POSES, sf.VIEWS, sf.COVISIBILITY}
+    top = {sf.SPEC, sf.MESH, sf.OBJECTS, sf.BLEND, sf.PLAN, sf.PREVIEW, sf.CONTACT, sf.POSES, sf.VIEWS,
+           sf.COVISIBILITY}
     views = json.loads((j.scene_dir / sf.VIEWS).read_text())["views"]
     k = len(json.loads((j.scene_dir / sf.POSES).read_text())["poses"])
-    per = {sf.RGB, *sf.GROUND_TRUTH}
+    per = {sf.RGB, sf.ALBEDO, *sf.GROUND_TRUTH, *sf.LABELS}
     expected = top | {f"{sf.pose_dir(i)}/{n}" for i in range(k) for n in per}
     expected |= {f"{sf.view_dir(v['pose'], v['name'])}/{n}" for v in views for n in per | {sf.CAMERA}}
     assert set(load_manifest(j.scene_dir)["outputs"]) == expected
