@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "eval": ("lenscope.train.cli_eval", "pose and pointmap metrics of predictions against ground truth"),
     "eval-scene": ("lenscope.train.cli_eval_scene", "pose and pointmap metrics on tuples drawn from one rendered scene"),
     "eval-real": ("lenscope.train.cli_eval_real", "inference and metrics on a local folder of 2D3DS panoramas"),
+    "export": ("lenscope.train.export.cli", "a scene folder or shard as a WAI, nerfstudio or COLMAP dataset"),
     "assets": ("lenscope.generator.assets.cli", "fetch and list the CC0 asset library"),
 }
 

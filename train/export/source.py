@@ -1,0 +1,184 @@
+"""The frames an export writes, read from a scene folder or a shard through one interface.
+
+:func:`open_source` opens either (a scene folder is packed into a temporary shard first, so both are
+read by :class:`lenscope.shards.ShardReader`); :class:`SceneFrames` yields one scene's frames: its
+panoramas, its direct views (generation 1) and ``n`` manifold views drawn by the tuple engine from a
+seed and resampled from the full-resolution panoramas. Every frame carries the exact ground truth:
+unit rays (OpenCV camera frame), radial depth (metres, 0 where invalid) and the validity mask.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import tempfile
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lenscope import scene_folder as sf
+from lenscope.camera_models import CameraModel, camera_from_dict
+from lenscope.errors import UserError
+
+#: the tuple size of the manifold draws (the engine's Algorithm 1 plans K >= 2 poses per tuple)
+DRAW_K = 4
+#: the counter-RNG fingerprint of the export's manifold draws
+RNG_FINGERPRINT = "lenscope.export"
+#: tuples (times those needed) the manifold draws may spend passing over fallback tuples
+FALLBACK_TRIES = 4
+
+
+@dataclass
+class Frame:
+    """One exported image and its exact ground truth.
+
+    ``name``: file stem; ``kind``: "panorama", "direct" or "manifold"; ``pose``: the panorama pose it
+    belongs to; ``camera``: its Lenscope model; ``c2w``: (4, 4) camera-to-world, OpenCV camera frame,
+    world frame metres; ``rgb`` (H, W, 3) float32 scene-linear; ``depth`` (H, W) float32 radial metres
+    (0 invalid); ``mask`` (H, W) bool; ``rays`` (H, W, 3) float32 unit camera-frame rays.
+    """
+
+    name: str
+    kind: str
+    pose: int
+    camera: CameraModel
+    c2w: np.ndarray
+    rgb: np.ndarray
+    depth: np.ndarray
+    mask: np.ndarray
+    rays: np.ndarray
+
+
+def _is_scene_folder(path: Path) -> bool:
+    return (path / sf.POSES).is_file()
+
+
+def check_renders(scene_dir: Path) -> None:
+    """Raise UserError unless every pose of the scene folder has its rendered files."""
+    import json
+
+    try:
+        poses = json.loads((scene_dir / sf.POSES).read_text())["poses"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"{scene_dir / sf.POSES}: not a poses file ({exc})") from None
+    if not poses:
+        raise UserError(f"{scene_dir}: the scene has no poses")
+    for k in range(len(poses)):
+        for name in (sf.RGB, sf.DEPTH, sf.MASK):
+            p = scene_dir / sf.pose_dir(k) / name
+            if not p.is_file():
+                raise UserError(f"{scene_dir}: the scene has no renders ({sf.pose_dir(k)}/{name} is missing)")
+
+
+@contextlib.contextmanager
+def open_source(path: str | Path) -> Iterator:
+    """A :class:`ShardReader` over ``path``: a shard file, or a scene folder packed into a temporary
+    shard (removed on exit). Raises UserError for a missing path, a folder that is no scene folder, or a
+    scene without renders."""
+    from lenscope.shards import ShardReader, write_shard
+
+    p = Path(path)
+    if not p.exists():
+        raise UserError(f"{p}: no such scene folder or shard")
+    if p.is_dir():
+        if not _is_scene_folder(p):
+            raise UserError(f"{p}: not a scene folder (no {sf.POSES}) and not a shard")
+        check_renders(p)
+        with tempfile.TemporaryDirectory(prefix="lenscope-export-") as tmp:
+            shard = Path(tmp) / f"{p.resolve().name}.tar"
+            write_shard([p], shard)
+            reader = ShardReader(shard)
+            try:
+                yield reader
+            finally:
+                reader.close()
+        return
+    try:
+        reader = ShardReader(p)
+    except UserError:
+        raise
+    except Exception as exc:  # a file that is no shard
+        raise UserError(f"{p}: not a shard ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+    try:
+        yield reader
+    finally:
+        reader.close()
+
+
+class SceneFrames:
+    """The frames of scene ``scene`` of ``reader`` (a :class:`ShardReader`)."""
+
+    def __init__(self, reader, scene: str):
+        self.reader = reader
+        self.scene = scene
+        self.poses = reader.poses(scene)
+
+    def panoramas(self) -> Iterator[Frame]:
+        """Every pose's panorama (equirectangular, full resolution)."""
+        cam = camera_from_dict(self.reader.camera(self.scene))
+        for k in range(len(self.poses)):
+            a = self.reader.read(self.scene, [k], ("rgb", "depth", "mask", "rays"), level=0)
+            yield Frame(f"pano_{k:04d}", "panorama", k, cam, self.poses[k].copy(), a["rgb"][0], a["depth"][0],
+                        a["mask"][0], a["rays"][0])
+
+    def direct_views(self, keep: Callable[[CameraModel], bool] = lambda cam: True) -> Iterator[Frame]:
+        """The direct views (generation 1; none for generation 2) whose camera ``keep`` accepts."""
+        views = self.reader.views(self.scene)
+        for i, v in enumerate(views):
+            cam = camera_from_dict(v["camera"])
+            if not keep(cam):
+                continue
+            a = self.reader.read_views(self.scene, [i], ("rgb", "depth", "mask", "rays"))
+            yield Frame(f"view_{v['pose']:04d}_{v['name']}", "direct", int(v["pose"]), cam,
+                        np.asarray(v["c2w"], dtype=np.float64), a["rgb"][0], a["depth"][0], a["mask"][0], a["rays"][0])
+
+    def count_direct(self, keep: Callable[[CameraModel], bool] = lambda cam: True) -> int:
+        """How many direct views :meth:`direct_views` yields with ``keep``."""
+        return sum(1 for v in self.reader.views(self.scene) if keep(camera_from_dict(v["camera"])))
+
+    def manifold_draws(self, n: int, seed: int, long_side: int) -> list[tuple[int, CameraModel, np.ndarray]]:
+        """``n`` manifold views ``(pose, drawn camera, camera-to-world (4, 4))`` of the tuple engine's
+        Algorithm 1 (plans, camera draws, online covisibility repair), all from ``seed``: the draws of
+        consecutive tuples of up to ``DRAW_K`` views (the last one cut to ``n``). Tuples that fell back
+        to whole panoramas are passed over while ``FALLBACK_TRIES`` times the tuples needed are not spent."""
+        from lenscope.train.engine.rng import counter_rng
+        from lenscope.train.engine.tuples import TupleConfig, make_tuple
+
+        if n <= 0:
+            return []
+        config = TupleConfig(long_side=long_side, pack_sources=False, mixed_depth=None)
+        K = max(2, min(DRAW_K, len(self.poses)))
+        patience = FALLBACK_TRIES * -(-n // K)
+        out: list[tuple[int, CameraModel, np.ndarray]] = []
+        t = 0
+        while len(out) < n:
+            rng = counter_rng(RNG_FINGERPRINT, seed, 0, self.scene, "manifold", t)
+            views, record = make_tuple(self.reader, self.scene, rng, config, K=K)
+            t += 1
+            if record["fallback"] and t <= patience:
+                continue
+            for v, k in zip(views, record["poses"]):
+                if len(out) < n:
+                    out.append((int(k), camera_from_dict(v["camera"]), np.asarray(v["world_c2w"], dtype=np.float64)))
+        return out
+
+    def manifold_views(self, draws: list[tuple[int, CameraModel, np.ndarray]],
+                       camera_for: Callable[[CameraModel], CameraModel]) -> Iterator[Frame]:
+        """The drawn views rendered from their pose's full-resolution panorama with ``camera_for(drawn
+        camera)`` (the drawn model, or a stand-in a format can hold): 2x supersampled RGB, the exact
+        depth and mask of each pixel's centre ray, the camera's own rays."""
+        from lenscope.train.engine.resample import prepare_panorama, resample
+
+        for j, (k, drawn, c2w) in enumerate(draws):
+            cam = camera_for(drawn)
+            a = self.reader.read(self.scene, [k], ("rgb", "depth", "mask"), level=0)
+            pano = prepare_panorama(a["rgb"][0], a["depth"][0], a["mask"][0])
+            R = self.poses[k][:3, :3].T @ c2w[:3, :3]
+            out = resample(pano, cam, R, supersample=2, with_rays=True)
+            rays, valid = cam.ray_grid()
+            valid = np.asarray(valid, bool) & out["valid"]
+            mask = out["mask"] & valid
+            depth = np.where(mask, out["depth"], np.float32(0.0)).astype(np.float32)
+            rays = np.where(valid[..., None], rays, 0.0).astype(np.float32)
+            yield Frame(f"draw_{j:04d}", "manifold", k, cam, c2w.copy(), out["rgb"], depth, mask, rays)
