@@ -11,12 +11,13 @@ SEEDS  ?= 0-3
 CONFIG ?=
 GALLERY_SEEDS ?= 0-11
 
-.PHONY: setup assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
+.PHONY: setup readers assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
         bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-silhouettes bench-pack-sources bench-gpu gallery clean help
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
 	@echo "make assets [ASSETS_STRICT=1]  fetch the CC0 asset library (part of setup)"
+	@echo "make readers               pycolmap and nerfstudio's readers for the export tests (part of setup)"
 	@echo "make test                  the linter (ruff) and the whole test suite"
 	@echo "make scene SEED=n [PRESET=test|preview|final|gen1] [DENSITY=sparse|dense] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml] [GENERATION=1|2]"
@@ -37,9 +38,18 @@ setup: $(PY)
 	@for m in torchvision torchaudio; do $(PY) -c "import $$m" 2>/dev/null || \
 	  { echo "lenscope setup: $$m does not load beside torch $$($(PY) -c 'import torch; print(torch.__version__)'): removed"; \
 	    $(PY) -m pip uninstall -y -q $$m; }; done
+	$(MAKE) readers
 	$(MAKE) assets
 	$(PY) -m lenscope.train.engine.warmup
 	$(PY) -c "import bpy, torch, OpenEXR, trimesh, embreex, lenscope; print('lenscope setup ok: bpy', bpy.app.version_string, 'torch', torch.__version__)"
+
+# the real tools that read `lenscope export`'s formats back in tests/train/test_export.py (docs/exports.md),
+# outside the trainer's dependencies: pycolmap, and nerfstudio's dataparser and ray generator without
+# its full install (which pulls CUDA wheels): its import chain on top of the venv needs only these
+readers:
+	$(PY) -m pip install "pycolmap==4.2.1"
+	$(PY) -m pip install --no-deps "nerfstudio==1.1.5" "viser==1.1.1" "msgspec==0.23.0" "websockets==17.4" \
+	  "tensorboard==2.22.0" "absl-py==2.5.1"
 
 # the CC0 asset library (docs/assets.md); without it scenes use procedural furniture only. Without
 # npm the @pmndrs/assets HDRIs are left out with a message; ASSETS_STRICT=1 makes any missing source

@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from lenscope.shards import write_shard
 from lenscope.shards.exr import read_exr
 from lenscope.train.export.cameras import exported_camera
 from lenscope.train.export.cli import export
@@ -41,7 +42,6 @@ LONG_SIDE = 64
 SEED = 3
 MAX_DEG = 0.05
 MAX_M = 0.002
-SCENE = "scene-x"
 #: nerfstudio 1.1.5 indexes tensors with lists, which torch 2.13 warns about
 pytestmark = pytest.mark.filterwarnings("ignore:Using a non-tuple sequence:UserWarning")
 
@@ -53,17 +53,32 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))
 
 
-@pytest.fixture(scope="module")
-def scene_dir(tmp_path_factory) -> Path:
-    return make_scene_dir(tmp_path_factory.mktemp("export-scene"), SCENE, width=256, height=128, n_poses=6, seed=2,
-                          views=True)
+@pytest.fixture(scope="module", params=["synthetic", pytest.param("generation1", marks=[pytest.mark.blender,
+                                                                                       pytest.mark.slow])])
+def scene_dir(request, tmp_path_factory) -> Path:
+    """A synthetic generation-1 scene folder, or a real one (`lenscope scene --generation 1`, test
+    preset: Cycles renders, pinhole, equidistant and equisolid fisheye views)."""
+    if request.param == "synthetic":
+        return make_scene_dir(tmp_path_factory.mktemp("export-scene"), "scene-x", width=256, height=128, n_poses=6,
+                              seed=2, views=True)
+    from lenscope.generator.config import SceneConfig
+    from lenscope.generator.pipeline import make_job, run_scene
+
+    job = make_job(4, density="sparse", preset="test", out=tmp_path_factory.mktemp("export-gen1"), device="CPU",
+                   config=SceneConfig(rooms=(1, 1)), generation=1)
+    run_scene(job, show=False)
+    return Path(job.scene_dir)
+
+
+def _views(scene_dir: Path) -> list[dict]:
+    return json.loads((scene_dir / "views.json").read_text())["views"]
 
 
 def _exported(scene_dir: Path, tmp_path_factory, fmt: str) -> Path:
     out = tmp_path_factory.mktemp(f"export-{fmt}") / "out"
     written = export(scene_dir, fmt, out, manifold_views=N_DRAWS, seed=SEED, long_side=LONG_SIDE, progress=False)
-    assert list(written) == [SCENE] and written[SCENE] > 0
-    return out / SCENE
+    assert list(written) == [scene_dir.name] and written[scene_dir.name] > 0
+    return out / scene_dir.name
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +94,7 @@ def truth(scene_dir) -> dict[str, dict]:
         d = scene_dir / "renders" / f"{v['pose']:04d}" / "views" / v["name"]
         out[f"view_{v['pose']:04d}_{v['name']}"] = _files(d, np.array(v["c2w"]))
     with open_source(scene_dir) as reader:
-        frames = SceneFrames(reader, SCENE)
+        frames = SceneFrames(reader, scene_dir.name)
         draws = frames.manifold_draws(N_DRAWS, SEED, LONG_SIDE)
         for fmt in ("wai", "nerfstudio", "colmap"):
             for f in frames.manifold_views(draws, lambda c: exported_camera(c, fmt)):
@@ -171,12 +186,12 @@ def mapanything_pointmap(depthmap: np.ndarray, K: np.ndarray, c2w: np.ndarray):
     return c2w[:3, 3] + dirs_world * along, depthmap > 0.0, dirs_world, along[..., 0]
 
 
-def test_wai_frames_load_and_unproject_onto_the_surfaces(wai_dir, truth):
+def test_wai_frames_load_and_unproject_onto_the_surfaces(wai_dir, truth, scene_dir):
     meta = wai_scene_meta(wai_dir)
     assert meta["camera_convention"] == "opencv" and meta["scale_type"] == "metric"
     names = list(meta["frame_names"])
     assert sum(n.startswith("draw_") for n in names) == N_DRAWS
-    assert sum(n.startswith("view_") for n in names) == 18  # 6 poses x (2 pinholes + 1 fisheye)
+    assert sum(n.startswith("view_") for n in names) == len(_views(scene_dir))  # pinholes and fisheyes
     models = set()
     for name in names:
         fr = wai_load_frame(wai_dir, meta, name)
@@ -219,15 +234,17 @@ def colmap_dir(scene_dir, tmp_path_factory) -> Path:
     return _exported(scene_dir, tmp_path_factory, "colmap")
 
 
-def test_pycolmap_reads_the_model_with_exact_poses_and_rays(colmap_dir, truth):
+def test_pycolmap_reads_the_model_with_exact_poses_and_rays(colmap_dir, truth, scene_dir):
     import pycolmap
 
     rec = pycolmap.Reconstruction(str(colmap_dir / "sparse" / "0"))
     names = {im.name: im for im in rec.images.values()}
-    assert len(names) == 12 + N_DRAWS  # 6 poses x 2 pinholes, and the draws
-    # the two direct pinholes share a camera across poses; each draw's intrinsics are its own or shared
+    pinholes = [v for v in _views(scene_dir) if v["camera"]["model"] == "pinhole"]
+    assert len(names) == len(pinholes) + N_DRAWS
+    # direct pinholes of the same intrinsics share a camera; each draw's intrinsics are its own or shared
+    shared = len({json.dumps(v["camera"], sort_keys=True) for v in pinholes})
     distinct = {(c.model.name, c.width, c.height, tuple(np.round(c.params, 9))) for c in rec.cameras.values()}
-    assert len(distinct) == rec.num_cameras() and 2 < rec.num_cameras() <= 2 + N_DRAWS
+    assert len(distinct) == rec.num_cameras() and shared < rec.num_cameras() <= shared + N_DRAWS
     assert rec.num_points3D() > 0
     for name, im in names.items():
         t = _exact(truth, "colmap", name[:-4])
@@ -254,12 +271,13 @@ def nerfstudio_dir(scene_dir, tmp_path_factory) -> Path:
     return _exported(scene_dir, tmp_path_factory, "nerfstudio")
 
 
-def test_nerfstudio_dataparser_rays_and_depth_are_exact(nerfstudio_dir, truth):
+def test_nerfstudio_dataparser_rays_and_depth_are_exact(nerfstudio_dir, truth, scene_dir):
     from nerfstudio.data.dataparsers.nerfstudio_dataparser import NerfstudioDataParserConfig
     from nerfstudio.data.utils.data_utils import get_depth_image_from_path
 
     folders = sorted(p.name for p in nerfstudio_dir.iterdir())
-    assert folders == ["equirectangular", "opencv", "opencv_fisheye", "pinhole"]
+    assert {"equirectangular", "opencv_fisheye", "pinhole"} <= set(folders)
+    assert set(folders) <= {"equirectangular", "opencv", "opencv_fisheye", "pinhole"}
     seen = 0
     for folder in folders:
         config = NerfstudioDataParserConfig(data=nerfstudio_dir / folder, orientation_method="none",
@@ -284,18 +302,25 @@ def test_nerfstudio_dataparser_rays_and_depth_are_exact(nerfstudio_dir, truth):
             assert np.abs(along - t["depth"])[t["mask"]].max() < MAX_M
             assert np.all(depth[~t["mask"]] == 0)
             seen += 1
-    assert seen == 6 + 18 + N_DRAWS  # panoramas, direct views, draws
+    n_poses = len(json.loads((scene_dir / "poses.json").read_text())["poses"])
+    assert seen == n_poses + len(_views(scene_dir)) + N_DRAWS  # panoramas, direct views, draws
 
 
 # ------------------------------------------------------------------------------ the command
 def test_export_is_deterministic_and_leaves_nothing_behind_on_error(scene_dir, tmp_path):
-    a, b = tmp_path / "a", tmp_path / "b"
+    """Twice from the folder, once from its shard (``--scene``): the same bytes; no temporary folder left."""
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    shard = tmp_path / "in" / "s.tar"
+    write_shard([scene_dir], shard)
     for out in (a, b):
         export(scene_dir, "colmap", out, manifold_views=2, seed=SEED, long_side=32, progress=False)
+    export(shard, "colmap", c, manifold_views=2, seed=SEED, long_side=32, scene=scene_dir.name, progress=False)
     files_a = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
-    assert files_a and files_a == sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
-    assert all((a / p).read_bytes() == (b / p).read_bytes() for p in files_a)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]  # no temporary folder left
+    assert len(files_a) > 3
+    for other in (b, c):
+        assert files_a == sorted(p.relative_to(other) for p in other.rglob("*") if p.is_file())
+        assert all((a / p).read_bytes() == (other / p).read_bytes() for p in files_a)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b", "c", "in"]
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
@@ -307,12 +332,15 @@ def test_bad_input_is_one_line_and_exit_2(scene_dir, tmp_path):
     full = tmp_path / "full"
     full.mkdir()
     (full / "x").write_text("x")
+    shard = tmp_path / "s.tar"
+    write_shard([scene_dir], shard)
     bare = tmp_path / "bare"
     bare.mkdir()
     (bare / "poses.json").write_text(json.dumps({"camera": {}, "poses": [{"index": 0, "c2w": np.eye(4).tolist()}]}))
     cases = {
         "unknown 'ply'": [str(scene_dir), "--format", "ply", "--out", str(tmp_path / "o1")],
         "no such scene folder or shard": [str(tmp_path / "missing"), "--format", "wai", "--out", str(tmp_path / "o2")],
+        "is not in": [str(shard), "--scene", "nope", "--format", "wai", "--out", str(tmp_path / "o4")],
         "has no renders": [str(bare), "--format", "wai", "--out", str(tmp_path / "o3")],
         "not empty": [str(scene_dir), "--format", "wai", "--out", str(full)],
     }
@@ -321,4 +349,4 @@ def test_bad_input_is_one_line_and_exit_2(scene_dir, tmp_path):
         assert r.returncode == 2, (what, r.stderr)
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("lenscope export: error:") and what in lines[0], r.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["bare", "full"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bare", "full", "s.tar", "s.tar.index.json"]
