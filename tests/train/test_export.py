@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from lenscope.errors import UserError
 from lenscope.shards import write_shard
 from lenscope.shards.exr import read_exr
 from lenscope.train.export.cameras import exported_camera
@@ -53,14 +54,19 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))
 
 
+@pytest.fixture(scope="module")
+def synthetic_dir(tmp_path_factory) -> Path:
+    return make_scene_dir(tmp_path_factory.mktemp("export-scene"), "scene-x", width=256, height=128, n_poses=6,
+                          seed=2, views=True)
+
+
 @pytest.fixture(scope="module", params=["synthetic", pytest.param("generation1", marks=[pytest.mark.blender,
                                                                                        pytest.mark.slow])])
 def scene_dir(request, tmp_path_factory) -> Path:
     """A synthetic generation-1 scene folder, or a real one (`lenscope scene --generation 1`, test
     preset: Cycles renders, pinhole, equidistant and equisolid fisheye views)."""
     if request.param == "synthetic":
-        return make_scene_dir(tmp_path_factory.mktemp("export-scene"), "scene-x", width=256, height=128, n_poses=6,
-                              seed=2, views=True)
+        return request.getfixturevalue("synthetic_dir")
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.pipeline import make_job, run_scene
 
@@ -307,14 +313,14 @@ def test_nerfstudio_dataparser_rays_and_depth_are_exact(nerfstudio_dir, truth, s
 
 
 # ------------------------------------------------------------------------------ the command
-def test_export_is_deterministic_and_leaves_nothing_behind_on_error(scene_dir, tmp_path):
+def test_export_is_deterministic_and_leaves_nothing_behind(synthetic_dir, tmp_path):
     """Twice from the folder, once from its shard (``--scene``): the same bytes; no temporary folder left."""
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     shard = tmp_path / "in" / "s.tar"
-    write_shard([scene_dir], shard)
+    write_shard([synthetic_dir], shard)
     for out in (a, b):
-        export(scene_dir, "colmap", out, manifold_views=2, seed=SEED, long_side=32, progress=False)
-    export(shard, "colmap", c, manifold_views=2, seed=SEED, long_side=32, scene=scene_dir.name, progress=False)
+        export(synthetic_dir, "colmap", out, manifold_views=2, seed=SEED, long_side=32, progress=False)
+    export(shard, "colmap", c, manifold_views=2, seed=SEED, long_side=32, scene=synthetic_dir.name, progress=False)
     files_a = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
     assert len(files_a) > 3
     for other in (b, c):
@@ -323,26 +329,42 @@ def test_export_is_deterministic_and_leaves_nothing_behind_on_error(scene_dir, t
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b", "c", "in"]
 
 
+def test_a_corrupt_member_met_while_writing_leaves_nothing_behind(synthetic_dir, tmp_path):
+    shard = tmp_path / "s.tar"
+    write_shard([synthetic_dir], shard)
+    from lenscope.shards import ShardReader
+
+    with ShardReader(shard) as reader:
+        last = [e for e in reader.members(synthetic_dir.name) if e.get("view") and e["kind"] == "rgb"][-1]
+    data = bytearray(shard.read_bytes())
+    data[last["offset"] + last["length"] // 2] ^= 0xFF
+    shard.write_bytes(bytes(data))
+    out = tmp_path / "exports" / "o"
+    with pytest.raises(UserError, match=last["name"]):
+        export(shard, "wai", out, manifold_views=0, progress=False)
+    assert not out.exists() and list((tmp_path / "exports").iterdir()) == []
+
+
 def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "lenscope", "export", *args], capture_output=True, text=True,
                           timeout=240)
 
 
-def test_bad_input_is_one_line_and_exit_2(scene_dir, tmp_path):
+def test_bad_input_is_one_line_and_exit_2(synthetic_dir, tmp_path):
     full = tmp_path / "full"
     full.mkdir()
     (full / "x").write_text("x")
     shard = tmp_path / "s.tar"
-    write_shard([scene_dir], shard)
+    write_shard([synthetic_dir], shard)
     bare = tmp_path / "bare"
     bare.mkdir()
     (bare / "poses.json").write_text(json.dumps({"camera": {}, "poses": [{"index": 0, "c2w": np.eye(4).tolist()}]}))
     cases = {
-        "unknown 'ply'": [str(scene_dir), "--format", "ply", "--out", str(tmp_path / "o1")],
+        "unknown 'ply'": [str(synthetic_dir), "--format", "ply", "--out", str(tmp_path / "o1")],
         "no such scene folder or shard": [str(tmp_path / "missing"), "--format", "wai", "--out", str(tmp_path / "o2")],
         "is not in": [str(shard), "--scene", "nope", "--format", "wai", "--out", str(tmp_path / "o4")],
         "has no renders": [str(bare), "--format", "wai", "--out", str(tmp_path / "o3")],
-        "not empty": [str(scene_dir), "--format", "wai", "--out", str(full)],
+        "not empty": [str(synthetic_dir), "--format", "wai", "--out", str(full)],
     }
     for what, args in cases.items():
         r = _cli(*args)
