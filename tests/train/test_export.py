@@ -342,7 +342,7 @@ def test_a_corrupt_member_met_while_writing_leaves_nothing_behind(synthetic_dir,
     out = tmp_path / "exports" / "o"
     with pytest.raises(UserError, match=last["name"]):
         export(shard, "wai", out, manifold_views=0, progress=False)
-    assert not out.exists() and list((tmp_path / "exports").iterdir()) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.tar", "s.tar.index.json"]  # not even exports/
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
@@ -356,6 +356,7 @@ def test_bad_input_is_one_line_and_exit_2(synthetic_dir, tmp_path):
     (full / "x").write_text("x")
     shard = tmp_path / "s.tar"
     write_shard([synthetic_dir], shard)
+    gen2 = make_scene_dir(tmp_path, "gen2", n_poses=2)  # panoramas only: no direct views
     bare = tmp_path / "bare"
     bare.mkdir()
     (bare / "poses.json").write_text(json.dumps({"camera": {}, "poses": [{"index": 0, "c2w": np.eye(4).tolist()}]}))
@@ -363,6 +364,7 @@ def test_bad_input_is_one_line_and_exit_2(synthetic_dir, tmp_path):
         "unknown 'ply'": [str(synthetic_dir), "--format", "ply", "--out", str(tmp_path / "o1")],
         "no such scene folder or shard": [str(tmp_path / "missing"), "--format", "wai", "--out", str(tmp_path / "o2")],
         "is not in": [str(shard), "--scene", "nope", "--format", "wai", "--out", str(tmp_path / "o4")],
+        "nothing to export": [str(gen2), "--format", "colmap", "--manifold-views", "0", "--out", str(tmp_path / "o5")],
         "has no renders": [str(bare), "--format", "wai", "--out", str(tmp_path / "o3")],
         "not empty": [str(synthetic_dir), "--format", "wai", "--out", str(full)],
     }
@@ -371,4 +373,4 @@ def test_bad_input_is_one_line_and_exit_2(synthetic_dir, tmp_path):
         assert r.returncode == 2, (what, r.stderr)
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("lenscope export: error:") and what in lines[0], r.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["bare", "full", "s.tar", "s.tar.index.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bare", "full", "gen2", "s.tar", "s.tar.index.json"]

@@ -12,7 +12,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from lenscope.cli_checks import in_range, one_of, output_dir
+from lenscope.cli_checks import first_missing, in_range, one_of, output_dir
 from lenscope.errors import UserError
 
 FORMATS = ("wai", "nerfstudio", "colmap")
@@ -68,9 +68,11 @@ def export(source: str | Path, fmt: str, out: str | Path, manifold_views: int = 
         if empty:
             raise UserError(f"scene {empty[0]}: nothing to export as {fmt} (no direct views it holds and "
                             f"--manifold-views 0)")
+        created = first_missing(out.parent)  # folders on the way to DIR that an error must take away again
         tmp = out.parent / f".{out.name}.export-{os.getpid()}"
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
+        done = False
         try:
             with tqdm(total=sum(counts.values()), desc=f"export {fmt}", unit="frame", disable=not progress,
                       dynamic_ncols=True) as bar:
@@ -79,8 +81,11 @@ def export(source: str | Path, fmt: str, out: str | Path, manifold_views: int = 
             if out.exists():
                 out.rmdir()
             os.replace(tmp, out)
+            done = True
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
+            if not done and created is not None:
+                shutil.rmtree(created, ignore_errors=True)
     return written
 
 

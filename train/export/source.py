@@ -94,12 +94,7 @@ def open_source(path: str | Path) -> Iterator:
             finally:
                 reader.close()
         return
-    try:
-        reader = ShardReader(p)
-    except UserError:
-        raise
-    except Exception as exc:  # a file that is no shard
-        raise UserError(f"{p}: not a shard ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+    reader = ShardReader(p)  # a file that is no shard: an IntegrityError (a UserError) naming it
     try:
         yield reader
     finally:
