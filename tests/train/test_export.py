@@ -26,10 +26,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from lenscope.camera_models import camera_from_dict
 from lenscope.errors import UserError
 from lenscope.shards import write_shard
 from lenscope.shards.exr import read_exr
-from lenscope.train.export.cameras import exported_camera
+from lenscope.train.export.cameras import HOLDS, exported_camera
 from lenscope.train.export.cli import export
 from lenscope.train.export.source import SceneFrames, open_source
 
@@ -60,13 +61,28 @@ def synthetic_dir(tmp_path_factory) -> Path:
                           seed=2, views=True)
 
 
-@pytest.fixture(scope="module", params=["synthetic", pytest.param("generation1", marks=[pytest.mark.blender,
-                                                                                       pytest.mark.slow])])
+def fisheye_cameras() -> list[tuple[str, str, object]]:
+    """Direct views of other fisheyes: an equisolid 200-degree one (OPENCV_FISHEYE), a 150-degree
+    Fisheye624 with tangential and thin-prism terms (nerfstudio's FISHEYE624 only) and a pinhole."""
+    from lenscope.camera_models import Fisheye624, Pinhole
+
+    return [("pinhole0", "pinhole", Pinhole.from_fov(75.0, 40, 30)),
+            ("fisheye0", "fisheye", Fisheye624.equisolid(200.0, 36, 36)),
+            ("fisheye1", "fisheye", Fisheye624.from_fov(150.0, 40, 40, k0=-0.02, k1=0.003, p0=2e-3, p1=-1e-3,
+                                                        s0=1e-3, s1=-2e-4, s2=-1e-3, s3=3e-4))]
+
+
+@pytest.fixture(scope="module", params=["synthetic", "fisheyes",
+                                        pytest.param("generation1", marks=[pytest.mark.blender, pytest.mark.slow])])
 def scene_dir(request, tmp_path_factory) -> Path:
-    """A synthetic generation-1 scene folder, or a real one (`lenscope scene --generation 1`, test
-    preset: Cycles renders, pinhole, equidistant and equisolid fisheye views)."""
+    """A synthetic generation-1 scene folder (the fixture's views, or :func:`fisheye_cameras`), or a real
+    one (`lenscope scene --generation 1`, test preset: Cycles renders, pinhole, equidistant and equisolid
+    fisheye views)."""
     if request.param == "synthetic":
         return request.getfixturevalue("synthetic_dir")
+    if request.param == "fisheyes":
+        return make_scene_dir(tmp_path_factory.mktemp("export-fisheyes"), "scene-f", width=128, height=64,
+                              n_poses=4, seed=5, views=True, cameras=fisheye_cameras())
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.pipeline import make_job, run_scene
 
@@ -76,8 +92,10 @@ def scene_dir(request, tmp_path_factory) -> Path:
     return Path(job.scene_dir)
 
 
-def _views(scene_dir: Path) -> list[dict]:
-    return json.loads((scene_dir / "views.json").read_text())["views"]
+def _views(scene_dir: Path, fmt: str | None = None) -> list[dict]:
+    """The scene's direct views (those format ``fmt`` holds)."""
+    views = json.loads((scene_dir / "views.json").read_text())["views"]
+    return [v for v in views if fmt is None or HOLDS[fmt](camera_from_dict(v["camera"])) is not None]
 
 
 def _exported(scene_dir: Path, tmp_path_factory, fmt: str) -> Path:
@@ -197,7 +215,7 @@ def test_wai_frames_load_and_unproject_onto_the_surfaces(wai_dir, truth, scene_d
     assert meta["camera_convention"] == "opencv" and meta["scale_type"] == "metric"
     names = list(meta["frame_names"])
     assert sum(n.startswith("draw_") for n in names) == N_DRAWS
-    assert sum(n.startswith("view_") for n in names) == len(_views(scene_dir))  # pinholes and fisheyes
+    assert sum(n.startswith("view_") for n in names) == len(_views(scene_dir, "wai"))  # pinholes and fisheyes
     models = set()
     for name in names:
         fr = wai_load_frame(wai_dir, meta, name)
@@ -283,7 +301,8 @@ def test_nerfstudio_dataparser_rays_and_depth_are_exact(nerfstudio_dir, truth, s
 
     folders = sorted(p.name for p in nerfstudio_dir.iterdir())
     assert {"equirectangular", "opencv_fisheye", "pinhole"} <= set(folders)
-    assert set(folders) <= {"equirectangular", "opencv", "opencv_fisheye", "pinhole"}
+    assert ("fisheye624" in folders) == any(v["camera"].get("p0", 0) != 0 for v in _views(scene_dir))
+    assert set(folders) <= {"equirectangular", "opencv", "opencv_fisheye", "fisheye624", "pinhole"}
     seen = 0
     for folder in folders:
         config = NerfstudioDataParserConfig(data=nerfstudio_dir / folder, orientation_method="none",
@@ -309,7 +328,7 @@ def test_nerfstudio_dataparser_rays_and_depth_are_exact(nerfstudio_dir, truth, s
             assert np.all(depth[~t["mask"]] == 0)
             seen += 1
     n_poses = len(json.loads((scene_dir / "poses.json").read_text())["poses"])
-    assert seen == n_poses + len(_views(scene_dir)) + N_DRAWS  # panoramas, direct views, draws
+    assert seen == n_poses + len(_views(scene_dir, "nerfstudio")) + N_DRAWS  # panoramas, direct views, draws
 
 
 # ------------------------------------------------------------------------------ the command

@@ -16,6 +16,8 @@ from lenscope.camera_models import CameraModel, Equirectangular, Fisheye624, Ope
 HALF_PIXEL = 0.5  #: COLMAP's and nerfstudio's principal point minus Lenscope's (px)
 STAND_IN_MAX_FOV_DEG = 120.0  #: widest diagonal FoV of a pinhole stand-in (deg)
 KB_MAX_ERROR_PX = 1e-3  #: largest image error (px) of dropping Fisheye624's k4, k5 for OPENCV_FISHEYE
+#: nerfstudio's FISHEYE624 unprojection solves on the z = 1 plane: cones up to this half-angle (deg)
+FISHEYE624_MAX_THETA_DEG = 85.0
 
 
 def kannala_brandt(cam: CameraModel) -> tuple[float, float, float, float] | None:
@@ -53,8 +55,9 @@ def wai_camera(cam: CameraModel) -> dict | None:
 
 def nerfstudio_camera(cam: CameraModel) -> dict | None:
     """nerfstudio frame fields (``camera_model``, intrinsics with the top-left pixel's centre at (0.5,
-    0.5), distortion keys) for PINHOLE, OPENCV (k1, k2, k3, p1, p2), OPENCV_FISHEYE and EQUIRECTANGULAR
-    (``fl_x = w / 2``, ``fl_y = h``, the centre of the image, as its ray generator expects)."""
+    0.5), distortion keys) for PINHOLE, OPENCV (k1, k2, k3, p1, p2), OPENCV_FISHEYE, FISHEYE624 (its 12
+    coefficients in Aria's order as ``distortion_params``, cones below ``FISHEYE624_MAX_THETA_DEG``) and
+    EQUIRECTANGULAR (``fl_x = w / 2``, ``fl_y = h``, the centre of the image, as its ray generator expects)."""
     if isinstance(cam, Equirectangular):
         w, h = int(cam.width), int(cam.height)
         return {"camera_model": "EQUIRECTANGULAR", "fl_x": w / 2.0, "fl_y": float(h), "cx": w / 2.0, "cy": h / 2.0,
@@ -68,6 +71,9 @@ def nerfstudio_camera(cam: CameraModel) -> dict | None:
     if kb is not None:
         return {"camera_model": "OPENCV_FISHEYE", **_intrinsics(cam, HALF_PIXEL),
                 **dict(zip(("k1", "k2", "k3", "k4"), kb))}
+    if isinstance(cam, Fisheye624) and cam.theta_max < math.radians(FISHEYE624_MAX_THETA_DEG):
+        return {"camera_model": "FISHEYE624", **_intrinsics(cam, HALF_PIXEL), "distortion_params": [
+            cam.k0, cam.k1, cam.k2, cam.k3, cam.k4, cam.k5, cam.p0, cam.p1, cam.s0, cam.s1, cam.s2, cam.s3]}
     return None
 
 

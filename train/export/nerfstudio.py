@@ -1,15 +1,16 @@
 """nerfstudio datasets: one folder with its ``transforms.json`` per camera model.
 
 nerfstudio takes one ``camera_model`` per transforms file, so a scene becomes up to four datasets:
-``equirectangular/`` (the panoramas), ``pinhole/``, ``opencv/`` and ``opencv_fisheye/`` (the direct
-views and the manifold draws of each model; a draw of a model nerfstudio cannot hold is rendered as
-its pinhole stand-in). Conventions (nerfstudio 1.1.5's ``NerfstudioDataParser`` and
+``equirectangular/`` (the panoramas), ``pinhole/``, ``opencv/``, ``opencv_fisheye/`` and ``fisheye624/``
+(the direct views and the manifold draws of each model; a draw of a model nerfstudio cannot hold is
+rendered as its pinhole stand-in). Conventions (nerfstudio 1.1.5's ``NerfstudioDataParser`` and
 ``Cameras.generate_rays``): ``transform_matrix`` is camera-to-world in OpenGL axes (x right, y up, z
 back), world frame metres; per-frame ``fl_x fl_y cx cy w h`` (and ``k1 k2 k3 p1 p2`` or ``k1..k4``) with
 the top-left pixel's centre at (0.5, 0.5); ``applied_transform`` is the identity. ``depth/*.png`` is
-16-bit millimetres (the dataparser's default ``depth_unit_scale_factor`` 1e-3): planar z for PINHOLE and
-OPENCV (nerfstudio multiplies it by the ray's ``directions_norm``), the distance along the ray for
-OPENCV_FISHEYE and EQUIRECTANGULAR (unit directions); 0 where invalid. ``masks/*.png`` marks the pixels
+16-bit millimetres (the dataparser's default ``depth_unit_scale_factor`` 1e-3): planar z for PINHOLE,
+OPENCV and FISHEYE624 (nerfstudio multiplies it by the ray's ``directions_norm``, and its FISHEYE624 rays
+lie on the z = 1 plane), the distance along the ray for OPENCV_FISHEYE and EQUIRECTANGULAR (unit
+directions); 0 where invalid. ``masks/*.png`` marks the pixels
 the camera has a ray for (0 outside a fisheye's image circle).
 """
 
@@ -27,8 +28,9 @@ from lenscope.train.export.source import Frame, SceneFrames
 
 #: OpenCV camera axes -> OpenGL camera axes (right-multiplied onto a camera-to-world matrix)
 CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
-#: nerfstudio models whose rays lie on the z = -1 plane (their depth files are planar)
-PLANAR = ("PINHOLE", "OPENCV")
+#: nerfstudio models whose unnormalised rays lie on the z = -1 plane (their depth files are planar:
+#: nerfstudio multiplies a depth by the ray's ``directions_norm``)
+PLANAR = ("PINHOLE", "OPENCV", "FISHEYE624")
 
 
 def frame_count(scene: SceneFrames, n_draws: int) -> int:
