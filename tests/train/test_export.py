@@ -348,6 +348,19 @@ def test_export_is_deterministic_and_leaves_nothing_behind(synthetic_dir, tmp_pa
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b", "c", "in"]
 
 
+def test_a_second_generation_scene_exports_its_draws(tmp_path):
+    """Panoramas only: WAI and COLMAP get the manifold draws alone, as pinholes MapAnything loads."""
+    scene = make_scene_dir(tmp_path, "g2", width=128, height=64, n_poses=4, seed=7)
+    export(scene, "wai", tmp_path / "wai", manifold_views=3, seed=1, long_side=32, progress=False)
+    root = tmp_path / "wai" / "g2"
+    meta = wai_scene_meta(root)
+    assert [f["frame_name"] for f in meta["frames"]] == ["draw_0000", "draw_0001", "draw_0002"]
+    for name in meta["frame_names"]:
+        fr = wai_load_frame(root, meta, name)
+        assert fr["depth"].shape == fr["mask"].shape == (fr["h"], fr["w"]) and fr["mask"].any()
+        assert np.all((fr["depth"] > 0) == fr["mask"])
+
+
 def test_a_corrupt_member_met_while_writing_leaves_nothing_behind(synthetic_dir, tmp_path):
     shard = tmp_path / "s.tar"
     write_shard([synthetic_dir], shard)
