@@ -55,7 +55,7 @@ def export(source: str | Path, fmt: str, out: str | Path, manifold_views: int = 
     in_range("--long-side", long_side, 16, 8192)
     out = _check_out(os.fspath(out))
     writer = _writers(fmt)
-    with open_source(source) as reader:
+    with open_source(source, progress) as reader:
         keys = reader.scenes()
         if scene is not None:
             if scene not in keys:

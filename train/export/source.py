@@ -10,6 +10,7 @@ unit rays (OpenCV camera frame), radial depth (metres, 0 where invalid) and the 
 from __future__ import annotations
 
 import contextlib
+import json
 import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -54,10 +55,8 @@ def _is_scene_folder(path: Path) -> bool:
     return (path / sf.POSES).is_file()
 
 
-def check_renders(scene_dir: Path) -> None:
-    """Raise UserError unless every pose of the scene folder has its rendered files."""
-    import json
-
+def check_renders(scene_dir: Path) -> int:
+    """The number of poses of the scene folder; UserError unless each has its rendered files."""
     try:
         poses = json.loads((scene_dir / sf.POSES).read_text())["poses"]
     except (OSError, ValueError, KeyError, TypeError) as exc:
@@ -69,13 +68,16 @@ def check_renders(scene_dir: Path) -> None:
             p = scene_dir / sf.pose_dir(k) / name
             if not p.is_file():
                 raise UserError(f"{scene_dir}: the scene has no renders ({sf.pose_dir(k)}/{name} is missing)")
+    return len(poses)
 
 
 @contextlib.contextmanager
-def open_source(path: str | Path) -> Iterator:
+def open_source(path: str | Path, progress: bool = False) -> Iterator:
     """A :class:`ShardReader` over ``path``: a shard file, or a scene folder packed into a temporary
-    shard (removed on exit). Raises UserError for a missing path, a folder that is no scene folder, or a
-    scene without renders."""
+    shard (removed on exit; a progress bar per pose with ``progress``). Raises UserError for a missing
+    path, a folder that is no scene folder, or a scene without renders."""
+    from tqdm import tqdm
+
     from lenscope.shards import ShardReader, write_shard
 
     p = Path(path)
@@ -84,10 +86,11 @@ def open_source(path: str | Path) -> Iterator:
     if p.is_dir():
         if not _is_scene_folder(p):
             raise UserError(f"{p}: not a scene folder (no {sf.POSES}) and not a shard")
-        check_renders(p)
+        n_poses = check_renders(p)
         with tempfile.TemporaryDirectory(prefix="lenscope-export-") as tmp:
             shard = Path(tmp) / f"{p.resolve().name}.tar"
-            write_shard([p], shard)
+            with tqdm(total=n_poses, desc="export: reading the scene", unit="pose", disable=not progress) as bar:
+                write_shard([p], shard, progress=bar.update)
             reader = ShardReader(shard)
             try:
                 yield reader
