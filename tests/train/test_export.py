@@ -57,7 +57,7 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def synthetic_dir(tmp_path_factory) -> Path:
-    return make_scene_dir(tmp_path_factory.mktemp("export-scene"), "scene-x", width=256, height=128, n_poses=6,
+    return make_scene_dir(tmp_path_factory.mktemp("export-scene"), "scene-x", width=512, height=256, n_poses=6,
                           seed=2, views=True)
 
 
@@ -81,7 +81,7 @@ def scene_dir(request, tmp_path_factory) -> Path:
     if request.param == "synthetic":
         return request.getfixturevalue("synthetic_dir")
     if request.param == "fisheyes":
-        return make_scene_dir(tmp_path_factory.mktemp("export-fisheyes"), "scene-f", width=128, height=64,
+        return make_scene_dir(tmp_path_factory.mktemp("export-fisheyes"), "scene-f", width=512, height=256,
                               n_poses=4, seed=5, views=True, cameras=fisheye_cameras())
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.pipeline import make_job, run_scene
@@ -137,6 +137,22 @@ def _files(d: Path, c2w: np.ndarray) -> dict:
 
 def _exact(truth: dict, fmt: str, name: str) -> dict:
     return truth[f"{fmt}:{name}"] if name.startswith("draw_") else truth[name]
+
+
+def first_hits(scene_dir: Path, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """Distance (metres) to the first hit of ``mesh.npz`` along world ``dirs`` (N, 3) from ``origin``
+    (Embree, float32 BVH; NaN on a miss)."""
+    import trimesh
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+    m = np.load(scene_dir / "mesh.npz")
+    origin = np.asarray(origin, np.float64)
+    mesh = trimesh.Trimesh(m["vertices"] - origin, m["faces"], process=False)  # float32 precision near the camera
+    d = np.asarray(dirs, np.float64)
+    loc, idx, _ = RayMeshIntersector(mesh).intersects_location(np.zeros_like(d), d, multiple_hits=False)
+    out = np.full(len(d), np.nan)
+    out[idx] = np.linalg.norm(loc, axis=-1)
+    return out
 
 
 def _world_points(t: dict) -> np.ndarray:
@@ -212,6 +228,7 @@ def mapanything_pointmap(depthmap: np.ndarray, K: np.ndarray, c2w: np.ndarray):
 
 def test_wai_frames_load_and_unproject_onto_the_surfaces(wai_dir, truth, scene_dir):
     meta = wai_scene_meta(wai_dir)
+    pano_width = json.loads((scene_dir / "poses.json").read_text())["camera"]["width"]
     assert meta["camera_convention"] == "opencv" and meta["scale_type"] == "metric"
     names = list(meta["frame_names"])
     assert sum(n.startswith("draw_") for n in names) == N_DRAWS
@@ -244,6 +261,13 @@ def test_wai_frames_load_and_unproject_onto_the_surfaces(wai_dir, truth, scene_d
             pts_cam = fr["depth"][v, u, None] * plane
             assert np.abs(np.linalg.norm(pts_cam, axis=-1) - t["depth"][v, u]).max() < MAX_M
             assert np.all(fr["mask"][v, u])
+        if name.startswith("draw_") and fr["camera_model"] == "PINHOLE" and pano_width >= 512:
+            # resampled from the panorama: its points against the mesh (bilinear depth: the error
+            # grows as the square of the panorama's pixel angle, so only for panoramas of 512 px or more)
+            assert valid.mean() > 0.2, name
+            hit = first_hits(scene_dir, fr["extrinsics"][:3, 3], dirs[valid])
+            err = np.abs(hit - along[valid])
+            assert np.mean(err < MAX_M) > 0.999 and np.nanmax(err) < 0.02, (name, np.nanmax(err))
     assert models == {"PINHOLE", "OPENCV_FISHEYE"}
     cov_files = list((wai_dir / "covisibility" / "v0").glob("*.npy"))
     assert [p.name for p in cov_files] == [f"pairwise_covisibility--{len(names)}x{len(names)}.npy"]

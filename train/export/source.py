@@ -28,6 +28,12 @@ DRAW_K = 4
 RNG_FINGERPRINT = "lenscope.export"
 #: tuples (times those needed) the manifold draws may spend passing over fallback tuples
 FALLBACK_TRIES = 4
+#: a panorama pixel whose depth's second difference (along x or y) exceeds ``DISCONTINUITY_M`` plus
+#: ``DISCONTINUITY_REL`` times its depth times the square of the panorama's pixel angle (radians) is at a
+#: discontinuity, which a manifold view's depth is not interpolated across (the engine's ``mixed_depth``
+#: test; a smooth surface's second difference grows as that square). 768 px wide: 0.002 m + 0.1 %.
+DISCONTINUITY_M = 0.002
+DISCONTINUITY_REL = 15.0
 
 
 @dataclass
@@ -164,8 +170,9 @@ class SceneFrames:
     def manifold_views(self, draws: list[tuple[int, CameraModel, np.ndarray]],
                        camera_for: Callable[[CameraModel], CameraModel]) -> Iterator[Frame]:
         """The drawn views rendered from their pose's full-resolution panorama with ``camera_for(drawn
-        camera)`` (the drawn model, or a stand-in a format can hold): 2x supersampled RGB, the exact
-        depth and mask of each pixel's centre ray, the camera's own rays."""
+        camera)`` (the drawn model, or a stand-in a format can hold): the resampler's 2x supersampled
+        RGB, the camera's own rays, and the depth of each ray by :func:`panorama_depth` (valid where its
+        panorama neighbours lie on one smooth surface and the resampler's mask holds)."""
         from lenscope.train.engine.resample import prepare_panorama, resample
 
         for j, (k, drawn, c2w) in enumerate(draws):
@@ -176,7 +183,33 @@ class SceneFrames:
             out = resample(pano, cam, R, supersample=2, with_rays=True)
             rays, valid = cam.ray_grid()
             valid = np.asarray(valid, bool) & out["valid"]
-            mask = out["mask"] & valid
-            depth = np.where(mask, out["depth"], np.float32(0.0)).astype(np.float32)
+            depth, ok = panorama_depth(pano, rays @ R.T)
+            mask = out["mask"] & valid & ok
+            depth = np.where(mask, depth, 0.0).astype(np.float32)
             rays = np.where(valid[..., None], rays, 0.0).astype(np.float32)
             yield Frame(f"draw_{j:04d}", "manifold", k, cam, c2w.copy(), out["rgb"], depth, mask, rays)
+
+
+def panorama_depth(pano, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Radial depth (metres) along unit ``rays`` (..., 3) of the panorama's camera frame, bilinear in the
+    padded panorama ``pano`` (a ``Panorama``), and where it holds: the four panorama pixels around the
+    ray are valid and none is at a depth discontinuity (``DISCONTINUITY_M``, ``DISCONTINUITY_REL``), so
+    they lie on one smooth surface. The resampler takes the nearest pixel instead (its depth belongs
+    to a ray up to half a panorama pixel away: centimetres on a slanted wall); bilinear is within about
+    a millimetre there."""
+    from lenscope.train.engine.resample.panorama import rays_to_equirect
+    from lenscope.train.engine.tuples import mixed_depth
+
+    d = pano.depth
+    pixel_rad = 2.0 * np.pi / pano.width
+    smooth = (d > 0) & ~mixed_depth(d, d > 0, DISCONTINUITY_M, DISCONTINUITY_REL * pixel_rad ** 2)
+    ue, ve = rays_to_equirect(np.asarray(rays, np.float64), pano.width, pano.height)
+    x = np.clip(ue + 1.0, 0.0, pano.width + 1.0)  # the padded panorama's coordinates
+    y = np.clip(ve + 1.0, 0.0, pano.height + 1.0)
+    x0 = np.minimum(np.floor(x).astype(np.int64), pano.width)
+    y0 = np.minimum(np.floor(y).astype(np.int64), pano.height)
+    fx, fy = x - x0, y - y0
+    ok = smooth[y0, x0] & smooth[y0, x0 + 1] & smooth[y0 + 1, x0] & smooth[y0 + 1, x0 + 1]
+    top = (1.0 - fx) * d[y0, x0] + fx * d[y0, x0 + 1]
+    bottom = (1.0 - fx) * d[y0 + 1, x0] + fx * d[y0 + 1, x0 + 1]
+    return np.where(ok, (1.0 - fy) * top + fy * bottom, 0.0), ok
