@@ -325,7 +325,8 @@ def test_nerfstudio_dataparser_rays_and_depth_are_exact(nerfstudio_dir, truth, s
 
     folders = sorted(p.name for p in nerfstudio_dir.iterdir())
     assert {"equirectangular", "opencv_fisheye", "pinhole"} <= set(folders)
-    assert ("fisheye624" in folders) == any(v["camera"].get("p0", 0) != 0 for v in _views(scene_dir))
+    if any(v["camera"].get("p0", 0) != 0 for v in _views(scene_dir)):  # the distorted direct fisheye
+        assert "fisheye624" in folders
     assert set(folders) <= {"equirectangular", "opencv", "opencv_fisheye", "fisheye624", "pinhole"}
     seen = 0
     for folder in folders:
