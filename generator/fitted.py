@@ -125,6 +125,8 @@ def fit_kitchen(f) -> Placed | None:
             _galley_run(f, counter, wall, base, inset)
     if fridge is None and "fridge" in f.reg:
         f.place("fridge")
+    if f.cfg.density == "dense":
+        _island(f, counter, wall, base, inset)
     for _draw in range(6 if "kitchen_wall_cabinet" in f.reg else 0):  # windows over every run: another wall
         if f.counts.get("kitchen_wall_cabinet") or f.place("kitchen_wall_cabinet") is not None:
             break
@@ -191,6 +193,36 @@ def _galley_run(f, counter: Placed, wall: Wall, base: dict, inset: float) -> Pla
     if run2 is not None:
         _dress_run(f, run2, w2)
     return run2
+
+
+def _island(f, counter: Placed, wall: Wall, base: dict, inset: float) -> Placed | None:
+    """A free-standing island facing the main run across a 1.1 m aisle, with bar stools on its far
+    side, where the room leaves space for both (dense kitchens)."""
+    depth = float(base["depth"]) + 0.1  # an overhang on the stools' side
+    x0, y0, x1, y1 = f.s.room.rect
+    lo, hi = (x0, x1) if wall.axis == "y" else (y0, y1)
+    width = min(2.4, (hi - lo) * 0.5)
+    if width < MIN_RUN:
+        return None
+    params = _counter_params(f, dict(base, depth=r4(depth)), width, sink=False, hob=False)
+    size = furniture_size(f.reg, "kitchen_counter", params)
+    off = inset + counter.size[1] + 1.1 + size[1] / 2
+    yaw = wall_yaw(wall.axis, wall.inward) + 180.0  # its front (doors) faces the main run
+    mid = _along(wall, counter.obj.position)
+    island = None
+    for along in (mid, (lo + hi) / 2):
+        island = _put(f, "kitchen_counter", params, _wall_xy(wall, along, off), f._floor_z(), yaw)
+        if island is not None:
+            break
+    if island is None or "stool" not in f.reg:
+        return island
+    n = int(f.rng.integers(2, 4))
+    for k in range(n):
+        sp, ss = f._sample("stool")
+        lx = (k + 0.5) / n * size[0] - size[0] / 2
+        xy = local_to_world_xy(island.obj.position, yaw, (lx, -(size[1] / 2 + GAP + ss[1] / 2)))
+        f._try_at("stool", sp, ss, xy, f._floor_z(), yaw)
+    return island
 
 
 def _dress_run(f, counter: Placed, wall: Wall) -> None:

@@ -66,7 +66,7 @@ ESSENTIALS: dict[str, list[tuple[str, ...]]] = {
     "wc": [("toilet",), ("sink", "washbasin"), ("towel_rail",)],
 }
 #: categories of homes only: an office floor's rooms never draw them
-HOME_ONLY = frozenset({"shoe_cabinet", "wardrobe"})
+HOME_ONLY = frozenset({"shoe_cabinet"})
 #: the essentials of an office floor's rooms, where they differ from a home's
 OFFICE_ESSENTIALS: dict[str, list[tuple[str, ...]]] = {
     "corridor": [("office_cabinet", "sideboard"), ("locker",), ("bookshelf",), ("plant",),
@@ -790,7 +790,7 @@ def furnish_room(rng: np.random.Generator, room: Room, openings: list[Opening], 
             and "curtain" not in name]
     for _ in range(int(rng.integers(dens.wall_hung[0], dens.wall_hung[1] + 1)) if hung else 0):
         cat = hung[int(rng.integers(len(hung)))]
-        if f.counts.get(cat, 0) < ((6 if dens.groups else 2) if cat in MULTIPLE else 1):
+        if f.counts.get(cat, 0) < ((10 if dens.groups else 2) if cat in MULTIPLE else 1):
             f.place(cat)
     ceil = [name for name, t in registry.items() if rtype in t.rooms and t.placement == "ceiling"]
     if ceil and config.density == "dense":
