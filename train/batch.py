@@ -11,7 +11,13 @@ first view (quaternions w, x, y, z with w >= 0); ``scale`` is the tuple's mean d
 world points to the first view's centre, metres.
 
 One bucket per batch gives (B, K, ...) tensors. With per-view buckets (Stage 2) the dense fields
-(``img, rays, depth, mask, weights``) are lists of K tensors (B, ...), view ``i`` at its own shape.
+(``img, rays, depth, mask, weights`` and the labels) are lists of K tensors (B, ...), view ``i`` at
+its own shape.
+
+Labels (``[data] labels``; None when off): ``normal`` unit normals in each view's OpenCV camera
+frame (x right, y down, z forward; facing the camera, 0 on a miss), ``semantic`` NYU-40 class and
+``instance`` id (0: architecture or miss) as int64 (what ``cross_entropy`` takes), ``albedo``
+scene-linear diffuse colour channels first like ``img`` (no optics, not normalised).
 """
 
 from __future__ import annotations
@@ -22,15 +28,18 @@ from typing import Any
 
 import numpy as np
 import torch
-from jaxtyping import Bool, Float
+from jaxtyping import Bool, Float, Int
 from torch import Tensor
 
-#: the per-pixel fields (lists of K per-view tensors when the views' shapes differ)
+#: the optional per-pixel labels (None when the stream does not make them)
+LABEL_FIELDS = ("normal", "semantic", "instance", "albedo")
+#: the per-pixel fields (lists of K per-view tensors when the views' shapes differ; so are the labels)
 DENSE = ("img", "rays", "depth", "mask", "weights")
 #: the fields with a ground truth (absent at inference)
 TARGETS = ("rays", "depth", "mask", "weights", "cam_R", "cam_quat", "cam_t", "scale")
 _DTYPES = {"img": np.float32, "rays": np.float32, "depth": np.float32, "mask": np.bool_, "weights": np.float32,
-           "cam_R": np.float32, "cam_quat": np.float32, "cam_t": np.float32}
+           "cam_R": np.float32, "cam_quat": np.float32, "cam_t": np.float32,
+           "normal": np.float32, "semantic": np.int64, "instance": np.int64, "albedo": np.float32}
 
 
 def _stacked(arrays: list[np.ndarray], lead: tuple[int, ...], dtype: type, shared: bool) -> Tensor:
@@ -62,6 +71,11 @@ class Batch:
     cam_quat: Float[Tensor, "B K 4"] | None = None  #: the same rotation, (w, x, y, z), w >= 0
     cam_t: Float[Tensor, "B K 3"] | None = None  #: camera centre in the first view's frame, metres
     scale: Float[Tensor, "B"] | None = None  #: metric scale of each tuple, metres  # noqa: F821
+    #: unit normals in each view's OpenCV camera frame (x right, y down, z forward), 0 on a miss
+    normal: Float[Tensor, "B K h w 3"] | list | None = None
+    semantic: Int[Tensor, "B K h w"] | list | None = None  #: NYU-40 class id, int64, 0 on a miss
+    instance: Int[Tensor, "B K h w"] | list | None = None  #: object instance id, int64, 0 architecture / miss
+    albedo: Float[Tensor, "B K 3 h w"] | list | None = None  #: scene-linear diffuse colour, no optics
     meta: list[dict] = field(default_factory=list)  #: per tuple: scene, poses, mode, views, index, record
 
     # ------------------------------------------------------------------ the one producer
@@ -71,6 +85,8 @@ class Batch:
         """Stack ``B`` tuples of ``K`` per-view records (``img`` (3, h, w), ``aspect``, ``is_pano``,
         ``rays`` (h, w, 3), ``depth``, ``mask``, ``weights`` (h, w), ``cam_R``, ``cam_quat``, ``cam_t``)
         with each tuple's ``scales`` (metres) and ``metas``; per-view lists when the shapes differ.
+        Labels (``normal`` (h, w, 3), ``semantic``, ``instance`` (h, w), ``albedo`` (3, h, w)) are
+        stacked when the first view has them (then every view must).
 
         ``shared`` stacks the arrays straight into shared memory: a DataLoader worker's batch then
         crosses to the trainer as it is, where it would otherwise be copied there once more."""
@@ -83,7 +99,7 @@ class Batch:
         per_view = len({t[i]["depth"].shape for t in tuples for i in range(k)}) > 1
 
         def stack(key: str):
-            if per_view and key in DENSE:
+            if per_view and (key in DENSE or key in LABEL_FIELDS):
                 return [_stacked([t[i][key] for t in tuples], (len(tuples),), _DTYPES[key], shared) for i in range(k)]
             return _stacked([v[key] for t in tuples for v in t], (len(tuples), k), _DTYPES[key], shared)
 
@@ -93,7 +109,8 @@ class Batch:
             is_pano=torch.tensor([[v["is_pano"] for v in t] for t in tuples], dtype=torch.bool),
             rays=stack("rays"), depth=stack("depth"), mask=stack("mask"), weights=stack("weights"),
             cam_R=stack("cam_R"), cam_quat=stack("cam_quat"), cam_t=stack("cam_t"),
-            scale=torch.tensor(scales, dtype=torch.float32), meta=list(metas))
+            scale=torch.tensor(scales, dtype=torch.float32), meta=list(metas),
+            **{name: stack(name) for name in LABEL_FIELDS if name in tuples[0][0]})
 
     # ------------------------------------------------------------------ access
     @property
@@ -133,9 +150,10 @@ class Batch:
         return replace(self, **{f.name: move(getattr(self, f.name)) for f in fields(self) if f.name != "meta"})
 
     def digest(self) -> str:
-        """sha256 of every tensor (field order fixed) and of the tuples' meta indices."""
+        """sha256 of every tensor (field order fixed) and of the tuples' meta indices (labels that
+        are None add nothing, so a batch without labels keeps its digest)."""
         h = hashlib.sha256()
-        for name in ("img", "aspect", "is_pano", *TARGETS):
+        for name in ("img", "aspect", "is_pano", *TARGETS, *LABEL_FIELDS):
             value = getattr(self, name)
             for t in (value if isinstance(value, list) else [value]):
                 if t is None:

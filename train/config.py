@@ -36,11 +36,14 @@ class DataSection:
     num_workers: int = 0  #: shards: DataLoader worker processes (0: batches are made in the training process)
     pool: int = 0  #: synthetic: cycle over this many distinct batches (0 = every batch new)
     options: dict = field(default_factory=dict)  #: shards: further StreamConfig fields (e.g. ramp_epochs, tuple)
+    #: shards: per-pixel labels every view carries (any of "normal", "semantic", "instance", "albedo";
+    #: the shards must have them); empty for none
+    labels: list = field(default_factory=list)
 
 
 #: keys of [data] that only one source can use
 SOURCE_ONLY = {"shards": "shards", "split": "shards", "num_workers": "shards", "options": "shards",
-               "pool": "synthetic"}
+               "labels": "shards", "pool": "synthetic"}
 #: former keys and what replaced them
 RENAMED = {"data.batch_size": "data.image_budget (images per batch; floor(image_budget / K) tuples)"}
 
@@ -163,6 +166,13 @@ class TrainConfig:
             raise bad("data.num_workers", d.num_workers, "must be >= 0")
         if d.pool < 0:
             raise bad("data.pool", d.pool, "must be >= 0")
+        from lenscope.train.engine.resample.labels import LABELS
+
+        for name in d.labels:
+            if name not in LABELS:
+                raise bad("data.labels", d.labels, f"unknown label {name!r} (known: {', '.join(LABELS)})")
+        if len(set(d.labels)) != len(d.labels):
+            raise bad("data.labels", d.labels, "names a label twice")
         if d.source == "shards":
             from lenscope.train.engine.stream import stream_config
 

@@ -23,7 +23,8 @@ buckets keep the order of the ratios but not their exact values.
 The resize maps bucket pixel ``(u, v)`` to native pixel ``((u + 0.5) W / w - 0.5, (v + 0.5) H / h
 - 0.5)`` (pixel centres at integers, docs/conventions.md). RGB is filtered (area when shrinking,
 bilinear otherwise); rays are interpolated bilinearly through the same map and renormalised;
-depth and mask take the nearest native pixel, so no depth is blended across an edge.
+depth and mask take the nearest native pixel, so no depth is blended across an edge. Labels
+(:func:`resize_labels`): normals and ids by the nearest native pixel too, albedo like RGB.
 """
 
 from __future__ import annotations
@@ -146,4 +147,19 @@ def resize_view(view: dict, h: int, w: int) -> dict:
     out["depth"] = np.where(out["mask"], out["depth"], 0.0).astype(np.float32)
     if valid is not None:
         out["valid"] = resize_nearest(valid, h, w)
+    return out
+
+
+def resize_labels(labels: dict[str, np.ndarray], h: int, w: int) -> dict[str, np.ndarray]:
+    """Per-pixel labels (``normal`` (H, W, 3), ``semantic``/``instance`` (H, W), ``albedo`` (H, W, 3))
+    -> (h, w, ...): albedo filtered like RGB (:func:`resize_rgb`), the others by the nearest native
+    pixel (never blended: an id or a normal of one surface only)."""
+    out = {}
+    for name, x in labels.items():
+        if x.shape[:2] == (h, w):
+            out[name] = x
+        elif name == "albedo":
+            out[name] = resize_rgb(x, h, w)
+        else:
+            out[name] = np.ascontiguousarray(resize_nearest(x, h, w))
     return out

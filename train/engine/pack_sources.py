@@ -90,10 +90,15 @@ def sharpest_cover(target: Any, R_target: np.ndarray, views: list[dict], min_px_
 
 
 def resample_from_view(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, source: Any, target: Any,
-                       R_ts: np.ndarray, supersample: int = 2) -> dict:
+                       R_ts: np.ndarray, supersample: int = 2, labels: dict | None = None) -> dict:
     """Render ``target`` from a direct render (``rgb`` (H, W, 3) scene-linear, ``depth`` (H, W) radial
     metres, ``mask`` (H, W)) through its camera ``source`` (``R_ts``: target camera frame -> source
-    camera frame): ``{"rgb", "depth", "mask", "valid", "rays"}`` as ``resample`` gives them."""
+    camera frame): ``{"rgb", "depth", "mask", "valid", "rays"}`` as ``resample`` gives them, and the
+    render's ``labels`` by name (normals world frame and ids at the depth's nearest source pixel,
+    albedo through the RGB's 2x maps and box mean; 0 where the target has no source pixel)."""
+    from lenscope.train.engine.resample.labels import NEAREST, check_labels, label_array
+
+    labels = {n: label_array(n, labels[n]) for n in check_labels(labels or {})}
     if supersample not in (1, 2):
         raise ValueError(f"supersample must be 1 or 2, got {supersample}")
     w, h = int(target.width), int(target.height)
@@ -107,11 +112,24 @@ def resample_from_view(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, sou
                   borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
     m &= ok1 & (d > 0)
     d = np.where(m, d, np.float32(0.0)).astype(np.float32)
+    out = {"rgb": None, "depth": d, "mask": m, "valid": np.asarray(valid, dtype=bool), "rays": rays}
+    for name in NEAREST:
+        if name in labels:
+            x = cv2.remap(labels[name], maps1, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            x[~ok1] = 0
+            out[name] = x
     pix, ok = (pix1, ok1) if supersample == 1 else _source_pixels(target, R_ts, source, supersample)
     maps = np.where(ok[..., None], pix, -1.0).astype(np.float32)
-    big = cv2.remap(np.ascontiguousarray(rgb, dtype=np.float32), maps, None, cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_REPLICATE)
-    big[~ok] = 0.0
-    out_rgb = big if supersample == 1 else cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
-    out_rgb[~np.asarray(valid, dtype=bool)] = 0.0
-    return {"rgb": out_rgb, "depth": d, "mask": m, "valid": np.asarray(valid, dtype=bool), "rays": rays}
+
+    def lookup(img: np.ndarray) -> np.ndarray:
+        big = cv2.remap(np.ascontiguousarray(img, dtype=np.float32), maps, None, cv2.INTER_LINEAR,
+                        borderMode=cv2.BORDER_REPLICATE)
+        big[~ok] = 0.0
+        res = big if supersample == 1 else cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
+        res[~out["valid"]] = 0.0
+        return res
+
+    out["rgb"] = lookup(rgb)
+    if "albedo" in labels:
+        out["albedo"] = lookup(labels["albedo"])
+    return out

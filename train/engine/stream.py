@@ -32,7 +32,7 @@ import numpy as np
 
 from lenscope.train.engine import buckets as bk
 from lenscope.train.engine.rng import counter_rng
-from lenscope.train.engine.tuples import PanoramaCache, TupleConfig, make_tuple
+from lenscope.train.engine.tuples import LabelsMissing, PanoramaCache, TupleConfig, make_tuple, require_labels
 
 if TYPE_CHECKING:  # the batches need torch; the engine itself does not
     from lenscope.train.batch import Batch
@@ -94,8 +94,12 @@ def stream_config(cfg: Any, origin: str = "config") -> StreamConfig:
     if "tuple" in opts:
         if not isinstance(opts["tuple"], dict):
             raise UserError(f"{origin}: data.options.tuple: must be a table of TupleConfig fields")
+        if "labels" in opts["tuple"]:
+            raise UserError(f"{origin}: data.options.tuple.labels: set data.labels instead")
+    labels = list(getattr(d, "labels", []) or [])
+    if "tuple" in opts or labels:
         try:
-            opts["tuple"] = TupleConfig(**opts["tuple"])
+            opts["tuple"] = TupleConfig(**{**opts.get("tuple", {}), **({"labels": tuple(labels)} if labels else {})})
         except (TypeError, ValueError) as exc:
             raise UserError(f"{origin}: data.options.tuple: {exc}") from None
     try:
@@ -163,6 +167,17 @@ class TupleStream(_Base):
         self.cursor = 0
         self.buckets = [tuple(int(v) for v in b) for b in config.buckets] or bk.buckets(config.bucket_long_side)
         self._cache: PanoramaCache | None = None
+        if config.tuple.labels:  # one scene per shard (a shard's scenes share its writer; make_tuple checks each)
+            from lenscope.errors import UserError
+
+            first = {}
+            for ri, scene in self.scenes:
+                first.setdefault(ri, scene)
+            for ri, scene in sorted(first.items()):
+                try:
+                    require_labels(self.readers[ri], scene, config.tuple.labels)
+                except LabelsMissing as exc:
+                    raise UserError(f"data.labels = {list(config.tuple.labels)}: {exc}") from None
 
     def __getstate__(self) -> dict:
         # DataLoader workers get the stream without the parent's decoded panoramas

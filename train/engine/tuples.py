@@ -12,6 +12,10 @@ The per-view output contract (docs/tuples.md): ``img`` (3, h, w) normalised,
 ``aspect``, ``is_pano``, ``rays`` (h, w, 3), ``depth`` (h, w), ``mask`` (h, w), ``weights``
 (h, w), ``cam_R`` (3, 3), ``cam_quat`` (4,), ``cam_t`` (3,) in the first view's frame, ``world_c2w``
 (4, 4) in the scene's world frame, ``camera`` (the native camera record); the tuple's ``scale`` and sampling-log ``record`` come with them.
+With ``TupleConfig.labels`` each view also holds those labels (:mod:`.resample.labels`): ``normal``
+(h, w, 3) float32 in the view's OpenCV camera frame, ``semantic`` and ``instance`` (h, w) uint16
+(nearest everywhere, the bucket resize included) and ``albedo`` (3, h, w) float32 scene-linear
+(filtered like RGB, no optics).
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ from lenscope.train.engine.plan import (
 )
 from lenscope.train.engine.repair import repair
 from lenscope.train.engine.resample import Panorama, prepare_panorama, resample
+from lenscope.train.engine.resample.labels import check_labels, normals_to_camera
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
@@ -89,8 +94,12 @@ class TupleConfig:
     #: (metres, fraction): a native view's pixel whose depth's second difference across it exceeds
     #: a + b * its depth is mixed (a silhouette, :func:`mixed_depth`) and leaves the mask; None keeps all
     mixed_depth: tuple[float, float] | None = (0.03, 0.04)
+    #: per-pixel labels every view carries: any of "normal", "semantic", "instance", "albedo"
+    #: (the shards must have them, :func:`require_labels`); () for none
+    labels: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "labels", check_labels(self.labels))
         mix = self.direct_mix
         if mix is not None and (not isinstance(mix, dict) or not mix or any(
                 isinstance(w, bool) or not isinstance(w, (int, float)) or w < 0 for w in mix.values())
@@ -110,12 +119,15 @@ class PanoramaCache:
 
     @staticmethod
     def _nbytes(p: Panorama) -> int:
-        return sum(a.nbytes for a in (p.rgb, p.depth) if a is not None)
+        return sum(a.nbytes for a in (p.rgb, p.depth, *p.labels.values()) if a is not None)
 
-    def get(self, reader: Any, scene: str, poses: list[int], level: int, rgb: bool) -> list[Panorama]:
-        """Prepared panoramas of ``poses`` (RGB only when ``rgb``; depth and mask always)."""
+    def get(self, reader: Any, scene: str, poses: list[int], level: int, rgb: bool,
+            labels: tuple[str, ...] = ()) -> list[Panorama]:
+        """Prepared panoramas of ``poses`` (RGB only when ``rgb``; depth and mask always; the
+        ``labels`` named)."""
         rid = getattr(reader, "url", None) or getattr(reader, "name", None) or id(reader)
-        keys = [(rid, scene, int(p), int(level), bool(rgb)) for p in poses]
+        labels = tuple(labels)
+        keys = [(rid, scene, int(p), int(level), bool(rgb), *labels) for p in poses]
         out: dict[int, Panorama] = {}
         with self._lock:
             for i, k in enumerate(keys):
@@ -124,10 +136,11 @@ class PanoramaCache:
                     out[i] = self._items[k]
         missing = [i for i in range(len(keys)) if i not in out]
         if missing:
-            mods = ("rgb", "depth", "mask") if rgb else ("depth", "mask")
+            mods = (("rgb", "depth", "mask") if rgb else ("depth", "mask")) + labels
             arr = reader.read(scene, [poses[i] for i in dict.fromkeys(missing)], mods, level=level)
             for j, i in enumerate(dict.fromkeys(missing)):
-                p = prepare_panorama(arr["rgb"][j] if rgb else None, arr["depth"][j], arr["mask"][j])
+                p = prepare_panorama(arr["rgb"][j] if rgb else None, arr["depth"][j], arr["mask"][j],
+                                     {n: arr[n][j] for n in labels})
                 out[i] = p
                 self._put(keys[i], p)
         return [out[i] for i in range(len(keys))]
@@ -148,6 +161,24 @@ class PanoramaCache:
 
 class TupleRejected(Exception):
     """No connected tuple could be planned or repaired (the caller redraws or falls back)."""
+
+
+class LabelsMissing(ValueError):
+    """A scene lacks labels the tuple config asks for (its message names them and the scene)."""
+
+
+def require_labels(reader: Any, scene: str, labels: tuple[str, ...]) -> None:
+    """LabelsMissing unless ``reader``'s ``scene`` has every label in ``labels``
+    (``reader.label_modalities``; a reader without it has none)."""
+    if not labels:
+        return
+    fn = getattr(reader, "label_modalities", None)
+    have = tuple(fn(scene)) if fn is not None else ()
+    missing = [n for n in labels if n not in have]
+    if missing:
+        where = getattr(reader, "url", None) or getattr(reader, "name", None) or "the shard"
+        raise LabelsMissing(f"scene {scene!r} of {where} has no {', '.join(missing)} labels "
+                            f"(it has {', '.join(have) if have else 'none'})")
 
 
 # -------------------------------------------------------------------------------- geometry helpers
@@ -259,25 +290,31 @@ def direct_draw(view: dict, index: int) -> CameraDraw:
     return CameraDraw(cam, 0.0, 0.0, 0.0, None, rec)
 
 
-def read_direct(reader: Any, scene: str, view_indices: list[int], long_side: int) -> list[dict]:
+def read_direct(reader: Any, scene: str, view_indices: list[int], long_side: int,
+                labels: tuple[str, ...] = ()) -> list[dict]:
     """Native arrays of direct views, scaled (area RGB, bilinear rays, nearest depth and mask) so that
-    the long side is at most ``long_side``: ``rgb, rays, depth, mask, valid, camera`` as ``resample`` gives."""
+    the long side is at most ``long_side``: ``rgb, rays, depth, mask, valid, camera`` as ``resample`` gives,
+    and the ``labels`` named (world-frame normals; nearest, albedo like RGB; 0 outside the valid area)."""
     from lenscope.camera_models import camera_from_dict
 
     meta = reader.views(scene)
-    arrs = reader.read_views(scene, view_indices, ("rgb", "depth", "mask", "rays"))
+    arrs = reader.read_views(scene, view_indices, ("rgb", "depth", "mask", "rays", *labels))
     out = []
     for j, vi in enumerate(view_indices):
         cam = camera_from_dict(meta[vi]["camera"])
         valid = np.asarray(cam.ray_grid()[1], dtype=bool)
         view = {"rgb": arrs["rgb"][j], "rays": arrs["rays"][j], "depth": arrs["depth"][j], "mask": arrs["mask"][j],
                 "valid": valid}
+        lab = {n: arrs[n][j] for n in labels}
         H, W = view["depth"].shape
         scale = long_side / max(H, W)
         if scale < 1.0:
             h, w = max(1, round(H * scale)), max(1, round(W * scale))
             view = bk.resize_view(view, h, w)
+            lab = bk.resize_labels(lab, h, w)
             cam = cam.resized(w, h)
+        for n, x in lab.items():
+            view[n] = np.where(view["valid"][..., None] if x.ndim == 3 else view["valid"], x, 0).astype(x.dtype)
         out.append({**view, "camera": cam})
     return out
 
@@ -465,6 +502,9 @@ def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.G
     view = {"rgb": srgb, "rays": native["rays"], "depth": depth, "mask": mask, "valid": native["valid"]}
     h, w = bucket if bucket is not None else (H, W)
     view = bk.resize_view(view, h, w)
+    labels = bk.resize_labels({n: native[n] for n in config.labels}, h, w)
+    if "albedo" in labels:
+        labels["albedo"] = np.ascontiguousarray(labels["albedo"].transpose(2, 0, 1))
     if _kernels.AVAILABLE:
         img = _kernels.normalise_chw(view["rgb"], IMAGENET_MEAN, IMAGENET_STD)
     else:
@@ -480,6 +520,7 @@ def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.G
         "camera": cam.to_dict(),
         "optics": optics_rec,
         "azimuth_span_deg": span,
+        **labels,
     }
 
 
@@ -502,6 +543,8 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
         if b is not None and (b[0] % 14 or b[1] % 14):
             raise ValueError(f"bucket sides must be multiples of 14, got {b}")
     cache = cache if cache is not None else PanoramaCache(256 << 20)
+    labels = config.labels
+    require_labels(reader, scene, labels)
     meta = reader.metadata(scene)
     poses = np.array([p["c2w"] for p in meta["poses"]], dtype=np.float64)
     cov = np.asarray(reader.covisibility(scene), dtype=np.float64)
@@ -521,9 +564,10 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
     plan, draws, rots = res["plan"], res["draws"], res["rots"]
     sources = [d.record.get("source") or ("fallback" if fallback else "resampled") for d in draws]
     direct_ids = [d.record["view_index"] for d, src in zip(draws, sources) if src == "direct"]
-    directs = iter(read_direct(reader, scene, direct_ids, config.long_side) if direct_ids else [])
+    directs = iter(read_direct(reader, scene, direct_ids, config.long_side, labels) if direct_ids else [])
     resampled = [i for i, src in enumerate(sources) if src not in ("direct", "pack")]
-    his = dict(zip(resampled, cache.get(reader, scene, [plan.poses[i] for i in resampled], config.final_level, rgb=True)))
+    his = dict(zip(resampled, cache.get(reader, scene, [plan.poses[i] for i in resampled], config.final_level,
+                                        rgb=True, labels=labels)))
     natives = []
     for i, k in enumerate(plan.poses):
         if sources[i] == "direct":
@@ -536,6 +580,9 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
         out = resample(his[i], draws[i].camera, R, supersample=config.supersample, step=config.step, with_rays=True)
         out["camera"] = draws[i].camera
         natives.append(out)
+    if "normal" in labels:  # world frame -> each view's OpenCV camera frame
+        for i, native in enumerate(natives):
+            native["normal"] = normals_to_camera(native["normal"], rots[i])
     R0, t0 = rots[0], poses[plan.poses[0]][:3, 3]
     views, rel = [], []
     for i, k in enumerate(plan.poses):
@@ -563,10 +610,11 @@ def pack_view(reader: Any, scene: str, draw: CameraDraw, R_view: np.ndarray, con
 
     j = int(draw.record["view_index"])
     v = reader.views(scene)[j]
-    arr = reader.read_views(scene, [j], ("rgb", "depth", "mask"))
+    arr = reader.read_views(scene, [j], ("rgb", "depth", "mask", *config.labels))
     R_s = np.asarray(v["c2w"], dtype=np.float64)[:3, :3]
     out = resample_from_view(arr["rgb"][0], arr["depth"][0], arr["mask"][0], camera_from_dict(v["camera"]),
-                             draw.camera, R_s.T @ R_view, supersample=config.supersample)
+                             draw.camera, R_s.T @ R_view, supersample=config.supersample,
+                             labels={n: arr[n][0] for n in config.labels})
     out["camera"] = draw.camera
     return out
 

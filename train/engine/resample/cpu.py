@@ -9,6 +9,7 @@ import numpy as np
 
 from lenscope.train.engine import _kernels
 from lenscope.train.engine.resample import fused
+from lenscope.train.engine.resample.labels import NEAREST, remap_nearest, take_nearest
 from lenscope.train.engine.resample.lattice import REFINE_SAFETY, supersampled_maps, view_maps
 from lenscope.train.engine.resample.panorama import Panorama
 
@@ -47,6 +48,11 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     the exact ground truth of each pixel's centre ray, consistent with ``rays``) or rendered at 2x
     and reduced valid-aware (``depth_mode="supersample"``, :func:`downsample_depth2`). ``step``:
     coarse-lattice step in pixels of the camera's own grid (the 2x maps come from the same lattice).
+
+    The panorama's ``labels`` (:mod:`.labels`) come along under their names: ``normal`` (h, w, 3)
+    float32 (still world frame), ``semantic``/``instance`` (h, w) uint16 at the pixel the depth
+    comes from (the centre ray's nearest; with ``depth_mode="supersample"`` the centre's nearest
+    all the same), ``albedo`` (h, w, 3) float32 through the RGB's maps and filter.
     """
     if supersample not in (1, 2):
         raise ValueError(f"supersample must be 1 or 2, got {supersample}")
@@ -54,12 +60,15 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
         raise ValueError(f"depth_mode must be 'centre' or 'supersample', got {depth_mode!r}")
     W, H = pano.width, pano.height
     w, h = int(camera.width), int(camera.height)
-    need2 = supersample == 2 and (pano.rgb is not None or (pano.depth is not None and depth_mode == "supersample"))
+    labels = pano.labels
+    need2 = supersample == 2 and (pano.rgb is not None or "albedo" in labels
+                                  or (pano.depth is not None and depth_mode == "supersample"))
     # the centre maps serve nearest-pixel depth/mask lookups unless they also carry the RGB
     tol1 = 0.1 if (supersample == 1 and pano.rgb is not None) else 0.25
     tol2 = 0.1 if pano.rgb is not None else 0.25
     muv2 = valid2 = None
-    if need2 and not exact:
+    fusable = not labels or (pano.depth is not None and pano.rgb is not None and depth_mode == "centre")
+    if need2 and not exact and fusable:
         out = _fused_resample(pano, camera, R, step, tol1, tol2, with_rays, depth_mode == "supersample")
         if out is not None:
             return out
@@ -71,17 +80,10 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
                                       want_rays=with_rays, map_offset=1.0)
     rgb = depth = None
     if pano.rgb is not None:
-        if supersample == 1:
-            rgb = cv2.remap(pano.rgb, muv1, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        else:
-            # fixed-point maps (1/32 px, OpenCV's interpolation table): ~15 % faster lookups
-            m1, m2 = cv2.convertMaps(muv2, None, cv2.CV_16SC2)
-            big = cv2.remap(pano.rgb, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-            if not valid2.all():
-                _kernels.zero_outside(big, valid2)
-            rgb = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
-        if not valid.all():
-            _kernels.zero_outside(rgb, valid)
+        rgb = _lookup_rgb(pano.rgb, muv1, muv2, valid, valid2, (w, h))
+    out = {name: remap_nearest(labels[name], muv1, valid) for name in NEAREST if name in labels}
+    if "albedo" in labels:
+        out["albedo"] = _lookup_rgb(labels["albedo"], muv1, muv2, valid, valid2, (w, h))
     if pano.depth is not None:
         if supersample == 2 and depth_mode == "supersample":
             big = cv2.remap(pano.depth, muv2, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
@@ -92,7 +94,25 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
         if not valid.all():
             _kernels.zero_outside(depth, valid)
     mask = depth > 0 if depth is not None else None
-    return {"rgb": rgb, "depth": depth, "mask": mask, "valid": valid, "rays": rays}
+    return {"rgb": rgb, "depth": depth, "mask": mask, "valid": valid, "rays": rays, **out}
+
+
+def _lookup_rgb(img: np.ndarray, muv1: np.ndarray, muv2: np.ndarray | None, valid: np.ndarray,
+                valid2: np.ndarray | None, size: tuple[int, int]) -> np.ndarray:
+    """A padded (H+2, W+2, 3) float32 image through the 1x map (bilinear; ``muv2`` None) or the 2x
+    map (bilinear, 2x2 box mean to ``size`` (w, h)), 0 outside the valid areas (RGB and albedo)."""
+    if muv2 is None:
+        out = cv2.remap(img, muv1, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    else:
+        # fixed-point maps (1/32 px, OpenCV's interpolation table): ~15 % faster lookups
+        m1, m2 = cv2.convertMaps(muv2, None, cv2.CV_16SC2)
+        big = cv2.remap(img, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        if not valid2.all():
+            _kernels.zero_outside(big, valid2)
+        out = cv2.resize(big, size, interpolation=cv2.INTER_AREA)
+    if not valid.all():
+        _kernels.zero_outside(out, valid)
+    return out
 
 
 def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1: float, tol2: float,
@@ -107,8 +127,16 @@ def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1:
     R = np.asarray(R, dtype=np.float64)
     nodes_u, nodes_v, node_rays, m1, m2, _ = fused.lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,
                                                               with_rays, refine_safety=REFINE_SAFETY)
+    labels = pano.labels
     out = fused.fused_view(camera, R, pano.width, pano.height, step, nodes_u, nodes_v, node_rays, m1, m2,
-                           pano.rgb, pano.depth, depth_ss)
+                           pano.rgb, pano.depth, depth_ss, want_maps="albedo" in labels,
+                           want_index=any(n in labels for n in NEAREST))
     depth = out["depth"]
-    return {"rgb": out["rgb"], "depth": depth, "mask": depth > 0 if depth is not None else None,
-            "valid": out["valid"], "rays": out["rays"] if with_rays else None}
+    res = {"rgb": out["rgb"], "depth": depth, "mask": depth > 0 if depth is not None else None,
+           "valid": out["valid"], "rays": out["rays"] if with_rays else None}
+    for name in NEAREST:
+        if name in labels:
+            res[name] = take_nearest(labels[name], out["index"])
+    if "albedo" in labels:
+        res["albedo"] = fused.lookup2(labels["albedo"], out["map_xy"], out["map_frac"])
+    return res

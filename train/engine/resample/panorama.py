@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -14,13 +14,16 @@ class Panorama:
     """An equirectangular render prepared for lookups (padded by one pixel on every side).
 
     ``rgb`` (H+2, W+2, 3) float32 scene-linear, ``depth`` (H+2, W+2) float32 radial metres with 0
-    where invalid (the mask is ``depth > 0``); ``width``, ``height`` are the unpadded size.
+    where invalid (the mask is ``depth > 0``); ``width``, ``height`` are the unpadded size;
+    ``labels``: padded per-pixel labels by name (:mod:`.labels`: ``normal`` (H+2, W+2, 3) float32
+    world frame, ``semantic``/``instance`` (H+2, W+2) uint16, ``albedo`` (H+2, W+2, 3) float32).
     """
 
     rgb: np.ndarray | None
     depth: np.ndarray | None
     width: int
     height: int
+    labels: dict = field(default_factory=dict)
 
 
 def _pad_equirect(x: np.ndarray) -> np.ndarray:
@@ -33,8 +36,11 @@ def _pad_equirect(x: np.ndarray) -> np.ndarray:
 
 
 def prepare_panorama(rgb: np.ndarray | None = None, depth: np.ndarray | None = None,
-                     mask: np.ndarray | None = None) -> Panorama:
-    """Pad one panorama's RGB (H, W, 3) and depth (H, W) (zeroed where ``mask`` is False)."""
+                     mask: np.ndarray | None = None, labels: dict | None = None) -> Panorama:
+    """Pad one panorama's RGB (H, W, 3) and depth (H, W) (zeroed where ``mask`` is False) and its
+    ``labels`` by name (:mod:`.labels`; the arrays of the contract, each the panorama's size)."""
+    from lenscope.train.engine.resample.labels import check_labels, label_array
+
     ref = rgb if rgb is not None else depth
     if ref is None:
         raise ValueError("prepare_panorama needs rgb or depth")
@@ -49,7 +55,13 @@ def prepare_panorama(rgb: np.ndarray | None = None, depth: np.ndarray | None = N
             d = np.where(mask, d, np.float32(0.0))
         d = np.where(np.isfinite(d) & (d > 0), d, np.float32(0.0)).astype(np.float32)
         pdep = _pad_equirect(d)
-    return Panorama(prgb, pdep, W, H)
+    plab = {}
+    for name in check_labels(labels or {}):
+        x = label_array(name, labels[name])
+        if x.shape[:2] != (H, W):
+            raise ValueError(f"{name}: expected the panorama's {H}x{W}, got {x.shape}")
+        plab[name] = _pad_equirect(x)
+    return Panorama(prgb, pdep, W, H, plab)
 
 
 def rotate_rows(v: np.ndarray, R: np.ndarray) -> np.ndarray:
