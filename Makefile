@@ -12,7 +12,7 @@ CONFIG ?=
 GALLERY_SEEDS ?= 0-11
 
 .PHONY: setup assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
-        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-silhouettes bench-pack-sources bench-gpu gallery clean help
+        bench-render bench-packs bench-shards bench-tuples bench-tuples-labels bench-train bench-memory bench-world bench-silhouettes bench-pack-sources bench-gpu gallery clean help
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
@@ -86,6 +86,8 @@ bench-shards:
 	$(PY) benchmarks/bench_shards.py
 bench-tuples:
 	$(PY) benchmarks/bench_tuples.py
+bench-tuples-labels:
+	$(PY) benchmarks/bench_tuples.py --labels
 bench-train:
 	$(PY) benchmarks/bench_train.py
 bench-memory:

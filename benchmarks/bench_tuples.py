@@ -8,6 +8,7 @@ panoramas (the test scenes, ray-cast analytically), then
 - its parts per view (final resample 2x + rays, optics, bucket resize);
 - the reference: ``py360convert.e2p`` producing one 518x392 bilinear RGB view (80 deg x 63 deg)
   from the same panorama, at 1x and at 2x supersampling (render 1036x784, area-downsample).
+``--labels`` (``make bench-tuples-labels``) measures what the per-pixel labels add to a view.
 ``bench_cuda()`` times the torch path (``resample_torch``) on a GPU; ``make bench-gpu``
 (benchmarks/bench_gpu.py) runs it.
 """
@@ -402,6 +403,91 @@ def bench_cuda(n: int = 50) -> tuple[list[list[object]], float]:
     return rows, t_e2p * 1e3
 
 
+LABEL_TUPLES = 8  #: tuples of each kind (with and without labels) of the labels benchmark
+
+
+def bench_labels() -> tuple[list[list[object]], dict]:
+    """What labels add to a view: whole tuples (K = 4, bucket 518x392) from ``make_tuple`` on one
+    analytic 3072x1536 box room (``BoxRoomReader``: the labels of the contract exactly), each
+    seed once without and once with all four labels, interleaved (the same draws, the same load);
+    then the final resample and the per-view finishing (optics, bucket, weights) alone, with and
+    without labels. CPU ms per view (time.process_time), one thread."""
+    import torch
+
+    from lenscope.camera_models.manifold import sample_camera
+    from lenscope.train.box_rooms import BoxRoomReader
+    from lenscope.train.engine import resample as rs
+    from lenscope.train.engine.tuples import PanoramaCache, TupleConfig, finalise_view, make_tuple
+
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    labels = ("normal", "semantic", "instance", "albedo")
+    reader = BoxRoomReader(seed=0, n_poses=4, width=PANO_W, objects=2, views=False)
+    plain, full = TupleConfig(), TupleConfig(labels=labels)
+    caches = {"plain": PanoramaCache(4 << 30), "labels": PanoramaCache(4 << 30)}
+    for name, cfg in (("plain", plain), ("labels", full)):  # renders, decodes and compiles out of the timing
+        for i in range(2):
+            make_tuple(reader, "boxroom", np.random.default_rng(i), cfg, K=4, bucket=(392, 518), cache=caches[name])
+    cpu = {"plain": 0.0, "labels": 0.0}
+    for i in range(LABEL_TUPLES):
+        for name, cfg in (("plain", plain), ("labels", full)) if i % 2 == 0 else (("labels", full), ("plain", plain)):
+            c = time.process_time()
+            make_tuple(reader, "boxroom", np.random.default_rng(2000 + i), cfg, K=4, bucket=(392, 518),
+                       cache=caches[name])
+            cpu[name] += time.process_time() - c
+    whole = {k: v / (4 * LABEL_TUPLES) for k, v in cpu.items()}
+    arr = reader.read("boxroom", [0], ("rgb", "depth", "mask", *labels), level=0)
+    p_plain = rs.prepare_panorama(arr["rgb"][0], arr["depth"][0], arr["mask"][0])
+    p_full = rs.prepare_panorama(arr["rgb"][0], arr["depth"][0], arr["mask"][0], {n: arr[n][0] for n in labels})
+    cams = [sample_camera(np.random.default_rng(50 + i), long_side=518).camera for i in range(8)]
+    k = [0]
+
+    def final(p):
+        k[0] += 1
+        return rs.resample(p, cams[k[0] % len(cams)], np.eye(3), supersample=2, with_rays=True)
+
+    part = {}
+    for rnd in range(2):  # interleaved rounds
+        for name, p in (("plain", p_plain), ("labels", p_full)):
+            _time(lambda p=p: final(p), 8, f"final_{name}_{rnd}")
+    for name in ("plain", "labels"):
+        part[f"final_{name}"] = min(CPU[f"final_{name}_0"], CPU[f"final_{name}_1"])
+    native = rs.resample(p_full, cams[1], np.eye(3), supersample=2, with_rays=True)
+    native["camera"] = cams[1]
+    for rnd in range(2):
+        for name, cfg in (("plain", plain), ("labels", full)):
+            _time(lambda cfg=cfg: finalise_view(native, (392, 518), np.random.default_rng(1), cfg), 8,
+                  f"fin_{name}_{rnd}")
+    for name in ("plain", "labels"):
+        part[f"fin_{name}"] = min(CPU[f"fin_{name}_0"], CPU[f"fin_{name}_1"])
+
+    def row(what, a, b):
+        return [what, f"{a * 1e3:.1f}", f"{b * 1e3:.1f}", f"+{100 * (b / a - 1):.0f}%"]
+
+    rows = [row("whole view (make_tuple, K=4, 518x392: check, repair, final, optics, bucket)", whole["plain"],
+                whole["labels"]),
+            row("  final resample per view (manifold camera, 2x)", part["final_plain"], part["final_labels"]),
+            row("  optics + bucket resize + weights per view (finalise_view)", part["fin_plain"], part["fin_labels"])]
+    return rows, {"whole": whole, **part}
+
+
+def main_labels() -> None:
+    rows, info = bench_labels()
+    load = os.getloadavg()
+    body = [f"Machine: 2-core CPU VM ({machine()}); one core (torch and OpenCV at 1 thread); load average "
+            f"{load[0]:.1f} (5 min {load[1]:.1f}) during the run (other jobs shared the cores; the two columns "
+            f"of each row are interleaved, so their ratio is steadier than the absolute numbers).", "",
+            f"{LABEL_TUPLES} tuples of each (the same seeds with and without labels: the same draws) from one "
+            f"analytic {PANO_W}x{PANO_W // 2} box room with two boxes (`BoxRoomReader`, decoded panoramas "
+            f"cached); labels = normal, semantic, instance, albedo. Target: labels add at most 25% to a view.", "",
+            table(["what", "CPU ms/view, no labels", "CPU ms/view, all four labels", "labels add"], rows), "",
+            "The nearest labels reuse the final pass's own nearest-pixel index (the depth's: one gather each); "
+            "albedo goes through the same 2x fixed-point maps as RGB (`fused.lookup2`, bit for bit the RGB's "
+            "lookup) and skips the optics; the bucket resize is nearest for normals and ids."]
+    write_section("tuples-labels", "Labels in the tuple engine (make bench-tuples-labels)", "\n".join(body))
+    print("\n".join(body))
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="lenscope-bench-tuples-") as tmp:
         rows, info = bench_cpu(Path(tmp))
@@ -447,5 +533,7 @@ def main() -> None:
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--stream":
         _stream_child(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))
+    elif len(sys.argv) > 1 and sys.argv[1] == "--labels":
+        main_labels()
     else:
         main()

@@ -228,17 +228,24 @@ class SyntheticStream:
 
     Batch ``n`` of rank ``r`` is a pure function of (seed, n * world_size + r); with ``pool > 0`` the
     stream cycles over the first ``pool`` batches. ``K`` is drawn per batch in ``[k_min, k_max]``, the
-    bucket from ``buckets``; a batch holds ``floor(image_budget / K)`` tuples (at least one).
+    bucket from ``buckets``; a batch holds ``floor(image_budget / K)`` tuples (at least one);
+    ``labels`` and ``objects`` as :func:`box_room_batch` (with neither, the batches and the
+    fingerprint are those of a stream without labels).
     """
 
     def __init__(self, seed: int = 0, image_budget: int = 6, k_min: int = 2, k_max: int = 3,
-                 buckets=((28, 56),), pool: int = 0, rank: int = 0, world_size: int = 1):
+                 buckets=((28, 56),), pool: int = 0, rank: int = 0, world_size: int = 1,
+                 labels: tuple[str, ...] = (), objects: int = 0):
+        from lenscope.train.engine.resample.labels import check_labels
+
         self.seed, self.image_budget, self.k_min, self.k_max = seed, image_budget, k_min, k_max
         self.buckets = [tuple(int(s) for s in b) for b in buckets]
         self.pool, self.rank, self.world_size = pool, rank, world_size
+        self.labels, self.objects = check_labels(labels), int(objects)
         self.index = 0
+        extra = {"labels": list(self.labels), "objects": self.objects} if self.labels or self.objects else {}
         desc = json.dumps({"kind": "boxroom/2", "seed": seed, "image_budget": image_budget, "k": [k_min, k_max],
-                           "buckets": self.buckets, "pool": pool}, sort_keys=True)
+                           "buckets": self.buckets, "pool": pool, **extra}, sort_keys=True)
         self.fingerprint = hashlib.sha256(desc.encode()).hexdigest()
         self._cache: dict[int, dict] = {}
 
@@ -249,7 +256,7 @@ class SyntheticStream:
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, n * self.world_size + self.rank]))
         k = int(rng.integers(self.k_min, self.k_max + 1))
         bucket = self.buckets[int(rng.integers(len(self.buckets)))]
-        out = box_room_batch(rng, max(1, self.image_budget // k), k, bucket)
+        out = box_room_batch(rng, max(1, self.image_budget // k), k, bucket, labels=self.labels, objects=self.objects)
         if self.pool:
             self._cache[n] = out
         return out

@@ -254,3 +254,34 @@ def test_box_room_batches_carry_exact_labels():
     assert set(np.unique(batch.semantic.numpy()[mask])) <= {1, 2, 22, 29}
     plain = box_room_batch(np.random.default_rng(0), 2, 3, (28, 56))
     assert plain.normal is None
+
+
+def test_preview_draws_a_row_per_label(tmp_path):
+    import struct
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from lenscope.atomic import write_figure
+    from lenscope.train.cli_preview import contact_sheet, palette
+
+    heights = {}
+    for name, labels in (("plain", ()), ("labels", ALL)):
+        rows = _tuples(TupleConfig(long_side=56, labels=labels), 1, seed=9)
+        png = write_figure(contact_sheet(rows, 3), tmp_path / f"{name}.png", dpi=40)
+        heights[name] = struct.unpack(">I", png.read_bytes()[20:24])[0]
+    assert heights["labels"] > 1.9 * heights["plain"]  # 3 rows + 4 label rows against 3
+    ids = np.array([[0, 1, 2], [22, 29, 1]])
+    col = palette(ids)
+    assert np.all(col[0, 0] == 0) and np.array_equal(col[0, 1], col[1, 2]) and not np.array_equal(col[0, 1], col[0, 2])
+
+
+def test_synthetic_stream_with_labels_is_deterministic_and_leaves_the_plain_stream_alone():
+    from lenscope.train.box_rooms import SyntheticStream
+
+    a = SyntheticStream(seed=3, labels=("semantic", "normal"), objects=2)
+    b = SyntheticStream(seed=3, labels=("semantic", "normal"), objects=2)
+    assert a.batch(1).digest() == b.batch(1).digest() and a.batch(1).semantic is not None
+    plain = SyntheticStream(seed=3)
+    assert plain.fingerprint != a.fingerprint and plain.batch(1).semantic is None
+    assert plain.fingerprint == SyntheticStream(seed=3, labels=()).fingerprint
