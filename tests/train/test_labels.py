@@ -285,3 +285,22 @@ def test_synthetic_stream_with_labels_is_deterministic_and_leaves_the_plain_stre
     plain = SyntheticStream(seed=3)
     assert plain.fingerprint != a.fingerprint and plain.batch(1).semantic is None
     assert plain.fingerprint == SyntheticStream(seed=3, labels=()).fingerprint
+
+
+@pytest.mark.parametrize("model", ["pinhole", "fisheye624", "equirectangular"])
+def test_the_torch_path_resamples_labels_like_the_cpu_path(model):
+    from lenscope.train.engine.resample import labels_to_torch, panorama_to_torch, resample_torch
+
+    pano = _pano(_reader(), albedo_is_rgb=True)
+    pt, lt = panorama_to_torch(pano), labels_to_torch(pano)
+    rng = np.random.default_rng(8)
+    for cam in manifold_cameras(2, 0, 128)[model]:
+        R = _rotation(rng)
+        a = resample(pano, cam, R, supersample=2, exact=True)
+        b = resample_torch(pt, cam, R, supersample=2, labels_t=lt)
+        both = a["valid"] & b["valid"].numpy()
+        for name in ("semantic", "instance"):
+            assert (b[name].numpy() == a[name])[both].mean() > 0.995, name
+        cos = (b["normal"].numpy() * a["normal"]).sum(-1)[both & (a["semantic"] > 0)]
+        assert (cos > np.cos(np.radians(1.0))).mean() > 0.995
+        np.testing.assert_allclose(b["albedo"].numpy(), b["rgb"].numpy())  # albedo = rgb: the same lookup

@@ -33,14 +33,15 @@ Parts: :mod:`.panorama` (the padded panorama and the direction -> panorama-pixel
 :mod:`.lattice` (the exact per-pixel map and the lattice accelerator, numpy), :mod:`.fused` (numba:
 every model's exact map, and the lattice, the cell modes and a whole view's maps, validity, rays and
 depth in one compiled pass), :mod:`.cpu` (the lookups: the compiled pass + OpenCV's remap, or numpy
-+ OpenCV) and :mod:`.gpu` (the torch lookups, any device).
++ OpenCV), :mod:`.gpu` (the torch lookups, any device) and :mod:`.labels` (normals, ids and albedo
+through the same maps: nearest at the depth's pixel, albedo like RGB).
 """
 
 from lenscope.train.engine.resample.cpu import downsample_depth2, resample
-from lenscope.train.engine.resample.gpu import panorama_to_torch, resample_torch
+from lenscope.train.engine.resample.gpu import labels_to_torch, panorama_to_torch, resample_torch
 from lenscope.train.engine.resample.lattice import supersampled_maps, view_maps
 from lenscope.train.engine.resample.panorama import Panorama, prepare_panorama, rays_to_equirect, rotate_rows
 
-__all__ = ["Panorama", "downsample_depth2", "panorama_to_torch",
+__all__ = ["Panorama", "downsample_depth2", "labels_to_torch", "panorama_to_torch",
            "prepare_panorama", "rays_to_equirect", "resample", "resample_torch", "rotate_rows",
            "supersampled_maps", "view_maps"]

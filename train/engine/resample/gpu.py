@@ -19,6 +19,18 @@ def panorama_to_torch(pano: Panorama, device: Any = "cpu"):
     return rgb, dep, pano.width, pano.height
 
 
+def labels_to_torch(pano: Panorama, device: Any = "cpu") -> dict:
+    """The padded panorama's labels as (1, C, H+2, W+2) float32 tensors on ``device`` (ids as float:
+    exact below 2^24), by name, for :func:`resample_torch`'s ``labels_t``."""
+    import torch
+
+    out = {}
+    for name, x in pano.labels.items():
+        t = torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
+        out[name] = (t.permute(2, 0, 1) if t.ndim == 3 else t[None])[None].to(device)
+    return out
+
+
 def _torch_grid(camera: Any, R, W: int, H: int, dev):
     import torch
 
@@ -39,11 +51,14 @@ def _torch_grid(camera: Any, R, W: int, H: int, dev):
     return grid, valid, torch.where(valid[..., None], rays, torch.zeros_like(rays))
 
 
-def resample_torch(pano_t, camera: Any, R, supersample: int = 1, depth_mode: str = "centre") -> dict:
+def resample_torch(pano_t, camera: Any, R, supersample: int = 1, depth_mode: str = "centre",
+                   labels_t: dict | None = None) -> dict:
     """The torch twin of :func:`resample`: exact maps on the device, ``grid_sample`` lookups.
 
     ``pano_t`` is :func:`panorama_to_torch`'s tuple; ``R`` (3, 3) array or tensor. Returns torch
-    tensors on the panorama's device: rgb (h, w, 3), depth (h, w), mask (h, w) bool, valid, rays.
+    tensors on the panorama's device: rgb (h, w, 3), depth (h, w), mask (h, w) bool, valid, rays;
+    with ``labels_t`` (:func:`labels_to_torch`) also those labels: ``normal`` (h, w, 3) world frame,
+    ``semantic``/``instance`` (h, w) int64 at the centre's nearest pixel, ``albedo`` (h, w, 3) like rgb.
     """
     import torch
     import torch.nn.functional as F
@@ -82,4 +97,15 @@ def resample_torch(pano_t, camera: Any, R, supersample: int = 1, depth_mode: str
         else:
             out["depth"] = F.grid_sample(pdep, grid1, mode="nearest", padding_mode="border", align_corners=False)[0, 0] * valid
     out["mask"] = out["depth"] > 0 if out["depth"] is not None else None
+    for name, lab in (labels_t or {}).items():
+        if name == "albedo":
+            if supersample == 1:
+                a = F.grid_sample(lab, grid1, mode="bilinear", padding_mode="border", align_corners=False)[0]
+            else:
+                big = F.grid_sample(lab, grid2, mode="bilinear", padding_mode="border", align_corners=False)
+                a = F.avg_pool2d(big * valid2, 2)[0]
+            out[name] = (a * valid).permute(1, 2, 0)
+            continue
+        x = F.grid_sample(lab, grid1, mode="nearest", padding_mode="border", align_corners=False)[0] * valid
+        out[name] = x.permute(1, 2, 0) if name == "normal" else x[0].round().to(torch.int64)
     return out
