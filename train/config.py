@@ -166,13 +166,14 @@ class TrainConfig:
             raise bad("data.num_workers", d.num_workers, "must be >= 0")
         if d.pool < 0:
             raise bad("data.pool", d.pool, "must be >= 0")
-        from lenscope.train.engine.resample.labels import LABELS
+        if d.labels:  # (the engine imported only when asked for labels)
+            from lenscope.train.engine.resample.labels import LABELS
 
-        for name in d.labels:
-            if name not in LABELS:
-                raise bad("data.labels", d.labels, f"unknown label {name!r} (known: {', '.join(LABELS)})")
-        if len(set(d.labels)) != len(d.labels):
-            raise bad("data.labels", d.labels, "names a label twice")
+            unknown = [n for n in d.labels if n not in LABELS]
+            if unknown:
+                raise bad("data.labels", d.labels, f"unknown label {unknown[0]!r} (known: {', '.join(LABELS)})")
+            if len(set(d.labels)) != len(d.labels):
+                raise bad("data.labels", d.labels, "names a label twice")
         if d.source == "shards":
             from lenscope.train.engine.stream import stream_config
 

@@ -304,3 +304,23 @@ def test_the_torch_path_resamples_labels_like_the_cpu_path(model):
         cos = (b["normal"].numpy() * a["normal"]).sum(-1)[both & (a["semantic"] > 0)]
         assert (cos > np.cos(np.radians(1.0))).mean() > 0.995
         np.testing.assert_allclose(b["albedo"].numpy(), b["rgb"].numpy())  # albedo = rgb: the same lookup
+
+
+def test_packed_nearest_labels_round_trip_and_rotate_like_the_numpy_path():
+    from lenscope.train.engine.resample import labels as L
+
+    rng = np.random.default_rng(4)
+    n = rng.normal(size=(7, 9, 3)).astype(np.float32)
+    sem = rng.integers(0, 65535, (7, 9)).astype(np.uint16)
+    inst = rng.integers(0, 65535, (7, 9)).astype(np.uint16)
+    packed = L.pack_nearest({"normal": n, "semantic": sem, "instance": inst})
+    R = _rotation(rng)
+    out = L.unpack_nearest(packed, ("normal", "semantic", "instance"), R)
+    np.testing.assert_array_equal(out["semantic"], sem)
+    np.testing.assert_array_equal(out["instance"], inst)
+    np.testing.assert_allclose(out["normal"], L.normals_to_camera(n, R), rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(L.unpack_nearest(packed, ("normal",))["normal"], n)
+    idx = np.array([[0, 5, -1], [62, 3, 10]])
+    got = L.take_packed(packed, idx)
+    np.testing.assert_array_equal(got[0, 1], packed.reshape(-1, 4)[5])
+    assert np.all(got[0, 2] == 0) and got.shape == (2, 3, 4)

@@ -151,15 +151,27 @@ def resize_view(view: dict, h: int, w: int) -> dict:
 
 
 def resize_labels(labels: dict[str, np.ndarray], h: int, w: int) -> dict[str, np.ndarray]:
-    """Per-pixel labels (``normal`` (H, W, 3), ``semantic``/``instance`` (H, W), ``albedo`` (H, W, 3))
-    -> (h, w, ...): albedo filtered like RGB (:func:`resize_rgb`), the others by the nearest native
-    pixel (never blended: an id or a normal of one surface only)."""
+    """Per-pixel labels (``normal`` (H, W, 3), ``semantic``/``instance`` (H, W), ``albedo`` (H, W, 3),
+    or the nearest ones ``packed`` (H, W, 4) uint32) -> (h, w, ...): albedo filtered like RGB
+    (:func:`resize_rgb`), the others by the nearest native pixel (never blended: an id or a normal
+    of one surface only)."""
     out = {}
     for name, x in labels.items():
         if x.shape[:2] == (h, w):
             out[name] = x
         elif name == "albedo":
             out[name] = resize_rgb(x, h, w)
+        elif name == "packed":  # (H, W, 4) uint32: one 16-byte element a pixel
+            flat = np.ascontiguousarray(x).view(np.complex128).reshape(-1)
+            out[name] = np.take(flat, _flat_index(h, w, *x.shape[:2])).view(np.uint32).reshape(h, w, 4)
         else:
             out[name] = np.ascontiguousarray(resize_nearest(x, h, w))
+    return out
+
+
+@lru_cache(maxsize=64)
+def _flat_index(h: int, w: int, H: int, W: int) -> np.ndarray:
+    iv, iu = _nearest_index(h, w, H, W)
+    out = (iv[:, None] * W + iu[None, :]).astype(np.int64)
+    out.setflags(write=False)
     return out

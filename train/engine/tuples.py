@@ -55,7 +55,7 @@ from lenscope.train.engine.plan import (
 )
 from lenscope.train.engine.repair import repair
 from lenscope.train.engine.resample import Panorama, prepare_panorama, resample
-from lenscope.train.engine.resample.labels import check_labels, normals_to_camera
+from lenscope.train.engine.resample.labels import NEAREST, check_labels, pack_nearest, unpack_nearest
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
@@ -119,7 +119,7 @@ class PanoramaCache:
 
     @staticmethod
     def _nbytes(p: Panorama) -> int:
-        return sum(a.nbytes for a in (p.rgb, p.depth, *p.labels.values()) if a is not None)
+        return sum(a.nbytes for a in (p.rgb, p.depth, p.packed, p.albedo) if a is not None)
 
     def get(self, reader: Any, scene: str, poses: list[int], level: int, rgb: bool,
             labels: tuple[str, ...] = ()) -> list[Panorama]:
@@ -486,8 +486,10 @@ def mixed_depth(depth: np.ndarray, mask: np.ndarray, tol_m: float, tol_rel: floa
 
 
 def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.Generator,
-                  config: TupleConfig) -> dict:
-    """Optics on the native view, then the bucket resize and the per-view contract arrays."""
+                  config: TupleConfig, R_c2w: np.ndarray | None = None) -> dict:
+    """Optics on the native view, then the bucket resize and the per-view contract arrays; the
+    labels of ``config.labels`` (the nearest ones ``packed``, world-frame normals) turned into the
+    camera frame of the view's camera-to-world rotation ``R_c2w`` (None: left in the world frame)."""
     cam = native["camera"]
     H, W = native["rgb"].shape[:2]
     span = azimuth_span_deg(native["rays"], native["valid"])
@@ -502,9 +504,13 @@ def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.G
     view = {"rgb": srgb, "rays": native["rays"], "depth": depth, "mask": mask, "valid": native["valid"]}
     h, w = bucket if bucket is not None else (H, W)
     view = bk.resize_view(view, h, w)
-    labels = bk.resize_labels({n: native[n] for n in config.labels}, h, w)
-    if "albedo" in labels:
-        labels["albedo"] = np.ascontiguousarray(labels["albedo"].transpose(2, 0, 1))
+    labels = {}
+    nearest = [n for n in config.labels if n in NEAREST]
+    if nearest:
+        packed = native["packed"] if "packed" in native else pack_nearest({n: native[n] for n in nearest})
+        labels = unpack_nearest(bk.resize_labels({"packed": packed}, h, w)["packed"], nearest, R_c2w)
+    if "albedo" in config.labels:
+        labels["albedo"] = np.ascontiguousarray(bk.resize_rgb(native["albedo"], h, w).transpose(2, 0, 1))
     if _kernels.AVAILABLE:
         img = _kernels.normalise_chw(view["rgb"], IMAGENET_MEAN, IMAGENET_STD)
     else:
@@ -577,16 +583,14 @@ def make_tuple(reader: Any, scene: str, rng: np.random.Generator, config: TupleC
             natives.append(pack_view(reader, scene, draws[i], rots[i], config))
             continue
         R = poses[k][:3, :3].T @ rots[i]
-        out = resample(his[i], draws[i].camera, R, supersample=config.supersample, step=config.step, with_rays=True)
+        out = resample(his[i], draws[i].camera, R, supersample=config.supersample, step=config.step, with_rays=True,
+                       pack_labels=True)
         out["camera"] = draws[i].camera
         natives.append(out)
-    if "normal" in labels:  # world frame -> each view's OpenCV camera frame
-        for i, native in enumerate(natives):
-            native["normal"] = normals_to_camera(native["normal"], rots[i])
     R0, t0 = rots[0], poses[plan.poses[0]][:3, 3]
     views, rel = [], []
     for i, k in enumerate(plan.poses):
-        v = finalise_view(natives[i], shapes[i], rng, config)
+        v = finalise_view(natives[i], shapes[i], rng, config, R_c2w=rots[i])  # normals: world -> camera frame
         rel.append(relative_pose(R0, t0, rots[i], poses[k][:3, 3]))
         v.update(view_pose(*rel[-1]))
         v["world_c2w"] = np.block([[rots[i], poses[k][:3, 3:4]], [np.zeros((1, 3)), np.ones((1, 1))]])

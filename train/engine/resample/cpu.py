@@ -9,7 +9,7 @@ import numpy as np
 
 from lenscope.train.engine import _kernels
 from lenscope.train.engine.resample import fused
-from lenscope.train.engine.resample.labels import NEAREST, remap_nearest, take_nearest
+from lenscope.train.engine.resample.labels import nearest_index, take_packed, unpack_nearest
 from lenscope.train.engine.resample.lattice import REFINE_SAFETY, supersampled_maps, view_maps
 from lenscope.train.engine.resample.panorama import Panorama
 
@@ -38,7 +38,8 @@ def downsample_depth2(depth: np.ndarray, rel_tol: float = 0.05) -> np.ndarray:
 
 
 def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, step: int = 4,
-             exact: bool = False, with_rays: bool = False, depth_mode: str = "centre") -> dict:
+             exact: bool = False, with_rays: bool = False, depth_mode: str = "centre",
+             pack_labels: bool = False) -> dict:
     """Render ``camera`` (rotated by ``R`` into the panorama frame) from ``pano``.
 
     Returns ``{"rgb": (h, w, 3) float32 or None, "depth": (h, w) float32 (0 invalid) or None,
@@ -52,7 +53,8 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     The panorama's ``labels`` (:mod:`.labels`) come along under their names: ``normal`` (h, w, 3)
     float32 (still world frame), ``semantic``/``instance`` (h, w) uint16 at the pixel the depth
     comes from (the centre ray's nearest; with ``depth_mode="supersample"`` the centre's nearest
-    all the same), ``albedo`` (h, w, 3) float32 through the RGB's maps and filter.
+    all the same), ``albedo`` (h, w, 3) float32 through the RGB's maps and filter. ``pack_labels``
+    hands out the three nearest ones still packed, as "packed" (h, w, 4) uint32 (:func:`.labels.pack_nearest`).
     """
     if supersample not in (1, 2):
         raise ValueError(f"supersample must be 1 or 2, got {supersample}")
@@ -61,7 +63,7 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     W, H = pano.width, pano.height
     w, h = int(camera.width), int(camera.height)
     labels = pano.labels
-    need2 = supersample == 2 and (pano.rgb is not None or "albedo" in labels
+    need2 = supersample == 2 and (pano.rgb is not None or pano.albedo is not None
                                   or (pano.depth is not None and depth_mode == "supersample"))
     # the centre maps serve nearest-pixel depth/mask lookups unless they also carry the RGB
     tol1 = 0.1 if (supersample == 1 and pano.rgb is not None) else 0.25
@@ -71,6 +73,8 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     if need2 and not exact and fusable:
         out = _fused_resample(pano, camera, R, step, tol1, tol2, with_rays, depth_mode == "supersample")
         if out is not None:
+            if not pack_labels and "packed" in out:
+                out.update(unpack_nearest(out.pop("packed"), pano.nearest))
             return out
     if need2:
         muv1, valid, rays, muv2, valid2 = supersampled_maps(camera, R, W, H, step=step, tol1_px=tol1, tol2_px=tol2,
@@ -81,9 +85,13 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     rgb = depth = None
     if pano.rgb is not None:
         rgb = _lookup_rgb(pano.rgb, muv1, muv2, valid, valid2, (w, h))
-    out = {name: remap_nearest(labels[name], muv1, valid) for name in NEAREST if name in labels}
-    if "albedo" in labels:
-        out["albedo"] = _lookup_rgb(labels["albedo"], muv1, muv2, valid, valid2, (w, h))
+    out = {}
+    if pano.packed is not None:
+        idx = nearest_index(muv1, valid, pano.packed.shape[0], pano.packed.shape[1])
+        packed = take_packed(pano.packed, idx)
+        out.update({"packed": packed} if pack_labels else unpack_nearest(packed, pano.nearest))
+    if pano.albedo is not None:
+        out["albedo"] = _lookup_rgb(pano.albedo, muv1, muv2, valid, valid2, (w, h))
     if pano.depth is not None:
         if supersample == 2 and depth_mode == "supersample":
             big = cv2.remap(pano.depth, muv2, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
@@ -127,16 +135,13 @@ def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1:
     R = np.asarray(R, dtype=np.float64)
     nodes_u, nodes_v, node_rays, m1, m2, _ = fused.lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,
                                                               with_rays, refine_safety=REFINE_SAFETY)
-    labels = pano.labels
     out = fused.fused_view(camera, R, pano.width, pano.height, step, nodes_u, nodes_v, node_rays, m1, m2,
-                           pano.rgb, pano.depth, depth_ss, want_maps="albedo" in labels,
-                           want_index=any(n in labels for n in NEAREST))
+                           pano.rgb, pano.depth, depth_ss, packed=pano.packed, albedo=pano.albedo)
     depth = out["depth"]
     res = {"rgb": out["rgb"], "depth": depth, "mask": depth > 0 if depth is not None else None,
            "valid": out["valid"], "rays": out["rays"] if with_rays else None}
-    for name in NEAREST:
-        if name in labels:
-            res[name] = take_nearest(labels[name], out["index"])
-    if "albedo" in labels:
-        res["albedo"] = fused.lookup2(labels["albedo"], out["map_xy"], out["map_frac"])
+    if pano.packed is not None:
+        res["packed"] = out["packed"]
+    if pano.albedo is not None:
+        res["albedo"] = out["albedo"]
     return res

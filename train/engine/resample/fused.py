@@ -695,7 +695,8 @@ if _kernels.AVAILABLE:
     @_jit
     def _fused_view_kernel(model, p, tab, r_tab, R, W, H, step, off, stop, nu, nv, nr, m1, m2,
                            dep_img, rgb_img, has_rgb, has_maps, has_depth, depth_ss, agree_factor,
-                           map_xy, map_frac, out_rgb, out_depth, out_valid, out_rays, ahead, has_index, out_index):
+                           map_xy, map_frac, out_rgb, out_depth, out_valid, out_rays, ahead,
+                           has_lab, lab_flat, out_lab, has_alb, alb_img, out_alb):
         """The whole view, cell by cell of the lattice (nodes ``nu``, ``nv`` panorama px and ``nr``
         camera rays at base positions ``(k - 1) step + off``). Cell modes: ``m1`` (1x centre maps,
         validity, rays) 0 = interpolated, every sample valid; 1 = no sample valid; 2 = exact per
@@ -888,10 +889,13 @@ if _kernels.AVAILABLE:
                     for x in range(w):
                         k = qdep[y - y0, x]
                         out_depth[y, x] = flat[k] if k >= 0 else zero
-                        if has_index:
-                            out_index[y, x] = k
+                        if has_lab:  # the packed nearest labels of the depth's very pixel
+                            for c in range(4):
+                                out_lab[y, x, c] = lab_flat[k, c] if k >= 0 else 0
             if has_rgb:
                 _gather_rows(rgb_img, qix, qiy, y0, y1, out_rgb, ahead)
+                if has_alb:  # the same 2x samples, still in cache
+                    _gather_rows(alb_img, qix, qiy, y0, y1, out_alb, ahead)
             if has_maps:
                 for r in range(2 * (y1 - y0)):
                     for xx in range(2 * w):
@@ -904,7 +908,7 @@ if _kernels.AVAILABLE:
 def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.ndarray, nodes_v: np.ndarray,
                node_rays: np.ndarray, m1: np.ndarray, m2: np.ndarray, rgb: np.ndarray | None,
                depth: np.ndarray | None, depth_ss: bool, rel_tol: float = 0.05, want_maps: bool = False,
-               want_index: bool = False) -> dict | None:
+               packed: np.ndarray | None = None, albedo: np.ndarray | None = None) -> dict | None:
     """One view from its lattice and cell modes (see the kernel): ``{"valid": (h, w) bool, "rays":
     (h, w, 3) float32, "rgb": (h, w, 3) float32 or None, "depth": (h, w) float32 (0 invalid) or None}``.
 
@@ -915,10 +919,11 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
     samples reduced valid-aware (``rel_tol`` as ``cpu.downsample_depth2``), else the centre's nearest
     pixel. ``want_maps`` adds those 2x maps: "map_xy" (2h, 2w, 2) int16 and "map_frac" (2h, 2w) uint16
     (``cv2.convertMaps``' CV_16SC2 pair in padded-panorama pixels, ``OUTSIDE`` for the samples that
-    read 0). ``want_index`` (needs ``depth`` and not ``depth_ss``) adds "index" (h, w) int64: the
-    row-major index in the padded panorama of each pixel's nearest centre sample, the very pixel its
-    depth came from (-1 outside the valid area), for nearest lookups of other per-pixel arrays. None
-    when numba is missing or the model is not one of the kernel's."""
+    read 0). ``packed`` ((H+2, W+2, 4) uint32, the padded panorama's packed nearest labels,
+    :func:`.labels.pack_nearest`; needs ``depth`` and not ``depth_ss``) adds "packed" (h, w, 4): each
+    pixel's values at the very pixel its depth came from (0 outside the valid area); ``albedo`` (a
+    padded (H+2, W+2, 3) float32 image; needs ``rgb``) adds "albedo" (h, w, 3) through the RGB's own
+    2x samples and box mean. None when numba is missing or the model is not one of the kernel's."""
     spec = camera_params(camera)
     if spec is None or step % 2:
         return None
@@ -934,21 +939,29 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
     out_depth = np.empty((h, w) if depth is not None else (1, 1), dtype=np.float32)
     out_valid = np.empty((h, w), dtype=np.bool_)
     out_rays = np.empty((h, w, 3), dtype=np.float32)
-    has_index = bool(want_index) and depth is not None and not depth_ss
-    if want_index and not has_index:
-        raise ValueError("fused_view: want_index needs the depth panorama and centre depth (depth_ss False)")
-    out_index = np.empty((h, w) if has_index else (1, 1), dtype=np.int64)
+    has_lab, has_alb = packed is not None, albedo is not None
+    if has_lab and (depth is None or depth_ss):
+        raise ValueError("fused_view: packed labels need the depth panorama and centre depth (depth_ss False)")
+    if has_alb and rgb is None:
+        raise ValueError("fused_view: albedo needs the rgb panorama (it takes the RGB's samples)")
+    lab_flat = packed.reshape(-1, 4) if has_lab else np.zeros((1, 4), dtype=np.uint32)
+    out_lab = np.empty((h, w, 4) if has_lab else (1, 1, 4), dtype=np.uint32)
+    out_alb = np.empty((h, w, 3) if has_alb else (1, 1, 3), dtype=np.float32)
     _fused_view_kernel(model, p, tab, r_tab, np.ascontiguousarray(R, dtype=np.float64), float(W), float(H), int(step),
                        off, stop, nodes_u, nodes_v, node_rays, m1, m2,
                        depth if depth is not None else np.zeros((1, 1), dtype=np.float32),
                        rgb if rgb is not None else np.zeros((1, 1, 3), dtype=np.float32),
                        rgb is not None, bool(want_maps), depth is not None, bool(depth_ss), np.float32(1.0 + rel_tol),
                        map_xy.reshape(s2[0], -1), map_frac, out_rgb, out_depth, out_valid, out_rays,
-                       _AHEAD if rgb is not None and _sparse(nodes_u, nodes_v, W, step) else 0, has_index, out_index)
+                       _AHEAD if rgb is not None and _sparse(nodes_u, nodes_v, W, step) else 0,
+                       has_lab, lab_flat, out_lab, has_alb, albedo if has_alb else np.zeros((1, 1, 3), dtype=np.float32),
+                       out_alb)
     out = {"valid": out_valid, "rays": out_rays, "rgb": out_rgb if rgb is not None else None,
            "depth": out_depth if depth is not None else None}
-    if has_index:
-        out["index"] = out_index
+    if has_lab:
+        out["packed"] = out_lab
+    if has_alb:
+        out["albedo"] = out_alb
     if want_maps:
         out.update(map_xy=map_xy, map_frac=map_frac)
     return out

@@ -24,8 +24,13 @@ def labels_to_torch(pano: Panorama, device: Any = "cpu") -> dict:
     exact below 2^24), by name, for :func:`resample_torch`'s ``labels_t``."""
     import torch
 
+    from lenscope.train.engine.resample.labels import unpack_nearest
+
+    arrays = unpack_nearest(pano.packed, pano.nearest) if pano.packed is not None else {}
+    if pano.albedo is not None:
+        arrays["albedo"] = pano.albedo
     out = {}
-    for name, x in pano.labels.items():
+    for name, x in arrays.items():
         t = torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
         out[name] = (t.permute(2, 0, 1) if t.ndim == 3 else t[None])[None].to(device)
     return out

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -14,16 +14,23 @@ class Panorama:
     """An equirectangular render prepared for lookups (padded by one pixel on every side).
 
     ``rgb`` (H+2, W+2, 3) float32 scene-linear, ``depth`` (H+2, W+2) float32 radial metres with 0
-    where invalid (the mask is ``depth > 0``); ``width``, ``height`` are the unpadded size;
-    ``labels``: padded per-pixel labels by name (:mod:`.labels`: ``normal`` (H+2, W+2, 3) float32
-    world frame, ``semantic``/``instance`` (H+2, W+2) uint16, ``albedo`` (H+2, W+2, 3) float32).
+    where invalid (the mask is ``depth > 0``); ``width``, ``height`` are the unpadded size. Labels
+    (:mod:`.labels`): ``nearest`` names the packed nearest labels in ``packed`` (H+2, W+2, 4) uint32
+    (normals world frame), ``albedo`` (H+2, W+2, 3) float32 scene-linear.
     """
 
     rgb: np.ndarray | None
     depth: np.ndarray | None
     width: int
     height: int
-    labels: dict = field(default_factory=dict)
+    nearest: tuple = ()
+    packed: np.ndarray | None = None
+    albedo: np.ndarray | None = None
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The labels this panorama carries, in :data:`.labels.LABELS` order."""
+        return self.nearest + (("albedo",) if self.albedo is not None else ())
 
 
 def _pad_equirect(x: np.ndarray) -> np.ndarray:
@@ -39,7 +46,7 @@ def prepare_panorama(rgb: np.ndarray | None = None, depth: np.ndarray | None = N
                      mask: np.ndarray | None = None, labels: dict | None = None) -> Panorama:
     """Pad one panorama's RGB (H, W, 3) and depth (H, W) (zeroed where ``mask`` is False) and its
     ``labels`` by name (:mod:`.labels`; the arrays of the contract, each the panorama's size)."""
-    from lenscope.train.engine.resample.labels import check_labels, label_array
+    from lenscope.train.engine.resample.labels import NEAREST, check_labels, label_array, pack_nearest
 
     ref = rgb if rgb is not None else depth
     if ref is None:
@@ -55,13 +62,15 @@ def prepare_panorama(rgb: np.ndarray | None = None, depth: np.ndarray | None = N
             d = np.where(mask, d, np.float32(0.0))
         d = np.where(np.isfinite(d) & (d > 0), d, np.float32(0.0)).astype(np.float32)
         pdep = _pad_equirect(d)
-    plab = {}
+    lab = {}
     for name in check_labels(labels or {}):
-        x = label_array(name, labels[name])
-        if x.shape[:2] != (H, W):
-            raise ValueError(f"{name}: expected the panorama's {H}x{W}, got {x.shape}")
-        plab[name] = _pad_equirect(x)
-    return Panorama(prgb, pdep, W, H, plab)
+        lab[name] = label_array(name, labels[name])
+        if lab[name].shape[:2] != (H, W):
+            raise ValueError(f"{name}: expected the panorama's {H}x{W}, got {lab[name].shape}")
+    packed = pack_nearest(lab)
+    return Panorama(prgb, pdep, W, H, nearest=tuple(n for n in NEAREST if n in lab),
+                    packed=_pad_equirect(packed) if packed is not None else None,
+                    albedo=_pad_equirect(lab["albedo"]) if "albedo" in lab else None)
 
 
 def rotate_rows(v: np.ndarray, R: np.ndarray) -> np.ndarray:
