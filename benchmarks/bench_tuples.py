@@ -444,7 +444,7 @@ def bench_labels() -> tuple[list[list[object]], dict]:
 
     def final(p):
         k[0] += 1
-        return rs.resample(p, cams[k[0] % len(cams)], np.eye(3), supersample=2, with_rays=True)
+        return rs.resample(p, cams[k[0] % len(cams)], np.eye(3), supersample=2, with_rays=True, pack_labels=True)
 
     part = {}
     for rnd in range(2):  # interleaved rounds
@@ -452,7 +452,7 @@ def bench_labels() -> tuple[list[list[object]], dict]:
             _time(lambda p=p: final(p), 8, f"final_{name}_{rnd}")
     for name in ("plain", "labels"):
         part[f"final_{name}"] = min(CPU[f"final_{name}_0"], CPU[f"final_{name}_1"])
-    native = rs.resample(p_full, cams[1], np.eye(3), supersample=2, with_rays=True)
+    native = rs.resample(p_full, cams[1], np.eye(3), supersample=2, with_rays=True, pack_labels=True)
     native["camera"] = cams[1]
     for rnd in range(2):
         for name, cfg in (("plain", plain), ("labels", full)):
@@ -481,9 +481,10 @@ def main_labels() -> None:
             f"analytic {PANO_W}x{PANO_W // 2} box room with two boxes (`BoxRoomReader`, decoded panoramas "
             f"cached); labels = normal, semantic, instance, albedo. Target: labels add at most 25% to a view.", "",
             table(["what", "CPU ms/view, no labels", "CPU ms/view, all four labels", "labels add"], rows), "",
-            "The nearest labels reuse the final pass's own nearest-pixel index (the depth's: one gather each); "
-            "albedo goes through the same 2x fixed-point maps as RGB (`fused.lookup2`, bit for bit the RGB's "
-            "lookup) and skips the optics; the bucket resize is nearest for normals and ids."]
+            "The three nearest labels travel packed (16 bytes a pixel): the fused pass copies the packed word "
+            "of the depth's own pixel, the bucket resize is one gather of it and unpacking turns the normals "
+            "into the camera frame; albedo is looked up from the RGB's own 2x samples inside the fused pass "
+            "and skips the optics."]
     write_section("tuples-labels", "Labels in the tuple engine (make bench-tuples-labels)", "\n".join(body))
     print("\n".join(body))
 

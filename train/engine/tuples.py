@@ -119,7 +119,8 @@ class PanoramaCache:
 
     @staticmethod
     def _nbytes(p: Panorama) -> int:
-        return sum(a.nbytes for a in (p.rgb, p.depth, p.packed, p.albedo) if a is not None)
+        arrays = (p.rgb_albedo, p.depth, p.packed) if p.rgb_albedo is not None else (p.rgb, p.depth, p.packed)
+        return sum(a.nbytes for a in arrays if a is not None)
 
     def get(self, reader: Any, scene: str, poses: list[int], level: int, rgb: bool,
             labels: tuple[str, ...] = ()) -> list[Panorama]:

@@ -109,6 +109,7 @@ def _lookup_rgb(img: np.ndarray, muv1: np.ndarray, muv2: np.ndarray | None, vali
                 valid2: np.ndarray | None, size: tuple[int, int]) -> np.ndarray:
     """A padded (H+2, W+2, 3) float32 image through the 1x map (bilinear; ``muv2`` None) or the 2x
     map (bilinear, 2x2 box mean to ``size`` (w, h)), 0 outside the valid areas (RGB and albedo)."""
+    img = np.ascontiguousarray(img)  # (a view of the RGB + albedo panorama)
     if muv2 is None:
         out = cv2.remap(img, muv1, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     else:
@@ -135,8 +136,10 @@ def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1:
     R = np.asarray(R, dtype=np.float64)
     nodes_u, nodes_v, node_rays, m1, m2, _ = fused.lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,
                                                               with_rays, refine_safety=REFINE_SAFETY)
+    six = pano.rgb_albedo
     out = fused.fused_view(camera, R, pano.width, pano.height, step, nodes_u, nodes_v, node_rays, m1, m2,
-                           pano.rgb, pano.depth, depth_ss, packed=pano.packed, albedo=pano.albedo)
+                           pano.rgb if six is None else six, pano.depth, depth_ss, packed=pano.packed,
+                           with_albedo=six is not None)
     depth = out["depth"]
     res = {"rgb": out["rgb"], "depth": depth, "mask": depth > 0 if depth is not None else None,
            "valid": out["valid"], "rays": out["rays"] if with_rays else None}

@@ -608,6 +608,59 @@ if _kernels.AVAILABLE:
                 out[y, x, 1] = (z + (a1 + t1)) * q
                 out[y, x, 2] = (z + (a2 + t2)) * q
 
+    @_jit_inline
+    def _bilinear6(img, ix, iy):
+        """:func:`_bilinear3` of channels 0-2 and of channels 3-5 of a float32 (H, W, 6) image (RGB and
+        albedo side by side: one set of weights, the taps' cache lines shared), each bit for bit."""
+        sx, sy = ix >> 5, iy >> 5
+        z = np.float32(0.0)
+        if sx < 0 or sy < 0 or sx + 1 >= img.shape[1] or sy + 1 >= img.shape[0]:
+            if sx >= img.shape[1] or sx + 1 < 0 or sy >= img.shape[0] or sy + 1 < 0:
+                return z, z, z, z, z, z
+            s32 = np.float32(1.0 / 32.0)
+            w0, w1, w2, w3 = _kernels.table_weights(np.float32(ix & 31) * s32, np.float32(iy & 31) * s32)
+            t = np.empty(6, dtype=np.float32)
+            for c in range(6):
+                t[c] = (_tap(img, sx, sy, c) * w0 + _tap(img, sx + 1, sy, c) * w1 + _tap(img, sx, sy + 1, c) * w2
+                        + _tap(img, sx + 1, sy + 1, c) * w3)
+            return t[0], t[1], t[2], t[3], t[4], t[5]
+        s32 = np.float32(1.0 / 32.0)
+        w0, w1, w2, w3 = _kernels.table_weights(np.float32(ix & 31) * s32, np.float32(iy & 31) * s32)
+        return (img[sy, sx, 0] * w0 + img[sy, sx + 1, 0] * w1 + img[sy + 1, sx, 0] * w2 + img[sy + 1, sx + 1, 0] * w3,
+                img[sy, sx, 1] * w0 + img[sy, sx + 1, 1] * w1 + img[sy + 1, sx, 1] * w2 + img[sy + 1, sx + 1, 1] * w3,
+                img[sy, sx, 2] * w0 + img[sy, sx + 1, 2] * w1 + img[sy + 1, sx, 2] * w2 + img[sy + 1, sx + 1, 2] * w3,
+                img[sy, sx, 3] * w0 + img[sy, sx + 1, 3] * w1 + img[sy + 1, sx, 3] * w2 + img[sy + 1, sx + 1, 3] * w3,
+                img[sy, sx, 4] * w0 + img[sy, sx + 1, 4] * w1 + img[sy + 1, sx, 4] * w2 + img[sy + 1, sx + 1, 4] * w3,
+                img[sy, sx, 5] * w0 + img[sy, sx + 1, 5] * w1 + img[sy + 1, sx, 5] * w2 + img[sy + 1, sx + 1, 5] * w3)
+
+    @_jit
+    def _gather_rows6(img, qix, qiy, y0, y1, out, out2, ahead):
+        """:func:`_gather_rows` of an (H, W, 6) image: channels 0-2 into ``out``, 3-5 into ``out2``."""
+        z, q = np.float32(0.0), np.float32(0.25)
+        hp, wp, w = img.shape[0], img.shape[1], out.shape[1]
+        for y in range(y0, y1):
+            r = 2 * (y - y0)
+            for x in range(w):
+                if ahead and x + ahead < w:
+                    for s in range(4):
+                        rs, cs = r + (s >> 1), 2 * (x + ahead) + (s & 1)
+                        sx, sy = qix[rs, cs] >> 5, qiy[rs, cs] >> 5
+                        if 0 <= sx < wp - 1 and 0 <= sy < hp - 1:
+                            _prefetch(img, sy, sx)
+                            _prefetch(img, sy + 1, sx)
+                a0, a1, a2, a3, a4, a5 = _bilinear6(img, qix[r, 2 * x], qiy[r, 2 * x])
+                t0, t1, t2, t3, t4, t5 = _bilinear6(img, qix[r, 2 * x + 1], qiy[r, 2 * x + 1])
+                a0, a1, a2, a3, a4, a5 = a0 + t0, a1 + t1, a2 + t2, a3 + t3, a4 + t4, a5 + t5
+                t0, t1, t2, t3, t4, t5 = _bilinear6(img, qix[r + 1, 2 * x], qiy[r + 1, 2 * x])
+                a0, a1, a2, a3, a4, a5 = a0 + t0, a1 + t1, a2 + t2, a3 + t3, a4 + t4, a5 + t5
+                t0, t1, t2, t3, t4, t5 = _bilinear6(img, qix[r + 1, 2 * x + 1], qiy[r + 1, 2 * x + 1])
+                out[y, x, 0] = (z + (a0 + t0)) * q
+                out[y, x, 1] = (z + (a1 + t1)) * q
+                out[y, x, 2] = (z + (a2 + t2)) * q
+                out2[y, x, 0] = (z + (a3 + t3)) * q
+                out2[y, x, 1] = (z + (a4 + t4)) * q
+                out2[y, x, 2] = (z + (a5 + t5)) * q
+
     @_jit
     def _reduce_depth2(a, b, c, d, agree_factor):
         """``cpu.downsample_depth2`` of one 2x2 block (a, b top row; 0 = invalid), float32."""
@@ -696,7 +749,7 @@ if _kernels.AVAILABLE:
     def _fused_view_kernel(model, p, tab, r_tab, R, W, H, step, off, stop, nu, nv, nr, m1, m2,
                            dep_img, rgb_img, has_rgb, has_maps, has_depth, depth_ss, agree_factor,
                            map_xy, map_frac, out_rgb, out_depth, out_valid, out_rays, ahead,
-                           has_lab, lab_flat, out_lab, has_alb, alb_img, out_alb):
+                           has_lab, lab_flat, out_lab, has_alb, out_alb):
         """The whole view, cell by cell of the lattice (nodes ``nu``, ``nv`` panorama px and ``nr``
         camera rays at base positions ``(k - 1) step + off``). Cell modes: ``m1`` (1x centre maps,
         validity, rays) 0 = interpolated, every sample valid; 1 = no sample valid; 2 = exact per
@@ -892,10 +945,10 @@ if _kernels.AVAILABLE:
                         if has_lab:  # the packed nearest labels of the depth's very pixel
                             for c in range(4):
                                 out_lab[y, x, c] = lab_flat[k, c] if k >= 0 else 0
-            if has_rgb:
+            if has_rgb and has_alb:  # RGB and albedo side by side: the same samples, the same taps
+                _gather_rows6(rgb_img, qix, qiy, y0, y1, out_rgb, out_alb, ahead)
+            elif has_rgb:
                 _gather_rows(rgb_img, qix, qiy, y0, y1, out_rgb, ahead)
-                if has_alb:  # the same 2x samples, still in cache
-                    _gather_rows(alb_img, qix, qiy, y0, y1, out_alb, ahead)
             if has_maps:
                 for r in range(2 * (y1 - y0)):
                     for xx in range(2 * w):
@@ -908,7 +961,7 @@ if _kernels.AVAILABLE:
 def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.ndarray, nodes_v: np.ndarray,
                node_rays: np.ndarray, m1: np.ndarray, m2: np.ndarray, rgb: np.ndarray | None,
                depth: np.ndarray | None, depth_ss: bool, rel_tol: float = 0.05, want_maps: bool = False,
-               packed: np.ndarray | None = None, albedo: np.ndarray | None = None) -> dict | None:
+               packed: np.ndarray | None = None, with_albedo: bool = False) -> dict | None:
     """One view from its lattice and cell modes (see the kernel): ``{"valid": (h, w) bool, "rays":
     (h, w, 3) float32, "rgb": (h, w, 3) float32 or None, "depth": (h, w) float32 (0 invalid) or None}``.
 
@@ -921,9 +974,9 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
     (``cv2.convertMaps``' CV_16SC2 pair in padded-panorama pixels, ``OUTSIDE`` for the samples that
     read 0). ``packed`` ((H+2, W+2, 4) uint32, the padded panorama's packed nearest labels,
     :func:`.labels.pack_nearest`; needs ``depth`` and not ``depth_ss``) adds "packed" (h, w, 4): each
-    pixel's values at the very pixel its depth came from (0 outside the valid area); ``albedo`` (a
-    padded (H+2, W+2, 3) float32 image; needs ``rgb``) adds "albedo" (h, w, 3) through the RGB's own
-    2x samples and box mean. None when numba is missing or the model is not one of the kernel's."""
+    pixel's values at the very pixel its depth came from (0 outside the valid area);
+    ``with_albedo``: ``rgb`` is (H+2, W+2, 6), RGB and albedo side by side, and "albedo" (h, w, 3)
+    comes from the RGB's own 2x samples and box mean. None when numba is missing or the model is not one of the kernel's."""
     spec = camera_params(camera)
     if spec is None or step % 2:
         return None
@@ -939,11 +992,11 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
     out_depth = np.empty((h, w) if depth is not None else (1, 1), dtype=np.float32)
     out_valid = np.empty((h, w), dtype=np.bool_)
     out_rays = np.empty((h, w, 3), dtype=np.float32)
-    has_lab, has_alb = packed is not None, albedo is not None
+    has_lab, has_alb = packed is not None, bool(with_albedo)
     if has_lab and (depth is None or depth_ss):
         raise ValueError("fused_view: packed labels need the depth panorama and centre depth (depth_ss False)")
-    if has_alb and rgb is None:
-        raise ValueError("fused_view: albedo needs the rgb panorama (it takes the RGB's samples)")
+    if has_alb and (rgb is None or rgb.shape[2] != 6):
+        raise ValueError("fused_view: with_albedo needs the (H+2, W+2, 6) RGB + albedo panorama")
     lab_flat = packed.reshape(-1, 4) if has_lab else np.zeros((1, 4), dtype=np.uint32)
     out_lab = np.empty((h, w, 4) if has_lab else (1, 1, 4), dtype=np.uint32)
     out_alb = np.empty((h, w, 3) if has_alb else (1, 1, 3), dtype=np.float32)
@@ -954,8 +1007,7 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
                        rgb is not None, bool(want_maps), depth is not None, bool(depth_ss), np.float32(1.0 + rel_tol),
                        map_xy.reshape(s2[0], -1), map_frac, out_rgb, out_depth, out_valid, out_rays,
                        _AHEAD if rgb is not None and _sparse(nodes_u, nodes_v, W, step) else 0,
-                       has_lab, lab_flat, out_lab, has_alb, albedo if has_alb else np.zeros((1, 1, 3), dtype=np.float32),
-                       out_alb)
+                       has_lab, lab_flat, out_lab, has_alb, out_alb)
     out = {"valid": out_valid, "rays": out_rays, "rgb": out_rgb if rgb is not None else None,
            "depth": out_depth if depth is not None else None}
     if has_lab:
