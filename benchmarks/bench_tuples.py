@@ -424,15 +424,17 @@ def bench_labels() -> tuple[list[list[object]], dict]:
     labels = ("normal", "semantic", "instance", "albedo")
     reader = BoxRoomReader(seed=0, n_poses=4, width=PANO_W, objects=2, views=False)
     plain, full = TupleConfig(), TupleConfig(labels=labels)
-    caches = {"plain": PanoramaCache(4 << 30), "labels": PanoramaCache(4 << 30)}
-    for name, cfg in (("plain", plain), ("labels", full)):  # renders, decodes and compiles out of the timing
+    configs = {"plain": plain, "labels": full, "nearest": TupleConfig(labels=labels[:3])}
+    caches = {name: PanoramaCache(4 << 30) for name in configs}
+    for name, cfg in configs.items():  # renders, decodes and compiles out of the timing
         for i in range(2):
             make_tuple(reader, "boxroom", np.random.default_rng(i), cfg, K=4, bucket=(392, 518), cache=caches[name])
-    cpu = {"plain": 0.0, "labels": 0.0}
+    cpu = {name: 0.0 for name in configs}
+    order = list(configs)
     for i in range(LABEL_TUPLES):
-        for name, cfg in (("plain", plain), ("labels", full)) if i % 2 == 0 else (("labels", full), ("plain", plain)):
+        for name in order[i % 3:] + order[:i % 3]:  # each kind first in turn
             c = time.process_time()
-            make_tuple(reader, "boxroom", np.random.default_rng(2000 + i), cfg, K=4, bucket=(392, 518),
+            make_tuple(reader, "boxroom", np.random.default_rng(2000 + i), configs[name], K=4, bucket=(392, 518),
                        cache=caches[name])
             cpu[name] += time.process_time() - c
     whole = {k: v / (4 * LABEL_TUPLES) for k, v in cpu.items()}
@@ -462,10 +464,11 @@ def bench_labels() -> tuple[list[list[object]], dict]:
         part[f"fin_{name}"] = min(CPU[f"fin_{name}_0"], CPU[f"fin_{name}_1"])
 
     def row(what, a, b):
-        return [what, f"{a * 1e3:.1f}", f"{b * 1e3:.1f}", f"+{100 * (b / a - 1):.0f}%"]
+        return [what, f"{a * 1e3:.1f}", f"{b * 1e3:.1f}", f"{100 * (b / a - 1):+.0f}%"]
 
     rows = [row("whole view (make_tuple, K=4, 518x392: check, repair, final, optics, bucket)", whole["plain"],
                 whole["labels"]),
+            row("  the same, normal + semantic + instance only (no albedo)", whole["plain"], whole["nearest"]),
             row("  final resample per view (manifold camera, 2x)", part["final_plain"], part["final_labels"]),
             row("  optics + bucket resize + weights per view (finalise_view)", part["fin_plain"], part["fin_labels"])]
     return rows, {"whole": whole, **part}
