@@ -466,7 +466,7 @@ def bench_labels() -> tuple[list[list[object]], dict]:
     def row(what, a, b):
         return [what, f"{a * 1e3:.1f}", f"{b * 1e3:.1f}", f"{100 * (b / a - 1):+.0f}%"]
 
-    rows = [row("whole view (make_tuple, K=4, 518x392: check, repair, final, optics, bucket)", whole["plain"],
+    rows = [row("whole view, all four labels (make_tuple, K=4, 518x392: check, repair, final, optics, bucket)", whole["plain"],
                 whole["labels"]),
             row("  the same, normal + semantic + instance only (no albedo)", whole["plain"], whole["nearest"]),
             row("  final resample per view (manifold camera, 2x)", part["final_plain"], part["final_labels"]),
@@ -483,7 +483,7 @@ def main_labels() -> None:
             f"{LABEL_TUPLES} tuples of each (the same seeds with and without labels: the same draws) from one "
             f"analytic {PANO_W}x{PANO_W // 2} box room with two boxes (`BoxRoomReader`, decoded panoramas "
             f"cached); labels = normal, semantic, instance, albedo. Target: labels add at most 25% to a view.", "",
-            table(["what", "CPU ms/view, no labels", "CPU ms/view, all four labels", "labels add"], rows), "",
+            table(["what", "CPU ms/view, no labels", "CPU ms/view, with labels", "labels add"], rows), "",
             "The three nearest labels travel packed (16 bytes a pixel): the fused pass copies the packed word "
             "of the depth's own pixel, the bucket resize is one gather of it and unpacking turns the normals "
             "into the camera frame; albedo is looked up from the RGB's own 2x samples inside the fused pass "
