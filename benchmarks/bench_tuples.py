@@ -409,7 +409,8 @@ LABEL_TUPLES = 8  #: tuples of each kind (with and without labels) of the labels
 def bench_labels() -> tuple[list[list[object]], dict]:
     """What labels add to a view: whole tuples (K = 4, bucket 518x392) from ``make_tuple`` on one
     analytic 3072x1536 box room (``BoxRoomReader``: the labels of the contract exactly), each
-    seed once without and once with all four labels, interleaved (the same draws, the same load);
+    seed without labels, with all four and with the three nearest ones, interleaved (the same
+    draws, the same load);
     then the final resample and the per-view finishing (optics, bucket, weights) alone, with and
     without labels. CPU ms per view (time.process_time), one thread."""
     import torch
