@@ -317,7 +317,7 @@ class BoxRoomReader:
         if views:
             for k, c2w in enumerate(poses):
                 yaw = axis_angle(_AXES[2], rng.uniform(-0.5, 0.5))
-                pin = Pinhole.from_fov(70.0, 320, 240)
+                pin = Pinhole.from_fov(120.0, 320, 240)
                 fish = Fisheye624(width=192, height=192, fx=192 / math.pi, fy=192 / math.pi, cx=95.5, cy=95.5,
                                   max_fov_deg=180.0)
                 for name, kind, cam in (("pinhole_0", "pinhole", pin), ("fisheye_0", "fisheye", fish)):

@@ -151,14 +151,15 @@ def test_tuples_carry_exact_labels_in_each_views_camera_frame():
     seen = set()
     for cfg in (TupleConfig(long_side=112, labels=ALL, direct_views=0.4),
                 TupleConfig(long_side=112, labels=ALL, direct_tuples=1.0, direct_panoramas=0.3),
-                TupleConfig(long_side=112, labels=ALL, redraws=-1)):  # no attempt: the fallback panoramas
-        for views, rec in _tuples(cfg, 4):
+                TupleConfig(long_side=112, labels=ALL, redraws=-1),  # no attempt: the fallback panoramas
+                TupleConfig(long_side=112, labels=ALL, p_aimed=0.0)):  # native walks: pack sources
+        for views, rec in _tuples(cfg, 6):
             for v, vr in zip(views, rec["views"]):
                 seen.add(vr["source"])
                 valid = np.any(v["rays"] != 0, -1)
                 _check_against_exact(reader.room, v["world_c2w"], v["rays"], valid, v, "camera")
                 assert v["albedo"].shape == (3, *v["depth"].shape) and v["albedo"].dtype == np.float32
-    assert {"resampled", "direct", "fallback"} <= seen
+    assert {"resampled", "direct", "pack", "fallback"} <= seen
 
 
 def test_labels_in_buckets_are_nearest_and_deterministic():
