@@ -21,7 +21,6 @@ from lenscope.camera_models import Equirectangular, Fisheye624, Pinhole
 from lenscope.camera_models.base import centred
 from lenscope.camera_models.rotations import axis_angle, look_at
 from lenscope.colour import srgb_oetf
-from lenscope.generator.semantics import semantic_id
 from lenscope.train.batch import Batch
 from lenscope.train.engine.tuples import IMAGENET_MEAN, IMAGENET_STD, solid_angle_weights, tuple_scale, view_pose
 
@@ -55,9 +54,11 @@ def camera_rays(kind: str, h: int, w: int, fov_deg: float) -> tuple[np.ndarray, 
     raise ValueError(f"kind must be pinhole, fisheye or equirect, got {kind!r}")
 
 
-#: NYU-40 classes of the room's six faces (-x, +x, -y, +y walls, -z floor, +z ceiling) and of a box
-FACE_CLASSES = np.array([semantic_id("wall")] * 4 + [semantic_id("floor"), semantic_id("ceiling")], dtype=np.uint16)
-BOX_CLASS = semantic_id("box")
+#: NYU-40 ids (the scene classes' table, generator/semantics.py: wall 1, floor 2, ceiling 22, box 29;
+#: the trainer does not import the generator) of the room's six faces (-x, +x, -y, +y walls,
+#: -z floor, +z ceiling) and of a box
+WALL, FLOOR, CEILING, BOX_CLASS = 1, 2, 22, 29
+FACE_CLASSES = np.array([WALL] * 4 + [FLOOR, CEILING], dtype=np.uint16)
 
 
 @dataclass(frozen=True)

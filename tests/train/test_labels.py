@@ -325,3 +325,11 @@ def test_packed_nearest_labels_round_trip_and_rotate_like_the_numpy_path():
     got = L.take_packed(packed, idx)
     np.testing.assert_array_equal(got[0, 1], packed.reshape(-1, 4)[5])
     assert np.all(got[0, 2] == 0) and got.shape == (2, 3, 4)
+
+
+def test_box_room_classes_are_the_scene_classes():
+    from lenscope.generator.semantics import semantic_id
+    from lenscope.train import box_rooms
+
+    assert (box_rooms.WALL, box_rooms.FLOOR, box_rooms.CEILING, box_rooms.BOX_CLASS) == \
+        tuple(semantic_id(n) for n in ("wall", "floor", "ceiling", "box"))
