@@ -403,7 +403,7 @@ def bench_cuda(n: int = 50) -> tuple[list[list[object]], float]:
     return rows, t_e2p * 1e3
 
 
-LABEL_TUPLES = 8  #: tuples of each kind (with and without labels) of the labels benchmark
+LABEL_TUPLES = 16  #: tuples of each kind (with and without labels) of the labels benchmark
 
 
 def bench_labels() -> tuple[list[list[object]], dict]:
