@@ -475,6 +475,16 @@ def bench_labels() -> tuple[list[list[object]], dict]:
     return rows, {"whole": whole, **part}
 
 
+def _verdict(info: dict) -> str:
+    """One sentence: the labels' share of a view against the 25 % target, and where it goes."""
+    w = info["whole"]
+    every, near = w["labels"] / w["plain"] - 1, w["nearest"] / w["plain"] - 1
+    return (f"Against the 25 % target: all four labels add {100 * every:.0f} % "
+            f"({'within' if every <= 0.25 else 'over'} it), the three nearest ones {100 * near:.0f} %; albedo "
+            f"is the rest: its lookup is a second RGB lookup (the same bilinear taps on the 2x grid), which its "
+            f"definition (filtered like RGB) requires.")
+
+
 def main_labels() -> None:
     rows, info = bench_labels()
     load = os.getloadavg()
@@ -485,6 +495,7 @@ def main_labels() -> None:
             f"analytic {PANO_W}x{PANO_W // 2} box room with two boxes (`BoxRoomReader`, decoded panoramas "
             f"cached); labels = normal, semantic, instance, albedo. Target: labels add at most 25% to a view.", "",
             table(["what", "CPU ms/view, no labels", "CPU ms/view, with labels", "labels add"], rows), "",
+            _verdict(info), "",
             "The three nearest labels travel packed (16 bytes a pixel): the fused pass copies the packed word "
             "of the depth's own pixel, the bucket resize is one gather of it and unpacking turns the normals "
             "into the camera frame; albedo is looked up from the RGB's own 2x samples inside the fused pass "
