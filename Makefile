@@ -12,7 +12,8 @@ CONFIG ?=
 GALLERY_SEEDS ?= 0-11
 
 .PHONY: setup readers assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
-        bench-render bench-packs bench-shards bench-tuples bench-train bench-memory bench-world bench-silhouettes bench-pack-sources bench-gpu gallery labels-picture clean help
+        bench-render bench-packs bench-shards bench-tuples bench-tuples-labels bench-train bench-memory bench-world \
+        bench-silhouettes bench-pack-sources bench-gpu gallery labels-picture clean help
 
 help:
 	@echo "make setup                 create $(VENV) and install lenscope with every extra"
@@ -81,7 +82,7 @@ labels-picture:
 addon:
 	$(PY) -m lenscope.blender_addon.build --out dist
 
-bench: bench-cameras bench-scene bench-world bench-silhouettes bench-pack-sources bench-render bench-packs bench-shards bench-tuples bench-train bench-memory
+bench: bench-cameras bench-scene bench-world bench-silhouettes bench-pack-sources bench-render bench-packs bench-shards bench-tuples bench-tuples-labels bench-train bench-memory
 
 bench-cameras:
 	$(PY) benchmarks/bench_cameras.py
@@ -101,6 +102,8 @@ bench-shards:
 	$(PY) benchmarks/bench_shards.py
 bench-tuples:
 	$(PY) benchmarks/bench_tuples.py
+bench-tuples-labels:
+	$(PY) benchmarks/bench_tuples.py --labels
 bench-train:
 	$(PY) benchmarks/bench_train.py
 bench-memory:

@@ -14,13 +14,25 @@ class Panorama:
     """An equirectangular render prepared for lookups (padded by one pixel on every side).
 
     ``rgb`` (H+2, W+2, 3) float32 scene-linear, ``depth`` (H+2, W+2) float32 radial metres with 0
-    where invalid (the mask is ``depth > 0``); ``width``, ``height`` are the unpadded size.
+    where invalid (the mask is ``depth > 0``); ``width``, ``height`` are the unpadded size. Labels
+    (:mod:`.labels`): ``nearest`` names the packed nearest labels in ``packed`` (H+2, W+2, 4) uint32
+    (normals world frame), ``albedo`` (H+2, W+2, 3) float32 scene-linear. With albedo, ``rgb`` and
+    ``albedo`` are views of ``rgb_albedo`` (H+2, W+2, 6), the two side by side (one lookup reads both).
     """
 
     rgb: np.ndarray | None
     depth: np.ndarray | None
     width: int
     height: int
+    nearest: tuple = ()
+    packed: np.ndarray | None = None
+    albedo: np.ndarray | None = None
+    rgb_albedo: np.ndarray | None = None
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The labels this panorama carries, in :data:`.labels.LABELS` order."""
+        return self.nearest + (("albedo",) if self.albedo is not None else ())
 
 
 def _pad_equirect(x: np.ndarray) -> np.ndarray:
@@ -33,8 +45,11 @@ def _pad_equirect(x: np.ndarray) -> np.ndarray:
 
 
 def prepare_panorama(rgb: np.ndarray | None = None, depth: np.ndarray | None = None,
-                     mask: np.ndarray | None = None) -> Panorama:
-    """Pad one panorama's RGB (H, W, 3) and depth (H, W) (zeroed where ``mask`` is False)."""
+                     mask: np.ndarray | None = None, labels: dict | None = None) -> Panorama:
+    """Pad one panorama's RGB (H, W, 3) and depth (H, W) (zeroed where ``mask`` is False) and its
+    ``labels`` by name (:mod:`.labels`; the arrays of the contract, each the panorama's size)."""
+    from lenscope.train.engine.resample.labels import NEAREST, check_labels, label_array, pack_nearest
+
     ref = rgb if rgb is not None else depth
     if ref is None:
         raise ValueError("prepare_panorama needs rgb or depth")
@@ -49,7 +64,22 @@ def prepare_panorama(rgb: np.ndarray | None = None, depth: np.ndarray | None = N
             d = np.where(mask, d, np.float32(0.0))
         d = np.where(np.isfinite(d) & (d > 0), d, np.float32(0.0)).astype(np.float32)
         pdep = _pad_equirect(d)
-    return Panorama(prgb, pdep, W, H)
+    lab = {}
+    for name in check_labels(labels or {}):
+        lab[name] = label_array(name, labels[name])
+        if lab[name].shape[:2] != (H, W):
+            raise ValueError(f"{name}: expected the panorama's {H}x{W}, got {lab[name].shape}")
+    packed = pack_nearest(lab)
+    six = palb = None
+    if "albedo" in lab:
+        if prgb is None:
+            raise ValueError("albedo: the panorama needs its rgb too (albedo takes the RGB's lookups)")
+        six = np.empty((H + 2, W + 2, 6), dtype=np.float32)
+        six[..., :3] = prgb
+        six[..., 3:] = _pad_equirect(lab["albedo"])
+        prgb, palb = six[..., :3], six[..., 3:]
+    return Panorama(prgb, pdep, W, H, nearest=tuple(n for n in NEAREST if n in lab),
+                    packed=_pad_equirect(packed) if packed is not None else None, albedo=palb, rgb_albedo=six)
 
 
 def rotate_rows(v: np.ndarray, R: np.ndarray) -> np.ndarray:
