@@ -1,5 +1,5 @@
-"""From `lenscope farm` to metrics, as a user runs it on a CPU: farm three one-room test-preset scenes, train
-four steps on the farm's train split with two DataLoader workers, crash and resume, infer on the
+"""From `lenscope farm` to metrics, as a user runs it on a CPU: farm three one-room test-preset scenes, read
+their labels through two DataLoader workers, train four steps on the farm's train split with two DataLoader workers, crash and resume, infer on the
 renders of the held-out test scene, evaluate."""
 
 from __future__ import annotations
@@ -39,6 +39,41 @@ def config(tmp: Path, out_dir: str) -> Path:
     return path
 
 
+def check_labels(shards: Path, tmp_path: Path) -> None:
+    """The farm's shards carry every label; two DataLoader workers resample them into the batch, and
+    they agree with each other: a labelled surface wherever the depth is valid, each instance's class
+    (objects.json) where it is seen, unit normals facing the camera."""
+    import torch
+
+    from lenscope.train.config import TrainConfig
+    from lenscope.train.trainer import build_stream
+
+    scenes = {json.loads((tmp_path / "out" / "scenes" / s / "objects.json").read_text())["format"]
+              for s in os.listdir(tmp_path / "out" / "scenes")}
+    assert scenes == {"lenscope-objects/1"}
+    cfg = TrainConfig.from_dict({"data": {"source": "shards", "shards": [str(shards)], "split": "train",
+                                          "image_budget": 8, "num_workers": 2,
+                                          "labels": ["normal", "semantic", "instance", "albedo"]}}, "labels.toml")
+    batch = next(iter(build_stream(cfg, 0, 1)))
+    views = lambda x: x if isinstance(x, list) else [x[:, i] for i in range(x.shape[1])]  # noqa: E731
+    for b, meta in enumerate(batch.meta):
+        objects = json.loads((tmp_path / "out" / "scenes" / meta["scene"] / "objects.json").read_text())["objects"]
+        cls = torch.zeros(max([o["id"] for o in objects], default=0) + 1, dtype=torch.int64)
+        for o in objects:
+            cls[o["id"]] = o["class"]
+        for mask, sem, ins, nrm, rays, alb in zip(*(views(getattr(batch, k)) for k in
+                                                   ("mask", "semantic", "instance", "normal", "rays", "albedo"))):
+            m = mask[b]
+            assert (sem[b][m] > 0).float().mean() > 0.999
+            seen = ins[b] > 0
+            if seen.any():
+                assert (cls[ins[b][seen]] == sem[b][seen]).float().mean() > 0.995
+            n = nrm[b][m]
+            assert torch.allclose(n.norm(dim=-1), torch.ones(len(n)), atol=1e-3)
+            assert ((n * rays[b][m]).sum(-1) < 0).float().mean() > 0.99
+            assert torch.isfinite(alb[b]).all() and float(alb[b].min()) >= 0.0
+
+
 def test_farm_train_resume_infer_eval(tmp_path: Path) -> None:
     from lenscope.colour import to_display_srgb8
     from lenscope.shards.exr import read_exr
@@ -52,6 +87,8 @@ def test_farm_train_resume_infer_eval(tmp_path: Path) -> None:
     splits = json.loads((shards / "splits.json").read_text())["splits"]
     assert {k: len(v) for k, v in splits.items()} == {"train": 1, "val": 1, "test": 1}
     assert len(json.loads((shards / "manifest.json").read_text())["shards"]) == 3
+
+    check_labels(shards, tmp_path)
 
     # four steps with two workers, interrupted after step 3 (its checkpoint lost), then resumed
     cfg = config(tmp_path, "runs/a")

@@ -36,14 +36,14 @@ class DataSection:
     num_workers: int = 0  #: shards: DataLoader worker processes (0: batches are made in the training process)
     pool: int = 0  #: synthetic: cycle over this many distinct batches (0 = every batch new)
     options: dict = field(default_factory=dict)  #: shards: further StreamConfig fields (e.g. ramp_epochs, tuple)
-    #: shards: per-pixel labels every view carries (any of "normal", "semantic", "instance", "albedo";
-    #: the shards must have them); empty for none
+    #: per-pixel labels every view carries (any of "normal", "semantic", "instance", "albedo"; shards must
+    #: have them, synthetic box rooms get two labelled boxes); empty for none
     labels: list = field(default_factory=list)
 
 
 #: keys of [data] that only one source can use
 SOURCE_ONLY = {"shards": "shards", "split": "shards", "num_workers": "shards", "options": "shards",
-               "labels": "shards", "pool": "synthetic"}
+               "pool": "synthetic"}
 #: former keys and what replaced them
 RENAMED = {"data.batch_size": "data.image_budget (images per batch; floor(image_budget / K) tuples)"}
 

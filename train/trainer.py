@@ -78,7 +78,8 @@ def build_stream(cfg: TrainConfig, rank: int, world_size: int):
 
         buckets = [tuple(b) for b in d.buckets] or bk.buckets(d.bucket_long_side)
         stream = SyntheticStream(seed=cfg.run.seed, image_budget=d.image_budget, k_min=d.k_min, k_max=d.k_max,
-                                 buckets=buckets, pool=d.pool, rank=rank, world_size=world_size)
+                                 buckets=buckets, pool=d.pool, rank=rank, world_size=world_size,
+                                 labels=tuple(d.labels), objects=2 if d.labels else 0)
         stream.index = cfg.run.data_epoch * cfg.optim.steps_per_epoch
         return stream
     from lenscope.train.engine import stream as stream_mod

@@ -233,8 +233,12 @@ def test_data_labels_config_and_a_shard_without_labels(tmp_path):
     base = {"data": {"source": "shards", "shards": [str(shard)], "image_budget": 8}}
     with pytest.raises(UserError, match=r"data.labels = \['colour'\]: unknown label 'colour'"):
         TrainConfig.from_dict({"data": {**base["data"], "labels": ["colour"]}}, "t.toml")
-    with pytest.raises(UserError, match="data.labels applies to source = 'shards' only"):
-        TrainConfig.from_dict({"data": {"labels": ["normal"]}}, "t.toml")
+    from lenscope.train.trainer import build_stream
+
+    synthetic = TrainConfig.from_dict({"data": {"labels": ["normal", "instance"], "image_budget": 8}}, "t.toml")
+    batch = next(iter(build_stream(synthetic, 0, 1)))
+    assert batch.normal is not None and batch.instance is not None and batch.semantic is None
+    assert int(batch.instance.max()) >= 1  # the synthetic rooms' labelled boxes
     cfg = TrainConfig.from_dict({"data": {**base["data"], "labels": ["semantic", "normal"]}}, "t.toml")
     sc = stream_config(cfg)
     assert sc.tuple.labels == ("normal", "semantic")
