@@ -117,7 +117,7 @@ class Bench(FurnitureType):
 
 @register
 class CoatRack(FurnitureType):
-    """A coat stand: a pole on a base with hooks, coats and a bag hanging from it."""
+    """A coat stand: a pole on a base with hooks and the coats hanging from them."""
 
     name = "coat_rack"
     semantic = "otherfurniture"

@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from old_shards import rewrite_as_version
 
 from lenscope import scene_folder as sf
 from lenscope.atomic import write_bytes, write_json
@@ -22,7 +23,7 @@ from lenscope.shards.exr import read_exr, write_exr
 from lenscope.shards.inspect import inspect_shard, summary
 from lenscope.shards.reader import ShardReader
 from lenscope.shards.verify import verify_shard
-from lenscope.shards.writer import _finish_index, _TarStream, write_shard
+from lenscope.shards.writer import write_shard
 
 from synthetic_scenes import make_scene_dir
 
@@ -225,26 +226,14 @@ def test_partial_labels_are_one_clear_error(labelled, tmp_path) -> None:
 
 def _as_version_3(src: Path, dst: Path, monkeypatch) -> None:
     """Rewrite a shard without labels as version 3 wrote it: no ``labels`` or ``objects`` in the metadata."""
-    index = json.loads(Path(str(src) + fmt.SIDECAR_SUFFIX).read_text())
-    data = src.read_bytes()
-    members = []
-    with open(dst, "wb") as f:
-        tar = _TarStream(f)
-        for e in index["members"]:
-            assert e["kind"] not in ALL
-            body = data[e["offset"]:e["offset"] + e["length"]]
-            if e["kind"] == "meta":
-                meta = json.loads(body)
-                assert meta.pop("labels") == [] and meta.pop("objects") is None
-                body = fmt.encode_json({**meta, "version": 3})
-            offset = tar.add(e["name"], body)
-            members.append({**e, "offset": offset, "length": len(body), fmt.CHECKSUM: fmt.checksum(body)})
-        monkeypatch.setattr(fmt, "VERSION", 3)
-        index_bytes = _finish_index(tar, index["scenes"], members)
-        monkeypatch.undo()
-        tar.add(fmt.INDEX_MEMBER, index_bytes)
-        tar.close()
-    Path(str(dst) + fmt.SIDECAR_SUFFIX).write_bytes(index_bytes)
+    def _member(e: dict) -> None:
+        assert e["kind"] not in ALL
+
+    def _meta(m: dict) -> dict:
+        assert m.pop("labels") == [] and m.pop("objects") is None
+        return m
+
+    rewrite_as_version(src, dst, 3, monkeypatch, member=_member, meta=_meta)
 
 
 def test_version_3_shards_are_still_read(shard_path, tmp_path, monkeypatch) -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from old_shards import rewrite_as_version
 
 from lenscope.atomic import write_json
 from lenscope.camera_models import Fisheye624, Pinhole, camera_from_dict
@@ -21,7 +22,7 @@ from lenscope.shards.exr import read_exr, write_exr
 from lenscope.shards.inspect import summary
 from lenscope.shards.reader import ShardReader
 from lenscope.shards.verify import check_covisibility, verify_shard
-from lenscope.shards.writer import _finish_index, _TarStream, write_shard
+from lenscope.shards.writer import write_shard
 
 from synthetic_scenes import make_scene_dir, render_view, rooms_mesh, yaw_pose
 
@@ -267,26 +268,14 @@ def test_a_view_sees_itself_and_not_its_back() -> None:
 def _as_version_2(src: Path, dst: Path, monkeypatch) -> None:
     """Rewrite a version-3 shard without views as the version-2 writer wrote it: the same members, with
     version 2 in the metadata and the index, no metadata 'views'/'generation', no index 'view' fields."""
-    index = json.loads(Path(str(src) + fmt.SIDECAR_SUFFIX).read_text())
-    data = src.read_bytes()
-    members = []
-    with open(dst, "wb") as f:
-        tar = _TarStream(f)
-        for e in index["members"]:
-            assert e.pop("view") is None
-            body = data[e["offset"]:e["offset"] + e["length"]]
-            if e["kind"] == "meta":
-                meta = json.loads(body)
-                assert meta.pop("generation") == 2 and meta.pop("views") == []
-                body = fmt.encode_json({**meta, "version": 2})
-            offset = tar.add(e["name"], body)
-            members.append({**e, "offset": offset, "length": len(body), fmt.CHECKSUM: fmt.checksum(body)})
-        monkeypatch.setattr(fmt, "VERSION", 2)
-        index_bytes = _finish_index(tar, index["scenes"], members)
-        monkeypatch.undo()
-        tar.add(fmt.INDEX_MEMBER, index_bytes)
-        tar.close()
-    Path(str(dst) + fmt.SIDECAR_SUFFIX).write_bytes(index_bytes)
+    def _member(e: dict) -> None:
+        assert e.pop("view") is None
+
+    def _meta(m: dict) -> dict:
+        assert m.pop("generation") == 2 and m.pop("views") == []
+        return m
+
+    rewrite_as_version(src, dst, 2, monkeypatch, member=_member, meta=_meta)
 
 
 def test_version_2_shards_are_still_read(shard_path, tmp_path, monkeypatch) -> None:

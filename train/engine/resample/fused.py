@@ -565,6 +565,18 @@ if _kernels.AVAILABLE:
         return t0, t1, t2
 
     @_jit_inline
+    def _prefetch_samples(img, qix, qiy, r, x):
+        """Prefetch the bilinear taps of output pixel ``x``'s four 2x samples (rows ``r``, ``r + 1`` of
+        ``qix``, ``qiy``) that lie inside ``img``."""
+        hp, wp = img.shape[0], img.shape[1]
+        for s in range(4):
+            rs, cs = r + (s >> 1), 2 * x + (s & 1)
+            sx, sy = qix[rs, cs] >> 5, qiy[rs, cs] >> 5
+            if 0 <= sx < wp - 1 and 0 <= sy < hp - 1:
+                _prefetch(img, sy, sx)
+                _prefetch(img, sy + 1, sx)
+
+    @_jit_inline
     def _bilinear3(img, ix, iy):
         """cv2.remap's INTER_LINEAR of a float32 (H, W, 3) image at the fixed-point position (ix, iy)
         (1/32 px) with BORDER_CONSTANT 0, bit for bit: OpenCV's table weights
@@ -587,17 +599,12 @@ if _kernels.AVAILABLE:
         as cv2.remap walks its maps (the panorama is read along its rows), the taps of the pixel
         ``ahead`` to the right prefetched (0: none)."""
         z, q = np.float32(0.0), np.float32(0.25)
-        hp, wp, w = img.shape[0], img.shape[1], out.shape[1]
+        w = out.shape[1]
         for y in range(y0, y1):
             r = 2 * (y - y0)
             for x in range(w):
                 if ahead and x + ahead < w:  # the taps of a pixel a few ahead, all four samples
-                    for s in range(4):
-                        rs, cs = r + (s >> 1), 2 * (x + ahead) + (s & 1)
-                        sx, sy = qix[rs, cs] >> 5, qiy[rs, cs] >> 5
-                        if 0 <= sx < wp - 1 and 0 <= sy < hp - 1:
-                            _prefetch(img, sy, sx)
-                            _prefetch(img, sy + 1, sx)
+                    _prefetch_samples(img, qix, qiy, r, x + ahead)
                 a0, a1, a2 = _bilinear3(img, qix[r, 2 * x], qiy[r, 2 * x])
                 t0, t1, t2 = _bilinear3(img, qix[r, 2 * x + 1], qiy[r, 2 * x + 1])
                 a0, a1, a2 = a0 + t0, a1 + t1, a2 + t2
@@ -637,17 +644,12 @@ if _kernels.AVAILABLE:
     def _gather_rows6(img, qix, qiy, y0, y1, out, out2, ahead):
         """:func:`_gather_rows` of an (H, W, 6) image: channels 0-2 into ``out``, 3-5 into ``out2``."""
         z, q = np.float32(0.0), np.float32(0.25)
-        hp, wp, w = img.shape[0], img.shape[1], out.shape[1]
+        w = out.shape[1]
         for y in range(y0, y1):
             r = 2 * (y - y0)
             for x in range(w):
-                if ahead and x + ahead < w:
-                    for s in range(4):
-                        rs, cs = r + (s >> 1), 2 * (x + ahead) + (s & 1)
-                        sx, sy = qix[rs, cs] >> 5, qiy[rs, cs] >> 5
-                        if 0 <= sx < wp - 1 and 0 <= sy < hp - 1:
-                            _prefetch(img, sy, sx)
-                            _prefetch(img, sy + 1, sx)
+                if ahead and x + ahead < w:  # the taps of a pixel a few ahead, all four samples
+                    _prefetch_samples(img, qix, qiy, r, x + ahead)
                 a0, a1, a2, a3, a4, a5 = _bilinear6(img, qix[r, 2 * x], qiy[r, 2 * x])
                 t0, t1, t2, t3, t4, t5 = _bilinear6(img, qix[r, 2 * x + 1], qiy[r, 2 * x + 1])
                 a0, a1, a2, a3, a4, a5 = a0 + t0, a1 + t1, a2 + t2, a3 + t3, a4 + t4, a5 + t5
