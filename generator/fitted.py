@@ -160,14 +160,7 @@ def _second_run(f, counter: Placed, wall: Wall, base: dict, from_lo: bool, inset
     run = min(b - a, 3.0)
     if run < MIN_RUN + 0.3:
         return None
-    params = _counter_params(f, base, run, sink=False, hob=False)
-    along = a + run / 2 + 1e-4 if wall.inward > 0 else b - run / 2 - 1e-4
-    size = furniture_size(f.reg, "kitchen_counter", params)
-    run2 = _put(f, "kitchen_counter", params, _wall_xy(w2, along, inset + size[1] / 2), f._floor_z(),
-                wall_yaw(w2.axis, w2.inward), ignore_windows=True)
-    if run2 is not None:
-        _dress_run(f, run2, w2)
-    return run2
+    return _plain_run(f, base, run, w2, a + run / 2 + 1e-4 if wall.inward > 0 else b - run / 2 - 1e-4, inset)
 
 
 def _galley_run(f, counter: Placed, wall: Wall, base: dict, inset: float) -> Placed | None:
@@ -186,13 +179,19 @@ def _galley_run(f, counter: Placed, wall: Wall, base: dict, inset: float) -> Pla
         return None
     w2, a, b = best
     run = min(b - a, 3.0)
+    return _plain_run(f, base, run, w2, (a + b) / 2, inset)
+
+
+def _plain_run(f, base: dict, run: float, wall: Wall, along: float, inset: float) -> Placed | None:
+    """A counter run of length ``run`` without sink or hob backed against ``wall``, centred at
+    ``along``, dressed (:func:`_dress_run`) when it fits."""
     params = _counter_params(f, base, run, sink=False, hob=False)
     size = furniture_size(f.reg, "kitchen_counter", params)
-    run2 = _put(f, "kitchen_counter", params, _wall_xy(w2, (a + b) / 2, inset + size[1] / 2), f._floor_z(),
-                wall_yaw(w2.axis, w2.inward), ignore_windows=True)
-    if run2 is not None:
-        _dress_run(f, run2, w2)
-    return run2
+    placed = _put(f, "kitchen_counter", params, _wall_xy(wall, along, inset + size[1] / 2), f._floor_z(),
+                  wall_yaw(wall.axis, wall.inward), ignore_windows=True)
+    if placed is not None:
+        _dress_run(f, placed, wall)
+    return placed
 
 
 def _island(f, counter: Placed, wall: Wall, base: dict, inset: float) -> Placed | None:

@@ -224,8 +224,26 @@ def mask_png_bytes(mask: np.ndarray) -> bytes:
 
 def write_groundtruth(folder: Any, gt: dict[str, np.ndarray]) -> list[str]:
     """Write one render's :func:`render_groundtruth` into ``folder`` atomically: ``depth.exr``,
-    ``rays.exr``, ``mask.png`` (``scene_folder.GROUND_TRUTH``), then ``normal.exr``, ``semantic.png``,
-    ``instance.png`` (``scene_folder.LABELS``). Returns the file names written, in that order."""
+    ``rays.exr``, ``mask.png`` (``scene_folder.GROUND_TRUTH``), then the labels (:func:`write_labels`).
+    Returns the file names written, in that order."""
+    from pathlib import Path
+
+    from lenscope import scene_folder as sf
+    from lenscope.atomic import write_bytes
+    from lenscope.shards.exr import write_exr
+
+    d = Path(folder)
+    rays = gt["rays"]
+    write_exr(d / sf.DEPTH, {"Z": gt["depth"]})
+    write_exr(d / sf.RAYS, {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]})
+    write_bytes(d / sf.MASK, mask_png_bytes(gt["mask"]))
+    return [*sf.GROUND_TRUTH, *write_labels(d, gt["normal"], gt["semantic"], gt["instance"])]
+
+
+def write_labels(folder: Any, normal: np.ndarray, semantic: np.ndarray, instance: np.ndarray) -> list[str]:
+    """Write one render's labels (:func:`labels_from_hits`) into ``folder`` atomically: ``normal.exr``
+    (float32 X, Y, Z), ``semantic.png`` and ``instance.png`` (16-bit greyscale). Returns
+    ``scene_folder.LABELS``."""
     from pathlib import Path
 
     from lenscope import scene_folder as sf
@@ -234,12 +252,7 @@ def write_groundtruth(folder: Any, gt: dict[str, np.ndarray]) -> list[str]:
     from lenscope.shards.format import encode_u16_png
 
     d = Path(folder)
-    rays, normal = gt["rays"], gt["normal"]
-    write_exr(d / sf.DEPTH, {"Z": gt["depth"]})
-    write_exr(d / sf.RAYS, {"X": rays[..., 0], "Y": rays[..., 1], "Z": rays[..., 2]})
-    write_bytes(d / sf.MASK, mask_png_bytes(gt["mask"]))
-    write_exr(d / sf.NORMAL, {"X": np.ascontiguousarray(normal[..., 0]), "Y": np.ascontiguousarray(normal[..., 1]),
-                              "Z": np.ascontiguousarray(normal[..., 2])})
-    write_bytes(d / sf.SEMANTIC, encode_u16_png(gt["semantic"]))
-    write_bytes(d / sf.INSTANCE, encode_u16_png(gt["instance"]))
-    return [*sf.GROUND_TRUTH, *sf.LABELS]
+    write_exr(d / sf.NORMAL, {c: np.ascontiguousarray(normal[..., i]) for i, c in enumerate("XYZ")})
+    write_bytes(d / sf.SEMANTIC, encode_u16_png(semantic))
+    write_bytes(d / sf.INSTANCE, encode_u16_png(instance))
+    return list(sf.LABELS)

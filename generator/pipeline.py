@@ -513,7 +513,7 @@ def _render_panoramas(scene: Scene, todo: list[int], keys: dict[int, str], progr
     def receipt(i: int, seconds: float) -> None:
         k = todo[i]
         scene.receipts.write(f"render-{sf.pose_name(k)}", keys[k],
-                             [f"{sf.pose_dir(k)}/{name}" for name in (sf.RGB, sf.ALBEDO)], seconds)
+                             [f"{sf.pose_dir(k)}/{name}" for name in sf.RENDERED], seconds)
         if progress is not None:
             progress(1)
         if on_pose is not None:
@@ -565,7 +565,7 @@ def _render_views(scene: Scene, views: list[dict], keys: dict[str, str]) -> None
     def receipt(i: int, seconds: float) -> None:
         v = views[i]
         scene.receipts.write(f"render-{view_step(v)}", keys[view_step(v)],
-                             [f"{view_dir(v)}/{name}" for name in (sf.RGB, sf.ALBEDO)], seconds)
+                             [f"{view_dir(v)}/{name}" for name in sf.RENDERED], seconds)
 
     first, final = view_step(views[0]), view_step(views[-1])
     result = scene.dir / sf.WORK / f"views-{first}-{final}.result.json"

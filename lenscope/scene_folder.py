@@ -30,6 +30,7 @@ SEMANTIC = "semantic.png"  #: 16-bit greyscale: NYU-40 class id of the hit face 
 INSTANCE = "instance.png"  #: 16-bit greyscale: object id of the hit face (objects.json); 0 for architecture and misses
 ALBEDO = "albedo.exr"  #: half R, G, B: Cycles' diffuse-colour pass, scene-linear
 LABELS = (NORMAL, SEMANTIC, INSTANCE)  #: the exact per-pixel labels of one render, in write order
+RENDERED = (RGB, ALBEDO)  #: what Cycles writes for one render, in write order
 OBJECTS = "objects.json"  #: instance id -> class, category, catalog asset and world bounding box
 RECEIPTS = ".receipts"  #: one receipt per finished step or unit
 WORK = ".work"  #: worker jobs and results

@@ -59,10 +59,10 @@ def _objects(vertices: np.ndarray, faces: np.ndarray, face_instance: np.ndarray)
 
 def add_labels(scene_dir: Path) -> Path:
     """Write the label files of the contract into a scene folder where they are absent, with the ground
-    truth step's core functions (``cast_camera``, ``labels_from_hits``, ``encode_u16_png``,
+    truth step's own functions (``cast_camera``, ``labels_from_hits``, ``write_labels``,
     ``write_exr``): every panorama pose's and direct view's normal.exr, semantic.png, instance.png and
     albedo.exr (the hit face's class colour, half), and objects.json."""
-    from lenscope.generator.groundtruth import RayCaster, cast_camera, labels_from_hits
+    from lenscope.generator.groundtruth import RayCaster, cast_camera, labels_from_hits, write_labels
 
     with np.load(scene_dir / sf.MESH) as z:
         mesh = SimpleNamespace(vertices=z["vertices"], faces=z["faces"], face_solid=z["face_solid"])
@@ -84,9 +84,7 @@ def add_labels(scene_dir: Path) -> Path:
         normal, semantic, instance = labels_from_hits(caster, face_semantic, face_instance,
                                                       (camera.height, camera.width), dirs, tri)
         albedo = np.where((tri >= 0)[:, None], class_colour[semantic.reshape(-1)], 0).reshape(*semantic.shape, 3)
-        write_exr(d / sf.NORMAL, {c: normal[..., i] for i, c in enumerate("XYZ")})
-        write_bytes(d / sf.SEMANTIC, fmt.encode_u16_png(semantic))
-        write_bytes(d / sf.INSTANCE, fmt.encode_u16_png(instance))
+        write_labels(d, normal, semantic, instance)
         write_exr(d / sf.ALBEDO, {c: albedo[..., i].astype(np.float16) for i, c in enumerate("RGB")})
     if not (scene_dir / sf.OBJECTS).exists():
         write_json(scene_dir / sf.OBJECTS, _objects(mesh.vertices, mesh.faces, face_instance))

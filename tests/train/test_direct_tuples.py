@@ -15,12 +15,16 @@ from synthetic_scenes import make_scene_dir
 LONG = 56
 
 
-@pytest.fixture(scope="module")
-def reader(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("direct")
-    d = make_scene_dir(tmp, "s0", width=256, height=128, n_poses=4, views=True)
+def _pack_shard(tmp, n_poses: int) -> ShardReader:
+    """A reader of one synthetic generation-1 scene (256x128 panoramas, direct views) of ``n_poses``."""
+    d = make_scene_dir(tmp, "s0", width=256, height=128, n_poses=n_poses, views=True)
     write_shard([d], tmp / "s.tar")
     return ShardReader(tmp / "s.tar")
+
+
+@pytest.fixture(scope="module")
+def reader(tmp_path_factory):
+    return _pack_shard(tmp_path_factory.mktemp("direct"), 4)
 
 
 def _points(view):
@@ -132,10 +136,7 @@ def test_without_direct_views_the_stream_is_unchanged(reader, tmp_path):
 
 @pytest.fixture(scope="module")
 def pack_reader(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("packs")
-    d = make_scene_dir(tmp, "s0", width=256, height=128, n_poses=6, views=True)
-    write_shard([d], tmp / "s.tar")
-    return ShardReader(tmp / "s.tar")
+    return _pack_shard(tmp_path_factory.mktemp("packs"), 6)
 
 
 def _family_shares(reader, cfg, n):
