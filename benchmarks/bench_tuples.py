@@ -498,8 +498,8 @@ def main_labels() -> None:
             _verdict(info), "",
             "The three nearest labels travel packed (16 bytes a pixel): the fused pass copies the packed word "
             "of the depth's own pixel, the bucket resize is one gather of it and unpacking turns the normals "
-            "into the camera frame; albedo is looked up from the RGB's own 2x samples inside the fused pass "
-            "and skips the optics."]
+            "into the camera frame; albedo is one bilinear lookup at each pixel's centre inside the fused pass "
+            "(not RGB's four 2x samples) and skips the optics."]
     write_section("tuples-labels", "Labels in the tuple engine (make bench-tuples-labels)", "\n".join(body))
     print("\n".join(body))
 

@@ -1,4 +1,4 @@
-"""Labels through the tuple engine: nearest ids and normals, albedo like RGB, the Batch's fields.
+"""Labels through the tuple engine: nearest ids and normals, albedo at the pixel centres, the Batch's fields.
 
 The ground truth is analytic: box rooms with boxes (train/box_rooms.py) give the exact class,
 instance and face normal of any ray, so each resampled view is checked against the exact labels of
@@ -97,14 +97,24 @@ def test_nearest_labels_match_the_exact_labels_of_every_camera_model(model, exac
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_albedo_with_optics_off_is_the_rgb_resampling_of_the_same_array(model):
+def test_albedo_is_one_bilinear_lookup_at_the_pixel_centres(model):
+    """With the RGB array as albedo: the exact path's albedo is the exact 1x RGB resampling bit for
+    bit; the fused pass's and the numpy path's come from centre maps within the lattice's tolerance."""
     pano = _pano(_reader(), albedo_is_rgb=True)
     rng = np.random.default_rng(5)
     for cam in manifold_cameras(2, 0, 128)[model]:
         R = _rotation(rng)
-        for kw in ({}, {"exact": True}, {"supersample": 1}):
-            out = resample(pano, cam, R, **{"supersample": 2, **kw})
-            np.testing.assert_array_equal(out["albedo"], out["rgb"], err_msg=f"{model} {kw}")
+        exact = resample(pano, cam, R, supersample=2, exact=True)
+        rgb1 = resample(pano, cam, R, supersample=1, exact=True)
+        np.testing.assert_array_equal(exact["albedo"], rgb1["rgb"], err_msg=model)
+        fused = resample(pano, cam, R, supersample=2)  # the fused pass
+        numpy_path = resample(pano, cam, R, supersample=2, depth_mode="supersample")  # labels: not fused
+        np.testing.assert_array_equal(fused["valid"], numpy_path["valid"])
+        # the fused pass is exact in the cells it refines, where the numpy path interpolates
+        diff = np.abs(fused["albedo"] - numpy_path["albedo"]).max(-1)
+        assert (diff < 1e-4).mean() > 0.9, model
+        for approx in (fused, numpy_path):  # centres within the lattice's 0.25 px of the exact ones
+            assert np.abs(approx["albedo"] - exact["albedo"]).mean() < 1e-3, model
 
 
 def test_labels_leave_rgb_depth_and_rays_unchanged():
@@ -119,7 +129,7 @@ def test_labels_leave_rgb_depth_and_rays_unchanged():
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
-def test_pack_source_labels_are_nearest_and_albedo_like_rgb():
+def test_pack_source_labels_are_nearest_and_albedo_at_the_centres():
     from lenscope.camera_models import Pinhole, camera_from_dict
 
     reader = _reader(256)
@@ -133,7 +143,8 @@ def test_pack_source_labels_are_nearest_and_albedo_like_rgb():
     labels = {n: arr[n][0] for n in ALL}
     labels["albedo"] = arr["rgb"][0]
     out = resample_from_view(arr["rgb"][0], arr["depth"][0], arr["mask"][0], src, target, R_ts, labels=labels)
-    np.testing.assert_array_equal(out["albedo"], out["rgb"])
+    one = resample_from_view(arr["rgb"][0], arr["depth"][0], arr["mask"][0], src, target, R_ts, supersample=1)
+    np.testing.assert_array_equal(out["albedo"], np.where(out["valid"][..., None], one["rgb"], 0.0))
     view = np.eye(4)
     view[:3, :3], view[:3, 3] = R_s @ R_ts, np.asarray(v["c2w"])[:3, 3]
     _check_against_exact(reader.room, view, out["rays"], out["valid"] & out["mask"], out, "world")
@@ -303,12 +314,13 @@ def test_the_torch_path_resamples_labels_like_the_cpu_path(model):
         R = _rotation(rng)
         a = resample(pano, cam, R, supersample=2, exact=True)
         b = resample_torch(pt, cam, R, supersample=2, labels_t=lt)
+        b1 = resample_torch(pt, cam, R, supersample=1)
         both = a["valid"] & b["valid"].numpy()
         for name in ("semantic", "instance"):
             assert (b[name].numpy() == a[name])[both].mean() > 0.995, name
         cos = (b["normal"].numpy() * a["normal"]).sum(-1)[both & (a["semantic"] > 0)]
         assert (cos > np.cos(np.radians(1.0))).mean() > 0.995
-        np.testing.assert_allclose(b["albedo"].numpy(), b["rgb"].numpy())  # albedo = rgb: the same lookup
+        np.testing.assert_allclose(b["albedo"].numpy(), b1["rgb"].numpy())  # albedo = rgb at 1x: the same lookup
 
 
 def test_packed_nearest_labels_round_trip_and_rotate_like_the_numpy_path():

@@ -95,7 +95,7 @@ def resample_from_view(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, sou
     metres, ``mask`` (H, W)) through its camera ``source`` (``R_ts``: target camera frame -> source
     camera frame): ``{"rgb", "depth", "mask", "valid", "rays"}`` as ``resample`` gives them, and the
     render's ``labels`` by name (normals world frame and ids at the depth's nearest source pixel,
-    albedo through the RGB's 2x maps and box mean; 0 where the target has no source pixel)."""
+    albedo bilinear at each pixel's centre; 0 where the target has no source pixel)."""
     from lenscope.train.engine.resample.labels import NEAREST, check_labels, label_array
 
     labels = {n: label_array(n, labels[n]) for n in check_labels(labels or {})}
@@ -130,6 +130,8 @@ def resample_from_view(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, sou
         return res
 
     out["rgb"] = lookup(rgb)
-    if "albedo" in labels:
-        out["albedo"] = lookup(labels["albedo"])
+    if "albedo" in labels:  # one bilinear lookup at each pixel's centre
+        a = cv2.remap(labels["albedo"], maps1, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        a[~(ok1 & out["valid"])] = 0.0
+        out["albedo"] = a
     return out

@@ -119,8 +119,7 @@ class PanoramaCache:
 
     @staticmethod
     def _nbytes(p: Panorama) -> int:
-        arrays = (p.rgb_albedo, p.depth, p.packed) if p.rgb_albedo is not None else (p.rgb, p.depth, p.packed)
-        return sum(a.nbytes for a in arrays if a is not None)
+        return sum(a.nbytes for a in (p.rgb, p.depth, p.packed, p.albedo) if a is not None)
 
     def get(self, reader: Any, scene: str, poses: list[int], level: int, rgb: bool,
             labels: tuple[str, ...] = ()) -> list[Panorama]:
@@ -295,7 +294,7 @@ def read_direct(reader: Any, scene: str, view_indices: list[int], long_side: int
                 labels: tuple[str, ...] = ()) -> list[dict]:
     """Native arrays of direct views, scaled (area RGB, bilinear rays, nearest depth and mask) so that
     the long side is at most ``long_side``: ``rgb, rays, depth, mask, valid, camera`` as ``resample`` gives,
-    and the ``labels`` named (world-frame normals; nearest, albedo like RGB; 0 outside the valid area)."""
+    and the ``labels`` named (world-frame normals; nearest, albedo bilinear at the pixel centres; 0 outside the valid area)."""
     from lenscope.camera_models import camera_from_dict
 
     meta = reader.views(scene)

@@ -34,7 +34,7 @@ Parts: :mod:`.panorama` (the padded panorama and the direction -> panorama-pixel
 every model's exact map, and the lattice, the cell modes and a whole view's maps, validity, rays and
 depth in one compiled pass), :mod:`.cpu` (the lookups: the compiled pass + OpenCV's remap, or numpy
 + OpenCV), :mod:`.gpu` (the torch lookups, any device) and :mod:`.labels` (normals, ids and albedo
-through the same maps: nearest at the depth's pixel, albedo like RGB).
+through the same maps: nearest at the depth's pixel, albedo bilinear at the pixel centres).
 """
 
 from lenscope.train.engine.resample.cpu import downsample_depth2, resample

@@ -53,7 +53,7 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     The panorama's ``labels`` (:mod:`.labels`) come along under their names: ``normal`` (h, w, 3)
     float32 (still world frame), ``semantic``/``instance`` (h, w) uint16 at the pixel the depth
     comes from (the centre ray's nearest; with ``depth_mode="supersample"`` the centre's nearest
-    all the same), ``albedo`` (h, w, 3) float32 through the RGB's maps and filter. ``pack_labels``
+    all the same), ``albedo`` (h, w, 3) float32 bilinear at each pixel's centre (the same map). ``pack_labels``
     hands out the three nearest ones still packed, as "packed" (h, w, 4) uint32 (:func:`.labels.pack_nearest`).
     """
     if supersample not in (1, 2):
@@ -63,8 +63,7 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     W, H = pano.width, pano.height
     w, h = int(camera.width), int(camera.height)
     labels = pano.labels
-    need2 = supersample == 2 and (pano.rgb is not None or pano.albedo is not None
-                                  or (pano.depth is not None and depth_mode == "supersample"))
+    need2 = supersample == 2 and (pano.rgb is not None or (pano.depth is not None and depth_mode == "supersample"))
     # the centre maps serve nearest-pixel depth/mask lookups unless they also carry the RGB
     tol1 = 0.1 if (supersample == 1 and pano.rgb is not None) else 0.25
     tol2 = 0.1 if pano.rgb is not None else 0.25
@@ -91,7 +90,7 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
         packed = take_packed(pano.packed, idx)
         out.update({"packed": packed} if pack_labels else unpack_nearest(packed, pano.nearest))
     if pano.albedo is not None:
-        out["albedo"] = _lookup_rgb(pano.albedo, muv1, muv2, valid, valid2, (w, h))
+        out["albedo"] = _lookup_rgb(pano.albedo, muv1, None, valid, None, (w, h))
     if pano.depth is not None:
         if supersample == 2 and depth_mode == "supersample":
             big = cv2.remap(pano.depth, muv2, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
@@ -108,8 +107,7 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
 def _lookup_rgb(img: np.ndarray, muv1: np.ndarray, muv2: np.ndarray | None, valid: np.ndarray,
                 valid2: np.ndarray | None, size: tuple[int, int]) -> np.ndarray:
     """A padded (H+2, W+2, 3) float32 image through the 1x map (bilinear; ``muv2`` None) or the 2x
-    map (bilinear, 2x2 box mean to ``size`` (w, h)), 0 outside the valid areas (RGB and albedo)."""
-    img = np.ascontiguousarray(img)  # (a view of the RGB + albedo panorama)
+    map (bilinear, 2x2 box mean to ``size`` (w, h)), 0 outside the valid areas (RGB; albedo at 1x)."""
     if muv2 is None:
         out = cv2.remap(img, muv1, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     else:
@@ -136,10 +134,8 @@ def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1:
     R = np.asarray(R, dtype=np.float64)
     nodes_u, nodes_v, node_rays, m1, m2, _ = fused.lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,
                                                               with_rays, refine_safety=REFINE_SAFETY)
-    six = pano.rgb_albedo
     out = fused.fused_view(camera, R, pano.width, pano.height, step, nodes_u, nodes_v, node_rays, m1, m2,
-                           pano.rgb if six is None else six, pano.depth, depth_ss, packed=pano.packed,
-                           with_albedo=six is not None)
+                           pano.rgb, pano.depth, depth_ss, packed=pano.packed, albedo=pano.albedo)
     depth = out["depth"]
     res = {"rgb": out["rgb"], "depth": depth, "mask": depth > 0 if depth is not None else None,
            "valid": out["valid"], "rays": out["rays"] if with_rays else None}

@@ -615,53 +615,16 @@ if _kernels.AVAILABLE:
                 out[y, x, 1] = (z + (a1 + t1)) * q
                 out[y, x, 2] = (z + (a2 + t2)) * q
 
-    @_jit_inline
-    def _bilinear6(img, ix, iy):
-        """:func:`_bilinear3` of channels 0-2 and of channels 3-5 of a float32 (H, W, 6) image (RGB and
-        albedo side by side: one set of weights, the taps' cache lines shared), each bit for bit."""
-        sx, sy = ix >> 5, iy >> 5
-        z = np.float32(0.0)
-        if sx < 0 or sy < 0 or sx + 1 >= img.shape[1] or sy + 1 >= img.shape[0]:
-            if sx >= img.shape[1] or sx + 1 < 0 or sy >= img.shape[0] or sy + 1 < 0:
-                return z, z, z, z, z, z
-            s32 = np.float32(1.0 / 32.0)
-            w0, w1, w2, w3 = _kernels.table_weights(np.float32(ix & 31) * s32, np.float32(iy & 31) * s32)
-            t = np.empty(6, dtype=np.float32)
-            for c in range(6):
-                t[c] = (_tap(img, sx, sy, c) * w0 + _tap(img, sx + 1, sy, c) * w1 + _tap(img, sx, sy + 1, c) * w2
-                        + _tap(img, sx + 1, sy + 1, c) * w3)
-            return t[0], t[1], t[2], t[3], t[4], t[5]
-        s32 = np.float32(1.0 / 32.0)
-        w0, w1, w2, w3 = _kernels.table_weights(np.float32(ix & 31) * s32, np.float32(iy & 31) * s32)
-        return (img[sy, sx, 0] * w0 + img[sy, sx + 1, 0] * w1 + img[sy + 1, sx, 0] * w2 + img[sy + 1, sx + 1, 0] * w3,
-                img[sy, sx, 1] * w0 + img[sy, sx + 1, 1] * w1 + img[sy + 1, sx, 1] * w2 + img[sy + 1, sx + 1, 1] * w3,
-                img[sy, sx, 2] * w0 + img[sy, sx + 1, 2] * w1 + img[sy + 1, sx, 2] * w2 + img[sy + 1, sx + 1, 2] * w3,
-                img[sy, sx, 3] * w0 + img[sy, sx + 1, 3] * w1 + img[sy + 1, sx, 3] * w2 + img[sy + 1, sx + 1, 3] * w3,
-                img[sy, sx, 4] * w0 + img[sy, sx + 1, 4] * w1 + img[sy + 1, sx, 4] * w2 + img[sy + 1, sx + 1, 4] * w3,
-                img[sy, sx, 5] * w0 + img[sy, sx + 1, 5] * w1 + img[sy + 1, sx, 5] * w2 + img[sy + 1, sx + 1, 5] * w3)
-
     @_jit
-    def _gather_rows6(img, qix, qiy, y0, y1, out, out2, ahead):
-        """:func:`_gather_rows` of an (H, W, 6) image: channels 0-2 into ``out``, 3-5 into ``out2``."""
-        z, q = np.float32(0.0), np.float32(0.25)
+    def _gather_centres(img, qix, qiy, y0, y1, out):
+        """One bilinear lookup per pixel of a float32 (H, W, 3) image at the fixed-point (1/32 px)
+        positions ``qix``, ``qiy`` (y1 - y0, w) of rows ``y0 .. y1`` of ``out`` (h, w, 3): the
+        albedo at each pixel's centre, bit for bit ``cv2.remap`` of that map."""
         w = out.shape[1]
         for y in range(y0, y1):
-            r = 2 * (y - y0)
+            r = y - y0
             for x in range(w):
-                if ahead and x + ahead < w:  # the taps of a pixel a few ahead, all four samples
-                    _prefetch_samples(img, qix, qiy, r, x + ahead)
-                a0, a1, a2, a3, a4, a5 = _bilinear6(img, qix[r, 2 * x], qiy[r, 2 * x])
-                t0, t1, t2, t3, t4, t5 = _bilinear6(img, qix[r, 2 * x + 1], qiy[r, 2 * x + 1])
-                a0, a1, a2, a3, a4, a5 = a0 + t0, a1 + t1, a2 + t2, a3 + t3, a4 + t4, a5 + t5
-                t0, t1, t2, t3, t4, t5 = _bilinear6(img, qix[r + 1, 2 * x], qiy[r + 1, 2 * x])
-                a0, a1, a2, a3, a4, a5 = a0 + t0, a1 + t1, a2 + t2, a3 + t3, a4 + t4, a5 + t5
-                t0, t1, t2, t3, t4, t5 = _bilinear6(img, qix[r + 1, 2 * x + 1], qiy[r + 1, 2 * x + 1])
-                out[y, x, 0] = (z + (a0 + t0)) * q
-                out[y, x, 1] = (z + (a1 + t1)) * q
-                out[y, x, 2] = (z + (a2 + t2)) * q
-                out2[y, x, 0] = (z + (a3 + t3)) * q
-                out2[y, x, 1] = (z + (a4 + t4)) * q
-                out2[y, x, 2] = (z + (a5 + t5)) * q
+                out[y, x, 0], out[y, x, 1], out[y, x, 2] = _bilinear3(img, qix[r, x], qiy[r, x])
 
     @_jit
     def _reduce_depth2(a, b, c, d, agree_factor):
@@ -694,7 +657,7 @@ if _kernels.AVAILABLE:
     @_jit
     def _smooth_cell(u00, u01, u10, u11, v00, v01, v10, v11, nr, cy, cx, W, inv_step, bx, by, x0, x1, y0, y1,
                      dep_img, want2, has_depth, depth_ss, agree_factor, qix, qiy, qdep, out_depth, out_valid,
-                     out_rays, wrap):
+                     out_rays, wrap, has_alb, qcx, qcy):
         """A cell whose 1x and 2x samples are all interpolated and valid: the bilinear map as
         ``P + Q t_x`` per row (``P``, ``Q`` linear in ``t_y``); ``wrap`` when the cell's longitudes
         were unwrapped across the seam."""
@@ -718,19 +681,22 @@ if _kernels.AVAILABLE:
                 out_rays[y, x, 0] = np.float32(rx * inv)
                 out_rays[y, x, 1] = np.float32(ry * inv)
                 out_rays[y, x, 2] = np.float32(rz * inv)
-                if has_depth:
-                    if depth_ss:
-                        q = 0.25 * inv_step
-                        s0 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx - q, ty - q, W, wrap)
-                        s1 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx + q, ty - q, W, wrap)
-                        s2 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx - q, ty + q, W, wrap)
-                        s3 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx + q, ty + q, W, wrap)
-                        out_depth[y, x] = _reduce_depth2(s0, s1, s2, s3, agree_factor)
-                    else:
-                        uc = pu + qu * tx
-                        if wrap:
-                            uc = _wrap(uc, W)
-                        qdep[y - y0, x] = _nearest_flat(dep_img.shape[0], dep_img.shape[1], uc + 1.0, pv + qv * tx + 1.0)
+                if has_depth and depth_ss:
+                    q = 0.25 * inv_step
+                    s0 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx - q, ty - q, W, wrap)
+                    s1 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx + q, ty - q, W, wrap)
+                    s2 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx - q, ty + q, W, wrap)
+                    s3 = _depth_sample(dep_img, u00, bu, cu_, du, v00, bv, cv_, dv, tx + q, ty + q, W, wrap)
+                    out_depth[y, x] = _reduce_depth2(s0, s1, s2, s3, agree_factor)
+                if (has_depth and not depth_ss) or has_alb:
+                    uc = pu + qu * tx
+                    if wrap:
+                        uc = _wrap(uc, W)
+                    vc = pv + qv * tx
+                    if has_depth and not depth_ss:
+                        qdep[y - y0, x] = _nearest_flat(dep_img.shape[0], dep_img.shape[1], uc + 1.0, vc + 1.0)
+                    if has_alb:
+                        qcx[y - y0, x], qcy[y - y0, x] = _fixed(uc + 1.0), _fixed(vc + 1.0)
         if not want2:
             return
         dt = 0.5 * inv_step
@@ -751,7 +717,7 @@ if _kernels.AVAILABLE:
     def _fused_view_kernel(model, p, tab, r_tab, R, W, H, step, off, stop, nu, nv, nr, m1, m2,
                            dep_img, rgb_img, has_rgb, has_maps, has_depth, depth_ss, agree_factor,
                            map_xy, map_frac, out_rgb, out_depth, out_valid, out_rays, ahead,
-                           has_lab, lab_flat, out_lab, has_alb, out_alb):
+                           has_lab, lab_flat, out_lab, has_alb, alb_img, out_alb):
         """The whole view, cell by cell of the lattice (nodes ``nu``, ``nv`` panorama px and ``nr``
         camera rays at base positions ``(k - 1) step + off``). Cell modes: ``m1`` (1x centre maps,
         validity, rays) 0 = interpolated, every sample valid; 1 = no sample valid; 2 = exact per
@@ -790,6 +756,9 @@ if _kernels.AVAILABLE:
         qix = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int32)
         qiy = np.empty((2 * step, 2 * w) if want2 else (1, 1), dtype=np.int32)
         qdep = np.empty((step, w), dtype=np.int64)  #: the cell row's nearest depth pixels (-1: none)
+        #: the cell row's 1x centres (1/32 px fixed point) for the albedo's one lookup per pixel
+        qcx = np.empty((step, w) if has_alb else (1, 1), dtype=np.int32)
+        qcy = np.empty((step, w) if has_alb else (1, 1), dtype=np.int32)
         flat = dep_img.ravel()  # (a view: the padded panorama is C-contiguous)
         for cy in range(ncy):
             y0 = max(int(math.ceil((cy - 1) * step + off)), 0)
@@ -816,7 +785,7 @@ if _kernels.AVAILABLE:
                     wrap = u01 != nu[cy, cx + 1] or u10 != nu[cy + 1, cx] or u11 != nu[cy + 1, cx + 1]
                     _smooth_cell(u00, u01, u10, u11, v00, v01, v10, v11, nr, cy, cx, W, inv_step, bx, by, x0, x1,
                                  y0, y1, dep_img, want2, has_depth, depth_ss, agree_factor, qix, qiy, qdep,
-                                 out_depth, out_valid, out_rays, wrap)
+                                 out_depth, out_valid, out_rays, wrap, has_alb, qcx, qcy)
                     continue
                 lx0, ly0 = x0 - 1, y0 - 1
                 nw = x1 - x0
@@ -890,6 +859,8 @@ if _kernels.AVAILABLE:
                             rx, ry, rz = rx / n, ry / n, rz / n
                         out_valid[y, x] = ok1
                         if not ok1:
+                            if has_alb:
+                                qcx[y - y0, x], qcy[y - y0, x] = 32 * OUTSIDE, 32 * OUTSIDE
                             if want2:
                                 for s in range(4):
                                     qix[2 * (y - y0) + (s >> 1), 2 * x + (s & 1)] = 32 * OUTSIDE
@@ -908,6 +879,8 @@ if _kernels.AVAILABLE:
                         out_rays[y, x, 2] = np.float32(rz)
                         if has_depth and not depth_ss:
                             qdep[y - y0, x] = _nearest_flat(dep_img.shape[0], dep_img.shape[1], uc + 1.0, vc + 1.0)
+                        if has_alb:
+                            qcx[y - y0, x], qcy[y - y0, x] = _fixed(uc + 1.0), _fixed(vc + 1.0)
                         if not (want2 or (has_depth and depth_ss)):
                             continue
                         for s in range(4):
@@ -947,10 +920,10 @@ if _kernels.AVAILABLE:
                         if has_lab:  # the packed nearest labels of the depth's very pixel
                             for c in range(4):
                                 out_lab[y, x, c] = lab_flat[k, c] if k >= 0 else 0
-            if has_rgb and has_alb:  # RGB and albedo side by side: the same samples, the same taps
-                _gather_rows6(rgb_img, qix, qiy, y0, y1, out_rgb, out_alb, ahead)
-            elif has_rgb:
+            if has_rgb:
                 _gather_rows(rgb_img, qix, qiy, y0, y1, out_rgb, ahead)
+            if has_alb:
+                _gather_centres(alb_img, qcx, qcy, y0, y1, out_alb)
             if has_maps:
                 for r in range(2 * (y1 - y0)):
                     for xx in range(2 * w):
@@ -963,7 +936,7 @@ if _kernels.AVAILABLE:
 def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.ndarray, nodes_v: np.ndarray,
                node_rays: np.ndarray, m1: np.ndarray, m2: np.ndarray, rgb: np.ndarray | None,
                depth: np.ndarray | None, depth_ss: bool, rel_tol: float = 0.05, want_maps: bool = False,
-               packed: np.ndarray | None = None, with_albedo: bool = False) -> dict | None:
+               packed: np.ndarray | None = None, albedo: np.ndarray | None = None) -> dict | None:
     """One view from its lattice and cell modes (see the kernel): ``{"valid": (h, w) bool, "rays":
     (h, w, 3) float32, "rgb": (h, w, 3) float32 or None, "depth": (h, w) float32 (0 invalid) or None}``.
 
@@ -977,8 +950,9 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
     read 0). ``packed`` ((H+2, W+2, 4) uint32, the padded panorama's packed nearest labels,
     :func:`.labels.pack_nearest`; needs ``depth`` and not ``depth_ss``) adds "packed" (h, w, 4): each
     pixel's values at the very pixel its depth came from (0 outside the valid area);
-    ``with_albedo``: ``rgb`` is (H+2, W+2, 6), RGB and albedo side by side, and "albedo" (h, w, 3)
-    comes from the RGB's own 2x samples and box mean. None when numba is missing or the model is not one of the kernel's."""
+    ``albedo`` ((H+2, W+2, 3) float32, the padded panorama's) adds "albedo" (h, w, 3): one bilinear
+    lookup at each pixel's centre (the map that gives depth and the nearest labels), 0 outside the
+    valid area. None when numba is missing or the model is not one of the kernel's."""
     spec = camera_params(camera)
     if spec is None or step % 2:
         return None
@@ -994,11 +968,11 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
     out_depth = np.empty((h, w) if depth is not None else (1, 1), dtype=np.float32)
     out_valid = np.empty((h, w), dtype=np.bool_)
     out_rays = np.empty((h, w, 3), dtype=np.float32)
-    has_lab, has_alb = packed is not None, bool(with_albedo)
+    has_lab, has_alb = packed is not None, albedo is not None
     if has_lab and (depth is None or depth_ss):
         raise ValueError("fused_view: packed labels need the depth panorama and centre depth (depth_ss False)")
-    if has_alb and (rgb is None or rgb.shape[2] != 6):
-        raise ValueError("fused_view: with_albedo needs the (H+2, W+2, 6) RGB + albedo panorama")
+    if has_alb and (albedo.ndim != 3 or albedo.shape[2] != 3 or albedo.dtype != np.float32):
+        raise ValueError(f"fused_view: albedo must be float32 (H+2, W+2, 3), got {albedo.dtype} {albedo.shape}")
     lab_flat = packed.reshape(-1, 4) if has_lab else np.zeros((1, 4), dtype=np.uint32)
     out_lab = np.empty((h, w, 4) if has_lab else (1, 1, 4), dtype=np.uint32)
     out_alb = np.empty((h, w, 3) if has_alb else (1, 1, 3), dtype=np.float32)
@@ -1009,7 +983,8 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
                        rgb is not None, bool(want_maps), depth is not None, bool(depth_ss), np.float32(1.0 + rel_tol),
                        map_xy.reshape(s2[0], -1), map_frac, out_rgb, out_depth, out_valid, out_rays,
                        _AHEAD if rgb is not None and _sparse(nodes_u, nodes_v, W, step) else 0,
-                       has_lab, lab_flat, out_lab, has_alb, out_alb)
+                       has_lab, lab_flat, out_lab, has_alb,
+                       albedo if has_alb else np.zeros((1, 1, 3), dtype=np.float32), out_alb)
     out = {"valid": out_valid, "rays": out_rays, "rgb": out_rgb if rgb is not None else None,
            "depth": out_depth if depth is not None else None}
     if has_lab:

@@ -63,7 +63,8 @@ def resample_torch(pano_t, camera: Any, R, supersample: int = 1, depth_mode: str
     ``pano_t`` is :func:`panorama_to_torch`'s tuple; ``R`` (3, 3) array or tensor. Returns torch
     tensors on the panorama's device: rgb (h, w, 3), depth (h, w), mask (h, w) bool, valid, rays;
     with ``labels_t`` (:func:`labels_to_torch`) also those labels: ``normal`` (h, w, 3) world frame,
-    ``semantic``/``instance`` (h, w) int64 at the centre's nearest pixel, ``albedo`` (h, w, 3) like rgb.
+    ``semantic``/``instance`` (h, w) int64 at the centre's nearest pixel, ``albedo`` (h, w, 3) bilinear
+    at the pixel centres.
     """
     import torch
     import torch.nn.functional as F
@@ -103,12 +104,8 @@ def resample_torch(pano_t, camera: Any, R, supersample: int = 1, depth_mode: str
             out["depth"] = F.grid_sample(pdep, grid1, mode="nearest", padding_mode="border", align_corners=False)[0, 0] * valid
     out["mask"] = out["depth"] > 0 if out["depth"] is not None else None
     for name, lab in (labels_t or {}).items():
-        if name == "albedo":
-            if supersample == 1:
-                a = F.grid_sample(lab, grid1, mode="bilinear", padding_mode="border", align_corners=False)[0]
-            else:
-                big = F.grid_sample(lab, grid2, mode="bilinear", padding_mode="border", align_corners=False)
-                a = F.avg_pool2d(big * valid2, 2)[0]
+        if name == "albedo":  # one bilinear lookup at each pixel's centre
+            a = F.grid_sample(lab, grid1, mode="bilinear", padding_mode="border", align_corners=False)[0]
             out[name] = (a * valid).permute(1, 2, 0)
             continue
         x = F.grid_sample(lab, grid1, mode="nearest", padding_mode="border", align_corners=False)[0] * valid

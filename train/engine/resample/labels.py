@@ -7,8 +7,8 @@ its RGB and depth take (docs/tuples.md, "Labels"):
   pixel takes the source pixel nearest the exact source point of its centre ray, the pixel its depth
   comes from (never blended). Normals stay in the WORLD frame here; :func:`normals_to_camera` turns
   them into a view's OpenCV camera frame.
-- ``albedo`` (H, W, 3) float32 scene-linear is filtered like RGB (bilinear on the 2x grid, 2x2 box
-  mean) and takes no optics layer.
+- ``albedo`` (H, W, 3) float32 scene-linear is one bilinear lookup at each pixel's centre (the map the
+  depth and the nearest labels take, not RGB's 2x samples) and takes no optics layer.
 
 Pixels outside the camera's valid area read 0 in every label (a miss's labels are 0 too).
 

@@ -16,8 +16,7 @@ class Panorama:
     ``rgb`` (H+2, W+2, 3) float32 scene-linear, ``depth`` (H+2, W+2) float32 radial metres with 0
     where invalid (the mask is ``depth > 0``); ``width``, ``height`` are the unpadded size. Labels
     (:mod:`.labels`): ``nearest`` names the packed nearest labels in ``packed`` (H+2, W+2, 4) uint32
-    (normals world frame), ``albedo`` (H+2, W+2, 3) float32 scene-linear. With albedo, ``rgb`` and
-    ``albedo`` are views of ``rgb_albedo`` (H+2, W+2, 6), the two side by side (one lookup reads both).
+    (normals world frame), ``albedo`` (H+2, W+2, 3) float32 scene-linear.
     """
 
     rgb: np.ndarray | None
@@ -27,7 +26,6 @@ class Panorama:
     nearest: tuple = ()
     packed: np.ndarray | None = None
     albedo: np.ndarray | None = None
-    rgb_albedo: np.ndarray | None = None
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -70,16 +68,9 @@ def prepare_panorama(rgb: np.ndarray | None = None, depth: np.ndarray | None = N
         if lab[name].shape[:2] != (H, W):
             raise ValueError(f"{name}: expected the panorama's {H}x{W}, got {lab[name].shape}")
     packed = pack_nearest(lab)
-    six = palb = None
-    if "albedo" in lab:
-        if prgb is None:
-            raise ValueError("albedo: the panorama needs its rgb too (albedo takes the RGB's lookups)")
-        six = np.empty((H + 2, W + 2, 6), dtype=np.float32)
-        six[..., :3] = prgb
-        six[..., 3:] = _pad_equirect(lab["albedo"])
-        prgb, palb = six[..., :3], six[..., 3:]
     return Panorama(prgb, pdep, W, H, nearest=tuple(n for n in NEAREST if n in lab),
-                    packed=_pad_equirect(packed) if packed is not None else None, albedo=palb, rgb_albedo=six)
+                    packed=_pad_equirect(packed) if packed is not None else None,
+                    albedo=_pad_equirect(lab["albedo"]) if "albedo" in lab else None)
 
 
 def rotate_rows(v: np.ndarray, R: np.ndarray) -> np.ndarray:
