@@ -481,8 +481,7 @@ def _verdict(info: dict) -> str:
     every, near = w["labels"] / w["plain"] - 1, w["nearest"] / w["plain"] - 1
     return (f"Against the 25 % target: all four labels add {100 * every:.0f} % "
             f"({'within' if every <= 0.25 else 'over'} it), the three nearest ones {100 * near:.0f} %; albedo "
-            f"is the rest: its lookup is a second RGB lookup (the same bilinear taps on the 2x grid), which its "
-            f"definition (filtered like RGB) requires.")
+            f"is the rest: one bilinear lookup per pixel in the fused pass and the bucket's area resize.")
 
 
 def main_labels() -> None:

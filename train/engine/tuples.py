@@ -510,7 +510,10 @@ def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.G
         packed = native["packed"] if "packed" in native else pack_nearest({n: native[n] for n in nearest})
         labels = unpack_nearest(bk.resize_labels({"packed": packed}, h, w)["packed"], nearest, R_c2w)
     if "albedo" in config.labels:
-        labels["albedo"] = np.ascontiguousarray(bk.resize_rgb(native["albedo"], h, w).transpose(2, 0, 1))
+        alb = native["albedo"]
+        if alb.shape[:2] != (h, w):
+            alb = bk.resize_rgb(alb, h, w)
+        labels["albedo"] = np.ascontiguousarray(alb.transpose(2, 0, 1))  # one copy: channels first
     if _kernels.AVAILABLE:
         img = _kernels.normalise_chw(view["rgb"], IMAGENET_MEAN, IMAGENET_STD)
     else:

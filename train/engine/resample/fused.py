@@ -621,9 +621,15 @@ if _kernels.AVAILABLE:
         positions ``qix``, ``qiy`` (y1 - y0, w) of rows ``y0 .. y1`` of ``out`` (h, w, 3): the
         albedo at each pixel's centre, bit for bit ``cv2.remap`` of that map."""
         w = out.shape[1]
+        hp, wp = img.shape[0], img.shape[1]
         for y in range(y0, y1):
             r = y - y0
             for x in range(w):
+                if x + _AHEAD < w:  # a pixel a few ahead: its taps, two rows of the panorama
+                    sx, sy = qix[r, x + _AHEAD] >> 5, qiy[r, x + _AHEAD] >> 5
+                    if 0 <= sx < wp - 1 and 0 <= sy < hp - 1:
+                        _prefetch(img, sy, sx)
+                        _prefetch(img, sy + 1, sx)
                 out[y, x, 0], out[y, x, 1], out[y, x, 2] = _bilinear3(img, qix[r, x], qiy[r, x])
 
     @_jit
