@@ -9,7 +9,7 @@ verify`` does, PSNR >= 75 dB against the reference (docs/rendering.md, "Verify")
 written with ``lenscope shard write`` from the scene folders with the reference's Cycles files in
 place, so that the shards and the trainer's batches read from them (two batches each, with and
 without labels; and the synthetic box rooms) compare bit for bit. Files that record a run rather than
-its seed (receipts, logs, the worker's scratch files, the manifest) are left out of the comparison.
+its seed (receipts, logs, the worker's scratch files, the manifest, ``scene.blend``) are left out.
 
     python benchmarks/identity_digests.py --write REF_DIR      # on the old commit
     python benchmarks/identity_digests.py --compare REF_DIR    # on the new one: exit 1 on a change
@@ -29,8 +29,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-#: folders and files of a scene folder that record a run rather than its seed
-SKIP = (".receipts", ".logs", ".work", "manifest.json")
+#: folders and files of a scene folder that record a run rather than its seed (Blender writes build
+#: details into scene.blend: ``lenscope verify`` reports it only, docs/rendering.md)
+SKIP = (".receipts", ".logs", ".work", "manifest.json", "scene.blend")
 #: what Cycles writes (compared by PSNR, then replaced by the reference's before sharding)
 CYCLES = ("rgb.exr", "albedo.exr", "preview.png", "contact.png")
 #: the least PSNR (dB) of a Cycles file against the reference, as ``lenscope verify`` requires
