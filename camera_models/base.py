@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ._xp import as_float, is_torch, like_template, ns, safe_sqrt
+from .model_id import KernelParams
 
 _REGISTRY: dict[str, type["CameraModel"]] = {}
 
@@ -121,6 +122,12 @@ class CameraModel(ABC):
         valid = xp.logical_and(valid, xp.logical_and(xp.isfinite(rx), xp.logical_and(xp.isfinite(ry), xp.isfinite(rz))))
         rays = xp.stack([xp.where(valid, rx, 0.0), xp.where(valid, ry, 0.0), xp.where(valid, rz, 0.0)], axis=-1)
         return rays, valid
+
+    def kernel_params(self) -> KernelParams | None:
+        """The compiled kernels' view of this camera (:mod:`lenscope.camera_models.compiled`):
+        ``(ModelId, float64 parameters, table, table step)``, each model's layout in its own
+        ``kernel_params``; None where the kernels do not know the model (callers take the numpy path)."""
+        return None
 
     # ---------------------------------------------------------------- grids
     def pixel_grid(self, like=None, offset: float = 0.0, n_u: int | None = None, n_v: int | None = None):

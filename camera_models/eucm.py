@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from .base import FisheyeModel, safe_sqrt
+from .model_id import KernelParams, ModelId, no_table
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,6 +67,12 @@ class EUCM(FisheyeModel):
         n = safe_sqrt(xp, r2 + k * k)
         rx, ry, rz = mx / n, my / n, k / n
         return rx, ry, rz, xp.logical_and(valid, self._cone_valid(xp, rz))
+
+    def kernel_params(self) -> KernelParams:
+        """``(EUCM, [fx, fy, cx, cy, alpha, beta, cos(theta_max) - 1e-12, w], -, -)``."""
+        p = np.array([self.fx, self.fy, self.cx, self.cy, self.alpha, self.beta,
+                      math.cos(self.theta_max) - 1e-12, self.w])
+        return ModelId.EUCM, p, no_table(), no_table()
 
     @classmethod
     def from_fov(cls, fov_deg: float, width: int, height: int, **params) -> "EUCM":

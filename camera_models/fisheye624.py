@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from .base import FisheyeModel, needs_grad, newton2d, newton_tolerance, safe_sqrt
+from .model_id import KernelParams, ModelId
 
 NEWTON_ITERS = 20
 #: intervals of the th_r table that seeds the numpy theta solve (and the size above which it is used)
@@ -161,6 +162,24 @@ class Fisheye624(FisheyeModel):
             if act.size == 0:
                 break
         return th.reshape(rd.shape), res.reshape(rd.shape)
+
+    def kernel_params(self) -> KernelParams:
+        """``(FISHEYE624, p, theta table, [r step])``: ``p`` = [fx, fy, cx, cy, k0..k5, p0, p1, s0..s3,
+        theta_limit, theta_max, has tangential / thin-prism terms, has no radial terms] (the flags 1.0
+        or 0.0); the table is theta at uniform r_d steps over [0, th_r(theta_limit)] (the inverse of
+        the increasing th_r), the start of the kernels' theta solve, read in O(1): one Newton step
+        from it is already converged."""
+        lim = self.theta_limit
+        has_tan = float(any(c != 0.0 for c in (self.p0, self.p1, self.s0, self.s1, self.s2, self.s3)))
+        no_radial = float(all(k == 0.0 for k in self.radial))
+        p = np.array([self.fx, self.fy, self.cx, self.cy, *self.radial, self.p0, self.p1,
+                      self.s0, self.s1, self.s2, self.s3, lim, self.theta_max, has_tan, no_radial])
+        th = np.linspace(0.0, lim, THETA_TABLE + 1)
+        r_of_th, _ = self._theta_poly(th)
+        r_max = float(r_of_th[-1])
+        r_uni = np.linspace(0.0, r_max, THETA_TABLE + 1)
+        th_uni = np.interp(r_uni, np.asarray(r_of_th, dtype=np.float64), th)
+        return ModelId.FISHEYE624, p, th_uni, np.array([r_max / THETA_TABLE])
 
     @classmethod
     def equisolid(cls, fov_deg: float, width: int, height: int) -> "Fisheye624":

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from .base import FisheyeModel, safe_sqrt
+from .model_id import KernelParams, ModelId, no_table
 from .opencv import radial_fold_r2, radtan, undistort_radtan
 
 
@@ -83,6 +84,13 @@ class Mei(FisheyeModel):
         rx, ry, rz = factor * x, factor * y, factor - xi
         ok = xp.logical_and(ok, rz > -self.w)
         return rx, ry, rz, xp.logical_and(ok, self._cone_valid(xp, rz))
+
+    def kernel_params(self) -> KernelParams:
+        """``(MEI, [fx, fy, cx, cy, k1, k2, p1, p2, 0, fold_r2, xi, w, cos(theta_max) - 1e-12], -, -)``:
+        OpenCV's layout (k3 = 0), then the lift's xi, the sphere fold w and the cone's bound on rz."""
+        p = np.array([self.fx, self.fy, self.cx, self.cy, self.k1, self.k2, self.p1, self.p2, 0.0, self.fold_r2,
+                      self.xi, self.w, math.cos(self.theta_max) - 1e-12])
+        return ModelId.MEI, p, no_table(), no_table()
 
     @classmethod
     def from_fov(cls, fov_deg: float, width: int, height: int, **params) -> "Mei":

@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from .base import IntrinsicModel, _check_fov, centred, newton2d, newton_tolerance, normalize3
+from .model_id import KernelParams, ModelId, no_table
 
 NEWTON_ITERS = 20
 
@@ -112,6 +113,11 @@ class OpenCV(IntrinsicModel):
         ok = xp.logical_and(ok, x * x + y * y < self.fold_r2)
         rx, ry, rz = normalize3(xp, x, y, xp.ones_like(x))
         return rx, ry, rz, ok
+
+    def kernel_params(self) -> KernelParams:
+        """``(OPENCV, [fx, fy, cx, cy, k1, k2, p1, p2, k3, fold_r2], -, -)`` (px, normalised units)."""
+        p = np.array([self.fx, self.fy, self.cx, self.cy, self.k1, self.k2, self.p1, self.p2, self.k3, self.fold_r2])
+        return ModelId.OPENCV, p, no_table(), no_table()
 
     @property
     def fov_deg(self) -> float:

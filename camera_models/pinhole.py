@@ -5,7 +5,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from .base import IntrinsicModel, _check_fov, centred, normalize3
+from .model_id import KernelParams, ModelId, no_table
 
 
 @dataclasses.dataclass(frozen=True)
@@ -25,6 +28,10 @@ class Pinhole(IntrinsicModel):
     def _from_plane(self, xp, mx, my):
         rx, ry, rz = normalize3(xp, mx, my, xp.ones_like(mx))
         return rx, ry, rz, xp.isfinite(mx)
+
+    def kernel_params(self) -> KernelParams:
+        """``(PINHOLE, [fx, fy, cx, cy], -, -)`` (px)."""
+        return ModelId.PINHOLE, np.array([self.fx, self.fy, self.cx, self.cy]), no_table(), no_table()
 
     @property
     def fov_deg(self) -> float:

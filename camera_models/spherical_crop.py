@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from .base import CameraModel, _check_fov, _check_size, _convert, safe_sqrt
+from .model_id import KernelParams, ModelId
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,6 +47,19 @@ class SphericalModel(CameraModel):
         cl = xp.cos(lat)
         valid = xp.logical_and(lat >= -math.pi / 2 - 1e-12, lat <= math.pi / 2 + 1e-12)
         return cl * xp.sin(lon), -xp.sin(lat), cl * xp.cos(lon), valid
+
+    def kernel_params(self) -> KernelParams | None:
+        """``(SPHERICAL, [W, H, lon_min, lon_max, lat_min, lat_max], longitude table, latitude table)``
+        (px, radians): the tables are the (sin, cos) of each column's longitude and each row's
+        latitude at quarter pixels (:func:`.compiled.spherical_tables`); None without numba, which
+        computes them."""
+        from . import compiled
+
+        if not compiled.AVAILABLE:
+            return None
+        lon_min, lon_max, lat_min, lat_max = self._window()
+        p = np.array([float(self.width), float(self.height), lon_min, lon_max, lat_min, lat_max])
+        return ModelId.SPHERICAL, p, *compiled.spherical_tables(p, self.width, self.height)
 
     def pixel_solid_angle(self, like=None):
         """Exact solid angle of each lon/lat cell: ``dlon (sin lat_top - sin lat_bottom)`` (sr)."""

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from camera_draws import MODELS, manifold_cameras
 
+from lenscope.camera_models import compiled
 from lenscope.camera_models.manifold import sample_camera
 from lenscope.camera_models.rotations import random_rotation
-from lenscope.train.engine import _kernels
+from lenscope.train.engine import _kernels, ca_kernels, optics_kernels, weights_kernels
 from lenscope.train.engine import optics as op
-from lenscope.train.engine.resample import fused as fused_kernels
-from lenscope.train.engine.resample import lattice
+from lenscope.train.engine.resample import exact_map, lattice
 
 pytestmark = pytest.mark.skipif(not _kernels.AVAILABLE, reason="numba is not installed")
 
@@ -21,7 +21,7 @@ def test_fused_exact_map_equals_the_numpy_chain(model):
         R = random_rotation(rng)
         pix = rng.uniform(-1.5, 1.0, (4000, 2)) * [cam.width, cam.height] + [cam.width * 0.25, cam.height * 0.25]
         pix = np.concatenate([pix, cam.pixel_grid().reshape(-1, 2)])
-        ue, ve, va, ra = fused_kernels.exact_map(cam, R, pix, 3072, 1536)
+        ue, ve, va, ra = exact_map.exact_map(cam, R, pix, 3072, 1536)
         nu, nv, nva, nra = lattice._exact_map_numpy(cam, R, pix, 3072, 1536)
         # validity equal except at the valid area's rim (Newton residuals at the tolerance)
         assert (va != nva).mean() < 1e-3, model
@@ -41,8 +41,8 @@ def _eval(spec, R, pix, stop):
     model, p, tab, r_tab = spec
     n = len(pix)
     out = (np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_), np.empty((n, 3)))
-    fused_kernels._eval_batch(model, p, tab, r_tab, R, 3072.0, 1536.0, np.ascontiguousarray(pix[:, 0]),
-                              np.ascontiguousarray(pix[:, 1]), n, stop, *out)
+    exact_map.eval_batch(model, p, tab, r_tab, R, 3072.0, 1536.0, np.ascontiguousarray(pix[:, 0]),
+                         np.ascontiguousarray(pix[:, 1]), n, stop, *out)
     return out
 
 
@@ -57,12 +57,12 @@ def test_fused_exact_map_blocks_equal_each_point_alone(model):
     if model == "fisheye624":  # the solve's short cuts: no tangential / thin-prism terms, no radial ones
         cams += [Fisheye624.from_fov(150.0, 96, 96, k0=0.02, k1=-0.003), Fisheye624.from_fov(150.0, 96, 96)]
     for cam in cams:
-        spec = fused_kernels.camera_params(cam)
+        spec = exact_map.camera_params(cam)
         R = random_rotation(rng)
         # 37 points (two whole blocks and a part one), inside, on the rim and outside the valid area
         pix = rng.uniform(-0.6, 1.6, (37, 2)) * [cam.width, cam.height]
-        stop = fused_kernels._newton_stop(spec[0], spec[1], pix[:, 0].min(), pix[:, 0].max(), pix[:, 1].min(),
-                                          pix[:, 1].max())
+        stop = compiled.newton_stop(spec[0], spec[1], pix[:, 0].min(), pix[:, 0].max(), pix[:, 1].min(),
+                                    pix[:, 1].max())
         whole = _eval(spec, R, pix, stop)
         for i in range(len(pix)):
             assert _bits(*(a[i] for a in whole)) == _bits(*_eval(spec, R, pix[i:i + 1], stop)), (model, i)
@@ -76,7 +76,7 @@ def test_fused_spherical_tables_change_no_bit(model):
     lattice node, check, 1x centre and 2x sample): the same bits as libm's at those positions."""
     rng = np.random.default_rng(6)
     for cam in manifold_cameras()[model]:
-        spec = fused_kernels.camera_params(cam)
+        spec = exact_map.camera_params(cam)
         bare = (spec[0], spec[1], np.zeros(0), np.zeros(0))  # no table: libm everywhere
         R = random_rotation(rng)
         q = rng.integers(-4 * 12, 4 * (max(cam.width, cam.height) + 12), (500, 2)) / 4.0  # quarter px, past the edges
@@ -91,7 +91,7 @@ def _optics_tail_pair(shape, scale, gains, seed):
     gains = np.array(gains, np.float32)
     draws = op.noise_draws(np.random.default_rng(seed + 1), x.size)
     ref = op.srgb_encode(op.add_noise(x * gains, 1e-3, 1e-5, draws))
-    got = _kernels.optics_tail(x.copy(), gains, 1e-3, 1e-5, draws, op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)
+    got = optics_kernels.optics_tail(x.copy(), gains, 1e-3, 1e-5, draws, op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)
     return got, ref
 
 
@@ -105,11 +105,11 @@ def test_fused_row_and_image_normalisation_are_bit_identical():
     r = rng.normal(size=(50, 40, 3)).astype(np.float32)
     x, y, z = r[..., 0], r[..., 1], r[..., 2]
     ref = r * (np.float32(1.0) / np.maximum(np.sqrt(x * x + y * y + z * z), np.float32(1e-12)))[..., None]
-    np.testing.assert_array_equal(_kernels.normalise_rows(r.copy()), ref)
+    np.testing.assert_array_equal(weights_kernels.normalise_rows(r.copy()), ref)
     from lenscope.train.engine.tuples import IMAGENET_MEAN, IMAGENET_STD
     img = rng.random((30, 20, 3), dtype=np.float32)
     ref = np.ascontiguousarray(((img - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1))
-    np.testing.assert_array_equal(_kernels.normalise_chw(img, IMAGENET_MEAN, IMAGENET_STD), ref)
+    np.testing.assert_array_equal(weights_kernels.normalise_chw(img, IMAGENET_MEAN, IMAGENET_STD), ref)
 
 
 def test_tuples_with_and_without_the_kernels_have_the_same_geometry(tmp_path, monkeypatch):
@@ -152,8 +152,8 @@ def test_srgb_pow_is_correctly_rounded_on_every_float32_of_the_power_branch():
     """Exhaustive: every float32 in (0.0031308, 1] (70M values); libm's powf misses on some."""
     lo = int(np.array([0.0031308], np.float32).view(np.uint32)[0])
     hi = int(np.array([1.0], np.float32).view(np.uint32)[0])
-    mine, libm = _kernels._pow_reference_mismatches(lo, hi, _kernels.SRGB_EXPO, _kernels.POW_INV, _kernels.POW_C,
-                                                    _kernels.POW_E2, _kernels.POW_SERIES)
+    ok = optics_kernels
+    mine, libm = ok._pow_reference_mismatches(lo, hi, ok.SRGB_EXPO, ok.POW_INV, ok.POW_C, ok.POW_E2, ok.POW_SERIES)
     assert mine == 0
     assert libm < 1e-3 * (hi - lo + 1)  # the previous kernel's powf: 1 ulp off on ~0.065 %
 
@@ -175,10 +175,10 @@ def test_fused_optics_tail_blocks_equal_each_value_alone():
     gains = np.array([1.3, 0.95, 1.1], np.float32)
     draws = op.noise_draws(np.random.default_rng(9), x.size)
     args = (gains, 2e-3, 1e-5)
-    whole = _kernels.optics_tail(x.copy(), *args, draws, op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)
+    whole = optics_kernels.optics_tail(x.copy(), *args, draws, op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)
     flat_x, flat_d = x.reshape(-1, 3), draws.reshape(-1, 3)
-    each = np.stack([_kernels.optics_tail(flat_x[i:i + 1].copy(), *args, np.ascontiguousarray(flat_d[i]),
-                                          op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)[0]
+    each = np.stack([optics_kernels.optics_tail(flat_x[i:i + 1].copy(), *args, np.ascontiguousarray(flat_d[i]),
+                                                op.NORMAL_LUT, op._LINEAR_LIMIT, op._FIX_AT_ONE)[0]
                      for i in range(flat_x.shape[0])]).reshape(x.shape)
     np.testing.assert_array_equal(whole, each)
     assert whole.min() >= 0.0 and whole.max() <= 1.0 and (whole == 1.0).any() and (whole == 0.0).any()
@@ -230,10 +230,10 @@ def test_fused_bucket_rays_and_masking_are_bit_identical(monkeypatch):
                 assert a[k].dtype == b[k].dtype and a[k].tobytes() == b[k].tobytes(), (k, hw)
         x = r.copy()
         x[~v] = 0.0
-        np.testing.assert_array_equal(_kernels.zero_outside(r.copy(), v), x)
+        np.testing.assert_array_equal(weights_kernels.zero_outside(r.copy(), v), x)
         d = r[..., 0].copy()
         d[~v] = 0.0
-        np.testing.assert_array_equal(_kernels.zero_outside(r[..., 0].copy(), v), d)
+        np.testing.assert_array_equal(weights_kernels.zero_outside(r[..., 0].copy(), v), d)
 
 
 def _check_views(n=6, seed=0):
@@ -281,7 +281,7 @@ def test_fused_ca_and_vignetting_are_bit_identical():
         for dtype in (np.float32, np.float64):
             for ca, s in ((0.003, 0.4), (0.001, 0.0), (0.004, 0.25), (float(rng.uniform(0, 0.004)), 0.1)):
                 ref = op.vignetting(op.lateral_ca(rgb, ca), rays.astype(dtype), s)
-                out = _kernels.ca_vignette(rgb, ca, rays.astype(dtype), s)
+                out = ca_kernels.ca_vignette(rgb, ca, rays.astype(dtype), s)
                 assert out.tobytes() == ref.tobytes(), (H, W, dtype, ca, s)
 
 
@@ -296,7 +296,7 @@ def test_apply_optics_with_the_fused_ca_and_vignetting_is_unchanged(monkeypatch)
     keep = rgb.copy()
     fused = [op.apply_optics(rgb, rays, mask, np.random.default_rng(s), is_pano=s == 3) for s in range(6)]
     assert rgb.tobytes() == keep.tobytes()
-    monkeypatch.setattr(_kernels, "ca_vignette", lambda x, ca, rays, s: op.vignetting(op.lateral_ca(x, ca), rays, s))
+    monkeypatch.setattr(ca_kernels, "ca_vignette", lambda x, ca, rays, s: op.vignetting(op.lateral_ca(x, ca), rays, s))
     for s, (a, ra) in enumerate(fused):
         b, rb = op.apply_optics(rgb, rays, mask, np.random.default_rng(s), is_pano=s == 3)
         assert ra == rb and a.tobytes() == b.tobytes()

@@ -69,7 +69,7 @@ def test_warm_up_reports_and_is_idempotent():
     # a second call in the same process finds every pass compiled: nothing compiled or loaded again
     assert again.compiled == 0 and again.loaded == 0 and again.models == first.models
     assert "ready in" in again.summary() and "already in this process" in again.summary()
-    assert all(n.startswith("lenscope.train.engine.") for n in compiled_passes())
+    assert all(n.startswith(("lenscope.train.engine.", "lenscope.camera_models.compiled.")) for n in compiled_passes())
 
 
 def test_box_room_panoramas_are_exact():

@@ -34,7 +34,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from lenscope.train.engine import _kernels
+from lenscope.train.engine import _kernels, bucket_kernels
 
 #: (w, h) of the ten buckets at long side 518 (multiples of 14).
 BUCKETS_518: tuple[tuple[int, int], ...] = (
@@ -108,7 +108,7 @@ def resize_rays(rays: np.ndarray, h: int, w: int) -> np.ndarray:
     mu, mv = _maps(h, w, H, W)
     out = cv2.remap(np.asarray(rays, dtype=np.float32), mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     if _kernels.AVAILABLE and out.flags.c_contiguous:  # the same arithmetic in one pass (bit-identical)
-        return _kernels.divide_rows(out)
+        return bucket_kernels.divide_rows(out)
     n = np.einsum("...i,...i->...", out, out)  # float32 squared norms in one pass
     np.sqrt(n, out=n)
     np.maximum(n, np.float32(1e-12), out=n)
@@ -134,7 +134,7 @@ def resize_view(view: dict, h: int, w: int) -> dict:
         ix, iy = _fixed_index(h, w, H, W)
         iv, iu = _nearest_index(h, w, H, W)
         mask = np.ascontiguousarray(view["mask"], dtype=bool)
-        rays, depth, mask, v = _kernels.bucket_geometry(
+        rays, depth, mask, v = bucket_kernels.bucket_geometry(
             np.ascontiguousarray(view["rays"]), np.ascontiguousarray(view["depth"]), mask,
             mask if valid is None else np.ascontiguousarray(valid, dtype=bool), ix, iy, iu, iv)
         out.update(rays=rays, depth=depth, mask=mask)

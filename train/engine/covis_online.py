@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from lenscope.train.engine import _kernels
+from lenscope.train.engine import _kernels, covis_kernels
 from lenscope.train.engine.projection import project_points
 from lenscope.train.engine.resample import rotate_rows
 
@@ -56,11 +56,11 @@ def directional_covisibility(vi: CheckView, vj: CheckView, angle_deg: float = AN
     if n == 0:
         return 0.0
     if _kernels.AVAILABLE:  # the same arithmetic in two compiled passes around j's projection
-        Y, ny = _kernels.covis_points(vi.rays, vi.depth, m, vi.R, vi.t, vj.R, vj.t)
+        Y, ny = covis_kernels.covis_points(vi.rays, vi.depth, m, vi.R, vi.t, vj.R, vj.t)
         proj = project_points(vj.camera, Y)
         pix, ok = proj if proj is not None else vj.camera.project(Y)
         gate = math.cos(math.radians(angle_deg))
-        return float(_kernels.covis_count(Y, ny, pix, ok, vj.rays, vj.mask, vj.depth, gate, abs_tol, rel_tol)) / n
+        return float(covis_kernels.covis_count(Y, ny, pix, ok, vj.rays, vj.mask, vj.depth, gate, abs_tol, rel_tol)) / n
     P = vi.rays[m].astype(np.float64) * vi.depth[m, None].astype(np.float64)
     X = rotate_rows(P, vi.R) + vi.t
     Y = rotate_rows(X - vj.t, vj.R.T)  # R_j^T (X - t_j), row form

@@ -33,7 +33,7 @@ from scipy.special import ndtri
 
 from lenscope.colour import LUMA_709, to_display_srgb
 from lenscope.colour import srgb_oetf as srgb_encode
-from lenscope.train.engine import _kernels
+from lenscope.train.engine import _kernels, ca_kernels, optics_kernels
 
 #: Rec.709 luminance weights of scene-linear RGB, float32.
 LUMA = LUMA_709.astype(np.float32)
@@ -205,7 +205,7 @@ def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.ra
     rec["wb"] = float(rng.uniform(*config.wb_strength))
     x = mtf(x, rec["mtf"])
     if _kernels.AVAILABLE and rec["ca"] > 0 and x.flags.c_contiguous:  # the CA and the vignetting in one pass
-        x = _kernels.ca_vignette(x, rec["ca"], rays, rec["vignette"])
+        x = ca_kernels.ca_vignette(x, rec["ca"], rays, rec["vignette"])
     else:
         x = lateral_ca(x, rec["ca"])
         x = vignetting(x, rays, rec["vignette"])
@@ -216,6 +216,6 @@ def apply_optics(rgb: np.ndarray, rays: np.ndarray, mask: np.ndarray, rng: np.ra
     if _kernels.AVAILABLE:  # gains, noise, clip and sRGB in one pass
         if not x.flags.writeable or x is rgb or not x.flags.c_contiguous:
             x = np.array(x, dtype=np.float32, order="C")
-        return _kernels.optics_tail(x, g, rec["shot"], rec["read"], draws, NORMAL_LUT, _LINEAR_LIMIT, _FIX_AT_ONE), rec
+        return optics_kernels.optics_tail(x, g, rec["shot"], rec["read"], draws, NORMAL_LUT, _LINEAR_LIMIT, _FIX_AT_ONE), rec
     x = add_noise(x * g, rec["shot"], rec["read"], draws)
     return srgb_encode(x, inplace=True), rec

@@ -41,6 +41,7 @@ from lenscope.camera_models.manifold import (
 from lenscope.camera_models.rotations import look_at, matrix_to_quaternion
 from lenscope.train.engine import _kernels
 from lenscope.train.engine import buckets as bk
+from lenscope.train.engine import weights_kernels as wk
 from lenscope.train.engine.covis_online import CheckView
 from lenscope.train.engine.optics import OpticsConfig, apply_optics
 from lenscope.train.engine.pack_sources import resample_from_view, sharpest_cover
@@ -212,8 +213,9 @@ def solid_angle_weights(rays: np.ndarray, valid: np.ndarray, clip: tuple[float, 
     Derivatives are central differences where both neighbours are valid, one-sided next to the
     valid area's edge; pixels without a valid ray (outside a fisheye circle) get the lower clip.
     """
-    if _kernels.AVAILABLE and rays.ndim == 3 and min(valid.shape) >= 2:  # one fused pass, bit-identical
-        return _kernels.solid_angle_weights(rays, valid, clip)
+    if _kernels.AVAILABLE and rays.ndim == 3 and min(valid.shape) >= 2:  # two compiled passes, bit-identical
+        area, good, n_good = wk.solid_angle_area(rays, valid)
+        return wk.normalise_weights(area, good, clip) if n_good else np.ones(valid.shape, dtype=np.float32)
     r = np.asarray(rays, dtype=np.float32)
     v = np.asarray(valid, dtype=bool)
 
@@ -513,7 +515,7 @@ def finalise_view(native: dict, bucket: tuple[int, int] | None, rng: np.random.G
     if "albedo" in config.labels:
         labels["albedo"] = np.ascontiguousarray(bk.resize_rgb(native["albedo"], h, w).transpose(2, 0, 1))
     if _kernels.AVAILABLE:
-        img = _kernels.normalise_chw(view["rgb"], IMAGENET_MEAN, IMAGENET_STD)
+        img = wk.normalise_chw(view["rgb"], IMAGENET_MEAN, IMAGENET_STD)
     else:
         img = np.ascontiguousarray(((view["rgb"] - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1), dtype=np.float32)
     return {
@@ -644,7 +646,7 @@ def tuple_scale(views: list[dict], poses: list[tuple[np.ndarray, np.ndarray]]) -
         a = (R.T @ t).astype(np.float32)
         r = v["rays"]
         if _kernels.AVAILABLE:  # the same float32 values in one pass, summed by numpy as below
-            dist = _kernels.centre_distances(r, d, m, a, np.float32(t @ t))
+            dist = wk.centre_distances(r, d, m, a, np.float32(t @ t))
         else:
             q = r[..., 0] * a[0] + r[..., 1] * a[1] + r[..., 2] * a[2]
             n2 = d * (d + np.float32(2.0) * q) + np.float32(t @ t)

@@ -57,21 +57,33 @@ class WarmUp:
 
 
 def _modules() -> list[ModuleType]:
-    from lenscope.train.engine import projection
-    from lenscope.train.engine.resample import fused
+    """Every module with compiled passes: the camera models' kernels and the engine's."""
+    from lenscope.camera_models import compiled
+    from lenscope.train.engine import (
+        bucket_kernels,
+        ca_kernels,
+        covis_kernels,
+        optics_kernels,
+        projection,
+        weights_kernels,
+    )
+    from lenscope.train.engine.resample import exact_map, fused
 
-    return [_kernels, projection, fused]
+    return [compiled, optics_kernels, ca_kernels, weights_kernels, covis_kernels, bucket_kernels, projection,
+            exact_map, fused]
 
 
 def compiled_passes() -> dict[str, object]:
-    """The engine's numba dispatchers by qualified name (``module.function``), without the helpers
-    that are always inlined into them (those have no compiled code of their own)."""
+    """The engine's numba dispatchers by qualified name (``module.function``, each under the module that
+    defines it), without the helpers that are always inlined into them (those have no compiled code
+    of their own)."""
     from numba.core.dispatcher import Dispatcher
 
     out = {}
     for mod in _modules():
         for name, obj in sorted(vars(mod).items()):
-            if isinstance(obj, Dispatcher) and obj.targetoptions.get("inline") != "always":
+            if (isinstance(obj, Dispatcher) and obj.targetoptions.get("inline") != "always"
+                    and obj.py_func.__module__ == mod.__name__):
                 out[f"{mod.__name__}.{name}"] = obj
     return out
 

@@ -7,8 +7,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from lenscope.train.engine import _kernels
+from lenscope.train.engine import weights_kernels
 from lenscope.train.engine.resample import fused
+from lenscope.train.engine.resample.exact_map import camera_params
 from lenscope.train.engine.resample.labels import nearest_index, take_packed, unpack_nearest
 from lenscope.train.engine.resample.lattice import REFINE_SAFETY, supersampled_maps, view_maps
 from lenscope.train.engine.resample.panorama import Panorama
@@ -95,12 +96,12 @@ def resample(pano: Panorama, camera: Any, R: np.ndarray, supersample: int = 1, s
     if pano.depth is not None:
         if supersample == 2 and depth_mode == "supersample":
             big = cv2.remap(pano.depth, muv2, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
-            _kernels.zero_outside(big, valid2)
+            weights_kernels.zero_outside(big, valid2)
             depth = downsample_depth2(big)
         else:
             depth = cv2.remap(pano.depth, muv1, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
         if not valid.all():
-            _kernels.zero_outside(depth, valid)
+            weights_kernels.zero_outside(depth, valid)
     mask = depth > 0 if depth is not None else None
     return {"rgb": rgb, "depth": depth, "mask": mask, "valid": valid, "rays": rays, **out}
 
@@ -117,10 +118,10 @@ def _lookup_rgb(img: np.ndarray, muv1: np.ndarray, muv2: np.ndarray | None, vali
         m1, m2 = cv2.convertMaps(muv2, None, cv2.CV_16SC2)
         big = cv2.remap(img, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         if not valid2.all():
-            _kernels.zero_outside(big, valid2)
+            weights_kernels.zero_outside(big, valid2)
         out = cv2.resize(big, size, interpolation=cv2.INTER_AREA)
     if not valid.all():
-        _kernels.zero_outside(out, valid)
+        weights_kernels.zero_outside(out, valid)
     return out
 
 
@@ -131,7 +132,7 @@ def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1:
     (no numba, a model it does not know, an odd step, a view too small for a lattice)."""
     w, h = int(camera.width), int(camera.height)
     if step % 2 or (-(-w // step) + 2) * (-(-h // step) + 2) * 4 >= w * h \
-            or fused.camera_params(camera) is None:
+            or camera_params(camera) is None:
         return None
     R = np.asarray(R, dtype=np.float64)
     nodes_u, nodes_v, node_rays, m1, m2, _ = fused.lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,

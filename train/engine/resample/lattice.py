@@ -9,8 +9,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from lenscope.train.engine import _kernels
-from lenscope.train.engine.resample import fused as fused_kernels
+from lenscope.train.engine import _kernels, weights_kernels
+from lenscope.train.engine.resample import exact_map
 from lenscope.train.engine.resample.panorama import rays_to_equirect, rotate_rows
 
 #: refine a 2x cell from exact 1x samples when its predicted error is below this share of the tolerance
@@ -20,11 +20,11 @@ REFINE_SAFETY = 0.5
 def _exact_map(camera: Any, R: np.ndarray, pix: np.ndarray, W: int, H: int):
     """Exact (u_e, v_e, valid, camera-frame rays) at pixel coordinates ``pix`` (..., 2).
 
-    The fused kernel (``fused.exact_map``: one pass per point, every model's unproject) when
+    The compiled map (``exact_map.exact_map``: one pass per point, every model's unproject) when
     numba is there and knows the model, else this numpy chain (its reference)."""
-    fused = fused_kernels.exact_map(camera, R, pix, W, H)
-    if fused is not None:
-        return fused
+    out = exact_map.exact_map(camera, R, pix, W, H)
+    if out is not None:
+        return out
     return _exact_map_numpy(camera, R, pix, W, H)
 
 
@@ -237,7 +237,7 @@ def _grid_maps(lat: _Lattice, camera: Any, R: np.ndarray, W: int, H: int, factor
     if want_rays:
         rays = _upsample(lat, W, factor, slice(3, 6))
         if _kernels.AVAILABLE:
-            rays = _kernels.normalise_rows(np.ascontiguousarray(rays))
+            rays = weights_kernels.normalise_rows(np.ascontiguousarray(rays))
         else:
             x, y, z = rays[..., 0], rays[..., 1], rays[..., 2]
             inv = np.float32(1.0) / np.maximum(np.sqrt(x * x + y * y + z * z), np.float32(1e-12))
@@ -405,5 +405,5 @@ def supersampled_maps(camera: Any, R: np.ndarray, pano_width: int, pano_height: 
             m2[fr, fc, 0] = fu + np.float32(map_offset)
             m2[fr, fc, 1] = fv + np.float32(map_offset)
     if want_rays and not v1.all():
-        _kernels.zero_outside(r1, v1)
+        weights_kernels.zero_outside(r1, v1)
     return m1, v1, r1, m2, v2
