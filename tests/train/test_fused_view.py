@@ -1,4 +1,4 @@
-"""The fused view kernel (resample.fused) against the lattice + OpenCV path it replaces and the exact maps."""
+"""The compiled view pass (resample.view_pass, resample.lattice_pass) against the lattice + OpenCV path it replaces and the exact maps."""
 
 import cv2
 import numpy as np
@@ -8,7 +8,7 @@ from lenscope.camera_models.manifold import sample_camera
 from lenscope.camera_models.rotations import look_at
 from lenscope.train.engine import _kernels
 from lenscope.train.engine import resample as rs
-from lenscope.train.engine.resample import cpu, fused, lattice
+from lenscope.train.engine.resample import cpu, lattice, lattice_pass, panorama_lookups, view_pass
 
 from tuple_scenes import render_panorama
 
@@ -54,7 +54,7 @@ def test_compiled_lattice_equals_the_numpy_lattice(model):
         for want_rays in (True, False):
             lat = lattice._lattice(cam, R, 1536, 768, 4, 80.0, want_rays, None)
             a1, a2 = lattice.cell_modes(lat, 0.25, 0.1, want_rays)
-            nu, nv, nr, b1, b2, blocked = fused.lattice_modes(cam, R, 1536, 768, 4, 0.25, 0.1, want_rays, coarse=False)
+            nu, nv, nr, b1, b2, blocked = lattice_pass.lattice_modes(cam, R, 1536, 768, 4, 0.25, 0.1, want_rays, coarse=False)
             assert nu.tobytes() == lat.nodes_u.tobytes() and nv.tobytes() == lat.nodes_v.tobytes()
             assert nr.tobytes() == lat.node_rays.tobytes()
             np.testing.assert_array_equal(b1, a1)
@@ -63,7 +63,7 @@ def test_compiled_lattice_equals_the_numpy_lattice(model):
             # coarse blocks: the same nodes; a passing block's cells are interpolated, a block with no
             # valid point leaves its cells invalid (the numpy reference, testing each cell on its own
             # checks, agrees)
-            cu, cvv, cr, c1, c2, blocked = fused.lattice_modes(cam, R, 1536, 768, 4, 0.25, 0.1, want_rays)
+            cu, cvv, cr, c1, c2, blocked = lattice_pass.lattice_modes(cam, R, 1536, 768, 4, 0.25, 0.1, want_rays)
             assert cu.tobytes() == nu.tobytes() and cr.tobytes() == nr.tobytes()
             assert np.all((c1[blocked] == 0) | (c1[blocked] == 1)) and np.all(c2[blocked] == c1[blocked])
             agree_blocked.append(np.concatenate([a1[blocked] == c1[blocked], a2[blocked] == c2[blocked]]))
@@ -99,12 +99,12 @@ def test_fused_2x_maps_are_within_tolerance_of_the_exact_maps(model):
     # the kernel's fixed-point 2x maps decoded back to panorama px against the exact 2x maps
     W, H = 1536, 768
     for cam, R in _draws(1, 96, 2)[model] + _draws(1, 320, 4)[model]:  # 320 px: coarse blocks pass
-        nu, nv, nr, m1, m2, _ = fused.lattice_modes(cam, R, W, H, 4, 0.25, 0.1, True)
-        out = fused.fused_view(cam, R, W, H, 4, nu, nv, nr, m1, m2, None, None, False, want_maps=True)
+        nu, nv, nr, m1, m2, _ = lattice_pass.lattice_modes(cam, R, W, H, 4, 0.25, 0.1, True)
+        out = view_pass.fused_view(cam, R, W, H, 4, nu, nv, nr, m1, m2, None, None, False, want_maps=True)
         e, ev, er = rs.view_maps(cam.resized(2 * cam.width, 2 * cam.height), R, W, H, exact=True, map_offset=1.0)
         got = out["map_xy"].astype(np.float64) + np.stack([out["map_frac"] % 32, out["map_frac"] // 32], -1) / 32.0
         # (under an invalid 1x pixel, whose RGB is zero, the kernel marks every 2x sample invalid)
-        v2, parent = out["map_xy"][..., 0] != fused.OUTSIDE, np.repeat(np.repeat(out["valid"], 2, 0), 2, 1)
+        v2, parent = out["map_xy"][..., 0] != view_pass.OUTSIDE, np.repeat(np.repeat(out["valid"], 2, 0), 2, 1)
         assert not (v2 & ~parent).any()
         assert (v2 != ev)[parent].mean() < 1e-3, model
         both = v2 & ev
@@ -123,14 +123,14 @@ def test_fused_rgb_is_opencvs_lookup_of_its_own_maps(pano, model):
     # the kernel's RGB, looked up cell row by cell row, against cv2.remap of the same fixed-point
     # 2x maps and cv2.resize(INTER_AREA): the same bits
     for cam, R in _draws(2, 96, 5)[model]:
-        nu, nv, nr, m1, m2, _ = fused.lattice_modes(cam, R, pano.width, pano.height, 4, 0.25, 0.1, True)
-        out = fused.fused_view(cam, R, pano.width, pano.height, 4, nu, nv, nr, m1, m2, pano.rgb, pano.depth, False,
+        nu, nv, nr, m1, m2, _ = lattice_pass.lattice_modes(cam, R, pano.width, pano.height, 4, 0.25, 0.1, True)
+        out = view_pass.fused_view(cam, R, pano.width, pano.height, 4, nu, nv, nr, m1, m2, pano.rgb, pano.depth, False,
                                want_maps=True)
         big = cv2.remap(pano.rgb, out["map_xy"], out["map_frac"], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                         borderValue=0)
         ref = cv2.resize(big, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
         assert out["rgb"].tobytes() == ref.tobytes(), model
-        assert fused.lookup2(pano.rgb, out["map_xy"], out["map_frac"]).tobytes() == ref.tobytes(), model
+        assert panorama_lookups.lookup2(pano.rgb, out["map_xy"], out["map_frac"]).tobytes() == ref.tobytes(), model
 
 
 def test_lookup2_is_remap_and_area_bit_for_bit():
@@ -142,9 +142,9 @@ def test_lookup2_is_remap_and_area_bit_for_bit():
     frac = rng.integers(0, 1024, (2 * h, 2 * w)).astype(np.uint16)
     big = cv2.remap(img, xy, frac, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     ref = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
-    assert fused.lookup2(img, xy, frac).tobytes() == ref.tobytes()
+    assert panorama_lookups.lookup2(img, xy, frac).tobytes() == ref.tobytes()
     with pytest.raises(ValueError, match="maps must be"):
-        fused.lookup2(img, xy[:, :-1], frac)
+        panorama_lookups.lookup2(img, xy[:, :-1], frac)
 
 
 @pytest.mark.parametrize("model", MODELS)

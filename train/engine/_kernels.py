@@ -4,7 +4,8 @@ The compiled passes live next to the code they must match: :mod:`.optics_kernels
 tail), :mod:`.ca_kernels` (lateral CA + vignetting), :mod:`.weights_kernels` (solid-angle weights
 and the normalisations), :mod:`.covis_kernels` (Eq. 1), :mod:`.bucket_kernels` (the bucket resize),
 :mod:`.resample.exact_map` (the camera maps; every model's own kernels are in
-:mod:`lenscope.camera_models.compiled`) and :mod:`.resample.fused` (the lattice and view pass).
+:mod:`lenscope.camera_models.compiled`), :mod:`.resample.lattice_pass`, :mod:`.resample.view_pass`
+and :mod:`.resample.panorama_lookups` (the lattice, the view pass and its lookups).
 ``AVAILABLE`` is False when numba does not import; callers then take the numpy path (each pass
 keeps a numpy twin, the reference it is tested against bit for bit).
 """

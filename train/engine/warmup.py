@@ -67,10 +67,10 @@ def _modules() -> list[ModuleType]:
         projection,
         weights_kernels,
     )
-    from lenscope.train.engine.resample import exact_map, fused
+    from lenscope.train.engine.resample import exact_map, lattice_pass, panorama_lookups, view_pass
 
     return [compiled, optics_kernels, ca_kernels, weights_kernels, covis_kernels, bucket_kernels, projection,
-            exact_map, fused]
+            exact_map, lattice_pass, panorama_lookups, view_pass]
 
 
 def compiled_passes() -> dict[str, object]:

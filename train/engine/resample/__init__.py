@@ -30,9 +30,10 @@ numba is installed, else numpy, each with OpenCV's lookups) and torch ``grid_sam
 device, CUDA included (:func:`resample_torch`).
 
 Parts: :mod:`.panorama` (the padded panorama and the direction -> panorama-pixel mapping),
-:mod:`.lattice` (the exact per-pixel map and the lattice accelerator, numpy), :mod:`.fused` (numba:
-every model's exact map, and the lattice, the cell modes and a whole view's maps, validity, rays and
-depth in one compiled pass), :mod:`.cpu` (the lookups: the compiled pass + OpenCV's remap, or numpy
+:mod:`.lattice` (the exact per-pixel map and the lattice accelerator, numpy), the compiled
+passes (numba): :mod:`.exact_map` (every model's exact map), :mod:`.lattice_pass` (the lattice and
+its cell modes), :mod:`.view_pass` (a whole view's maps, validity, rays and depth in one pass) and
+:mod:`.panorama_lookups` (its OpenCV-exact lookups), :mod:`.cpu` (the lookups: the compiled pass + OpenCV's remap, or numpy
 + OpenCV), :mod:`.gpu` (the torch lookups, any device) and :mod:`.labels` (normals, ids and albedo
 through the same maps: nearest at the depth's pixel, albedo bilinear at the pixel centres).
 """

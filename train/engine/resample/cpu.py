@@ -8,11 +8,12 @@ import cv2
 import numpy as np
 
 from lenscope.train.engine import weights_kernels
-from lenscope.train.engine.resample import fused
 from lenscope.train.engine.resample.exact_map import camera_params
 from lenscope.train.engine.resample.labels import nearest_index, take_packed, unpack_nearest
 from lenscope.train.engine.resample.lattice import REFINE_SAFETY, supersampled_maps, view_maps
+from lenscope.train.engine.resample.lattice_pass import lattice_modes
 from lenscope.train.engine.resample.panorama import Panorama
+from lenscope.train.engine.resample.view_pass import fused_view
 
 
 def downsample_depth2(depth: np.ndarray, rel_tol: float = 0.05) -> np.ndarray:
@@ -125,7 +126,7 @@ def _lookup_rgb(img: np.ndarray, muv1: np.ndarray, muv2: np.ndarray | None, vali
 
 def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1: float, tol2: float,
                     with_rays: bool, depth_ss: bool) -> dict | None:
-    """:func:`resample` at ``supersample=2`` in one fused pass (``fused.fused_view``) from the same
+    """:func:`resample` at ``supersample=2`` in one compiled pass (``view_pass.fused_view``) from the same
     lattice and tolerances as :func:`supersampled_maps`; None where that kernel does not apply
     (no numba, a model it does not know, an odd step, a view too small for a lattice)."""
     w, h = int(camera.width), int(camera.height)
@@ -133,10 +134,10 @@ def _fused_resample(pano: Panorama, camera: Any, R: np.ndarray, step: int, tol1:
             or camera_params(camera) is None:
         return None
     R = np.asarray(R, dtype=np.float64)
-    nodes_u, nodes_v, node_rays, m1, m2, _ = fused.lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,
-                                                              with_rays, refine_safety=REFINE_SAFETY)
-    out = fused.fused_view(camera, R, pano.width, pano.height, step, nodes_u, nodes_v, node_rays, m1, m2,
-                           pano.rgb, pano.depth, depth_ss, packed=pano.packed, albedo=pano.albedo)
+    nodes_u, nodes_v, node_rays, m1, m2, _ = lattice_modes(camera, R, pano.width, pano.height, step, tol1, tol2,
+                                                        with_rays, refine_safety=REFINE_SAFETY)
+    out = fused_view(camera, R, pano.width, pano.height, step, nodes_u, nodes_v, node_rays, m1, m2,
+                     pano.rgb, pano.depth, depth_ss, packed=pano.packed, albedo=pano.albedo)
     depth = out["depth"]
     res = {"rgb": out["rgb"], "depth": depth, "mask": depth > 0 if depth is not None else None,
            "valid": out["valid"], "rays": out["rays"] if with_rays else None}

@@ -5,7 +5,7 @@
 panorama frame and maps them to equirect pixel coordinates, in blocks of points: the same arithmetic
 as :func:`lenscope.train.engine.resample.lattice._exact_map_numpy` (tests/train/test_kernels.py
 compares them model by model). :func:`eval_batch` is the one compiled copy of these maps that the
-lattice and view passes (:mod:`.fused`) call; :func:`camera_params` gives them a camera's kernel
+lattice and view passes (:mod:`.lattice_pass`, :mod:`.view_pass`) call; :func:`camera_params` gives them a camera's kernel
 parameters.
 
 ``lenscope.train.engine._kernels.AVAILABLE`` is False when numba does not import; callers then

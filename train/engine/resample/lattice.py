@@ -203,7 +203,7 @@ def _refine_cells(lat: _Lattice, bad2: np.ndarray, tol2_px: float) -> np.ndarray
 
 
 def cell_modes(lat: _Lattice, tol1_px: float, tol2_px: float, want_rays: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Per lattice cell, how the fused kernel (``fused.fused_view``) fills it: ``(m1, m2)`` int8
+    """Per lattice cell, how the compiled view pass (``view_pass.fused_view``) fills it: ``(m1, m2)`` int8
     (my - 1, mx - 1). ``m1`` (1x centre maps, validity, rays at ``tol1_px`` / the ray tolerance):
     0 interpolated (every sample valid), 1 invalid (no sample valid), 2 exact. ``m2`` (the 2x
     samples at ``tol2_px``): the same, and 3 refined from exact 1x centres (:func:`_refine_cells`)."""

@@ -1,11 +1,10 @@
-"""The resampler's compiled view pass and lattice (numba), on the exact maps of :mod:`.exact_map`.
+"""The resampler's compiled view pass (numba): a whole view from its lattice in one pass.
 
-- :func:`lattice_modes`: the lattice of :mod:`.lattice` (exact nodes, error checks) and its cell
-  modes in one compiled pass;
-- :func:`fused_view`: a whole view from a lattice (:mod:`.lattice`), cell by cell: the 1x and 2x maps
-  interpolated or evaluated exactly per the lattice's error bounds, the 2x RGB lookups and their box
-  mean, depth (the 1x centre's nearest panorama pixel, or the 2x valid-aware reduction), validity
-  and rays, without materialising any map.
+:func:`fused_view` takes a lattice and its cell modes (:mod:`.lattice_pass`) and fills the view cell by
+cell: the 1x and 2x maps interpolated or evaluated exactly (:func:`.exact_map.eval_batch`) per the
+lattice's error bounds, the 2x RGB lookups and their box mean (:mod:`.panorama_lookups`), depth (the
+1x centre's nearest panorama pixel, or the 2x valid-aware reduction), the nearest labels and the
+albedo, validity and rays, without materialising any map.
 
 ``lenscope.train.engine._kernels.AVAILABLE`` is False when numba does not import; callers then
 take the numpy + OpenCV path.
@@ -20,30 +19,6 @@ import numpy as np
 from lenscope.train.engine import _kernels
 from lenscope.train.engine.resample.exact_map import camera_params
 
-if _kernels.AVAILABLE:
-    from llvmlite import ir as _ir
-    from numba.core import cgutils as _cgutils
-    from numba.core import types as _types
-    from numba.core.extending import intrinsic as _intrinsic
-
-    @_intrinsic
-    def _prefetch(typingctx, arr, i, j):
-        """A hint that ``arr[i, j]`` (its first channel when 3-D) will be read soon (LLVM's prefetch,
-        read, high locality); it changes no value. The wide views' panorama lookups are scattered
-        along curves that the hardware prefetcher does not follow."""
-        def codegen(context, builder, signature, args):
-            aryty = signature.args[0]
-            ary = context.make_array(aryty)(context, builder, args[0])
-            idx = [args[1], args[2]] + [context.get_constant(_types.intp, 0)] * (aryty.ndim - 2)
-            ptr = _cgutils.get_item_pointer(context, builder, aryty, ary, idx, wraparound=False)
-            i8p, i32 = _ir.IntType(8).as_pointer(), _ir.IntType(32)
-            fn = _cgutils.get_or_insert_function(builder.module, _ir.FunctionType(_ir.VoidType(), [i8p, i32, i32, i32]),
-                                                 "llvm.prefetch.p0i8")
-            builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])
-            return context.get_dummy_value()
-        return _types.void(arr, _types.intp, _types.intp), codegen
-
-
 #: the 2x map's pixel for an invalid sample: both bilinear taps outside the padded panorama
 OUTSIDE = -4
 #: pixels ahead whose panorama taps (all four 2x samples') the lookups of a sparse view prefetch
@@ -52,20 +27,22 @@ OUTSIDE = -4
 _AHEAD = 8
 
 if _kernels.AVAILABLE:
-    from lenscope.camera_models.compiled import newton_stop as _newton_stop
-    from lenscope.train.engine.resample.exact_map import eval_batch as _eval_batch
+    from lenscope.camera_models.compiled import newton_stop
+    from lenscope.train.engine.resample.exact_map import eval_batch
+    from lenscope.train.engine.resample.panorama_lookups import (
+        gather_centres,
+        gather_rows,
+        nearest,
+        nearest_flat,
+        to_fixed,
+    )
 
-    _jit = _kernels.jit
-    _jit_inline = _kernels.jit_inline
-
-
-if _kernels.AVAILABLE:
-    @_jit
+    @_kernels.jit
     def _lerp2(c00, c01, c10, c11, tx, ty):
         """Bilinear interpolation in a cell (corners row-major, fractions tx, ty in [0, 1])."""
         return (1.0 - ty) * ((1.0 - tx) * c00 + tx * c01) + ty * ((1.0 - tx) * c10 + tx * c11)
 
-    @_jit
+    @_kernels.jit
     def _unwrap(u, ref, W):
         """Longitude ``u`` (panorama px) moved by a full turn to within half a turn of ``ref``."""
         if u - ref > 0.5 * W:
@@ -74,127 +51,14 @@ if _kernels.AVAILABLE:
             return u + W
         return u
 
-    @_jit
+    @_kernels.jit
     def _wrap(u, W):
         """Longitude back into [-0.5, W - 0.5) (the equirect pixel range)."""
         if u < -0.5 or u >= W - 0.5:
             return (u + 0.5) % W - 0.5
         return u
 
-    @_jit
-    def _nearest(img, X, Y):
-        """The padded panorama's value at the pixel nearest (X, Y), rounded to float32 first (the
-        maps' precision) and then to even, as cv2.remap's INTER_NEAREST with float32 maps (an exact
-        tie, e.g. an unrotated equirect view, picks the same pixel), edges replicated."""
-        yi, xi = _nearest_pix(img.shape[0], img.shape[1], X, Y)
-        return img[yi, xi]
-
-    @_jit
-    def _nearest_flat(hp, wp, X, Y):
-        """The row-major index of :func:`_nearest`'s pixel in an (hp, wp) image."""
-        yi, xi = _nearest_pix(hp, wp, X, Y)
-        return yi * wp + xi
-
-    @_jit
-    def _nearest_pix(hp, wp, X, Y):
-        """(row, column) of :func:`_nearest`'s pixel in an (hp, wp) image."""
-        xi = min(max(int(np.rint(np.float32(X))), 0), wp - 1)
-        yi = min(max(int(np.rint(np.float32(Y))), 0), hp - 1)
-        return yi, xi
-
-    @_jit
-    def _fixed(X):
-        """A map value in cv2.convertMaps(float32 map, CV_16SC2)'s 1/32 px fixed point: rounded to
-        float32, times 32, rounded to even."""
-        return int(np.rint(np.float32(X) * np.float32(32.0)))
-
-    @_jit_inline
-    def _tap(img, x, y, c):
-        """``img[y, x, c]``, 0 outside the image (cv2's BORDER_CONSTANT with value 0)."""
-        if 0 <= x < img.shape[1] and 0 <= y < img.shape[0]:
-            return img[y, x, c]
-        return np.float32(0.0)
-
-    @_jit_inline
-    def _bilinear3_edge(img, ix, iy):
-        """:func:`_bilinear3` where a tap falls outside the image (taps outside read 0)."""
-        sx, sy = ix >> 5, iy >> 5
-        z = np.float32(0.0)
-        if sx >= img.shape[1] or sx + 1 < 0 or sy >= img.shape[0] or sy + 1 < 0:
-            return z, z, z
-        s32 = np.float32(1.0 / 32.0)
-        w0, w1, w2, w3 = _kernels.table_weights(np.float32(ix & 31) * s32, np.float32(iy & 31) * s32)
-        t0 = (_tap(img, sx, sy, 0) * w0 + _tap(img, sx + 1, sy, 0) * w1 + _tap(img, sx, sy + 1, 0) * w2
-              + _tap(img, sx + 1, sy + 1, 0) * w3)
-        t1 = (_tap(img, sx, sy, 1) * w0 + _tap(img, sx + 1, sy, 1) * w1 + _tap(img, sx, sy + 1, 1) * w2
-              + _tap(img, sx + 1, sy + 1, 1) * w3)
-        t2 = (_tap(img, sx, sy, 2) * w0 + _tap(img, sx + 1, sy, 2) * w1 + _tap(img, sx, sy + 1, 2) * w2
-              + _tap(img, sx + 1, sy + 1, 2) * w3)
-        return t0, t1, t2
-
-    @_jit_inline
-    def _prefetch_samples(img, qix, qiy, r, x):
-        """Prefetch the bilinear taps of output pixel ``x``'s four 2x samples (rows ``r``, ``r + 1`` of
-        ``qix``, ``qiy``) that lie inside ``img``."""
-        hp, wp = img.shape[0], img.shape[1]
-        for s in range(4):
-            rs, cs = r + (s >> 1), 2 * x + (s & 1)
-            sx, sy = qix[rs, cs] >> 5, qiy[rs, cs] >> 5
-            if 0 <= sx < wp - 1 and 0 <= sy < hp - 1:
-                _prefetch(img, sy, sx)
-                _prefetch(img, sy + 1, sx)
-
-    @_jit_inline
-    def _bilinear3(img, ix, iy):
-        """cv2.remap's INTER_LINEAR of a float32 (H, W, 3) image at the fixed-point position (ix, iy)
-        (1/32 px) with BORDER_CONSTANT 0, bit for bit: OpenCV's table weights
-        (``_kernels.table_weights``), the four products summed left to right in float32."""
-        sx, sy = ix >> 5, iy >> 5
-        if sx < 0 or sy < 0 or sx + 1 >= img.shape[1] or sy + 1 >= img.shape[0]:
-            return _bilinear3_edge(img, ix, iy)
-        s32 = np.float32(1.0 / 32.0)
-        w0, w1, w2, w3 = _kernels.table_weights(np.float32(ix & 31) * s32, np.float32(iy & 31) * s32)
-        t0 = img[sy, sx, 0] * w0 + img[sy, sx + 1, 0] * w1 + img[sy + 1, sx, 0] * w2 + img[sy + 1, sx + 1, 0] * w3
-        t1 = img[sy, sx, 1] * w0 + img[sy, sx + 1, 1] * w1 + img[sy + 1, sx, 1] * w2 + img[sy + 1, sx + 1, 1] * w3
-        t2 = img[sy, sx, 2] * w0 + img[sy, sx + 1, 2] * w1 + img[sy + 1, sx, 2] * w2 + img[sy + 1, sx + 1, 2] * w3
-        return t0, t1, t2
-
-    @_jit
-    def _gather_rows(img, qix, qiy, y0, y1, out, ahead):
-        """out[y0:y1] (float32, 3 channels): each pixel the box mean of its four 2x samples' bilinear
-        lookups (:func:`_bilinear3`), the samples' fixed-point positions in ``qix``, ``qiy`` (row
-        ``2 (y - y0) + dy``, column ``2 x + dx``); summed in cv2.resize(INTER_AREA)'s order. Row by row,
-        as cv2.remap walks its maps (the panorama is read along its rows), the taps of the pixel
-        ``ahead`` to the right prefetched (0: none)."""
-        z, q = np.float32(0.0), np.float32(0.25)
-        w = out.shape[1]
-        for y in range(y0, y1):
-            r = 2 * (y - y0)
-            for x in range(w):
-                if ahead and x + ahead < w:  # the taps of a pixel a few ahead, all four samples
-                    _prefetch_samples(img, qix, qiy, r, x + ahead)
-                a0, a1, a2 = _bilinear3(img, qix[r, 2 * x], qiy[r, 2 * x])
-                t0, t1, t2 = _bilinear3(img, qix[r, 2 * x + 1], qiy[r, 2 * x + 1])
-                a0, a1, a2 = a0 + t0, a1 + t1, a2 + t2
-                t0, t1, t2 = _bilinear3(img, qix[r + 1, 2 * x], qiy[r + 1, 2 * x])
-                a0, a1, a2 = a0 + t0, a1 + t1, a2 + t2
-                t0, t1, t2 = _bilinear3(img, qix[r + 1, 2 * x + 1], qiy[r + 1, 2 * x + 1])
-                out[y, x, 0] = (z + (a0 + t0)) * q
-                out[y, x, 1] = (z + (a1 + t1)) * q
-                out[y, x, 2] = (z + (a2 + t2)) * q
-
-    @_jit
-    def _gather_centres(img, qix, qiy, y0, y1, out):
-        """One bilinear lookup per pixel of a float32 (H, W, 3) image at the fixed-point (1/32 px)
-        positions ``qix``, ``qiy`` (y1 - y0, w) of rows ``y0 .. y1`` of ``out`` (h, w, 3): the
-        albedo at each pixel's centre, bit for bit ``cv2.remap`` of that map."""
-        w = out.shape[1]
-        for y in range(y0, y1):
-            r = y - y0
-            for x in range(w):
-                out[y, x, 0], out[y, x, 1], out[y, x, 2] = _bilinear3(img, qix[r, x], qiy[r, x])
-
-    @_jit
+    @_kernels.jit
     def _reduce_depth2(a, b, c, d, agree_factor):
         """``cpu.downsample_depth2`` of one 2x2 block (a, b top row; 0 = invalid), float32."""
         inf = np.float32(np.inf)
@@ -214,15 +78,15 @@ if _kernels.AVAILABLE:
             return total / np.float32(cnt)
         return second if cnt >= 3 else first
 
-    @_jit
+    @_kernels.jit
     def _depth_sample(dep_img, u00, bu, cu, du, v00, bv, cv, dv, tx, ty, W, wrap):
         """The nearest depth at the cell fraction (tx, ty) of a bilinear cell ``u00 + bu tx + cu ty + du tx ty``."""
         us = u00 + bu * tx + cu * ty + du * tx * ty
         if wrap:
             us = _wrap(us, W)
-        return _nearest(dep_img, us + 1.0, v00 + bv * tx + cv * ty + dv * tx * ty + 1.0)
+        return nearest(dep_img, us + 1.0, v00 + bv * tx + cv * ty + dv * tx * ty + 1.0)
 
-    @_jit
+    @_kernels.jit
     def _smooth_cell(u00, u01, u10, u11, v00, v01, v10, v11, nr, cy, cx, W, inv_step, bx, by, x0, x1, y0, y1,
                      dep_img, want2, has_depth, depth_ss, agree_factor, qix, qiy, qdep, out_depth, out_valid,
                      out_rays, wrap, has_alb, qcx, qcy):
@@ -262,9 +126,9 @@ if _kernels.AVAILABLE:
                         uc = _wrap(uc, W)
                     vc = pv + qv * tx
                     if has_depth and not depth_ss:
-                        qdep[y - y0, x] = _nearest_flat(dep_img.shape[0], dep_img.shape[1], uc + 1.0, vc + 1.0)
+                        qdep[y - y0, x] = nearest_flat(dep_img.shape[0], dep_img.shape[1], uc + 1.0, vc + 1.0)
                     if has_alb:
-                        qcx[y - y0, x], qcy[y - y0, x] = _fixed(uc + 1.0), _fixed(vc + 1.0)
+                        qcx[y - y0, x], qcy[y - y0, x] = to_fixed(uc + 1.0), to_fixed(vc + 1.0)
         if not want2:
             return
         dt = 0.5 * inv_step
@@ -278,10 +142,10 @@ if _kernels.AVAILABLE:
                 us = pu + qu * tx
                 if wrap:
                     us = _wrap(us, W)
-                qix[r, 2 * x0 + k] = _fixed(us + 1.0)
-                qiy[r, 2 * x0 + k] = _fixed(pv + qv * tx + 1.0)
+                qix[r, 2 * x0 + k] = to_fixed(us + 1.0)
+                qiy[r, 2 * x0 + k] = to_fixed(pv + qv * tx + 1.0)
 
-    @_jit
+    @_kernels.jit
     def _fused_view_kernel(model, p, tab, r_tab, R, W, H, step, off, stop, nu, nv, nr, m1, m2,
                            dep_img, rgb_img, has_rgb, has_maps, has_depth, depth_ss, agree_factor,
                            map_xy, map_frac, out_rgb, out_depth, out_valid, out_rays, ahead,
@@ -379,7 +243,7 @@ if _kernels.AVAILABLE:
                                     qy[cnt] = y + (0.25 if s & 2 else -0.25)
                                     qd[cnt] = ((y - y0) * nw + (x - x0)) * 4 + s
                                     cnt += 1
-                    _eval_batch(model, p, tab, r_tab, R, W, H, qx, qy, cnt, stop, qu, qv, qok, qr)
+                    eval_batch(model, p, tab, r_tab, R, W, H, qx, qy, cnt, stop, qu, qv, qok, qr)
                     for k in range(cnt):
                         d = qd[k]
                         if d < 0:
@@ -446,9 +310,9 @@ if _kernels.AVAILABLE:
                         out_rays[y, x, 1] = np.float32(ry)
                         out_rays[y, x, 2] = np.float32(rz)
                         if has_depth and not depth_ss:
-                            qdep[y - y0, x] = _nearest_flat(dep_img.shape[0], dep_img.shape[1], uc + 1.0, vc + 1.0)
+                            qdep[y - y0, x] = nearest_flat(dep_img.shape[0], dep_img.shape[1], uc + 1.0, vc + 1.0)
                         if has_alb:
-                            qcx[y - y0, x], qcy[y - y0, x] = _fixed(uc + 1.0), _fixed(vc + 1.0)
+                            qcx[y - y0, x], qcy[y - y0, x] = to_fixed(uc + 1.0), to_fixed(vc + 1.0)
                         if not (want2 or (has_depth and depth_ss)):
                             continue
                         for s in range(4):
@@ -473,10 +337,10 @@ if _kernels.AVAILABLE:
                             if want2:
                                 # a sample outside the camera's valid area points outside the padded panorama
                                 r, xx = 2 * (y - y0) + (s >> 1), 2 * x + (s & 1)
-                                qix[r, xx] = _fixed(us + 1.0) if ok2 else 32 * OUTSIDE
-                                qiy[r, xx] = _fixed(vs + 1.0) if ok2 else 32 * OUTSIDE
+                                qix[r, xx] = to_fixed(us + 1.0) if ok2 else 32 * OUTSIDE
+                                qiy[r, xx] = to_fixed(vs + 1.0) if ok2 else 32 * OUTSIDE
                             if depth_ss:
-                                ds[s] = _nearest(dep_img, us + 1.0, vs + 1.0) if ok2 else zero
+                                ds[s] = nearest(dep_img, us + 1.0, vs + 1.0) if ok2 else zero
                         if has_depth and depth_ss:
                             out_depth[y, x] = _reduce_depth2(ds[0], ds[1], ds[2], ds[3], agree_factor)
             # the cell row's lookups, row by row (the panorama read along its rows)
@@ -489,9 +353,9 @@ if _kernels.AVAILABLE:
                             for c in range(4):
                                 out_lab[y, x, c] = lab_flat[k, c] if k >= 0 else 0
             if has_rgb:
-                _gather_rows(rgb_img, qix, qiy, y0, y1, out_rgb, ahead)
+                gather_rows(rgb_img, qix, qiy, y0, y1, out_rgb, ahead)
             if has_alb:
-                _gather_centres(alb_img, qcx, qcy, y0, y1, out_alb)
+                gather_centres(alb_img, qcx, qcy, y0, y1, out_alb)
             if has_maps:
                 for r in range(2 * (y1 - y0)):
                     for xx in range(2 * w):
@@ -510,7 +374,7 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
 
     ``rgb`` and ``depth`` are the padded panorama's (:class:`.panorama.Panorama`). RGB is the box mean
     of the four 2x samples' bilinear lookups, bit for bit what ``cv2.remap`` of the 2x fixed-point
-    maps followed by ``cv2.resize(INTER_AREA)`` gives (:func:`lookup2`); a sample outside the valid
+    maps followed by ``cv2.resize(INTER_AREA)`` gives (:func:`.panorama_lookups.lookup2`); a sample outside the valid
     area, and every sample under an invalid 1x pixel, reads 0. ``depth_ss``: depth from the four 2x
     samples reduced valid-aware (``rel_tol`` as ``cpu.downsample_depth2``), else the centre's nearest
     pixel. ``want_maps`` adds those 2x maps: "map_xy" (2h, 2w, 2) int16 and "map_frac" (2h, 2w) uint16
@@ -528,7 +392,7 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
     w, h = int(camera.width), int(camera.height)
     off = (step - 1) / 2.0
     my, mx = nodes_u.shape
-    stop = _newton_stop(model, p, -step + off, (mx - 2) * step + off, -step + off, (my - 2) * step + off)
+    stop = newton_stop(model, p, -step + off, (mx - 2) * step + off, -step + off, (my - 2) * step + off)
     s2 = (2 * h, 2 * w) if want_maps else (1, 1)
     map_xy = np.empty(s2 + (2,), dtype=np.int16)
     map_frac = np.empty(s2, dtype=np.uint16)
@@ -572,226 +436,3 @@ def _sparse(nodes_u: np.ndarray, nodes_v: np.ndarray, W: int, step: int) -> bool
     du = np.minimum(du, W - du)
     dv = np.diff(nodes_v[::4], axis=1)
     return bool(np.median(np.hypot(du, dv)) > 1.5 * step) if du.size else False
-
-
-def lookup2(img: np.ndarray, map_xy: np.ndarray, map_frac: np.ndarray) -> np.ndarray:
-    """The 2x lookup of a float32 (H, W, 3) image through fixed-point maps (``map_xy`` (2h, 2w, 2)
-    int16, ``map_frac`` (2h, 2w) uint16, ``cv2.convertMaps``' CV_16SC2 pair), reduced by its 2x2
-    box mean: (h, w, 3) float32, bit for bit ``cv2.resize(cv2.remap(img, map_xy, map_frac,
-    INTER_LINEAR, BORDER_CONSTANT 0), (w, h), INTER_AREA)`` in one pass without the 2x image."""
-    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.float32:
-        raise ValueError(f"img must be float32 (H, W, 3), got {img.dtype} {img.shape}")
-    if map_xy.shape[:2] != map_frac.shape or map_xy.shape[2:] != (2,) or map_frac.shape[0] % 2 or map_frac.shape[1] % 2:
-        raise ValueError(f"maps must be (2h, 2w, 2) and (2h, 2w), got {map_xy.shape} and {map_frac.shape}")
-    out = np.empty((map_frac.shape[0] // 2, map_frac.shape[1] // 2, 3), dtype=np.float32)
-    frac = map_frac.astype(np.int64)
-    qix = map_xy[..., 0].astype(np.int64) * 32 + (frac & 31)
-    qiy = map_xy[..., 1].astype(np.int64) * 32 + (frac >> 5)
-    _gather_rows(np.ascontiguousarray(img), qix, qiy, 0, out.shape[0], out, 0)
-    return out
-
-
-if _kernels.AVAILABLE:
-    @_jit
-    def _wrap_du(a, W):
-        """|a| modulo a full turn of ``W`` panorama px (``lattice._wrap_du``; the modulo only where
-        it changes the value: x % W is x for x in [0, W))."""
-        t = a + 0.5 * W
-        if not 0.0 <= t < W:
-            t = t % W
-        return abs(t - 0.5 * W)
-
-    @_jit
-    def _alt_u(u, W):
-        return u + W if u < 0.5 * W - 0.5 else u
-
-    @_jit
-    def _ang(ax, ay, az, bx, by, bz):
-        """Sine of the angle between ``a`` and the unit ``b`` (``lattice._lattice``'s ``ang``)."""
-        n = max(math.sqrt(ax * ax + ay * ay + az * az), 1e-12)
-        c = (ax * bx + ay * by + az * bz) / n
-        return math.sqrt(max(0.0, 1.0 - c * c))
-
-    @_jit
-    def _cell_test(nu, nv, nva, nr, cj0, ci0, cj1, ci1, mu, mv, mva, mr, mj, mi, hu, hv, hva, hr, hj0, hj1, hi,
-                   vu, vv, vva, vr, vj, vi0, vi1, W, H, pole_v, want_rays, tol_ray):
-        """One cell's tests (``lattice._lattice``'s): corners ``n*[cj0|cj1, ci0|ci1]``, the centre
-        ``m*[mj, mi]``, the top / bottom edge midpoints ``h*[hj0|hj1, hi]``, the left / right ones
-        ``v*[vj, vi0|vi1]``. Returns (all_valid, struct_bad, both_cut, geo_bad, err px, ray_bad)."""
-        n_ok = (int(nva[cj0, ci0]) + int(nva[cj0, ci1]) + int(nva[cj1, ci0]) + int(nva[cj1, ci1]) + int(mva[mj, mi])
-                + int(hva[hj0, hi]) + int(hva[hj1, hi]) + int(vva[vj, vi0]) + int(vva[vj, vi1]))
-        all_valid = n_ok == 9
-        struct_bad = 0 < n_ok < 9
-        u00, u01, u10, u11 = nu[cj0, ci0], nu[cj0, ci1], nu[cj1, ci0], nu[cj1, ci1]
-        v00, v01, v10, v11 = nv[cj0, ci0], nv[cj0, ci1], nv[cj1, ci0], nv[cj1, ci1]
-        seam = max(max(u00, u01), max(u10, u11)) - min(min(u00, u01), min(u10, u11)) > W / 4.0
-        both_cut = False
-        if seam:
-            u00, u01, u10, u11 = _alt_u(u00, W), _alt_u(u01, W), _alt_u(u10, W), _alt_u(u11, W)
-            both_cut = max(max(u00, u01), max(u10, u11)) - min(min(u00, u01), min(u10, u11)) > W / 4.0
-        vmin = min(min(v00, v01), min(v10, v11))
-        vmax = max(max(v00, v01), max(v10, v11))
-        geo_bad = both_cut or vmin < pole_v or vmax > H - 1 - pole_v
-        e = math.hypot(_wrap_du(0.25 * (u00 + u01 + u10 + u11) - mu[mj, mi], W),
-                       0.25 * (v00 + v01 + v10 + v11) - mv[mj, mi])
-        e = max(e, math.hypot(_wrap_du(0.5 * (u00 + u01) - hu[hj0, hi], W), 0.5 * (v00 + v01) - hv[hj0, hi]))
-        e = max(e, math.hypot(_wrap_du(0.5 * (u10 + u11) - hu[hj1, hi], W), 0.5 * (v10 + v11) - hv[hj1, hi]))
-        e = max(e, math.hypot(_wrap_du(0.5 * (u00 + u10) - vu[vj, vi0], W), 0.5 * (v00 + v10) - vv[vj, vi0]))
-        e = max(e, math.hypot(_wrap_du(0.5 * (u01 + u11) - vu[vj, vi1], W), 0.5 * (v01 + v11) - vv[vj, vi1]))
-        if not math.isfinite(e):
-            e = np.inf
-        ray_bad = False
-        if want_rays and all_valid:
-            r00, r01, r10, r11 = nr[cj0, ci0], nr[cj0, ci1], nr[cj1, ci0], nr[cj1, ci1]
-            re = _ang(r00[0] + r01[0] + r10[0] + r11[0], r00[1] + r01[1] + r10[1] + r11[1],
-                      r00[2] + r01[2] + r10[2] + r11[2], mr[mj, mi, 0], mr[mj, mi, 1], mr[mj, mi, 2])
-            re = max(re, _ang(r00[0] + r01[0], r00[1] + r01[1], r00[2] + r01[2], hr[hj0, hi, 0], hr[hj0, hi, 1], hr[hj0, hi, 2]))
-            re = max(re, _ang(r10[0] + r11[0], r10[1] + r11[1], r10[2] + r11[2], hr[hj1, hi, 0], hr[hj1, hi, 1], hr[hj1, hi, 2]))
-            re = max(re, _ang(r00[0] + r10[0], r00[1] + r10[1], r00[2] + r10[2], vr[vj, vi0, 0], vr[vj, vi0, 1], vr[vj, vi0, 2]))
-            re = max(re, _ang(r01[0] + r11[0], r01[1] + r11[1], r01[2] + r11[2], vr[vj, vi1, 0], vr[vj, vi1, 1], vr[vj, vi1, 2]))
-            ray_bad = not re <= tol_ray
-        return all_valid, struct_bad, both_cut, geo_bad, e, ray_bad
-
-    @_jit
-    def _lattice_kernel(model, p, tab, r_tab, R, W, H, step, off, nx, ny, pole_deg, tol1, tol2, want_rays,
-                        refine_safety, coarse, nu, nv, nr, m1, m2, blocked):
-        """``lattice._lattice`` + ``lattice.cell_modes``: the exact nodes (``nu``, ``nv``, ``nr``) and
-        the cell modes ``m1``, ``m2`` of :func:`_fused_view_kernel`. With ``coarse``, every 2 x 2 block
-        of cells is first tested as one cell of twice the step, its checks being the nodes inside it:
-        a block that passes both tolerances (every sample valid, no pole) interpolates its four
-        cells from their exact nodes, whose error is about a quarter of the block's, so they need no
-        checks of their own (``blocked``), and a block none of whose nine points is valid (beyond a
-        fisheye's circle) leaves its four cells invalid unchecked; the other cells are tested on
-        their own checks as in the numpy reference."""
-        my, mx = ny + 2, nx + 2
-        ncy, ncx = my - 1, mx - 1
-        stop = _newton_stop(model, p, -step + off, nx * step + off, -step + off, ny * step + off)
-        nva = np.empty((my, mx), dtype=np.bool_)
-        px, py = np.empty(mx), np.empty(mx)
-        for i in range(mx):
-            px[i] = (i - 1) * step + off
-        for j in range(my):  # the nodes, row by row straight into the outputs
-            py[:] = (j - 1) * step + off
-            _eval_batch(model, p, tab, r_tab, R, W, H, px, py, mx, stop, nu[j], nv[j], nva[j], nr[j])
-        tol_ray = 0.0
-        if want_rays:
-            angs = np.empty(my * (mx - 1))
-            k = 0
-            for j in range(my):
-                for i in range(mx - 1):
-                    if nva[j, i] and nva[j, i + 1]:
-                        dx = nr[j, i + 1, 0] - nr[j, i, 0]
-                        dy = nr[j, i + 1, 1] - nr[j, i, 1]
-                        dz = nr[j, i + 1, 2] - nr[j, i, 2]
-                        angs[k] = math.sqrt(dx * dx + dy * dy + dz * dz)
-                        k += 1
-            tol_ray = 0.05 * np.median(angs[:k]) / step if k else 1e-4
-        pole_v = H * (0.5 - math.radians(pole_deg) / math.pi) - 0.5
-        smooth = np.zeros((my + 1, mx + 1), dtype=np.bool_)  # padded by one cell each side (erosion border 0)
-        err = np.empty((ncy, ncx))  # (read only where m2 = 2: the cells tested on their own)
-        blocked[:, :] = False
-        if coarse:
-            tol = min(tol1, tol2)
-            for J in range(ncy // 2):
-                for I in range(ncx // 2):
-                    j, i = 2 * J, 2 * I
-                    av, sb, bc, gb, e, rb = _cell_test(nu, nv, nva, nr, j, i, j + 2, i + 2, nu, nv, nva, nr, j + 1, i + 1,
-                                                       nu, nv, nva, nr, j, j + 2, i + 1, nu, nv, nva, nr, j + 1, i, i + 2,
-                                                       W, H, pole_v, want_rays, tol_ray)
-                    if av and not gb and e <= tol and not rb:
-                        for dj in range(2):
-                            for di in range(2):
-                                blocked[j + dj, i + di] = True
-                                m1[j + dj, i + di] = 0
-                                m2[j + dj, i + di] = 0
-                                smooth[j + dj + 1, i + di + 1] = True
-                    elif not av and not sb:  # none of the block's nine points valid: its cells are invalid
-                        for dj in range(2):
-                            for di in range(2):
-                                blocked[j + dj, i + di] = True
-                                m1[j + dj, i + di] = 1
-                                m2[j + dj, i + di] = 1
-        # the other cells' checks (centres, horizontal and vertical edge midpoints), each point once:
-        # numbered in the order they are evaluated, their values kept in that compact order
-        ic = np.full((ncy, ncx), -1, dtype=np.int32)
-        ih = np.full((my, ncx), -1, dtype=np.int32)
-        iv = np.full((ncy, mx), -1, dtype=np.int32)
-        for j in range(ncy):
-            for i in range(ncx):
-                if not blocked[j, i]:
-                    ic[j, i] = ih[j, i] = ih[j + 1, i] = iv[j, i] = iv[j, i + 1] = 0
-        k = int(np.sum(ic == 0) + np.sum(ih == 0) + np.sum(iv == 0))
-        px, py = np.empty(k), np.empty(k)
-        qu, qv = np.empty(k), np.empty(k)
-        qok = np.empty(k, dtype=np.bool_)
-        qr = np.empty((k, 3))
-        c = 0
-        for j in range(my):
-            for i in range(mx):
-                if j < ncy and i < ncx and ic[j, i] == 0:
-                    ic[j, i] = c
-                    px[c], py[c] = (i - 0.5) * step + off, (j - 0.5) * step + off
-                    c += 1
-                if i < ncx and ih[j, i] == 0:
-                    ih[j, i] = c
-                    px[c], py[c] = (i - 0.5) * step + off, (j - 1) * step + off
-                    c += 1
-                if j < ncy and iv[j, i] == 0:
-                    iv[j, i] = c
-                    px[c], py[c] = (i - 1) * step + off, (j - 0.5) * step + off
-                    c += 1
-        _eval_batch(model, p, tab, r_tab, R, W, H, px, py, k, stop, qu, qv, qok, qr)
-        # the compact values as a column (centres, horizontal edges: row = index) and as a row
-        # (vertical edges: column = index), the shapes the cell test reads
-        cu, cv, cva, cr = qu.reshape(k, 1), qv.reshape(k, 1), qok.reshape(k, 1), qr.reshape(k, 1, 3)
-        ru, rv, rva, rr = qu.reshape(1, k), qv.reshape(1, k), qok.reshape(1, k), qr.reshape(1, k, 3)
-        for j in range(ncy):
-            for i in range(ncx):
-                if blocked[j, i]:
-                    continue
-                av, sb, bc, gb, e, rb = _cell_test(nu, nv, nva, nr, j, i, j + 1, i + 1, cu, cv, cva, cr, ic[j, i], 0,
-                                                   cu, cv, cva, cr, ih[j, i], ih[j + 1, i], 0,
-                                                   ru, rv, rva, rr, 0, iv[j, i], iv[j, i + 1],
-                                                   W, H, pole_v, want_rays, tol_ray)
-                err[j, i] = e
-                base = 0 if av else 1
-                hard = sb or gb
-                m1[j, i] = 2 if (hard or (av and (not e <= tol1 or rb))) else base
-                m2[j, i] = 2 if (hard or (av and not e <= tol2)) else base
-                smooth[j + 1, i + 1] = av and not bc
-        lim = refine_safety * tol2 * step * step
-        for j in range(ncy):
-            for i in range(ncx):
-                if m2[j, i] != 2 or not err[j, i] <= lim:
-                    continue
-                inner = True
-                for dj in range(3):
-                    for di in range(3):
-                        inner = inner and smooth[j + dj, i + di]
-                if inner:
-                    m2[j, i] = 3
-
-
-def lattice_modes(camera, R: np.ndarray, W: int, H: int, step: int, tol1_px: float, tol2_px: float,
-                  want_rays: bool, pole_deg: float = 80.0, refine_safety: float = 0.5, coarse: bool = True):
-    """``(nodes_u, nodes_v, node_rays, m1, m2, blocked)``: the lattice of ``lattice._lattice`` and
-    the cell modes of ``lattice.cell_modes`` (their numpy reference; with ``coarse=False`` the
-    same nodes and modes, tests/train/test_fused_view.py) in one compiled pass; ``coarse``: cells
-    inside a 2 x 2 block that passes as one cell are interpolated without checks of their own
-    (``blocked``, see the kernel). None when numba is missing or the model is not one of the kernel's."""
-    spec = camera_params(camera)
-    if spec is None:
-        return None
-    model, p, tab, r_tab = spec
-    w, h = int(camera.width), int(camera.height)
-    nx, ny = -(-w // step), -(-h // step)
-    my, mx = ny + 2, nx + 2
-    nu, nv = np.empty((my, mx)), np.empty((my, mx))
-    nr = np.empty((my, mx, 3))
-    m1 = np.empty((my - 1, mx - 1), dtype=np.int8)
-    m2 = np.empty((my - 1, mx - 1), dtype=np.int8)
-    blocked = np.empty((my - 1, mx - 1), dtype=np.bool_)
-    _lattice_kernel(model, p, tab, r_tab, np.ascontiguousarray(R, dtype=np.float64), float(W), float(H), int(step),
-                    (step - 1) / 2.0, nx, ny, float(pole_deg), float(tol1_px), float(tol2_px), bool(want_rays),
-                    float(refine_safety), bool(coarse), nu, nv, nr, m1, m2, blocked)
-    return nu, nv, nr, m1, m2, blocked
