@@ -11,7 +11,9 @@ table_step)``, the layout each model documents there.
 
 numba is optional (the ``train`` extra): ``AVAILABLE`` is False without it, and nothing here is
 defined but the ids; ``import lenscope.camera_models`` never imports this module (the spherical
-models' ``kernel_params`` import it when called).
+models' ``kernel_params`` import it when called). The kernels here are inlined into the engine's
+passes, whose numba cache (``cache=True``) is keyed on the engine module's own file only: after an
+edit here, clear numba's cache (the ``__pycache__/*.nbi``, ``*.nbc`` files) before timing or testing.
 """
 
 from __future__ import annotations
