@@ -18,6 +18,12 @@ import numpy as np
 
 from lenscope.train.engine import _kernels
 
+#: pixels ahead whose panorama taps the lookups prefetch (of all four 2x samples in a sparse view's
+#: RGB, of the centre in the albedo's) (measured: 8 takes a 518 px Fisheye624 view's lookups from
+#: 12 to 8.6 ms, 4 to 16 do as well; the four samples rather than the two of one column, a rotated
+#: equirect view's 10 % faster)
+AHEAD = 8
+
 if _kernels.AVAILABLE:
     from llvmlite import ir as _ir
     from numba.core import cgutils as _cgutils
@@ -151,9 +157,15 @@ if _kernels.AVAILABLE:
         positions ``qix``, ``qiy`` (y1 - y0, w) of rows ``y0 .. y1`` of ``out`` (h, w, 3): the
         albedo at each pixel's centre, bit for bit ``cv2.remap`` of that map."""
         w = out.shape[1]
+        hp, wp = img.shape[0], img.shape[1]
         for y in range(y0, y1):
             r = y - y0
             for x in range(w):
+                if x + AHEAD < w:  # a pixel a few ahead: its taps, two rows of the panorama
+                    sx, sy = qix[r, x + AHEAD] >> 5, qiy[r, x + AHEAD] >> 5
+                    if 0 <= sx < wp - 1 and 0 <= sy < hp - 1:
+                        _prefetch(img, sy, sx)
+                        _prefetch(img, sy + 1, sx)
                 out[y, x, 0], out[y, x, 1], out[y, x, 2] = _bilinear3(img, qix[r, x], qiy[r, x])
 
 

@@ -18,13 +18,10 @@ import numpy as np
 
 from lenscope.train.engine import _kernels
 from lenscope.train.engine.resample.exact_map import camera_params
+from lenscope.train.engine.resample.panorama_lookups import AHEAD
 
 #: the 2x map's pixel for an invalid sample: both bilinear taps outside the padded panorama
 OUTSIDE = -4
-#: pixels ahead whose panorama taps (all four 2x samples') the lookups of a sparse view prefetch
-#: (measured: 8 takes a 518 px Fisheye624 view's lookups from 12 to 8.6 ms, 4 to 16 do as well;
-#: the four samples rather than the two of one column, a rotated equirect view's 10 % faster)
-_AHEAD = 8
 
 if _kernels.AVAILABLE:
     from lenscope.camera_models.compiled import newton_stop
@@ -414,7 +411,7 @@ def fused_view(camera, R: np.ndarray, W: int, H: int, step: int, nodes_u: np.nda
                        rgb if rgb is not None else np.zeros((1, 1, 3), dtype=np.float32),
                        rgb is not None, bool(want_maps), depth is not None, bool(depth_ss), np.float32(1.0 + rel_tol),
                        map_xy.reshape(s2[0], -1), map_frac, out_rgb, out_depth, out_valid, out_rays,
-                       _AHEAD if rgb is not None and _sparse(nodes_u, nodes_v, W, step) else 0,
+                       AHEAD if rgb is not None and _sparse(nodes_u, nodes_v, W, step) else 0,
                        has_lab, lab_flat, out_lab, has_alb,
                        albedo if has_alb else np.zeros((1, 1, 3), dtype=np.float32), out_alb)
     out = {"valid": out_valid, "rays": out_rays, "rgb": out_rgb if rgb is not None else None,
