@@ -61,7 +61,7 @@ QUALITY = r"""
 import json, sys, time
 import numpy as np
 from lenscope.generator.blender.render import open_blend, apply_settings, select_device, render_equirect
-from lenscope.generator.cli_verify import psnr
+from lenscope.generator.verify import psnr
 from lenscope.generator.presets import RenderSettings
 job = json.loads(open(sys.argv[1]).read())
 scene = open_blend(job["blend"])

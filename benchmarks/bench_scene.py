@@ -46,7 +46,7 @@ def main() -> int:
     from lenscope.generator.assets import default_library
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.meshes import build_meshes
-    from lenscope.generator.plan import save_plan
+    from lenscope.generator.plan_picture import save_plan
     from lenscope.generator.spec import generate_spec
 
     cfg = SceneConfig(density="dense", rooms=(4, 4))

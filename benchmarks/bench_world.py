@@ -74,7 +74,7 @@ def textured(spec, room: dict, slot: str) -> bool:
 
 def measure(seed: int, density: str, cast: bool) -> dict:
     """One seed's numbers (see the module docstring)."""
-    from lenscope.generator.catalog import resolve_library
+    from lenscope.generator.asset_furniture import resolve_library
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.meshes import build_meshes
     from lenscope.generator.poses import PoseConfig, place_poses

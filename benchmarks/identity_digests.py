@@ -78,7 +78,7 @@ def _batches(shards: Path) -> dict[str, str]:
 
 
 def _psnr(ref: Path, new: Path) -> float:
-    from lenscope.generator.cli_verify import _image, psnr
+    from lenscope.generator.verify import _image, psnr
 
     return psnr(_image(ref), _image(new))
 

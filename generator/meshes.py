@@ -576,7 +576,7 @@ def furniture_size(registry: dict, category: str, params: dict) -> tuple[float, 
     part of the object: the footprint placement checks, measured on the built parts (a category's own
     ``footprint`` is used only as a lower bound). A catalog piece's params carry its size."""
     if "asset" in params:
-        from .catalog import catalog_size
+        from .asset_furniture import catalog_size
 
         return catalog_size(params)
     parts = furniture_parts(registry, category, params)
@@ -606,7 +606,7 @@ def _build_object(b: _Builder, ob: SceneObject, registry: dict, solid_family) ->
 def _build_catalog_object(b: _Builder, ob: SceneObject, library, registry: dict, solid_family) -> None:
     """A catalog piece: its model's groups scaled, turned by the yaw and moved to the position, with
     the model's UVs and one spec material per group."""
-    from .catalog import catalog_semantic, load_verified_mesh
+    from .asset_furniture import catalog_semantic, load_verified_mesh
 
     model = load_verified_mesh(library, ob.asset, ob.asset_sha256)
     R = _rot_z(ob.yaw_deg)
@@ -629,7 +629,7 @@ def _scene_library(data: dict, objects: list[SceneObject], library):
     catalog_objects = [ob for ob in objects if ob.is_catalog]
     if not catalog_objects or library is not None:
         return library
-    from .catalog import resolve_library
+    from .asset_furniture import resolve_library
 
     library = resolve_library(data.get("config", {}).get("assets", "auto"))
     if library is None:

@@ -5,7 +5,7 @@ Layout of ``<out>/scenes/<seed>/`` is docs/architecture.md's; the shard goes to
 ``<out>/shards/scene-<seed>.tar``.
 
 Resumability: every output is written atomically (temporary name, then rename) and each step leaves a
-receipt in ``.receipts/`` (see :mod:`lenscope.generator.manifest`). A step whose receipt matches its
+receipt in ``.receipts/`` (see :mod:`lenscope.generator.receipts`). A step whose receipt matches its
 current inputs and whose outputs still hash to the receipt is skipped; anything else is redone. A run
 that is killed leaves finished files and receipts behind and the next run carries on from there.
 
@@ -38,10 +38,10 @@ from lenscope import __version__
 from lenscope import scene_folder as sf
 from lenscope.atomic import sweep_temporaries, write_bytes, write_json, write_text
 from lenscope.errors import UserError
-from lenscope.generator.manifest import Receipts, Timer, step_key, write_manifest
 from lenscope.generator.poses import PoseConfig, load_poses, place_poses, pose_config_for, poses_record
 from lenscope.generator.presets import DEVICES, RenderSettings
 from lenscope.generator.presets import preset as get_preset
+from lenscope.generator.receipts import Receipts, Timer, step_key, write_manifest
 
 DENSITIES = ("sparse", "dense")
 #: the steps, in order; ``steps=`` of make_scene takes a subset
@@ -312,13 +312,13 @@ def _single(scene: Scene, step: str, key_inputs: dict, outputs: list[str], fn: C
 
 def scene_library(config: Any):
     """The CC0 asset library that ``config.assets`` names (None: procedural furniture only)."""
-    from lenscope.generator.catalog import resolve_library
+    from lenscope.generator.asset_furniture import resolve_library
 
     return resolve_library(config.assets)
 
 
 def step_spec(scene: Scene) -> StepResult:
-    from lenscope.generator.catalog import library_record
+    from lenscope.generator.asset_furniture import library_record
     from lenscope.generator.spec import generate_spec
     from lenscope.generator.textures import scene_textures
 
@@ -388,7 +388,7 @@ def step_views(scene: Scene) -> StepResult:
 
 
 def step_plan(scene: Scene) -> StepResult:
-    from lenscope.generator.plan import save_plan
+    from lenscope.generator.plan_picture import save_plan
 
     def run() -> None:
         save_plan(scene.spec(), scene.dir / sf.PLAN, poses=scene.c2w())

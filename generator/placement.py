@@ -18,7 +18,7 @@ which bounds its parts; the convex footprint hull of a catalog model) against th
 the keep-outs and every placed object whose height range overlaps, so objects never interpenetrate;
 an on-surface object may touch its parent only.
 
-With an asset library (``lenscope.generator.catalog``) each room also gets an AssetPicker on a
+With an asset library (``lenscope.generator.asset_furniture``) each room also gets an AssetPicker on a
 stream of its own: wherever a piece of a category with catalog models is drawn, the picker may
 replace it by a catalog model (with probability ``SceneConfig.asset_share``); without one, every
 draw is the procedural one.
@@ -35,7 +35,7 @@ from shapely.geometry import LineString, Polygon, box
 
 from lenscope.errors import UserError
 
-from .catalog import is_catalog, world_hull
+from .asset_furniture import is_catalog, world_hull
 from .config import SceneConfig
 from .layout import opening_side, room_walls
 from .meshes import furniture_size

@@ -464,7 +464,7 @@ def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None
     replaces procedural pieces with probability ``config.asset_share`` (None: procedural only, the
     same draws as without the option).
     """
-    from .catalog import ASSET_STREAM, Catalog, asset_materials, is_catalog, library_record
+    from .asset_furniture import ASSET_STREAM, Catalog, asset_materials, is_catalog, library_record
     from .layout import plan_floor
     from .lights_spec import environment, make_lights
     from .placement import check_satisfiable, furnish

@@ -35,7 +35,7 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 
 def test_scene_is_complete_and_reproducible(scene: tuple[Path, Path]) -> None:
-    from lenscope.generator.cli_verify import verify_scene
+    from lenscope.generator.verify import verify_scene
 
     out, shard = scene
     scene_dir = out / "scenes" / str(SEED)

@@ -271,8 +271,8 @@ class Trainer:
         if self.is_main and logger.path.exists():
             plot_log(logger.path, self.out_dir / "loss.png")
         if self.is_main and self.sampling.path.exists():
-            from lenscope.train.cli_stats import plot, summarise
             from lenscope.train.engine.sampling_log import read_log
+            from lenscope.train.sampling_stats import plot, summarise
 
             plot(summarise(read_log(self.sampling.path)), self.sampling.path.with_suffix(".png"))
         return rows

@@ -29,7 +29,7 @@ import numpy as np
 from lenscope.atomic import dumps_json
 from lenscope.errors import IntegrityError
 
-from .catalog import CatalogModel
+from .sh3f_catalog import CatalogModel
 
 #: bump when the bytes of converted files change for the same source
 CONVERTER_VERSION = 1

@@ -30,7 +30,9 @@ from lenscope.atomic import sha256_file, write_bytes
 from lenscope.errors import IntegrityError, UserError
 
 from . import npm_hdris, sources
-from .catalog import (
+from .convert import CONVERTER_VERSION, Conversion, convert_model
+from .ledger import LEDGER_FORMAT, file_record, ledger_files, read_ledger, verify_files, write_ledger
+from .sh3f_catalog import (
     CATALOG_NAME,
     CC0,
     CatalogModel,
@@ -40,8 +42,6 @@ from .catalog import (
     parse_licence,
     parse_properties,
 )
-from .convert import CONVERTER_VERSION, Conversion, convert_model
-from .ledger import LEDGER_FORMAT, file_record, ledger_files, read_ledger, verify_files, write_ledger
 
 FURNITURE_SOURCE = "sweethome3d-furniture"
 HDRI_SOURCE_KEY = "blender-studiolights"

@@ -24,7 +24,7 @@ from lenscope.errors import UserError
 def make_preview(seed: int, density: str, assets: str, workdir: Path, width: int, samples: int) -> dict:
     """Spec, mesh, scene.blend and preview.png of one seed in ``workdir``; returns what was made and
     the seconds of the build and of the preview render."""
-    from lenscope.generator.catalog import resolve_library
+    from lenscope.generator.asset_furniture import resolve_library
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.meshes import build_meshes
     from lenscope.generator.pipeline import run_worker
@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--samples", type=int, default=16)
     parser.add_argument("--workdir", help="keep the scenes here (default: a temporary folder)")
     args = parser.parse_args(argv)
-    from lenscope.generator.catalog import resolve_library
+    from lenscope.generator.asset_furniture import resolve_library
 
     if resolve_library("auto") is None:
         raise UserError("asset library: none installed (lenscope assets fetch); the picture compares with it")

@@ -22,9 +22,9 @@ from lenscope.atomic import sha256_bytes, sha256_file
 from lenscope.cli import main
 from lenscope.errors import IntegrityError, UserError
 from lenscope.generator.assets import AssetLibrary, default_library, npm_hdris, sources
-from lenscope.generator.assets.catalog import parse_licence, parse_properties
 from lenscope.generator.assets.convert import convex_hull_2d
 from lenscope.generator.assets.fetch import fetch
+from lenscope.generator.assets.sh3f_catalog import parse_licence, parse_properties
 from lenscope.shards.exr import encode_exr, read_exr
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -539,7 +539,7 @@ def test_a_model_without_licence_file_enters_only_with_a_cc0_statement_of_its_ow
 
 @pytest.mark.timeout(10)
 def test_licence_evidence_reads_only_the_models_own_licence_fields() -> None:
-    from lenscope.generator.assets.catalog import catalog_models, licence_evidence
+    from lenscope.generator.assets.sh3f_catalog import catalog_models, licence_evidence
 
     base = "id#1=C#a\nmodel#1=/a/a.obj\nwidth#1=1\ndepth#1=1\nheight#1=1\ncreator#1=CC0 fan\n"
     def evidence(extra: str) -> str | None:

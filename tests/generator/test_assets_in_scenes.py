@@ -21,8 +21,7 @@ from shapely.geometry import MultiPoint, Polygon
 from lenscope.atomic import dumps_json, sha256_file
 from lenscope.errors import UserError
 from lenscope.generator.asset_check import check_assets
-from lenscope.generator.assets import AssetLibrary, default_library
-from lenscope.generator.catalog import (
+from lenscope.generator.asset_furniture import (
     CATALOG_ONLY,
     NO_LIBRARY_NOTE,
     SCALE_TOLERANCE,
@@ -32,6 +31,7 @@ from lenscope.generator.catalog import (
     resolve_library,
     world_hull,
 )
+from lenscope.generator.assets import AssetLibrary, default_library
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.furniture import REGISTRY
 from lenscope.generator.meshes import build_meshes
@@ -338,9 +338,9 @@ def test_config_names_the_library(small, tmp_path, monkeypatch, capsys) -> None:
     assert resolve_library("none") is None
     assert resolve_library(str(small.root)).root == small.root
     monkeypatch.setenv("LENSCOPE_ASSETS", str(tmp_path / "empty"))
-    from lenscope.generator import catalog
+    from lenscope.generator import asset_furniture
 
-    catalog._note_no_library.cache_clear()
+    asset_furniture._note_no_library.cache_clear()
     assert resolve_library("auto") is None and resolve_library("auto") is None
     assert capsys.readouterr().err.count(NO_LIBRARY_NOTE) == 1
     monkeypatch.setenv("LENSCOPE_ASSETS", str(small.root))
@@ -453,8 +453,8 @@ def test_pipeline_scene_with_catalog_furniture_verifies_and_names_a_changed_asse
     import shutil
 
     from lenscope.cli import main
-    from lenscope.generator.cli_verify import verify_scene
     from lenscope.generator.pipeline import make_job, run_scene
+    from lenscope.generator.verify import verify_scene
 
     lib = tmp_path / "lib"
     shutil.copytree(small.root, lib)

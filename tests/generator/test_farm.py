@@ -14,7 +14,7 @@ import pytest
 from lenscope.atomic import TMP_MARK, is_temporary
 from lenscope.errors import UserError
 from lenscope.generator.farm import STALL_ENV, parse_seeds, run_farm
-from lenscope.generator.manifest import Receipts, check_outputs, load_manifest
+from lenscope.generator.receipts import Receipts, check_outputs, load_manifest
 from lenscope.shards.exr import read_exr
 from lenscope.shards.reader import ShardReader
 

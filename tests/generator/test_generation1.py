@@ -15,8 +15,8 @@ from lenscope.camera_models import camera_from_dict
 from lenscope.cli import main as cli_main
 from lenscope.errors import UserError
 from lenscope.generator.config import SceneConfig
-from lenscope.generator.manifest import check_outputs, load_manifest
 from lenscope.generator.pipeline import STEPS, make_job, run_scene
+from lenscope.generator.receipts import check_outputs, load_manifest
 from lenscope.generator.views import view_dir
 from lenscope.shards.exr import read_exr
 from lenscope.shards.reader import ShardReader

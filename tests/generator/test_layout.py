@@ -314,7 +314,7 @@ def test_plan_png_labels_and_poses(scenes, tmp_path):
     import matplotlib.image as mpimg
     import matplotlib.pyplot as plt
 
-    from lenscope.generator.plan import draw_plan, plan_png_bytes, save_plan
+    from lenscope.generator.plan_picture import draw_plan, plan_png_bytes, save_plan
 
     spec, _mesh = scenes[(3, "dense")]
     path = tmp_path / "plan.png"

@@ -18,10 +18,10 @@ from lenscope.atomic import sha256_file, write_json
 from lenscope.camera_models.equirectangular import Equirectangular
 from lenscope.cli import main as cli_main
 from lenscope.errors import UserError
-from lenscope.generator.cli_verify import verify_scene
 from lenscope.generator.config import SceneConfig
-from lenscope.generator.manifest import check_outputs, load_manifest
 from lenscope.generator.pipeline import GENERATION1_STEPS, STEPS, make_job, make_scene, run_scene
+from lenscope.generator.receipts import check_outputs, load_manifest
+from lenscope.generator.verify import verify_scene
 from lenscope.shards.exr import read_exr, write_exr
 from lenscope.shards.reader import ShardReader
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lenscope.camera_models import Equirectangular
-from lenscope.train.engine import plan as pl
+from lenscope.train.engine import tuple_plan as pl
 
 
 def _chain(n, value):

@@ -144,7 +144,7 @@ def test_stats_cli_plots_a_real_log(shard, tmp_path, capsys):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     printed = capsys.readouterr().out
     assert "3 tuples, 12 views" in printed and "camera families: " in printed
-    from lenscope.train.cli_stats import summarise
+    from lenscope.train.sampling_stats import summarise
 
     s = summarise(read_log(log))
     assert sum(s["model_share"].values()) + s["fallback_views"] == s["views"] == 12

@@ -45,7 +45,10 @@ from lenscope.train.engine import weights_kernels as wk
 from lenscope.train.engine.covis_online import CheckView
 from lenscope.train.engine.optics import OpticsConfig, apply_optics
 from lenscope.train.engine.pack_sources import resample_from_view, sharpest_cover
-from lenscope.train.engine.plan import (
+from lenscope.train.engine.repair import repair
+from lenscope.train.engine.resample import Panorama, prepare_panorama, resample
+from lenscope.train.engine.resample.labels import NEAREST, check_labels, pack_nearest, unpack_nearest
+from lenscope.train.engine.tuple_plan import (
     TAU_FALLBACK,
     Plan,
     aim,
@@ -54,9 +57,6 @@ from lenscope.train.engine.plan import (
     pick_surface_point,
     plan_tuple,
 )
-from lenscope.train.engine.repair import repair
-from lenscope.train.engine.resample import Panorama, prepare_panorama, resample
-from lenscope.train.engine.resample.labels import NEAREST, check_labels, pack_nearest, unpack_nearest
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
