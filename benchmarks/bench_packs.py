@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from lenscope.generator import pipeline
+from lenscope.generator import pipeline, pose_steps, scene_steps
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.presets import preset
 from lenscope.generator.seeding import stage_rng
@@ -35,11 +35,11 @@ PROBE = 8  #: the gen1 probe renders at 1/PROBE of the size on each side
 def _render_pose0(job) -> dict:
     """Build the scene up to the blend, render pose 0's pack; seconds per render from the workers."""
     pipeline.run_scene(job, ["spec", "mesh", "poses", "views", "plan", "blend"], show=False)
-    scene = pipeline.Scene(job)
+    scene = scene_steps.Scene(job)
     t0 = time.perf_counter()
-    pipeline.step_groundtruth(scene, [0])
+    pose_steps.step_groundtruth(scene, [0])
     gt = time.perf_counter() - t0
-    pipeline.step_render(scene, [0])
+    pose_steps.step_render(scene, [0])
     work = job.scene_dir / ".work"
     pano = json.loads(next(work.glob("render-*.result.json")).read_text())["seconds_per_pose"][0]
     views = json.loads(next(work.glob("views-*.result.json")).read_text())["seconds_per_view"]
@@ -53,12 +53,12 @@ def main() -> None:
         job = pipeline.make_job(SEED, preset="preview", out=Path(tmp) / "preview", device="CPU", config=config,
                                 generation=1)
         pv = _render_pose0(job)
-        pipeline.step_contact(pv["scene"])
+        scene_steps.step_contact(pv["scene"])
         shutil.copyfile(job.scene_dir / "contact.png", ROOT / "docs" / "render_pack.png")
         views = pv["scene"].views_of(0)
         rows_pv = [["panorama", f"{job.settings.width}x{job.settings.height}", f"{pv['panorama_s']:.1f}"]]
-        rows_pv += [[f"{v['name']} ({v['camera']['model']}, {v['fov_deg']:.0f} deg)",
-                     f"{v['camera']['width']}x{v['camera']['height']}", f"{s:.1f}"]
+        rows_pv += [[f"{v.name} ({v.camera['model']}, {v.fov_deg:.0f} deg)",
+                     f"{v.camera['width']}x{v.camera['height']}", f"{s:.1f}"]
                     for v, s in zip(views, pv["views_s"])]
         rows_pv.append(["pack (8 renders)", "", f"{pv['panorama_s'] + sum(pv['views_s']):.1f}"])
 
@@ -73,18 +73,18 @@ def main() -> None:
         g1 = _render_pose0(job)
         probe_views = g1["scene"].views_of(0)
         c2w = g1["scene"].c2w()
-        full_views = [v for v in plan_views(c2w, cap, stage_rng(SEED, "views")) if v["pose"] == 0]
+        full_views = [v for v in plan_views(c2w, cap, stage_rng(SEED, "views")) if v.pose == 0]
         rows_g1 = []
         scale = (full.width * full.height) / (small.width * small.height)
         est = [g1["panorama_s"] * scale]
         rows_g1.append(["panorama", f"{small.width}x{small.height}", f"{g1['panorama_s']:.1f}",
                         f"{full.width}x{full.height}", f"{est[0]:.0f}"])
         for p, f, s in zip(probe_views, full_views, g1["views_s"]):
-            pp, fp = p["camera"]["width"] * p["camera"]["height"], f["camera"]["width"] * f["camera"]["height"]
+            pp, fp = p.camera["width"] * p.camera["height"], f.camera["width"] * f.camera["height"]
             est.append(s * fp / pp)
-            rows_g1.append([f"{f['name']} ({f['camera']['model']}, {f['fov_deg']:.0f} deg, {f['px_per_deg']:.1f} px/deg)",
-                            f"{p['camera']['width']}x{p['camera']['height']}", f"{s:.1f}",
-                            f"{f['camera']['width']}x{f['camera']['height']}", f"{est[-1]:.0f}"])
+            rows_g1.append([f"{f.name} ({f.camera['model']}, {f.fov_deg:.0f} deg, {f.px_per_deg:.1f} px/deg)",
+                            f"{p.camera['width']}x{p.camera['height']}", f"{s:.1f}",
+                            f"{f.camera['width']}x{f.camera['height']}", f"{est[-1]:.0f}"])
         rows_g1.append(["pack (8 renders)", "", f"{g1['panorama_s'] + sum(g1['views_s']):.1f}", "",
                         f"{sum(est):.0f} (~{sum(est) / 60:.0f} min)"])
         pano_share = est[0] / sum(est)

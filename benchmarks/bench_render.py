@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lenscope.generator import pipeline
+from lenscope.generator import blender_jobs, pipeline, pose_steps, scene_steps
 from lenscope.generator.farm import DEFAULT_BLOCK as pipeline_block
 from lenscope.generator.presets import RenderSettings, preset
 from lenscope.shards.exr import read_exr
@@ -178,10 +178,11 @@ def write_quality_only(lines: list[str]) -> None:
 def worker_render(scene_dir: Path, blend: Path, c2w: np.ndarray, settings, tag: str) -> dict:
     """Render ``c2w`` with ``settings`` through the Blender worker; returns its info (seconds_per_pose...)."""
     out_dir = scene_dir / ".bench" / tag
-    job = {"kind": "render", "blend": str(blend), "poses": np.asarray(c2w).tolist(),
-           "names": [f"{i:04d}" for i in range(len(c2w))], "out_dir": str(out_dir), "settings": settings.to_dict()}
+    job = blender_jobs.RenderJob(blend=str(blend), poses=np.asarray(c2w).tolist(),
+                                 names=[f"{i:04d}" for i in range(len(c2w))], out_dir=str(out_dir),
+                                 settings=settings.to_dict())
     t0 = time.perf_counter()
-    info = pipeline.run_worker(job, scene_dir, f"bench-{tag}")
+    info = blender_jobs.run_worker(job, scene_dir, f"bench-{tag}")
     info["wall"] = time.perf_counter() - t0
     info["rgb"] = [out_dir / f"{i:04d}" / "rgb.exr" for i in range(len(c2w))]
     return info
@@ -203,7 +204,7 @@ def main() -> None:
         t0 = time.perf_counter()
         pipeline.run_scene(job, ["spec", "mesh", "poses", "blend"], show=False)
         build_s = time.perf_counter() - t0
-        scene = pipeline.Scene(job)
+        scene = scene_steps.Scene(job)
         d = scene.dir
         blend = d / "scene.blend"
         c2w = scene.c2w()[:POSES]
@@ -216,8 +217,8 @@ def main() -> None:
 
         # --- the pipeline's render + ground-truth steps on POSES poses at the preview preset
         block = list(range(POSES))
-        gt = pipeline.step_groundtruth(scene, block)
-        pipeline.step_render(scene, block)
+        gt = pose_steps.step_groundtruth(scene, block)
+        pose_steps.step_render(scene, block)
         info = json.loads(next((d / ".work").glob("render-*.result.json")).read_text())
         cycles_preview = float(np.mean(info["seconds_per_pose"]))
 
@@ -229,7 +230,7 @@ def main() -> None:
         tjob = pipeline.SceneJob(seed=job.seed, density=job.density, preset="test",
                                  settings=preset("test").replace(device="CPU"), poses=job.poses, config=job.config,
                                  out=job.out)
-        tscene = pipeline.Scene(tjob)
+        tscene = scene_steps.Scene(tjob)
         bare_job = d / ".work" / "bare.json"
         bare_job.write_text(json.dumps({"blend": str(blend), "poses": c2w.tolist(), "out_dir": str(d / ".bare"),
                                         "settings": tjob.settings.to_dict(), "names": [f"{i:04d}" for i in block]}))
@@ -238,7 +239,7 @@ def main() -> None:
         for _ in range(REPEATS):
             for k in block:
                 tscene.receipts.path(f"render-{k:04d}").unlink(missing_ok=True)
-            pipe_s.append(pipeline.step_render(tscene, block).seconds)
+            pipe_s.append(pose_steps.step_render(tscene, block).seconds)
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-c", BARE, str(bare_job)], check=True, capture_output=True)
             bare_times.append(time.perf_counter() - t0)

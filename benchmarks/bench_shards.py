@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lenscope import scene_folder as sf
+
 from _perf import machine, table, write_section
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,8 +39,8 @@ CPU = time.process_time
 
 
 def _scene_dirs(work: Path, width: int, height: int, n_poses: int) -> tuple[list[Path], str]:
-    real = sorted(p for p in (ROOT / "out" / "scenes").glob("*") if (p / "poses.json").exists()
-                  and (p / "renders").exists()) if (ROOT / "out" / "scenes").exists() else []
+    real = sorted(p for p in (ROOT / "out" / "scenes").glob("*") if (p / sf.POSES).exists()
+                  and (p / sf.RENDERS).exists()) if (ROOT / "out" / "scenes").exists() else []
     if real:
         return real[:2], f"real renders: {', '.join(p.name for p in real[:2])}"
     from synthetic_scenes import make_scene_dir

@@ -24,6 +24,7 @@ from mathutils import Matrix
 from lenscope import scene_folder as sf
 from lenscope.atomic import write_json
 from lenscope.errors import UserError
+from lenscope.scene_records import read_poses
 
 from . import preferences, runner
 
@@ -282,13 +283,6 @@ def append_scene(context: bpy.types.Context, blend: Path) -> bpy.types.Collectio
     return coll
 
 
-def load_pose_record(path: Path) -> tuple[dict, np.ndarray]:
-    from lenscope.generator.poses import load_poses
-
-    record = json.loads(path.read_text("utf-8"))
-    return record, load_poses(record)
-
-
 # ---------------------------------------------------------------------------------- operators
 class LENSCOPE_OT_reroll(bpy.types.Operator):
     """Draw a new seed (derived deterministically from the current one)"""
@@ -347,24 +341,24 @@ class LENSCOPE_OT_place_poses(bpy.types.Operator):
     def execute(self, context):
         from lenscope.generator.blender.render import blender_camera_matrix
 
-        path = scene_dir(context, sf.POSES) / sf.POSES
-        record, c2w = load_pose_record(path)
+        folder = scene_dir(context, sf.POSES)
+        _, poses = read_poses(folder)
         remove_collection(POSES_COLLECTION)
         coll = bpy.data.collections.new(POSES_COLLECTION)
         context.scene.collection.children.link(coll)
-        for rec, m in zip(record["poses"], c2w):
-            k = int(rec["index"])
+        for rec in poses:
+            k, m = rec.index, rec.c2w
             empty = bpy.data.objects.new(f"pose_{k:04d}", None)
             empty.empty_display_type = "ARROWS"
             empty.empty_display_size = 0.25
             # shown like a Blender camera at the pose: local -Z is the view direction, +Y up
             empty.matrix_world = Matrix(blender_camera_matrix(m).tolist())
             empty[POSE_PROP] = k
-            empty["lenscope_room"] = int(rec.get("room", -1))
+            empty["lenscope_room"] = -1 if rec.room is None else rec.room
             empty[C2W_PROP] = [float(x) for x in m.ravel()]
             coll.objects.link(empty)
-        context.scene.lenscope.status = f"{len(c2w)} poses placed"
-        self.report({"INFO"}, f"Lenscope: {len(c2w)} poses from {path}")
+        context.scene.lenscope.status = f"{len(poses)} poses placed"
+        self.report({"INFO"}, f"Lenscope: {len(poses)} poses from {folder / sf.POSES}")
         return {"FINISHED"}
 
 
@@ -430,10 +424,10 @@ class LENSCOPE_OT_render_poses(bpy.types.Operator):
             raise UserError("render: one is already running (ESC in the 3D view cancels it)")
         job = make_job(context)
         folder = generated_scene(context, job)
-        camera = json.loads((folder / sf.POSES).read_text("utf-8"))["camera"]
+        camera, _ = read_poses(folder)
         settings = preset(job.preset)
-        if (camera.get("width"), camera.get("height")) != (settings.width, settings.height):
-            raise UserError(f"preset: the poses were placed for {camera.get('width')}x{camera.get('height')} "
+        if (camera.width, camera.height) != (settings.width, settings.height):
+            raise UserError(f"preset: the poses were placed for {camera.width}x{camera.height} "
                             f"panoramas, preset {job.preset!r} renders {settings.width}x{settings.height}; "
                             "press Generate scene again")
         config_path = folder / sf.WORK / "addon_config.json"
@@ -534,7 +528,7 @@ class LENSCOPE_OT_write_shard(bpy.types.Operator):
 
         job = make_job(context)
         folder = generated_scene(context, job)
-        missing = [k for k in range(len(load_pose_record(folder / sf.POSES)[1]))
+        missing = [k for k in range(len(read_poses(folder)[1]))
                    if not (folder / sf.pose_dir(k) / sf.RGB).is_file()]
         if missing:
             raise UserError(f"renders: {len(missing)} poses have no rgb.exr (first {missing[0]:04d}); "

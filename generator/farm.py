@@ -33,6 +33,7 @@ from typing import Any
 
 from lenscope import scene_folder as sf
 from lenscope.errors import UserError
+from lenscope.scene_records import read_poses
 
 #: poses per render task
 DEFAULT_BLOCK = 8
@@ -128,11 +129,12 @@ FINISH_STEPS = ("contact", "manifest", "shard")
 
 def execute(task: dict) -> dict:
     """Run one task in this process; returns its result record (status, units run, render seconds)."""
-    from lenscope.generator import pipeline
+    from lenscope.generator import pipeline, pose_steps
+    from lenscope.generator.scene_steps import Scene
 
     job = job_from_dict(task["job"])
     job.scene_dir.mkdir(parents=True, exist_ok=True)
-    scene = pipeline.Scene(job)
+    scene = Scene(job)
     results = []
     if task["kind"] == "build":
         results = [pipeline.STEP_FUNCS[s](scene) for s in pipeline.check_steps(BUILD_STEPS, job.generation)]
@@ -149,7 +151,7 @@ def execute(task: dict) -> dict:
                 while True:  # a worker that hangs mid-task; the test kills it
                     time.sleep(1.0)
 
-        results = [pipeline.step_groundtruth(scene, block), pipeline.step_render(scene, block, on_pose=on_pose)]
+        results = [pose_steps.step_groundtruth(scene, block), pose_steps.step_render(scene, block, on_pose=on_pose)]
     elif task["kind"] == "finish":
         results = [pipeline.STEP_FUNCS[s](scene) for s in pipeline.check_steps(FINISH_STEPS, job.generation)]
     else:
@@ -365,7 +367,7 @@ def run_farm(
 
 
 def _pose_count(out: Path, seed: int) -> int:
-    return len(json.loads((out / "scenes" / str(seed) / sf.POSES).read_text())["poses"])
+    return len(read_poses(out / "scenes" / str(seed))[1])
 
 
 def _eta(mean: dict[str, list[float]], handles: dict) -> str:

@@ -106,7 +106,9 @@ def make_pose(seed: int, out: str | os.PathLike = "out", *, preset: str = "previ
     """Scene ``seed``'s render folder of ``pose`` with its ground truth, labels and Cycles render, made
     through the pipeline (resumable); only that pose is rendered. Returns the folder."""
     from lenscope.errors import UserError
-    from lenscope.generator.pipeline import Scene, make_job, run_scene, step_render
+    from lenscope.generator.pipeline import make_job, run_scene
+    from lenscope.generator.pose_steps import step_render
+    from lenscope.generator.scene_steps import Scene
 
     job = make_job(seed, preset=preset, out=out, device=device)
     run_scene(job, ["spec", "mesh", "poses", "blend", "groundtruth"], show=show)

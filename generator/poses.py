@@ -32,6 +32,7 @@ import shapely
 import trimesh
 
 from lenscope.errors import UserError
+from lenscope.scene_records import PoseRecord
 
 from .records import Room
 
@@ -287,18 +288,7 @@ def pose_rooms(spec: Any, c2w: np.ndarray) -> list[int]:
     return out
 
 
-def poses_record(spec: Any, c2w: np.ndarray, camera: Any) -> dict:
-    """The poses.json document: ``{"camera": camera.to_dict(), "poses": [{"index", "room", "c2w"}]}``."""
+def pose_records(spec: Any, c2w: np.ndarray) -> list[PoseRecord]:
+    """The poses.json records of ``c2w`` (K, 4, 4): index, room (:func:`pose_rooms`) and matrix."""
     rooms = pose_rooms(spec, c2w)
-    return {
-        "camera": camera.to_dict(),
-        "poses": [
-            {"index": k, "room": rooms[k], "c2w": [[float(x) for x in row] for row in np.asarray(m)]}
-            for k, m in enumerate(c2w)
-        ],
-    }
-
-
-def load_poses(record: dict) -> np.ndarray:
-    """(K, 4, 4) float64 camera-to-world matrices from a poses.json document."""
-    return np.array([p["c2w"] for p in record["poses"]], dtype=np.float64).reshape(-1, 4, 4)
+    return [PoseRecord(k, rooms[k], np.asarray(m, dtype=np.float64)) for k, m in enumerate(c2w)]

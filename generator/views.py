@@ -20,28 +20,23 @@ intrinsics are drawn here from a generator seeded by the scene seed, and recorde
   pitch (Gaussian, ``pitch_sd_deg``, clipped) about the camera's x axis and a roll (Gaussian,
   ``roll_sd_deg``, clipped) about its optical axis.
 
-``views.json``: ``{"format": "lenscope.views", "version": 1, "config": ViewConfig fields,
-"views": [{"pose", "name", "kind", "camera", "c2w", "px_per_deg", "fov_deg"}, ...]}``, grouped by
-pose, pinholes first. ``c2w`` is the view's camera-to-world 4x4 (OpenCV camera axes, world frame,
-metres); ``camera`` rebuilds with ``lenscope.camera_models.camera_from_dict``.
+The views are :class:`lenscope.scene_records.ViewRecord` (``views.json``, read and written by
+:mod:`lenscope.scene_records`), grouped by pose, pinholes first. ``c2w`` is the view's camera-to-world
+4x4 (OpenCV camera axes, world frame, metres); ``camera`` rebuilds with
+``lenscope.camera_models.camera_from_dict``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Any
 
 import numpy as np
 
-from lenscope import scene_folder
-from lenscope.camera_models import Fisheye624, Pinhole, camera_from_dict
+from lenscope.camera_models import Fisheye624, Pinhole
 from lenscope.camera_models.rotations import axis_angle
 from lenscope.errors import UserError
-
-FORMAT = "lenscope.views"
-VERSION = 1
-KINDS = ("pinhole", "fisheye")
+from lenscope.scene_records import ViewRecord
 
 
 @dataclass(frozen=True)
@@ -160,8 +155,8 @@ def draw_fisheye(rng: np.random.Generator, config: ViewConfig) -> tuple[Fisheye6
     return cam, cam.fx * math.pi / 180.0
 
 
-def plan_views(c2w: np.ndarray, config: ViewConfig, rng: np.random.Generator) -> list[dict]:
-    """The direct views of every pose of ``c2w`` (N, 4, 4): records as in ``views.json``."""
+def plan_views(c2w: np.ndarray, config: ViewConfig, rng: np.random.Generator) -> list[ViewRecord]:
+    """The direct views of every pose of ``c2w`` (N, 4, 4), in ``views.json`` order."""
     c2w = np.asarray(c2w, dtype=np.float64)
     if c2w.ndim != 3 or c2w.shape[1:] != (4, 4):
         raise ValueError(f"c2w: expected (N, 4, 4), got {c2w.shape}")
@@ -175,38 +170,7 @@ def plan_views(c2w: np.ndarray, config: ViewConfig, rng: np.random.Generator) ->
             m = np.eye(4)
             m[:3, :3] = view_rotation(pose[:3, :3], yaw, pitch, roll)
             m[:3, 3] = pose[:3, 3]
-            views.append({"pose": k, "name": name, "kind": kind, "camera": cam.to_dict(),
-                          "c2w": np.round(m, 12).tolist(), "px_per_deg": round(ppd, 6),
-                          "fov_deg": round(float(cam.fov_deg), 6),
-                          "angles_deg": {"yaw": round(yaw, 6), "pitch": round(pitch, 6), "roll": round(roll, 6)}})
+            views.append(ViewRecord(k, name, kind, cam.to_dict(), np.round(m, 12), px_per_deg=round(ppd, 6),
+                                    fov_deg=round(float(cam.fov_deg), 6),
+                                    angles_deg={"yaw": round(yaw, 6), "pitch": round(pitch, 6), "roll": round(roll, 6)}))
     return views
-
-
-def views_record(views: list[dict], config: ViewConfig) -> dict:
-    """The ``views.json`` document."""
-    return {"format": FORMAT, "version": VERSION, "config": config.to_dict(), "views": views}
-
-
-def load_views(doc: dict, where: Any = "views.json") -> list[dict]:
-    """The view list of a ``views.json`` document, checked (format, fields, cameras); UserError names ``where``."""
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("version") != VERSION:
-        raise UserError(f"{where}: not a {FORMAT} version {VERSION} document")
-    views = doc.get("views")
-    if not isinstance(views, list) or not views:
-        raise UserError(f"{where}: field 'views' must be a non-empty list")
-    for i, v in enumerate(views):
-        if v.get("kind") not in KINDS:
-            raise UserError(f"{where}: views[{i}].kind must be one of {', '.join(KINDS)}")
-        try:
-            camera_from_dict(v["camera"])
-        except Exception as exc:  # noqa: BLE001 - any malformed record is a user error here
-            raise UserError(f"{where}: views[{i}].camera: not a camera record ({exc})") from None
-        m = np.asarray(v.get("c2w"), dtype=np.float64)
-        if m.shape != (4, 4) or not np.all(np.isfinite(m)):
-            raise UserError(f"{where}: views[{i}].c2w must be a finite 4x4 matrix")
-    return views
-
-
-def view_dir(view: dict) -> str:
-    """The view's folder relative to the scene directory: ``renders/<pppp>/views/<name>``."""
-    return scene_folder.view_dir(int(view["pose"]), view["name"])

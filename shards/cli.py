@@ -12,7 +12,6 @@ import argparse
 import re
 from pathlib import Path
 
-from lenscope import scene_folder as sf
 from lenscope.cli_checks import (
     existing_dir,
     existing_file,
@@ -26,6 +25,7 @@ from lenscope.cli_checks import (
     terse_errors,
 )
 from lenscope.errors import UserError
+from lenscope.scene_records import read_poses
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -77,14 +77,9 @@ def _expand(paths: list[str]) -> tuple[list[str], list]:
 
 
 def _scene_poses(d: Path) -> int:
-    """The number of poses of scene directory ``d`` (its poses.json checked for shape)."""
+    """The number of poses of scene directory ``d`` (its poses.json checked)."""
     existing_dir(d, "scene directory")
-    if not (d / sf.POSES).exists():
-        raise UserError(f"{d}: not a scene directory (no {sf.POSES})")
-    doc = read_json(existing_file(d / sf.POSES, "poses file"))
-    if not isinstance(doc.get("poses"), list) or not doc["poses"] or "camera" not in doc:
-        raise UserError(f"{d / sf.POSES}: needs fields 'camera' and a non-empty 'poses' list")
-    return len(doc["poses"])
+    return len(read_poses(d)[1])
 
 
 def _write(args) -> int:

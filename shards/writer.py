@@ -30,6 +30,7 @@ import lenscope
 from lenscope import scene_folder as sf
 from lenscope.atomic import atomic_path, write_bytes
 from lenscope.errors import UserError
+from lenscope.scene_records import PoseRecord, check_view_camera, pose_matrices, read_poses, read_views
 from lenscope.shards import format as fmt
 from lenscope.shards.exr import decode_exr, read_exr
 from lenscope.shards.labels import LABEL_FILES, load_render_labels, reduce_label, scene_labels
@@ -38,13 +39,6 @@ log = logging.getLogger(__name__)
 
 #: largest deviation (per component) between a stored ray and the analytic model to call it analytic
 RAY_TOLERANCE = 1e-6
-#: views.json: format tag and version
-VIEWS_FORMAT = "lenscope.views"
-VIEWS_VERSION = 1
-#: largest distance (m) between a direct view's optical centre and its pose's centre
-VIEW_CENTRE_TOLERANCE = 1e-6
-#: largest difference between the c2w of a view's camera.json and its views.json entry
-VIEW_C2W_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -66,24 +60,14 @@ def scene_key(scene_dir: str | os.PathLike) -> str:
     return fmt.check_scene_key(re.sub(r"[^A-Za-z0-9_-]", "_", name)[:64] or "scene")
 
 
-def _load_json(path: Path, required: bool) -> dict | None:
+def _load_optional_json(path: Path) -> dict | None:
+    """An optional JSON file of the scene (scene.json, manifest.json); None when absent."""
     if not path.exists():
-        if required:
-            raise UserError(f"{path}: missing (needed to write a shard)")
         return None
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise UserError(f"{path}: not readable JSON ({exc})") from None
-
-
-def _camera_model(record: dict, where: Path, field_name: str = "camera"):
-    from lenscope.camera_models import camera_from_dict
-
-    try:
-        return camera_from_dict(record)
-    except Exception as exc:  # noqa: BLE001 - any malformed record is a user error here
-        raise UserError(f"{where}: field {field_name!r}: not a camera record ({exc})") from None
 
 
 def _is_equirectangular(cam) -> bool:
@@ -227,22 +211,7 @@ class _SceneWriter:
         self.add_encoded(kind, enc, pose, 0, data, view)
 
 
-def _read_poses(scene_dir: Path) -> tuple[dict, list[dict]]:
-    """poses.json: the document and its validated pose list (index, room, c2w)."""
-    where = scene_dir / sf.POSES
-    doc = _load_json(where, required=True)
-    if not isinstance(doc.get("poses"), list) or not doc["poses"] or "camera" not in doc:
-        raise UserError(f"{where}: needs fields 'camera' and a non-empty 'poses' list")
-    poses = []
-    for i, p in enumerate(doc["poses"]):
-        c2w = np.asarray(p.get("c2w"), dtype=np.float64)
-        if c2w.shape != (4, 4) or not np.all(np.isfinite(c2w)):
-            raise UserError(f"{where}: poses[{i}].c2w must be a finite 4x4 matrix")
-        poses.append({"index": int(p.get("index", i)), "room": p.get("room"), "c2w": c2w.tolist()})
-    return doc, poses
-
-
-def _load_covisibility(scene_dir: Path, poses: list[dict], seed: int) -> np.ndarray:
+def _load_covisibility(scene_dir: Path, poses: list[PoseRecord], seed: int) -> np.ndarray:
     """covisibility.npy, or computed from mesh.npz when the scene has none."""
     path = scene_dir / sf.COVISIBILITY
     k_count = len(poses)
@@ -251,7 +220,7 @@ def _load_covisibility(scene_dir: Path, poses: list[dict], seed: int) -> np.ndar
     elif (scene_dir / sf.MESH).exists():
         from lenscope.shards.covisibility import load_scene_mesh, offline_covisibility
 
-        centres = np.array([p["c2w"] for p in poses])[:, :3, 3]
+        centres = pose_matrices(poses)[:, :3, 3]
         cov = offline_covisibility(*load_scene_mesh(scene_dir / sf.MESH), centres, seed=seed)
     else:
         raise UserError(f"{path}: missing (and no mesh.npz to compute it from)")
@@ -402,72 +371,25 @@ class _View:
         return int(self.camera.height), int(self.camera.width)
 
 
-def _finite_4x4(value, where: str) -> np.ndarray:
-    try:
-        c2w = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        c2w = np.zeros(0)
-    if c2w.shape != (4, 4) or not np.all(np.isfinite(c2w)):
-        raise UserError(f"{where} must be a finite 4x4 matrix")
-    return c2w
+def _read_views(scene_dir: Path, poses: list[PoseRecord]) -> list[_View] | None:
+    """The direct views of views.json (None when the scene has none: generation 2), checked by
+    :func:`lenscope.scene_records.read_views`, each with a name a shard member can carry and a
+    camera.json identical to its entry. Raises UserError naming the file at fault."""
+    from lenscope.camera_models import camera_from_dict
 
-
-def _read_views(scene_dir: Path, poses: list[dict]) -> list[_View] | None:
-    """views.json (None when the scene has none: generation 2), each view checked: its pose, name, kind,
-    camera record and c2w (centre at its pose's centre), views grouped by pose ascending, and its
-    camera.json identical to the entry. Raises UserError naming the file at fault."""
-    where = scene_dir / sf.VIEWS
-    doc = _load_json(where, required=False)
-    if doc is None:
+    if not (scene_dir / sf.VIEWS).exists():
         return None
-    if not isinstance(doc, dict) or doc.get("format") != VIEWS_FORMAT or doc.get("version") != VIEWS_VERSION \
-            or not isinstance(doc.get("views"), list):
-        raise UserError(f"{where}: expected {{'format': {VIEWS_FORMAT!r}, 'version': {VIEWS_VERSION}, 'views': [...]}}")
-    position = {p["index"]: i for i, p in enumerate(poses)}
+    position = {p.index: i for i, p in enumerate(poses)}
     views: list[_View] = []
-    for i, v in enumerate(doc["views"]):
-        at = f"{where}: views[{i}]"
-        if not isinstance(v, dict):
-            raise UserError(f"{at}: not an object")
-        pose = v.get("pose")
-        if isinstance(pose, bool) or not isinstance(pose, int) or pose not in position:
-            raise UserError(f"{at}.pose: {pose!r} is not a pose index of poses.json")
+    for i, v in enumerate(read_views(scene_dir, poses, camera_from_dict)):
         try:
-            name = fmt.check_view_name(v.get("name"))
+            fmt.check_view_name(v.name)
         except ValueError as exc:
-            raise UserError(f"{at}.name: {exc}") from None
-        kind = v.get("kind")
-        if kind not in fmt.VIEW_KINDS:
-            raise UserError(f"{at}.kind: {kind!r}, expected one of {sorted(fmt.VIEW_KINDS)}")
-        record = v.get("camera")
-        camera = _camera_model(record, where, f"views[{i}].camera")
-        if camera.model_name != fmt.VIEW_KINDS[kind]:
-            raise UserError(f"{at}.camera: model {camera.model_name!r}, a {kind} view needs {fmt.VIEW_KINDS[kind]!r}")
-        c2w = _finite_4x4(v.get("c2w"), f"{at}.c2w")
-        centre = np.asarray(poses[position[pose]]["c2w"])[:3, 3]
-        if np.abs(c2w[:3, 3] - centre).max() > VIEW_CENTRE_TOLERANCE:
-            raise UserError(f"{at}.c2w: optical centre {c2w[:3, 3].tolist()} is not its pose's centre {centre.tolist()}")
-        if views and position[pose] < views[-1].pose:
-            raise UserError(f"{at}.pose: views must be grouped by pose ascending ({pose} after a later pose)")
-        if any(w.pose == position[pose] and w.name == name for w in views):
-            raise UserError(f"{at}.name: {name!r} appears twice for pose {pose}")
-        d = scene_dir / sf.view_dir(pose, name)
-        views.append(_View(i, position[pose], name, kind, record, camera, c2w, d))
-        _check_camera_json(views[-1])
+            raise UserError(f"{scene_dir / sf.VIEWS}: views[{i}].name: {exc}") from None
+        check_view_camera(scene_dir, v, camera_from_dict)
+        views.append(_View(i, position[v.pose], v.name, v.kind, v.camera, camera_from_dict(v.camera), v.c2w,
+                           scene_dir / v.dir))
     return views
-
-
-def _check_camera_json(view: _View) -> None:
-    """The view's camera.json must hold the camera and c2w of its views.json entry."""
-    where = view.directory / sf.CAMERA
-    doc = _load_json(where, required=True)
-    if not isinstance(doc, dict) or "camera" not in doc or "c2w" not in doc:
-        raise UserError(f"{where}: needs fields 'camera' and 'c2w'")
-    if _camera_model(doc["camera"], where) != view.camera:
-        raise UserError(f"{where}: field 'camera' differs from views.json (view {view.name} of pose {view.pose})")
-    c2w = _finite_4x4(doc["c2w"], f"{where}: field 'c2w'")
-    if np.abs(c2w - view.c2w).max() > VIEW_C2W_TOLERANCE:
-        raise UserError(f"{where}: field 'c2w' differs from views.json (view {view.name} of pose {view.pose})")
 
 
 def _view_rays(view: _View, seen: dict[Path, str]) -> np.ndarray:
@@ -540,21 +462,23 @@ def _view_meta(v: _View) -> dict:
 
 def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[[], None] | None) -> _SceneWriter:
     """Write every member of one scene; returns its writer (index entries, copy counts)."""
-    doc, poses = _read_poses(scene_dir)
-    spec = _load_json(scene_dir / sf.SPEC, required=False) or {}
-    manifest = _load_json(scene_dir / sf.MANIFEST, required=False) or {}
-    cam = _camera_model(doc["camera"], scene_dir / sf.POSES)
+    from lenscope.camera_models import camera_from_dict
+
+    camera, poses = read_poses(scene_dir, camera_from_dict)
+    spec = _load_optional_json(scene_dir / sf.SPEC) or {}
+    manifest = _load_optional_json(scene_dir / sf.MANIFEST) or {}
+    cam = camera_from_dict(camera.record)
     width, height = int(cam.width), int(cam.height)
     if width % 8 or height % 8:
         raise UserError(f"{scene_dir / 'poses.json'}: camera {width}x{height}: width and height must be multiples of 8")
     cov = _load_covisibility(scene_dir, poses, int(spec.get("seed", 0) or 0))
-    render_dirs = [scene_dir / sf.pose_dir(p["index"]) for p in poses]
+    render_dirs = [scene_dir / sf.pose_dir(p.index) for p in poses]
     analytic, max_err = _rays_are_analytic(cam, render_dirs, (height, width))
     views = _read_views(scene_dir, poses)
     labels, objects = scene_labels(scene_dir, render_dirs + [v.directory for v in views or []])
     seen: dict[Path, str] = {}  # checksums of the view sources read in more than one pass
     view_cov = _scan_views(views, int(spec.get("seed", 0) or 0), seen) if views else None
-    centre_z = float(np.mean([p["c2w"][2][3] for p in poses]))
+    centre_z = float(np.mean([p.c2w[2, 3] for p in poses]))
     plan = _floorplan(scene_dir / sf.MESH, centre_z)
     meta = {
         "format": fmt.FORMAT, "version": fmt.VERSION, "scene": key, "source": scene_dir.name,
@@ -563,8 +487,8 @@ def _write_scene(tar: _TarStream, scene_dir: Path, key: str, progress: Callable[
         "versions": manifest.get("versions"), "settings": manifest.get("settings"),
         "device": manifest.get("device"),
         "provenance": spec.get("provenance", manifest.get("provenance", [])),
-        "camera": doc["camera"], "width": width, "height": height,
-        "poses": poses,
+        "camera": camera.record, "width": width, "height": height,
+        "poses": [p.to_dict() for p in poses],
         "rays": {"analytic": analytic, "max_abs_error": max_err if analytic else None},
         "levels": [{"level": lv, "factor": f, "width": width // f, "height": height // f}
                    for lv, f in sorted(fmt.LEVEL_FACTORS.items())],

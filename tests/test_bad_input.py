@@ -46,6 +46,8 @@ CASES: list[tuple[str, list[str], str]] = [
     ("scene-config-json-number", ["scene", "--seed", "7", "--config", "number.json"], "number.json"),
     ("scene-config-not-utf8", ["scene", "--seed", "7", "--config", "binary.toml"], "binary.toml"),
     ("scene-out-is-a-file", ["scene", "--seed", "7", "--out", "notes.txt"], "notes.txt"),
+    ("scene-step-without-inputs", ["scene", "--seed", "1", "--steps", "render", "--out", "NEW"],
+     "NEW/scenes/1/poses.json: missing"),
     # lenscope verify
     ("verify-seed-negative", ["verify", "--seed", "-2", "--out", "vbroken"], "seed"),
     ("verify-out-missing", ["verify", "--seed", "7", "--out", "nowhere"], "nowhere"),

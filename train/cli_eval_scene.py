@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lenscope import scene_folder as sf
 from lenscope.camera_models.manifold import FAMILIES
 from lenscope.cli_checks import checkpoint_file, in_range, loading, one_of, output_dir, terse_errors
 from lenscope.errors import UserError
@@ -71,9 +72,9 @@ def open_scene(path: Path, work: Path):
     from lenscope.shards.writer import write_shard
 
     if path.is_dir():
-        if not (path / "poses.json").is_file():
-            raise UserError(f"{path}: not a scene folder (no poses.json); make it with `lenscope scene`")
-        if not (path / "manifest.json").is_file():
+        if not (path / sf.POSES).is_file():
+            raise UserError(f"{path}: not a scene folder (no {sf.POSES}); make it with `lenscope scene`")
+        if not (path / sf.MANIFEST).is_file():
             raise UserError(f"{path}: the scene has no renders yet (no manifest.json); finish it with `lenscope scene`")
         shard = work / "scene.tar"
         write_shard([path], shard)

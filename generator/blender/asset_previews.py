@@ -24,10 +24,10 @@ from lenscope.errors import UserError
 def make_preview(seed: int, density: str, assets: str, workdir: Path, width: int, samples: int) -> dict:
     """Spec, mesh, scene.blend and preview.png of one seed in ``workdir``; returns what was made and
     the seconds of the build and of the preview render."""
+    from lenscope.generator.blender_jobs import BuildJob, PreviewJob, run_worker
     from lenscope.generator.catalog import resolve_library
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.meshes import build_meshes
-    from lenscope.generator.pipeline import run_worker
     from lenscope.generator.spec import generate_spec
     from lenscope.generator.textures import scene_textures
 
@@ -38,12 +38,11 @@ def make_preview(seed: int, density: str, assets: str, workdir: Path, width: int
     spec.save(workdir / "scene.json")
     build_meshes(spec).save(workdir / "mesh.npz")
     t0 = time.perf_counter()
-    run_worker({"kind": "build", "spec": str(workdir / "scene.json"), "mesh": str(workdir / "mesh.npz"),
-                "out": str(workdir / "scene.blend"), "asset_root": None if library is None else str(library.root)},
-               workdir)
+    run_worker(BuildJob(spec=str(workdir / "scene.json"), mesh=str(workdir / "mesh.npz"), out=str(workdir / "scene.blend"),
+                        asset_root=None if library is None else str(library.root)), workdir)
     t1 = time.perf_counter()
-    run_worker({"kind": "preview", "blend": str(workdir / "scene.blend"), "out": str(workdir / "preview.png"),
-                "width": width, "height": width // 2, "samples": samples}, workdir)
+    run_worker(PreviewJob(blend=str(workdir / "scene.blend"), out=str(workdir / "preview.png"), width=width,
+                          height=width // 2, samples=samples), workdir)
     hdri = spec["environment"].get("hdri")
     return {"png": workdir / "preview.png", "seed": seed, "assets": assets,
             "catalog_pieces": sum(1 for ob in spec["objects"] if "asset" in ob.get("params", {})),

@@ -420,7 +420,7 @@ np.savez(sys.argv[2], **out)
 @pytest.mark.blender
 @pytest.mark.timeout(600)
 def test_blend_geometry_equals_mesh_npz(small, tmp_path) -> None:
-    from lenscope.generator.pipeline import run_worker
+    from lenscope.generator.blender_jobs import run_worker
 
     spec = generate_spec(4, SceneConfig(density="dense", rooms=(1, 2)), library=small)
     mesh = build_meshes(spec, library=small)

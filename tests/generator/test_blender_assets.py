@@ -24,9 +24,9 @@ from lenscope.generator.assets import AssetLibrary, default_library
 from lenscope.generator.assets.convert import npz_bytes
 from lenscope.generator.assets.ledger import write_ledger
 from lenscope.generator.assets.npm_hdris import decode_module
+from lenscope.generator.blender_jobs import run_worker
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.lights_spec import HDRI_MOODS, LOW_SUN_DEG, environment, hdri_stats, pick_hdri
-from lenscope.generator.pipeline import run_worker
 from lenscope.generator.seeding import stage_rng
 from lenscope.shards.exr import encode_exr, read_exr, write_exr
 

@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
+from lenscope.generator.blender_jobs import run_worker
 from lenscope.generator.materials import FAMILIES
-from lenscope.generator.pipeline import run_worker
 from lenscope.generator.textures import TextureLibrary, make_test_library
 
 from boxroom import box_room, save_inputs

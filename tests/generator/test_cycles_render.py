@@ -11,8 +11,8 @@ import pytest
 import trimesh
 
 from lenscope.camera_models import Equirectangular
+from lenscope.generator.blender_jobs import run_worker
 from lenscope.generator.groundtruth import exact_groundtruth
-from lenscope.generator.pipeline import run_worker
 from lenscope.generator.presets import RenderSettings
 from lenscope.shards.exr import read_exr
 

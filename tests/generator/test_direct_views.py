@@ -6,18 +6,20 @@ holds only if Cycles renders exactly the recorded camera (focal length, principa
 circle, orientation and pixel-centre convention).
 """
 
+import json
 import math
 
 import numpy as np
 import pytest
 
-from lenscope.camera_models import Fisheye624, Pinhole, camera_from_dict
+from lenscope.camera_models import Equirectangular, Fisheye624, Pinhole, camera_from_dict
 from lenscope.errors import UserError
+from lenscope.generator.blender_jobs import run_worker
 from lenscope.generator.groundtruth import exact_groundtruth
-from lenscope.generator.pipeline import run_worker
-from lenscope.generator.poses import R_HORIZONTAL
+from lenscope.generator.poses import R_HORIZONTAL, pose_records
 from lenscope.generator.presets import RenderSettings
-from lenscope.generator.views import ViewConfig, load_views, plan_views, view_config_for, view_rotation, views_record
+from lenscope.generator.views import ViewConfig, plan_views, view_config_for, view_rotation
+from lenscope.scene_records import CameraRecord, read_views, write_poses, write_views
 from lenscope.shards.exr import read_exr
 
 from boxroom import box_room, look_pose, save_inputs
@@ -37,26 +39,26 @@ def test_plan_is_seeded_and_records_every_view():
     a = plan_views(_poses(), cfg, np.random.default_rng(7))
     b = plan_views(_poses(), cfg, np.random.default_rng(7))
     c = plan_views(_poses(), cfg, np.random.default_rng(8))
-    assert a == b and a != c
+    assert [v.to_dict() for v in a] == [v.to_dict() for v in b] != [v.to_dict() for v in c]
     assert len(a) == 3 * 7
-    assert [v["name"] for v in a[:7]] == [f"pinhole{i}" for i in range(5)] + ["fisheye0", "fisheye1"]
+    assert [v.name for v in a[:7]] == [f"pinhole{i}" for i in range(5)] + ["fisheye0", "fisheye1"]
     for v in a:
-        cam = camera_from_dict(v["camera"])
-        c2w = np.asarray(v["c2w"])
-        pose = _poses()[v["pose"]]
+        cam = camera_from_dict(v.camera)
+        c2w = v.c2w
+        pose = _poses()[v.pose]
         np.testing.assert_allclose(c2w[:3, 3], pose[:3, 3])
         np.testing.assert_allclose(c2w[:3, :3] @ c2w[:3, :3].T, np.eye(3), atol=1e-10)
-        assert abs(v["fov_deg"] - cam.fov_deg) < 1e-5
-        assert abs(v["px_per_deg"] - cam.fx * math.pi / 180.0) < 1e-5
-        if v["kind"] == "pinhole":
+        assert abs(v.fov_deg - cam.fov_deg) < 1e-5
+        assert abs(v.px_per_deg - cam.fx * math.pi / 180.0) < 1e-5
+        if v.kind == "pinhole":
             assert isinstance(cam, Pinhole) and cam.fx == cam.fy
-            assert 47.9 <= v["fov_deg"] <= 95.5 and max(cam.width, cam.height) <= cfg.max_long_side
+            assert 47.9 <= v.fov_deg <= 95.5 and max(cam.width, cam.height) <= cfg.max_long_side
             # the resolution is the paper's range unless the size cap lowered it (never below 18 at <= 95 deg)
-            assert 18.0 <= v["px_per_deg"] <= 40.0 + 1e-6
+            assert 18.0 <= v.px_per_deg <= 40.0 + 1e-6
             assert abs(cam.cx - (cam.width / 2 - 0.5)) <= 0.05 * cam.width + 1e-9
         else:
             assert isinstance(cam, Fisheye624) and cam.width == cam.height == cfg.fisheye_size
-            assert 120.0 - 1e-6 <= v["fov_deg"] <= 210.0 + 1e-6
+            assert 120.0 - 1e-6 <= v.fov_deg <= 210.0 + 1e-6
 
 
 def test_fisheyes_are_equidistant_or_equisolid_at_the_configured_share():
@@ -64,8 +66,8 @@ def test_fisheyes_are_equidistant_or_equisolid_at_the_configured_share():
 
     poses = np.tile(np.eye(4), (100, 1, 1))
     for share in (0.0, 0.5, 1.0):
-        cams = [camera_from_dict(v["camera"]) for v in plan_views(poses, ViewConfig(fisheye_equisolid=share),
-                                                                   np.random.default_rng(1)) if v["kind"] == "fisheye"]
+        cams = [camera_from_dict(v.camera) for v in plan_views(poses, ViewConfig(fisheye_equisolid=share),
+                                                               np.random.default_rng(1)) if v.kind == "fisheye"]
         solid = [c.radial == EQUISOLID_K for c in cams]
         assert all(s or c.radial == (0.0,) * 6 for s, c in zip(solid, cams))
         assert abs(np.mean(solid) - share) < 0.1
@@ -80,22 +82,27 @@ def test_plan_size_cap_keeps_the_field_of_view():
     big = plan_views(_poses(1), ViewConfig(), np.random.default_rng(3))
     small = plan_views(_poses(1), ViewConfig(max_long_side=48, fisheye_size=32), np.random.default_rng(3))
     for a, b in zip(big, small):
-        assert a["kind"] == b["kind"] and a["c2w"] == b["c2w"]
-        if a["kind"] == "pinhole":
-            assert max(b["camera"]["width"], b["camera"]["height"]) <= 48
-            assert abs(a["fov_deg"] - b["fov_deg"]) < 3.0  # the same draw, rounded to a small grid
-        assert b["px_per_deg"] < a["px_per_deg"]
+        assert a.kind == b.kind and np.array_equal(a.c2w, b.c2w)
+        if a.kind == "pinhole":
+            assert max(b.camera["width"], b.camera["height"]) <= 48
+            assert abs(a.fov_deg - b.fov_deg) < 3.0  # the same draw, rounded to a small grid
+        assert b.px_per_deg < a.px_per_deg
 
 
-def test_bad_view_documents_are_user_errors():
+def test_bad_view_documents_are_user_errors(tmp_path):
+    poses = pose_records({"rooms": []}, _poses(1))
+    write_poses(tmp_path, CameraRecord(Equirectangular(width=64, height=32).to_dict()), poses)
     views = plan_views(_poses(1), ViewConfig(pinhole=1, fisheye=0), np.random.default_rng(0))
-    doc = views_record(views, ViewConfig(pinhole=1, fisheye=0))
-    assert load_views(doc) == views
-    with pytest.raises(UserError, match="views.json: not a lenscope.views"):
-        load_views({"format": "other"})
-    bad = {**doc, "views": [{**views[0], "camera": {"model": "nope"}}]}
+    path = write_views(tmp_path, views, ViewConfig(pinhole=1, fisheye=0).to_dict())
+    back = read_views(tmp_path, poses, camera_from_dict)
+    assert [v.to_dict() for v in back] == [v.to_dict() for v in views]
+    doc = json.loads(path.read_text())
+    path.write_text(json.dumps({"format": "other"}))
+    with pytest.raises(UserError, match="views.json: expected"):
+        read_views(tmp_path, poses, camera_from_dict)
+    path.write_text(json.dumps({**doc, "views": [{**doc["views"][0], "camera": {"model": "nope"}}]}))
     with pytest.raises(UserError, match=r"views\[0\].camera"):
-        load_views(bad)
+        read_views(tmp_path, poses, camera_from_dict)
     with pytest.raises(UserError, match="pinhole_fov_deg"):
         ViewConfig(pinhole_fov_deg=(100.0, 50.0))
 

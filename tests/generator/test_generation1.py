@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lenscope import scene_folder as sf
 from lenscope.atomic import sha256_file
 from lenscope.camera_models import camera_from_dict
 from lenscope.cli import main as cli_main
@@ -17,7 +18,6 @@ from lenscope.errors import UserError
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.manifest import check_outputs, load_manifest
 from lenscope.generator.pipeline import STEPS, make_job, run_scene
-from lenscope.generator.views import view_dir
 from lenscope.shards.exr import read_exr
 from lenscope.shards.reader import ShardReader
 
@@ -47,7 +47,7 @@ def test_pack_layout_and_exact_ground_truth(built):
     outputs = load_manifest(d)["outputs"]
     covered = []
     for v in views:
-        rel = view_dir(v)
+        rel = sf.view_dir(v["pose"], v["name"])
         for f in ("rgb.exr", "albedo.exr", "depth.exr", "rays.exr", "mask.png", "normal.exr", "semantic.png",
                   "instance.png", "camera.json"):
             assert f"{rel}/{f}" in outputs, (rel, f)
@@ -78,7 +78,7 @@ def test_second_run_redoes_nothing_and_a_lost_view_is_rendered_again(built):
     assert all(r.status == "skipped" for r in again if r.step != "manifest")
     d = j.scene_dir
     views = json.loads((d / "views.json").read_text())["views"]
-    lost = d / view_dir(views[3]) / "rgb.exr"
+    lost = d / sf.view_dir(views[3]["pose"], views[3]["name"]) / "rgb.exr"
     before = sha256_file(lost)
     lost.unlink()
     res = {r.step: r for r in run_scene(j, show=False)}
@@ -103,7 +103,7 @@ def test_verify_regenerates_the_pack_and_the_shard_carries_it(built, tmp_path):
         assert cov.shape == (len(views), len(views)) and np.allclose(np.diag(cov), 1.0)
         arr = r.read_views(scene, [0, len(views) - 1], ("rgb", "depth", "mask", "rays"))
         for a, v in zip(range(2), (views[0], views[-1])):
-            src = j.scene_dir / view_dir(v)
+            src = j.scene_dir / sf.view_dir(v["pose"], v["name"])
             np.testing.assert_array_equal(arr["depth"][a], read_exr(src / "depth.exr")["Z"])
 
 
@@ -113,7 +113,6 @@ def test_generation_is_checked():
 
 
 def test_every_output_is_a_name_of_the_scene_folder_layout(built):
-    from lenscope import scene_folder as sf
 
     j, _ = built
     top = {sf.SPEC, sf.MESH, sf.OBJECTS, sf.BLEND, sf.PLAN, sf.PREVIEW, sf.CONTACT, sf.POSES, sf.VIEWS,

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from lenscope.camera_models import Equirectangular
+from lenscope.generator.blender_jobs import run_worker
 from lenscope.generator.groundtruth import render_groundtruth
-from lenscope.generator.pipeline import run_worker
 from lenscope.generator.presets import RenderSettings
 from lenscope.shards.exr import read_exr
 

@@ -8,7 +8,10 @@ module and shared by the tests, which run in file order.
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -139,6 +142,24 @@ def test_bad_input_is_a_user_error_without_output(tmp_path) -> None:
     assert cli_main(["scene", "--seed", "-3", "--out", str(tmp_path / "o"), "--quiet"]) == 2
     assert cli_main(["scene", "--seed", "1", "--preset", "nope", "--out", str(tmp_path / "o"), "--quiet"]) == 2
     assert not (tmp_path / "o").exists()
+
+
+def test_a_step_without_its_inputs_fails_before_writing(tmp_path) -> None:
+    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+    out = subprocess.run([sys.executable, "-m", "lenscope", "scene", "--seed", "1", "--steps", "render", "--out", "NEW"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300, env=env)
+    lines = [line for line in out.stderr.splitlines() if line.strip()]
+    assert out.returncode == 2, out.stderr
+    assert "Traceback" not in out.stderr and len(lines) == 1, out.stderr
+    assert "NEW/scenes/1/poses.json: missing (run the poses step first)" in lines[0]
+    assert not (tmp_path / "NEW").exists()
+    # in a scene folder that has some of the inputs, nothing is added either
+    j = job(tmp_path / "o")
+    run_scene(j, ["spec"], show=False)
+    before = _files(j.scene_dir)
+    with pytest.raises(UserError, match=r"mesh\.npz: missing \(run the mesh step first\)"):
+        run_scene(j, ["poses", "plan"], show=False)
+    assert _files(j.scene_dir) == before
 
 
 @pytest.fixture(scope="module")

@@ -16,14 +16,14 @@ from lenscope.generator.poses import (
     R_HORIZONTAL,
     PoseConfig,
     _furniture_boxes,
-    load_poses,
     place_poses,
     pose_count,
+    pose_records,
     pose_rooms,
-    poses_record,
 )
 from lenscope.generator.seeding import stage_rng
 from lenscope.generator.spec import generate_spec
+from lenscope.scene_records import CameraRecord, pose_matrices, read_poses, write_poses
 
 SEED = 3
 CONFIG = PoseConfig(min_count=4, max_count=12)
@@ -99,12 +99,17 @@ def test_deterministic(scene, poses) -> None:
     assert other.shape != poses.shape or not np.array_equal(other, poses)
 
 
-def test_poses_json_round_trip_is_exact(scene, poses) -> None:
+def test_poses_json_round_trip_is_exact(scene, poses, tmp_path) -> None:
     spec, _ = scene
-    rec = json.loads(json.dumps(poses_record(spec, poses, Equirectangular(width=64, height=32))))
+    camera = CameraRecord(Equirectangular(width=64, height=32).to_dict())
+    path = write_poses(tmp_path, camera, pose_records(spec, poses))
+    rec = json.loads(path.read_text())
     assert rec["camera"]["model"] == "equirectangular" and rec["camera"]["width"] == 64
     assert [p["index"] for p in rec["poses"]] == list(range(len(poses)))
-    assert load_poses(rec).tobytes() == poses.tobytes()
+    back_camera, back = read_poses(tmp_path)
+    assert back_camera.record == camera.record and pose_matrices(back).tobytes() == poses.tobytes()
+    write_poses(tmp_path / "again", back_camera, back)
+    assert (tmp_path / "again" / "poses.json").read_bytes() == path.read_bytes()
 
 
 def test_unsatisfiable_clearance_is_a_user_error(scene) -> None:

@@ -8,7 +8,7 @@ blends two faces.
 
 import numpy as np
 
-from lenscope.generator.pipeline import run_worker
+from lenscope.generator.blender_jobs import run_worker
 from lenscope.generator.presets import RenderSettings
 from lenscope.shards.exr import read_exr
 
