@@ -145,20 +145,17 @@ def _matrix(value: Any, where: str) -> np.ndarray:
     return m
 
 
-def _camera(record: Any, where: Path, field: str, parse: CameraParser | None) -> Any:
-    """The parsed camera of ``record`` (or ``record`` itself without a parser); the record needs a model
-    name and a positive width and height in any case."""
-    ok = isinstance(record, dict) and isinstance(record.get("model"), str) and all(
-        isinstance(record.get(k), int) and not isinstance(record.get(k), bool) and record[k] > 0
-        for k in ("width", "height"))
+def _camera(record: Any, where: Path, field: str, parse: CameraParser | None) -> None:
+    """Check a camera record: with ``parse``, that it builds a camera model; without, its shape (a
+    model name and a positive integer width and height)."""
     try:
         if parse is not None:
-            return parse(record)
-        if not ok:
+            parse(record)
+        elif not (isinstance(record, dict) and isinstance(record.get("model"), str)
+                  and all(_is_int(record.get(k)) and record[k] > 0 for k in ("width", "height"))):
             raise ValueError("needs a 'model' name and positive integer 'width' and 'height'")
     except Exception as exc:  # noqa: BLE001 - any malformed record is a user error here
         raise UserError(f"{where}: field {field!r}: not a camera record ({exc})") from None
-    return record
 
 
 def _is_int(value: Any) -> bool:
