@@ -46,8 +46,6 @@ U16_KINDS = ("semantic", "instance")
 #: the largest semantic class id: NYU-40 (1-40) and the generator's classes 41-47 (generator/semantics.py
 #: ``CLASSES``; a test keeps the two in step), 0 unlabelled
 SEMANTIC_MAX = 47
-#: kinds of direct views (generation 1) and the camera model each must use
-VIEW_KINDS = {"pinhole": "pinhole", "fisheye": "fisheye624"}
 #: EXR compression per image modality, chosen by measurement (docs/performance.md, bench_shards)
 EXR_COMPRESSION = {"rgb": "zstd", "depth": "zstd", "rays": "zstd", "normal": "zstd", "albedo": "zstd"}
 #: EXR channel names per image modality (in array order) and their stored dtype
