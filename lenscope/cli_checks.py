@@ -11,6 +11,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -254,3 +255,17 @@ def one_of(name: str, value: str, choices: tuple[str, ...] | list[str]) -> str:
     if value not in choices:
         raise UserError(f"{name}: unknown {value!r}, expected one of {', '.join(choices)}")
     return value
+
+
+def check_device(device: str) -> str:
+    """``device`` if it is ``cpu``, ``cuda`` or ``cuda:N`` and present on this machine."""
+    if not re.fullmatch(r"cpu|cuda(:\d+)?", device):
+        raise UserError(f"--device: unknown {device!r}, expected cpu, cuda or cuda:N")
+    if device.startswith("cuda"):
+        import torch
+
+        n = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        index = int(device.split(":")[1]) if ":" in device else 0
+        if index >= n:
+            raise UserError(f"--device: {device} is not available (this machine has {n} CUDA device(s))")
+    return device

@@ -19,7 +19,6 @@ folder's own ``global_xyz`` images where it has them (``realdata.global_xyz_resi
 from __future__ import annotations
 
 import argparse
-import io
 from pathlib import Path
 
 from lenscope.cli_checks import (
@@ -32,6 +31,7 @@ from lenscope.cli_checks import (
     output_dir,
     terse_errors,
 )
+from lenscope.train.evaluation import combine_poses, write_ground_truth
 
 #: a global_xyz residual above this (metres) is reported: the conventions do not match the data
 XYZ_WARN_M = 0.05
@@ -49,46 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the pointmap subsampling")
 
 
-def write_ground_truth(out_dir: Path, tuple_id: str, gt: dict, images: list[str]) -> Path:
-    """``poses.json`` (c2w in view 0's frame, metres) and ``pointmaps.npz`` (``points_<iii>`` float32
-    in view 0's frame, ``valid_<iii>``) of one tuple's ground truth in ``out_dir``; the JSON path."""
-    import numpy as np
-
-    from lenscope.atomic import write_bytes, write_json
-    from lenscope.train.infer import POSES_FORMAT
-
-    arrays = {}
-    for i in range(len(images)):
-        arrays[f"points_{i:03d}"] = gt["points"][i].astype(np.float32)
-        arrays[f"valid_{i:03d}"] = gt["valid"][i].astype(bool)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    write_bytes(out_dir / "pointmaps.npz", buf.getvalue())
-    views = [{"image": name, "c2w": c2w.tolist()} for name, c2w in zip(images, gt["c2w"])]
-    doc = {"format": POSES_FORMAT, "tuples": [{"id": tuple_id, "bucket": list(gt["points"].shape[1:3]),
-                                               "views": views, "pointmaps": "pointmaps.npz"}]}
-    write_json(out_dir / "poses.json", doc)
-    return out_dir / "poses.json"
 
 
-def combine_poses(paths: dict[str, Path], out: Path) -> Path:
-    """One poses file ``out`` of the single-tuple poses files ``{id: <out's folder>/<id>/poses.json}``,
-    their ``pointmaps`` and ``ply`` names made relative to ``out``'s folder."""
-    import json
-
-    from lenscope.atomic import write_json
-    from lenscope.train.infer import POSES_FORMAT
-
-    tuples = []
-    for tid, path in paths.items():
-        for t in json.loads(path.read_text())["tuples"]:
-            t["pointmaps"] = f"{tid}/{t['pointmaps']}"
-            for v in t["views"]:
-                if "ply" in v:
-                    v["ply"] = f"{tid}/{v['ply']}"
-            tuples.append(t)
-    write_json(out, {"format": POSES_FORMAT, "tuples": tuples})
-    return out
 
 
 def run(args) -> int:
@@ -100,12 +62,12 @@ def run(args) -> int:
     if args.tuples is not None:
         existing_file(args.tuples, "tuple file")
     checkpoint_file(args.checkpoint)
-    from lenscope.train.cli_infer import check_device
+    from lenscope.cli_checks import check_device
 
     check_device(args.device)
 
     from lenscope.atomic import write_json
-    from lenscope.train.cli_eval import evaluate_written, print_table
+    from lenscope.train.evaluation import evaluate_written, print_table
     from lenscope.train.infer import load_inference_model, read_image, reconstruct, write_outputs
     from lenscope.train.model import PRESETS
     from lenscope.train.realdata import global_xyz_residual, load_2d3ds_tuples, tuple_file_doc, tuple_ground_truth

@@ -158,7 +158,7 @@ def report_png(pred: dict, gt: dict, title: str) -> bytes:
 
 def report_md(res: dict, args: argparse.Namespace, scene: str) -> str:
     """The metrics as a markdown table, with what was evaluated."""
-    from lenscope.train.cli_eval import POSE_KEYS
+    from lenscope.train.evaluation import POSE_KEYS
     from lenscope.train.metrics import POINTMAP_KEYS
 
     keys = POSE_KEYS + (list(POINTMAP_KEYS) if "NC" in res["pooled"] else [])
@@ -178,7 +178,7 @@ def run(args) -> int:
     in_range("--bucket-scale", args.bucket_scale, 0.01, 4)
     output_dir(args.out)
     checkpoint_file(args.checkpoint)
-    from lenscope.train.cli_infer import check_device
+    from lenscope.cli_checks import check_device
 
     check_device(args.device)
     from lenscope.camera_models.manifold import ManifoldConfig
@@ -191,10 +191,9 @@ def run(args) -> int:
 
     from lenscope.atomic import write_bytes, write_json, write_text
     from lenscope.train.batch import Batch
-    from lenscope.train.cli_eval import evaluate_written, print_table
-    from lenscope.train.cli_eval_real import combine_poses, write_ground_truth
     from lenscope.train.engine import buckets as bk
     from lenscope.train.engine.tuples import TupleConfig, make_tuple
+    from lenscope.train.evaluation import combine_poses, evaluate_written, print_table, write_ground_truth
     from lenscope.train.infer import load_inference_model
     from lenscope.train.model import PRESETS
 

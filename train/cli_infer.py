@@ -4,9 +4,17 @@
 from __future__ import annotations
 
 import argparse
-import re
 
-from lenscope.cli_checks import checkpoint_file, existing_file, in_range, loading, one_of, output_dir, terse_errors
+from lenscope.cli_checks import (
+    check_device,
+    checkpoint_file,
+    existing_file,
+    in_range,
+    loading,
+    one_of,
+    output_dir,
+    terse_errors,
+)
 from lenscope.errors import UserError
 
 
@@ -21,18 +29,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--id", default="tuple_000", help="tuple id written to poses.json")
 
 
-def check_device(device: str) -> str:
-    """``device`` if it is ``cpu``, ``cuda`` or ``cuda:N`` and present on this machine."""
-    if not re.fullmatch(r"cpu|cuda(:\d+)?", device):
-        raise UserError(f"--device: unknown {device!r}, expected cpu, cuda or cuda:N")
-    if device.startswith("cuda"):
-        import torch
-
-        n = torch.cuda.device_count() if torch.cuda.is_available() else 0
-        index = int(device.split(":")[1]) if ":" in device else 0
-        if index >= n:
-            raise UserError(f"--device: {device} is not available (this machine has {n} CUDA device(s))")
-    return device
 
 
 def run(args) -> int:

@@ -238,7 +238,7 @@ def test_eval_real_writes_predictions_ground_truth_and_finite_metrics(folder, ti
 @pytest.mark.timeout(60)
 def test_eval_resamples_predicted_pointmaps_to_the_ground_truth_grid(folder, tmp_path, capsys):
     from lenscope.cli import main
-    from lenscope.train.cli_eval_real import write_ground_truth
+    from lenscope.train.evaluation import write_ground_truth
 
     root, _ = folder
     t = load_2d3ds_tuples(root)[0]
