@@ -36,7 +36,7 @@ def catalog_shares(library) -> list[list[object]]:
     rows = []
     for seed in SHARE_SEEDS:
         spec = generate_spec(seed, SceneConfig(density="dense"), library=library)
-        n, k = len(spec.objects), sum("asset" in ob for ob in spec.objects)
+        n, k = len(spec.objects), sum(ob.is_catalog for ob in spec.objects)
         rows.append([seed, len(spec.rooms), n, k, f"{k / n:.0%}"])
         print(rows[-1], flush=True)
     return rows
@@ -88,7 +88,7 @@ def main() -> int:
                     print(f"blender build failed: {proc.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
             wall = (t4 - t0) + (blender if blender == blender else 0.0)
             cpu = (c4 - c0) + (blender_cpu if blender_cpu == blender_cpu else 0.0)
-            catalog = sum("asset" in ob for ob in spec.objects)
+            catalog = sum(ob.is_catalog for ob in spec.objects)
             rows.append([seed, "catalog" if library is not None else "procedural", len(spec.objects),
                          f"{catalog} ({catalog / len(spec.objects):.0%})", mesh.n_faces,
                          f"{(tmp / 'mesh.npz').stat().st_size / 1e6:.1f}", f"{t1 - t0:.2f} ({c1 - c0:.2f})",

@@ -66,10 +66,10 @@ def object_share(mesh, c2w: np.ndarray, width: int = GRID_W) -> np.ndarray:
     return np.asarray(out)
 
 
-def textured(spec, room: dict, slot: str) -> bool:
+def textured(spec, room, slot: str) -> bool:
     """Whether the room's ``slot`` material records a texture (photo or procedural)."""
-    mid = room.get("materials", {}).get(slot)
-    return mid is not None and spec.materials[mid].get("texture") is not None
+    mid = (room.materials or {}).get(slot)
+    return mid is not None and spec.materials[mid].texture is not None
 
 
 def measure(seed: int, density: str, cast: bool) -> dict:
@@ -78,7 +78,6 @@ def measure(seed: int, density: str, cast: bool) -> dict:
     from lenscope.generator.config import SceneConfig
     from lenscope.generator.meshes import build_meshes
     from lenscope.generator.poses import PoseConfig, place_poses
-    from lenscope.generator.records import Room
     from lenscope.generator.seeding import stage_rng
     from lenscope.generator.spec import generate_spec
     from lenscope.generator.textures import scene_textures
@@ -89,9 +88,9 @@ def measure(seed: int, density: str, cast: bool) -> dict:
     spec = generate_spec(seed, config, library=library, textures=scene_textures(None, library))
     mesh = build_meshes(spec, library=library)
     rooms = spec.rooms
-    row = {"seed": seed, "density": density, "kind": spec.data.get("building", {}).get("kind", "home"),
+    row = {"seed": seed, "density": density, "kind": spec.building.kind,
            "rooms": len(rooms), "objects": len(spec.objects), "faces": mesh.n_faces,
-           "non_rect": sum(not Room.from_dict(r).is_rectangle for r in rooms),
+           "non_rect": sum(not r.is_rectangle for r in rooms),
            "floor_tex": sum(textured(spec, r, "floor") for r in rooms),
            "wall_tex": sum(textured(spec, r, "wall") for r in rooms),
            "ceiling_tex": sum(textured(spec, r, "ceiling") for r in rooms), "share": None, "poses": 0}

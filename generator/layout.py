@@ -27,7 +27,7 @@ from lenscope.errors import UserError
 
 from . import polygons as pg
 from .config import HOME_ROOM_TYPES, SceneConfig
-from .records import Building, FloorPlan, Leaf, Opening, Room, Wall, as_opening, as_room
+from .records import Building, FloorPlan, Leaf, Opening, Room, Wall
 from .structures import add_structures, cut_corners, slope_ceilings
 
 GRID = 0.05  #: wall centre lines snap to this grid, metres
@@ -490,17 +490,16 @@ def vary_heights(rng: np.random.Generator, rooms: list[Room], openings: list[Ope
 # ------------------------------------------------------------------------------------------------
 # queries on a plan (used by placement, meshes, tests)
 # ------------------------------------------------------------------------------------------------
-def room_walls(room: Room | dict) -> list[Wall]:
-    """The interior wall faces of a room (a Room or its spec record), one per axis-aligned polygon
+def room_walls(room: Room) -> list[Wall]:
+    """The interior wall faces of a room, one per axis-aligned polygon
     edge, as :class:`Wall` records (world metres; ``inward`` = +1/-1, the sign of the room side along
     the wall's normal axis; ``convex_lo``/``convex_hi``: whether its end corners are convex).
 
     Order: the polygon's (for a rectangle: south (y = y0), east (x = x1), north (y = y1), west (x = x0)).
     """
-    return as_room(room).walls()
+    return room.walls()
 
 
-def opening_side(opening: Opening | dict, room: Room | dict) -> int:
-    """+1 if ``room`` lies on the increasing-coordinate side of the opening's wall line, else -1
-    (records or their spec dicts)."""
-    return as_opening(opening).side_of(as_room(room))
+def opening_side(opening: Opening, room: Room) -> int:
+    """+1 if ``room`` lies on the increasing-coordinate side of the opening's wall line, else -1."""
+    return opening.side_of(room)

@@ -16,6 +16,9 @@ import numpy as np
 
 from lenscope.errors import UserError
 
+from .records import Material
+from .vocabulary import MATERIAL_FAMILIES, MaterialFamily
+
 #: Rec.709 luminance weights of linear RGB.
 LUMA_709 = (0.2126, 0.7152, 0.0722)
 
@@ -310,18 +313,18 @@ def _wood_panel(rng):
     return p
 
 
-_SAMPLERS: dict[str, Callable[[np.random.Generator], dict]] = {
-    "painted_plaster": _painted_plaster, "wood_oak": _wood_oak, "wood_walnut": _wood_walnut,
-    "wood_painted": _wood_painted, "parquet": _parquet, "tiles": _tiles, "marble": _marble,
-    "concrete": _concrete, "fabric": _fabric, "velvet": _velvet, "leather": _leather, "carpet": _carpet,
-    "metal_brushed": _metal_brushed, "metal_chrome": _metal_chrome, "metal_painted": _metal_painted,
-    "plastic": _plastic, "glass": _glass, "ceramic": _ceramic, "wallpaper": _wallpaper, "rubber": _rubber,
-    "paper": _paper, "plant_leaf": _plant_leaf, "screen": _screen, "emission": _emission, "asset": _asset,
-    "brick": _brick, "vinyl": _vinyl, "ceiling_panels": _ceiling_panels, "wood_panel": _wood_panel,
+_SAMPLERS: dict[MaterialFamily, Callable[[np.random.Generator], dict]] = {
+    MaterialFamily.PAINTED_PLASTER: _painted_plaster, MaterialFamily.WOOD_OAK: _wood_oak, MaterialFamily.WOOD_WALNUT: _wood_walnut,
+    MaterialFamily.WOOD_PAINTED: _wood_painted, MaterialFamily.PARQUET: _parquet, MaterialFamily.TILES: _tiles, MaterialFamily.MARBLE: _marble,
+    MaterialFamily.CONCRETE: _concrete, MaterialFamily.FABRIC: _fabric, MaterialFamily.VELVET: _velvet, MaterialFamily.LEATHER: _leather, MaterialFamily.CARPET: _carpet,
+    MaterialFamily.METAL_BRUSHED: _metal_brushed, MaterialFamily.METAL_CHROME: _metal_chrome, MaterialFamily.METAL_PAINTED: _metal_painted,
+    MaterialFamily.PLASTIC: _plastic, MaterialFamily.GLASS: _glass, MaterialFamily.CERAMIC: _ceramic, MaterialFamily.WALLPAPER: _wallpaper, MaterialFamily.RUBBER: _rubber,
+    MaterialFamily.PAPER: _paper, MaterialFamily.PLANT_LEAF: _plant_leaf, MaterialFamily.SCREEN: _screen, MaterialFamily.EMISSION: _emission, MaterialFamily.ASSET: _asset,
+    MaterialFamily.BRICK: _brick, MaterialFamily.VINYL: _vinyl, MaterialFamily.CEILING_PANELS: _ceiling_panels, MaterialFamily.WOOD_PANEL: _wood_panel,
 }
 
-#: The material families, in a fixed order.
-FAMILIES: tuple[str, ...] = tuple(_SAMPLERS)
+#: The material families, in a fixed order (vocabulary.MaterialFamily).
+FAMILIES: tuple[str, ...] = MATERIAL_FAMILIES
 
 #: Families whose surfaces are not opaque solids (invalid depth: glass, emitters).
 NON_SOLID: frozenset[str] = frozenset({"glass", "emission"})
@@ -371,7 +374,7 @@ def is_solid(family: str) -> bool:
     return check_family(family) not in NON_SOLID
 
 
-def is_solid_material(record: dict) -> bool:
-    """Whether the surfaces of one spec material record are opaque solids: False for glass and
-    emitters, and for see-through catalog materials (``params.opacity`` below 1)."""
-    return is_solid(record["family"]) and float(record.get("params", {}).get("opacity", 1.0)) >= 1.0
+def is_solid_material(material: Material) -> bool:
+    """Whether the surfaces of one spec material are opaque solids: False for glass and emitters,
+    and for see-through catalog materials (``params.opacity`` below 1)."""
+    return is_solid(material.family) and float(material.params.get("opacity", 1.0)) >= 1.0

@@ -33,6 +33,7 @@ import os
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -42,6 +43,9 @@ from lenscope.errors import IntegrityError, UserError
 from . import polygons as pg
 from .records import FloorPlan, Leaf, Opening, Room, SceneObject
 from .semantics import semantic_id
+
+if TYPE_CHECKING:
+    from .spec import SceneSpec
 
 ARRAYS = ("vertices", "faces", "uv", "face_object", "face_material", "face_semantic", "face_solid")
 GLASS_THICKNESS = 0.006
@@ -623,15 +627,15 @@ def _build_catalog_object(b: _Builder, ob: SceneObject, library, registry: dict,
     b.end()
 
 
-def _scene_library(data: dict, objects: list[SceneObject], library):
+def _scene_library(spec: SceneSpec, library):
     """The asset library a spec's catalog objects come from: ``library`` when given, else the one its
     config names (IntegrityError naming the first catalog object when there is none)."""
-    catalog_objects = [ob for ob in objects if ob.is_catalog]
+    catalog_objects = [ob for ob in spec.objects if ob.is_catalog]
     if not catalog_objects or library is not None:
         return library
     from .catalog import resolve_library
 
-    library = resolve_library(data.get("config", {}).get("assets", "auto"))
+    library = resolve_library(spec.config.get("assets", "auto"))
     if library is None:
         ob = catalog_objects[0]
         raise IntegrityError(f"object {ob.id} ({ob.category}) is catalog asset {ob.asset!r}, but no "
@@ -639,21 +643,20 @@ def _scene_library(data: dict, objects: list[SceneObject], library):
     return library
 
 
-def build_meshes(spec, *, registry: dict | None = None, library=None) -> SceneMesh:
-    """All triangles of ``spec`` (a SceneSpec or its dict): architecture first, then furniture.
+def build_meshes(spec: SceneSpec, *, registry: dict | None = None, library=None) -> SceneMesh:
+    """All triangles of ``spec``: architecture first, then furniture.
 
     ``library`` is the AssetLibrary of the spec's catalog objects (default: the one its config names);
     each model's ``mesh.npz`` must hash to the object's ``asset_sha256``.
     """
-    data = spec.data if hasattr(spec, "data") else spec
     if registry is None:
         from .furniture import REGISTRY as registry  # noqa: N811
     from .materials import is_solid_material
 
-    plan = FloorPlan.from_dict(data)
-    objects = [SceneObject.from_dict(ob) for ob in data["objects"]]
-    library = _scene_library(data, objects, library)
-    materials = data["materials"]
+    plan = spec.plan()
+    objects = spec.objects
+    library = _scene_library(spec, library)
+    materials = spec.materials
 
     def solid_family(mid: int) -> bool:
         return is_solid_material(materials[mid])  # glass, emitters, see-through catalog materials: False

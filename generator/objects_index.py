@@ -15,12 +15,15 @@ frame (Z up, metres) over the object's triangles, the triangles the ray caster s
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from lenscope.atomic import write_json
 from lenscope.generator.semantics import CLASSES, semantic_id
+
+if TYPE_CHECKING:
+    from lenscope.generator.spec import SceneSpec
 
 OBJECTS_FORMAT = "lenscope-objects/1"
 #: the largest instance id a 16-bit instance.png holds
@@ -34,18 +37,17 @@ def object_id_of_row(name: str) -> int | None:
     return int(name[3:].split("_", 1)[0])
 
 
-def objects_index(spec: Any, mesh: Any) -> dict:
+def objects_index(spec: SceneSpec, mesh: Any) -> dict:
     """The ``objects.json`` document of a scene.
 
     Args:
-        spec: the SceneSpec (or its dict): ``objects`` give the category and catalog asset.
+        spec: the SceneSpec: its ``objects`` give the category and catalog asset.
         mesh: the SceneMesh built from ``spec`` (vertices world metres, faces, objects rows).
 
     Returns:
         ``{"format": OBJECTS_FORMAT, "objects": [...]}`` sorted by instance id.
     """
-    data = spec.data if hasattr(spec, "data") else spec
-    by_id = {int(ob["id"]): ob for ob in data.get("objects", [])}
+    by_id = {ob.id: ob for ob in spec.objects}
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.faces, dtype=np.int64)
     records = []
@@ -58,16 +60,17 @@ def objects_index(spec: Any, mesh: Any) -> dict:
         start, count = int(row["face_start"]), int(row["face_count"])
         used = vertices[faces[start : start + count].ravel()]
         cls = semantic_id(row["semantic"])
-        ob = by_id.get(oid, {})
+        ob = by_id.get(oid)
         records.append({"id": oid + 1, "object": oid, "class": cls, "class_name": CLASSES[cls],
-                        "category": str(ob.get("category", row["category"])), "asset": ob.get("asset"),
+                        "category": str(row["category"] if ob is None else ob.category),
+                        "asset": None if ob is None else ob.asset,
                         "bbox_min": [float(x) for x in used.min(axis=0)],
                         "bbox_max": [float(x) for x in used.max(axis=0)]})
     records.sort(key=lambda r: r["id"])
     return {"format": OBJECTS_FORMAT, "objects": records}
 
 
-def write_objects(path: str | os.PathLike, spec: Any, mesh: Any) -> dict:
+def write_objects(path: str | os.PathLike, spec: SceneSpec, mesh: Any) -> dict:
     """Write :func:`objects_index` of ``spec`` and ``mesh`` to ``path`` atomically; returns it."""
     doc = objects_index(spec, mesh)
     write_json(path, doc)

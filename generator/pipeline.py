@@ -251,9 +251,11 @@ class Scene:
             raise UserError(f"{self.dir / rel}: missing (run the earlier steps first)")
         return s
 
-    def spec(self) -> dict:
+    def spec(self):
         if "spec" not in self._cache:
-            self._cache["spec"] = json.loads((self.dir / sf.SPEC).read_text())
+            from lenscope.generator.spec import SceneSpec
+
+            self._cache["spec"] = SceneSpec.load(self.dir / sf.SPEC)
         return self._cache["spec"]
 
     def mesh(self):

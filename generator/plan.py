@@ -10,12 +10,16 @@ from __future__ import annotations
 import io
 import math
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lenscope.atomic import write_bytes, write_figure
 
-from .records import FloorPlan, SceneObject
+from .records import SceneObject
+
+if TYPE_CHECKING:
+    from .spec import SceneSpec
 
 ROOM_COLOURS = {"living_room": "#f3e6c8", "kitchen": "#d8ecd2", "bedroom": "#dfe3f5", "bathroom": "#d4eef2",
                 "office": "#efe0ec", "corridor": "#ececec", "meeting_room": "#f5dcd0"}
@@ -31,9 +35,9 @@ def _footprint_corners(ob: SceneObject, size) -> np.ndarray:
     return loc @ R.T + np.asarray(ob.position[:2])
 
 
-def draw_plan(spec, ax=None, poses: np.ndarray | None = None, *, registry: dict | None = None,
+def draw_plan(spec: SceneSpec, ax=None, poses: np.ndarray | None = None, *, registry: dict | None = None,
               labels: bool = True):
-    """Draw the floor plan of ``spec`` (SceneSpec or dict) on ``ax`` (a new figure if None).
+    """Draw the floor plan of ``spec`` on ``ax`` (a new figure if None).
 
     ``poses``: optional (N, 4, 4) camera-to-world matrices (OpenCV camera axes), drawn as dots with an
     arrow along the camera's +z. Returns the axes.
@@ -44,9 +48,8 @@ def draw_plan(spec, ax=None, poses: np.ndarray | None = None, *, registry: dict 
     import matplotlib.pyplot as plt
     from matplotlib.patches import Arc, Polygon, Rectangle
 
-    data = spec.data if hasattr(spec, "data") else spec
-    plan = FloorPlan.from_dict(data)
-    objects = [SceneObject.from_dict(ob) for ob in data["objects"]]
+    plan = spec.plan()
+    objects = spec.objects
     if registry is None:
         from .furniture import REGISTRY as registry  # noqa: N811
     if ax is None:
@@ -140,12 +143,12 @@ def draw_plan(spec, ax=None, poses: np.ndarray | None = None, *, registry: dict 
     ax.set_ylim(fp[1] - 0.5, fp[3] + 0.5)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"seed {data['seed']} · {data['density']} · {len(data['rooms'])} rooms · {len(data['objects'])} objects",
+    ax.set_title(f"seed {spec.seed} · {spec.density} · {len(spec.rooms)} rooms · {len(spec.objects)} objects",
                  fontsize=9)
     return ax
 
 
-def plan_png_bytes(spec, poses: np.ndarray | None = None, *, registry: dict | None = None) -> bytes:
+def plan_png_bytes(spec: SceneSpec, poses: np.ndarray | None = None, *, registry: dict | None = None) -> bytes:
     """PNG bytes of the plan (no timestamp or software metadata)."""
     import matplotlib
 
@@ -161,7 +164,7 @@ def plan_png_bytes(spec, poses: np.ndarray | None = None, *, registry: dict | No
     return buf.getvalue()
 
 
-def save_plan(spec, path: str | os.PathLike, poses: np.ndarray | None = None, *, registry: dict | None = None) -> None:
+def save_plan(spec: SceneSpec, path: str | os.PathLike, poses: np.ndarray | None = None, *, registry: dict | None = None) -> None:
     """Write plan.png atomically."""
     write_bytes(path, plan_png_bytes(spec, poses, registry=registry))
 

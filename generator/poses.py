@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
@@ -33,7 +33,8 @@ import trimesh
 
 from lenscope.errors import UserError
 
-from .records import Room
+if TYPE_CHECKING:
+    from .spec import SceneSpec
 
 #: the horizontal OpenCV camera looking along world +X (camera x = -Y, y = -Z, z = +X)
 R_HORIZONTAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -82,23 +83,6 @@ PRESET_POSES: dict[str, PoseConfig] = {
 def pose_config_for(preset_name: str) -> PoseConfig:
     """The default pose configuration of a render preset (``final`` for unknown names)."""
     return PRESET_POSES.get(preset_name.removesuffix("-plain"), PoseConfig())
-
-
-def spec_dict(spec: Any) -> dict:
-    """The SceneSpec as a plain dict (accepts a dict, a SceneSpec with to_dict()/to_json())."""
-    if isinstance(spec, dict):
-        return spec
-    if hasattr(spec, "to_dict"):
-        return spec.to_dict()
-    if hasattr(spec, "to_json"):
-        return json.loads(spec.to_json())
-    raise TypeError(f"spec: expected a SceneSpec or dict, got {type(spec).__name__}")
-
-
-def spec_rooms(spec: Any) -> list[Room]:
-    """The :class:`Room` records of a SceneSpec or its dict (world frame, metres). Poses need only a
-    room's geometry (``id, rect, polygon, floor_z, height``): a partial room dict reads with an empty type."""
-    return [Room.from_dict(r) for r in spec_dict(spec)["rooms"]]
 
 
 def yaw_rotation(yaw: float) -> np.ndarray:
@@ -150,9 +134,9 @@ def _standing(boxes: np.ndarray, floor_z: float) -> np.ndarray:
     return (boxes[:, 0, 2] < floor_z + 0.05) & (boxes[:, 1, 2] - boxes[:, 0, 2] > 0.05)
 
 
-def free_floor_area(spec: Any, mesh: Any) -> float:
+def free_floor_area(spec: SceneSpec, mesh: Any) -> float:
     """Floor area of all rooms minus the footprints of furniture standing on a floor, m^2."""
-    rooms = spec_rooms(spec)
+    rooms = spec.rooms
     area = sum(r.area for r in rooms)
     floor_z = min(r.floor_z for r in rooms) if rooms else 0.0
     boxes = _furniture_boxes(mesh)
@@ -163,7 +147,7 @@ def free_floor_area(spec: Any, mesh: Any) -> float:
     return max(float(area), 0.0)
 
 
-def pose_count(spec: Any, mesh: Any, config: PoseConfig) -> int:
+def pose_count(spec: SceneSpec, mesh: Any, config: PoseConfig) -> int:
     """How many poses the scene gets under ``config``."""
     n = int(round(config.per_m2 * free_floor_area(spec, mesh)))
     return int(np.clip(n, config.min_count, config.max_count))
@@ -187,7 +171,7 @@ class Clearance:
         return float(np.min(np.linalg.norm(closest - point, axis=1)))
 
 
-def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generator) -> np.ndarray:
+def place_poses(spec: SceneSpec, mesh: Any, config: PoseConfig, rng: np.random.Generator) -> np.ndarray:
     """Place panorama poses in the free space of a scene.
 
     Args:
@@ -202,7 +186,7 @@ def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generat
     Raises:
         UserError: fewer than ``config.min_count`` poses fit in the scene's free space.
     """
-    rooms = spec_rooms(spec)
+    rooms = spec.rooms
     if not rooms:
         raise UserError("poses: the scene has no rooms")
     want = pose_count(spec, mesh, config)
@@ -271,9 +255,9 @@ def place_poses(spec: Any, mesh: Any, config: PoseConfig, rng: np.random.Generat
     return out
 
 
-def pose_rooms(spec: Any, c2w: np.ndarray) -> list[int]:
+def pose_rooms(spec: SceneSpec, c2w: np.ndarray) -> list[int]:
     """The id of the room whose polygon holds each pose's optical centre (-1 if none)."""
-    rooms = spec_rooms(spec)
+    rooms = spec.rooms
     out = []
     for t in np.asarray(c2w)[:, :3, 3]:
         rid = -1
@@ -287,7 +271,7 @@ def pose_rooms(spec: Any, c2w: np.ndarray) -> list[int]:
     return out
 
 
-def poses_record(spec: Any, c2w: np.ndarray, camera: Any) -> dict:
+def poses_record(spec: SceneSpec, c2w: np.ndarray, camera: Any) -> dict:
     """The poses.json document: ``{"camera": camera.to_dict(), "poses": [{"index", "room", "c2w"}]}``."""
     rooms = pose_rooms(spec, c2w)
     return {

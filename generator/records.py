@@ -18,10 +18,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import polygons as pg
+from .vocabulary import BUILDING_KINDS, OPENING_KINDS
 
-OPENING_KINDS = ("door", "window", "portal")
 AXES = ("x", "y")
-BUILDING_KINDS = ("home", "office")
 
 
 def _check(ok: bool, what: str) -> None:
@@ -37,7 +36,7 @@ class Building:
     wall_thickness: float  #: metres
     skirting_height: float  #: skirting board height above the floor, metres (0: none)
     skirting_depth: float  #: skirting board depth from the wall face, metres
-    kind: str = "home"  #: "home" or "office"
+    kind: str = "home"  #: vocabulary.BuildingKind: "home" or "office"
 
     def __post_init__(self) -> None:
         _check(self.kind in BUILDING_KINDS, f"building.kind: expected one of {BUILDING_KINDS}, got {self.kind!r}")
@@ -88,7 +87,7 @@ class Room:
     """
 
     id: int  #: index in the spec's rooms
-    type: str  #: room type (config.ROOM_TYPES)
+    type: str  #: room type (vocabulary.RoomType)
     rect: tuple[float, float, float, float]  #: (x0, y0, x1, y1) bounding box of the clear interior, world metres
     floor_z: float  #: floor height, world metres
     height: float  #: ceiling height above the floor, metres
@@ -217,7 +216,7 @@ class Opening:
     """A door, portal or window in the wall line ``axis = coord`` (``id`` and ``materials`` are set
     once every opening of the plan is known)."""
 
-    kind: str  #: "door", "portal" (doorless) or "window"
+    kind: str  #: vocabulary.OpeningKind: "door", "portal" (doorless) or "window"
     rooms: tuple[int, int]  #: the rooms it joins; the second is -1 for a window (exterior)
     axis: str  #: "x": wall line x = coord; "y": wall line y = coord
     coord: float  #: the wall's centre line, world metres
@@ -345,21 +344,62 @@ class FloorPlan:
                    openings=[Opening.from_dict(o) for o in d["openings"]])
 
 
-def as_room(room: Room | dict) -> Room:
-    """A Room from a Room or its spec record."""
-    return room if isinstance(room, Room) else Room.from_dict(room)
+@dataclass
+class Material:
+    """One entry of the spec's ``materials``: a procedural family with its drawn parameters, or a
+    catalog model's material (family ``"asset"``); ``texture`` is null or an image record (photo,
+    procedural or asset_image, docs/generator.md). Colours in ``params`` are linear Rec.709."""
+
+    id: int  #: index in the spec's materials
+    family: str  #: material family (vocabulary.MaterialFamily)
+    params: dict[str, Any] = field(default_factory=dict)  #: the family's parameters (JSON values)
+    texture: dict[str, Any] | None = None  #: image record, or None for the plain node graph
+
+    def to_dict(self) -> dict:
+        """The spec's material record."""
+        return {"id": self.id, "family": self.family, "params": self.params, "texture": self.texture}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Material":
+        """Read a material record."""
+        return cls(id=d["id"], family=d["family"], params=d.get("params", {}), texture=d.get("texture"))
 
 
-def as_opening(opening: Opening | dict) -> Opening:
-    """An Opening from an Opening or its spec record."""
-    return opening if isinstance(opening, Opening) else Opening.from_dict(opening)
+@dataclass
+class Light:
+    """One light of the spec: a ceiling area light or a lamp's bulb (world frame, metres).
 
+    ``power_w`` is the power Cycles' light emits (Blender watts); ``color`` linear Rec.709 with
+    luminance 1 (None: white), ``temperature_k`` its colour temperature in kelvin.
+    """
 
-def as_object(ob: SceneObject | dict) -> SceneObject:
-    """A SceneObject from a SceneObject or its spec record."""
-    return ob if isinstance(ob, SceneObject) else SceneObject.from_dict(ob)
+    kind: str  #: vocabulary.LightKind: "area", "point", "spot" or "sun"
+    room: int  #: id of the room it lights
+    position: tuple[float, float, float]  #: world metres
+    direction: tuple[float, float, float]  #: unit vector it points along (world frame)
+    size: tuple[float, float]  #: emitter size, metres (an area light's two sides)
+    power_w: float  #: Blender watts
+    temperature_k: float  #: colour temperature, kelvin
+    color: tuple[float, float, float] | None  #: linear Rec.709 (luminance 1), None: white
+    object: int | None = None  #: id of the lamp object it belongs to (None: a ceiling light)
+    id: int = -1  #: index in the spec's lights (-1 until numbered)
 
+    def __post_init__(self) -> None:
+        self.position, self.direction, self.size = tuple(self.position), tuple(self.direction), tuple(self.size)
+        if self.color is not None:
+            self.color = tuple(self.color)
+        _check(len(self.position) == 3, f"lights[{self.id}].position: expected [x, y, z]")
 
-def as_building(building: Building | dict) -> Building:
-    """A Building from a Building or its spec record."""
-    return building if isinstance(building, Building) else Building.from_dict(building)
+    def to_dict(self) -> dict:
+        """The spec's light record."""
+        return {"kind": self.kind, "room": self.room, "position": list(self.position),
+                "direction": list(self.direction), "size": list(self.size), "power_w": self.power_w,
+                "temperature_k": self.temperature_k, "color": None if self.color is None else list(self.color),
+                "object": self.object, "id": self.id}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Light":
+        """Read a light record."""
+        return cls(kind=d["kind"], room=d["room"], position=d["position"], direction=d["direction"],
+                   size=d["size"], power_w=d["power_w"], temperature_k=d["temperature_k"], color=d.get("color"),
+                   object=d.get("object"), id=d.get("id", -1))

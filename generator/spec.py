@@ -19,15 +19,12 @@ import numpy as np
 from lenscope.atomic import dumps_json, write_text
 from lenscope.errors import UserError
 
-from . import polygons as pg
-from .config import ROOM_TYPES, SceneConfig
-from .records import Building, FloorPlan, Opening, Room, SceneObject
+from .config import SceneConfig
+from .records import Building, FloorPlan, Light, Material, Opening, Room, SceneObject
 from .seeding import check_seed, stage_rng
+from .spec_checks import SCHEMA, check_document
 
-SCHEMA = "lenscope.scene/1"
 GENERATOR_VERSION = "0.1.0"
-OPENING_KINDS = ("door", "window", "portal")
-LIGHT_KINDS = ("area", "point", "spot", "sun")
 
 #: Floor / wall / ceiling family preferences per room type (subsets of materials.ARCHITECTURE_SLOTS;
 #: a family listed twice is drawn twice as often).
@@ -71,27 +68,6 @@ CEILING_PREF: dict[str, tuple[str, ...]] = {
 FINISH_SLOTS = ("floor", "wall", "ceiling")
 
 
-#: most rooms a spec may hold (office floors have more rooms than homes)
-MAX_SPEC_ROOMS = 24
-
-
-def _check_polygon(r: dict, fail, where: str) -> None:
-    """A room's ``polygon``: simple, counter-clockwise, rectilinear (or with 45-degree cuts), inside ``rect``."""
-    poly = r["polygon"]
-    if not isinstance(poly, list) or len(poly) < 3 or any(not isinstance(p, (list, tuple)) or len(p) != 2 for p in poly):
-        fail(f"{where}: expected a list of at least 3 [x, y] vertices")
-    if not pg.is_simple(poly):
-        fail(f"{where}: not a simple polygon")
-    if not pg.is_ccw(poly):
-        fail(f"{where}: expected counter-clockwise vertices (seen from above)")
-    if not pg.is_rectilinear(poly, allow_diagonal=True):
-        fail(f"{where}: edges must be parallel to x or y (or at 45 degrees)")
-    x0, y0, x1, y1 = r["rect"]
-    bx0, by0, bx1, by1 = pg.bounds(poly)
-    if min(bx0 - x0, by0 - y0, x1 - bx1, y1 - by1) < -1e-6:
-        fail(f"{where}: leaves rect {r['rect']}")
-
-
 def round_floats(obj: Any, nd: int = 6) -> Any:
     """Round every float in a JSON-like tree to ``nd`` decimals (and turn -0.0 into 0.0)."""
     if isinstance(obj, float):
@@ -114,98 +90,76 @@ def round_floats(obj: Any, nd: int = 6) -> Any:
 
 @dataclass
 class SceneSpec:
-    """A scene description (the JSON dict of schema ``lenscope.scene/1``)."""
+    """A scene description (schema ``lenscope.scene/1``) as typed records: the building shell, rooms,
+    openings, objects, materials and lights (world frame Z up, metres, degrees).
 
-    data: dict  #: the JSON document
+    ``from_dict``/``from_json``/``load`` check the document and read it into records; ``to_dict`` and
+    ``to_json`` write it back (``to_json`` is the canonical, byte-identical JSON of the document).
+    ``config``, ``environment``, ``provenance`` and ``assets`` stay the JSON values they are.
+    """
 
-    # -- accessors ----------------------------------------------------------------------------------
-    @property
-    def seed(self) -> int:
-        return int(self.data["seed"])
+    seed: int  #: the seed it was generated from
+    density: str  #: furnishing preset (vocabulary.Density)
+    config: dict[str, Any]  #: the SceneConfig it was generated with (``SceneConfig.to_dict()``)
+    building: Building  #: the shell shared by every room
+    rooms: list[Room]  #: ids 0..n-1 in order
+    openings: list[Opening]  #: doors and portals, then windows, ids in order
+    objects: list[SceneObject]  #: furniture and small objects, ids in order
+    materials: list[Material]  #: ids in order
+    lights: list[Light]  #: ceiling lights per room, then lamps, ids in order
+    environment: dict[str, Any]  #: sky, sun and optional HDRI (lights_spec.environment)
+    provenance: list[dict[str, Any]]  #: licence records of the CC0 files it uses
+    assets: dict[str, Any] | None = None  #: the asset library it draws from (None: procedural only)
+    generator_version: str = GENERATOR_VERSION
+    schema: str = SCHEMA
 
-    @property
-    def rooms(self) -> list[dict]:
-        return self.data["rooms"]
-
-    @property
-    def openings(self) -> list[dict]:
-        return self.data["openings"]
-
-    @property
-    def objects(self) -> list[dict]:
-        return self.data["objects"]
-
-    @property
-    def materials(self) -> list[dict]:
-        return self.data["materials"]
-
-    @property
-    def lights(self) -> list[dict]:
-        return self.data["lights"]
-
-    @property
-    def building(self) -> dict:
-        return self.data["building"]
-
-    # -- typed records, read from the JSON document (they share its params and materials dicts) --
     def plan(self) -> FloorPlan:
-        """The building, rooms and openings as :class:`~lenscope.generator.records.FloorPlan` records."""
-        return FloorPlan.from_dict(self.data)
-
-    def building_record(self) -> Building:
-        """The building shell as a :class:`~lenscope.generator.records.Building`."""
-        return Building.from_dict(self.data["building"])
-
-    def room_records(self) -> list[Room]:
-        """The rooms as :class:`~lenscope.generator.records.Room` records (world frame, metres)."""
-        return [Room.from_dict(r) for r in self.data["rooms"]]
-
-    def opening_records(self) -> list[Opening]:
-        """The openings as :class:`~lenscope.generator.records.Opening` records (world frame, metres)."""
-        return [Opening.from_dict(o) for o in self.data["openings"]]
-
-    def object_records(self) -> list[SceneObject]:
-        """The objects as :class:`~lenscope.generator.records.SceneObject` records (world, metres, degrees)."""
-        return [SceneObject.from_dict(ob) for ob in self.data["objects"]]
-
-    def __getitem__(self, key: str) -> Any:
-        return self.data[key]
+        """The building, rooms and openings as a :class:`~lenscope.generator.records.FloorPlan` (the same records)."""
+        return FloorPlan(building=self.building, rooms=self.rooms, openings=self.openings)
 
     # -- serialisation ------------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """The JSON document (rounded like its canonical JSON; a new dict, records written out)."""
+        return round_floats({
+            "schema": self.schema, "generator_version": self.generator_version, "seed": self.seed,
+            "density": self.density, "config": self.config, "building": self.building.to_dict(),
+            "rooms": [r.to_dict() for r in self.rooms], "openings": [o.to_dict() for o in self.openings],
+            "objects": [ob.to_dict() for ob in self.objects], "materials": [m.to_dict() for m in self.materials],
+            "lights": [li.to_dict() for li in self.lights], "environment": self.environment,
+            "provenance": self.provenance, "assets": self.assets})
+
     def to_json(self) -> str:
         """Canonical JSON text (sorted keys, 6-decimal floats): byte-identical per seed and version."""
-        return dumps_json(round_floats(self.data))
-
-    def to_dict(self) -> dict:
-        """A deep copy of the document."""
-        return json.loads(self.to_json())
+        return dumps_json(self.to_dict())
 
     @classmethod
-    def from_json(cls, text: str, *, source: str = "scene.json") -> "SceneSpec":
-        """Parse and validate canonical JSON text."""
+    def from_dict(cls, data: dict, *, source: str = "spec") -> "SceneSpec":
+        """Check a JSON document (rounded like the JSON form) and read it into records; UserError
+        naming ``source`` and the field on failure."""
+        data = round_floats(data)
+        check_document(data, source)
         try:
-            data = json.loads(text)
-        except ValueError as exc:
-            raise UserError(f"{source}: not valid JSON ({exc})") from None
-        spec = cls(data)
-        spec.validate(source=source)
-        spec._read_records(source)
-        return spec
-
-    def _read_records(self, source: str) -> None:
-        """Read every building, room, opening and object record back (UserError naming a bad field)."""
-        try:
-            self.plan()
-            self.object_records()
+            return cls(seed=data["seed"], density=data["density"], config=data["config"],
+                       building=Building.from_dict(data["building"]),
+                       rooms=[Room.from_dict(r) for r in data["rooms"]],
+                       openings=[Opening.from_dict(o) for o in data["openings"]],
+                       objects=[SceneObject.from_dict(ob) for ob in data["objects"]],
+                       materials=[Material.from_dict(m) for m in data["materials"]],
+                       lights=[Light.from_dict(li) for li in data["lights"]],
+                       environment=data["environment"], provenance=data["provenance"],
+                       assets=data.get("assets"), generator_version=data["generator_version"],
+                       schema=data["schema"])
         except (KeyError, TypeError, ValueError) as exc:
             raise UserError(f"{source}: {exc}") from None
 
     @classmethod
-    def from_dict(cls, data: dict, *, source: str = "spec") -> "SceneSpec":
-        """Wrap and validate a dict (rounded like the JSON form)."""
-        spec = cls(round_floats(data))
-        spec.validate(source=source)
-        return spec
+    def from_json(cls, text: str, *, source: str = "scene.json") -> "SceneSpec":
+        """Parse, check and read canonical JSON text."""
+        try:
+            data = json.loads(text)
+        except ValueError as exc:
+            raise UserError(f"{source}: not valid JSON ({exc})") from None
+        return cls.from_dict(data, source=source)
 
     def save(self, path: str | os.PathLike) -> None:
         """Write ``scene.json`` atomically."""
@@ -213,131 +167,11 @@ class SceneSpec:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "SceneSpec":
-        """Read and validate a ``scene.json``."""
+        """Read and check a ``scene.json``."""
         path = Path(path)
         if not path.is_file():
             raise UserError(f"{path}: scene spec not found")
         return cls.from_json(path.read_text("utf-8"), source=str(path))
-
-    # -- validation -----------------------------------------------------------------------------
-    def validate(self, *, source: str = "spec") -> None:
-        """Check the schema and every cross-reference; UserError naming the field on failure."""
-        d = self.data
-
-        def fail(msg: str) -> None:
-            raise UserError(f"{source}: {msg}")
-
-        if not isinstance(d, dict):
-            fail("expected a JSON object")
-        if d.get("schema") != SCHEMA:
-            fail(f"schema: expected {SCHEMA!r}, got {d.get('schema')!r}")
-        for key in ("generator_version", "seed", "density", "config", "building", "rooms", "openings",
-                    "objects", "materials", "lights", "environment", "provenance"):
-            if key not in d:
-                fail(f"missing field {key!r}")
-        if isinstance(d["seed"], bool) or not isinstance(d["seed"], int) or d["seed"] < 0:
-            fail(f"seed: expected a non-negative integer, got {d['seed']!r}")
-        mats = d["materials"]
-        for i, m in enumerate(mats):
-            if m.get("id") != i:
-                fail(f"materials[{i}].id: expected {i}, got {m.get('id')!r}")
-            if not isinstance(m.get("family"), str):
-                fail(f"materials[{i}].family: expected a string")
-            _check_texture(m.get("texture"), f"materials[{i}].texture", fail)
-        n_mat = len(mats)
-
-        def check_mats(where: str, ref: dict) -> None:
-            if not isinstance(ref, dict):
-                fail(f"{where}.materials: expected an object")
-            for slot, mid in ref.items():
-                if isinstance(mid, bool) or not isinstance(mid, int) or not 0 <= mid < n_mat:
-                    fail(f"{where}.materials.{slot}: unknown material id {mid!r}")
-
-        rooms = d["rooms"]
-        if not 1 <= len(rooms) <= MAX_SPEC_ROOMS:
-            fail(f"rooms: expected 1-{MAX_SPEC_ROOMS} rooms, got {len(rooms)}")
-        for i, r in enumerate(rooms):
-            if r.get("id") != i:
-                fail(f"rooms[{i}].id: expected {i}, got {r.get('id')!r}")
-            if r.get("type") not in ROOM_TYPES:
-                fail(f"rooms[{i}].type: unknown room type {r.get('type')!r}")
-            x0, y0, x1, y1 = r["rect"]
-            if not (x1 > x0 and y1 > y0):
-                fail(f"rooms[{i}].rect: empty rectangle {r['rect']}")
-            if "polygon" in r:
-                _check_polygon(r, fail, f"rooms[{i}].polygon")
-            if not r.get("height", 0) > 0:
-                fail(f"rooms[{i}].height: must be positive")
-            check_mats(f"rooms[{i}]", r.get("materials", {}))
-        for i, o in enumerate(d["openings"]):
-            if o.get("id") != i:
-                fail(f"openings[{i}].id: expected {i}, got {o.get('id')!r}")
-            if o.get("kind") not in OPENING_KINDS:
-                fail(f"openings[{i}].kind: unknown {o.get('kind')!r}")
-            if o.get("axis") not in ("x", "y"):
-                fail(f"openings[{i}].axis: expected 'x' or 'y', got {o.get('axis')!r}")
-            for rid in o["rooms"]:
-                if not -1 <= rid < len(rooms):
-                    fail(f"openings[{i}].rooms: unknown room {rid}")
-            if not o["to"] > o["from"] or not o["top"] > o["sill"]:
-                fail(f"openings[{i}]: empty extent")
-            check_mats(f"openings[{i}]", o.get("materials", {}))
-        objs = d["objects"]
-        for i, ob in enumerate(objs):
-            if ob.get("id") != i:
-                fail(f"objects[{i}].id: expected {i}, got {ob.get('id')!r}")
-            if not isinstance(ob.get("category"), str):
-                fail(f"objects[{i}].category: expected a string")
-            if not 0 <= ob.get("room", -1) < len(rooms):
-                fail(f"objects[{i}].room: unknown room {ob.get('room')!r}")
-            par = ob.get("parent")
-            if par is not None and not (isinstance(par, int) and 0 <= par < i):
-                fail(f"objects[{i}].parent: must be the id of an earlier object, got {par!r}")
-            if len(ob.get("position", [])) != 3:
-                fail(f"objects[{i}].position: expected [x, y, z]")
-            if "asset" in ob and not (isinstance(ob["asset"], str) and isinstance(ob.get("asset_sha256"), str)
-                                      and len(ob["asset_sha256"]) == 64 and len(ob.get("scale", [])) == 3):
-                fail(f"objects[{i}]: a catalog object needs asset, asset_sha256 (64 hex digits) and scale [sx, sy, sz]")
-            check_mats(f"objects[{i}]", ob.get("materials", {}))
-        for i, li in enumerate(d["lights"]):
-            if li.get("id") != i:
-                fail(f"lights[{i}].id: expected {i}, got {li.get('id')!r}")
-            if li.get("kind") not in LIGHT_KINDS:
-                fail(f"lights[{i}].kind: unknown {li.get('kind')!r}")
-            if not li.get("power_w", -1) >= 0:
-                fail(f"lights[{i}].power_w: must be non-negative")
-            ob = li.get("object")
-            if ob is not None and not 0 <= ob < len(objs):
-                fail(f"lights[{i}].object: unknown object {ob!r}")
-
-
-def _check_texture(tex: Any, where: str, fail) -> None:
-    """A material's ``texture``: null, or a record of kind photo, procedural or asset_image."""
-    from .procedural_textures import PATTERNS, SIZES
-
-    if tex is None:
-        return
-    if not isinstance(tex, dict):
-        fail(f"{where}: expected an object or null")
-    kind = tex.get("kind", "photo" if "set" in tex else None)  # photo records before kinds had none
-    if kind == "photo":
-        if not isinstance(tex.get("set"), str) or not isinstance(tex.get("maps"), dict) or "color" not in tex["maps"]:
-            fail(f"{where}: a photo texture needs set and maps with a color map")
-    elif kind == "procedural":
-        if tex.get("pattern") not in PATTERNS:
-            fail(f"{where}.pattern: unknown {tex.get('pattern')!r}, expected one of {', '.join(PATTERNS)}")
-        seed = tex.get("seed")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            fail(f"{where}.seed: expected a non-negative integer, got {seed!r}")
-        scale = tex.get("scale_m")
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not scale > 0:
-            fail(f"{where}.scale_m: expected a positive number of metres, got {scale!r}")
-        if tex.get("size_px") not in SIZES:
-            fail(f"{where}.size_px: expected one of {SIZES}, got {tex.get('size_px')!r}")
-        if not isinstance(tex.get("params"), dict):
-            fail(f"{where}.params: expected an object")
-    elif kind != "asset_image":
-        fail(f"{where}.kind: expected 'photo', 'procedural' or 'asset_image', got {kind!r}")
 
 
 # ------------------------------------------------------------------------------------------------

@@ -44,10 +44,10 @@ def make_preview(seed: int, density: str, assets: str, workdir: Path, width: int
     t1 = time.perf_counter()
     run_worker({"kind": "preview", "blend": str(workdir / "scene.blend"), "out": str(workdir / "preview.png"),
                 "width": width, "height": width // 2, "samples": samples}, workdir)
-    hdri = spec["environment"].get("hdri")
+    hdri = spec.environment.get("hdri")
     return {"png": workdir / "preview.png", "seed": seed, "assets": assets,
-            "catalog_pieces": sum(1 for ob in spec["objects"] if "asset" in ob.get("params", {})),
-            "textured": sum(1 for m in spec["materials"] if m["texture"] and m["family"] != "asset"),
+            "catalog_pieces": sum(1 for ob in spec.objects if "asset" in ob.params),
+            "textured": sum(1 for m in spec.materials if m.texture and m.family != "asset"),
             "hdri": None if hdri is None else hdri["asset"], "seconds_build": round(t1 - t0, 1),
             "seconds_preview": round(time.perf_counter() - t1, 1)}
 

@@ -27,6 +27,7 @@ from lenscope.generator.blender.render import apply_settings, ensure_camera, ren
 from lenscope.generator.exposure import exposure_scale
 from lenscope.generator.polygons import contains
 from lenscope.generator.presets import RenderSettings
+from lenscope.generator.spec import SceneSpec
 
 MESH_FIELDS = ("vertices", "faces", "uv", "face_object", "face_material", "face_semantic", "face_solid", "objects")
 #: Tiny probe render of the exposure rule (CPU, fixed seed: the same file gives the same exposure).
@@ -128,17 +129,17 @@ def _free_point(scene, p: np.ndarray, clearance: float) -> bool:
     return True
 
 
-def probe_poses(scene, spec: dict, vertices: np.ndarray, k: int = 1) -> list[np.ndarray]:
+def probe_poses(scene, spec: SceneSpec, vertices: np.ndarray, k: int = 1) -> list[np.ndarray]:
     """Up to ``k`` free camera poses (OpenCV c2w) for the exposure probe: points in the largest rooms."""
     cands = []
-    rooms = sorted(spec.get("rooms", []), key=lambda r: (-(r["rect"][2] - r["rect"][0]) * (r["rect"][3] - r["rect"][1]), r["id"]))
+    rooms = sorted(spec.rooms, key=lambda r: (-(r.rect[2] - r.rect[0]) * (r.rect[3] - r.rect[1]), r.id))
     for r in rooms:
-        x0, y0, x1, y1 = r["rect"]
-        z = float(r.get("floor_z", 0.0)) + min(1.5, 0.55 * float(r.get("height", 2.7)))
-        poly = r.get("polygon")
+        x0, y0, x1, y1 = r.rect
+        z = float(r.floor_z) + min(1.5, 0.55 * float(r.height))
+        poly = r.polygon
         for fx, fy in ((0.5, 0.5), (0.3, 0.3), (0.7, 0.7), (0.3, 0.7), (0.7, 0.3)):
             x, y = x0 + fx * (x1 - x0), y0 + fy * (y1 - y0)
-            if poly is not None and not contains(poly, x, y):  # outside an L- or U-shaped room
+            if not contains(poly, x, y):  # outside an L- or U-shaped room
                 x, y = poly[0][0] + 0.5 * (poly[1][0] - poly[0][0]), poly[0][1] + 0.6
             cands.append(np.array([x, y, z]))
     if not cands:
@@ -181,7 +182,7 @@ def scale_emitters(scale: float) -> None:
                 node.inputs["Emission Strength"].default_value *= scale
 
 
-def apply_exposure_rule(scene, spec: dict, vertices: np.ndarray) -> dict:
+def apply_exposure_rule(scene, spec: SceneSpec, vertices: np.ndarray) -> dict:
     """Probe-render the scene and scale its emitters so that the median luminance is the key.
 
     Scaling the emitters (not the film) keeps scene radiance display-referred, so Cycles' indirect
@@ -199,7 +200,7 @@ def apply_exposure_rule(scene, spec: dict, vertices: np.ndarray) -> dict:
     return {"probe_median": round(median, 8), "exposure": scale}
 
 
-def build_blend(spec: dict, mesh, out_path: str | os.PathLike, *, texture_root: str | os.PathLike | None = None,
+def build_blend(spec: SceneSpec, mesh, out_path: str | os.PathLike, *, texture_root: str | os.PathLike | None = None,
                 asset_root: str | os.PathLike | None = None, exposure: bool = True) -> dict:
     """Build the Blender scene of ``spec`` + ``mesh`` and save it atomically to ``out_path``.
 
@@ -208,7 +209,6 @@ def build_blend(spec: dict, mesh, out_path: str | os.PathLike, *, texture_root: 
     Returns a summary: counts of objects, materials and lights, faces, the exposure and seconds.
     """
     t0 = time.perf_counter()
-    spec = spec.data if hasattr(spec, "data") else spec  # a SceneSpec or its JSON dict
     out_path = Path(out_path)
     m = mesh_arrays(mesh)
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -216,8 +216,9 @@ def build_blend(spec: dict, mesh, out_path: str | os.PathLike, *, texture_root: 
     scene = bpy.context.scene
     scene.name = "Lenscope"
     root, cols = _collections(scene)
-    files = ImageFiles.for_spec(spec, texture_root or None, asset_root or None)
-    materials = {int(rec["id"]): make_material(rec, files=files) for rec in spec.get("materials", [])}
+    files = ImageFiles.for_spec(spec.to_dict(), texture_root or None, asset_root or None)
+    # the Blender builders read the spec's JSON records
+    materials = {m.id: make_material(m.to_dict(), files=files) for m in spec.materials}
     n_obj = 0
     for row in m["objects"]:
         if int(row["face_count"]) == 0:
@@ -225,12 +226,12 @@ def build_blend(spec: dict, mesh, out_path: str | os.PathLike, *, texture_root: 
         obj = _mesh_object(row, m, materials)
         (cols["furniture"] if str(row["name"]).startswith("obj") else cols["architecture"]).objects.link(obj)
         n_obj += 1
-    for rec in spec.get("lights", []):
-        make_light(rec, cols["lights"])
-    make_world(scene, spec.get("environment"), cols["lights"], files=files)
-    scene["lenscope_seed"] = int(spec.get("seed", -1))
-    scene["lenscope_generator_version"] = str(spec.get("generator_version", ""))
-    scene["lenscope_schema"] = str(spec.get("schema", ""))
+    for light in spec.lights:
+        make_light(light.to_dict(), cols["lights"])
+    make_world(scene, spec.environment, cols["lights"], files=files)
+    scene["lenscope_seed"] = int(spec.seed)
+    scene["lenscope_generator_version"] = str(spec.generator_version)
+    scene["lenscope_schema"] = str(spec.schema)
     ensure_camera(scene)
     summary = {"objects": n_obj, "materials": len(materials), "lights": len(cols["lights"].objects),
                "faces": int(len(m["faces"]))}

@@ -48,8 +48,9 @@ def run_job(job: dict) -> dict:
     kind = job.get("kind")
     if kind == "build":
         from lenscope.generator.blender.build import build_blend
+        from lenscope.generator.spec import SceneSpec
 
-        spec = json.loads(Path(job["spec"]).read_text("utf-8")) if isinstance(job["spec"], str) else job["spec"]
+        spec = SceneSpec.load(job["spec"])
         _progress(0, 1)
         res = build_blend(spec, _load_mesh(job["mesh"]), job["out"], texture_root=job.get("texture_root"),
                           asset_root=job.get("asset_root"), exposure=bool(job.get("exposure", True)))

@@ -96,8 +96,8 @@ def main() -> None:
         spec = generate_spec(job.seed, job.config, textures=scene_textures(job.texture_root))
         report["textures"]["on" if on else "off"] = {
             "probability": job.config.texture_probability, "texture_root": job.texture_root,
-            "textured": sum(1 for m in spec["materials"] if (m["texture"] or {}).get("kind") == "photo"),
-            "finishes": sum(1 for m in spec["materials"] if (m["texture"] or {}).get("kind") == "procedural")}
+            "textured": sum(1 for m in spec.materials if (m.texture or {}).get("kind") == "photo"),
+            "finishes": sum(1 for m in spec.materials if (m.texture or {}).get("kind") == "procedural")}
     s.use_textures, s.texture_library = True, ""
 
     # -- generate (twice: the second replaces the first) ---------------------------------------------

@@ -35,7 +35,7 @@ from lenscope.generator.catalog import (
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.furniture import REGISTRY
 from lenscope.generator.meshes import build_meshes
-from lenscope.generator.spec import generate_spec
+from lenscope.generator.spec import SceneSpec, generate_spec
 
 from asset_library import make_asset_library
 
@@ -67,7 +67,7 @@ def scenes(library) -> dict:
 
 
 def _catalog_objects(spec) -> list[dict]:
-    return [ob for ob in spec.objects if "asset" in ob]
+    return [ob.to_dict() for ob in spec.objects if ob.is_catalog]
 
 
 def _rows(mesh) -> dict[int, int]:
@@ -94,9 +94,10 @@ def test_catalog_objects_carry_their_records(library, scenes) -> None:
     ledger_mesh = {e.id: next(f.sha256 for f in e.files if f.path.endswith("/mesh.npz")) for e in library.furniture()}
     placed = 0
     for spec, _mesh in scenes.values():
-        assert spec["assets"] == {"ledger_sha256": sha256_file(ledger), "format": "lenscope-assets/1"}
-        materials = spec.materials
-        prov = {p["asset"]: p for p in spec["provenance"]}
+        doc = spec.to_dict()
+        assert spec.assets == {"ledger_sha256": sha256_file(ledger), "format": "lenscope-assets/1"}
+        materials = doc["materials"]
+        prov = {p["asset"]: p for p in spec.provenance}
         for ob in _catalog_objects(spec):
             placed += 1
             entry = library.entry(ob["asset"])
@@ -155,10 +156,11 @@ def _covered_share(spec, catalog: Catalog) -> tuple[int, int]:
     """(catalog pieces, pieces) among the pieces of categories with catalog models for their room
     (catalog-only categories left out)."""
     n = k = 0
-    for ob in spec.objects:
+    doc = spec.to_dict()
+    for ob in doc["objects"]:
         if ob["category"] in CATALOG_ONLY:
             continue
-        if catalog.models_for(ob["category"], spec.rooms[ob["room"]]["type"]):
+        if catalog.models_for(ob["category"], doc["rooms"][ob["room"]]["type"]):
             n += 1
             k += int("asset" in ob)
     return k, n
@@ -210,13 +212,14 @@ def test_no_interpenetration_and_inside_rooms(scenes) -> None:
     """Objects whose height ranges overlap have disjoint plan hulls (parent and child exempt), on the
     built meshes; every catalog piece stays inside its room."""
     for seed, (spec, mesh) in scenes.items():
+        doc = spec.to_dict()
         rows = _rows(mesh)
         info = []
-        for ob in spec.objects:
+        for ob in doc["objects"]:
             v = mesh.vertices[np.unique(mesh.faces[_object_faces(mesh, rows[ob["id"]])])]
             info.append((ob, MultiPoint(v[:, :2]).convex_hull, v[:, 2].min(), v[:, 2].max()))
             if "asset" in ob:
-                r = spec.rooms[ob["room"]]
+                r = doc["rooms"][ob["room"]]
                 x0, y0, x1, y1 = r["rect"]
                 assert x0 <= v[:, 0].min() and v[:, 0].max() <= x1 and y0 <= v[:, 1].min() and v[:, 1].max() <= y1
                 room = Polygon(r.get("polygon") or [[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
@@ -234,9 +237,10 @@ def test_pieces_on_catalog_tops_stand_on_them(scenes) -> None:
     """A child of a catalog piece stands at that piece's top and inside its plan."""
     children = 0
     for spec, mesh in scenes.values():
+        doc = spec.to_dict()
         rows = _rows(mesh)
-        by_id = {ob["id"]: ob for ob in spec.objects}
-        for ob in spec.objects:
+        by_id = {ob["id"]: ob for ob in doc["objects"]}
+        for ob in doc["objects"]:
             host = by_id.get(ob["parent"]) if ob["parent"] is not None else None
             if host is None or "asset" not in host:
                 continue
@@ -280,7 +284,8 @@ def test_catalog_lamps_light_up_at_their_light_sources(small) -> None:
     lit = 0
     for seed in range(6):
         spec = generate_spec(seed, DENSE.replace(lamp_on_probability=1.0), library=small)
-        lights = {li["object"]: li for li in spec.lights if li["object"] is not None}
+        doc = spec.to_dict()
+        lights = {li["object"]: li for li in doc["lights"] if li["object"] is not None}
         for ob in _catalog_objects(spec):
             sources = small.entry(ob["asset"]).record["light_sources_m"]
             if not sources:
@@ -305,6 +310,7 @@ from lenscope.generator.meshes import build_meshes
 from lenscope.generator.spec import generate_spec
 lib = AssetLibrary.open(sys.argv[1])
 spec = generate_spec(int(sys.argv[2]), SceneConfig(density="dense", rooms=(2, 3)), library=lib)
+doc = spec.to_dict()
 print(hashlib.sha256(spec.to_json().encode()).hexdigest(), hashlib.sha256(build_meshes(spec, library=lib).to_bytes()).hexdigest())
 """
 
@@ -383,7 +389,7 @@ def test_check_assets_names_missing_and_changed_assets(small, tmp_path) -> None:
     (copy / "ledger.json").write_text(json.dumps(ledger))
     assert all("missing" in p for p in check_assets(spec, AssetLibrary.open(copy)))
     with pytest.raises(UserError, match=victim):
-        build_meshes(spec, library=AssetLibrary.open(copy))
+        build_meshes(SceneSpec.from_dict(spec), library=AssetLibrary.open(copy))
 
 
 # -- the .blend has the same geometry ----------------------------------------------------------------------
@@ -423,6 +429,7 @@ def test_blend_geometry_equals_mesh_npz(small, tmp_path) -> None:
     from lenscope.generator.pipeline import run_worker
 
     spec = generate_spec(4, SceneConfig(density="dense", rooms=(1, 2)), library=small)
+    doc = spec.to_dict()
     mesh = build_meshes(spec, library=small)
     assert _catalog_objects(spec)
     (tmp_path / "scene.json").write_text(spec.to_json())
@@ -444,7 +451,7 @@ def test_blend_geometry_equals_mesh_npz(small, tmp_path) -> None:
         np.testing.assert_allclose(corners, want, atol=2e-6 * max(1.0, float(np.abs(want).max())), err_msg=o["name"])
         np.testing.assert_allclose(got[o["name"] + "/uv"], mesh.uv[sl], atol=1e-6, err_msg=o["name"])
         np.testing.assert_array_equal(got[o["name"] + "/material"], mesh.face_material[sl], err_msg=o["name"])
-    assert any(is_catalog(ob["params"]) for ob in spec.objects)
+    assert any(is_catalog(ob["params"]) for ob in doc["objects"])
 
 
 @pytest.mark.blender

@@ -286,6 +286,7 @@ from lenscope.generator.blender.images import ImageFiles
 from lenscope.generator.blender.lights import make_world
 from lenscope.generator.blender.render import apply_settings, render_equirect, select_device
 from lenscope.generator.presets import RenderSettings
+from lenscope.generator.spec import SceneSpec
 
 job = json.loads(sys.argv[1])
 R0 = np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float)  # looks along +X, camera x = world -Y
@@ -300,7 +301,8 @@ def settings(w, h, spp):
 
 out = {"room": {}, "world": {}}
 for name, spec in job["rooms"].items():
-    build_blend(spec, job["mesh"], job["dir"] + f"/{name}.blend", asset_root=job["assets"], exposure=False)
+    build_blend(SceneSpec.from_dict(spec), job["mesh"], job["dir"] + f"/{name}.blend", asset_root=job["assets"],
+                exposure=False)
     scene = bpy.context.scene
     apply_settings(scene, settings(64, 32, 4)); select_device(scene, "CPU")
     out["room"][name] = render_equirect(scene, pose(job["camera"]))[0].tolist()

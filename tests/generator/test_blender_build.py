@@ -165,11 +165,11 @@ def generated(tmp_path_factory):
     d = tmp_path_factory.mktemp("gen")
     spec = generate_spec(4, SceneConfig().replace(density="sparse"))
     mesh = build_meshes(spec)
-    (d / "scene.json").write_text(json.dumps(spec.data))
+    (d / "scene.json").write_text(json.dumps(spec.to_dict()))
     mesh.save(d / "mesh.npz")
     res = run_worker({"kind": "build", "spec": str(d / "scene.json"), "mesh": str(d / "mesh.npz"),
                       "out": str(d / "scene.blend")}, d, timeout=300)
-    return d, spec.data, mesh, res
+    return d, spec.to_dict(), mesh, res
 
 
 def test_generated_scene_builds_as_its_spec_says(generated):

@@ -123,10 +123,11 @@ import json, sys
 import numpy as np
 from lenscope.generator.blender.build import build_blend
 from lenscope.generator.blender.render import render_preview
+from lenscope.generator.spec import SceneSpec
 jobs = json.loads(sys.argv[1])
 out = []
 for job in jobs:
-    res = build_blend(json.loads(open(job["spec"]).read()), job["mesh"], job["blend"])
+    res = build_blend(SceneSpec.load(job["spec"]), job["mesh"], job["blend"])
     render_preview(job["blend"], np.asarray(job["c2w"]), job["png"], 64, 32, 4)
     out.append({"exposure": res["exposure"], "probe_median": res["probe_median"]})
 print("RESULT " + json.dumps(out))

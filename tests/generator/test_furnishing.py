@@ -20,7 +20,7 @@ from lenscope.generator.spec import generate_spec
 
 
 def _room_objects(spec, room_id: int) -> list[dict]:
-    return [o for o in spec.objects if o["room"] == room_id]
+    return [o.to_dict() for o in spec.objects if o.room == room_id]
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,8 @@ def kitchens():
 def test_every_kitchen_is_fitted(kitchens):
     n = 0
     for spec in kitchens:
-        for r in spec.rooms:
+        doc = spec.to_dict()
+        for r in doc["rooms"]:
             if r["type"] != "kitchen":
                 continue
             n += 1
@@ -45,14 +46,14 @@ def test_every_kitchen_is_fitted(kitchens):
             assert any(o["params"]["sink"] and o["params"]["hob"] for o in counters), (spec.seed, r["id"])
             assert any(o["category"] == "kitchen_wall_cabinet" for o in obs), (spec.seed, r["id"])
             for sb in (o for o in obs if o["category"] == "splashback"):
-                parent = spec.objects[sb["parent"]]
+                parent = doc["objects"][sb["parent"]]
                 assert parent["category"] == "kitchen_counter"
                 assert sb["position"][2] == pytest.approx(parent["position"][2] + parent["params"]["height"], abs=1e-5)
     assert n == len(kitchens)
 
 
 def test_kitchen_parts_carry_their_own_classes(kitchens):
-    spec = next(s for s in kitchens if any(r["type"] == "kitchen" for r in s.rooms))
+    spec = next(s for s in kitchens if any(r.type == "kitchen" for r in s.rooms))
     mesh = build_meshes(spec)
     row = next(i for i, o in enumerate(mesh.objects) if o["category"] == "kitchen_counter")
     o = mesh.objects[row]
@@ -64,11 +65,12 @@ def test_open_office_has_desk_rows_with_chairs_and_monitors():
     cfg = SceneConfig(assets="none", room_types=("open_office",), rooms=(1, 1))
     for seed in range(3):
         spec = generate_spec(seed, cfg)
-        room = spec.rooms[0]
+        doc = spec.to_dict()
+        room = doc["rooms"][0]
         x0, y0, x1, y1 = room["rect"]
         assert min(x1 - x0, y1 - y0) >= 4.5
-        desks = [o for o in spec.objects if o["category"] == "desk"]
-        chairs = [o for o in spec.objects if o["category"] == "chair"]
+        desks = [o for o in doc["objects"] if o["category"] == "desk"]
+        chairs = [o for o in doc["objects"] if o["category"] == "chair"]
         assert len(desks) >= 4, seed
         assert len(chairs) >= len(desks) // 2
         assert all(d["params"]["monitors"] >= 1 for d in desks)
@@ -81,7 +83,8 @@ def test_lobby_wc_and_bathroom_pieces():
     seen = set()
     for seed in range(4):
         spec = generate_spec(seed, cfg)
-        for r in spec.rooms:
+        doc = spec.to_dict()
+        for r in doc["rooms"]:
             cats = {o["category"] for o in _room_objects(spec, r["id"])}
             if r["type"] == "lobby":
                 assert "reception_desk" in cats, seed
@@ -106,7 +109,8 @@ def _box(o):
 def test_clutter_never_interpenetrates(dense_specs):
     n = 0
     for spec in dense_specs:
-        obs = spec.objects
+        doc = spec.to_dict()
+        obs = doc["objects"]
         boxes = [_box(o) for o in obs]
         for i, a in enumerate(obs):
             if a["category"] not in CLUTTER:
@@ -126,13 +130,14 @@ def test_clutter_never_interpenetrates(dense_specs):
 def test_clutter_sits_on_its_parents_support(dense_specs):
     n = 0
     for spec in dense_specs:
-        for o in spec.objects:
+        doc = spec.to_dict()
+        for o in doc["objects"]:
             if o["category"] not in CLUTTER or o["parent"] is None:
                 if o["category"] in CLUTTER:
-                    room = spec.rooms[o["room"]]
+                    room = doc["rooms"][o["room"]]
                     assert o["position"][2] == pytest.approx(room["floor_z"], abs=1e-6)
                 continue
-            host = spec.objects[o["parent"]]
+            host = doc["objects"][o["parent"]]
             rel = o["position"][2] - host["position"][2]
             if host["category"] in SOFT_HOSTS:
                 # resting on the host's built parts right under its footprint (local frame of the host)
@@ -160,8 +165,8 @@ def test_clutter_has_its_own_stream():
         a = generate_spec(seed, base)
         b = generate_spec(seed, bare)
         for r in a.rooms:  # clutter comes last in each room: the furniture before it is unchanged
-            full = [(o["category"], o["position"], o["params"]) for o in _room_objects(a, r["id"])]
-            plain = [(o["category"], o["position"], o["params"]) for o in _room_objects(b, r["id"])]
+            full = [(o["category"], o["position"], o["params"]) for o in _room_objects(a, r.id)]
+            plain = [(o["category"], o["position"], o["params"]) for o in _room_objects(b, r.id)]
             assert full[:len(plain)] == plain
             assert all(c in CLUTTER or REGISTRY[c].placement == "on_surface" for c, _p, _q in full[len(plain):])
         assert len(a.objects) > len(b.objects) + 20
@@ -193,10 +198,11 @@ def test_corridors_are_lined_between_their_doors():
         fill = set(OFFICE_WALL_FILL["corridor"] if building == "office" else WALL_FILL["corridor"])
         for seed in seeds:
             spec = generate_spec(seed, SceneConfig(density="dense", assets="none", building=building))
-            corridors = [r for r in spec.rooms if r["type"] == "corridor"]
+            doc = spec.to_dict()
+            corridors = [r for r in doc["rooms"] if r["type"] == "corridor"]
             assert corridors, (building, seed)
             for r in corridors:
-                doors = [o for o in spec.data["openings"] if o["kind"] == "door" and r["id"] in o["rooms"]]
+                doors = [o for o in doc["openings"] if o["kind"] == "door" and r["id"] in o["rooms"]]
                 cats = [o["category"] for o in _room_objects(spec, r["id"]) if o.get("parent") is None]
                 lining = [c for c in cats if c in fill and REGISTRY[c].placement == "wall"]
                 assert len(doors) >= 2 and len(lining) >= 2, (building, seed, len(doors), cats)

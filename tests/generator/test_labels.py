@@ -118,9 +118,9 @@ def _agreement(mesh, c2w: np.ndarray, camera, rng: np.random.Generator) -> dict[
 
 def test_labels_agree_with_an_independent_cast(scene) -> None:
     spec, mesh, c2w = scene
-    rooms = spec.data["rooms"]
+    rooms = spec.to_dict()["rooms"]
     assert any(len(r.get("polygon") or []) > 4 for r in rooms)  # not just rectangles
-    kinds = {ob["category"] for ob in spec.data["objects"]}
+    kinds = {ob["category"] for ob in spec.to_dict()["objects"]}
     assert {"cup", "bottle", "book_stack"} & kinds  # clutter is in the scene
     rng = np.random.default_rng(0)
     cams = [(c2w[0], Equirectangular(width=W, height=H)),
@@ -180,7 +180,7 @@ def test_objects_json_indexes_every_instance(scene, tmp_path) -> None:
     recs = doc["objects"]
     assert [r["id"] for r in recs] == sorted(r["id"] for r in recs)
     by_id = {r["id"]: r for r in recs}
-    spec_objects = {int(ob["id"]): ob for ob in spec.data["objects"]}
+    spec_objects = {int(ob["id"]): ob for ob in spec.to_dict()["objects"]}
     face_inst = face_instance_ids(mesh)
     for r in recs:
         assert r["id"] == r["object"] + 1 and r["category"] == spec_objects[r["object"]]["category"]

@@ -50,13 +50,14 @@ def test_rooms_tile_the_footprint_with_realistic_sizes(scenes):
     cfg = SceneConfig()
     counts = set()
     for (seed, density), (spec, _mesh) in scenes.items():
-        rooms = spec.rooms
+        doc = spec.to_dict()
+        rooms = doc["rooms"]
         counts.add(len(rooms))
-        office = spec.building["kind"] == "office"
+        office = spec.building.kind == "office"
         assert 1 <= len(rooms) <= (24 if office else 6)
-        t = spec.building["wall_thickness"]
+        t = spec.building.wall_thickness
         assert cfg.wall_thickness[0] <= t <= cfg.wall_thickness[1]
-        fp = spec.building["footprint"]
+        fp = spec.building.footprint
         cell_area = 0.0
         for r in rooms:
             x0, y0, x1, y1 = r["rect"]
@@ -82,9 +83,10 @@ def test_rooms_tile_the_footprint_with_realistic_sizes(scenes):
 
 def test_every_room_reachable_through_openings(scenes):
     for (seed, _d), (spec, _mesh) in scenes.items():
-        n = len(spec.rooms)
+        doc = spec.to_dict()
+        n = len(doc["rooms"])
         adj = {i: set() for i in range(n)}
-        for o in spec.openings:
+        for o in doc["openings"]:
             a, b = o["rooms"]
             if o["kind"] in ("door", "portal") and b != -1:
                 assert a >= 0 and b >= 0
@@ -101,14 +103,15 @@ def test_every_room_reachable_through_openings(scenes):
 
 def test_openings_lie_in_shared_or_exterior_walls(scenes):
     for (seed, _d), (spec, _mesh) in scenes.items():
-        t = spec.building["wall_thickness"]
-        fp = spec.building["footprint"]
-        for o in spec.openings:
+        doc = spec.to_dict()
+        t = spec.building.wall_thickness
+        fp = spec.building.footprint
+        for o in doc["openings"]:
             ax = 0 if o["axis"] == "x" else 1
             for rid in o["rooms"]:
                 if rid < 0:
                     continue
-                walls = Room.from_dict(spec.rooms[rid]).walls()
+                walls = Room.from_dict(doc["rooms"][rid]).walls()
                 # a face of the room on the opening's wall line, holding the whole opening
                 assert any(w.axis == o["axis"] and abs(w.coord - w.inward * t / 2 - o["coord"]) < 1e-5
                            and w.lo - 1e-6 <= o["from"] < o["to"] <= w.hi + 1e-6 for w in walls), (seed, o)
@@ -116,12 +119,12 @@ def test_openings_lie_in_shared_or_exterior_walls(scenes):
                 assert any(abs(o["coord"] - fp[k]) < 1e-6 for k in ((0, 2) if ax == 0 else (1, 3)))
             if o["kind"] == "window":
                 assert o["rooms"][1] == -1
-                assert 0 < o["sill"] < o["top"] < spec.rooms[o["rooms"][0]]["height"]
-            elif o["kind"] == "portal" and o["top"] == spec.rooms[o["rooms"][0]]["height"]:
-                kinds = {spec.rooms[k]["type"] for k in o["rooms"]}
+                assert 0 < o["sill"] < o["top"] < doc["rooms"][o["rooms"][0]]["height"]
+            elif o["kind"] == "portal" and o["top"] == doc["rooms"][o["rooms"][0]]["height"]:
+                kinds = {doc["rooms"][k]["type"] for k in o["rooms"]}
                 assert kinds == {"living_room", "kitchen"}, (seed, o)  # open plan only
             else:
-                assert o["sill"] == 0.0 and o["top"] < spec.rooms[o["rooms"][0]]["height"] - 0.1
+                assert o["sill"] == 0.0 and o["top"] < doc["rooms"][o["rooms"][0]]["height"] - 0.1
 
 
 def _inside_points(r: dict) -> list[tuple[float, float]]:
@@ -144,12 +147,13 @@ def test_walls_closed_for_ray_casting(scenes):
     dirs = rng.normal(size=(1500, 3))
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     for (seed, density), (spec, mesh) in scenes.items():
+        doc = spec.to_dict()
         if density != "dense":
             continue
         tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
-        t = spec.building["wall_thickness"]
-        fp = np.array(spec.building["footprint"])
-        for r in spec.rooms:
+        t = spec.building.wall_thickness
+        fp = np.array(spec.building.footprint)
+        for r in doc["rooms"]:
             for (px, py), z in [(p, z) for p in _inside_points(r)[:3] for z in (0.25, 1.4, r["height"] - 0.2)]:
                 origin = np.array([px, py, z])
                 origins = np.repeat(origin[None], len(dirs), axis=0)
@@ -163,10 +167,11 @@ def test_walls_closed_for_ray_casting(scenes):
 
 def test_furniture_inside_its_room(scenes):
     for (seed, _d), (spec, mesh) in scenes.items():
+        doc = spec.to_dict()
         rows = _furniture_rows(mesh)
-        assert sorted(rows) == [o["id"] for o in spec.objects]
-        for ob in spec.objects:
-            r = spec.rooms[ob["room"]]
+        assert sorted(rows) == [o["id"] for o in doc["objects"]]
+        for ob in doc["objects"]:
+            r = doc["rooms"][ob["room"]]
             v = _object_vertices(mesh, rows[ob["id"]])
             eps = 1e-6
             hull = MultiPoint(v[:, :2]).convex_hull
@@ -178,9 +183,10 @@ def test_no_interpenetration_on_meshes(scenes):
     """Pairs of objects whose height ranges overlap have disjoint plan hulls (parent/child exempt);
     no furniture reaches into a door leaf."""
     for (seed, _d), (spec, mesh) in scenes.items():
+        doc = spec.to_dict()
         rows = _furniture_rows(mesh)
         info = []
-        for ob in spec.objects:
+        for ob in doc["objects"]:
             v = _object_vertices(mesh, rows[ob["id"]])
             info.append((ob, MultiPoint(v[:, :2]).convex_hull, v[:, 2].min(), v[:, 2].max()))
         leaves = [i for i, o in enumerate(mesh.objects) if o["category"] == "door_leaf"]
@@ -207,14 +213,15 @@ def test_doors_clear_and_paths_walkable(scenes):
     res = 0.05
     radius = 0.2
     for (seed, _d), (spec, mesh) in scenes.items():
+        doc = spec.to_dict()
         rows = _furniture_rows(mesh)
-        t = spec.building["wall_thickness"]
+        t = spec.building.wall_thickness
         blockers = []
-        for ob in spec.objects:
+        for ob in doc["objects"]:
             v = _object_vertices(mesh, rows[ob["id"]])
             if v[:, 2].min() < 1.0 and v[:, 2].max() - v[:, 2].min() >= 0.03:  # rugs do not block
                 blockers.append(MultiPoint(v[:, :2]).convex_hull)
-        fp = spec.building["footprint"]
+        fp = spec.building.footprint
         nx, ny = int(np.ceil((fp[2] - fp[0]) / res)), int(np.ceil((fp[3] - fp[1]) / res))
         xs = fp[0] + (np.arange(nx) + 0.5) * res
         ys = fp[1] + (np.arange(ny) + 0.5) * res
@@ -222,9 +229,9 @@ def test_doors_clear_and_paths_walkable(scenes):
         free = np.zeros((nx, ny), bool)
         from shapely import contains_xy
 
-        for r in spec.rooms:
+        for r in doc["rooms"]:
             free |= contains_xy(Polygon(r["polygon"]), X, Y)
-        doors = [o for o in spec.openings if o["kind"] != "window"]
+        doors = [o for o in doc["openings"] if o["kind"] != "window"]
         for o in doors:
             a0, a1 = o["from"], o["to"]
             c0, c1 = o["coord"] - t / 2 - 0.01, o["coord"] + t / 2 + 0.01
@@ -252,7 +259,7 @@ def test_doors_clear_and_paths_walkable(scenes):
             mid = (o["from"] + o["to"]) / 2
             c = o["coord"]
             if o["rooms"][1] == -1:  # the front door: probe on the room's side of the outer wall
-                room = Room.from_dict(spec.rooms[o["rooms"][0]])
+                room = Room.from_dict(doc["rooms"][o["rooms"][0]])
                 c += (t / 2 + 0.3) * Opening.from_dict(o).side_of(room)
             px, py = (c, mid) if o["axis"] == "x" else (mid, c)
             i, j = int((px - fp[0]) / res), int((py - fp[1]) / res)
@@ -265,13 +272,14 @@ def test_object_counts_and_fill_by_density(scenes):
     per = {d: [] for d in DENSITIES}
     fill = {d: [] for d in DENSITIES}
     for (seed, density), (spec, _mesh) in scenes.items():
-        per[density].append(len(spec.objects))
+        doc = spec.to_dict()
+        per[density].append(len(doc["objects"]))
         from lenscope.generator.furniture import REGISTRY
 
-        for r in spec.rooms:
+        for r in doc["rooms"]:
             area = Polygon(r["polygon"]).area
             cover = 0.0
-            for ob in spec.objects:
+            for ob in doc["objects"]:
                 if ob["room"] == r["id"] and ob["parent"] is None and ob["position"][2] < 0.5:
                     sx, sy, _ = furniture_size(REGISTRY, ob["category"], ob["params"])
                     cover += sx * sy
@@ -286,9 +294,10 @@ def test_object_counts_and_fill_by_density(scenes):
 def test_lights_in_rooms_with_plausible_power(scenes):
     cfg = SceneConfig()
     for (seed, _d), (spec, _mesh) in scenes.items():
-        for r in spec.rooms:
+        doc = spec.to_dict()
+        for r in doc["rooms"]:
             poly = Polygon(r["polygon"])
-            area_lights = [li for li in spec.lights if li["kind"] == "area" and li["room"] == r["id"]
+            area_lights = [li for li in doc["lights"] if li["kind"] == "area" and li["room"] == r["id"]
                            and li["object"] is None]
             assert area_lights, f"seed {seed}: room {r['id']} has no ceiling light"
             total = sum(li["power_w"] for li in area_lights)
@@ -300,10 +309,10 @@ def test_lights_in_rooms_with_plausible_power(scenes):
                 low = min([r["height"] - 0.05] + [st["box"][2] - 0.02 for st in r.get("structures", [])])
                 high = r["height"] + (r["slope"]["rise"] if r.get("slope") else 0.0)  # under a sloped ceiling
                 assert poly.buffer(1e-6).contains(MultiPoint([(x, y)])) and low < z < high
-        for li in spec.lights:
+        for li in doc["lights"]:
             assert 2700 <= li["temperature_k"] <= 6500
             assert abs(np.dot(li["color"], [0.2126, 0.7152, 0.0722]) - 1.0) < 1e-3
-        env = spec.data["environment"]
+        env = doc["environment"]
         assert env["kind"] == "sky" and cfg.sun_elevation_deg[0] <= env["sun_elevation_deg"] <= cfg.sun_elevation_deg[1]
 
 
@@ -317,17 +326,18 @@ def test_plan_png_labels_and_poses(scenes, tmp_path):
     from lenscope.generator.plan import draw_plan, plan_png_bytes, save_plan
 
     spec, _mesh = scenes[(3, "dense")]
+    doc = spec.to_dict()
     path = tmp_path / "plan.png"
     save_plan(spec, path)
     img = mpimg.imread(path)
     assert img.ndim == 3 and img.shape[0] > 300 and img.std() > 0.05
     assert plan_png_bytes(spec) == path.read_bytes()  # no timestamps in the PNG
-    r = spec.rooms[0]
+    r = doc["rooms"][0]
     c2w = np.eye(4)
     c2w[:3, 3] = [(r["rect"][0] + r["rect"][2]) / 2, (r["rect"][1] + r["rect"][3]) / 2, 1.5]
     ax = draw_plan(spec, poses=np.stack([c2w, c2w]))
     texts = [t.get_text() for t in ax.texts]
     assert any(r["type"].replace("_", " ") in t and "m²" in t for t in texts)
-    assert any(spec.objects[0]["category"].replace("_", " ") == t for t in texts)
+    assert any(doc["objects"][0]["category"].replace("_", " ") == t for t in texts)
     assert sum(1 for t in texts if t in ("0", "1")) == 2  # the two pose labels
     plt.close(ax.figure)

@@ -32,14 +32,14 @@ def test_arrays_and_object_table(built):
         assert sorted(set(m.face_material[sl].tolist())) == o["material_ids"]
         start += o["face_count"]
     assert start == F
-    assert m.face_material.max() < len(spec.materials)
+    assert m.face_material.max() < len(spec.to_dict()["materials"])
     assert m.face_semantic.max() < len(CLASSES)
     names = {o["name"] for o in m.objects}
-    for r in spec.rooms:
+    for r in spec.to_dict()["rooms"]:
         assert {f"room{r['id']}_floor", f"room{r['id']}_walls", f"room{r['id']}_ceiling"} <= names
-    for ob in spec.objects:
+    for ob in spec.to_dict()["objects"]:
         assert f"obj{ob['id']}_{ob['category']}" in names
-    for o in spec.openings:
+    for o in spec.to_dict()["openings"]:
         assert f"opening{o['id']}_frame" in names
         if o["kind"] == "window":
             sl = m.object_faces(f"opening{o['id']}_glass")
@@ -50,13 +50,13 @@ def test_arrays_and_object_table(built):
 
 def test_non_solid_faces_are_glass_or_emitters(built):
     spec, m = built
-    fams = np.array([mm["family"] for mm in spec.materials])
+    fams = np.array([mm["family"] for mm in spec.to_dict()["materials"]])
     non = ~m.face_solid
     assert non.any()
     from lenscope.generator.furniture import REGISTRY
 
     emitter_faces = 0
-    for ob in spec.objects:
+    for ob in spec.to_dict()["objects"]:
         parts = REGISTRY[ob["category"]].build(ob["params"])
         emitter_faces += sum(len(p.mesh.faces) for p in parts if p.emitter or not p.solid)
     glass_faces = int(np.isin(fams[m.face_material], ["glass", "emission"]).sum())
@@ -67,19 +67,17 @@ def test_non_solid_faces_are_glass_or_emitters(built):
 def test_room_shell_areas(built):
     """Floor = the room's polygon grown by half a wall; walls = per polygon edge (extended by half a
     wall past convex corners only) x height, minus the openings."""
-    from lenscope.generator.records import Room
-
     spec, m = built
-    t = spec.building["wall_thickness"]
-    for rd in spec.rooms:
-        r = Room.from_dict(rd)
+    t = spec.building.wall_thickness
+    openings = spec.to_dict()["openings"]
+    for r in spec.rooms:
         fl = m.faces[m.object_faces(f"room{r.id}_floor")]
         assert triangle_area(m.vertices, fl) == pytest.approx(expected_floor_area(r, t))
         if r.is_rectangle:
             x0, y0, x1, y1 = r.rect
             assert triangle_area(m.vertices, fl) == pytest.approx((x1 - x0 + t) * (y1 - y0 + t))
         walls = m.faces[m.object_faces(f"room{r.id}_walls")]
-        assert triangle_area(m.vertices, walls) == pytest.approx(expected_wall_area(r, t, spec.openings), rel=1e-9)
+        assert triangle_area(m.vertices, walls) == pytest.approx(expected_wall_area(r, t, openings), rel=1e-9)
 
 
 def test_wall_face_holes_and_orientation():
@@ -124,7 +122,7 @@ def test_furniture_follows_position_and_yaw(built):
     from lenscope.generator.furniture import REGISTRY
     from lenscope.generator.meshes import furniture_size
 
-    for ob in spec.objects[:20]:
+    for ob in spec.to_dict()["objects"][:20]:
         sl = m.object_faces(f"obj{ob['id']}_{ob['category']}")
         v = m.vertices[np.unique(m.faces[sl])]
         sx, sy, sz = furniture_size(REGISTRY, ob["category"], ob["params"])

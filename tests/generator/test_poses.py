@@ -32,9 +32,7 @@ CONFIG = PoseConfig(min_count=4, max_count=12)
 @pytest.fixture(scope="module")
 def scene():
     spec = generate_spec(SEED, SceneConfig(density="dense", rooms=(2, 2)))
-    spec_d = json.loads(spec.to_json())
-    mesh = build_meshes(spec)
-    return spec_d, mesh
+    return spec, build_meshes(spec)
 
 
 @pytest.fixture(scope="module")
@@ -66,11 +64,11 @@ def test_rotations_are_gravity_aligned_yaws(poses) -> None:
 
 def test_centres_in_rooms_at_heights_and_spaced(scene, poses) -> None:
     spec, _ = scene
-    rooms = {r["id"]: r for r in spec["rooms"]}
+    rooms = {r.id: r for r in spec.rooms}
     ids = pose_rooms(spec, poses)
     assert all(i in rooms for i in ids)
     for t, i in zip(poses[:, :3, 3], ids):
-        h = t[2] - rooms[i]["floor_z"]
+        h = t[2] - rooms[i].floor_z
         assert CONFIG.height_min <= h <= CONFIG.height_max
     d = np.linalg.norm(poses[:, None, :3, 3] - poses[None, :, :3, 3], axis=-1)
     d[np.arange(len(d)), np.arange(len(d))] = np.inf
@@ -128,11 +126,12 @@ def test_catalog_models_exclude_their_hull_not_their_box():
     from types import SimpleNamespace
 
     from lenscope.generator.poses import PoseConfig, free_floor_area, place_poses
+    from lenscope.generator.records import Room
 
     tri = np.array([[1.0, 1.0], [3.0, 1.0], [1.0, 3.0]])
     v = np.array([[x, y, z] for z in (0.0, 2.4) for x, y in tri])
     f = np.array([[0, 1, 2], [3, 5, 4], [0, 3, 4], [0, 4, 1], [1, 4, 5], [1, 5, 2], [2, 5, 3], [2, 3, 0]], np.int32)
-    spec = {"rooms": [{"id": 0, "rect": [0.0, 0.0, 4.0, 4.0], "floor_z": 0.0, "height": 2.6}]}
+    spec = SimpleNamespace(rooms=[Room(id=0, type="living_room", rect=(0.0, 0.0, 4.0, 4.0), floor_z=0.0, height=2.6)])
     cfg = PoseConfig(per_m2=6.0, min_count=1, max_count=60, clearance=0.2, min_spacing=0.1)
 
     def poses(asset):

@@ -128,9 +128,9 @@ def dense_specs():
 def test_shares_of_textured_floors_walls_and_ceilings_per_room(dense_specs):
     rooms = floors = walls = 0
     ceilings = set()
-    for spec in dense_specs:
-        mats = spec["materials"]
-        for r in spec["rooms"]:
+    for doc in (spec.to_dict() for spec in dense_specs):
+        mats = doc["materials"]
+        for r in doc["rooms"]:
             rooms += 1
             floors += mats[r["materials"]["floor"]]["texture"] is not None
             walls += mats[r["materials"]["wall"]]["texture"] is not None
@@ -142,18 +142,18 @@ def test_shares_of_textured_floors_walls_and_ceilings_per_room(dense_specs):
 @pytest.mark.timeout(120)
 def test_procedural_records_in_the_spec(dense_specs):
     seen = set()
-    for spec in dense_specs:
-        for m in spec["materials"]:
+    for doc in (spec.to_dict() for spec in dense_specs):
+        for m in doc["materials"]:
             tex = m["texture"]
             if tex is None or tex["kind"] != "procedural":
                 continue
             seen.add(tex["pattern"])
             assert FAMILY_PATTERN[m["family"]] == tex["pattern"] and tex["scale_m"] > 0 and tex["seed"] >= 0
             assert tex["rotation_deg"] in (0.0, 90.0) and tex["size_px"] == 512
-        for r in spec["rooms"]:
-            floor = spec["materials"][r["materials"]["floor"]]
-            if (floor["texture"] or {}).get("pattern") == "planks" and spec.materials.index(floor) not in \
-                    [q["materials"]["floor"] for q in spec["rooms"] if q is not r]:
+        for r in doc["rooms"]:
+            floor = doc["materials"][r["materials"]["floor"]]
+            if (floor["texture"] or {}).get("pattern") == "planks" and doc["materials"].index(floor) not in \
+                    [q["materials"]["floor"] for q in doc["rooms"] if q is not r]:
                 x0, y0, x1, y1 = r["rect"]  # planks run along the room's longer side
                 assert floor["texture"]["rotation_deg"] == (0.0 if x1 - x0 >= y1 - y0 else 90.0)
     assert len(seen) >= 4
@@ -163,7 +163,7 @@ def test_validation_names_a_bad_texture_record(dense_specs):
     from lenscope.generator.spec import SceneSpec
 
     spec = dense_specs[0]
-    i = next(m["id"] for m in spec["materials"] if (m["texture"] or {}).get("kind") == "procedural")
+    i = next(m.id for m in spec.materials if (m.texture or {}).get("kind") == "procedural")
     for field, value in (("pattern", "swirl"), ("seed", -1), ("scale_m", 0), ("size_px", 300)):
         data = spec.to_dict()
         data["materials"][i]["texture"][field] = value

@@ -8,7 +8,7 @@ from lenscope.errors import UserError
 from lenscope.generator import polygons as pg
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.layout import opening_side, plan_floor, room_walls
-from lenscope.generator.records import Building, FloorPlan, Leaf, Opening, Room, SceneObject, Wall, as_opening, as_room
+from lenscope.generator.records import Building, FloorPlan, Leaf, Light, Material, Opening, Room, SceneObject, Wall
 from lenscope.generator.seeding import stage_rng
 from lenscope.generator.spec import SceneSpec, generate_spec
 
@@ -28,10 +28,22 @@ def test_round_trip_of_every_spec_record(spec):
     for ob in data["objects"]:
         assert SceneObject.from_dict(ob).to_dict() == ob
     assert Building.from_dict(data["building"]).to_dict() == data["building"]
+    for m in data["materials"]:
+        assert Material.from_dict(m).to_dict() == m
+    for li in data["lights"]:
+        assert Light.from_dict(li).to_dict() == li
+    assert SceneSpec.from_dict(data).to_dict() == data
+
+
+def test_spec_holds_records(spec):
+    assert isinstance(spec.building, Building) and all(isinstance(r, Room) for r in spec.rooms)
+    assert all(isinstance(o, Opening) for o in spec.openings) and all(isinstance(ob, SceneObject) for ob in spec.objects)
+    assert all(isinstance(m, Material) for m in spec.materials) and all(isinstance(li, Light) for li in spec.lights)
+    assert spec.plan() == FloorPlan(spec.building, spec.rooms, spec.openings)
 
 
 def test_key_order_is_the_builders(spec):
-    room, opening, ob = spec.room_records()[0], spec.opening_records()[0], spec.object_records()[0]
+    room, opening, ob = spec.rooms[0], spec.openings[0], spec.objects[0]
     assert list(room.to_dict()) == ["id", "type", "rect", "polygon", "floor_z", "height", "materials"]
     assert list(opening.to_dict()) == ["kind", "rooms", "axis", "coord", "from", "to", "sill", "top", "leaf", "id",
                                        "materials"]
@@ -59,14 +71,14 @@ def test_plan_floor_gives_records():
 
 def test_walls_and_sides():
     room = Room(id=0, type="office", rect=(0.0, 0.0, 4.0, 3.0), floor_z=0.0, height=2.6)
-    walls = room_walls(room.to_dict())
+    walls = room_walls(room)
     assert walls == room.walls() and all(isinstance(w, Wall) for w in walls)
     assert [w.to_tuple() for w in walls] == [("y", 0.0, 0.0, 4.0, 1), ("x", 4.0, 0.0, 3.0, -1),
                                              ("y", 3.0, 0.0, 4.0, -1), ("x", 0.0, 0.0, 3.0, 1)]
     door = Opening(kind="door", rooms=(0, 1), axis="x", coord=4.05, lo=1.0, hi=1.9, sill=0.0, top=2.1,
                    leaf=Leaf(open_deg=90.0, hinge="start", swing=1), id=0)
-    assert door.side_of(room) == -1 and opening_side(door.to_dict(), room.to_dict()) == -1
-    assert as_opening(door.to_dict()) == door and as_room(room) is room
+    assert door.side_of(room) == -1 and opening_side(door, room) == -1
+    assert Opening.from_dict(door.to_dict()) == door
     assert door.width == pytest.approx(0.9) and room.area == 12.0
 
 

@@ -49,7 +49,7 @@ def shells():
         data["openings"] = [o for o in data["openings"] if o["kind"] != "window"]
         for k, o in enumerate(data["openings"]):
             o["id"] = k
-        out.append((seed, data, build_meshes(data)))
+        out.append((seed, data, build_meshes(SceneSpec.from_dict(data))))
     return out
 
 
@@ -94,9 +94,9 @@ def test_polygon_records_round_trip_through_scene_json():
     spec = generate_spec(0, SceneConfig(density="sparse"))
     again = SceneSpec.from_json(spec.to_json())
     assert again.to_json() == spec.to_json()
-    polys = [r["polygon"] for r in again.rooms]
+    polys = [r["polygon"] for r in again.to_dict()["rooms"]]
     assert any(len(p) > 4 for p in polys)
-    assert [r.polygon for r in again.room_records()] == [tuple(map(tuple, p)) for p in polys]
+    assert [r.polygon for r in again.rooms] == [tuple(map(tuple, p)) for p in polys]
 
 
 def test_spec_validation_rejects_bad_polygons():
@@ -108,7 +108,7 @@ def test_spec_validation_rejects_bad_polygons():
         data = spec.to_dict()
         data["rooms"][0]["polygon"] = bad(data["rooms"][0]["polygon"])
         with pytest.raises(UserError, match=msg):
-            SceneSpec.from_dict(data).validate()
+            SceneSpec.from_dict(data)
 
 
 def test_doors_on_shared_edges_only_and_clear_of_corners(plans):
@@ -234,7 +234,7 @@ def test_exact_depth_valid_everywhere_in_polygon_rooms(shells):
         x, y = _points_in(r["polygon"], rng, 1, margin=0.3)[0]
         c2w = np.eye(4)
         c2w[:3, :3], c2w[:3, 3] = yaw_rotation(0.4), [x, y, 1.4]
-        assert pose_rooms(data, c2w[None]) == [r["id"]]
+        assert pose_rooms(SceneSpec.from_dict(data), c2w[None]) == [r["id"]]
         depth, rays, mask = exact_groundtruth(mesh, c2w, cam)
         assert mask.all() and (depth > 0).all()
         d = rays.reshape(-1, 3).astype(np.float64) @ c2w[:3, :3].T
@@ -291,7 +291,7 @@ def test_building_kinds_by_config():
     narrowed = SceneConfig(rooms=(4, 4))  # narrowing the home fields asks for homes
     assert {plan_floor(stage_rng(s, "floorplan"), narrowed).building.kind for s in range(40)} == {"home"}
     spec = generate_spec(7, SceneConfig(density="sparse"))
-    assert spec.building["kind"] in ("home", "office")
+    assert spec.building.kind in ("home", "office")
     for bad, field in (({"building": "castle"}, "building"), ({"office_share": 2.0}, "office_share"),
                        ({"office_length": [2.0, 3.0]}, "office_length")):
         from lenscope.errors import UserError
@@ -327,7 +327,8 @@ def test_columns_and_beams_are_solid_boxes_clear_of_furniture():
     for seed in (1, 2, 9):  # seed 9: a coffered ceiling
         spec = generate_spec(seed, cfg)
         mesh = build_meshes(spec)
-        for r in spec.rooms:
+        doc = spec.to_dict()
+        for r in doc["rooms"]:
             poly = Polygon(r["polygon"]).buffer(1e-6, join_style="mitre")
             structures = r.get("structures", [])
             if not structures:
@@ -342,7 +343,7 @@ def test_columns_and_beams_are_solid_boxes_clear_of_furniture():
                 x0, y0, z0, x1, y1, z1 = st["box"]
                 foot = box(x0, y0, x1, y1)
                 assert poly.contains(foot) and z1 == pytest.approx(r["floor_z"] + r["height"])
-                for ob in spec.objects:
+                for ob in doc["objects"]:
                     if ob["room"] != r["id"]:
                         continue
                     o = mesh.objects[mesh.object_index(next(m["name"] for m in mesh.objects
@@ -351,7 +352,7 @@ def test_columns_and_beams_are_solid_boxes_clear_of_furniture():
                     if v[:, 2].max() <= z0 + 1e-6:
                         continue
                     assert MultiPoint(v[:, :2]).convex_hull.intersection(foot).area < 1e-6, (seed, ob["category"])
-                for li in spec.lights:
+                for li in doc["lights"]:
                     if li["room"] == r["id"] and li["object"] is None:  # never inside a column or beam
                         assert not foot.contains(Point(li["position"][:2])) or li["position"][2] < z0
     assert kinds == {"column", "beam"} and coffered >= 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -29,7 +30,7 @@ def test_json_roundtrip_and_canonical_floats(tmp_path):
     spec.save(path)
     again = SceneSpec.load(path)
     assert again.to_json() == spec.to_json() == path.read_text()
-    assert again.data == spec.data  # in-memory spec already equals its JSON form
+    assert again == spec  # in-memory spec already equals its JSON form
 
     def floats(x):
         if isinstance(x, float):
@@ -41,19 +42,18 @@ def test_json_roundtrip_and_canonical_floats(tmp_path):
             for v in x:
                 yield from floats(v)
 
-    assert all(round(v, 6) == v for v in floats(spec.data))
+    assert all(round(v, 6) == v for v in floats(spec.to_dict()))
 
 
 def test_stages_are_independent():
     """The floor plan does not depend on the furnishing density; materials do not move furniture."""
     sparse = generate_spec(9, SceneConfig(density="sparse"))
     dense = generate_spec(9, SceneConfig(density="dense"))
-    strip = lambda rooms: [{k: v for k, v in r.items() if k != "materials"} for r in rooms]  # noqa: E731
+    strip = lambda records: [dataclasses.replace(r, materials=None) for r in records]  # noqa: E731
     assert strip(sparse.rooms) == strip(dense.rooms)
-    assert [{k: v for k, v in o.items() if k != "materials"} for o in sparse.openings] == \
-           [{k: v for k, v in o.items() if k != "materials"} for o in dense.openings]
+    assert strip(sparse.openings) == strip(dense.openings)
     assert len(dense.objects) > len(sparse.objects)
-    assert sparse.data["environment"] == dense.data["environment"]
+    assert sparse.environment == dense.environment
 
 
 def test_stage_rngs_are_distinct_and_stable():
@@ -109,7 +109,7 @@ def test_config_roundtrip_and_files(tmp_path):
     loaded = SceneConfig.from_file(toml)
     assert loaded.rooms == (2, 3) and loaded.room_sizes["kitchen"] == (2.4, 5.0, 7.0, 16.0)
     spec = generate_spec(1, loaded)
-    assert 2 <= len(spec.rooms) <= 3 and {r["type"] for r in spec.rooms} <= {"kitchen", "bedroom", "bathroom"}
+    assert 2 <= len(spec.rooms) <= 3 and {r.type for r in spec.rooms} <= {"kitchen", "bedroom", "bathroom"}
     yml = tmp_path / "scene.yaml"
     yml.write_text("density: dense\nrooms: [1, 2]\n")
     assert SceneConfig.from_file(yml).rooms == (1, 2)
@@ -145,14 +145,14 @@ def test_materials_reference_known_families_and_slots():
 
     spec = generate_spec(6)
     for m in spec.materials:
-        assert m["family"] in FAMILIES
+        assert m.family in FAMILIES
     for ob in spec.objects:
-        t = REGISTRY[ob["category"]]
-        assert set(ob["materials"]) == set(t.slots)
-        for slot, mid in ob["materials"].items():
-            assert spec.materials[mid]["family"] in t.slots[slot]
-    glass = {o["materials"]["glass"] for o in spec.openings if o["kind"] == "window"}
-    assert all(spec.materials[g]["family"] == "glass" for g in glass)
+        t = REGISTRY[ob.category]
+        assert set(ob.materials) == set(t.slots)
+        for slot, mid in ob.materials.items():
+            assert spec.materials[mid].family in t.slots[slot]
+    glass = {o.materials["glass"] for o in spec.openings if o.kind == "window"}
+    assert all(spec.materials[g].family == "glass" for g in glass)
 
 
 def test_texture_library_used_with_provenance(tmp_path):
@@ -161,9 +161,9 @@ def test_texture_library_used_with_provenance(tmp_path):
     lib = TextureLibrary.open(make_test_library(tmp_path / "tex"))
     plain = generate_spec(3)
     textured = generate_spec(3, textures=lib)
-    used = [m for m in textured.materials if m["texture"] is not None]
+    used = [m for m in textured.materials if m.texture is not None]
     assert used, "no material took a texture set"
-    assert textured.data["provenance"] and all(p["licence"] for p in textured.data["provenance"])
-    assert plain.data["provenance"] == []
+    assert textured.provenance and all(p["licence"] for p in textured.provenance)
+    assert plain.provenance == []
     # the texture draw has its own stream: procedural parameters are unchanged
-    assert [m["params"] for m in plain.materials] == [m["params"] for m in textured.materials]
+    assert [m.params for m in plain.materials] == [m.params for m in textured.materials]
