@@ -8,25 +8,22 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from lenscope.checks import check_choice, check_integer, check_number, check_pair, check_probability
+from lenscope.config_io import load_dataclass, read_table
 from lenscope.errors import UserError
 
-#: Room types the floor planner knows.
-ROOM_TYPES: tuple[str, ...] = ("living_room", "kitchen", "bedroom", "bathroom", "office", "corridor",
-                               "meeting_room", "open_office", "lobby", "wc")
+from .vocabulary import BUILDING_CHOICES, ROOM_TYPES, Density, RoomType
+
 #: Room types of homes (the default ``room_types``).
 HOME_ROOM_TYPES: tuple[str, ...] = ("living_room", "kitchen", "bedroom", "bathroom", "office", "corridor",
                                     "meeting_room")
 #: Room types of office floors.
 OFFICE_ROOM_TYPES: tuple[str, ...] = ("office", "open_office", "meeting_room", "corridor", "lobby", "wc",
                                       "kitchen")
-DENSITIES: tuple[str, ...] = ("sparse", "dense")
-#: building kinds of the ``building`` field
-BUILDINGS: tuple[str, ...] = ("home", "office", "mix")
 
 #: Realistic room sizes per type: (min side, max side, min area, max area), metres / m^2.
 DEFAULT_ROOM_SIZES: dict[str, tuple[float, float, float, float]] = {
@@ -127,45 +124,17 @@ class SceneConfig:
     # -- construction -------------------------------------------------------------------------
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str = "config") -> "SceneConfig":
-        """Build from a plain dict (as loaded from TOML/YAML/JSON); unknown keys raise UserError."""
-        if not isinstance(data, dict):
-            raise UserError(f"{source}: expected a table of settings, got {type(data).__name__}")
-        names = {f.name for f in dataclasses.fields(cls)}
-        kwargs: dict[str, Any] = {}
-        for key, value in data.items():
-            if key not in names:
-                raise UserError(f"{source}: unknown field {key!r} (known: {', '.join(sorted(names))})")
-            kwargs[key] = _coerce(key, value, source)
-        try:
-            return cls(**kwargs)
-        except TypeError as exc:
-            raise UserError(f"{source}: {exc}") from None
+        """Build from a plain dict (as loaded from TOML/YAML/JSON); UserError naming ``source`` and
+        the field for an unknown key or a value of the wrong kind. ``room_sizes``, ``room_weights``
+        and ``densities`` tables are merged into the defaults."""
+        return load_dataclass(cls, data, origin=source, convert={"densities": _densities, "room_sizes": _room_sizes,
+                                                                 "room_weights": _room_weights})
 
     @classmethod
     def from_file(cls, path: str | os.PathLike) -> "SceneConfig":
-        """Load a config from a ``.toml``, ``.yaml``/``.yml`` or ``.json`` file."""
-        path = Path(path)
-        if not path.is_file():
-            raise UserError(f"{path}: config file not found")
-        text = path.read_text()
-        suffix = path.suffix.lower()
-        try:
-            if suffix == ".toml":
-                data = tomllib.loads(text)
-            elif suffix in (".yaml", ".yml"):
-                import yaml
-
-                data = yaml.safe_load(text) or {}
-            elif suffix == ".json":
-                import json
-
-                data = json.loads(text)
-            else:
-                raise UserError(f"{path}: unknown config format {suffix!r} (expected .toml, .yaml or .json)")
-        except UserError:
-            raise
-        except Exception as exc:  # parse errors of any of the three formats
-            raise UserError(f"{path}: cannot parse: {str(exc).splitlines()[0]}") from None
+        """Load a config from a ``.toml``, ``.yaml``/``.yml`` or ``.json`` file (its settings at the
+        top level or in one ``[scene]`` table)."""
+        data = read_table(path)
         if "scene" in data and isinstance(data["scene"], dict) and len(data) == 1:
             data = data["scene"]
         return cls.from_dict(data, source=str(path))
@@ -192,25 +161,21 @@ class SceneConfig:
     # -- validation ---------------------------------------------------------------------------
     def validate(self) -> None:
         """Raise UserError naming the first bad field (types, ranges, unsatisfiable combinations)."""
-        if self.density not in self.densities:
-            raise UserError(f"density: unknown {self.density!r}, expected one of {', '.join(sorted(self.densities))}")
+        check_choice("density", self.density, sorted(self.densities))
         for name, d in self.densities.items():
             if not isinstance(d, FurnishingDensity):
                 raise UserError(f"densities.{name}: expected a FurnishingDensity")
-            _check_range(f"densities.{name}.floor_fill", d.floor_fill, 0.0, 0.7)
-            _check_range(f"densities.{name}.small_objects", d.small_objects, 0, 50)
-            _check_range(f"densities.{name}.wall_hung", d.wall_hung, 0, 20)
-            _check_range(f"densities.{name}.clutter", d.clutter, 0, 200, integer=True)
-            if not isinstance(d.window_dressing, (int, float)) or not 0.0 <= d.window_dressing <= 1.0:
-                raise UserError(f"densities.{name}.window_dressing: expected a probability in [0, 1], got {d.window_dressing!r}")
-            if isinstance(d.fill_attempts, bool) or not isinstance(d.fill_attempts, int) or not 1 <= d.fill_attempts <= 200:
-                raise UserError(f"densities.{name}.fill_attempts: expected an integer in 1-200, got {d.fill_attempts!r}")
+            check_pair(f"densities.{name}.floor_fill", d.floor_fill, 0.0, 0.7)
+            check_pair(f"densities.{name}.small_objects", d.small_objects, 0, 50)
+            check_pair(f"densities.{name}.wall_hung", d.wall_hung, 0, 20)
+            check_pair(f"densities.{name}.clutter", d.clutter, 0, 200, integer=True)
+            check_probability(f"densities.{name}.window_dressing", d.window_dressing)
+            check_integer(f"densities.{name}.fill_attempts", d.fill_attempts, 1, 200)
             if not d.max_pieces_per_m2 > 0:
                 raise UserError(f"densities.{name}.max_pieces_per_m2: must be positive, got {d.max_pieces_per_m2}")
-        _check_range("rooms", self.rooms, 1, 6, integer=True)
-        if self.building not in BUILDINGS:
-            raise UserError(f"building: unknown {self.building!r}, expected one of {', '.join(BUILDINGS)}")
-        _check_range("office_length", self.office_length, 8.0, 60.0)
+        check_pair("rooms", self.rooms, 1, 6, integer=True)
+        check_choice("building", self.building, BUILDING_CHOICES)
+        check_pair("office_length", self.office_length, 8.0, 60.0)
         if not self.room_types:
             raise UserError("room_types: must name at least one room type")
         for t in self.room_types:
@@ -218,7 +183,7 @@ class SceneConfig:
                 raise UserError(f"room_types: unknown room type {t!r}, expected one of {', '.join(ROOM_TYPES)}")
         if len(set(self.room_types)) != len(self.room_types):
             raise UserError(f"room_types: duplicate entries in {list(self.room_types)}")
-        if set(self.room_types) == {"corridor"}:
+        if set(self.room_types) == {RoomType.CORRIDOR}:
             raise UserError("room_types: a building of corridors only cannot be furnished; add another type")
         for t in self.room_types:
             if t not in self.room_sizes:
@@ -231,44 +196,30 @@ class SceneConfig:
             if len(size) != 4:
                 raise UserError(f"room_sizes.{t}: expected [min side, max side, min area, max area], got {list(size)}")
             lo, hi, amin, amax = map(float, size)
-            _check_range(f"room_sizes.{t} sides", (lo, hi), 1.0, 20.0)
-            _check_range(f"room_sizes.{t} areas", (amin, amax), 1.0, 400.0)
+            check_pair(f"room_sizes.{t} sides", (lo, hi), 1.0, 20.0)
+            check_pair(f"room_sizes.{t} areas", (amin, amax), 1.0, 400.0)
             if amin > hi * hi or amax < lo * lo:
                 raise UserError(f"room_sizes.{t}: areas {amin}-{amax} m^2 cannot be reached with sides {lo}-{hi} m")
-        _check_range("ceiling_height", self.ceiling_height, 2.2, 6.0)
-        _check_range("wall_thickness", self.wall_thickness, 0.05, 0.5)
-        _check_range("door_width", self.door_width, 0.6, 2.0)
-        _check_range("door_height", self.door_height, 1.8, 3.0)
-        _check_range("portal_width", self.portal_width, 0.6, 4.0)
-        _check_range("leaf_open_deg", self.leaf_open_deg, 0.0, 120.0)
-        _check_range("window_width", self.window_width, 0.3, 5.0)
-        _check_range("window_sill", self.window_sill, 0.0, 2.0)
-        _check_range("window_top", self.window_top, 0.5, 5.0)
-        _check_range("skirting_height", self.skirting_height, 0.0, 0.3)
-        _check_range("light_power_density", self.light_power_density, 0.0, 1000.0)
-        _check_range("light_temperature", self.light_temperature, 1000.0, 40000.0)
-        _check_range("sun_elevation_deg", self.sun_elevation_deg, -10.0, 90.0)
-        _check_range("sun_strength", self.sun_strength, 0.0, 100.0)
-        _check_range("sky_strength", self.sky_strength, 0.0, 100.0)
+        for name, lo, hi in (("ceiling_height", 2.2, 6.0), ("wall_thickness", 0.05, 0.5), ("door_width", 0.6, 2.0),
+                             ("door_height", 1.8, 3.0), ("portal_width", 0.6, 4.0), ("leaf_open_deg", 0.0, 120.0),
+                             ("window_width", 0.3, 5.0), ("window_sill", 0.0, 2.0), ("window_top", 0.5, 5.0),
+                             ("skirting_height", 0.0, 0.3), ("light_power_density", 0.0, 1000.0),
+                             ("light_temperature", 1000.0, 40000.0), ("sun_elevation_deg", -10.0, 90.0),
+                             ("sun_strength", 0.0, 100.0), ("sky_strength", 0.0, 100.0)):
+            check_pair(name, getattr(self, name), lo, hi)
         for name in ("portal_probability", "extra_door_probability", "leaf_probability",
                      "closed_leaf_probability", "window_probability", "lamp_on_probability",
                      "texture_probability", "asset_share", "shape_probability", "open_plan_probability",
                      "office_share", "ceiling_vary_probability", "structure_probability",
                      "angled_wall_probability", "sloped_ceiling_probability"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
-                raise UserError(f"{name}: expected a probability in [0, 1], got {v!r}")
-        if not isinstance(self.ceiling_light_area, (int, float)) or not 1.0 <= self.ceiling_light_area <= 100.0:
-            raise UserError(f"ceiling_light_area: expected 1-100 m^2, got {self.ceiling_light_area!r}")
+            check_probability(name, getattr(self, name))
+        check_number("ceiling_light_area", self.ceiling_light_area, 1.0, 100.0, what="1-100 m^2")
         for name in ("door_clearance", "path_width", "skirting_depth"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not 0.0 < v < 5.0:
-                raise UserError(f"{name}: expected a positive length below 5, got {v!r}")
-        if not isinstance(self.wall_gap, (int, float)) or not 0.0 <= self.wall_gap < 0.5:
-            raise UserError(f"wall_gap: expected 0-0.5 m, got {self.wall_gap!r}")
-        if not isinstance(self.max_attempts, int) or self.max_attempts < 1:
-            raise UserError(f"max_attempts: expected a positive integer, got {self.max_attempts!r}")
-        _check_assets(self.assets)
+            check_number(name, getattr(self, name), 0.0, 5.0, what="a positive length below 5", lo_open=True,
+                         hi_open=True)
+        check_number("wall_gap", self.wall_gap, 0.0, 0.5, what="0-0.5 m", hi_open=True)
+        check_integer("max_attempts", self.max_attempts, 1, what="a positive integer")
+        self._check_assets()
         # combinations that cannot be satisfied
         if self.door_height[1] > self.ceiling_height[0] - 0.15:
             raise UserError(f"door_height: doors up to {self.door_height[1]} m do not fit under ceilings from "
@@ -284,68 +235,51 @@ class SceneConfig:
             if lo_side < self.door_width[0] + 0.3:
                 raise UserError(f"room_sizes.{t}: min side {lo_side} m is too narrow for a door of "
                                 f"{self.door_width[0]} m")
-        if self.rooms[1] > 1 and all(t == "corridor" for t in self.room_types):
+        if self.rooms[1] > 1 and all(t == RoomType.CORRIDOR for t in self.room_types):
             raise UserError("room_types: a building needs a room type other than corridor")
 
-
-def _check_assets(value: Any) -> None:
-    """``assets`` is "auto", "none" or a folder holding an asset library (its ``ledger.json``)."""
-    if not isinstance(value, str) or not value:
-        raise UserError(f"assets: expected \"auto\", \"none\" or an asset library folder, got {value!r}")
-    if value in ("auto", "none"):
-        return
-    folder = Path(value).expanduser()
-    if not (folder / "ledger.json").is_file():
-        raise UserError(f"assets: {folder}: no asset library there (run `lenscope assets fetch --dir {folder}`)")
-
-
-def _check_range(name: str, value: Any, lo: float, hi: float, *, integer: bool = False) -> None:
-    try:
-        a, b = value
-    except (TypeError, ValueError):
-        raise UserError(f"{name}: expected a [min, max] pair, got {value!r}") from None
-    kinds = (int,) if integer else (int, float)
-    if isinstance(a, bool) or isinstance(b, bool) or not isinstance(a, kinds) or not isinstance(b, kinds):
-        raise UserError(f"{name}: expected {'integers' if integer else 'numbers'}, got {value!r}")
-    if not lo <= a <= b <= hi:
-        raise UserError(f"{name}: expected {lo} <= min <= max <= {hi}, got [{a}, {b}]")
+    def _check_assets(self) -> None:
+        """``assets`` is "auto", "none" or a folder holding an asset library (its ``ledger.json``)."""
+        value = self.assets
+        if not isinstance(value, str) or not value:
+            raise UserError(f"assets: expected \"auto\", \"none\" or an asset library folder, got {value!r}")
+        if value in ("auto", "none"):
+            return
+        folder = Path(value).expanduser()
+        if not (folder / "ledger.json").is_file():
+            raise UserError(f"assets: {folder}: no asset library there (run `lenscope assets fetch --dir {folder}`)")
 
 
-def _coerce(key: str, value: Any, source: str) -> Any:
-    """Turn lists from a file into the tuples/dataclasses the fields hold."""
-    if key == "densities":
-        if not isinstance(value, dict):
-            raise UserError(f"{source}: densities: expected a table of presets")
-        out = dict(DEFAULT_DENSITIES)
-        fnames = {f.name for f in dataclasses.fields(FurnishingDensity)}
-        for name, d in value.items():
-            if isinstance(d, FurnishingDensity):
-                out[name] = d
-                continue
-            if not isinstance(d, dict):
-                raise UserError(f"{source}: densities.{name}: expected a table")
-            base = dataclasses.asdict(DEFAULT_DENSITIES.get(name, DEFAULT_DENSITIES["dense"]))
-            for k, v in d.items():
-                if k not in fnames:
-                    raise UserError(f"{source}: densities.{name}: unknown field {k!r}")
-                base[k] = tuple(v) if isinstance(v, list) else v
-            out[name] = FurnishingDensity(**base)
-        return out
-    if key == "room_sizes":
-        if not isinstance(value, dict):
-            raise UserError(f"{source}: room_sizes: expected a table of room types")
-        out = dict(DEFAULT_ROOM_SIZES)
-        out.update({k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in value.items()})
-        return out
-    if key == "room_weights":
-        if not isinstance(value, dict):
-            raise UserError(f"{source}: room_weights: expected a table of room types")
-        out = dict(DEFAULT_ROOM_WEIGHTS)
-        out.update(value)
-        return out
-    if isinstance(value, list):
-        return tuple(value)
-    return value
+def _densities(value: Any, origin: str, path: str) -> dict[str, FurnishingDensity]:
+    """The ``densities`` field from a table of presets: each table's fields replace those of the
+    preset of its name (the dense one for a new name)."""
+    if not isinstance(value, dict):
+        raise UserError(f"{origin}: {path}: expected a table of presets")
+    out = dict(DEFAULT_DENSITIES)
+    for name, d in value.items():
+        if isinstance(d, FurnishingDensity):
+            out[name] = d
+            continue
+        base = DEFAULT_DENSITIES.get(name, DEFAULT_DENSITIES[Density.DENSE])
+        if not isinstance(d, dict):
+            raise UserError(f"{origin}: {path}.{name}: expected a table")
+        out[name] = load_dataclass(FurnishingDensity, {**dataclasses.asdict(base), **d}, origin=origin,
+                                   prefix=f"{path}.{name}.")
+    return out
+
+
+def _room_sizes(value: Any, origin: str, path: str) -> dict:
+    """The ``room_sizes`` field: the table's room types replace the defaults' (lists as tuples)."""
+    if not isinstance(value, dict):
+        raise UserError(f"{origin}: {path}: expected a table of room types")
+    return {**DEFAULT_ROOM_SIZES, **{k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in value.items()}}
+
+
+def _room_weights(value: Any, origin: str, path: str) -> dict:
+    """The ``room_weights`` field: the table's room types replace the defaults'."""
+    if not isinstance(value, dict):
+        raise UserError(f"{origin}: {path}: expected a table of room types")
+    return {**DEFAULT_ROOM_WEIGHTS, **value}
 
 
 def _jsonable(v: Any) -> Any:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from lenscope.checks import check_choice
 from lenscope.errors import UserError
 
 DEVICES = ("auto", "OPTIX", "CUDA", "HIP", "METAL", "ONEAPI", "CPU")
@@ -50,8 +51,7 @@ class RenderSettings:
             raise UserError(f"render size: an equirectangular panorama is 2:1, got {self.width}x{self.height}")
         if self.samples < 1:
             raise UserError(f"samples: must be at least 1, got {self.samples}")
-        if self.device not in DEVICES:
-            raise UserError(f"device: unknown {self.device!r}, expected one of {', '.join(DEVICES)}")
+        check_choice("device", self.device, DEVICES)
         if not 0.0 < self.adaptive_threshold <= 1.0:
             raise UserError(f"adaptive_threshold: must be in (0, 1], got {self.adaptive_threshold}")
         if not 0 <= self.adaptive_min_samples <= self.samples:
@@ -59,8 +59,7 @@ class RenderSettings:
                             f"got {self.adaptive_min_samples}")
         for name, allowed in (("denoise_passes", DENOISE_PASSES), ("denoise_prefilter", DENOISE_PREFILTERS),
                               ("denoise_quality", DENOISE_QUALITIES)):
-            if getattr(self, name) not in allowed:
-                raise UserError(f"{name}: unknown {getattr(self, name)!r}, expected one of {', '.join(allowed)}")
+            check_choice(name, getattr(self, name), allowed)
 
     def to_dict(self) -> dict:
         """JSON-safe record of the settings."""
@@ -86,7 +85,5 @@ PRESETS: dict[str, RenderSettings] = {
 
 def preset(name: str) -> RenderSettings:
     """The named render preset; a UserError names an unknown one."""
-    try:
-        return PRESETS[name]
-    except KeyError:
-        raise UserError(f"preset: unknown {name!r}, expected one of {', '.join(PRESETS)}") from None
+    check_choice("preset", name, PRESETS)
+    return PRESETS[name]

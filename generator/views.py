@@ -37,6 +37,8 @@ import numpy as np
 from lenscope import scene_folder
 from lenscope.camera_models import Fisheye624, Pinhole, camera_from_dict
 from lenscope.camera_models.rotations import axis_angle
+from lenscope.checks import check_probability
+from lenscope.config_io import load_dataclass
 from lenscope.errors import UserError
 
 FORMAT = "lenscope.views"
@@ -79,8 +81,7 @@ class ViewConfig:
         flo, fhi = self.fisheye_fov_deg
         if not 0 < flo <= fhi <= 360:
             raise UserError(f"views.fisheye_fov_deg: need 0 < lo <= hi <= 360, got {self.fisheye_fov_deg}")
-        if isinstance(self.fisheye_equisolid, bool) or not 0.0 <= self.fisheye_equisolid <= 1.0:
-            raise UserError(f"views.fisheye_equisolid: expected a share in [0, 1], got {self.fisheye_equisolid!r}")
+        check_probability("views.fisheye_equisolid", self.fisheye_equisolid, what="a share")
         if self.max_long_side < 8 or self.fisheye_size < 8:
             raise UserError("views.max_long_side and views.fisheye_size: must be at least 8 px")
         if not self.aspects or any(a <= 0 for a in self.aspects):
@@ -91,8 +92,9 @@ class ViewConfig:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ViewConfig":
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+    def from_dict(cls, d: dict, *, source: str = "views") -> "ViewConfig":
+        """Read a ``to_dict`` record (or a table of a config file); UserError naming ``source`` and the field."""
+        return load_dataclass(cls, d, origin=source)
 
     def names(self) -> list[tuple[str, str]]:
         """(name, kind) of each view of a pose, in order."""

@@ -7,11 +7,12 @@ Unknown sections or fields are a :class:`lenscope.errors.UserError` naming the f
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from lenscope.checks import field_error
+from lenscope.config_io import load_dataclass, read_table
 from lenscope.errors import UserError
 
 
@@ -109,27 +110,8 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], origin: str = "config") -> "TrainConfig":
-        sections = {"model": ModelSection, "data": DataSection, "optim": OptimSection, "run": RunSection,
-                    "loss": LossSection}
-        unknown = set(d) - set(sections)
-        if unknown:
-            raise UserError(f"{origin}: unknown section [{sorted(unknown)[0]}]")
-        built = {}
-        for name, kind in sections.items():
-            values = d.get(name, {})
-            if not isinstance(values, dict):
-                raise UserError(f"{origin}: [{name}] must be a table")
-            names = {f.name: f for f in dataclasses.fields(kind)}
-            for key, value in values.items():
-                if key not in names:
-                    hint = RENAMED.get(f"{name}.{key}")
-                    raise UserError(f"{origin}: unknown field {name}.{key}" + (f"; use {hint}" if hint else ""))
-                _check_type(f"{name}.{key}", value, names[key].type, origin)
-            try:
-                built[name] = kind(**values)
-            except TypeError as exc:
-                raise UserError(f"{origin}: [{name}]: {exc}") from exc
-        cfg = cls(**built)
+        """Build and check a config from its sections' tables; UserError naming ``origin`` and the field."""
+        cfg = load_dataclass(cls, d, origin=origin, hints=RENAMED)
         default = DataSection()
         for key in d.get("data", {}):
             needs = SOURCE_ONLY.get(key)
@@ -140,8 +122,9 @@ class TrainConfig:
         return cfg
 
     def validate(self, origin: str = "config") -> None:
+        """UserError ``"{origin}: field = value: why"`` for the first value out of its range."""
         def bad(field_: str, value: Any, why: str) -> UserError:
-            return UserError(f"{origin}: {field_} = {value!r}: {why}")
+            return field_error(field_, value, why, origin=origin)
 
         if self.data.source not in ("synthetic", "shards"):
             raise bad("data.source", self.data.source, "must be 'synthetic' or 'shards'")
@@ -229,31 +212,6 @@ class TrainConfig:
             raise bad("model.init_checkpoint", self.model.init_checkpoint, "no such file")
 
 
-_TYPES = {"str": (str,), "int": (int,), "float": (int, float), "bool": (bool,), "list": (list,), "dict": (dict,)}
-_TYPE_WORDS = {"str": "a string", "int": "an integer", "float": "a number", "bool": "true or false",
-               "list": "a list", "dict": "a table"}
-
-
-def _check_type(name: str, value: Any, annotation: str, origin: str) -> None:
-    """UserError naming ``name`` when ``value`` is not of the field's declared type."""
-    kinds = _TYPES.get(str(annotation))
-    if kinds is None:
-        return
-    if (isinstance(value, bool) and bool not in kinds) or not isinstance(value, kinds):
-        raise UserError(f"{origin}: {name} = {value!r}: must be {_TYPE_WORDS[str(annotation)]}")
-
-
 def load_config(path: str | Path) -> TrainConfig:
     """Read a TOML training config (a relative ``run.out_dir`` is relative to the working directory)."""
-    path = Path(path)
-    if path.is_dir():
-        raise UserError(f"{path}: is a folder, not a config file")
-    if not path.is_file():
-        raise UserError(f"{path}: config file not found")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except UnicodeDecodeError:
-        raise UserError(f"{path}: not a text (TOML) file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: invalid TOML: {exc}") from exc
-    return TrainConfig.from_dict(raw, origin=str(path))
+    return TrainConfig.from_dict(read_table(path, toml_only=True), origin=str(path))

@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from lenscope.atomic import write_bytes, write_json
+from lenscope.config_io import load_dataclass
 from lenscope.errors import UserError
 from lenscope.train.batch import Batch
 from lenscope.train.detector import PanoDetection, detect_panorama
@@ -133,7 +134,7 @@ def load_inference_model(checkpoint: str | Path, preset: str | None = None, devi
         raise UserError(f"{path}: checkpoint not found")
     obj = torch.load(path, map_location="cpu", weights_only=False) if path.suffix != ".safetensors" else None
     if isinstance(obj, dict) and "model_config" in obj and preset is None:
-        model = build_model(ModelConfig.from_dict(obj["model_config"]), seed=0)
+        model = build_model(load_dataclass(ModelConfig, obj["model_config"], origin=f"{path}: model_config"), seed=0)
         model.load_state_dict(obj["model"])
     else:
         if preset is None:

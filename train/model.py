@@ -87,14 +87,8 @@ class ModelConfig:
             raise ValueError(f"pose_dim must be 4 k^2 (uniception's pose head), got {self.pose_dim}")
 
     def to_dict(self) -> dict:
+        """JSON-safe record (a checkpoint's ``model_config``); ``config_io.load_dataclass`` reads it back."""
         return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "ModelConfig":
-        d = dict(d)
-        if "dpt_layer_dims" in d:
-            d["dpt_layer_dims"] = tuple(d["dpt_layer_dims"])
-        return cls(**d)
 
 
 PRESETS: dict[str, ModelConfig] = {

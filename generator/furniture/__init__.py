@@ -11,7 +11,7 @@ from lenscope.errors import UserError
 
 # the category modules register their types on import
 from . import bathroom, clutter, decor, fitted, hall, kitchen, lighting, seating, storage, tables, wall  # noqa: F401
-from .base import _TYPES_BY_NAME, FAMILIES, PLACEMENTS, ROOM_TYPES, FurnitureType, Part, Surface
+from .base import _TYPES_BY_NAME, PLACEMENTS, ROOM_TYPES, FurnitureType, Part, Surface
 
 REGISTRY: dict[str, FurnitureType] = {k: _TYPES_BY_NAME[k] for k in sorted(_TYPES_BY_NAME)}
 
@@ -33,5 +33,5 @@ def for_room(room_type: str) -> list[FurnitureType]:
     return [t for t in REGISTRY.values() if room_type in t.rooms]
 
 
-__all__ = ["FAMILIES", "PLACEMENTS", "REGISTRY", "ROOM_TYPES", "SEMANTICS", "FurnitureType", "Part", "Surface",
+__all__ = ["PLACEMENTS", "REGISTRY", "ROOM_TYPES", "SEMANTICS", "FurnitureType", "Part", "Surface",
            "for_room", "get"]

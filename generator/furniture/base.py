@@ -14,15 +14,8 @@ from functools import lru_cache
 import numpy as np
 import trimesh
 
-from ..config import ROOM_TYPES  # noqa: F401  (one room vocabulary for the planner and the furniture)
+from ..vocabulary import MATERIAL_FAMILIES, ROOM_TYPES  # one vocabulary for the planner, materials and furniture
 
-#: Material families implemented by generator/materials.py; slots may only name these.
-FAMILIES: tuple[str, ...] = (
-    "painted_plaster", "wood_oak", "wood_walnut", "wood_painted", "parquet", "tiles", "marble",
-    "concrete", "fabric", "velvet", "leather", "carpet", "metal_brushed", "metal_chrome",
-    "metal_painted", "plastic", "glass", "ceramic", "wallpaper", "rubber", "paper", "plant_leaf",
-    "screen", "emission",
-)
 PLACEMENTS: tuple[str, ...] = ("wall", "corner", "free", "on_surface", "wall_hung", "ceiling")
 
 # Common slot family groups.
@@ -145,7 +138,7 @@ def register(cls: type[FurnitureType]) -> type[FurnitureType]:
     if not inst.name or inst.name in _TYPES_BY_NAME:
         raise ValueError(f"register: bad or duplicate category name {inst.name!r}")
     for slot, fams in inst.slots.items():
-        bad = [f for f in fams if f not in FAMILIES]
+        bad = [f for f in fams if f not in MATERIAL_FAMILIES]
         if bad:
             raise ValueError(f"{inst.name}: slot {slot!r} names unknown families {bad}")
     if inst.placement not in PLACEMENTS:

@@ -12,7 +12,8 @@ import pytest
 import trimesh
 
 from lenscope.errors import UserError
-from lenscope.generator.furniture import FAMILIES, PLACEMENTS, REGISTRY, ROOM_TYPES, Part, Surface, for_room, get
+from lenscope.generator.furniture import PLACEMENTS, REGISTRY, ROOM_TYPES, Part, Surface, for_room, get
+from lenscope.generator.vocabulary import MATERIAL_FAMILIES
 
 SEEDS = range(10)
 NAMES = list(REGISTRY)
@@ -53,7 +54,7 @@ def test_registry_shape():
         assert t.rooms and set(t.rooms) <= set(ROOM_TYPES), name
         assert isinstance(t.semantic, str) and t.semantic
         for slot, fams in t.slots.items():
-            assert fams and set(fams) <= set(FAMILIES), (name, slot, fams)
+            assert fams and set(fams) <= set(MATERIAL_FAMILIES), (name, slot, fams)
     for room in ROOM_TYPES:
         assert len(for_room(room)) >= 3, room
     assert get("sofa") is REGISTRY["sofa"]
@@ -314,11 +315,11 @@ def test_part_semantics_are_known_classes(name):
 
 
 def test_room_vocabulary_is_the_configs_and_fitted_pieces_have_their_classes():
-    from lenscope.generator.config import ROOM_TYPES as CONFIG_ROOM_TYPES
     from lenscope.generator.furniture.clutter import CLUTTER
     from lenscope.generator.furniture.fitted import FITTED_ONLY
+    from lenscope.generator.vocabulary import ROOM_TYPES as VOCABULARY_ROOM_TYPES
 
-    assert ROOM_TYPES is CONFIG_ROOM_TYPES
+    assert ROOM_TYPES is VOCABULARY_ROOM_TYPES
     assert {"open_office", "lobby", "wc"} <= set(ROOM_TYPES)
     assert (FITTED_ONLY | CLUTTER) <= set(REGISTRY)
     assert all(REGISTRY[c].placement == "on_surface" for c in CLUTTER)

@@ -213,7 +213,7 @@ def test_the_panorama_wrap_switch(tmp_path):
     ({"source": "shards", "shards": ["x"], "options": {"image_budget": 4}}, "set data.image_budget instead"),
     ({"source": "shards", "shards": ["x"], "options": {"num_workers": 4}}, "set data.num_workers instead"),
     ({"source": "shards", "shards": ["x"], "options": {"seed": 4}}, "set run.seed instead"),
-    ({"source": "shards", "shards": ["x"], "options": {"frob": 1}}, "data.options.frob: not a StreamConfig field"),
+    ({"source": "shards", "shards": ["x"], "options": {"frob": 1}}, "unknown field 'data.options.frob'"),
     ({"source": "shards", "shards": ["x"], "options": {"tuple": {"frob": 1}}}, "data.options.tuple"),
     ({"k_min": 1}, "2 <= k_min <= k_max <= 8"),
     ({"k_max": 9}, "2 <= k_min <= k_max <= 8"),

@@ -76,39 +76,25 @@ def stream_config(cfg: Any, origin: str = "config") -> StreamConfig:
     """The :class:`StreamConfig` of a training config (``lenscope.train.config.TrainConfig``):
     ``[data]`` keys mean what they mean for the synthetic stream; ``data.options`` may set the other
     StreamConfig fields (a ``tuple`` table sets TupleConfig fields). UserError naming a bad key."""
+    from lenscope.config_io import load_dataclass
     from lenscope.errors import UserError
 
     d = cfg.data
-    fields = {f for f in StreamConfig.__dataclass_fields__}
     opts = dict(d.options)
-    for key in sorted(opts):
-        if key in DATA_KEYS:
+    for key in sorted(opts):  # fields that another section or [data] itself sets
+        if key in DATA_KEYS or key == "num_workers":
             raise UserError(f"{origin}: data.options.{key}: set data.{key} instead")
         if key in RUN_KEYS:
             raise UserError(f"{origin}: data.options.{key}: set {RUN_KEYS[key]} instead")
-        if key == "num_workers":
-            raise UserError(f"{origin}: data.options.num_workers: set data.num_workers instead")
-        if key not in fields:
-            raise UserError(f"{origin}: data.options.{key}: not a StreamConfig field "
-                            f"({', '.join(sorted(fields - set(DATA_KEYS) - set(RUN_KEYS)))})")
-    if "tuple" in opts:
-        if not isinstance(opts["tuple"], dict):
-            raise UserError(f"{origin}: data.options.tuple: must be a table of TupleConfig fields")
-        if "labels" in opts["tuple"]:
-            raise UserError(f"{origin}: data.options.tuple.labels: set data.labels instead")
+    if isinstance(opts.get("tuple"), dict) and "labels" in opts["tuple"]:
+        raise UserError(f"{origin}: data.options.tuple.labels: set data.labels instead")
     labels = list(getattr(d, "labels", []) or [])
-    if "tuple" in opts or labels:
-        try:
-            opts["tuple"] = TupleConfig(**{**opts.get("tuple", {}), **({"labels": tuple(labels)} if labels else {})})
-        except (TypeError, ValueError) as exc:
-            raise UserError(f"{origin}: data.options.tuple: {exc}") from None
-    try:
-        return StreamConfig(seed=cfg.run.seed, steps_per_epoch=cfg.optim.steps_per_epoch,
-                            image_budget=d.image_budget, k_min=d.k_min, k_max=d.k_max,
-                            buckets=tuple(tuple(b) for b in d.buckets), bucket_long_side=d.bucket_long_side,
-                            **opts)
-    except TypeError as exc:
-        raise UserError(f"{origin}: data.options: {exc}") from None
+    if labels:
+        opts["tuple"] = {**opts.get("tuple", {}), "labels": labels}
+    table = {**opts, "seed": cfg.run.seed, "steps_per_epoch": cfg.optim.steps_per_epoch,
+             "image_budget": d.image_budget, "k_min": d.k_min, "k_max": d.k_max, "buckets": d.buckets,
+             "bucket_long_side": d.bucket_long_side}
+    return load_dataclass(StreamConfig, table, origin=origin, prefix="data.options.")
 
 
 def k_probabilities(epoch: int, config: StreamConfig = StreamConfig()) -> np.ndarray:
