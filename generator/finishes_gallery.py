@@ -17,9 +17,13 @@ from lenscope.atomic import write_bytes
 
 from .materials import sample_material
 from .procedural_textures import render_texture, texture_record
+from .vocabulary import MaterialFamily
 
-FAMILIES = ("tiles", "brick", "parquet", "wood_panel", "wallpaper", "concrete", "carpet", "vinyl", "ceiling_panels",
-            "marble")
+#: the rows of the sheet: one family per procedural finish pattern (wood_panel beside parquet's planks)
+ROWS: tuple[MaterialFamily, ...] = (
+    MaterialFamily.TILES, MaterialFamily.BRICK, MaterialFamily.PARQUET, MaterialFamily.WOOD_PANEL,
+    MaterialFamily.WALLPAPER, MaterialFamily.CONCRETE, MaterialFamily.CARPET, MaterialFamily.VINYL,
+    MaterialFamily.CEILING_PANELS, MaterialFamily.MARBLE)
 #: Direction towards the raking light in tangent space (from the upper left, low).
 LIGHT = np.array([-0.6, 0.5, 0.62])
 
@@ -38,9 +42,9 @@ def _cell(img: np.ndarray, size: int) -> np.ndarray:
 
 
 def finishes_sheet(seeds: int = 3, size: int = 112) -> np.ndarray:
-    """The contact sheet as an RGB uint8 array (rows: FAMILIES; columns: seeds, roughness, normal)."""
+    """The contact sheet as an RGB uint8 array (rows: ROWS; columns: seeds, roughness, normal)."""
     rows = []
-    for fam in FAMILIES:
+    for fam in ROWS:
         cells, first = [], None
         for seed in range(seeds):
             params = sample_material(fam, np.random.default_rng([seed, 31]))["params"]
@@ -59,7 +63,7 @@ def _label(sheet: np.ndarray, size: int) -> np.ndarray:
 
     im = Image.fromarray(np.pad(sheet, ((0, 0), (110, 0), (0, 0)), constant_values=255))
     draw = ImageDraw.Draw(im)
-    for i, fam in enumerate(FAMILIES):
+    for i, fam in enumerate(ROWS):
         draw.text((6, i * (size + 4) + size // 2 - 6), fam, fill=(0, 0, 0))
     return np.asarray(im)
 

@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from .config import SceneConfig
-from .records import Room, SceneObject
+from .records import Light, Room, SceneObject
+from .vocabulary import LightKind
 
 #: Colour temperature ranges per room type (kelvin), clipped to the config's range.
 ROOM_TEMPERATURE: dict[str, tuple[float, float]] = {
@@ -37,7 +38,7 @@ def _temperature(rng: np.random.Generator, room_type: str, config: SceneConfig) 
 
 
 def ceiling_lights(rng: np.random.Generator, room: Room, config: SceneConfig, blackbody,
-                   avoid: list[tuple[float, float, float]] = ()) -> list[dict]:
+                   avoid: list[tuple[float, float, float]] = ()) -> list[Light]:
     """Area lights (world metres, pointing down) under the ceiling of ``room`` (ids unset), moved clear of ``avoid`` discs
     (x, y, radius: pendant lamps hanging from the ceiling)."""
     x0, y0, x1, y1 = room.rect
@@ -79,10 +80,8 @@ def ceiling_lights(rng: np.random.Generator, room: Room, config: SceneConfig, bl
                 sx0, sy0, sz0, sx1, sy1, _z1 = st["box"]
                 if sx0 - margin < px < sx1 + margin and sy0 - margin < py < sy1 + margin:
                     pz = min(pz, sz0 - 0.01)
-            out.append({"kind": "area", "room": room.id,
-                        "position": [px, py, pz],
-                        "direction": [0.0, 0.0, -1.0], "size": list(size), "power_w": total / (nx * ny),
-                        "temperature_k": temp, "color": list(color), "object": None})
+            out.append(Light(kind=LightKind.AREA, room=room.id, position=(px, py, pz), direction=(0.0, 0.0, -1.0),
+                             size=tuple(size), power_w=total / (nx * ny), temperature_k=temp, color=tuple(color)))
     return out
 
 
@@ -103,7 +102,7 @@ def _inside(room: Room, x: float, y: float, margin: float) -> tuple[float, float
 
 
 def lamp_lights(rng: np.random.Generator, objects: list[SceneObject], registry: dict, config: SceneConfig,
-                blackbody) -> list[dict]:
+                blackbody) -> list[Light]:
     """Lights of lamp furniture whose ``light(params)`` gives a record; some lamps are switched off."""
     out = []
     for obj in objects:
@@ -118,12 +117,12 @@ def lamp_lights(rng: np.random.Generator, objects: list[SceneObject], registry: 
         direction = rec.get("direction", [0.0, 0.0, -1.0])
         dx, dy, dz = direction
         size = rec.get("size", 0.05)
-        out.append({"kind": rec.get("kind", "point"), "room": obj.room,
-                    "position": [px + c * lx - s * ly, py + s * lx + c * ly, pz + lz],
-                    "direction": [c * dx - s * dy, s * dx + c * dy, dz],
-                    "size": list(size) if isinstance(size, (list, tuple)) else [float(size), float(size)],
-                    "power_w": float(rec.get("power_w", 40.0)), "temperature_k": temp,
-                    "color": list(blackbody(temp)), "object": obj.id})
+        out.append(Light(kind=rec.get("kind", LightKind.POINT), room=obj.room,
+                         position=(px + c * lx - s * ly, py + s * lx + c * ly, pz + lz),
+                         direction=(c * dx - s * dy, s * dx + c * dy, dz),
+                         size=tuple(size) if isinstance(size, (list, tuple)) else (float(size), float(size)),
+                         power_w=float(rec.get("power_w", 40.0)), temperature_k=temp, color=tuple(blackbody(temp)),
+                         object=obj.id))
     return out
 
 
@@ -283,14 +282,13 @@ def environment(rng: np.random.Generator, config: SceneConfig, library=None) -> 
 
 
 def make_lights(rng: np.random.Generator, rooms: list[Room], objects: list[SceneObject], registry: dict,
-                config: SceneConfig) -> list[dict]:
-    """Every light of the scene (spec light records, world frame, metres) with ids in order: ceiling
-    lights per room, then lamps."""
+                config: SceneConfig) -> list[Light]:
+    """Every light of the scene (world frame, metres) with ids in order: ceiling lights per room, then lamps."""
     from .materials import blackbody_rgb
     from .meshes import furniture_size
     from .placement import placement_of
 
-    lights: list[dict] = []
+    lights: list[Light] = []
     for room in rooms:
         avoid = []
         for ob in objects:
@@ -300,5 +298,5 @@ def make_lights(rng: np.random.Generator, rooms: list[Room], objects: list[Scene
         lights += ceiling_lights(rng, room, config, blackbody_rgb, avoid)
     lights += lamp_lights(rng, objects, registry, config, blackbody_rgb)
     for i, light in enumerate(lights):
-        light["id"] = i
+        light.id = i
     return lights

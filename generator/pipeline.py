@@ -42,8 +42,8 @@ from lenscope.generator.manifest import Receipts, Timer, step_key, write_manifes
 from lenscope.generator.poses import PoseConfig, load_poses, place_poses, pose_config_for, poses_record
 from lenscope.generator.presets import DEVICES, RenderSettings
 from lenscope.generator.presets import preset as get_preset
+from lenscope.generator.vocabulary import DENSITIES
 
-DENSITIES = ("sparse", "dense")
 #: the steps, in order; ``steps=`` of make_scene takes a subset
 STEPS: tuple[str, ...] = (
     "spec", "mesh", "poses", "views", "plan", "blend", "groundtruth", "render", "preview", "contact",

@@ -17,6 +17,7 @@ import numpy as np
 from lenscope.atomic import write_bytes, write_figure
 
 from .records import SceneObject
+from .vocabulary import DENSITIES
 
 if TYPE_CHECKING:
     from .spec import SceneSpec
@@ -169,7 +170,7 @@ def save_plan(spec: SceneSpec, path: str | os.PathLike, poses: np.ndarray | None
     write_bytes(path, plan_png_bytes(spec, poses, registry=registry))
 
 
-def contact_sheet(path: str | os.PathLike, seeds=(0, 3), densities=("sparse", "dense")) -> None:
+def contact_sheet(path: str | os.PathLike, seeds=(0, 3), densities=DENSITIES) -> None:
     """A grid of plans (rows: seeds, columns: densities) written to ``path`` (docs/generator_plans.png)."""
     import matplotlib
 

@@ -333,6 +333,7 @@ def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None
     data = {"schema": SCHEMA, "generator_version": GENERATOR_VERSION, "seed": seed, "density": config.density,
             "config": config.to_dict(), "building": plan.building.to_dict(),
             "rooms": [r.to_dict() for r in plan.rooms], "openings": [o.to_dict() for o in plan.openings],
-            "objects": [ob.to_dict() for ob in objects], "materials": materials, "lights": lights,
+            "objects": [ob.to_dict() for ob in objects], "materials": materials,
+            "lights": [li.to_dict() for li in lights],
             "environment": env, "provenance": provenance, "assets": library_record(library)}
     return SceneSpec.from_dict(data, source=f"seed {seed}")

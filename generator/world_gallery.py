@@ -22,6 +22,7 @@ from lenscope.atomic import write_bytes
 from lenscope.errors import UserError
 
 from .farm import parse_seeds
+from .vocabulary import DENSITIES
 
 #: pipeline steps a gallery cell needs (no panoramas, no ground truth)
 STEPS = ("spec", "mesh", "poses", "plan", "blend", "preview")
@@ -79,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", help="PNG to write (docs/world_gallery.png)")
     ap.add_argument("--seeds", default="0-11")
-    ap.add_argument("--density", choices=("dense", "sparse"), default="dense")
+    ap.add_argument("--density", choices=DENSITIES, default="dense")
     args = ap.parse_args(argv)
     try:
         seeds = parse_seeds(args.seeds)

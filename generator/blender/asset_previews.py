@@ -19,6 +19,7 @@ from pathlib import Path
 
 from lenscope.atomic import write_bytes
 from lenscope.errors import UserError
+from lenscope.generator.vocabulary import DENSITIES
 
 
 def make_preview(seed: int, density: str, assets: str, workdir: Path, width: int, samples: int) -> dict:
@@ -83,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m lenscope.generator.blender.asset_previews", description=__doc__)
     parser.add_argument("out", help="the PNG to write")
     parser.add_argument("--seeds", type=int, nargs="+", default=[60, 61])
-    parser.add_argument("--density", default="dense", choices=["sparse", "dense"])
+    parser.add_argument("--density", default="dense", choices=DENSITIES)
     parser.add_argument("--width", type=int, default=512, help="preview width (height: half)")
     parser.add_argument("--samples", type=int, default=16)
     parser.add_argument("--workdir", help="keep the scenes here (default: a temporary folder)")

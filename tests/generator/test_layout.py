@@ -19,9 +19,9 @@ from lenscope.generator.config import SceneConfig
 from lenscope.generator.meshes import build_meshes, furniture_size, outline
 from lenscope.generator.records import Opening, Room
 from lenscope.generator.spec import generate_spec
+from lenscope.generator.vocabulary import DENSITIES
 
 SEEDS = range(10)
-DENSITIES = ("sparse", "dense")
 
 
 @pytest.fixture(scope="module")

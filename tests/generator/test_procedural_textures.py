@@ -178,13 +178,13 @@ def test_validation_names_a_bad_texture_record(dense_specs):
 def test_contact_sheet_has_a_row_per_family_and_is_written(tmp_path):
     from PIL import Image
 
-    from lenscope.generator.finishes_gallery import FAMILIES, finishes_sheet, main
+    from lenscope.generator.finishes_gallery import ROWS, finishes_sheet, main
 
     sheet = finishes_sheet(seeds=1, size=32)
-    assert sheet.shape == (len(FAMILIES) * 36, 3 * 36, 3) and sheet.dtype == np.uint8
-    assert all(sheet[i * 36 + 2:i * 36 + 34, 2:34].std() > 1.0 for i in range(len(FAMILIES)))  # no flat cell
+    assert sheet.shape == (len(ROWS) * 36, 3 * 36, 3) and sheet.dtype == np.uint8
+    assert all(sheet[i * 36 + 2:i * 36 + 34, 2:34].std() > 1.0 for i in range(len(ROWS)))  # no flat cell
     assert main([str(tmp_path / "f.png"), "--seeds", "1", "--size", "32"]) == 0
-    assert Image.open(tmp_path / "f.png").size == (3 * 36 + 110, len(FAMILIES) * 36)
+    assert Image.open(tmp_path / "f.png").size == (3 * 36 + 110, len(ROWS) * 36)
 
 
 def test_a_photo_record_without_kind_still_reads(dense_specs):
