@@ -218,7 +218,7 @@ def build_blend(spec: SceneSpec, mesh, out_path: str | os.PathLike, *, texture_r
     root, cols = _collections(scene)
     files = ImageFiles.for_spec(spec.to_dict(), texture_root or None, asset_root or None)
     # the Blender builders read the spec's JSON records
-    materials = {m.id: make_material(m.to_dict(), files=files) for m in spec.materials}
+    materials = {mat.id: make_material(mat.to_dict(), files=files) for mat in spec.materials}
     n_obj = 0
     for row in m["objects"]:
         if int(row["face_count"]) == 0:

@@ -46,6 +46,7 @@ def shells():
         data = spec.to_dict()
         assert any(len(r["polygon"]) > 4 for r in data["rooms"]), seed
         data["objects"] = []
+        data["lights"] = [dict(li, id=k) for k, li in enumerate(li for li in data["lights"] if li["object"] is None)]
         data["openings"] = [o for o in data["openings"] if o["kind"] != "window"]
         for k, o in enumerate(data["openings"]):
             o["id"] = k
