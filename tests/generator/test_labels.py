@@ -151,7 +151,7 @@ def test_label_contract_and_one_cast_keeps_depth_rays_mask(scene) -> None:
     # every solid pixel is labelled; labels also cover what the mask leaves out (glass, emitters)
     assert np.all(sem[gt["mask"]] > 0)
     # instance ids are scene objects + 1; architecture is 0
-    ids = {int(ob["id"]) + 1 for ob in generate_spec(SEED, CONFIG).data["objects"]}
+    ids = {ob.id + 1 for ob in generate_spec(SEED, CONFIG).objects}
     assert set(np.unique(inst)) - {0} <= ids and len(set(np.unique(inst)) - {0}) >= 3
     assert {1, 2, 22} <= set(np.unique(sem[inst == 0]).tolist())  # walls, floor, ceiling are architecture
 
