@@ -53,11 +53,7 @@ def scene_config(path: str | None) -> SceneConfig | None:
     existing_file(path, "config file")
     try:
         return SceneConfig.from_file(path)
-    except UnicodeDecodeError:
-        raise UserError(f"{path}: not UTF-8 text") from None
-    except TypeError:  # a top level that is neither a table nor a list (e.g. a bare number)
-        raise UserError(f"{path}: expected a table of settings") from None
-    except UserError as exc:
+    except UserError as exc:  # a field's check names the field only
         if str(exc).startswith(str(path)):
             raise
         raise UserError(f"{path}: {exc}") from None
