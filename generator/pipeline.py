@@ -37,9 +37,9 @@ from lenscope.generator.poses import PoseConfig, pose_config_for
 from lenscope.generator.presets import DEVICES, RenderSettings
 from lenscope.generator.presets import preset as get_preset
 from lenscope.generator.scene_steps import Scene, StepResult
+from lenscope.generator.vocabulary import DENSITIES
 from lenscope.scene_records import WRITTEN_BY, missing_text
 
-DENSITIES = ("sparse", "dense")
 #: the steps, in order; ``steps=`` of make_scene takes a subset
 STEPS: tuple[str, ...] = (
     "spec", "mesh", "poses", "views", "plan", "blend", "groundtruth", "render", "preview", "contact",

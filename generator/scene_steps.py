@@ -42,6 +42,7 @@ from lenscope.scene_records import (
 
 if TYPE_CHECKING:
     from lenscope.generator.pipeline import SceneJob
+    from lenscope.generator.spec import SceneSpec
 
 #: size and samples of preview.png (never larger than the render itself)
 PREVIEW_WIDTH = 512
@@ -92,9 +93,11 @@ class Scene:
             raise UserError(missing_text(self.dir / rel))
         return s
 
-    def spec(self) -> dict:
+    def spec(self) -> SceneSpec:
         if "spec" not in self._cache:
-            self._cache["spec"] = json.loads((self.dir / sf.SPEC).read_text())
+            from lenscope.generator.spec import SceneSpec
+
+            self._cache["spec"] = SceneSpec.load(self.dir / sf.SPEC)
         return self._cache["spec"]
 
     def mesh(self):

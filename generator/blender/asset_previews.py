@@ -19,6 +19,7 @@ from pathlib import Path
 
 from lenscope.atomic import write_bytes
 from lenscope.errors import UserError
+from lenscope.generator.vocabulary import DENSITIES
 
 
 def make_preview(seed: int, density: str, assets: str, workdir: Path, width: int, samples: int) -> dict:
@@ -43,10 +44,10 @@ def make_preview(seed: int, density: str, assets: str, workdir: Path, width: int
     t1 = time.perf_counter()
     run_worker(PreviewJob(blend=str(workdir / "scene.blend"), out=str(workdir / "preview.png"), width=width,
                           height=width // 2, samples=samples), workdir)
-    hdri = spec["environment"].get("hdri")
+    hdri = spec.environment.get("hdri")
     return {"png": workdir / "preview.png", "seed": seed, "assets": assets,
-            "catalog_pieces": sum(1 for ob in spec["objects"] if "asset" in ob.get("params", {})),
-            "textured": sum(1 for m in spec["materials"] if m["texture"] and m["family"] != "asset"),
+            "catalog_pieces": sum(1 for ob in spec.objects if "asset" in ob.params),
+            "textured": sum(1 for m in spec.materials if m.texture and m.family != "asset"),
             "hdri": None if hdri is None else hdri["asset"], "seconds_build": round(t1 - t0, 1),
             "seconds_preview": round(time.perf_counter() - t1, 1)}
 
@@ -82,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m lenscope.generator.blender.asset_previews", description=__doc__)
     parser.add_argument("out", help="the PNG to write")
     parser.add_argument("--seeds", type=int, nargs="+", default=[60, 61])
-    parser.add_argument("--density", default="dense", choices=["sparse", "dense"])
+    parser.add_argument("--density", default="dense", choices=DENSITIES)
     parser.add_argument("--width", type=int, default=512, help="preview width (height: half)")
     parser.add_argument("--samples", type=int, default=16)
     parser.add_argument("--workdir", help="keep the scenes here (default: a temporary folder)")

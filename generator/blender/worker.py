@@ -36,8 +36,9 @@ def run_job(job: WorkerJob) -> dict:
     """Run one job in this process (imports bpy) and return its result record."""
     if isinstance(job, BuildJob):
         from lenscope.generator.blender.build import build_blend
+        from lenscope.generator.spec import SceneSpec
 
-        spec = json.loads(Path(job.spec).read_text("utf-8")) if isinstance(job.spec, str) else job.spec
+        spec = SceneSpec.load(job.spec)
         _progress(0, 1)
         res = build_blend(spec, _load_mesh(job.mesh), job.out, texture_root=job.texture_root,
                           asset_root=job.asset_root, exposure=job.exposure)

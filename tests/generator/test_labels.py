@@ -118,9 +118,9 @@ def _agreement(mesh, c2w: np.ndarray, camera, rng: np.random.Generator) -> dict[
 
 def test_labels_agree_with_an_independent_cast(scene) -> None:
     spec, mesh, c2w = scene
-    rooms = spec.data["rooms"]
+    rooms = spec.to_dict()["rooms"]
     assert any(len(r.get("polygon") or []) > 4 for r in rooms)  # not just rectangles
-    kinds = {ob["category"] for ob in spec.data["objects"]}
+    kinds = {ob["category"] for ob in spec.to_dict()["objects"]}
     assert {"cup", "bottle", "book_stack"} & kinds  # clutter is in the scene
     rng = np.random.default_rng(0)
     cams = [(c2w[0], Equirectangular(width=W, height=H)),
@@ -151,7 +151,7 @@ def test_label_contract_and_one_cast_keeps_depth_rays_mask(scene) -> None:
     # every solid pixel is labelled; labels also cover what the mask leaves out (glass, emitters)
     assert np.all(sem[gt["mask"]] > 0)
     # instance ids are scene objects + 1; architecture is 0
-    ids = {int(ob["id"]) + 1 for ob in generate_spec(SEED, CONFIG).data["objects"]}
+    ids = {ob.id + 1 for ob in generate_spec(SEED, CONFIG).objects}
     assert set(np.unique(inst)) - {0} <= ids and len(set(np.unique(inst)) - {0}) >= 3
     assert {1, 2, 22} <= set(np.unique(sem[inst == 0]).tolist())  # walls, floor, ceiling are architecture
 
@@ -180,7 +180,7 @@ def test_objects_json_indexes_every_instance(scene, tmp_path) -> None:
     recs = doc["objects"]
     assert [r["id"] for r in recs] == sorted(r["id"] for r in recs)
     by_id = {r["id"]: r for r in recs}
-    spec_objects = {int(ob["id"]): ob for ob in spec.data["objects"]}
+    spec_objects = {int(ob["id"]): ob for ob in spec.to_dict()["objects"]}
     face_inst = face_instance_ids(mesh)
     for r in recs:
         assert r["id"] == r["object"] + 1 and r["category"] == spec_objects[r["object"]]["category"]
