@@ -11,7 +11,7 @@ furniture. Supports:
 - the floor against a wall (storage boxes, toys).
 
 Each object is a :class:`SceneObject` like any other (``parent`` = the supporting object, None on
-the floor) and is checked with ``placement._fits`` against the room, the keep-outs and every placed
+the floor) and is checked with ``footprints.fits`` against the room, the keep-outs and every placed
 object except its parent, so clutter never interpenetrates.
 """
 
@@ -22,8 +22,8 @@ import json
 
 import numpy as np
 
+from .footprints import Placed, fits, footprint_polygon, local_to_world_xy, wall_yaw
 from .meshes import furniture_parts, furniture_size
-from .placement import Placed, _fits, footprint_polygon, local_to_world_xy, wall_yaw
 
 #: what stands on which host (by host category); other hosts with surfaces get ``DEFAULT_CLUTTER``
 HOST_CLUTTER: dict[str, tuple[str, ...]] = {
@@ -156,7 +156,7 @@ def place_on_host(f, rng: np.random.Generator, cat: str, host: Placed, params: d
         wz = ob.position[2] + z_local
         yaw = ob.yaw_deg + yaw_local
         poly = f._poly(cat, params, size, xy, yaw)
-        if _fits(f.s, poly, wz, wz + size[2], region=f.s.hung, parent=ob.id):
+        if fits(f.s, poly, wz, wz + size[2], region=f.s.hung, parent=ob.id):
             return f._add(cat, params, size, xy, wz, yaw, ob.id)
     return None
 
@@ -178,7 +178,7 @@ def _place_on_floor(f, rng: np.random.Generator, cat: str, params: dict) -> Plac
         yaw = wall_yaw(w.axis, w.inward)
         z = f._floor_z()
         poly = f._poly(cat, params, size, xy, yaw)
-        if _fits(f.s, poly, z, z + size[2], region=f.s.inner):
+        if fits(f.s, poly, z, z + size[2], region=f.s.inner):
             return f._add(cat, params, size, xy, z, yaw, None)
     return None
 

@@ -2,7 +2,7 @@
 
 World frame, metres, yaw in degrees about +Z (an object's local +Y is its front). All draws use the
 room's furniture stream (the furnisher's ``rng``). Every piece is checked like any other
-(``placement._fits``: room interior, keep-outs, every placed object whose height range overlaps).
+(``footprints.fits``: room interior, keep-outs, every placed object whose height range overlaps).
 
 - ``fit_kitchen``: one run of base cabinets along the longest free wall (worktop, sink, hob over an
   oven, a dishwasher front), a second run on the wall at its corner where there is room (L-shape),
@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .footprints import GAP, Placed, fits, local_to_world_xy, wall_yaw
 from .furniture.base import r4
+from .furniture_groups import place_group
 from .layout import opening_side, room_walls
 from .meshes import furniture_size
-from .placement import GAP, Placed, _fits, local_to_world_xy, wall_yaw
 from .polygons import subtract_intervals
 from .records import Opening, Wall
 
@@ -57,7 +58,7 @@ def _put(f, cat: str, params: dict, xy, z: float, yaw: float, *, parent: int | N
     region = f.s.hung if hung else f.s.inner
     flat = size[2] < 0.03
     poly = f._poly(cat, params, size, xy, yaw)
-    if not _fits(f.s, poly, z, z + size[2], region=region, parent=parent, flat=flat, ignore_windows=ignore_windows):
+    if not fits(f.s, poly, z, z + size[2], region=region, parent=parent, flat=flat, ignore_windows=ignore_windows):
         return None
     return f._add(cat, params, size, xy, z, yaw, parent)
 
@@ -346,7 +347,7 @@ def fit_desk_rows(f) -> list[Placed]:
                 p = _put(f, "desk", dp, (cx, cy), f._floor_z(), yaw)
                 if p is not None:
                     desks.append(p)
-                    f.place_group(p)
+                    place_group(f, p)
     return desks
 
 

@@ -286,9 +286,9 @@ def make_lights(rng: np.random.Generator, rooms: list[Room], objects: list[Scene
                 config: SceneConfig) -> list[dict]:
     """Every light of the scene (spec light records, world frame, metres) with ids in order: ceiling
     lights per room, then lamps."""
+    from .furnishing_rules import placement_of
     from .materials import blackbody_rgb
     from .meshes import furniture_size
-    from .placement import placement_of
 
     lights: list[dict] = []
     for room in rooms:

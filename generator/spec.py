@@ -465,9 +465,10 @@ def generate_spec(seed: int, config: SceneConfig | None = None, *, textures=None
     same draws as without the option).
     """
     from .catalog import ASSET_STREAM, Catalog, asset_materials, is_catalog, library_record
+    from .furnishing_rules import check_satisfiable
     from .layout import plan_floor
     from .lights_spec import environment, make_lights
-    from .placement import check_satisfiable, furnish
+    from .placement import furnish
 
     seed = check_seed(seed)
     config = SceneConfig() if config is None else config

@@ -11,10 +11,10 @@ import pytest
 from lenscope.errors import UserError
 from lenscope.generator.clutter import SOFT_HOSTS, top_under
 from lenscope.generator.config import DEFAULT_DENSITIES, SceneConfig
+from lenscope.generator.footprints import footprint_polygon
 from lenscope.generator.furniture import REGISTRY
 from lenscope.generator.furniture.clutter import CLUTTER
 from lenscope.generator.meshes import build_meshes, furniture_size
-from lenscope.generator.placement import footprint_polygon
 from lenscope.generator.semantics import semantic_id
 from lenscope.generator.spec import generate_spec
 
