@@ -85,6 +85,9 @@ def norm_yaw(y: float) -> float:
 
 def fits(state: RoomState, poly: Polygon, z0: float, z1: float, *, region: Polygon, parent: int | None = None,
           flat: bool = False, ignore_windows: bool = False) -> bool:
+    """Whether a piece of plan polygon ``poly`` (world XY) spanning heights ``z0``-``z1`` (world metres)
+    lies in ``region`` under the ceiling, clear of the keep-outs (paths excepted when ``flat``, windows
+    when ``ignore_windows``) and of every placed piece but ``parent`` (by the neighbour gap)."""
     if z1 > state.room.floor_z + state.room.height - 0.02:
         return False
     if not region.buffer(1e-9).contains(poly):
