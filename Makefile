@@ -11,7 +11,7 @@ SEEDS  ?= 0-3
 CONFIG ?=
 GALLERY_SEEDS ?= 0-11
 
-.PHONY: setup readers assets test scene farm pipeline-check addon bench bench-cameras bench-scene \
+.PHONY: setup readers assets test test-fast scene farm pipeline-check addon bench bench-cameras bench-scene \
         bench-render bench-packs bench-shards bench-tuples bench-tuples-labels bench-train bench-memory bench-world \
         bench-silhouettes bench-pack-sources bench-gpu gallery labels-picture clean help
 
@@ -20,6 +20,7 @@ help:
 	@echo "make assets [ASSETS_STRICT=1]  fetch the CC0 asset library (part of setup)"
 	@echo "make readers               pycolmap and nerfstudio's readers for the export tests (part of setup)"
 	@echo "make test                  the linter (ruff) and the whole test suite"
+	@echo "make test-fast             the linter and the tests without Blender, Cycles, Ray or slow ones"
 	@echo "make scene SEED=n [PRESET=test|preview|final|gen1] [DENSITY=sparse|dense] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make pipeline-check        the paper's reproducibility check at a CPU-sized preset"
@@ -62,6 +63,11 @@ assets:
 test:
 	$(BIN)/ruff check .
 	$(BIN)/pytest -q tests
+
+# the markers are registered in pyproject.toml; tests/test_markers.py checks that Blender tests carry theirs
+test-fast:
+	$(BIN)/ruff check .
+	$(BIN)/pytest -q -m "not blender and not cycles and not ray and not slow" tests
 
 scene:
 	$(BIN)/lenscope scene --seed $(SEED) --preset $(PRESET) --density $(DENSITY) --out $(OUT) $(if $(CONFIG),--config $(CONFIG)) $(if $(GENERATION),--generation $(GENERATION))

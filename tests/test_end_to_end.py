@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = [pytest.mark.slow, pytest.mark.blender, pytest.mark.timeout(900)]
+pytestmark = [pytest.mark.slow, pytest.mark.blender, pytest.mark.cycles, pytest.mark.timeout(900)]
 
 SEEDS = "0-2"
 

@@ -19,6 +19,8 @@ from lenscope.generator.pipeline import make_job, run_scene
 from lenscope.generator.poses import PoseConfig
 from lenscope.generator.presets import RenderSettings
 
+pytestmark = [pytest.mark.blender, pytest.mark.cycles, pytest.mark.slow]
+
 SEED = 11
 #: CPU-sized: 256x128 panoramas at 8 samples, denoised, 4 poses
 SETTINGS = RenderSettings(width=256, height=128, samples=8, denoise=True, device="CPU")

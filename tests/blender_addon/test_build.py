@@ -7,8 +7,12 @@ import tomllib
 import zipfile
 from io import BytesIO
 
+import pytest
+
 from lenscope import __version__
 from lenscope.blender_addon.build import ADDON_FILES
+
+pytestmark = [pytest.mark.blender, pytest.mark.cycles]
 
 
 def test_zip_has_the_extension_layout(addon_run):

@@ -11,6 +11,8 @@ import pytest
 from lenscope.shards import ShardReader
 from lenscope.shards.exr import read_exr
 
+pytestmark = [pytest.mark.blender, pytest.mark.cycles]
+
 CV_TO_BLENDER = np.diag([1.0, -1.0, -1.0, 1.0])
 OPERATORS = ["generate", "look_through", "place_poses", "render_poses", "reroll", "write_shard"]
 

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import pytest
+
+pytestmark = [pytest.mark.blender, pytest.mark.cycles]
+
 
 def test_generate_matches_lenscope_scene(addon_run):
     cli_dir = addon_run.cli_out / "scenes" / str(addon_run.seed)

@@ -448,6 +448,7 @@ def test_blend_geometry_equals_mesh_npz(small, tmp_path) -> None:
 
 
 @pytest.mark.blender
+@pytest.mark.cycles
 @pytest.mark.timeout(900)
 def test_pipeline_scene_with_catalog_furniture_verifies_and_names_a_changed_asset(small, tmp_path, capsys) -> None:
     import shutil

@@ -348,6 +348,7 @@ def _angle(a: float, b: float) -> float:
     return min(d, 360.0 - d)
 
 
+@pytest.mark.cycles
 @pytest.mark.blender
 @pytest.mark.timeout(400)
 def test_windows_show_the_hdri_and_it_turns_with_the_sun(tmp_path, assets):
@@ -394,6 +395,7 @@ print("RESULT " + json.dumps({"size": list(img.size), "float": img.is_float, "fo
 """
 
 
+@pytest.mark.cycles
 @pytest.mark.blender
 @pytest.mark.timeout(300)
 def test_blender_reads_and_renders_a_dwab_hdri_decoded_from_an_npm_module(tmp_path):

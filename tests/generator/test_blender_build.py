@@ -14,6 +14,8 @@ from lenscope.generator.textures import TextureLibrary, make_test_library
 
 from boxroom import box_room, save_inputs
 
+pytestmark = [pytest.mark.blender]
+
 INSPECT = r"""
 import json, sys
 import bpy
@@ -186,6 +188,7 @@ def test_generated_scene_builds_as_its_spec_says(generated):
     assert res["exposure"] != 1.0
 
 
+@pytest.mark.cycles
 def test_generated_scene_preview_is_well_exposed(generated):
     from PIL import Image
 

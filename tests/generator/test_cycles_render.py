@@ -18,6 +18,8 @@ from lenscope.shards.exr import read_exr
 
 from boxroom import box_room, look_pose, save_inputs
 
+pytestmark = [pytest.mark.blender, pytest.mark.cycles]
+
 W, H = 128, 64
 
 

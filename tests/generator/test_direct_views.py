@@ -117,6 +117,8 @@ def _edge_free(depth: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return ok
 
 
+@pytest.mark.blender
+@pytest.mark.cycles
 def test_cycles_renders_each_direct_projection_exactly(tmp_path):
     spec, mesh = box_room(furniture_box=True, seed=5)
     sp, mp = save_inputs(tmp_path, spec, mesh)
@@ -166,6 +168,8 @@ def mesh_obj(mesh: dict):
                            face_solid=np.asarray(mesh["face_solid"]))
 
 
+@pytest.mark.blender
+@pytest.mark.cycles
 def test_cycles_refuses_a_projection_it_cannot_render_exactly(tmp_path):
     spec, mesh = box_room(seed=1)
     sp, mp = save_inputs(tmp_path, spec, mesh)

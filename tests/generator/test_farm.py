@@ -72,6 +72,8 @@ def killed(tmp_path_factory):
             "stamp": (first.stat().st_mtime_ns, receipt.stat().st_mtime_ns)}
 
 
+@pytest.mark.blender
+@pytest.mark.cycles
 def test_a_killed_render_task_leaves_finished_poses_and_no_partial_file(killed) -> None:
     scene = killed["scene"]
     finished = sorted(k for k in Receipts(scene).all() if k.startswith("render-"))
@@ -85,6 +87,9 @@ def test_a_killed_render_task_leaves_finished_poses_and_no_partial_file(killed) 
     assert all(is_temporary(p) for p in scene.rglob("*") if p.is_file() and TMP_MARK in p.name)
 
 
+@pytest.mark.blender
+@pytest.mark.cycles
+@pytest.mark.ray
 def test_ray_farm_resumes_the_killed_scene_and_builds_another(killed) -> None:
     """A real local Ray cluster on seeds [KILLED - 1, KILLED]: the killed scene finishes without
     rendering its finished pose again; the other is built from scratch."""

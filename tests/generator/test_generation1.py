@@ -36,6 +36,8 @@ def built(tmp_path_factory):
     return j, run_scene(j, show=False)
 
 
+@pytest.mark.blender
+@pytest.mark.cycles
 def test_pack_layout_and_exact_ground_truth(built):
     j, results = built
     d = j.scene_dir
@@ -72,6 +74,8 @@ def test_pack_layout_and_exact_ground_truth(built):
     assert load_manifest(d)["generation"] == 1
 
 
+@pytest.mark.blender
+@pytest.mark.cycles
 def test_second_run_redoes_nothing_and_a_lost_view_is_rendered_again(built):
     j, _ = built
     again = run_scene(j, show=False)
@@ -86,6 +90,8 @@ def test_second_run_redoes_nothing_and_a_lost_view_is_rendered_again(built):
     assert sha256_file(lost) == before  # Cycles with a fixed seed: the same bytes
 
 
+@pytest.mark.blender
+@pytest.mark.cycles
 def test_verify_regenerates_the_pack_and_the_shard_carries_it(built, tmp_path):
     j, _ = built
     rc = cli_main(["verify", "--seed", str(SEED), "--out", str(j.out), "--workdir", str(tmp_path / "regen"),
@@ -112,6 +118,8 @@ def test_generation_is_checked():
         make_job(1, preset="test", generation=3)
 
 
+@pytest.mark.blender
+@pytest.mark.cycles
 def test_every_output_is_a_name_of_the_scene_folder_layout(built):
     from lenscope import scene_folder as sf
 

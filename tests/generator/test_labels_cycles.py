@@ -17,6 +17,8 @@ from lenscope.shards.exr import read_exr
 
 from boxroom import box_room, look_pose, save_inputs
 
+pytestmark = [pytest.mark.blender, pytest.mark.cycles]
+
 W, H = 128, 64
 #: the +X wall's paint (scene-linear), a wood_painted finish: a flat Base Color, no texture
 PAINT = [0.62, 0.31, 0.12]

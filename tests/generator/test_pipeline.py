@@ -25,6 +25,8 @@ from lenscope.generator.pipeline import GENERATION1_STEPS, STEPS, make_job, make
 from lenscope.shards.exr import read_exr, write_exr
 from lenscope.shards.reader import ShardReader
 
+pytestmark = [pytest.mark.blender, pytest.mark.cycles]
+
 SEED = 11
 CONFIG = SceneConfig(rooms=(1, 2))
 

@@ -7,12 +7,15 @@ blends two faces.
 """
 
 import numpy as np
+import pytest
 
 from lenscope.generator.pipeline import run_worker
 from lenscope.generator.presets import RenderSettings
 from lenscope.shards.exr import read_exr
 
 from boxroom import FACE_COLOURS, box_room, equirect_rays, look_pose, save_inputs
+
+pytestmark = [pytest.mark.blender, pytest.mark.cycles]
 
 W, H = 64, 32
 LO, HI = np.array([-2.0, -1.5, 0.0]), np.array([3.0, 2.5, 2.6])

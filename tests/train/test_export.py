@@ -73,7 +73,7 @@ def fisheye_cameras() -> list[tuple[str, str, object]]:
 
 
 @pytest.fixture(scope="module", params=["synthetic", "fisheyes",
-                                        pytest.param("generation1", marks=[pytest.mark.blender, pytest.mark.slow])])
+                                        pytest.param("generation1", marks=[pytest.mark.blender, pytest.mark.cycles, pytest.mark.slow])])
 def scene_dir(request, tmp_path_factory) -> Path:
     """A synthetic generation-1 scene folder (the fixture's views, or :func:`fisheye_cameras`), or a real
     one (`lenscope scene --generation 1`, test preset: Cycles renders, pinhole, equidistant and equisolid
