@@ -49,7 +49,7 @@ def small(tmp_path_factory) -> AssetLibrary:
     return AssetLibrary.open(make_asset_library(tmp_path_factory.mktemp("assets") / "lib"))
 
 
-@pytest.fixture(scope="module", params=["small", "installed"])
+@pytest.fixture(scope="module", params=["small", pytest.param("installed", marks=pytest.mark.slow)])
 def library(request, small) -> AssetLibrary:
     """The small library, and the installed one (the small one again where none is installed)."""
     if request.param == "installed":
@@ -164,6 +164,7 @@ def _covered_share(spec, catalog: Catalog) -> tuple[int, int]:
     return k, n
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_asset_share_is_respected(small) -> None:
     shares = {}
@@ -178,6 +179,7 @@ def test_asset_share_is_respected(small) -> None:
     assert shares[0.0] == 0.0 and shares[1.0] >= 0.95 and 0.3 <= shares[0.5] <= 0.7, shares
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_share_zero_draws_the_procedural_scene(small) -> None:
     for seed in (0, 3):
@@ -275,6 +277,7 @@ def test_meshes_carry_the_asset_triangles_uvs_and_glass(library, small, scenes) 
 
 
 # -- lights ---------------------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_catalog_lamps_light_up_at_their_light_sources(small) -> None:
     lit = 0
@@ -309,6 +312,7 @@ print(hashlib.sha256(spec.to_json().encode()).hexdigest(), hashlib.sha256(build_
 """
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_same_bytes_in_process_and_across_hash_seeds(small) -> None:
     seed = 2
@@ -361,6 +365,7 @@ def test_default_library_folder_is_not_the_working_directory(tmp_path, monkeypat
     assert default_dir() == tmp_path / "lib"
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_check_assets_names_missing_and_changed_assets(small, tmp_path) -> None:
     import shutil

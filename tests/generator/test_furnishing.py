@@ -76,6 +76,7 @@ def test_open_office_has_desk_rows_with_chairs_and_monitors():
         assert len(yaws) >= 2  # back to back: two facing directions
 
 
+@pytest.mark.slow
 def test_lobby_wc_and_bathroom_pieces():
     cfg = SceneConfig(assets="none", room_types=("lobby", "wc", "bathroom", "corridor"), rooms=(3, 4))
     seen = set()
@@ -184,6 +185,7 @@ def test_bad_clutter_density_is_a_user_error():
     assert SceneConfig.from_dict(cfg.to_dict()) == cfg
 
 
+@pytest.mark.slow
 def test_corridors_are_lined_between_their_doors():
     """A corridor's walking path runs down its middle, so storage lines its walls between the doors:
     lockers, cabinets and benches on office floors, shoe cabinets, benches and wardrobes in homes."""

@@ -116,6 +116,7 @@ def _agreement(mesh, c2w: np.ndarray, camera, rng: np.random.Generator) -> dict[
             "objects": float((ref_inst > 0).mean())}
 
 
+@pytest.mark.slow
 def test_labels_agree_with_an_independent_cast(scene) -> None:
     spec, mesh, c2w = scene
     rooms = spec.data["rooms"]
@@ -229,6 +230,7 @@ def _labels_in_a_process(tmp: Path, hashseed: str) -> dict[str, str]:
     return {n: hashlib.sha256((tmp / n).read_bytes()).hexdigest() for n in names}
 
 
+@pytest.mark.slow
 def test_labels_are_byte_identical_across_builds_and_hash_seeds(tmp_path) -> None:
     a = _labels_in_a_process(tmp_path / "a", "0")
     b = _labels_in_a_process(tmp_path / "b", "4242")

@@ -13,12 +13,16 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from lenscope import scene_folder as sf
 from lenscope.atomic import sha256_file
 from lenscope.generator.config import SceneConfig
 from lenscope.generator.pipeline import make_job, run_scene
 from lenscope.generator.poses import PoseConfig
 from lenscope.generator.presets import RenderSettings
+
+pytestmark = [pytest.mark.slow]
 
 SEED = 3
 STEPS = ["spec", "mesh", "poses", "groundtruth"]

@@ -20,6 +20,8 @@ from lenscope.generator.meshes import build_meshes, furniture_size, outline
 from lenscope.generator.records import Opening, Room
 from lenscope.generator.spec import generate_spec
 
+pytestmark = [pytest.mark.slow]
+
 SEEDS = range(10)
 DENSITIES = ("sparse", "dense")
 

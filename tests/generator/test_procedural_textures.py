@@ -124,6 +124,7 @@ def dense_specs():
     return [generate_spec(s, SceneConfig()) for s in range(3)]
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_shares_of_textured_floors_walls_and_ceilings_per_room(dense_specs):
     rooms = floors = walls = 0
@@ -139,6 +140,7 @@ def test_shares_of_textured_floors_walls_and_ceilings_per_room(dense_specs):
     assert len(ceilings) > len(dense_specs)  # ceilings per room, not one per scene
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_procedural_records_in_the_spec(dense_specs):
     seen = set()
@@ -159,6 +161,7 @@ def test_procedural_records_in_the_spec(dense_specs):
     assert len(seen) >= 4
 
 
+@pytest.mark.slow
 def test_validation_names_a_bad_texture_record(dense_specs):
     from lenscope.generator.spec import SceneSpec
 
@@ -187,6 +190,7 @@ def test_contact_sheet_has_a_row_per_family_and_is_written(tmp_path):
     assert Image.open(tmp_path / "f.png").size == (3 * 36 + 110, len(FAMILIES) * 36)
 
 
+@pytest.mark.slow
 def test_a_photo_record_without_kind_still_reads(dense_specs):
     from lenscope.generator.spec import SceneSpec
 

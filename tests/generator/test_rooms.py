@@ -316,6 +316,7 @@ def test_ceiling_heights_vary_and_openings_fit_the_lower_room(plans):
     assert varied >= 5
 
 
+@pytest.mark.slow
 def test_columns_and_beams_are_solid_boxes_clear_of_furniture():
     from shapely.geometry import MultiPoint, box
 

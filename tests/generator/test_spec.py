@@ -13,6 +13,7 @@ from lenscope.generator.seeding import STAGES, stage_rng
 from lenscope.generator.spec import SCHEMA, SceneSpec, generate_spec
 
 
+@pytest.mark.slow
 def test_same_seed_same_bytes_different_seed_different_scene():
     a = generate_spec(21).to_json()
     b = generate_spec(21).to_json()
@@ -71,6 +72,7 @@ def test_bad_seed_is_a_user_error(seed):
         generate_spec(seed)
 
 
+@pytest.mark.slow
 def test_numpy_integer_seed_accepted():
     assert generate_spec(np.int64(3)).to_json() == generate_spec(3).to_json()
 
@@ -155,6 +157,7 @@ def test_materials_reference_known_families_and_slots():
     assert all(spec.materials[g]["family"] == "glass" for g in glass)
 
 
+@pytest.mark.slow
 def test_texture_library_used_with_provenance(tmp_path):
     from lenscope.generator.textures import TextureLibrary, make_test_library
 

@@ -148,6 +148,7 @@ def test_from_assets_checks_the_images_and_may_find_none(tmp_path):
                                                                                   "LenscopeTestWood001"}
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_catalog_textures_in_a_generated_spec(tmp_path):
     """Texturable materials draw catalog sets on their own stream: the procedural parameters stay."""
