@@ -305,8 +305,13 @@ def _snapshot(root: Path) -> set[str]:
     return {str(p.relative_to(root)) for p in root.rglob("*")}
 
 
+#: the first case of each command runs in `make test-fast`; the others (a Python process each) are slow
+FAST_CASES = {next(i for i, _a, _e in CASES if i.split("-")[0] == c) for c in {i.split("-")[0] for i, _a, _e in CASES}}
+
+
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("argv, expected", [pytest.param(a, e, id=i) for i, a, e in CASES])
+@pytest.mark.parametrize("argv, expected", [pytest.param(a, e, id=i, marks=() if i in FAST_CASES else pytest.mark.slow)
+                                            for i, a, e in CASES])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(argv: list[str], expected: str, tmp_path: Path,
                                                          good_shard: tuple[Path, Path]) -> None:
     scene, shard = good_shard

@@ -151,6 +151,7 @@ def _family_shares(reader, cfg, n):
     return {k: c / total for k, c in counts.items()}
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_direct_walks_serve_the_packs_mix_of_cameras(pack_reader):
     # fisheyes see more of a room, so a plain walk on the covisibility picks them more often than

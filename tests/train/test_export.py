@@ -319,6 +319,7 @@ def nerfstudio_dir(scene_dir, tmp_path_factory) -> Path:
     return _exported(scene_dir, tmp_path_factory, "nerfstudio")
 
 
+@pytest.mark.slow
 def test_nerfstudio_dataparser_rays_and_depth_are_exact(nerfstudio_dir, truth, scene_dir):
     from nerfstudio.data.dataparsers.nerfstudio_dataparser import NerfstudioDataParserConfig
     from nerfstudio.data.utils.data_utils import get_depth_image_from_path

@@ -70,7 +70,7 @@ def test_fused_exact_map_blocks_equal_each_point_alone(model):
         assert _bits(*(a[order] for a in whole)) == _bits(*_eval(spec, R, pix[order], stop)), model
 
 
-@pytest.mark.parametrize("model", ["spherical_crop", "equirectangular"])
+@pytest.mark.parametrize("model", [pytest.param("spherical_crop", marks=pytest.mark.slow), "equirectangular"])
 def test_fused_spherical_tables_change_no_bit(model):
     """The spherical models' sines and cosines come from per-camera tables at quarter pixels (every
     lattice node, check, 1x centre and 2x sample): the same bits as libm's at those positions."""
@@ -148,6 +148,7 @@ def test_tuples_with_and_without_the_kernels_have_the_same_geometry(tmp_path, mo
             assert np.abs(a["img"] - b["img"]).mean() < 1e-3
 
 
+@pytest.mark.slow
 def test_srgb_pow_is_correctly_rounded_on_every_float32_of_the_power_branch():
     """Exhaustive: every float32 in (0.0031308, 1] (70M values); libm's powf misses on some."""
     lo = int(np.array([0.0031308], np.float32).view(np.uint32)[0])

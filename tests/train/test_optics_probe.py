@@ -41,6 +41,7 @@ def test_the_mutual_information_estimator():
     assert np.bincount(equal_frequency_bins(x, 8)).tolist() == [500] * 8
 
 
+@pytest.mark.slow
 def test_the_probe_on_a_real_shard(tmp_path, capsys):
     from lenscope.cli import main
     from lenscope.shards.dataset import resolve

@@ -98,6 +98,7 @@ def test_a_pack_view_sees_what_the_panorama_sees(pack_reader):
     assert checked >= 4
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_first_generation_tuples_name_their_pack_sources(pack_reader):
     scene = pack_reader.scenes()[0]

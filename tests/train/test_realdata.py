@@ -197,6 +197,7 @@ def tiny_checkpoint(tmp_path_factory) -> Path:
     return out / "checkpoints" / "step_000000002.pt"
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_eval_real_writes_predictions_ground_truth_and_finite_metrics(folder, tiny_checkpoint, tmp_path, one_thread):
     from lenscope.cli import main

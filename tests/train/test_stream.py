@@ -66,6 +66,7 @@ def reference(shard):
     return _run(ref) + _run(ref)  # two epochs, in the main process
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:This DataLoader will create")
 @pytest.mark.parametrize("workers", [1, 3])
 def test_interrupt_and_resume_gives_the_same_batches(shard, reference, workers):
@@ -154,6 +155,7 @@ def test_stats_cli_plots_a_real_log(shard, tmp_path, capsys):
     assert main(["stats", str(tmp_path / "missing.jsonl"), "--png", str(png)]) == 2
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(240)
 @pytest.mark.filterwarnings("ignore:This DataLoader will create")
 def test_worker_pools_start_and_stop_many_times_without_a_deadlock(shard):
@@ -190,6 +192,7 @@ def test_k_range_and_buckets_apply_to_the_shard_stream(shard):
             assert 2 <= K <= 3 and b["img"].shape[0] == 6 // K and tuple(b["img"].shape[-2:]) == (28, 56)
 
 
+@pytest.mark.slow
 def test_per_view_buckets_follow_a_fixed_pattern_and_train(shard):
     from lenscope.train.engine.stream import view_buckets
     from lenscope.train.losses import reconstruction_loss

@@ -29,6 +29,7 @@ def _cfg(out, steps, **data):
     })
 
 
+@pytest.mark.slow
 def test_tiny_model_learns_with_panoramas_and_fisheyes(tmp_path):
     cfg = _cfg(tmp_path / "run", 50)
     stream = SyntheticStream(seed=0, image_budget=6, k_min=2, k_max=3, buckets=[(28, 56), (28, 42)], pool=6)
@@ -136,6 +137,7 @@ def _shard_cfg(out, shard, steps_per_epoch=2, epochs=2):
     })
 
 
+@pytest.mark.slow
 def test_stream_over_a_real_shard_trains_and_resumes_bit_identically(tmp_path):
     from tuple_scenes import make_shard
 
@@ -160,6 +162,7 @@ def test_stream_over_a_real_shard_trains_and_resumes_bit_identically(tmp_path):
         Trainer(_shard_cfg(tmp_path / "a", other), progress=False)
 
 
+@pytest.mark.slow
 def test_ddp_under_torchrun_on_cpu(tmp_path):
     """Two gloo ranks under torchrun: one run, rank 0 writes checkpoints holding both ranks' stream states."""
     import os

@@ -292,7 +292,7 @@ def test_synthetic_stream_with_labels_is_deterministic_and_leaves_the_plain_stre
     assert plain.fingerprint == SyntheticStream(seed=3, labels=()).fingerprint
 
 
-@pytest.mark.parametrize("model", ["pinhole", "fisheye624", "equirectangular"])
+@pytest.mark.parametrize("model", ["pinhole", pytest.param("fisheye624", marks=pytest.mark.slow), "equirectangular"])
 def test_the_torch_path_resamples_labels_like_the_cpu_path(model):
     from lenscope.train.engine.resample import labels_to_torch, panorama_to_torch, resample_torch
 
