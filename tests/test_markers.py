@@ -2,10 +2,11 @@
 (``-m "not blender and not cycles and not ray and not slow"``) never starts it.
 
 A static check over the test files (no test is run): a test reaches Blender when its body, a helper
-or fixture of its module, or a fixture of a conftest.py above it imports bpy (also in a script it
-hands to a bpy process), calls a launcher of Blender work (``BLENDER_CALLS``), runs pipeline steps
-that build or render (``run_scene`` without a literal list of ``SAFE_STEPS``), or runs ``lenscope
-scene`` / ``farm`` / ``verify`` past those steps. Such a test is marked by its module's ``pytestmark``,
+or fixture of its module, a fixture of a conftest.py above it or a function of a shared helper module
+(tests/fixtures/boxroom.py, ...) imports bpy (also in a script it hands to a bpy process), calls a
+launcher of Blender work (``BLENDER_CALLS``), runs pipeline steps that build or render (``run_scene``
+without a literal list of ``SAFE_STEPS``), or runs ``lenscope scene`` / ``farm`` / ``verify`` past
+those steps. Such a test is marked by its module's ``pytestmark``,
 its own decorators or its class's; a fixture whose Blender branch is a ``pytest.param`` marked
 ``blender`` gates that branch itself.
 """
@@ -205,15 +206,20 @@ def unmarked(path: Path, inherited: dict[str, str], bpy_scripts: set[str], rel: 
 def violations(root: Path) -> dict[str, list[str]]:
     """Every test file under ``root`` with tests that reach Blender unmarked."""
     scripts = _bpy_scripts(root)
+    helpers: dict[str, str] = {}  # functions of the shared helper modules (boxroom.py, ...) that reach Blender
+    for h in sorted(root.rglob("*.py")):
+        if not h.name.startswith("test_") and h.name != "conftest.py" and h.name not in scripts:
+            helpers |= {k: f"{h.name}: {v}" for k, v in reaching(h, {}, scripts).items()}
     conftest: dict[Path, dict[str, str]] = {}
     for c in sorted(root.rglob("conftest.py"), key=lambda p: len(p.parts)):
         above = {k: v for d, fx in conftest.items() if d in c.parent.parents for k, v in fx.items()}
-        conftest[c.parent] = {**above, **reaching(c, above, scripts)}
+        conftest[c.parent] = {**above, **reaching(c, {**helpers, **above}, scripts)}
     out = {}
     for p in sorted(root.rglob("test_*.py")):
         if p.resolve() == Path(__file__).resolve():  # this file names what it looks for
             continue
-        inherited = {k: v for d, fx in conftest.items() if d == p.parent or d in p.parent.parents for k, v in fx.items()}
+        inherited = {**helpers, **{k: v for d, fx in conftest.items() if d == p.parent or d in p.parent.parents
+                                   for k, v in fx.items()}}
         rel = p.relative_to(root).as_posix()
         bad = unmarked(p, inherited, scripts, rel)
         if bad:
@@ -244,8 +250,10 @@ def test_cycles_and_ray_tests_are_blender_tests() -> None:
 def test_the_check_sees_an_unmarked_blender_test(tmp_path: Path) -> None:
     (tmp_path / "conftest.py").write_text(
         "import pytest\n\n@pytest.fixture\ndef built(tmp_path):\n    return run_worker({'kind': 'build'}, tmp_path)\n")
+    (tmp_path / "rooms.py").write_text("def built_room(d):\n    return run_worker({'kind': 'build'}, d)\n")
     (tmp_path / "test_a.py").write_text(
-        "import pytest\nSTEPS = ['spec', 'mesh']\n\n"
+        "import pytest\nfrom rooms import built_room\nSTEPS = ['spec', 'mesh']\n\n"
+        "def test_helper_module(tmp_path):\n    built_room(tmp_path)\n\n"
         "def helper():\n    import bpy\n\n"
         "def test_helper():\n    helper()\n\n"
         "def test_fixture(built):\n    pass\n\n"
@@ -256,7 +264,7 @@ def test_the_check_sees_an_unmarked_blender_test(tmp_path: Path) -> None:
         "@pytest.mark.blender\ndef test_marked():\n    helper()\n")
     got = violations(tmp_path)
     assert sorted(v.split(":")[0] for v in got["test_a.py"]) == ["test_all_steps", "test_cli", "test_fixture",
-                                                               "test_helper"]
+                                                               "test_helper", "test_helper_module"]
     (tmp_path / "test_a.py").write_text("import pytest\npytestmark = [pytest.mark.blender]\n\n"
                                         "def test_x():\n    import bpy\n")
     assert violations(tmp_path) == {}
