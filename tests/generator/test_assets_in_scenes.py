@@ -49,7 +49,7 @@ def small(tmp_path_factory) -> AssetLibrary:
     return AssetLibrary.open(make_asset_library(tmp_path_factory.mktemp("assets") / "lib"))
 
 
-@pytest.fixture(scope="module", params=["small", pytest.param("installed", marks=pytest.mark.slow)])
+@pytest.fixture(scope="module", params=["small", "installed"])
 def library(request, small) -> AssetLibrary:
     """The small library, and the installed one (the small one again where none is installed)."""
     if request.param == "installed":
@@ -88,6 +88,7 @@ def _without_asset_fields(spec) -> str:
 
 
 # -- records ------------------------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_catalog_objects_carry_their_records(library, scenes) -> None:
     ledger = library.root / "ledger.json"
@@ -189,6 +190,7 @@ def test_share_zero_draws_the_procedural_scene(small) -> None:
 
 
 # -- geometry -------------------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_footprints_are_the_model_hulls(library, scenes) -> None:
     """Placement used each model's convex footprint hull: it is the built triangles' plan hull, and
@@ -207,6 +209,7 @@ def test_footprints_are_the_model_hulls(library, scenes) -> None:
     assert smaller >= 1
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_no_interpenetration_and_inside_rooms(scenes) -> None:
     """Objects whose height ranges overlap have disjoint plan hulls (parent and child exempt), on the
@@ -231,6 +234,7 @@ def test_no_interpenetration_and_inside_rooms(scenes) -> None:
                 assert ha.intersection(hb).area < 1e-6, f"seed {seed}: {a['category']} {a['id']} / {b['category']} {b['id']}"
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_pieces_on_catalog_tops_stand_on_them(scenes) -> None:
     """A child of a catalog piece stands at that piece's top and inside its plan."""
@@ -250,6 +254,7 @@ def test_pieces_on_catalog_tops_stand_on_them(scenes) -> None:
     assert children >= 1
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_meshes_carry_the_asset_triangles_uvs_and_glass(library, small, scenes) -> None:
     transparent = 0

@@ -151,6 +151,7 @@ def test_clutter_sits_on_its_parents_support(dense_specs):
     assert n >= 40
 
 
+@pytest.mark.slow
 def test_clutter_has_its_own_stream():
     """Without clutter the furniture of every room is the same, piece for piece."""
     base = SceneConfig(density="dense", assets="none")

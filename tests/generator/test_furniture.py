@@ -240,6 +240,7 @@ def registry_hash():
 """
 
 
+@pytest.mark.slow
 def test_bit_identical_across_processes_and_hash_seeds():
     script = _HASH_CODE + "print(registry_hash())"
     procs = [subprocess.Popen([sys.executable, "-c", script], env=dict(os.environ, PYTHONHASHSEED=seed),
