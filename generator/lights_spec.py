@@ -284,9 +284,9 @@ def environment(rng: np.random.Generator, config: SceneConfig, library=None) -> 
 def make_lights(rng: np.random.Generator, rooms: list[Room], objects: list[SceneObject], registry: dict,
                 config: SceneConfig) -> list[Light]:
     """Every light of the scene (world frame, metres) with ids in order: ceiling lights per room, then lamps."""
+    from .furnishing_rules import placement_of
     from .materials import blackbody_rgb
     from .meshes import furniture_size
-    from .placement import placement_of
 
     lights: list[Light] = []
     for room in rooms:

@@ -88,6 +88,7 @@ def _without_asset_fields(spec) -> str:
 
 
 # -- records ------------------------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_catalog_objects_carry_their_records(library, scenes) -> None:
     ledger = library.root / "ledger.json"
@@ -166,6 +167,7 @@ def _covered_share(spec, catalog: Catalog) -> tuple[int, int]:
     return k, n
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_asset_share_is_respected(small) -> None:
     shares = {}
@@ -180,6 +182,7 @@ def test_asset_share_is_respected(small) -> None:
     assert shares[0.0] == 0.0 and shares[1.0] >= 0.95 and 0.3 <= shares[0.5] <= 0.7, shares
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_share_zero_draws_the_procedural_scene(small) -> None:
     for seed in (0, 3):
@@ -189,6 +192,7 @@ def test_share_zero_draws_the_procedural_scene(small) -> None:
 
 
 # -- geometry -------------------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_footprints_are_the_model_hulls(library, scenes) -> None:
     """Placement used each model's convex footprint hull: it is the built triangles' plan hull, and
@@ -207,6 +211,7 @@ def test_footprints_are_the_model_hulls(library, scenes) -> None:
     assert smaller >= 1
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_no_interpenetration_and_inside_rooms(scenes) -> None:
     """Objects whose height ranges overlap have disjoint plan hulls (parent and child exempt), on the
@@ -232,6 +237,7 @@ def test_no_interpenetration_and_inside_rooms(scenes) -> None:
                 assert ha.intersection(hb).area < 1e-6, f"seed {seed}: {a['category']} {a['id']} / {b['category']} {b['id']}"
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_pieces_on_catalog_tops_stand_on_them(scenes) -> None:
     """A child of a catalog piece stands at that piece's top and inside its plan."""
@@ -252,6 +258,7 @@ def test_pieces_on_catalog_tops_stand_on_them(scenes) -> None:
     assert children >= 1
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_meshes_carry_the_asset_triangles_uvs_and_glass(library, small, scenes) -> None:
     transparent = 0
@@ -279,6 +286,7 @@ def test_meshes_carry_the_asset_triangles_uvs_and_glass(library, small, scenes) 
 
 
 # -- lights ---------------------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_catalog_lamps_light_up_at_their_light_sources(small) -> None:
     lit = 0
@@ -315,6 +323,7 @@ print(hashlib.sha256(spec.to_json().encode()).hexdigest(), hashlib.sha256(build_
 """
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_same_bytes_in_process_and_across_hash_seeds(small) -> None:
     seed = 2
@@ -367,6 +376,7 @@ def test_default_library_folder_is_not_the_working_directory(tmp_path, monkeypat
     assert default_dir() == tmp_path / "lib"
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_check_assets_names_missing_and_changed_assets(small, tmp_path) -> None:
     import shutil
@@ -455,6 +465,7 @@ def test_blend_geometry_equals_mesh_npz(small, tmp_path) -> None:
 
 
 @pytest.mark.blender
+@pytest.mark.cycles
 @pytest.mark.timeout(900)
 def test_pipeline_scene_with_catalog_furniture_verifies_and_names_a_changed_asset(small, tmp_path, capsys) -> None:
     import shutil

@@ -11,10 +11,10 @@ import pytest
 from lenscope.errors import UserError
 from lenscope.generator.clutter import SOFT_HOSTS, top_under
 from lenscope.generator.config import DEFAULT_DENSITIES, SceneConfig
+from lenscope.generator.footprints import footprint_polygon
 from lenscope.generator.furniture import REGISTRY
 from lenscope.generator.furniture.clutter import CLUTTER
 from lenscope.generator.meshes import build_meshes, furniture_size
-from lenscope.generator.placement import footprint_polygon
 from lenscope.generator.semantics import semantic_id
 from lenscope.generator.spec import generate_spec
 
@@ -78,6 +78,7 @@ def test_open_office_has_desk_rows_with_chairs_and_monitors():
         assert len(yaws) >= 2  # back to back: two facing directions
 
 
+@pytest.mark.slow
 def test_lobby_wc_and_bathroom_pieces():
     cfg = SceneConfig(assets="none", room_types=("lobby", "wc", "bathroom", "corridor"), rooms=(3, 4))
     seen = set()
@@ -155,6 +156,7 @@ def test_clutter_sits_on_its_parents_support(dense_specs):
     assert n >= 40
 
 
+@pytest.mark.slow
 def test_clutter_has_its_own_stream():
     """Without clutter the furniture of every room is the same, piece for piece."""
     base = SceneConfig(density="dense", assets="none")
@@ -189,6 +191,7 @@ def test_bad_clutter_density_is_a_user_error():
     assert SceneConfig.from_dict(cfg.to_dict()) == cfg
 
 
+@pytest.mark.slow
 def test_corridors_are_lined_between_their_doors():
     """A corridor's walking path runs down its middle, so storage lines its walls between the doors:
     lockers, cabinets and benches on office floors, shoe cabinets, benches and wardrobes in homes."""

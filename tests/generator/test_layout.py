@@ -21,6 +21,8 @@ from lenscope.generator.records import Opening, Room
 from lenscope.generator.spec import generate_spec
 from lenscope.generator.vocabulary import DENSITIES
 
+pytestmark = [pytest.mark.slow]
+
 SEEDS = range(10)
 
 

@@ -28,6 +28,8 @@ from lenscope.generator.verify import verify_scene
 from lenscope.shards.exr import read_exr, write_exr
 from lenscope.shards.reader import ShardReader
 
+pytestmark = [pytest.mark.blender, pytest.mark.cycles]
+
 SEED = 11
 CONFIG = SceneConfig(rooms=(1, 2))
 

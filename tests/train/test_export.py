@@ -73,7 +73,7 @@ def fisheye_cameras() -> list[tuple[str, str, object]]:
 
 
 @pytest.fixture(scope="module", params=["synthetic", "fisheyes",
-                                        pytest.param("generation1", marks=[pytest.mark.blender, pytest.mark.slow])])
+                                        pytest.param("generation1", marks=[pytest.mark.blender, pytest.mark.cycles, pytest.mark.slow])])
 def scene_dir(request, tmp_path_factory) -> Path:
     """A synthetic generation-1 scene folder (the fixture's views, or :func:`fisheye_cameras`), or a real
     one (`lenscope scene --generation 1`, test preset: Cycles renders, pinhole, equidistant and equisolid
@@ -319,6 +319,7 @@ def nerfstudio_dir(scene_dir, tmp_path_factory) -> Path:
     return _exported(scene_dir, tmp_path_factory, "nerfstudio")
 
 
+@pytest.mark.slow
 def test_nerfstudio_dataparser_rays_and_depth_are_exact(nerfstudio_dir, truth, scene_dir):
     from nerfstudio.data.dataparsers.nerfstudio_dataparser import NerfstudioDataParserConfig
     from nerfstudio.data.utils.data_utils import get_depth_image_from_path
