@@ -11,6 +11,8 @@ panoramas (the test scenes, ray-cast analytically), then
 ``--labels`` (``make bench-tuples-labels``) measures what the per-pixel labels add to a view.
 ``bench_cuda()`` times the torch path (``resample_torch``) on a GPU; ``make bench-gpu``
 (benchmarks/bench_gpu.py) runs it.
+
+Over 500 lines on purpose: the engine's benchmarks share one setup (shard, cameras, timers).
 """
 
 from __future__ import annotations

@@ -4,13 +4,14 @@ Every operator works headless (``execute``) and in the UI; failures become one `
 line and ``{'CANCELLED'}``. Nothing here generates anything itself: scenes come from the pipeline's
 steps (:func:`lenscope.generator.pipeline.run_scene`), renders from ``lenscope scene`` in a child
 process, shards from the pipeline's shard step (:func:`lenscope.shards.write_shard`).
+
+Over 500 lines on purpose: every operator of the add-on with its one registration list.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import os
 import sys
 import time
@@ -150,8 +151,10 @@ def scene_dir(context: bpy.types.Context, *needed: str) -> Path:
 def generated_scene(context: bpy.types.Context, job) -> Path:
     """The scene folder of ``job`` after checking that Generate made it with the panel's settings."""
     folder = scene_dir(context, sf.SPEC, sf.BLEND, sf.POSES)
-    spec = json.loads((folder / sf.SPEC).read_text("utf-8"))
-    made = (spec.get("seed"), spec.get("density"), list(spec.get("config", {}).get("rooms", [])))
+    from lenscope.generator.spec import SceneSpec
+
+    spec = SceneSpec.load(folder / sf.SPEC)
+    made = (spec.seed, spec.density, list(spec.config.get("rooms", [])))
     wanted = (job.seed, job.density, list(job.config.rooms))
     if folder.resolve() != job.scene_dir.resolve() or made != wanted:
         raise UserError(f"panel: seed/density/rooms are {wanted[0]}/{wanted[1]}/{wanted[2]}, the scene in {folder} "

@@ -20,6 +20,9 @@ of the procedural stream is what it was.
 Sizes are the catalog's; a piece is scaled uniformly by at most ``SCALE_TOLERANCE`` (the scale is
 recorded). Collisions use the model's convex footprint hull, surfaces are the model's horizontal
 faces at the catalog's drop-on-top height, lamps light up at the catalog's light sources.
+
+Over 500 lines on purpose: a catalog model behind the FurnitureType interface, its picker and the
+library's resolution and checks form one interface whose parts change together.
 """
 
 from __future__ import annotations

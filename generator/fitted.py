@@ -12,6 +12,9 @@ room's furniture stream (the furnisher's ``rng``). Every piece is checked like a
 - ``fit_desk_rows``: open offices get rows of desks back to back, each with an office chair;
 - ``dress_windows``: radiators under windows, curtains or blinds at them;
 - ``mirror_over``: a mirror on the wall above a washbasin.
+
+Over 500 lines on purpose: the L runs, galleys, islands and bathroom fittings share one counter-run
+arithmetic (depths, gaps, appliance slots) and its keep-out rules.
 """
 
 from __future__ import annotations

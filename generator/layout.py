@@ -12,6 +12,9 @@ Connections: a random spanning tree over the adjacency graph of rooms (shared wa
 polygons; bathrooms last, so they are leaves where possible; an open-plan living room and kitchen
 first) guarantees that every room is reachable; extra doors are added with
 ``extra_door_probability``. Windows and the front door sit on exterior walls only.
+
+Over 500 lines on purpose: slicing the footprint, the doors, portals and windows all read and write
+one floor plan's partition state.
 """
 
 from __future__ import annotations

@@ -21,6 +21,9 @@ expect; 0 where the model has none).
 
 ``mesh.npz`` is a ZIP_STORED archive written with fixed timestamps (``np.savez`` stamps the current
 time), so its bytes are identical for the same spec.
+
+Over 500 lines on purpose: the SceneMesh and every builder that appends to it stay together, so one
+file fixes the face order that the ray caster, the labels and the Blender build share.
 """
 
 from __future__ import annotations

@@ -16,6 +16,9 @@ periodic (filtered white noise in the Fourier domain), so the left/right and top
 ``texture_record(family, material_params, rng, along_u=True)`` draws the spec's record
 ``{"kind": "procedural", "pattern", "seed", "scale_m", "rotation_deg", "size_px", "params"}`` of a
 material (colours linear Rec.709; lengths metres); ``maps_of(record)`` renders it (cached).
+
+Over 500 lines on purpose: one pattern per finish family, all on the same seeded noise and
+tiling primitives of this module.
 """
 
 from __future__ import annotations

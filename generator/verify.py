@@ -165,9 +165,10 @@ def assets_row(scene_dir: Path, config) -> Row | None:
     scene without catalog furniture."""
     from lenscope.generator.asset_check import check_assets
     from lenscope.generator.asset_furniture import resolve_library
+    from lenscope.generator.spec import SceneSpec
 
     try:
-        spec = read_json(scene_dir / sf.SPEC)
+        spec = SceneSpec.load(scene_dir / sf.SPEC).to_dict()
     except UserError as exc:
         return Row("assets", 0, 0, "FAIL", str(exc))
     n = sum(1 for ob in spec.get("objects", []) if "asset" in ob)

@@ -12,16 +12,17 @@ from __future__ import annotations
 
 import argparse
 import io
-import json
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from lenscope import scene_folder as sf
 from lenscope.atomic import write_bytes
 from lenscope.errors import UserError
 
 from .farm import parse_seeds
+from .spec import SceneSpec
 from .vocabulary import DENSITIES
 
 #: pipeline steps a gallery cell needs (no panoramas, no ground truth)
@@ -39,9 +40,9 @@ def render_cells(seeds: list[int], work: Path, *, density: str = "dense", show: 
     cells = []
     for seed in tqdm(seeds, desc="gallery", unit="scene", disable=not show):
         scene_dir = make_scene(seed, density=density, preset="preview", out=work, steps=STEPS)
-        spec = json.loads((scene_dir / "scene.json").read_text())
-        kind = spec.get("building", {}).get("kind", "home")
-        types = ", ".join(r["type"].replace("_", " ") for r in spec["rooms"])
+        spec = SceneSpec.load(scene_dir / sf.SPEC)
+        kind = spec.building.kind
+        types = ", ".join(r.type.replace("_", " ") for r in spec.rooms)
         cells.append({"seed": seed, "caption": f"seed {seed} ({kind}): {types}",
                       "preview": np.asarray(Image.open(scene_dir / "preview.png").convert("RGB")),
                       "plan": np.asarray(Image.open(scene_dir / "plan.png").convert("RGB"))})

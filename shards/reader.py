@@ -9,6 +9,8 @@ copies). Decoded arrays go to a byte-bounded LRU cache.
 
 Reads format versions 4, 3 and 2 (version 3 is version 4 without labels: ``label_modalities()`` is
 empty; version 2 is version 3 without direct views: ``views()`` is empty).
+
+Over 500 lines on purpose: one reader of every format version, its cache and its checksum checks.
 """
 
 from __future__ import annotations

@@ -10,6 +10,9 @@ has the shard's compression, channels and dtype is copied into the shard as it i
 that validates it and feeds the low-resolution levels); any other is re-encoded. The per-pixel labels
 (``normal.exr``, ``semantic.png``, ``instance.png``, ``albedo.exr`` and ``objects.json``,
 :mod:`lenscope.shards.labels`) go in when the scene has them, after every other member.
+
+Over 500 lines on purpose: one writer of the current format version, member by member in the
+order the format fixes.
 """
 
 from __future__ import annotations

@@ -23,6 +23,9 @@ lists the published names and shapes):
 
 All frames are OpenCV camera axes; poses are camera-to-world in the frame of a tuple's first view;
 depth, translations and points are in the network's normalised scene units (metric = ``scale`` times).
+
+Over 500 lines on purpose: MapAnything's assembly and the two additions are one forward pass;
+splitting it would scatter one data flow across files.
 """
 
 from __future__ import annotations

@@ -417,8 +417,13 @@ def test_bad_input_is_one_line_and_exit_2(synthetic_dir, tmp_path):
     gen2 = make_scene_dir(tmp_path, "gen2", n_poses=2)  # panoramas only: no direct views
     bare = tmp_path / "bare"
     bare.mkdir()
-    (bare / "poses.json").write_text(json.dumps({"camera": {}, "poses": [{"index": 0, "c2w": np.eye(4).tolist()}]}))
+    (bare / "poses.json").write_text(json.dumps({"camera": {"model": "equirectangular", "width": 8, "height": 4},
+                                                "poses": [{"index": 0, "c2w": np.eye(4).tolist()}]}))
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "poses.json").write_text('{"camera": ')
     cases = {
+        "poses.json: not readable JSON": [str(broken), "--format", "wai", "--out", str(tmp_path / "o6")],
         "unknown 'ply'": [str(synthetic_dir), "--format", "ply", "--out", str(tmp_path / "o1")],
         "no such scene folder or shard": [str(tmp_path / "missing"), "--format", "wai", "--out", str(tmp_path / "o2")],
         "is not in": [str(shard), "--scene", "nope", "--format", "wai", "--out", str(tmp_path / "o4")],
@@ -431,4 +436,4 @@ def test_bad_input_is_one_line_and_exit_2(synthetic_dir, tmp_path):
         assert r.returncode == 2, (what, r.stderr)
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("lenscope export: error:") and what in lines[0], r.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["bare", "full", "gen2", "s.tar", "s.tar.index.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bare", "broken", "full", "gen2", "s.tar", "s.tar.index.json"]

@@ -16,6 +16,9 @@ With ``TupleConfig.labels`` each view also holds those labels (:mod:`.resample.l
 (h, w, 3) float32 in the view's OpenCV camera frame, ``semantic`` and ``instance`` (h, w) uint16
 (nearest everywhere, the bucket resize included) and ``albedo`` (3, h, w) float32 scene-linear
 (filtered like RGB, no optics).
+
+Over 500 lines on purpose: Algorithm 1 end to end in one place (plan, resample, check, repair,
+finish), so its order of random draws reads top to bottom.
 """
 
 from __future__ import annotations

@@ -10,7 +10,6 @@ unit rays (OpenCV camera frame), radial depth (metres, 0 where invalid) and the 
 from __future__ import annotations
 
 import contextlib
-import json
 import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ import numpy as np
 from lenscope import scene_folder as sf
 from lenscope.camera_models import CameraModel, camera_from_dict
 from lenscope.errors import UserError
+from lenscope.scene_records import read_poses
 
 #: the tuple size of the manifold draws (the engine's Algorithm 1 plans K >= 2 poses per tuple)
 DRAW_K = 4
@@ -63,12 +63,7 @@ def _is_scene_folder(path: Path) -> bool:
 
 def check_renders(scene_dir: Path) -> int:
     """The number of poses of the scene folder; UserError unless each has its rendered files."""
-    try:
-        poses = json.loads((scene_dir / sf.POSES).read_text())["poses"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"{scene_dir / sf.POSES}: not a poses file ({exc})") from None
-    if not poses:
-        raise UserError(f"{scene_dir}: the scene has no poses")
+    _, poses = read_poses(scene_dir)
     for k in range(len(poses)):
         for name in (sf.RGB, sf.DEPTH, sf.MASK):
             p = scene_dir / sf.pose_dir(k) / name
