@@ -22,7 +22,9 @@ import math
 
 import numpy as np
 
+from .fisheye624 import tangential
 from .model_id import ModelId
+from .opencv import radtan
 
 try:  # numba is in the ``train`` extra; without it the numpy models are the only path
     import numba as _nb
@@ -91,18 +93,7 @@ if AVAILABLE:
                 return t[2 * k], t[2 * k + 1]
         return math.sin(a), math.cos(a)
 
-    @_jit_inline
-    def _radtan(x, y, k1, k2, p1, p2, k3):
-        r2 = x * x + y * y
-        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-        g = 2.0 * k1 + r2 * (4.0 * k2 + 6.0 * k3 * r2)
-        xy = x * y
-        xd = x * radial + 2.0 * p1 * xy + p2 * (r2 + 2.0 * x * x)
-        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * xy
-        j11 = radial + g * x * x + 2.0 * p1 * y + 6.0 * p2 * x
-        j12 = g * xy + 2.0 * p1 * x + 2.0 * p2 * y
-        j22 = radial + g * y * y + 6.0 * p1 * y + 2.0 * p2 * x
-        return xd, yd, j11, j12, j12, j22
+    _radtan = _jit_inline(radtan)  # the numpy models' own function
 
     @_jit_inline
     def _newton_step(tu, tv, x, y, fu, fv, a, b, c, d):
@@ -142,19 +133,7 @@ if AVAILABLE:
         for l in range(m):
             ok[l] = res[l] <= _NEWTON_TOL * (1.0 + abs(tu[l]) + abs(tv[l]))
 
-    @_jit_inline
-    def _tangential(p0, p1, s0, s1, s2, s3, xr, yr):
-        r2 = xr * xr + yr * yr
-        t = 2.0 * (p0 * xr + p1 * yr)
-        xd = xr * (1.0 + t) + p0 * r2 + s0 * r2 + s1 * r2 * r2
-        yd = yr * (1.0 + t) + p1 * r2 + s2 * r2 + s3 * r2 * r2
-        gx = 2.0 * (s0 + 2.0 * s1 * r2)
-        gy = 2.0 * (s2 + 2.0 * s3 * r2)
-        j11 = 1.0 + t + 4.0 * p0 * xr + gx * xr
-        j12 = 2.0 * p1 * xr + 2.0 * p0 * yr + gx * yr
-        j21 = 2.0 * p0 * yr + 2.0 * p1 * xr + gy * xr
-        j22 = 1.0 + t + 4.0 * p1 * yr + gy * yr
-        return xd, yd, j11, j12, j21, j22
+    _tangential = _jit_inline(tangential)  # the numpy model's own function
 
     @_jit_inline
     def _theta_poly(p, th):

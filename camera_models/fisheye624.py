@@ -36,6 +36,23 @@ THETA_TABLE = 4096
 EQUISOLID_K: tuple[float, ...] = tuple((-1.0) ** n / (4.0 ** n * math.factorial(2 * n + 1)) for n in range(1, 7))
 
 
+def tangential(p0, p1, s0, s1, s2, s3, xr, yr):
+    """Fisheye624's tangential and thin-prism terms of the radially distorted point (xr, yr) and their
+    Jacobian ``(xd, yd, dxd/dxr, dxd/dyr, dyd/dxr, dyd/dyr)``: plain arithmetic on numpy or torch
+    arrays or floats (``camera_models.compiled`` compiles this very function for the kernels)."""
+    r2 = xr * xr + yr * yr
+    t = 2.0 * (p0 * xr + p1 * yr)
+    xd = xr * (1.0 + t) + p0 * r2 + s0 * r2 + s1 * r2 * r2
+    yd = yr * (1.0 + t) + p1 * r2 + s2 * r2 + s3 * r2 * r2
+    gx = 2.0 * (s0 + 2.0 * s1 * r2)
+    gy = 2.0 * (s2 + 2.0 * s3 * r2)
+    j11 = 1.0 + t + 4.0 * p0 * xr + gx * xr
+    j12 = 2.0 * p1 * xr + 2.0 * p0 * yr + gx * yr
+    j21 = 2.0 * p0 * yr + 2.0 * p1 * xr + gy * xr
+    j22 = 1.0 + t + 4.0 * p1 * yr + gy * yr
+    return xd, yd, j11, j12, j21, j22
+
+
 @dataclasses.dataclass(frozen=True)
 class Fisheye624(FisheyeModel):
     """Aria's FisheyeRadTanThinPrism (6 radial, 2 tangential, 4 thin-prism coefficients).
@@ -81,18 +98,7 @@ class Fisheye624(FisheyeModel):
         return m, np.ones_like(theta, dtype=bool)
 
     def _tangential(self, xp, xr, yr):
-        p0, p1, s0, s1, s2, s3 = self.p0, self.p1, self.s0, self.s1, self.s2, self.s3
-        r2 = xr * xr + yr * yr
-        t = 2.0 * (p0 * xr + p1 * yr)
-        xd = xr * (1.0 + t) + p0 * r2 + s0 * r2 + s1 * r2 * r2
-        yd = yr * (1.0 + t) + p1 * r2 + s2 * r2 + s3 * r2 * r2
-        gx = 2.0 * (s0 + 2.0 * s1 * r2)
-        gy = 2.0 * (s2 + 2.0 * s3 * r2)
-        j11 = 1.0 + t + 4.0 * p0 * xr + gx * xr
-        j12 = 2.0 * p1 * xr + 2.0 * p0 * yr + gx * yr
-        j21 = 2.0 * p0 * yr + 2.0 * p1 * xr + gy * xr
-        j22 = 1.0 + t + 4.0 * p1 * yr + gy * yr
-        return xd, yd, j11, j12, j21, j22
+        return tangential(self.p0, self.p1, self.s0, self.s1, self.s2, self.s3, xr, yr)
 
     def _to_plane(self, xp, x, y, z):
         rho = safe_sqrt(xp, x * x + y * y)

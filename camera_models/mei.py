@@ -71,7 +71,7 @@ class Mei(FisheyeModel):
         mx, my = xs / den, ys / den
         valid = xp.logical_and(valid, mx * mx + my * my < self.fold_r2)
         valid = xp.logical_and(valid, zs >= math.cos(self.theta_max) - 1e-12)
-        xd, yd, *_ = radtan(xp, mx, my, *self._coeffs())
+        xd, yd, *_ = radtan(mx, my, *self._coeffs())
         return xd, yd, valid
 
     def _from_plane(self, xp, mx, my):

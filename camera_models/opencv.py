@@ -13,8 +13,9 @@ from .model_id import KernelParams, ModelId, no_table
 NEWTON_ITERS = 20
 
 
-def radtan(xp, x, y, k1, k2, p1, p2, k3):
-    """OpenCV's distortion of normalised coordinates and its Jacobian.
+def radtan(x, y, k1, k2, p1, p2, k3):
+    """OpenCV's distortion of normalised coordinates and its Jacobian: plain arithmetic on numpy or
+    torch arrays or floats (``camera_models.compiled`` compiles this very function for the kernels).
 
     ``xd = x (1 + k1 r^2 + k2 r^4 + k3 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2)``,
     ``yd = y (1 + k1 r^2 + k2 r^4 + k3 r^6) + p1 (r^2 + 2 y^2) + 2 p2 x y``.
@@ -52,7 +53,7 @@ def undistort_radtan(xp, xd, yd, k1, k2, p1, p2, k3, fold_r2: float):
     radial fold. Returns ``(x, y, converged)``."""
 
     def fun(x, y):
-        return radtan(xp, x, y, k1, k2, p1, p2, k3)
+        return radtan(x, y, k1, k2, p1, p2, k3)
 
     clamp = None
     if math.isfinite(fold_r2):
@@ -105,7 +106,7 @@ class OpenCV(IntrinsicModel):
         zs = xp.where(front, z, 1.0)
         mx, my = x / zs, y / zs
         valid = xp.logical_and(front, mx * mx + my * my < self.fold_r2)
-        xd, yd, *_ = radtan(xp, mx, my, *self._coeffs())
+        xd, yd, *_ = radtan(mx, my, *self._coeffs())
         return xd, yd, valid
 
     def _from_plane(self, xp, mx, my):

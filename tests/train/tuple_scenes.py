@@ -122,7 +122,7 @@ def write_scene_dir(path: Path, seed: int, n_poses: int = 6, width: int = 256) -
         c2w = np.eye(4)
         c2w[:3, :3] = look_at(np.array([np.cos(yaw), np.sin(yaw), 0.0]))
         c2w[:3, 3] = c
-        poses.append({"index": i, "room": "room0", "c2w": c2w.tolist()})
+        poses.append({"index": i, "room": 0, "c2w": c2w.tolist()})
         rgb, depth, mask = render_panorama(c2w, width)
         write_render(path / "renders" / f"{i:04d}", rgb, depth, mask)
     cam = Equirectangular(width=width, height=width // 2)
