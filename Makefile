@@ -11,7 +11,7 @@ SEEDS  ?= 0-3
 CONFIG ?=
 GALLERY_SEEDS ?= 0-11
 
-.PHONY: setup readers assets test test-fast scene farm pipeline-check addon bench bench-cameras bench-scene \
+.PHONY: setup readers assets test test-fast scene farm pipeline-check identity addon bench bench-cameras bench-scene \
         bench-render bench-packs bench-shards bench-tuples bench-tuples-labels bench-train bench-memory bench-world \
         bench-silhouettes bench-pack-sources bench-gpu gallery labels-picture clean help
 
@@ -24,6 +24,7 @@ help:
 	@echo "make scene SEED=n [PRESET=test|preview|final|gen1] [DENSITY=sparse|dense] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make farm SEEDS=0-99 [PRESET=...] [DENSITY=...] [CONFIG=scene.toml] [GENERATION=1|2]"
 	@echo "make pipeline-check        the paper's reproducibility check at a CPU-sized preset"
+	@echo "make identity REF=DIR [WRITE=1]  every seed-determined output against a reference (WRITE=1: make it)"
 	@echo "make gallery [GALLERY_SEEDS=0-11]previews and plans of many seeds in docs/world_gallery.png"
 	@echo "make labels-picture [SEED=0] [PRESET=preview]  one pose's RGB, depth, normal, semantic, instance, albedo: docs/labels.png"
 	@echo "make addon                 build the Blender extension zip into dist/"
@@ -77,6 +78,12 @@ farm:
 
 pipeline-check:
 	$(BIN)/pytest -q tests/test_pipeline_check.py
+
+# spec, meshes, ground truth, renders, shards and batch digests of a set of seeds against a reference
+# written on another commit (benchmarks/identity_digests.py; docs/architecture.md, "Same bytes")
+identity:
+	$(if $(REF),,$(error REF=DIR is needed))
+	$(PY) benchmarks/identity_digests.py $(if $(WRITE),--write,--compare) $(REF)
 
 gallery:
 	$(PY) -m lenscope.generator.world_gallery docs/world_gallery.png --seeds $(GALLERY_SEEDS)

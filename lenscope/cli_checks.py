@@ -17,6 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NoReturn
 
+from lenscope.checks import check_choice
 from lenscope.errors import UserError
 
 
@@ -251,9 +252,8 @@ def in_range(name: str, value: float, lo: float | None = None, hi: float | None 
 
 
 def one_of(name: str, value: str, choices: tuple[str, ...] | list[str]) -> str:
-    """``value`` if it is one of ``choices``; else a UserError listing them."""
-    if value not in choices:
-        raise UserError(f"{name}: unknown {value!r}, expected one of {', '.join(choices)}")
+    """``value`` if it is one of ``choices``; else a UserError listing them (:func:`lenscope.checks.check_choice`)."""
+    check_choice(name, value, choices)
     return value
 
 
