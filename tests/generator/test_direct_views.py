@@ -16,10 +16,10 @@ from lenscope.camera_models import Equirectangular, Fisheye624, Pinhole, camera_
 from lenscope.errors import UserError
 from lenscope.generator.blender_jobs import run_worker
 from lenscope.generator.groundtruth import exact_groundtruth
-from lenscope.generator.poses import R_HORIZONTAL, pose_records
+from lenscope.generator.poses import R_HORIZONTAL
 from lenscope.generator.presets import RenderSettings
 from lenscope.generator.views import ViewConfig, plan_views, view_config_for, view_rotation
-from lenscope.scene_records import CameraRecord, read_views, write_poses, write_views
+from lenscope.scene_records import CameraRecord, PoseRecord, read_views, write_poses, write_views
 from lenscope.shards.exr import read_exr
 
 from boxroom import box_room, look_pose, save_inputs
@@ -90,7 +90,7 @@ def test_plan_size_cap_keeps_the_field_of_view():
 
 
 def test_bad_view_documents_are_user_errors(tmp_path):
-    poses = pose_records({"rooms": []}, _poses(1))
+    poses = [PoseRecord(i, -1, c) for i, c in enumerate(_poses(1))]  # no room holds them
     write_poses(tmp_path, CameraRecord(Equirectangular(width=64, height=32).to_dict()), poses)
     views = plan_views(_poses(1), ViewConfig(pinhole=1, fisheye=0), np.random.default_rng(0))
     path = write_views(tmp_path, views, ViewConfig(pinhole=1, fisheye=0).to_dict())
