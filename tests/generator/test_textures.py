@@ -157,7 +157,7 @@ def test_catalog_textures_in_a_generated_spec(tmp_path):
 
     lib = TextureLibrary.from_assets(fake_catalog(tmp_path / "assets"))
     cfg = SceneConfig(density="dense").replace(texture_probability=1.0)
-    plain, textured = generate_spec(5, cfg), generate_spec(5, cfg, textures=lib)
+    plain, textured = generate_spec(5, cfg).to_dict(), generate_spec(5, cfg, textures=lib).to_dict()
     used = [m for m in textured["materials"] if (m["texture"] or {}).get("kind") == "photo"]
     # the rest are the project's procedural finishes, on their own stream: the same with or without photos
     assert [m["texture"] for m in textured["materials"] if m["texture"] and m not in used] == \
