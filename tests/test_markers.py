@@ -21,7 +21,7 @@ TESTS = Path(__file__).resolve().parent
 
 #: functions of the project that start a Blender process (directly or through the pipeline)
 BLENDER_CALLS = frozenset({
-    "run_worker",  # pipeline.run_worker: the one launcher of Blender jobs
+    "run_worker",  # blender_jobs.run_worker: the one launcher of Blender jobs
     "bpy_command", "blender_version",  # a bpy process of their own
     "make_scene", "run_farm", "verify_scene",  # every step, the farm, a regenerated scene
     "render_cells", "make_preview", "make_pose",  # the world gallery, asset previews, the labels picture
