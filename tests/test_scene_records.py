@@ -97,6 +97,16 @@ def test_a_hand_made_view_has_no_draw_notes(tmp_path) -> None:
     assert read_views(tmp_path, _poses(), camera_from_dict)[0].fov_deg is None
 
 
+def _spoil(path, edit) -> None:
+    """Break a record file: None deletes it, a string replaces its text, a callable edits its JSON."""
+    if edit is None:
+        path.unlink()
+    elif isinstance(edit, str):
+        path.write_text(edit)
+    else:
+        _edit(path, edit)
+
+
 @pytest.mark.parametrize("edit, message", [
     (None, r"poses\.json: missing \(run the poses step first\)"),
     ("{ not json", r"poses\.json: not readable JSON"),
@@ -110,12 +120,7 @@ def test_a_hand_made_view_has_no_draw_notes(tmp_path) -> None:
 ])
 def test_bad_poses_json_names_the_file_and_field(tmp_path, edit, message) -> None:
     path = write_poses(tmp_path, CameraRecord(PANORAMA), _poses())
-    if edit is None:
-        path.unlink()
-    elif isinstance(edit, str):
-        path.write_text(edit)
-    else:
-        _edit(path, edit)
+    _spoil(path, edit)
     with pytest.raises(UserError, match=message) as err:
         read_poses(tmp_path, camera_from_dict)
     assert str(tmp_path / sf.POSES) in str(err.value) and "\n" not in str(err.value)
@@ -146,12 +151,7 @@ def test_the_camera_record_is_checked_for_its_shape_without_a_parser(tmp_path) -
 def test_bad_views_json_names_the_file_and_field(tmp_path, edit, message) -> None:
     write_poses(tmp_path, CameraRecord(PANORAMA), _poses())
     path = write_views(tmp_path, _views(), {})
-    if edit is None:
-        path.unlink()
-    elif isinstance(edit, str):
-        path.write_text(edit)
-    else:
-        _edit(path, edit)
+    _spoil(path, edit)
     with pytest.raises(UserError, match=message) as err:
         read_views(tmp_path, _poses(), camera_from_dict)
     assert str(tmp_path / sf.VIEWS) in str(err.value)
@@ -168,12 +168,7 @@ def test_bad_views_json_names_the_file_and_field(tmp_path, edit, message) -> Non
 def test_bad_camera_json_names_the_file_and_field(tmp_path, edit, message) -> None:
     view = _views()[0]
     path = write_camera(tmp_path / view.dir, CameraRecord(view.camera, view.c2w))
-    if edit is None:
-        path.unlink()
-    elif isinstance(edit, str):
-        path.write_text(edit)
-    else:
-        _edit(path, edit)
+    _spoil(path, edit)
     with pytest.raises(UserError, match=message) as err:
         check_view_camera(tmp_path, view, camera_from_dict)
     assert str(path) in str(err.value)
